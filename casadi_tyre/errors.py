@@ -1,0 +1,23 @@
+"""Exceptions raised by casadi_tyre; each message names the offending input and its valid range."""
+
+
+class CasadiTyreError(Exception):
+    """Base class of every error this library raises on purpose."""
+
+
+class ParameterError(CasadiTyreError, ValueError):
+    """A parameter, option or input is unknown or outside its valid range."""
+
+
+class ModelDomainError(CasadiTyreError, ValueError):
+    """The state left the domain where the model is defined (e.g. a string stretched straight)."""
+
+
+class SolverError(CasadiTyreError, RuntimeError):
+    """A solver failed or did not converge; carries its status and iteration count."""
+
+    def __init__(self, message: str, status: str = "", iterations: int = -1, case: str = ""):
+        super().__init__(message)
+        self.status = status
+        self.iterations = iterations
+        self.case = case

@@ -1,0 +1,201 @@
+"""Modes of the extensible ring on an elastic foundation and the modal basis on the node grid.
+
+MODEL.md section 2: for each harmonic order n the symmetric 2x2 problem (K_n - m w^2 I)[A, B] = 0
+gives a low (radial) and a high (tangential/extensional) branch; n = 0 gives breathing (uniform u_r,
+counted as tangential) and rigid rotation (uniform u_theta). Every n >= 1 mode appears twice,
+orientation "cos" (u_r = A cos n theta, u_theta = B sin n theta) and "sin" (u_r = A sin n theta,
+u_theta = -B cos n theta). Everything here is numpy; the CasADi model consumes the arrays.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from functools import cached_property
+from typing import Literal, Sequence, Union
+
+import numpy as np
+
+from .errors import ParameterError
+from .parameters import Parameters
+
+Group = Literal["radial", "tangential", "rotation"]
+GROUPS: tuple[str, ...] = ("radial", "tangential", "rotation")
+Sidewall = Literal["linear", "string"]
+SIDEWALLS: tuple[str, ...] = ("linear", "string")
+
+#: A mode selection: "complete", a cut-off frequency in Hz (both groups), or explicit (n, group) pairs.
+ModeSelection = Union[str, float, Sequence[tuple[int, str]], None]
+
+
+@dataclass(frozen=True)
+class Mode:
+    """One (n, group) mode of the ring: natural angular frequency and normalised amplitudes."""
+
+    n: int
+    group: str
+    omega: float  # rad/s
+    A: float  # radial amplitude (A^2 + B^2 = 1)
+    B: float  # tangential amplitude
+
+    @property
+    def frequency_hz(self) -> float:
+        return self.omega / (2.0 * math.pi)
+
+    @property
+    def key(self) -> tuple[int, str]:
+        return (self.n, self.group)
+
+
+def check_sidewall(sidewall: str) -> str:
+    if sidewall not in SIDEWALLS:
+        raise ParameterError(f"sidewall must be one of {SIDEWALLS}, got {sidewall!r}")
+    return sidewall
+
+
+def foundation_k_r(params: Parameters, sidewall: str) -> float:
+    """Radial foundation stiffness in the ring equations: k_r, or 0 for the string sidewall."""
+    return params.k_r if check_sidewall(sidewall) == "linear" else 0.0
+
+
+def harmonic_stiffness(params: Parameters, n: int, k_r: float) -> np.ndarray:
+    """The 2x2 stiffness K_n of harmonic order n per unit length (N/m^2), MODEL.md 2.1."""
+    R, D, K, N = params.R, params.D, params.K, params.N
+    k00 = D * n**4 / R**4 + K / R**2 + N * n**2 / R**2 + k_r
+    k01 = D * n**3 / R**4 + K * n / R**2 + N * n / R**2
+    k11 = D * n**2 / R**4 + K * n**2 / R**2 + N * n**2 / R**2 + params.k_theta
+    return np.array([[k00, k01], [k01, k11]])
+
+
+def ring_modes(params: Parameters, sidewall: str = "linear") -> list[Mode]:
+    """Every (n, group) mode with n = 0..n_max, sorted by n; radial before tangential."""
+    k_r = foundation_k_r(params, sidewall)
+    m = params.m
+    K0 = harmonic_stiffness(params, 0, k_r)
+    modes = [
+        Mode(0, "rotation", math.sqrt(max(K0[1, 1], 0.0) / m), 0.0, 1.0),
+        Mode(0, "tangential", math.sqrt(K0[0, 0] / m), 1.0, 0.0),  # breathing
+    ]
+    for n in range(1, params.n_max + 1):
+        w2, vec = np.linalg.eigh(harmonic_stiffness(params, n, k_r) / m)
+        for branch, group in enumerate(("radial", "tangential")):
+            A, B = vec[:, branch]
+            sign = np.sign(A if group == "radial" else B) or 1.0
+            modes.append(Mode(n, group, math.sqrt(max(w2[branch], 0.0)), sign * A, sign * B))
+    return modes
+
+
+def select_modes(modes: Sequence[Mode], selection: ModeSelection = "complete") -> list[Mode]:
+    """Keep the modes of ``selection``: "complete"/None, a cut-off in Hz, or (n, group) pairs."""
+    if selection is None or (isinstance(selection, str) and selection == "complete"):
+        return list(modes)
+    if isinstance(selection, str):
+        raise ParameterError(f"mode selection must be 'complete', a cut-off in Hz or (n, group) pairs; got {selection!r}")
+    if isinstance(selection, (int, float)):
+        f_cut = float(selection)
+        lowest = min(m.frequency_hz for m in modes)
+        if not math.isfinite(f_cut) or f_cut < lowest:
+            raise ParameterError(
+                f"f_cut = {f_cut:g} Hz keeps no mode; valid range is f_cut >= {lowest:.4g} Hz (the lowest mode)"
+            )
+        return [m for m in modes if m.frequency_hz <= f_cut]
+    by_key = {m.key: m for m in modes}
+    chosen = []
+    for item in selection:
+        try:
+            key = (int(item[0]), str(item[1]))
+        except (TypeError, ValueError, IndexError):
+            raise ParameterError(f"a mode is given as (n, group), got {item!r}") from None
+        if key not in by_key:
+            n_max = max(m.n for m in modes)
+            raise ParameterError(
+                f"no mode {key}: n must be in 0..{n_max}, group in {GROUPS[:2]} for n >= 1 and "
+                "'tangential' (breathing) or 'rotation' for n = 0"
+            )
+        if by_key[key] not in chosen:
+            chosen.append(by_key[key])
+    if not chosen:
+        raise ParameterError("the explicit mode list is empty")
+    return sorted(chosen, key=lambda m: (m.n, GROUPS.index(m.group)))
+
+
+class ModalBasis:
+    """Mode shapes sampled on the node grid, with modal masses, stiffnesses and damping.
+
+    Column j of every array belongs to ``columns[j] = (mode, orientation)``. Rows are nodes at
+    ``theta`` (rad, from the downward vertical). Units: shapes are dimensionless per metre of
+    modal amplitude eta (m); ``mass`` in kg, ``stiffness`` in N/m, ``omega`` in rad/s.
+    """
+
+    def __init__(self, params: Parameters, sidewall: str = "linear", selection: ModeSelection = "complete"):
+        self.params = params
+        self.sidewall = check_sidewall(sidewall)
+        self.all_modes = ring_modes(params, sidewall)
+        self.modes = select_modes(self.all_modes, selection)
+        n_nodes = params.n_nodes
+        self.theta = 2.0 * np.pi * np.arange(n_nodes) / n_nodes
+        columns: list[tuple[Mode, str]] = []
+        phi_r, phi_t, dphi_r = [], [], []
+        for mode in self.modes:
+            n, A, B = mode.n, mode.A, mode.B
+            c, s = np.cos(n * self.theta), np.sin(n * self.theta)
+            if n == 0:  # breathing (A = 1) or rotation (B = 1): uniform fields
+                orientations = [("cos", A * c, B * c, 0.0 * c)]
+            else:
+                orientations = [("cos", A * c, B * s, -A * n * s), ("sin", A * s, -B * c, A * n * c)]
+            for name, r, t, dr in orientations:
+                columns.append((mode, name))
+                phi_r.append(r)
+                phi_t.append(t)
+                dphi_r.append(dr)
+        self.columns = columns
+        self.phi_r = np.array(phi_r).T  # u_r at nodes per unit eta
+        self.phi_t = np.array(phi_t).T  # u_theta at nodes per unit eta
+        self.dphi_r = np.array(dphi_r).T  # d u_r / d theta, analytic
+        self.omega = np.array([m.omega for m, _ in columns])
+        self.mass = params.m * params.ds * ((self.phi_r**2).sum(0) + (self.phi_t**2).sum(0))
+        self.stiffness = self.omega**2 * self.mass
+        self.zeta = params.beta * self.omega / 2.0
+
+    @property
+    def n_modes(self) -> int:
+        """Number of basis columns (each n >= 1 mode counts twice: cos and sin)."""
+        return len(self.columns)
+
+    @cached_property
+    def phi_beta(self) -> np.ndarray:
+        """Rotation of the belt normal per unit eta, beta = (u_theta - du_r/dtheta) / R, rad/m."""
+        return (self.phi_t - self.dphi_r) / self.params.R
+
+    @cached_property
+    def breathing_column(self) -> int | None:
+        """Column of the breathing mode, or None if the selection leaves it out."""
+        return next((j for j, (m, _) in enumerate(self.columns) if m.key == (0, "tangential")), None)
+
+    def displacement(self, eta: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Nodal (u_r, u_theta) in m for modal amplitudes ``eta`` (m), U = Phi eta."""
+        eta = np.asarray(eta, dtype=float)
+        return self.phi_r @ eta, self.phi_t @ eta
+
+    def project(self, u_r: np.ndarray, u_t: np.ndarray) -> np.ndarray:
+        """Modal amplitudes of a nodal field by mass-weighted projection (exact for fields in the basis)."""
+        num = self.params.m * self.params.ds * (self.phi_r.T @ u_r + self.phi_t.T @ u_t)
+        return num / self.mass
+
+    def participation(self, eta: np.ndarray) -> list[tuple[int, str, float]]:
+        """|eta| per (n, group), combined over the cos/sin pair: sqrt(eta_cos^2 + eta_sin^2), m.
+
+        The n = 0 amplitudes keep their sign (breathing growth is positive outward).
+        """
+        eta = np.asarray(eta, dtype=float)
+        acc: dict[tuple[int, str], float] = {}
+        for j, (mode, _) in enumerate(self.columns):
+            acc[mode.key] = acc.get(mode.key, 0.0) + eta[j] ** 2
+        out = []
+        for mode in self.modes:
+            value = math.sqrt(acc[mode.key])
+            if mode.n == 0:
+                j = next(j for j, (m, _) in enumerate(self.columns) if m is mode)
+                value = float(eta[j])
+            out.append((mode.n, mode.group, value))
+        return out
