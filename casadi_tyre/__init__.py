@@ -2,11 +2,15 @@
 
 from .errors import CasadiTyreError, ModelDomainError, ParameterError, SolverError
 from .parameters import SCHEMA, Parameters, available_sets, load_parameters
+from .model import Road, TyreModel
+from .results import StaticResult
 from .ring import ModalBasis, Mode, ring_modes, select_modes
+from .simulation import Tyre, solve_static
 
 __all__ = [
     "CasadiTyreError", "ModelDomainError", "ParameterError", "SolverError",
     "SCHEMA", "Parameters", "available_sets", "load_parameters",
     "ModalBasis", "Mode", "ring_modes", "select_modes",
+    "Road", "TyreModel", "Tyre", "solve_static", "StaticResult",
 ]
 __version__ = "0.1.0"

@@ -31,7 +31,7 @@ def _emit(args: argparse.Namespace, data: dict[str, Any], text: str) -> None:
 
 def cmd_modes(args: argparse.Namespace) -> None:
     params = _parameters(args)
-    basis = ModalBasis(params, args.sidewall, "complete" if args.f_cut is None else args.f_cut)
+    basis = ModalBasis(params, args.sidewall, _modes(args))
     listed = basis.modes
     rows = [
         {"n": m.n, "group": m.group, "frequency_hz": m.frequency_hz, "damping_ratio": params.beta * m.omega / 2}
@@ -50,6 +50,45 @@ def cmd_modes(args: argparse.Namespace) -> None:
     _emit(args, {"parameters": params.to_dict(), "modes": rows}, "\n".join(lines))
 
 
+def _modes(args: argparse.Namespace):
+    return args.f_cut if args.f_cut is not None else "complete"
+
+
+def _add_modes(p: argparse.ArgumentParser) -> None:
+    group = p.add_mutually_exclusive_group()
+    group.add_argument("--complete", action="store_true", help="keep every mode up to n_max (default)")
+    group.add_argument("--f-cut", type=float, default=None, metavar="HZ",
+                       help="reduced model: keep modes at or below this frequency (both groups)")
+
+
+def cmd_static(args: argparse.Namespace) -> None:
+    from .simulation import Tyre
+
+    tyre = Tyre(_parameters(args), args.sidewall, _modes(args))
+    result = tyre.solve_static(args.deflection, mu=args.mu, increments=args.increments, verbose=args.verbose)
+    s = result.solver
+    lines = [
+        f"Static contact: {args.sidewall} sidewall, d = {1e3 * result.deflection_m:.2f} mm, mu = {result.mu:g}, "
+        f"modes: {result.modes} ({tyre.model.basis.n_modes} basis modes), parameter set {tyre.params.source}",
+        f"  inflation growth u_r0     {1e3 * result.inflation.u_r0:10.4f} mm",
+        f"  vertical load F_z         {result.vertical_load_N:10.1f} N",
+        f"  horizontal force F_x      {result.horizontal_force_N:10.3g} N",
+        f"  contact length            {1e3 * result.contact_length_m:10.2f} mm "
+        f"({int(result.contact.in_contact.sum())} elements)",
+        f"  peak vertical pressure    {1e-3 * result.peak_pressure_vertical_Pa:10.1f} kPa",
+        f"  peak |horizontal| press.  {1e-3 * result.peak_pressure_horizontal_Pa:10.2f} kPa",
+        f"  solver: IPOPT {s.status}, {s.iterations} iterations in {s.nlp_solves} NLP solve(s), "
+        f"{s.increments} increment(s), {s.time_s:.3f} s",
+    ]
+    if args.csv:
+        lines.append(f"contact distribution written to {result.to_csv(args.csv)}")
+    if args.plot:
+        from .plotting import plot_static
+
+        lines.append(f"plot written to {plot_static(result, args.plot)}")
+    _emit(args, result.to_dict(), "\n".join(lines))
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="casadi-tyre",
@@ -58,9 +97,22 @@ def build_parser() -> argparse.ArgumentParser:
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
     p = sub.add_parser("modes", help="ring mode frequencies and damping", description="List the ring modes.")
     _common(p)
-    p.add_argument("--f-cut", type=float, default=None, metavar="HZ", help="keep modes at or below this frequency")
+    _add_modes(p)
     p.add_argument("--plot", metavar="FILE", help="draw the first radial modes and breathing (PNG)")
     p.set_defaults(func=cmd_modes)
+
+    p = sub.add_parser("static", help="static contact equilibrium (IPOPT NLP)",
+                       description="Solve the static contact equilibrium at a road deflection.")
+    _common(p)
+    p.add_argument("--deflection", type=float, required=True, metavar="D", help="road deflection in m (e.g. 0.03)")
+    p.add_argument("--mu", type=float, default=None, help="friction coefficient (default: parameter set's mu)")
+    _add_modes(p)
+    p.add_argument("--increments", type=int, default=None, metavar="K",
+                   help="load increments of the frictional path (default: one per 2.5 mm)")
+    p.add_argument("--csv", metavar="FILE", help="write the contact pressure distribution as CSV")
+    p.add_argument("--plot", metavar="FILE", help="plot pressures and the deformed belt (PNG)")
+    p.add_argument("--verbose", type=int, default=0, choices=(0, 1, 2), help="0 silent, 1 progress, 2 IPOPT output")
+    p.set_defaults(func=cmd_static)
     return parser
 
 

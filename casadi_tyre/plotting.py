@@ -57,3 +57,47 @@ def plot_modes(basis: ModalBasis, path: str | Path, n_radial: int = 5, scale: fl
     fig.savefig(path, dpi=130)
     plt.close(fig)
     return path
+
+
+def plot_static(result, path: str | Path) -> Path:
+    """Vertical and horizontal pressure along the contact and the deformed belt near it."""
+    c = result.contact
+    m = c.in_contact
+    x_mm = 1e3 * c.x_m[m]
+    fig, axes = plt.subplots(3, 1, figsize=(7.0, 8.0), gridspec_kw={"height_ratios": [1, 1, 1.2]})
+    label = (f"{result.sidewall} sidewall, d = {1e3 * result.deflection_m:.1f} mm, mu = {result.mu:g}, "
+             f"{result.modes}")
+    axes[0].plot(x_mm, 1e-3 * c.pressure_vertical_Pa[m], "o-", ms=3, color="C0")
+    axes[0].set_ylabel("vertical pressure (kPa)")
+    axes[0].set_title(f"{label}\nF_z = {result.vertical_load_N:.0f} N, contact length "
+                      f"{1e3 * result.contact_length_m:.1f} mm", fontsize=10)
+    axes[1].plot(x_mm, 1e-3 * c.pressure_horizontal_Pa[m], "o-", ms=3, color="C1")
+    axes[1].axhline(0, color="0.6", lw=0.8)
+    axes[1].set_ylabel("horizontal pressure (kPa)\n(road on tyre, +X forward)")
+    for ax in axes[:2]:
+        ax.set_xlabel("X (mm)")
+        ax.grid(alpha=0.3)
+    # belt near the contact
+    th, R = result.theta_rad, result.params.R
+    near = np.abs(np.angle(np.exp(1j * th))) < 2.5 * max(result.contact_length_m, 0.02) / R
+    order = np.argsort(np.angle(np.exp(1j * th[near])))
+    thn = th[near][order]
+    ur, ut = result.u_r_m[near][order], result.u_theta_m[near][order]
+    x0, y0 = R * np.sin(thn), -R * np.cos(thn)
+    x = (R + ur) * np.sin(thn) + ut * np.cos(thn)
+    y = -(R + ur) * np.cos(thn) + ut * np.sin(thn)
+    ax = axes[2]
+    ax.plot(1e3 * x0, 1e3 * y0, "--", color="0.6", lw=1, label="undeformed belt")
+    ax.plot(1e3 * x, 1e3 * y, "-", color="C0", lw=1.6, label="deformed belt (centre line)")
+    road = -(R + result.inflation.u_r0 + result.params.l_tread) + result.deflection_m
+    ax.axhline(1e3 * road, color="k", lw=1.2, label="road")
+    ax.plot(1e3 * c.x_m[m], 1e3 * c.y_m[m], ".", color="C3", ms=4, label="tread contact points")
+    ax.set_xlabel("X (mm)")
+    ax.set_ylabel("Y (mm)")
+    ax.legend(fontsize=7, loc="upper center", ncol=2)
+    ax.grid(alpha=0.3)
+    fig.tight_layout()
+    path = Path(path)
+    fig.savefig(path, dpi=130)
+    plt.close(fig)
+    return path

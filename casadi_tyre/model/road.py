@@ -1,0 +1,59 @@
+"""Road surface under the tyre (MODEL.md section 4).
+
+The road height is Y_road(X) = -(R + u_r0 + l_tread) + d + h(X): d = 0 is the first touch of the
+inflated tyre, d > 0 raises the road by d. ``h`` is a profile (m) given as a CasADi Function of X (m);
+the flat road has h = 0. Solvers only ever call :meth:`Road.height`.
+"""
+
+from __future__ import annotations
+
+import casadi as ca
+
+from ..errors import ParameterError
+
+
+class Road:
+    """A road profile h(X) (m), flat unless a CasADi Function ``profile: X -> h`` is given."""
+
+    def __init__(self, profile: ca.Function | None = None, name: str | None = None):
+        if profile is not None:
+            if not isinstance(profile, ca.Function) or profile.n_in() != 1 or profile.n_out() != 1:
+                raise ParameterError("road profile must be a casadi.Function of one input X (m) and one output h (m)")
+            if profile.size1_in(0) * profile.size2_in(0) != 1 or profile.size1_out(0) * profile.size2_out(0) != 1:
+                raise ParameterError("road profile must map a scalar X (m) to a scalar h (m)")
+        self.profile = profile
+        self.name = name or ("flat" if profile is None else profile.name())
+
+    @property
+    def is_flat(self) -> bool:
+        return self.profile is None
+
+    def _mapped(self, fn: ca.Function, X):
+        """Apply a scalar Function elementwise to a column or row of X (MX, SX or DM)."""
+        shape = X.shape
+        row = ca.reshape(X, 1, X.numel())
+        return ca.reshape(fn.map(X.numel())(row), *shape)
+
+    def height(self, X, level):
+        """Road height Y (m) at X (m); ``level`` is the flat-road height -(R + u_r0 + l_tread) + d."""
+        if self.profile is None:
+            return level + 0 * X
+        return level + self._mapped(self.profile, X)
+
+    def _derivative(self, order: int) -> ca.Function:
+        X = ca.SX.sym("X")
+        h = self.profile(X)
+        for _ in range(order):
+            h = ca.gradient(h, X)
+        return ca.Function(f"road_d{order}", [X], [h])
+
+    def slope(self, X):
+        """dh/dX (-) at X; zero for the flat road."""
+        return 0 * X if self.profile is None else self._mapped(self._derivative(1), X)
+
+    def curvature(self, X):
+        """d2h/dX2 (1/m) at X; zero for the flat road."""
+        return 0 * X if self.profile is None else self._mapped(self._derivative(2), X)
+
+    def __repr__(self) -> str:
+        return f"Road({self.name})"

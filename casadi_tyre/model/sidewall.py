@@ -1,0 +1,62 @@
+"""Sidewall models (MODEL.md section 3).
+
+linear: k_r and k_theta sit in the ring equations (see ``ring.foundation_k_r``); nothing is added.
+string: each node is pulled towards the wheel centre by two inflated inextensible strings of arc
+length l_string from the rim (radius R_w). With L = |r| - R_w the chord, the string is a circular
+arc whose half opening angle alpha = pi/2 - w solves L / l_string = sin(alpha) / alpha; the pull of
+both sidewalls is F_s = n_sw P ds l_string sin(w) / (pi - 2w) = n_sw P ds l_string cos(alpha)/(2 alpha).
+Its potential is minus the pressure work on the area between arc and chord,
+V = -n_sw P ds A(alpha), A = l_string^2 (2 alpha - sin 2 alpha) / (8 alpha^2), so dV/dL = F_s.
+"""
+
+from __future__ import annotations
+
+import math
+
+import casadi as ca
+
+from ..parameters import N_SIDEWALLS, Parameters
+
+#: Newton iterations for sin(alpha)/alpha = L/l from the start below; 6 reach round-off on (0, 1).
+NEWTON_ITERATIONS = 6
+
+
+def string_angle(ratio):
+    """Half opening angle alpha in (0, pi) of the string arc for chord/length ``ratio`` in (0, 1).
+
+    Newton on sin(a) - ratio*a (concave on (0, pi)) from a start that blends the two limits
+    a ~ sqrt(6(1-ratio)) (nearly straight) and a ~ pi(1-ratio) (collapsed onto the rim).
+    """
+    x = 1 - ratio
+    alpha = ca.sqrt(6 * x) * (1 - x) + math.pi * x * x
+    for _ in range(NEWTON_ITERATIONS):
+        alpha = alpha - (ca.sin(alpha) - ratio * alpha) / (ca.cos(alpha) - ratio)
+        alpha = ca.fmin(ca.fmax(alpha, 1e-12), math.pi)
+    return alpha
+
+
+def string_node(params: Parameters) -> ca.Function:
+    """CasADi kernel of the string sidewall at one node.
+
+    Inputs ``u`` = [u_r, u_theta] (m). Outputs: ``V`` potential (J, zero-point arbitrary);
+    ``Q`` generalised force on the node along [e_r, e_theta] (N); ``L`` chord rim-to-node (m);
+    ``w`` string angle (rad); ``F_s`` pull of both sidewalls towards the wheel centre (N).
+    Outside 0 < L < l_string every output is NaN (the solvers report it as an error).
+    """
+    R, R_w, l = params.R, params.R_w, params.l_string
+    scale = N_SIDEWALLS * params.P * params.ds
+    u = ca.SX.sym("u", 2)
+    radius = ca.sqrt((R + u[0]) ** 2 + u[1] ** 2)
+    L = radius - R_w
+    ratio = L / l
+    inside = ca.logic_and(ratio > 0, ratio < 1)
+    alpha = string_angle(ca.if_else(inside, ratio, 0.5))
+    F_s = scale * l * ca.cos(alpha) / (2 * alpha)
+    V = -scale * l**2 * (2 * alpha - ca.sin(2 * alpha)) / (8 * alpha**2)
+    Q = -F_s * ca.vertcat(R + u[0], u[1]) / radius
+    nan = ca.SX.nan()
+    outs = [ca.if_else(inside, v, nan) for v in (V, Q[0], Q[1], L, math.pi / 2 - alpha, F_s)]
+    return ca.Function(
+        "string_node", [u], [outs[0], ca.vertcat(outs[1], outs[2]), outs[3], outs[4], outs[5]],
+        ["u"], ["V", "Q", "L", "w", "F_s"],
+    )

@@ -1,0 +1,190 @@
+"""The tyre model: parameters + sidewall + modal basis + CasADi kernels + road, and the inflated state.
+
+Solvers (static, transient, time-stepped) take a :class:`TyreModel`; none of them writes physics.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from functools import cached_property
+
+import casadi as ca
+import numpy as np
+
+from ..errors import ModelDomainError, ParameterError
+from ..parameters import Parameters
+from ..ring import ModalBasis, ModeSelection, check_sidewall
+from .belt import inflation_load, node_operator
+from .road import Road
+from .sidewall import string_node
+from .tread import tread_element
+
+
+@dataclass(frozen=True)
+class InflatedState:
+    """Equilibrium under inflation alone (MODEL.md 5.1): modal amplitudes and belt growth."""
+
+    eta: np.ndarray = field(repr=False)  # modal amplitudes, m
+    u_r0: float  # uniform radial growth of the belt, m
+    string_length_ratio: float | None = None  # L / l_string (string sidewall)
+    string_angle: float | None = None  # w, rad
+    string_force: float | None = None  # F_s per node, N
+
+    def to_dict(self) -> dict:
+        out = {"u_r0_m": self.u_r0, "breathing_amplitude_m": self.u_r0}
+        if self.string_angle is not None:
+            out.update(string_chord_ratio=self.string_length_ratio, string_angle_rad=self.string_angle,
+                       string_force_per_node_N=self.string_force)
+        return out
+
+
+class TyreModel:
+    """Everything a solver needs about one tyre: basis, kernels, inflation, road and node geometry."""
+
+    def __init__(self, params: Parameters, sidewall: str = "linear", modes: ModeSelection = "complete",
+                 road: Road | None = None):
+        self.params = params
+        self.sidewall = check_sidewall(sidewall)
+        self.modes = modes
+        self.basis = ModalBasis(params, sidewall, modes)
+        self.road = road or Road()
+        self._maps: dict[tuple[str, int], ca.Function] = {}
+        self.tread = tread_element(params)
+        self.string = string_node(params) if sidewall == "string" else None
+        self.inflation_load = inflation_load(self.basis)
+        self.inflated = self._inflate()
+
+    @property
+    def theta(self) -> np.ndarray:
+        return self.basis.theta
+
+    @property
+    def stiffness(self) -> np.ndarray:
+        return self.basis.stiffness
+
+    def road_level(self, deflection: float) -> float:
+        """Flat-road height (m) for a deflection d (m): -(R + u_r0 + l_tread) + d."""
+        return -(self.params.R + self.inflated.u_r0 + self.params.l_tread) + deflection
+
+    @cached_property
+    def max_deflection(self) -> float:
+        """Largest accepted deflection (m): half the rim-to-belt gap (small-displacement validity)."""
+        return 0.5 * (self.params.R - self.params.R_w)
+
+    def check_deflection(self, deflection: float, name: str = "deflection") -> float:
+        d = float(deflection)
+        if not math.isfinite(d) or d < 0 or d > self.max_deflection:
+            raise ParameterError(
+                f"{name} = {deflection!r} m is out of range; valid range is [0, {self.max_deflection:.4g}] m "
+                "(0 = first touch of the inflated tyre; at most half the rim-to-belt gap R - R_w)"
+            )
+        return d
+
+    # --- node geometry -------------------------------------------------------------------------
+    def node_operator(self, nodes: np.ndarray) -> np.ndarray:
+        return node_operator(self.basis, nodes)
+
+    def node_states(self, eta: np.ndarray, nodes: np.ndarray | None = None) -> np.ndarray:
+        """[u_r, u_theta, beta] (3 x n) at ``nodes`` (all if None) for modal amplitudes eta."""
+        b = self.basis
+        z = np.array([b.phi_r @ eta, b.phi_t @ eta, b.phi_beta @ eta])
+        return z if nodes is None else z[:, np.asarray(nodes)]
+
+    def mapped(self, kernel: ca.Function, n: int) -> ca.Function:
+        """``kernel.map(n)``, cached (building a map costs more than evaluating it)."""
+        key = (kernel.name(), n)
+        if key not in self._maps:
+            self._maps[key] = kernel.map(n)
+        return self._maps[key]
+
+    def free_tips(self, eta: np.ndarray, nodes: np.ndarray | None = None) -> np.ndarray:
+        """Free tread-tip positions p (2 x n, m) for modal amplitudes eta (from the tread kernel)."""
+        nodes = np.arange(self.params.n_nodes) if nodes is None else np.asarray(nodes)
+        return self.evaluate_tread(eta, nodes, np.zeros((2, len(nodes))))["tip"]
+
+    # --- sidewall --------------------------------------------------------------------------------
+    def string_forces(self, eta: np.ndarray) -> dict[str, np.ndarray]:
+        """String sidewall at every node: generalised force Q (2 x n, N), chord L (m), angle w (rad)."""
+        if self.string is None:
+            raise ParameterError("string_forces needs the string sidewall")
+        z = self.node_states(eta)
+        out = self.mapped(self.string, self.params.n_nodes)(z[:2])
+        L = np.asarray(out[2]).ravel()
+        if not np.all(np.isfinite(L)):
+            i = int(np.flatnonzero(~np.isfinite(L))[0])
+            self.check_string_domain(eta, where=f"node {i}")
+        return {"Q": np.asarray(out[1]), "L": L, "w": np.asarray(out[3]).ravel(), "F_s": np.asarray(out[4]).ravel()}
+
+    def check_string_domain(self, eta: np.ndarray, where: str = "") -> None:
+        """Raise ModelDomainError if some string chord L leaves (0, l_string)."""
+        if self.string is None:
+            return
+        z = self.node_states(eta)
+        L = np.hypot(self.params.R + z[0], z[1]) - self.params.R_w
+        bad = np.flatnonzero(~((L > 0) & (L < self.params.l_string)))
+        if bad.size:
+            i = int(bad[0])
+            raise ModelDomainError(
+                f"string sidewall left its domain {where}: at node {i} (theta = {self.theta[i]:.4f} rad) the chord "
+                f"L = {L[i]:.6g} m is outside (0, l_string = {self.params.l_string:g}) m "
+                f"({bad.size} node(s) affected)"
+            )
+
+    def wheel_force(self, eta: np.ndarray) -> np.ndarray:
+        """Force (N, [X, Y]) that the belt passes to the wheel through the sidewall foundation."""
+        p = self.params
+        z = self.node_states(eta)
+        e_r = np.array([np.sin(self.theta), -np.cos(self.theta)])
+        e_t = np.array([np.cos(self.theta), np.sin(self.theta)])
+        force_on_belt = -p.k_theta * p.ds * z[1] * e_t
+        if self.sidewall == "linear":
+            force_on_belt += -p.k_r * p.ds * z[0] * e_r
+        else:
+            Q = self.string_forces(eta)["Q"]
+            force_on_belt += Q[0] * e_r + Q[1] * e_t
+        return -force_on_belt.sum(axis=1)
+
+    # --- inflation ------------------------------------------------------------------------------
+    def _inflate(self) -> InflatedState:
+        basis, p = self.basis, self.params
+        eta = np.zeros(basis.n_modes)
+        j = basis.breathing_column
+        if self.sidewall == "linear":
+            if j is not None:
+                eta[j] = self.inflation_load[j] / basis.stiffness[j]
+            return InflatedState(eta, float(eta[j]) if j is not None else 0.0)
+        # string: k_b u - n_nodes * Q_r(u) = f_b for the uniform growth u (phi_breathing = 1)
+        Qr = lambda u: float(self.string(ca.DM([u, 0.0]))[1][0])  # noqa: E731
+        if j is not None:
+            k_b, f_b = basis.stiffness[j], self.inflation_load[j]
+            residual = lambda u: k_b * u - p.n_nodes * Qr(u) - f_b  # noqa: E731
+            lo = p.R_w - p.R + 1e-12 * p.R
+            hi = p.R_w + p.l_string - p.R - 1e-12 * p.R
+            if not residual(lo) < 0 < residual(hi):
+                raise ModelDomainError("no inflated equilibrium of the string sidewall with 0 < L < l_string")
+            for _ in range(200):  # bisection: monotone residual, robust near the straight string
+                mid = 0.5 * (lo + hi)
+                lo, hi = (mid, hi) if residual(mid) < 0 else (lo, mid)
+                if hi - lo < 1e-15:
+                    break
+            eta[j] = 0.5 * (lo + hi)
+        u0 = float(eta[j]) if j is not None else 0.0
+        out = self.string(ca.DM([u0, 0.0]))
+        return InflatedState(eta, u0, float(out[2]) / p.l_string, float(out[3]), float(out[4]))
+
+    # --- tread ----------------------------------------------------------------------------------
+    def evaluate_tread(self, eta: np.ndarray, nodes: np.ndarray, contact: np.ndarray,
+                       eta_dot: np.ndarray | None = None, contact_dot: np.ndarray | None = None) -> dict:
+        """Tread kernel at ``nodes`` for contact points ``contact`` (2 x n): F, Q, E, tip, normal, delta."""
+        nodes = np.asarray(nodes)
+        n = len(nodes)
+        z = self.node_states(eta, nodes)
+        zdot = np.zeros_like(z) if eta_dot is None else self.node_states(eta_dot, nodes)
+        cdot = np.zeros((2, n)) if contact_dot is None else contact_dot
+        out = self.mapped(self.tread, n)(self.theta[nodes][None, :], z, zdot, contact, cdot)
+        names = self.tread.name_out()
+        return {k: np.asarray(v) for k, v in zip(names, out)}
+
+
+__all__ = ["TyreModel", "InflatedState"]

@@ -1,0 +1,540 @@
+"""Static contact equilibrium as IPOPT NLPs (MODEL.md section 6).
+
+mu = 0: one NLP, minimum potential energy subject to no penetration; the contact complementarity
+0 <= gap _|_ F_y >= 0 is in its KKT conditions (the normal force is the multiplier of the gap bound).
+
+mu > 0: the quasi-static path: inflate, then deflect in increments. Each increment solves, by a
+fixed point on the normal forces (Tresca iteration with Anderson acceleration), the NLP
+
+    min  Pi(belt, c) + sum_i w_i (s+_i + s-_i)   s.t.  X_c,i - s+_i + s-_i = X_prev,i,  s+/- >= 0,  gap >= 0
+
+whose KKT conditions are Coulomb's law with the frozen bound w_i = mu * F_n,i: s+ > 0 only where
+F_t = -mu F_n, s- > 0 only where F_t = +mu F_n, stick (s = 0) where |F_t| <= mu F_n. At the fixed
+point w_i = mu * F_n,i holds to round-off, so the increments satisfy Coulomb's law exactly.
+
+Only the nodes of a candidate window around the contact carry tread variables; the window grows
+until its edges are out of contact and no node outside it penetrates the road.
+
+Belt parametrisation (the physics is the same model kernels either way):
+- linear sidewall: the ring is linear, so its modal coordinates are condensed exactly onto the window
+  (flexibility G = T K^-1 T^T of the window node states, eigen-basis with eigenvalues above 1e-13 of
+  the largest; the dropped directions cost > 1e13 times more energy per unit than the kept ones);
+- string sidewall: the strings act at every node, so the NLP keeps all modal coordinates.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, field
+
+import casadi as ca
+import numpy as np
+
+from ..errors import ModelDomainError, ParameterError, SolverError
+from ..model.tyre import TyreModel
+from ..results import StaticResult
+from .gram import TrigGram
+
+#: IPOPT settings (measured on the 10-50 mm cases): bounds are hard (no relaxation), the start point is
+#: moved only 1e-6 inside its bounds (tip variables are mm-scale; the default 1e-2 m start compresses
+#: every tread element by a centimetre and sends the string NLP out of its domain), complementarity
+#: to 1e-12 N*m; monotone barrier from 1e-4 took the fewest iterations.
+IPOPT_DEFAULTS = {
+    "sb": "yes",
+    "bound_relax_factor": 0.0,
+    "honor_original_bounds": "yes",
+    "bound_push": 1e-6,
+    "bound_frac": 1e-6,
+    "mu_strategy": "monotone",
+    "mu_init": 1e-4,
+    "compl_inf_tol": 1e-12,
+    "constr_viol_tol": 1e-12,
+    "dual_inf_tol": 1e-8,
+    # the string NLP's gradient carries round-off near 1e-10 (scaled): accept 1e-9 held for 2 iterations
+    "acceptable_tol": 1e-9,
+    "acceptable_iter": 2,
+    "acceptable_compl_inf_tol": 1e-11,
+    "acceptable_constr_viol_tol": 1e-11,
+    "acceptable_dual_inf_tol": 1e-7,
+}
+#: Warm start from the previous fixed-point iterate or increment (primal and dual values).
+IPOPT_WARM = {
+    "warm_start_init_point": "yes",
+    "warm_start_bound_push": 1e-9,
+    "warm_start_bound_frac": 1e-9,
+    "warm_start_mult_bound_push": 1e-9,
+    "mu_init": 1e-7,
+}
+#: Eigenvalues of the window flexibility kept by the condensation, relative to the largest.
+CONDENSATION_TOL = 1e-13
+#: An element is in contact when its gap to the road is below this (m).
+CONTACT_GAP = 1e-9
+#: An element in contact sticks when it moved less than this in the last increment (m).
+STICK_SLIP = 1e-10
+#: Convergence of the interpolated touch-down points (m); 1e-9 m changes a tread force by ~1e-4 N.
+TOUCH_DOWN_TOL = 1e-9
+
+
+@dataclass
+class StaticOptions:
+    """Solver settings. ``verbose``: 0 silent, 1 progress lines, 2 IPOPT output too."""
+
+    tol: float = 1e-10
+    max_iter: int = 500
+    window_margin: float = 1.4
+    friction_tol: float = 1e-10  # |w - mu F_n| relative to the largest contact force
+    max_fixed_point: int = 60
+    anderson_depth: int = 5
+    condense: bool = True  # linear sidewall: condense the ring onto the window (False: keep all modes)
+    verbose: int = 0
+    ipopt: dict = field(default_factory=dict)
+
+
+class _Window:
+    """Candidate contact nodes -h..h around theta = 0 and the belt parametrisation over them."""
+
+    def __init__(self, model: TyreModel, half: int, condense: bool = True):
+        n = model.params.n_nodes
+        self.half = half
+        self.nodes = np.arange(-half, half + 1) % n
+        self.n = len(self.nodes)
+        self.T = model.node_operator(self.nodes)  # z = T eta, stacked (u_r; u_theta; beta)
+        self.z0 = self.T @ model.inflated.eta
+        tips = model.free_tips(model.inflated.eta, self.nodes)
+        self.c_ref = tips  # contact-point variables are offsets from the inflated free tips
+        self.condensed = condense and model.string is None
+        if self.condensed:
+            k = model.stiffness
+            if np.any(k <= 0):
+                j = int(np.flatnonzero(k <= 0)[0])
+                mode, orient = model.basis.columns[j]
+                raise ParameterError(
+                    f"static equilibrium with the linear sidewall needs every kept mode to have positive "
+                    f"stiffness; mode (n={mode.n}, {mode.group}) has zero frequency (raise k_r or k_theta above 0)"
+                )
+            scale = np.concatenate([np.ones(2 * self.n), np.full(self.n, model.params.R)])
+            Ts = self.T * scale[:, None]
+            lam, V = np.linalg.eigh(Ts @ (Ts.T / k[:, None]))
+            keep = lam > CONDENSATION_TOL * lam.max()
+            self.lam, self.V = lam[keep], V[:, keep] / scale[:, None]  # z = z0 + V a
+            self.n_belt = int(keep.sum())
+        else:
+            self.n_belt = model.basis.n_modes
+
+
+class StaticSolver:
+    """Builds (once per window size) and solves the static NLPs of one :class:`TyreModel`."""
+
+    def __init__(self, model: TyreModel, options: StaticOptions | None = None):
+        self.model = model
+        self.options = options or StaticOptions()
+        self._windows: dict[int, _Window] = {}
+        self._nlps: dict[tuple[int, bool, bool], ca.Function] = {}
+        self._kernels: dict = {}
+
+    # --- building ----------------------------------------------------------------------------
+    def window(self, half: int) -> _Window:
+        if half not in self._windows:
+            self._windows[half] = _Window(self.model, half, self.options.condense)
+        return self._windows[half]
+
+    def initial_half_width(self, deflection: float) -> int:
+        """Half window (nodes) from the geometric contact angle at this deflection, with margin."""
+        p = self.model.params
+        radius = p.R + self.model.inflated.u_r0 + p.l_tread
+        angle = math.acos(max(-1.0, 1.0 - deflection / radius))
+        half = int(math.ceil(self.options.window_margin * angle / (2 * math.pi / p.n_nodes))) + 3
+        half = 4 * int(math.ceil(half / 4))  # quantised so that nearby deflections share one NLP
+        return min(half, (p.n_nodes - 1) // 2)
+
+    def nlp(self, half: int, friction: bool, warm: bool = False) -> ca.Function:
+        key = (half, friction, warm)
+        if key not in self._nlps:
+            self._nlps[key] = self._build(self.window(half), friction, warm)
+        return self._nlps[key]
+
+    def _build(self, w: _Window, friction: bool, warm: bool) -> ca.Function:
+        """The NLP of one window, with its exact Hessian assembled from per-element kernels."""
+        model, n = self.model, w.n
+        N = model.params.n_nodes
+        belt = ca.MX.sym("belt", w.n_belt)
+        dc = ca.MX.sym("dc", 2 * n)  # contact-point offsets from the inflated free tips [dX; dY]
+        c = ca.DM(w.c_ref) + ca.reshape(dc, n, 2).T
+        theta_w = ca.DM(model.theta[w.nodes]).T
+        if w.condensed:
+            z = ca.reshape(ca.DM(w.z0) + ca.mtimes(ca.DM(w.V), belt), n, 3).T
+            energy = 0.5 * ca.sumsqr(belt / ca.DM(np.sqrt(w.lam)))
+        else:
+            z = ca.reshape(ca.mtimes(ca.DM(w.T), belt), n, 3).T
+            energy = (0.5 * ca.sumsqr(belt * ca.DM(np.sqrt(model.stiffness)))
+                      - ca.dot(ca.DM(model.inflation_load), belt))
+            if model.string is not None:
+                energy += ca.sum2(model.mapped(model.string, N)(self._all_nodes_u(belt))[0])
+        energy += ca.sum2(model.mapped(model.tread, n)(theta_w, z, ca.DM.zeros(3, n), c, ca.DM.zeros(2, n))[2])
+        x, g, p = [belt, dc], [], []
+        if not model.road.is_flat:
+            g.append(c[1, :].T - model.road.height(c[0, :].T, 0.0))
+        if friction:
+            slip = ca.MX.sym("slip", 2 * n)  # [s+; s-]
+            weight = ca.MX.sym("weight", n)
+            energy += ca.dot(weight, slip[:n] + slip[n:])
+            g.append(dc[:n] - slip[:n] + slip[n:])
+            x.append(slip)
+            p.append(weight)
+        x, g, p = ca.vertcat(*x), ca.vertcat(*g), ca.vertcat(*p)
+        lam_f, lam_g = ca.MX.sym("lam_f"), ca.MX.sym("lam_g", g.numel())
+        hess = self._hessian(w, belt, z, c, lam_f, lam_g, x.numel())
+        hess_lag = ca.Function("nlp_hess_l", [x, p, lam_f, lam_g], [hess], ["x", "p", "lam_f", "lam_g"],
+                               ["hess_gamma_x_x"])
+        opts = {
+            "print_time": False,
+            "show_eval_warnings": False,
+            "hess_lag": hess_lag,
+            "ipopt": {**IPOPT_DEFAULTS, **(IPOPT_WARM if warm else {}),
+                      "print_level": 5 if self.options.verbose >= 2 else 0,
+                      "tol": self.options.tol, "max_iter": self.options.max_iter, **self.options.ipopt},
+        }
+        return ca.nlpsol(f"static_{model.sidewall}_{w.half}_{int(friction)}{'_warm' * warm}", "ipopt",
+                         {"x": x, "f": energy, "g": g, "p": p}, opts)
+
+    def _hessian(self, w, belt, z, c, lam_f, lam_g, n_x) -> ca.MX:
+        """Upper triangle of the Lagrangian Hessian: belt block + tread element blocks + road curvature.
+
+        Element Hessians (5 x 5 in [u_r, u_theta, beta, X, Y]) come from the tread kernel by AD; the
+        belt block is Lambda^-1 + V^T H_zz V (linear, dense BLAS product) or K + Gram(string + tread)
+        (string, via :class:`TrigGram`)."""
+        model, n = self.model, w.n
+        N = model.params.n_nodes
+        He = lam_f * self._element_hessians(n)(ca.DM(model.theta[w.nodes]).T, z, c)  # 5 x 5n
+        h = {(a, b): He[a, b::5] for a in range(5) for b in range(5)}  # 1 x n rows
+        if w.condensed:
+            V = [ca.DM(w.V[f * n:(f + 1) * n]) for f in range(3)]
+            rows = [sum(ca.mtimes(ca.diag(h[(f, g)]), V[g]) for g in range(3)) for f in range(3)]
+            H_bb = ca.triu(ca.diag(lam_f / ca.DM(w.lam)) + ca.mtimes(ca.DM(w.V).T, ca.vertcat(*rows), "classic"))
+            T = V
+        else:
+            gram = self._gram()
+            weights = [(ca.vertcat(*[h[pq] for pq in gram.pairs]), w.nodes)]
+            if model.string is not None:
+                Hs = lam_f * self._string_hessians(N)(self._all_nodes_u(belt))  # 2 x 2N, in [u_r, u_theta]
+                zero = ca.MX(1, N)
+                weights.append((ca.vertcat(*[Hs[a, b::2] if b < 2 else zero for a, b in gram.pairs]), np.arange(N)))
+            H_bb = ca.diag(lam_f * ca.DM(model.stiffness)) + gram.expr(weights)
+            T = [ca.DM(w.T[f * n:(f + 1) * n]) for f in range(3)]
+        H_bX = sum(ca.mtimes(T[f].T, ca.diag(h[(f, 3)])) for f in range(3))
+        H_bY = sum(ca.mtimes(T[f].T, ca.diag(h[(f, 4)])) for f in range(3))
+        H_XX = ca.diag(h[(3, 3)])
+        if not model.road.is_flat:
+            H_XX -= ca.diag(lam_g[:n] * model.road.curvature(c[0, :].T))
+        top = ca.horzcat(H_bb, H_bX, H_bY)
+        mid = ca.horzcat(ca.MX(n, w.n_belt), H_XX, ca.diag(h[(3, 4)]))
+        bot = ca.horzcat(ca.MX(n, w.n_belt + n), ca.diag(h[(4, 4)]))
+        H = ca.vertcat(top, mid, bot)
+        extra = n_x - H.size1()
+        if extra:
+            H = ca.diagcat(H, ca.MX(extra, extra))
+        return H
+
+    def _all_nodes_u(self, eta: ca.MX) -> ca.MX:
+        """[u_r; u_theta] (2 x N) at every node for modal amplitudes eta."""
+        b = self.model.basis
+        return ca.vertcat(ca.mtimes(ca.DM(b.phi_r), eta).T, ca.mtimes(ca.DM(b.phi_t), eta).T)
+
+    def _element_hessians(self, n: int) -> ca.Function:
+        """Map over n elements of the 5 x 5 Hessian of the tread energy in [u_r, u_theta, beta, X, Y]."""
+        key = ("tread_hessian", n)
+        if key not in self._kernels:
+            theta, z, c = ca.SX.sym("theta"), ca.SX.sym("z", 3), ca.SX.sym("c", 2)
+            E = self.model.tread(theta, z, ca.SX.zeros(3), c, ca.SX.zeros(2))[2]
+            H = ca.hessian(E, ca.vertcat(z, c))[0]
+            self._kernels[key] = ca.Function("tread_hessian", [theta, z, c], [ca.densify(H)]).map(n)
+        return self._kernels[key]
+
+    def _string_hessians(self, n: int) -> ca.Function:
+        """Map over n nodes of the 2 x 2 Hessian of the string potential in [u_r, u_theta]."""
+        key = ("string_hessian", n)
+        if key not in self._kernels:
+            u = ca.SX.sym("u", 2)
+            H = ca.hessian(self.model.string(u)[0], u)[0]
+            self._kernels[key] = ca.Function("string_hessian", [u], [ca.densify(H)]).map(n)
+        return self._kernels[key]
+
+    def _gram(self) -> TrigGram:
+        if "gram" not in self._kernels:
+            self._kernels["gram"] = TrigGram(self.model.basis, [(0, 0), (0, 1), (1, 1), (0, 2), (1, 2), (2, 2)])
+        return self._kernels["gram"]
+
+    # --- solving -------------------------------------------------------------------------------
+    def solve(self, deflection: float, mu: float | None = None, increments: int | None = None) -> StaticResult:
+        model = self.model
+        d = model.check_deflection(deflection)
+        mu = model.params.mu if mu is None else float(mu)
+        if not math.isfinite(mu) or mu < 0 or mu > 5:
+            raise ParameterError(f"mu = {mu!r} is out of range; valid range is [0, 5]")
+        if increments is None:
+            increments = 1 if mu == 0 else default_increments(d)
+        if int(increments) != increments or increments < 1 or increments > 1000:
+            raise ParameterError(f"increments = {increments!r} is out of range; valid range is integers [1, 1000]")
+        increments = int(increments)
+        start = time.perf_counter()
+        half = self.initial_half_width(d)
+        while True:
+            stats = _Stats()
+            state = self._path(half, d, mu, increments, stats)
+            grow = self._window_too_small(state)
+            if not grow:
+                break
+            if half >= (model.params.n_nodes - 1) // 2:
+                raise SolverError("contact reaches round the whole belt; deflection too large for the model",
+                                  case=f"d = {d} m")
+            half = min(int(math.ceil(1.5 * half / 4)) * 4, (model.params.n_nodes - 1) // 2)
+            if self.options.verbose:
+                print(f"  window too small ({grow}); growing to +-{half} nodes")
+        stats.time_s = time.perf_counter() - start
+        stats.increments = increments if mu > 0 else 1
+        return StaticResult.from_state(model, state, d, mu, stats)
+
+    def _window_too_small(self, state: "_State") -> str:
+        w = state.window
+        edge = np.r_[0:2, w.n - 2:w.n]
+        if np.any(state.in_contact[edge]):
+            return "an edge element of the window is in contact"
+        outside = np.setdiff1d(np.arange(self.model.params.n_nodes), w.nodes)
+        tips = self.model.free_tips(state.eta, outside)
+        level = self.model.road_level(state.deflection)
+        if np.any(tips[1] < np.asarray(self.model.road.height(ca.DM(tips[0]), level)).ravel() - CONTACT_GAP):
+            return "a tread tip outside the window penetrates the road"
+        return ""
+
+    def _path(self, half: int, d: float, mu: float, increments: int, stats: "_Stats") -> "_State":
+        model = self.model
+        w = self.window(half)
+        if mu == 0:
+            return self._solve_nlp(w, _State.geometric_guess(model, w, d), d, None, stats)
+        state = _State.inflated(model, w)
+        for k in range(1, increments + 1):
+            d_k = d * k / increments
+            guess = _State.geometric_guess(model, w, d_k, state.contact[0]) if k == 1 else state
+            state = self._increment(w, state, guess, d_k, mu, stats, f"d = {d_k:.6g} m, increment {k}/{increments}")
+        return state
+
+    def _increment(self, w, previous, guess, d_k, mu, stats, case) -> "_State":
+        """One load increment: Tresca fixed point on the friction bounds w_i = mu F_n,i (Anderson-
+        accelerated) and on the stick reference X_ref of the elements that touch down in it.
+
+        X_ref is the contact point at the end of the previous increment; an element that touches down
+        during the increment sticks from the point where its free tip met the road, interpolated
+        linearly in its gap between the previous state (gap > 0) and the current one (gap < 0). This
+        makes the path error second order in the increment (see the convergence test)."""
+        opts = self.options
+        level = self.model.road_level(d_k)
+        x_prev = previous.contact[0]
+        # the NLP's slip variables are horizontal: a bound per unit X-slip is mu F_n sqrt(1 + h'^2)
+        bound = mu * previous.normal_force * previous.arc_factor
+        x_ref = x_prev.copy()
+        history: list = []
+        state = guess
+        for it in range(1, opts.max_fixed_point + 1):
+            trial = self._solve_nlp(w, state, d_k, (bound, x_ref), stats, case)
+            target = mu * trial.normal_force * trial.arc_factor
+            new = trial.in_contact & ~previous.in_contact
+            tip_gap = trial.tip[1] - np.asarray(self.model.road.height(ca.DM(trial.tip[0]), level)).ravel()
+            frac = np.clip(previous.gap / np.maximum(previous.gap - tip_gap, 1e-300), 0.0, 1.0)
+            x_target = np.where(new, x_prev + frac * (trial.tip[0] - x_prev), x_prev)
+            # Only the bounds of slipping elements shape the solution; a sticking element is right as
+            # soon as its true cone holds, |F_t| <= mu F_n.
+            scale = max(float(np.max(target)), 1e-12)
+            tol = opts.friction_tol * scale + 1e-12
+            slipping = np.abs(trial.contact[0] - x_ref) > STICK_SLIP
+            tangential = np.abs(trial.tangential_force)
+            error = np.where(slipping, np.abs(target - bound),
+                             np.maximum(tangential - mu * trial.normal_force, 0.0) * trial.arc_factor)
+            change = float(np.max(error * (trial.in_contact | (bound > 0))))
+            moved = float(np.max(np.abs(x_target - x_ref)))
+            if opts.verbose:
+                print(f"  {case}: fixed point {it}: friction error {change:.3e} N, "
+                      f"touch-down shift {moved:.2e} m, {int(trial.in_contact.sum())} in contact, "
+                      f"{int((slipping & trial.in_contact).sum())} slipping")
+            if change <= tol and moved <= TOUCH_DOWN_TOL:
+                stats.fixed_point_iterations += it
+                trial.slip = trial.contact[0] - x_ref
+                trial.bound = bound
+                return trial
+            active = (target > 0) | (bound > 0)
+            if history and not np.array_equal(history[-1][2], active):
+                history.clear()
+            history.append((bound.copy(), target.copy(), active))
+            bound = _anderson(history[-opts.anderson_depth:])
+            x_ref = x_target
+            state = trial
+        raise SolverError(
+            f"friction fixed point did not converge in {opts.max_fixed_point} iterations at {case} "
+            f"(last change {change:.3e} N); try more increments",
+            status="FixedPointNotConverged", iterations=opts.max_fixed_point, case=case,
+        )
+
+    def _solve_nlp(self, w, state, d, friction, stats, case=None) -> "_State":
+        model = self.model
+        case = case or f"d = {d:.6g} m"
+        warm = friction is not None and state.lam_x is not None
+        solver = self.nlp(w.half, friction is not None, warm)
+        n = w.n
+        level = model.road_level(d)
+        lbx = np.full(w.n_belt + 2 * n, -np.inf)
+        ubx = np.full(w.n_belt + 2 * n, np.inf)
+        lbg, ubg = [], []
+        if model.road.is_flat:
+            lbx[w.n_belt + n:] = level - w.c_ref[1]
+        else:
+            lbg.append(np.full(n, level))
+            ubg.append(np.full(n, np.inf))
+        x0 = np.concatenate([state.belt, state.contact[0] - w.c_ref[0], np.maximum(state.contact[1], level) - w.c_ref[1]])
+        args = {}
+        if friction is not None:
+            bound, x_prev = friction
+            sticky = bound > 0
+            slip_lb, slip_ub = np.zeros(2 * n), np.where(np.r_[sticky, sticky], np.inf, 0.0)
+            lbx, ubx = np.r_[lbx, slip_lb], np.r_[ubx, slip_ub]
+            target = x_prev - w.c_ref[0]
+            lbg.append(np.where(sticky, target, -np.inf))
+            ubg.append(np.where(sticky, target, np.inf))
+            ds = state.contact[0] - x_prev
+            x0 = np.r_[x0, np.where(sticky, np.maximum(ds, 0), 0), np.where(sticky, np.maximum(-ds, 0), 0)]
+            args["p"] = bound
+        lbg = np.concatenate(lbg) if lbg else np.zeros(0)
+        ubg = np.concatenate(ubg) if ubg else np.zeros(0)
+        x0 = np.clip(x0, lbx, ubx)
+        if warm:
+            args.update(lam_x0=state.lam_x, lam_g0=state.lam_g)
+        sol = solver(x0=x0, lbx=lbx, ubx=ubx, lbg=lbg, ubg=ubg, **args)
+        st = solver.stats()
+        stats.add(st)
+        if not st["success"]:
+            if model.sidewall == "string":
+                trial_eta = _State.from_solution(model, w, np.asarray(sol["x"]).ravel(), d).eta
+                model.check_string_domain(trial_eta, where=f"at {case}")
+            raise SolverError(
+                f"IPOPT did not converge at {case}: status {st['return_status']} after {st['iter_count']} iterations",
+                status=st["return_status"], iterations=st["iter_count"], case=case,
+            )
+        out = _State.from_solution(model, w, np.asarray(sol["x"]).ravel(), d)
+        out.lam_x, out.lam_g = np.asarray(sol["lam_x"]).ravel(), np.asarray(sol["lam_g"]).ravel()
+        if model.sidewall == "string":
+            model.check_string_domain(out.eta, where=f"at {case}")
+        return out
+
+
+def default_increments(deflection: float) -> int:
+    """Load increments of the frictional path: one per 2.5 mm of deflection, at least 4 (see tests)."""
+    return max(4, int(math.ceil(deflection / 2.5e-3)))
+
+
+def _anderson(history) -> np.ndarray:
+    """Anderson mixing of a fixed point x = G(x) from (x_k, G(x_k)) pairs; returns the next x >= 0."""
+    xs = np.array([h[0] for h in history])
+    gs = np.array([h[1] for h in history])
+    if len(history) == 1:
+        return np.maximum(gs[-1], 0.0)
+    res = gs - xs
+    dr = np.diff(res, axis=0)
+    gamma, *_ = np.linalg.lstsq(dr.T, res[-1], rcond=None)
+    nxt = gs[-1] - np.diff(gs, axis=0).T @ gamma
+    return np.maximum(nxt, 0.0)
+
+
+@dataclass
+class _Stats:
+    status: str = "not run"
+    iterations: int = 0
+    nlp_solves: int = 0
+    fixed_point_iterations: int = 0
+    time_s: float = 0.0
+    increments: int = 1
+
+    def add(self, st: dict) -> None:
+        self.status = st["return_status"]
+        self.iterations += int(st["iter_count"])
+        self.nlp_solves += 1
+
+
+class _State:
+    """One solved (or initial) configuration on a window: belt coordinates, contact points, forces."""
+
+    def __init__(self, model, window, belt, contact, deflection):
+        self.model, self.window, self.belt, self.deflection = model, window, belt, deflection
+        level = model.road_level(deflection)
+        gap = contact[1] - np.asarray(model.road.height(ca.DM(contact[0]), level)).ravel()
+        self.in_contact = gap < CONTACT_GAP
+        if not self.in_contact.all():
+            # out of contact an element carries no force (MODEL.md 4): its contact point is its free tip
+            # (the interior-point solution leaves it ~1e-9 m away, with a ~1e-5 N barrier force)
+            contact = contact.copy()
+            free = ~self.in_contact
+            contact[:, free] = self._free_tips(belt)[:, free]
+        self.contact = contact
+        self.eta = self._modal(belt)
+        out = model.evaluate_tread(self.eta, window.nodes, contact)
+        self.force, self.Q, self.tip = out["F"], out["Q"], out["tip"]
+        self.road_y = np.asarray(model.road.height(ca.DM(contact[0]), level)).ravel()
+        self.gap = contact[1] - self.road_y
+        slope = np.asarray(model.road.slope(ca.DM(contact[0]))).ravel()
+        norm = self.arc_factor = np.sqrt(1.0 + slope**2)
+        # components along the road normal (-h', 1) and tangent (1, h'); flat road: F_y and F_x
+        self.normal_force = np.where(self.in_contact, (self.force[1] - slope * self.force[0]) / norm, 0.0)
+        self.tangential_force = np.where(self.in_contact, (self.force[0] + slope * self.force[1]) / norm, 0.0)
+        self.slip = np.zeros(window.n)
+        self.bound = np.zeros(window.n)
+        self.lam_x = self.lam_g = None  # multipliers of the NLP solution that produced this state
+
+    def _window_states(self, belt) -> np.ndarray:
+        """Node states z (3 x n) of the window as the NLP sees them."""
+        w = self.window
+        return (w.z0 + w.V @ belt).reshape(3, -1) if w.condensed else (w.T @ belt).reshape(3, -1)
+
+    def _tread(self, belt, contact):
+        w, model = self.window, self.model
+        return model.mapped(model.tread, w.n)(model.theta[w.nodes][None, :], self._window_states(belt),
+                                              np.zeros((3, w.n)), contact, np.zeros((2, w.n)))
+
+    def _free_tips(self, belt) -> np.ndarray:
+        return np.asarray(self._tread(belt, np.zeros((2, self.window.n)))[3])
+
+    def _modal(self, belt):
+        model, w = self.model, self.window
+        if not w.condensed:
+            return belt
+        # exact reconstruction from the condensed solution: K eta = f_inflation + T^T Q(z, c)
+        Q = np.asarray(self._tread(belt, self.contact)[1])
+        return model.inflated.eta + w.T.T @ Q.ravel() / model.stiffness
+
+    @classmethod
+    def geometric_guess(cls, model, window, deflection, x_contact=None):
+        """Start point: belt pushed radially so that the inflated tips which would penetrate the
+        road sit on it (the geometric intersection), projected onto the kept modes."""
+        level = model.road_level(deflection)
+        tips = model.free_tips(model.inflated.eta)
+        road = np.asarray(model.road.height(ca.DM(tips[0]), level)).ravel()
+        push = np.maximum(road - tips[1], 0.0) / np.maximum(np.cos(model.theta), 0.2)
+        eta = model.inflated.eta + model.basis.project(-push, 0.0 * push)
+        if not window.condensed:
+            belt = eta
+        else:
+            scale = np.concatenate([np.ones(2 * window.n), np.full(window.n, model.params.R)])
+            dz = window.T @ eta - window.z0
+            belt = np.linalg.lstsq(window.V * scale[:, None], dz * scale, rcond=None)[0]
+        tips_w = model.free_tips(eta, window.nodes)
+        x = tips_w[0] if x_contact is None else x_contact
+        y = np.maximum(tips_w[1], np.asarray(model.road.height(ca.DM(x), level)).ravel())
+        return cls(model, window, belt, np.array([x, y]), deflection)
+
+    @classmethod
+    def inflated(cls, model, window):
+        belt = np.zeros(window.n_belt) if window.condensed else model.inflated.eta.copy()
+        return cls(model, window, belt, window.c_ref.copy(), 0.0)
+
+    @classmethod
+    def from_solution(cls, model, window, x, deflection):
+        nb, n = window.n_belt, window.n
+        contact = window.c_ref + x[nb:nb + 2 * n].reshape(2, n)
+        return cls(model, window, x[:nb], contact, deflection)
