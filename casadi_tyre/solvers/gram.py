@@ -85,7 +85,7 @@ class TrigGram:
 
     def expr(self, contributions) -> ca.MX:
         """Upper-triangular Gram matrix; ``contributions`` = [(weights (pairs x nodes), nodes), ...]."""
-        coeffs = sum(ca.mtimes(self.dft(nodes), weights.T) for weights, nodes in contributions)
+        coeffs = sum(ca.mtimes(self.dft(nodes), weights.T, "classic") for weights, nodes in contributions)
         return ca.MX(self.sparsity, ca.mtimes(self.assembly, ca.vec(coeffs)))
 
     def numeric(self, weights: np.ndarray, nodes: np.ndarray) -> np.ndarray:

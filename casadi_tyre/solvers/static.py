@@ -34,6 +34,7 @@ import numpy as np
 from ..errors import ModelDomainError, ParameterError, SolverError
 from ..model.tyre import TyreModel
 from ..results import StaticResult
+from .blas import limit_casadi_blas_threads
 from .gram import TrigGram
 
 #: IPOPT settings (measured on the 10-50 mm cases): bounds are hard (no relaxation), the start point is
@@ -72,8 +73,9 @@ CONDENSATION_TOL = 1e-13
 CONTACT_GAP = 1e-9
 #: An element in contact sticks when it moved less than this in the last increment (m).
 STICK_SLIP = 1e-10
-#: Convergence of the interpolated touch-down points (m); 1e-9 m changes a tread force by ~1e-4 N.
-TOUCH_DOWN_TOL = 1e-9
+#: Convergence of the interpolated touch-down points (m): 1e-8 m moves a tread force by ~1e-3 N, far
+#: below the O(increment^2) error of the interpolation itself; the vertical load changes by 5e-9.
+TOUCH_DOWN_TOL = 1e-8
 
 
 @dataclass
@@ -82,7 +84,7 @@ class StaticOptions:
 
     tol: float = 1e-10
     max_iter: int = 500
-    window_margin: float = 1.4
+    window_margin: float = 1.0  # window half-angle / geometric contact half-angle (+4 nodes)
     friction_tol: float = 1e-10  # |w - mu F_n| relative to the largest contact force
     max_fixed_point: int = 60
     anderson_depth: int = 5
@@ -127,6 +129,7 @@ class StaticSolver:
     """Builds (once per window size) and solves the static NLPs of one :class:`TyreModel`."""
 
     def __init__(self, model: TyreModel, options: StaticOptions | None = None):
+        limit_casadi_blas_threads()
         self.model = model
         self.options = options or StaticOptions()
         self._windows: dict[int, _Window] = {}
@@ -144,7 +147,7 @@ class StaticSolver:
         p = self.model.params
         radius = p.R + self.model.inflated.u_r0 + p.l_tread
         angle = math.acos(max(-1.0, 1.0 - deflection / radius))
-        half = int(math.ceil(self.options.window_margin * angle / (2 * math.pi / p.n_nodes))) + 3
+        half = int(math.ceil(self.options.window_margin * angle / (2 * math.pi / p.n_nodes))) + 4
         half = 4 * int(math.ceil(half / 4))  # quantised so that nearby deflections share one NLP
         return min(half, (p.n_nodes - 1) // 2)
 
@@ -312,11 +315,16 @@ class StaticSolver:
         w = self.window(half)
         if mu == 0:
             return self._solve_nlp(w, _State.geometric_guess(model, w, d), d, None, stats)
-        state = _State.inflated(model, w)
+        state = before = _State.inflated(model, w)
         for k in range(1, increments + 1):
             d_k = d * k / increments
-            guess = _State.geometric_guess(model, w, d_k, state.contact[0]) if k == 1 else state
-            state = self._increment(w, state, guess, d_k, mu, stats, f"d = {d_k:.6g} m, increment {k}/{increments}")
+            if k == 1:
+                guess = _State.geometric_guess(model, w, d_k, state.contact[0])
+            else:  # secant predictor from the last two increments, warm-started with the last multipliers
+                guess = _State(model, w, 2 * state.belt - before.belt, 2 * state.contact - before.contact, d_k)
+                guess.lam_x, guess.lam_g = state.lam_x, state.lam_g
+            before, state = state, self._increment(w, state, guess, d_k, mu, stats,
+                                                   f"d = {d_k:.6g} m, increment {k}/{increments}")
         return state
 
     def _increment(self, w, previous, guess, d_k, mu, stats, case) -> "_State":
@@ -330,18 +338,20 @@ class StaticSolver:
         opts = self.options
         level = self.model.road_level(d_k)
         x_prev = previous.contact[0]
-        # the NLP's slip variables are horizontal: a bound per unit X-slip is mu F_n sqrt(1 + h'^2)
-        bound = mu * previous.normal_force * previous.arc_factor
-        x_ref = x_prev.copy()
+
+        def targets(st: "_State") -> tuple[np.ndarray, np.ndarray]:
+            """Friction bounds and stick references that the state ``st`` implies."""
+            new = st.in_contact & ~previous.in_contact
+            tip_gap = st.tip[1] - np.asarray(self.model.road.height(ca.DM(st.tip[0]), level)).ravel()
+            frac = np.clip(previous.gap / np.maximum(previous.gap - tip_gap, 1e-300), 0.0, 1.0)
+            return mu * st.normal_force * st.arc_factor, np.where(new, x_prev + frac * (st.tip[0] - x_prev), x_prev)
+
+        bound, x_ref = targets(guess)
         history: list = []
         state = guess
         for it in range(1, opts.max_fixed_point + 1):
             trial = self._solve_nlp(w, state, d_k, (bound, x_ref), stats, case)
-            target = mu * trial.normal_force * trial.arc_factor
-            new = trial.in_contact & ~previous.in_contact
-            tip_gap = trial.tip[1] - np.asarray(self.model.road.height(ca.DM(trial.tip[0]), level)).ravel()
-            frac = np.clip(previous.gap / np.maximum(previous.gap - tip_gap, 1e-300), 0.0, 1.0)
-            x_target = np.where(new, x_prev + frac * (trial.tip[0] - x_prev), x_prev)
+            target, x_target = targets(trial)
             # Only the bounds of slipping elements shape the solution; a sticking element is right as
             # soon as its true cone holds, |F_t| <= mu F_n.
             scale = max(float(np.max(target)), 1e-12)

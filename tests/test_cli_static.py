@@ -1,0 +1,55 @@
+"""`casadi-tyre static`: human summary, JSON schema, CSV, plot and clear errors (exit status 2)."""
+
+import csv
+import json
+
+import pytest
+
+from casadi_tyre.cli import main
+
+
+def run(capsys, *argv):
+    code = main(list(argv))
+    out, err = capsys.readouterr()
+    return code, out, err
+
+
+def test_static_summary(capsys):
+    code, out, err = run(capsys, "static", "--deflection", "0.02", "--f-cut", "1000", "--mu", "0")
+    assert code == 0 and err == ""
+    for text in ("vertical load F_z", "contact length", "peak vertical pressure", "IPOPT Solve_Succeeded"):
+        assert text in out
+
+
+def test_static_json_csv_plot(tmp_path, capsys):
+    csv_path, png = tmp_path / "p.csv", tmp_path / "p.png"
+    code, out, _ = run(capsys, "static", "--deflection", "0.03", "--f-cut", "1000", "--sidewall", "string",
+                       "--json", "--csv", str(csv_path), "--plot", str(png))
+    assert code == 0
+    data = json.loads(out)
+    for key in ("vertical_load_N", "contact_length_m", "contact", "belt", "participation", "solver"):
+        assert key in data
+    contact = data["contact"]
+    assert set(contact) >= {"x_m", "pressure_vertical_Pa", "pressure_horizontal_Pa"}
+    assert contact["x_m"] == sorted(contact["x_m"]) and min(contact["pressure_vertical_Pa"]) >= 0
+    assert len(data["belt"]["theta_rad"]) == len(data["belt"]["u_r_m"]) == 400
+    assert {"n", "group", "amplitude_m"} == set(data["participation"][0])
+    assert data["solver"]["status"] == "Solve_Succeeded" and data["solver"]["iterations"] > 0
+    assert data["solver"]["increments"] == 12  # mu = 1 from the parameter set: one increment per 2.5 mm
+    assert sum(contact["pressure_vertical_Pa"]) * 0.152 * 2 * 3.141592653589793 * 0.3 / 400 == pytest.approx(
+        data["vertical_load_N"], rel=1e-6)
+    rows = list(csv.DictReader(csv_path.open()))
+    assert len(rows) == len(contact["x_m"]) and float(rows[0]["x_m"]) == pytest.approx(contact["x_m"][0])
+    assert png.read_bytes()[:4] == b"\x89PNG"
+
+
+@pytest.mark.parametrize("argv, fragment", [
+    (["--deflection", "-0.01"], "deflection = -0.01 m is out of range; valid range is [0, 0.055] m"),
+    (["--deflection", "0.02", "--mu", "-2"], "mu = -2.0 is out of range"),
+    (["--deflection", "0.02", "--f-cut", "10"], "f_cut = 10 Hz keeps no mode"),
+    (["--deflection", "0.02", "--set", "k_r=-5"], "'k_r' = -5 is out of range"),
+    (["--deflection", "0.02", "--increments", "0"], "increments = 0 is out of range"),
+])
+def test_static_errors(capsys, argv, fragment):
+    code, out, err = run(capsys, "static", *argv)
+    assert code == 2 and out == "" and fragment in err and "Traceback" not in err
