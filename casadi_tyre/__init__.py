@@ -3,7 +3,8 @@
 from .errors import CasadiTyreError, ModelDomainError, ParameterError, SolverError
 from .parameters import SCHEMA, Parameters, available_sets, load_parameters
 from .model import Road, TyreModel
-from .results import StaticResult
+from .model.scenario import Scenario
+from .results import StaticResult, TransientResult
 from .ring import ModalBasis, Mode, ring_modes, select_modes
 from .simulation import Tyre, solve_static
 
@@ -11,6 +12,6 @@ __all__ = [
     "CasadiTyreError", "ModelDomainError", "ParameterError", "SolverError",
     "SCHEMA", "Parameters", "available_sets", "load_parameters",
     "ModalBasis", "Mode", "ring_modes", "select_modes",
-    "Road", "TyreModel", "Tyre", "solve_static", "StaticResult",
+    "Road", "TyreModel", "Tyre", "solve_static", "StaticResult", "Scenario", "TransientResult",
 ]
 __version__ = "0.1.0"

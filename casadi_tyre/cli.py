@@ -89,6 +89,39 @@ def cmd_static(args: argparse.Namespace) -> None:
     _emit(args, result.to_dict(), "\n".join(lines))
 
 
+def cmd_transient(args: argparse.Namespace) -> None:
+    from .simulation import Tyre
+
+    tyre = Tyre(_parameters(args), args.sidewall, _modes(args))
+    result = tyre.run_transient(args.deflection, args.ramp_time, args.hold_time, mu=args.mu,
+                                compile=not args.no_compile, method=args.solver,
+                                progress=None if not args.json else False)
+    s, f = result.solver, result.final
+    ev = result.events
+    lines = [
+        f"Transient: {args.sidewall} sidewall, d = {1e3 * args.deflection:.2f} mm, ramp {args.ramp_time:g} s, "
+        f"hold {args.hold_time:g} s, mu = {result.mu:g}, modes: {f.modes} ({tyre.model.basis.n_modes} basis modes)",
+        f"  final vertical load       {f.vertical_load_N:10.1f} N",
+        f"  contact length            {1e3 * f.contact_length_m:10.2f} mm ({int(f.contact.in_contact.sum())} elements)",
+        f"  peak vertical pressure    {1e-3 * f.peak_pressure_vertical_Pa:10.1f} kPa",
+        f"  settled ({result.settling['criterion']}): {result.settling['value']:.2e}"
+        f" -> {'yes' if result.settling['settled'] else 'NO'}",
+        f"  events: {', '.join(f'{k} {v}' for k, v in ev.items())}",
+        f"  integrator: {s.extra['method']} ({s.extra['plugin']}), "
+        f"{s.extra['steps'] if s.extra['steps'] is not None else 'n/a (compiled)'} steps, {s.time_s:.2f} s wall, "
+        f"compiled {s.extra['compiled']} (compile {s.extra['compile_time_s']:.1f} s"
+        f"{', cached' if s.extra.get('compile_cached') else ''})",
+    ]
+    if args.csv:
+        lines.append(f"history written to {result.to_csv(args.csv)}")
+    if args.plot:
+        from .plotting import plot_transient
+
+        lines.append(f"plot written to {plot_transient(result, args.plot)}")
+    data = result.to_dict()
+    _emit(args, data, "\n".join(lines))
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="casadi-tyre",
@@ -113,6 +146,21 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--plot", metavar="FILE", help="plot pressures and the deformed belt (PNG)")
     p.add_argument("--verbose", type=int, default=0, choices=(0, 1, 2), help="0 silent, 1 progress, 2 IPOPT output")
     p.set_defaults(func=cmd_static)
+
+    p = sub.add_parser("transient", help="transient load case with event-driven contact switching",
+                       description="Inflate, ramp the road to the deflection, hold; integrate with contact events.")
+    _common(p)
+    p.add_argument("--deflection", type=float, required=True, metavar="D", help="target road deflection in m")
+    p.add_argument("--ramp-time", type=float, default=0.05, metavar="T", help="ramp duration in s (default 0.05)")
+    p.add_argument("--hold-time", type=float, default=0.15, metavar="T", help="hold duration in s (default 0.15)")
+    p.add_argument("--mu", type=float, default=None, help="friction coefficient (default: parameter set's mu)")
+    _add_modes(p)
+    p.add_argument("--solver", choices=("auto", "integrator", "stepper"), default="auto",
+                   help="CasADi integrator with events, or the exponential stepper (auto: by stiffness)")
+    p.add_argument("--no-compile", action="store_true", help="run on CasADi's virtual machine (no C compiler)")
+    p.add_argument("--csv", metavar="FILE", help="write the load and participation history as CSV")
+    p.add_argument("--plot", metavar="FILE", help="plot load, participation history and final pressures (PNG)")
+    p.set_defaults(func=cmd_transient)
     return parser
 
 

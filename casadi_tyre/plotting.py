@@ -101,3 +101,40 @@ def plot_static(result, path: str | Path) -> Path:
     fig.savefig(path, dpi=130)
     plt.close(fig)
     return path
+
+
+def plot_transient(result, path: str | Path) -> Path:
+    """Vertical load and road deflection history, n = 3 and 5 radial participation, final pressures."""
+    fig, axes = plt.subplots(3, 1, figsize=(7.0, 8.5))
+    t_ms = 1e3 * result.t_s
+    ax = axes[0]
+    ax.plot(t_ms, 1e-3 * result.vertical_load_N, color="C0", label="vertical load")
+    ax.set_ylabel("F_z (kN)")
+    ax2 = ax.twinx()
+    ax2.plot(t_ms, 1e3 * result.deflection_m, color="0.5", ls="--", label="road deflection")
+    ax2.set_ylabel("deflection (mm)")
+    ax.set_title(f"transient: d = {1e3 * result.scenario.deflection:.0f} mm, ramp {1e3 * result.scenario.ramp_time:.0f} ms, "
+                 f"mu = {result.mu:g}, {result.final.sidewall} sidewall, {result.final.modes}", fontsize=10)
+    ax = axes[1]
+    for n in (1, 3, 5):
+        if (n, "radial") in result.participation_labels:
+            ax.plot(t_ms, 1e3 * result.participation(n, "radial"), label=f"radial n = {n}")
+    ax.set_ylabel("participation (mm)")
+    ax.legend(fontsize=8)
+    for a in axes[:2]:
+        a.set_xlabel("t (ms)")
+        a.grid(alpha=0.3)
+    c = result.final.contact
+    m = c.in_contact
+    ax = axes[2]
+    ax.plot(1e3 * c.x_m[m], 1e-3 * c.pressure_vertical_Pa[m], "o-", ms=3, label="vertical")
+    ax.plot(1e3 * c.x_m[m], 1e-3 * c.pressure_horizontal_Pa[m], "o-", ms=3, label="horizontal (road on tyre)")
+    ax.set_xlabel("X (mm)")
+    ax.set_ylabel("pressure at the end (kPa)")
+    ax.legend(fontsize=8)
+    ax.grid(alpha=0.3)
+    fig.tight_layout()
+    path = Path(path)
+    fig.savefig(path, dpi=130)
+    plt.close(fig)
+    return path

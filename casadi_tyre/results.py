@@ -7,6 +7,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
+import casadi as ca
 import numpy as np
 
 if TYPE_CHECKING:  # pragma: no cover
@@ -109,29 +110,25 @@ class StaticResult:
         return float(np.abs(self.contact.pressure_horizontal_Pa).max())
 
     @classmethod
-    def from_state(cls, model: "TyreModel", state, deflection: float, mu: float, stats) -> "StaticResult":
-        w = state.window
-        order = np.argsort(state.contact[0])
-        moved = np.abs(state.slip) > 1e-10
-        label = np.where(~state.in_contact, "free", np.where(moved & (mu > 0), "slip", "stick"))
-        if mu == 0:
-            label = np.where(state.in_contact, "slip", "free")  # frictionless: contact slides freely
-        contact = ContactDistribution(
-            node=w.nodes[order], x_m=state.contact[0][order], y_m=state.contact[1][order],
-            force_x_N=state.force[0][order], force_y_N=state.force[1][order], gap_m=state.gap[order],
-            in_contact=state.in_contact[order], state=label[order], slip_m=state.slip[order],
+    def build(cls, model: "TyreModel", eta: np.ndarray, nodes: np.ndarray, contact: np.ndarray,
+              force: np.ndarray, gap: np.ndarray, in_contact: np.ndarray, states: np.ndarray,
+              slip: np.ndarray, deflection: float, mu: float, solver: "SolverStats | None") -> "StaticResult":
+        """Result from per-element arrays of a window (any order); elements are sorted by x."""
+        order = np.argsort(contact[0])
+        distribution = ContactDistribution(
+            node=np.asarray(nodes)[order], x_m=contact[0][order], y_m=contact[1][order],
+            force_x_N=force[0][order], force_y_N=force[1][order], gap_m=gap[order],
+            in_contact=np.asarray(in_contact, bool)[order], state=np.asarray(states)[order], slip_m=slip[order],
             element_area_m2=model.params.b * model.params.ds,
         )
-        u = model.node_states(state.eta)
+        u = model.node_states(eta)
         j = model.basis.breathing_column
         return cls(
             params=model.params, sidewall=model.sidewall, modes=_describe_modes(model.modes),
             road=model.road.name, deflection_m=deflection, mu=mu, inflation=model.inflated,
-            eta=state.eta, theta_rad=model.theta, u_r_m=u[0], u_theta_m=u[1], contact=contact,
-            wheel_force_N=model.wheel_force(state.eta), participation=model.basis.participation(state.eta),
-            breathing_participation_m=float(state.eta[j]) if j is not None else 0.0,
-            solver=SolverStats(stats.status, stats.iterations, stats.time_s, stats.nlp_solves,
-                               stats.fixed_point_iterations, stats.increments),
+            eta=eta, theta_rad=model.theta, u_r_m=u[0], u_theta_m=u[1], contact=distribution,
+            wheel_force_N=model.wheel_force(eta), participation=model.basis.participation(eta),
+            breathing_participation_m=float(eta[j]) if j is not None else 0.0, solver=solver,
         )
 
     def to_dict(self) -> dict[str, Any]:
@@ -175,3 +172,128 @@ def _describe_modes(selection) -> str:
     if isinstance(selection, (int, float)):
         return f"f_cut={float(selection):g}Hz"
     return "list:" + ",".join(f"{n}{g[0]}" for n, g in selection)
+
+
+@dataclass
+class TransientResult:
+    """A transient run: histories on the output grid, pressure snapshots, final state, event log."""
+
+    scenario: Any
+    mu: float
+    t_s: np.ndarray = field(repr=False)
+    deflection_m: np.ndarray = field(repr=False)
+    vertical_load_N: np.ndarray = field(repr=False)
+    horizontal_force_N: np.ndarray = field(repr=False)
+    energy_J: np.ndarray = field(repr=False)  # kinetic + potential (belt, inflation, sidewall, tread)
+    eta: np.ndarray = field(repr=False)  # modal amplitudes (n_modes x n_t), m
+    participation_labels: list[tuple[int, str]] = field(repr=False)
+    participation_m: np.ndarray = field(repr=False)  # per (n, group) x n_t
+    snapshots: dict[float, dict[str, list]] = field(repr=False)
+    final: StaticResult = field(repr=False)
+    events: dict[str, int] = field(default_factory=dict)
+    solver: SolverStats | None = None
+    settling: dict[str, float] = field(default_factory=dict)
+    window_problem: str = ""
+
+    @classmethod
+    def build(cls, model, hybrid, grid, states, par, stats, scenario, mu, snapshot_times=()) -> "TransientResult":
+        from .model.dynamics import FREE, STICK
+
+        n_t = len(grid)
+        out = hybrid.outputs.map(n_t)(states, np.repeat(par[:, None], n_t, axis=1))
+        c, F = np.asarray(out[0]), np.asarray(out[1])  # 2 x (n * n_t)
+        level = np.asarray(out[5]).ravel()
+        n = hybrid.n
+        Fx, Fy = F[0].reshape(n_t, n), F[1].reshape(n_t, n)
+        cx, cy = c[0].reshape(n_t, n), c[1].reshape(n_t, n)
+        m = hybrid.m
+        eta = states[:m]
+        modes = states[2 * m + 3 * n:2 * m + 4 * n]  # n x n_t
+        counts = states[-5:-1, -1]
+        from .solvers.transient import EVENT_TYPES
+
+        # participation combined over cos/sin pairs (n = 0 keeps its sign)
+        part = [model.basis.participation(eta[:, k]) for k in range(n_t)]
+        labels = [(nn, g) for nn, g, _ in part[0]]
+        amp = np.array([[a for _, _, a in p_] for p_ in part]).T
+        area = model.params.b * model.params.ds
+        snapshots = {}
+        for ts in snapshot_times:
+            k = int(np.argmin(np.abs(grid - ts)))
+            on = np.abs(modes[:, k] - FREE) > 0.5
+            order = np.argsort(cx[k][on])
+            snapshots[float(grid[k])] = {"x_m": cx[k][on][order].tolist(),
+                                         "pressure_vertical_Pa": (Fy[k][on][order] / area).tolist(),
+                                         "pressure_horizontal_Pa": (Fx[k][on][order] / area).tolist()}
+        mode_end = modes[:, -1]
+        in_contact = np.abs(mode_end - FREE) > 0.5
+        labels_state = np.where(~in_contact, "free", np.where(np.abs(mode_end - STICK) < 0.5, "stick", "slip"))
+        X = states[2 * m:2 * m + n]
+        slip = X[:, -1] - X[:, -2] if n_t > 1 else np.zeros(n)
+        slip = np.where(in_contact, slip, 0.0)
+        gap = cy[-1] - np.asarray(model.road.height(ca.DM(cx[-1]), level[-1])).ravel()
+        final = StaticResult.build(model, eta[:, -1], hybrid.nodes, np.array([cx[-1], cy[-1]]),
+                                   np.array([Fx[-1], Fy[-1]]), np.where(in_contact, 0.0, gap), in_contact,
+                                   labels_state, slip, float(scenario.deflection), mu, stats)
+        Fz = Fy.sum(axis=1)
+        energy = np.asarray(hybrid.energy.map(n_t)(states, np.repeat(par[:, None], n_t, axis=1))).ravel()
+        hold = grid >= scenario.ramp_start + scenario.ramp_time + 0.9 * scenario.hold_time
+        variation = float(np.max(np.abs(Fz[hold] - Fz[-1])) / max(abs(Fz[-1]), 1e-12)) if hold.any() else float("nan")
+        ever = np.any(np.abs(modes - FREE) > 0.5, axis=1)
+        problem = "an edge element of the window touched the road" if ever[[0, 1, -2, -1]].any() else ""
+        if not problem:
+            outside = np.setdiff1d(np.arange(model.params.n_nodes), hybrid.nodes)
+            for k in range(0, n_t, max(1, n_t // 50)):
+                tips = model.free_tips(eta[:, k], outside)
+                road = np.asarray(model.road.height(ca.DM(tips[0]), level[k])).ravel()
+                if np.any(tips[1] < road):
+                    problem = f"a tread tip outside the window penetrated the road at t = {grid[k]:.4g} s"
+                    break
+        return cls(
+            scenario=scenario, mu=mu, t_s=grid, deflection_m=level - model.road_level(0.0), vertical_load_N=Fz, horizontal_force_N=Fx.sum(axis=1),
+            energy_J=energy, eta=eta,
+            participation_labels=labels, participation_m=amp, snapshots=snapshots, final=final,
+            events={k: int(round(v)) for k, v in zip(EVENT_TYPES, counts)}, solver=stats,
+            settling={"criterion": "max |F_z(t) - F_z(end)| / F_z(end) over the last 10 % of the hold",
+                      "value": variation, "settled": bool(variation <= 1e-3)},
+            window_problem=problem,
+        )
+
+    def participation(self, n: int, group: str) -> np.ndarray:
+        """History of one (n, group) participation (m)."""
+        return self.participation_m[self.participation_labels.index((n, group))]
+
+    def to_dict(self) -> dict[str, Any]:
+        out = self.final.to_dict()
+        out.update({
+            "scenario": {"deflection_m": self.scenario.deflection, "ramp_time_s": self.scenario.ramp_time,
+                         "hold_time_s": self.scenario.hold_time, "inflation": self.scenario.inflation},
+            "history": {"t_s": self.t_s.tolist(), "vertical_load_N": self.vertical_load_N.tolist(),
+                        "deflection_m": self.deflection_m.tolist()},
+            "events": dict(self.events, total=sum(self.events.values())),
+            "integrator": self.solver.to_dict() if self.solver else None,
+            "settling": self.settling,
+            "snapshots": {f"{t:.6g}": s for t, s in self.snapshots.items()},
+        })
+        return out
+
+    def to_csv(self, path: str | Path) -> Path:
+        """History: t, deflection, vertical load, horizontal force and every (n, group) participation."""
+        path = Path(path)
+        with path.open("w", newline="") as fh:
+            out = csv.writer(fh)
+            out.writerow(["t_s", "deflection_m", "vertical_load_N", "horizontal_force_N"]
+                         + [f"participation_{n}_{g}_m" for n, g in self.participation_labels])
+            for k in range(len(self.t_s)):
+                out.writerow([self.t_s[k], self.deflection_m[k], self.vertical_load_N[k],
+                              self.horizontal_force_N[k], *self.participation_m[:, k]])
+        return path
+
+    def to_npz(self, path: str | Path) -> Path:
+        path = Path(path)
+        np.savez_compressed(path, t_s=self.t_s, deflection_m=self.deflection_m, vertical_load_N=self.vertical_load_N,
+                            horizontal_force_N=self.horizontal_force_N, eta=self.eta,
+                            participation_m=self.participation_m,
+                            participation_labels=np.array([f"{n}:{g}" for n, g in self.participation_labels]))
+        return path
+

@@ -17,9 +17,11 @@ from typing import Any, Mapping
 
 from .model import Road, TyreModel
 from .parameters import DEFAULT_SET, Parameters, load_parameters
-from .results import StaticResult
+from .model.scenario import Scenario
+from .results import StaticResult, TransientResult
 from .ring import ModeSelection
 from .solvers.static import StaticOptions, StaticSolver
+from .solvers.transient import TransientOptions, TransientSolver
 
 
 class Tyre:
@@ -38,6 +40,7 @@ class Tyre:
             params = params.with_overrides(overrides)
         self.model = TyreModel(params, sidewall, modes, road)
         self._static: dict[tuple, StaticSolver] = {}
+        self._transient: dict[tuple, TransientSolver] = {}
 
     @property
     def params(self) -> Parameters:
@@ -58,6 +61,23 @@ class Tyre:
         Raises :class:`SolverError` (with status and iterations) if IPOPT does not converge.
         """
         return self.static_solver(verbose).solve(deflection, mu, increments)
+
+    def transient_solver(self, **options: Any) -> TransientSolver:
+        key = tuple(sorted((k, tuple(v) if isinstance(v, list) else v) for k, v in options.items()))
+        if key not in self._transient:
+            self._transient[key] = TransientSolver(self.model, TransientOptions(**options))
+        return self._transient[key]
+
+    def run_transient(self, deflection: float, ramp_time: float = 0.05, hold_time: float = 0.15,
+                      mu: float | None = None, inflation: str = "equilibrium", **options: Any) -> TransientResult:
+        """Transient load case: inflate, ramp the road to ``deflection`` (m) in ``ramp_time`` (s), hold.
+
+        ``options`` are :class:`TransientOptions` fields, e.g. ``method="stepper"``, ``compile=False``,
+        ``snapshots=(0.05, 0.2)``. Returns histories, pressure snapshots, the final state (in the static
+        result's form), the event log and integrator statistics.
+        """
+        scenario = Scenario(deflection, ramp_time, hold_time, inflation)
+        return self.transient_solver(**options).run(scenario, mu)
 
 
 @lru_cache(maxsize=8)

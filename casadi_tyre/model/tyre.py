@@ -81,6 +81,16 @@ class TyreModel:
             )
         return d
 
+    def window_half_width(self, deflection: float, margin: float = 1.0) -> int:
+        """Half width (nodes) of a candidate contact window: the geometric contact half-angle at this
+        deflection times ``margin``, plus 4 nodes, rounded up to a multiple of 4 (so that nearby
+        deflections share one window and its compiled solvers)."""
+        p = self.params
+        radius = p.R + self.inflated.u_r0 + p.l_tread
+        angle = math.acos(max(-1.0, 1.0 - deflection / radius))
+        half = int(math.ceil(margin * angle / (2 * math.pi / p.n_nodes))) + 4
+        return min(4 * int(math.ceil(half / 4)), (p.n_nodes - 1) // 2)
+
     # --- node geometry -------------------------------------------------------------------------
     def node_operator(self, nodes: np.ndarray) -> np.ndarray:
         return node_operator(self.basis, nodes)

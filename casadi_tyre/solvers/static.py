@@ -33,7 +33,7 @@ import numpy as np
 
 from ..errors import ModelDomainError, ParameterError, SolverError
 from ..model.tyre import TyreModel
-from ..results import StaticResult
+from ..results import SolverStats, StaticResult
 from .blas import limit_casadi_blas_threads
 from .gram import TrigGram
 
@@ -143,13 +143,7 @@ class StaticSolver:
         return self._windows[half]
 
     def initial_half_width(self, deflection: float) -> int:
-        """Half window (nodes) from the geometric contact angle at this deflection, with margin."""
-        p = self.model.params
-        radius = p.R + self.model.inflated.u_r0 + p.l_tread
-        angle = math.acos(max(-1.0, 1.0 - deflection / radius))
-        half = int(math.ceil(self.options.window_margin * angle / (2 * math.pi / p.n_nodes))) + 4
-        half = 4 * int(math.ceil(half / 4))  # quantised so that nearby deflections share one NLP
-        return min(half, (p.n_nodes - 1) // 2)
+        return self.model.window_half_width(deflection, self.options.window_margin)
 
     def nlp(self, half: int, friction: bool, warm: bool = False) -> ca.Function:
         key = (half, friction, warm)
@@ -295,8 +289,12 @@ class StaticSolver:
             if self.options.verbose:
                 print(f"  window too small ({grow}); growing to +-{half} nodes")
         stats.time_s = time.perf_counter() - start
-        stats.increments = increments if mu > 0 else 1
-        return StaticResult.from_state(model, state, d, mu, stats)
+        moved = np.abs(state.slip) > STICK_SLIP
+        states = np.where(~state.in_contact, "free", np.where(moved | (mu == 0), "slip", "stick"))
+        solver = SolverStats(stats.status, stats.iterations, stats.time_s, stats.nlp_solves,
+                             stats.fixed_point_iterations, increments if mu > 0 else 1)
+        return StaticResult.build(model, state.eta, state.window.nodes, state.contact, state.force, state.gap,
+                                  state.in_contact, states, state.slip, d, mu, solver)
 
     def _window_too_small(self, state: "_State") -> str:
         w = state.window
@@ -460,7 +458,6 @@ class _Stats:
     nlp_solves: int = 0
     fixed_point_iterations: int = 0
     time_s: float = 0.0
-    increments: int = 1
 
     def add(self, st: dict) -> None:
         self.status = st["return_status"]

@@ -1,0 +1,323 @@
+"""Event-detecting exponential stepper for the complete model (the fallback of the integrator path).
+
+Per step of length h the modal equations are propagated exactly (4x4 matrix exponential per mode)
+under a force that varies linearly over the step; the window contact forces at the step end are
+implicit and found by Newton's method in window coordinates, where the belt answers a force through
+the constant matrices B = T diag(G1/M) T^T; the string sidewall forces are extrapolated linearly
+(explicit, second order: they are soft). Tips slide by the trapezoidal rule. Contact modes are frozen
+within a step; when an indicator changes sign the step is bisected down to h / 2^BISECTIONS and the
+shared element transition is applied there. The physics is the same CasADi kernels as the integrator
+path (tread force, element dynamics, string), generated as C and compiled.
+"""
+
+from __future__ import annotations
+
+import sys
+import time
+
+import casadi as ca
+import numpy as np
+
+from ..codegen import compile_functions
+from ..errors import ModelDomainError, SolverError
+from ..model.dynamics import FREE, STICK
+from ..results import SolverStats, TransientResult
+
+#: nominal step (s) and bisection depth of event location (event time to STEP / 2^BISECTIONS)
+STEP = 1e-4
+BISECTIONS = 10
+TICKS = 2**BISECTIONS  # time is counted in integer ticks of STEP / 2^BISECTIONS: dyadic steps stay exact
+TICK = STEP / TICKS
+
+
+def expm_batch(A: np.ndarray) -> np.ndarray:
+    """Matrix exponentials of a batch of small matrices (scaling and squaring, Taylor to order 18)."""
+    norms = np.abs(A).sum(axis=-2).max(axis=-1)
+    s = np.maximum(0, np.ceil(np.log2(np.maximum(norms, 1e-300) / 0.25))).astype(int)
+    X = A / (2.0 ** s)[:, None, None]
+    E = np.broadcast_to(np.eye(A.shape[-1]), A.shape).copy()
+    term = E.copy()
+    for k in range(1, 19):
+        term = term @ X / k
+        E = E + term
+    for _ in range(int(s.max())):
+        square = s > 0
+        E[square] = E[square] @ E[square]
+        s = s - 1
+    return E
+
+
+class _Level:
+    """Propagators of one step length: per mode exp(A h) and the responses to a linear force, and the
+    window response matrices B_z, B_zdot to the end-of-step force."""
+
+    def __init__(self, basis, T: np.ndarray, h: float):
+        w, zeta = basis.omega, basis.zeta
+        m = len(w)
+        A = np.zeros((m, 4, 4))
+        A[:, 0, 1] = 1.0
+        A[:, 1, 0] = -w**2
+        A[:, 1, 1] = -2 * zeta * w
+        A[:, 1, 2] = 1.0  # acceleration input v
+        A[:, 2, 3] = 1.0  # v' = slope
+        E = expm_batch(A * h)
+        self.h = h
+        self.Phi = E[:, :2, :2]  # state transition
+        g_v, g_c = E[:, :2, 2], E[:, :2, 3]  # responses to v(0) = 1 and to slope 1
+        self.G1 = g_c / h  # to the end-of-step acceleration
+        self.G0 = g_v - self.G1  # to the start-of-step acceleration
+        scale = self.G1 / basis.mass[:, None]  # per unit modal force
+        self.Bz = (T * scale[:, 0]) @ T.T
+        self.Bzdot = (T * scale[:, 1]) @ T.T
+
+
+class Stepper:
+    """Compiled kernels and propagators of one window of a :class:`HybridModel`."""
+
+    def __init__(self, hybrid, compile: bool):
+        self.h = hybrid
+        model = hybrid.model
+        el = hybrid.elements.rates
+        sx = [ca.SX.sym(name, el.size1_in(i), el.size2_in(i)) for i, name in enumerate(el.name_in())]
+        out = dict(zip(el.name_out(), el(*sx)))
+        unknown = ca.vertcat(sx[1], sx[2], sx[3])  # z, zdot, X
+        J = ca.jacobian(ca.vertcat(out["Q"], out["Xdot"]), unknown)
+        kernel = ca.Function("step_kernel", sx, [out["Q"], out["Xdot"], out["ind"], ca.densify(J)],
+                             el.name_in(), ["Q", "Xdot", "ind", "J"]).map(hybrid.n)
+        functions = [kernel, model.mapped(hybrid.elements.transition, hybrid.n)]
+        if model.string is not None:
+            functions.append(model.mapped(model.string, model.params.n_nodes))
+        self.compiled = compile_functions(f"stepper_{model.sidewall}", functions, compile)
+        fns = list(self.compiled.functions.values())
+        self.kernel, self.transition = fns[0], fns[1]
+        self.string = fns[2] if model.string is not None else None
+        self.levels: dict[int, _Level] = {}
+        self.theta = model.theta[hybrid.nodes][None, :]
+
+    def level(self, k: int) -> _Level:
+        if k not in self.levels:
+            self.levels[k] = _Level(self.h.model.basis, self.h.T, STEP / 2**k)
+        return self.levels[k]
+
+
+def run_stepper(solver, half: int, scenario, mu: float) -> TransientResult:
+    opts = solver.options
+    start = time.perf_counter()
+    h = solver.hybrid(half, scenario)
+    key = ("stepper", half, scenario.ramp_start > 0, opts.compile)
+    if key not in solver._hybrid:
+        solver._hybrid[key] = Stepper(h, opts.compile)
+    st: Stepper = solver._hybrid[key]
+    model, b = h.model, h.model.basis
+    n, m = h.n, h.m
+    par = h.parameters(mu)
+    t_run = time.perf_counter()
+    state = _State(st, h.initial_state(), par)  # t = 0
+    per_output = int(round(opts.output_dt / STEP))
+    if abs(per_output * STEP - opts.output_dt) > 1e-12 * opts.output_dt or per_output < 1:
+        raise SolverError(f"output_dt must be a multiple of the stepper step {STEP} s, got {opts.output_dt}")
+    n_out = int(np.ceil(scenario.end_time / opts.output_dt - 1e-9))
+    grid = opts.output_dt * np.arange(n_out + 1)
+    states = [state.x.copy()]
+    progress = opts.progress if opts.progress is not None else sys.stderr.isatty()
+    steps = 0
+    for k in range(n_out):
+        target = (k + 1) * per_output * TICKS
+        while state.ticks < target:
+            state, taken = _advance(st, state, target)
+            steps += taken
+        states.append(state.x.copy())
+        if progress and k % 40 == 39:
+            print(f"\r  transient (stepper): t = {state.t:.4f} / {grid[-1]:.4f} s  ({time.perf_counter() - t_run:.1f} s)",
+                  end="", file=sys.stderr, flush=True)
+    if progress:
+        print(file=sys.stderr)
+    stats = SolverStats("completed", steps, time.perf_counter() - start, extra={
+        "steps": steps, "plugin": "exponential stepper", "method": "stepper", "compiled": st.compiled.compiled,
+        "compile_time_s": st.compiled.compile_time_s, "compile_cached": st.compiled.cached,
+        "integration_time_s": time.perf_counter() - t_run, "step_s": STEP})
+    return TransientResult.build(model, h, grid, np.array(states).T, par, stats, scenario, mu, opts.snapshots)
+
+
+class _State:
+    """A point of the trajectory with what the next step needs (forces, tip rates, indicators)."""
+
+    def __init__(self, st: Stepper, x: np.ndarray, par: np.ndarray, ticks: int = 0, string_prev=None,
+                 dt_prev: float = STEP):
+        self.st, self.x, self.par, self.ticks, self.dt_prev = st, x, par, ticks, dt_prev
+        h = st.h
+        x[-1] = self.t = ticks * TICK
+        eta, eta_dot = x[:h.m], x[h.m:2 * h.m]
+        self.z = h.T @ eta
+        self.zdot = h.T @ eta_dot
+        out = _kernel(st, self.z, self.zdot, x, par, self.t)
+        self.Q, self.Xdot, self.ind, self.J = out
+        self.string = _string_force(st, eta, self.t)
+        self.string_prev = self.string if string_prev is None else string_prev
+
+    @property
+    def mode(self):
+        h = self.st.h
+        return self.x[2 * h.m + 3 * h.n:2 * h.m + 4 * h.n]
+
+
+def _kernel(st: Stepper, z, zdot, x, par, t):
+    h = st.h
+    n, m = h.n, h.m
+    level, rate = h.scenario.deflection_at(t, par[1], par[2], par[3])
+    level = float(h.model.road_level(0.0) + level)
+    X = x[2 * m:2 * m + n][None, :]
+    dfree = np.vstack([x[2 * m + n:2 * m + 2 * n], x[2 * m + 2 * n:2 * m + 3 * n]])
+    mode = x[2 * m + 3 * n:2 * m + 4 * n][None, :]
+    out = st.kernel(st.theta, z.reshape(3, n), zdot.reshape(3, n), X, dfree, mode, level, float(rate), par[0])
+    Q = np.asarray(out[0]).ravel(order="C")  # field-major: Q_r (n), Q_theta (n), Q_beta (n)
+    return Q, np.asarray(out[1]).ravel(), np.asarray(out[2]), np.asarray(out[3])
+
+
+def _string_force(st: Stepper, eta, t: float):
+    if st.string is None:
+        return 0.0
+    b = st.h.model.basis
+    u = np.vstack([b.phi_r @ eta, b.phi_t @ eta])
+    Q = np.asarray(st.string(u)[1])
+    if not np.all(np.isfinite(Q)):
+        st.h.model.check_string_domain(eta, where=f"at t = {t:.6g} s")
+    return b.phi_r.T @ Q[0] + b.phi_t.T @ Q[1]
+
+
+def _advance(st: Stepper, state: _State, target_ticks: int):
+    """One step towards ``target_ticks`` (the largest dyadic step that fits), or, if an indicator
+    changes sign in it, the bisection to the crossing and the transition there."""
+    remaining = target_ticks - state.ticks
+    k = 0
+    while TICKS >> k > remaining:
+        k += 1
+    new = _step(st, state, k)
+    if not _crossed(state, new):
+        return new, 1
+    taken = 1
+    while k < BISECTIONS:
+        k += 1
+        first = _step(st, state, k)
+        taken += 1
+        if not _crossed(state, first):
+            state = first  # the crossing lies in the second half
+    final = _step(st, state, k)
+    return (_apply_transition(st, final) if _crossed(state, final) else final), taken + 1
+
+
+def _crossed(before: "_State", after: "_State") -> bool:
+    return bool(np.any((before.ind > 0) & (after.ind <= 0)))
+
+
+def _apply_transition(st: Stepper, state: _State) -> _State:
+    h = st.h
+    n, m = h.n, h.m
+    x = state.x.copy()
+    level, rate = h.scenario.deflection_at(state.t, state.par[1], state.par[2], state.par[3])
+    level = float(h.model.road_level(0.0) + level)
+    X = x[2 * m:2 * m + n][None, :]
+    dfree = np.vstack([x[2 * m + n:2 * m + 2 * n], x[2 * m + 2 * n:2 * m + 3 * n]])
+    mode = x[2 * m + 3 * n:2 * m + 4 * n]
+    fire = (state.ind <= 0).astype(float)
+    out = st.transition(st.theta, state.z.reshape(3, n), state.zdot.reshape(3, n), X, dfree, mode[None, :],
+                        level, float(rate), state.par[0], fire)
+    new_mode = np.asarray(out[2]).ravel()
+    was_free, now_free = np.abs(mode - FREE) < 0.5, np.abs(new_mode - FREE) < 0.5
+    was_stick, now_stick = np.abs(mode - STICK) < 0.5, np.abs(new_mode - STICK) < 0.5
+    counts = np.array([np.sum(was_free & ~now_free), np.sum(~was_free & now_free),
+                       np.sum(was_stick & ~now_free & ~now_stick), np.sum(~was_free & ~was_stick & now_stick)])
+    x[2 * m:2 * m + n] = np.asarray(out[0]).ravel()
+    d = np.asarray(out[1])
+    x[2 * m + n:2 * m + 2 * n], x[2 * m + 2 * n:2 * m + 3 * n] = d[0], d[1]
+    x[2 * m + 3 * n:2 * m + 4 * n] = new_mode
+    x[-5:-1] += counts
+    return _State(st, x, state.par, state.ticks, state.string_prev, state.dt_prev)
+
+
+def _step(st: Stepper, s: _State, k: int) -> _State:
+    """One step of length STEP / 2^k from state s with the contact modes of s."""
+    h = st.h
+    model, b = h.model, h.model.basis
+    n, m = h.n, h.m
+    lv = st.level(k)
+    dt = lv.h
+    x = s.x
+    eta, eta_dot = x[:m], x[m:2 * m]
+    ticks = s.ticks + (TICKS >> k)
+    t1 = ticks * TICK
+    a0 = (model.inflation_load + h.T.T @ s.Q + s.string) / b.mass
+    # soft string forces: linear extrapolation from the last two accepted states (explicit, 2nd order)
+    string_next = s.string + (s.string - s.string_prev) * (dt / s.dt_prev) if np.ndim(s.string) else 0.0
+    a1_known = (model.inflation_load + string_next) / b.mass
+    pred = np.einsum("jab,jb->ja", lv.Phi, np.stack([eta, eta_dot], axis=1))
+    pred += lv.G0 * a0[:, None] + lv.G1 * a1_known[:, None]
+    z_pred, zdot_pred = h.T @ pred[:, 0], h.T @ pred[:, 1]
+    mode = s.mode
+    contact = np.abs(mode - FREE) > 0.5
+    slip = contact & (np.abs(mode - STICK) > 0.5)
+    X0 = x[2 * m:2 * m + n]
+    x_new = x.copy()
+    x_new[-1] = t1
+    # relaxation of free elements: exact exponential decay
+    p = model.params
+    if p.c_tread_r > 0:
+        d_n, d_t = x[2 * m + n:2 * m + 2 * n], x[2 * m + 2 * n:2 * m + 3 * n]
+        x_new[2 * m + n:2 * m + 2 * n] = np.where(contact, d_n, d_n * np.exp(-p.k_tread_r / p.c_tread_r * dt))
+        x_new[2 * m + 2 * n:2 * m + 3 * n] = np.where(contact, d_t, d_t * np.exp(-p.k_tread_t / p.c_tread_t * dt))
+    Qc = np.zeros(3 * n)
+    X = X0.copy()
+    if contact.any():
+        rows = np.concatenate([f * n + np.flatnonzero(contact) for f in range(3)])
+        Qc[rows] = s.Q[rows]  # start from the forces at the step start
+        Bz, Bzd = lv.Bz[:, rows], lv.Bzdot[:, rows]
+        sl = np.flatnonzero(slip)
+        X[sl] = X0[sl] + dt * s.Xdot[sl]
+        for it in range(20):
+            z = z_pred + Bz @ Qc[rows]
+            zd = zdot_pred + Bzd @ Qc[rows]
+            x_new[2 * m:2 * m + n] = X
+            Q, Xdot, ind, J = _kernel(st, z, zd, x_new, s.par, t1)
+            rQ = Qc[rows] - Q[rows]
+            rX = X[sl] - X0[sl] - 0.5 * dt * (s.Xdot[sl] + Xdot[sl])
+            scale = max(np.abs(Q[rows]).max(), 1e-6)
+            if np.abs(rQ).max() <= 1e-11 * scale and (not sl.size or np.abs(rX).max() <= 1e-14):
+                break
+            jac = _newton_matrix(J, contact, sl, lv, rows, n, dt)
+            delta = np.linalg.solve(jac, -np.concatenate([rQ, rX]))
+            Qc[rows] += delta[:len(rows)]
+            X[sl] += delta[len(rows):]
+        else:
+            raise SolverError(f"stepper Newton did not converge at t = {t1:.6g} s", status="NewtonFailed",
+                              case=f"t = {t1:.6g} s")
+    a1 = a1_known + (h.T.T @ Qc) / b.mass
+    new_modal = pred + lv.G1 * (a1 - a1_known)[:, None]
+    x_new[:m], x_new[m:2 * m] = new_modal[:, 0], new_modal[:, 1]
+    x_new[2 * m:2 * m + n] = np.where(contact, X, X0)
+    return _State(st, x_new, s.par, ticks, s.string, dt)
+
+
+def _newton_matrix(J, contact, sl, lv, rows, n, dt):
+    """d residual / d (Q_contact, X_slip): I - J_z B_z - J_zdot B_zdot and the tip couplings."""
+    idx = np.flatnonzero(contact)
+    nc = len(idx)
+    Jc = J.reshape(4, n, 7)[:, idx, :] if J.shape == (4, 7 * n) else J.reshape(4, 7, n)[:, :, idx].transpose(0, 2, 1)
+    # response of the node states of contact elements to their forces: (3 nc) x (3 nc)
+    Bz = lv.Bz[np.ix_(rows, rows)].reshape(3, nc, 3, nc)
+    Bzd = lv.Bzdot[np.ix_(rows, rows)].reshape(3, nc, 3, nc)
+    Jz, Jzd = Jc[:3, :, 0:3], Jc[:3, :, 3:6]  # dQ_f / dz_g per element: (3, nc, 3)
+    dQ = np.einsum("fag,gacb->facb", Jz, Bz) + np.einsum("fag,gacb->facb", Jzd, Bzd)
+    top = np.eye(3 * nc) - dQ.reshape(3 * nc, 3 * nc)
+    if not len(sl):
+        return top
+    pos = {e: a for a, e in enumerate(idx)}
+    sp = np.array([pos[e] for e in sl])
+    ns = len(sp)
+    right = np.zeros((3 * nc, ns))
+    for j, a in enumerate(sp):
+        right[np.arange(3) * nc + a, j] = -Jc[:3, a, 6]
+    xz, xzd = Jc[3, sp, 0:3], Jc[3, sp, 3:6]  # dXdot / dz per slip element (ns, 3)
+    dX = np.einsum("sg,gscb->scb", xz, Bz[:, sp]) + np.einsum("sg,gscb->scb", xzd, Bzd[:, sp])
+    bottom_left = -0.5 * dt * dX.reshape(ns, 3 * nc)
+    bottom_right = np.eye(ns) - 0.5 * dt * np.diag(Jc[3, sp, 6])
+    return np.block([[top, right], [bottom_left, bottom_right]])
