@@ -53,3 +53,23 @@ def test_static_json_csv_plot(tmp_path, capsys):
 def test_static_errors(capsys, argv, fragment):
     code, out, err = run(capsys, "static", *argv)
     assert code == 2 and out == "" and fragment in err and "Traceback" not in err
+
+
+def test_transient_json(capsys):
+    code, out, err = run(capsys, "transient", "--deflection", "0.02", "--f-cut", "200", "--json")
+    assert code == 0
+    data = json.loads(out)
+    for key in ("vertical_load_N", "contact_length_m", "contact", "belt", "participation", "solver"):
+        assert key in data  # the static command's fields for the final state
+    assert len(data["history"]["t_s"]) == len(data["history"]["vertical_load_N"]) > 100
+    assert data["events"]["touch_down"] > 0 and data["events"]["total"] >= data["events"]["touch_down"]
+    assert set(data["integrator"]) >= {"plugin", "steps", "time_s", "compiled", "compile_time_s"}
+
+
+def test_transient_summary_and_errors(capsys, tmp_path):
+    code, out, _ = run(capsys, "transient", "--deflection", "0.01", "--f-cut", "200", "--hold-time", "0.05",
+                       "--plot", str(tmp_path / "t.png"), "--csv", str(tmp_path / "t.csv"))
+    assert code == 0 and "final vertical load" in out and "events: touch_down" in out
+    assert (tmp_path / "t.png").stat().st_size > 10_000 and (tmp_path / "t.csv").exists()
+    code, out, err = run(capsys, "transient", "--deflection", "0.01", "--ramp-time", "-1")
+    assert code == 2 and "ramp_time = -1.0 s is out of range" in err

@@ -1,30 +1,56 @@
-"""Thread count of the OpenBLAS that CasADi bundles (used by MUMPS inside IPOPT and by dense products).
+"""Single-threaded BLAS while casadi_tyre solves (CasADi's bundled OpenBLAS and numpy's).
 
 Measured on the 2-core machine this project is benchmarked on: with OpenBLAS's default threading the
-complete-model static solve took 100-160 ms and varied by 3x between runs; single-threaded it takes
-20-45 ms, steadily. The KKT systems are a few hundred rows, too small to gain from threads. numpy's
-own BLAS is not touched. Override with the environment variable CASADI_TYRE_BLAS_THREADS.
+complete-model static solve took 100-160 ms and varied 3x between runs, single-threaded 20-45 ms;
+the transient stepper's 100x100 Newton solves took 13 ms each instead of 0.2 ms when the other core
+was busy. The matrices here are a few hundred rows: threads only cost. The previous thread counts are
+restored on exit, so the caller's own numpy/CasADi work keeps its settings. The environment
+variable CASADI_TYRE_BLAS_THREADS sets another count.
 """
 
 from __future__ import annotations
 
+import contextlib
 import ctypes
 import glob
 import os
 from functools import lru_cache
 
 import casadi
+import numpy
 
 
 @lru_cache(maxsize=None)
-def limit_casadi_blas_threads(threads: int | None = None) -> int | None:
-    """Set CasADi's bundled OpenBLAS to ``threads`` threads (default 1); returns the count or None."""
-    threads = int(os.environ.get("CASADI_TYRE_BLAS_THREADS", threads or 1))
-    for path in glob.glob(os.path.join(os.path.dirname(casadi.__file__), "libcasadi-tp-openblas.so*")):
+def _openblas_libraries() -> tuple:
+    """(set, get) ctypes functions of every OpenBLAS that CasADi and numpy bundle."""
+    found = []
+    candidates = glob.glob(os.path.join(os.path.dirname(casadi.__file__), "libcasadi-tp-openblas.so*"))
+    libs_dir = os.path.join(os.path.dirname(os.path.dirname(numpy.__file__)), "numpy.libs")
+    candidates += glob.glob(os.path.join(libs_dir, "*openblas*.so*"))
+    for path in sorted({os.path.realpath(c) for c in candidates}):
         try:
             lib = ctypes.CDLL(path)
-            lib.openblas_set_num_threads(ctypes.c_int(threads))
-            return int(lib.openblas_get_num_threads())
-        except (OSError, AttributeError):
+        except OSError:
             continue
-    return None
+        for set_name, get_name in (("openblas_set_num_threads", "openblas_get_num_threads"),
+                                   ("scipy_openblas_set_num_threads64_", "scipy_openblas_get_num_threads64_"),
+                                   ("openblas_set_num_threads64_", "openblas_get_num_threads64_")):
+            if hasattr(lib, set_name) and hasattr(lib, get_name):
+                found.append((getattr(lib, set_name), getattr(lib, get_name)))
+                break
+    return tuple(found)
+
+
+@contextlib.contextmanager
+def single_threaded_blas():
+    """Run the block with BLAS limited to CASADI_TYRE_BLAS_THREADS (default 1) threads."""
+    threads = int(os.environ.get("CASADI_TYRE_BLAS_THREADS", "1"))
+    libs = _openblas_libraries()
+    before = [int(get()) for _, get in libs]
+    for set_, _ in libs:
+        set_(ctypes.c_int(threads))
+    try:
+        yield
+    finally:
+        for (set_, _), n in zip(libs, before):
+            set_(ctypes.c_int(n))

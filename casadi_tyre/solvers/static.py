@@ -34,7 +34,7 @@ import numpy as np
 from ..errors import ModelDomainError, ParameterError, SolverError
 from ..model.tyre import TyreModel
 from ..results import SolverStats, StaticResult
-from .blas import limit_casadi_blas_threads
+from .blas import single_threaded_blas
 from .gram import TrigGram
 
 #: IPOPT settings (measured on the 10-50 mm cases): bounds are hard (no relaxation), the start point is
@@ -129,7 +129,6 @@ class StaticSolver:
     """Builds (once per window size) and solves the static NLPs of one :class:`TyreModel`."""
 
     def __init__(self, model: TyreModel, options: StaticOptions | None = None):
-        limit_casadi_blas_threads()
         self.model = model
         self.options = options or StaticOptions()
         self._windows: dict[int, _Window] = {}
@@ -264,6 +263,11 @@ class StaticSolver:
 
     # --- solving -------------------------------------------------------------------------------
     def solve(self, deflection: float, mu: float | None = None, increments: int | None = None) -> StaticResult:
+        """Static equilibrium at road deflection ``deflection`` (m); see the module docstring."""
+        with single_threaded_blas():
+            return self._solve(deflection, mu, increments)
+
+    def _solve(self, deflection: float, mu: float | None, increments: int | None) -> StaticResult:
         model = self.model
         d = model.check_deflection(deflection)
         mu = model.params.mu if mu is None else float(mu)

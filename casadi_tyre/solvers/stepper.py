@@ -143,15 +143,15 @@ class _State:
     """A point of the trajectory with what the next step needs (forces, tip rates, indicators)."""
 
     def __init__(self, st: Stepper, x: np.ndarray, par: np.ndarray, ticks: int = 0, string_prev=None,
-                 dt_prev: float = STEP):
+                 dt_prev: float = STEP, kernel=None):
         self.st, self.x, self.par, self.ticks, self.dt_prev = st, x, par, ticks, dt_prev
         h = st.h
         x[-1] = self.t = ticks * TICK
         eta, eta_dot = x[:h.m], x[h.m:2 * h.m]
-        self.z = h.T @ eta
-        self.zdot = h.T @ eta_dot
-        out = _kernel(st, self.z, self.zdot, x, par, self.t)
-        self.Q, self.Xdot, self.ind, self.J = out
+        if kernel is None:  # else: the converged Newton evaluation at this very state
+            z, zdot = h.T @ eta, h.T @ eta_dot
+            kernel = (z, zdot, *_kernel(st, z, zdot, x, par, self.t))
+        self.z, self.zdot, self.Q, self.Xdot, self.ind, self.J = kernel
         self.string = _string_force(st, eta, self.t)
         self.string_prev = self.string if string_prev is None else string_prev
 
@@ -267,6 +267,7 @@ def _step(st: Stepper, s: _State, k: int) -> _State:
         x_new[2 * m + 2 * n:2 * m + 3 * n] = np.where(contact, d_t, d_t * np.exp(-p.k_tread_t / p.c_tread_t * dt))
     Qc = np.zeros(3 * n)
     X = X0.copy()
+    kernel = None
     if contact.any():
         rows = np.concatenate([f * n + np.flatnonzero(contact) for f in range(3)])
         Qc[rows] = s.Q[rows]  # start from the forces at the step start
@@ -280,8 +281,9 @@ def _step(st: Stepper, s: _State, k: int) -> _State:
             Q, Xdot, ind, J = _kernel(st, z, zd, x_new, s.par, t1)
             rQ = Qc[rows] - Q[rows]
             rX = X[sl] - X0[sl] - 0.5 * dt * (s.Xdot[sl] + Xdot[sl])
-            scale = max(np.abs(Q[rows]).max(), 1e-6)
-            if np.abs(rQ).max() <= 1e-11 * scale and (not sl.size or np.abs(rX).max() <= 1e-14):
+            # converged: forces to 1e-11 relative or 1e-9 N (round-off level), tip positions to 1e-13 m
+            if np.abs(rQ).max() <= 1e-11 * np.abs(Q[rows]).max() + 1e-9 and (not sl.size or np.abs(rX).max() <= 1e-13):
+                kernel = (z, zd, Q, Xdot, ind, J)
                 break
             jac = _newton_matrix(J, contact, sl, lv, rows, n, dt)
             delta = np.linalg.solve(jac, -np.concatenate([rQ, rX]))
@@ -294,7 +296,7 @@ def _step(st: Stepper, s: _State, k: int) -> _State:
     new_modal = pred + lv.G1 * (a1 - a1_known)[:, None]
     x_new[:m], x_new[m:2 * m] = new_modal[:, 0], new_modal[:, 1]
     x_new[2 * m:2 * m + n] = np.where(contact, X, X0)
-    return _State(st, x_new, s.par, ticks, s.string, dt)
+    return _State(st, x_new, s.par, ticks, s.string, dt, kernel)
 
 
 def _newton_matrix(J, contact, sl, lv, rows, n, dt):

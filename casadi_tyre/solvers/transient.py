@@ -31,7 +31,7 @@ from ..model.dynamics import FREE, SLIP_BWD, SLIP_FWD, STICK, ElementDynamics, i
 from ..model.scenario import Scenario
 from ..model.tyre import TyreModel
 from ..results import SolverStats, StaticResult, TransientResult
-from .blas import limit_casadi_blas_threads
+from .blas import single_threaded_blas
 
 EVENT_TYPES = ("touch_down", "lift_off", "stick_to_slip", "slip_to_stick")
 #: output steps per integrator call (the unit of progress reporting and of the compiled integrator)
@@ -191,7 +191,6 @@ class TransientSolver:
     """Runs :class:`Scenario` load cases on one :class:`TyreModel`; builds and compiles once per window."""
 
     def __init__(self, model: TyreModel, options: TransientOptions | None = None):
-        limit_casadi_blas_threads()
         self.model = model
         self.options = options or TransientOptions()
         if self.options.method not in ("integrator", "stepper", "auto"):
@@ -230,6 +229,11 @@ class TransientSolver:
         return self._hybrid[key]
 
     def run(self, scenario: Scenario, mu: float | None = None) -> "TransientResult":
+        """Integrate the load case; see the module docstring. Raises on bad input or solver failure."""
+        with single_threaded_blas():
+            return self._run(scenario, mu)
+
+    def _run(self, scenario: Scenario, mu: float | None) -> "TransientResult":
         model, opts = self.model, self.options
         model.check_deflection(scenario.deflection)
         mu = model.params.mu if mu is None else float(mu)

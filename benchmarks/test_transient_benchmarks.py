@@ -1,0 +1,37 @@
+"""Transient speed: 30 mm load case (ramp 0.05 s, hold 0.15 s), mu = 1, linear sidewall.
+
+Targets: f_cut = 200 Hz <= 1 s wall; complete model <= 20 s; compiled >= 3x the virtual machine
+(complete model). Compilation happens in the first (untimed) call; the timed runs load the cache.
+Run: pytest benchmarks/test_transient_benchmarks.py --benchmark-json=transient.json
+"""
+
+import pytest
+
+from casadi_tyre import Tyre
+
+
+def _run(tyre, **options):
+    return tyre.run_transient(0.03, ramp_time=0.05, hold_time=0.15, mu=1.0, progress=False, **options)
+
+
+def _record(benchmark, result):
+    s = result.solver
+    benchmark.extra_info.update(method=s.extra["method"], plugin=s.extra["plugin"], steps=s.extra["steps"],
+                                compiled=s.extra["compiled"], vertical_load_N=result.final.vertical_load_N,
+                                events=sum(result.events.values()))
+
+
+@pytest.mark.parametrize("compile", [True, False], ids=["compiled", "vm"])
+def test_transient_f_cut_200(benchmark, compile):
+    tyre = Tyre(modes=200.0)
+    _run(tyre, compile=compile)
+    result = benchmark.pedantic(_run, args=(tyre,), kwargs={"compile": compile}, rounds=3, iterations=1)
+    _record(benchmark, result)
+
+
+@pytest.mark.parametrize("compile", [True, False], ids=["compiled", "vm"])
+def test_transient_complete(benchmark, compile):
+    tyre = Tyre(modes="complete")
+    result = benchmark.pedantic(_run, args=(tyre,), kwargs={"compile": compile}, rounds=1, iterations=1,
+                                warmup_rounds=1)
+    _record(benchmark, result)
