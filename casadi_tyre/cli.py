@@ -155,8 +155,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--hold-time", type=float, default=0.15, metavar="T", help="hold duration in s (default 0.15)")
     p.add_argument("--mu", type=float, default=None, help="friction coefficient (default: parameter set's mu)")
     _add_modes(p)
-    p.add_argument("--solver", choices=("auto", "integrator", "stepper"), default="auto",
-                   help="CasADi integrator with events, or the exponential stepper (auto: by stiffness)")
+    p.add_argument("--solver", choices=("auto", "integrator", "stepper", "timestep"), default="auto",
+                   help="CasADi integrator with events, the exponential event stepper (auto: by stiffness), "
+                        "or the time-stepped numpy reference (the paper's algorithm)")
     p.add_argument("--no-compile", action="store_true", help="run on CasADi's virtual machine (no C compiler)")
     p.add_argument("--csv", metavar="FILE", help="write the load and participation history as CSV")
     p.add_argument("--plot", metavar="FILE", help="plot load, participation history and final pressures (PNG)")

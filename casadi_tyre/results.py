@@ -197,21 +197,28 @@ class TransientResult:
 
     @classmethod
     def build(cls, model, hybrid, grid, states, par, stats, scenario, mu, snapshot_times=()) -> "TransientResult":
-        from .model.dynamics import FREE, STICK
+        """Result from the state history of a :class:`HybridModel` (integrator and stepper paths)."""
+        n_t, n, m = len(grid), hybrid.n, hybrid.m
+        pars = np.repeat(par[:, None], n_t, axis=1)
+        out = hybrid.outputs.map(n_t)(states, pars)
+        c = np.asarray(out[0]).reshape(2, n_t, n)
+        F = np.asarray(out[1]).reshape(2, n_t, n)
+        energy = np.asarray(hybrid.energy.map(n_t)(states, pars)).ravel()
+        return cls.from_arrays(model, hybrid.nodes, grid, states[:m], states[2 * m + 3 * n:2 * m + 4 * n],
+                               states[2 * m:2 * m + n], c, F, np.asarray(out[5]).ravel(), energy,
+                               states[-5:-1, -1], stats, scenario, mu, snapshot_times)
 
-        n_t = len(grid)
-        out = hybrid.outputs.map(n_t)(states, np.repeat(par[:, None], n_t, axis=1))
-        c, F = np.asarray(out[0]), np.asarray(out[1])  # 2 x (n * n_t)
-        level = np.asarray(out[5]).ravel()
-        n = hybrid.n
-        Fx, Fy = F[0].reshape(n_t, n), F[1].reshape(n_t, n)
-        cx, cy = c[0].reshape(n_t, n), c[1].reshape(n_t, n)
-        m = hybrid.m
-        eta = states[:m]
-        modes = states[2 * m + 3 * n:2 * m + 4 * n]  # n x n_t
-        counts = states[-5:-1, -1]
+    @classmethod
+    def from_arrays(cls, model, nodes, grid, eta, modes, X, c, F, level, energy, counts, stats, scenario, mu,
+                    snapshot_times=()) -> "TransientResult":
+        """Result from histories: eta (modes x t), element modes and contact points X (n x t), contact
+        points c and forces F (2 x t x n), road level (t), energy (t), event counts (4)."""
+        from .model.dynamics import FREE, STICK
         from .solvers.transient import EVENT_TYPES
 
+        n_t, n = len(grid), len(nodes)
+        cx, cy = c
+        Fx, Fy = F
         # participation combined over cos/sin pairs (n = 0 keeps its sign)
         part = [model.basis.participation(eta[:, k]) for k in range(n_t)]
         labels = [(nn, g) for nn, g, _ in part[0]]
@@ -228,21 +235,18 @@ class TransientResult:
         mode_end = modes[:, -1]
         in_contact = np.abs(mode_end - FREE) > 0.5
         labels_state = np.where(~in_contact, "free", np.where(np.abs(mode_end - STICK) < 0.5, "stick", "slip"))
-        X = states[2 * m:2 * m + n]
-        slip = X[:, -1] - X[:, -2] if n_t > 1 else np.zeros(n)
-        slip = np.where(in_contact, slip, 0.0)
+        slip = np.where(in_contact, X[:, -1] - X[:, -2], 0.0) if n_t > 1 else np.zeros(n)
         gap = cy[-1] - np.asarray(model.road.height(ca.DM(cx[-1]), level[-1])).ravel()
-        final = StaticResult.build(model, eta[:, -1], hybrid.nodes, np.array([cx[-1], cy[-1]]),
+        final = StaticResult.build(model, eta[:, -1], nodes, np.array([cx[-1], cy[-1]]),
                                    np.array([Fx[-1], Fy[-1]]), np.where(in_contact, 0.0, gap), in_contact,
                                    labels_state, slip, float(scenario.deflection), mu, stats)
         Fz = Fy.sum(axis=1)
-        energy = np.asarray(hybrid.energy.map(n_t)(states, np.repeat(par[:, None], n_t, axis=1))).ravel()
         hold = grid >= scenario.ramp_start + scenario.ramp_time + 0.9 * scenario.hold_time
         variation = float(np.max(np.abs(Fz[hold] - Fz[-1])) / max(abs(Fz[-1]), 1e-12)) if hold.any() else float("nan")
         ever = np.any(np.abs(modes - FREE) > 0.5, axis=1)
         problem = "an edge element of the window touched the road" if ever[[0, 1, -2, -1]].any() else ""
         if not problem:
-            outside = np.setdiff1d(np.arange(model.params.n_nodes), hybrid.nodes)
+            outside = np.setdiff1d(np.arange(model.params.n_nodes), nodes)
             for k in range(0, n_t, max(1, n_t // 50)):
                 tips = model.free_tips(eta[:, k], outside)
                 road = np.asarray(model.road.height(ca.DM(tips[0]), level[k])).ravel()
@@ -250,9 +254,9 @@ class TransientResult:
                     problem = f"a tread tip outside the window penetrated the road at t = {grid[k]:.4g} s"
                     break
         return cls(
-            scenario=scenario, mu=mu, t_s=grid, deflection_m=level - model.road_level(0.0), vertical_load_N=Fz, horizontal_force_N=Fx.sum(axis=1),
-            energy_J=energy, eta=eta,
-            participation_labels=labels, participation_m=amp, snapshots=snapshots, final=final,
+            scenario=scenario, mu=mu, t_s=grid, deflection_m=level - model.road_level(0.0), vertical_load_N=Fz,
+            horizontal_force_N=Fx.sum(axis=1), energy_J=energy, eta=eta, participation_labels=labels,
+            participation_m=amp, snapshots=snapshots, final=final,
             events={k: int(round(v)) for k, v in zip(EVENT_TYPES, counts)}, solver=stats,
             settling={"criterion": "max |F_z(t) - F_z(end)| / F_z(end) over the last 10 % of the hold",
                       "value": variation, "settled": bool(variation <= 1e-3)},

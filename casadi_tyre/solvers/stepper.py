@@ -23,11 +23,10 @@ from ..errors import ModelDomainError, SolverError
 from ..model.dynamics import FREE, STICK
 from ..results import SolverStats, TransientResult
 
-#: nominal step (s) and bisection depth of event location (event time to STEP / 2^BISECTIONS)
+#: default step (s) and bisection depth of event location (event time to step / 2^BISECTIONS)
 STEP = 1e-4
 BISECTIONS = 10
-TICKS = 2**BISECTIONS  # time is counted in integer ticks of STEP / 2^BISECTIONS: dyadic steps stay exact
-TICK = STEP / TICKS
+TICKS = 2**BISECTIONS  # time is counted in integer ticks of step / 2^BISECTIONS: dyadic steps stay exact
 
 
 def expm_batch(A: np.ndarray) -> np.ndarray:
@@ -74,8 +73,10 @@ class _Level:
 class Stepper:
     """Compiled kernels and propagators of one window of a :class:`HybridModel`."""
 
-    def __init__(self, hybrid, compile: bool):
+    def __init__(self, hybrid, compile: bool, step: float):
         self.h = hybrid
+        self.step = step
+        self.tick = step / TICKS
         model = hybrid.model
         el = hybrid.elements.rates
         sx = [ca.SX.sym(name, el.size1_in(i), el.size2_in(i)) for i, name in enumerate(el.name_in())]
@@ -96,7 +97,7 @@ class Stepper:
 
     def level(self, k: int) -> _Level:
         if k not in self.levels:
-            self.levels[k] = _Level(self.h.model.basis, self.h.T, STEP / 2**k)
+            self.levels[k] = _Level(self.h.model.basis, self.h.T, self.step / 2**k)
         return self.levels[k]
 
 
@@ -104,18 +105,19 @@ def run_stepper(solver, half: int, scenario, mu: float) -> TransientResult:
     opts = solver.options
     start = time.perf_counter()
     h = solver.hybrid(half, scenario)
-    key = ("stepper", half, scenario.ramp_start > 0, opts.compile)
+    step = opts.step or STEP
+    key = ("stepper", half, scenario.ramp_start > 0, opts.compile, step)
     if key not in solver._hybrid:
-        solver._hybrid[key] = Stepper(h, opts.compile)
+        solver._hybrid[key] = Stepper(h, opts.compile, step)
     st: Stepper = solver._hybrid[key]
     model, b = h.model, h.model.basis
     n, m = h.n, h.m
     par = h.parameters(mu)
     t_run = time.perf_counter()
     state = _State(st, h.initial_state(), par)  # t = 0
-    per_output = int(round(opts.output_dt / STEP))
-    if abs(per_output * STEP - opts.output_dt) > 1e-12 * opts.output_dt or per_output < 1:
-        raise SolverError(f"output_dt must be a multiple of the stepper step {STEP} s, got {opts.output_dt}")
+    per_output = int(round(opts.output_dt / step))
+    if abs(per_output * step - opts.output_dt) > 1e-9 * opts.output_dt or per_output < 1:
+        raise SolverError(f"output_dt must be a multiple of the stepper step {step} s, got {opts.output_dt}")
     n_out = int(np.ceil(scenario.end_time / opts.output_dt - 1e-9))
     grid = opts.output_dt * np.arange(n_out + 1)
     states = [state.x.copy()]
@@ -135,7 +137,7 @@ def run_stepper(solver, half: int, scenario, mu: float) -> TransientResult:
     stats = SolverStats("completed", steps, time.perf_counter() - start, extra={
         "steps": steps, "plugin": "exponential stepper", "method": "stepper", "compiled": st.compiled.compiled,
         "compile_time_s": st.compiled.compile_time_s, "compile_cached": st.compiled.cached,
-        "integration_time_s": time.perf_counter() - t_run, "step_s": STEP})
+        "integration_time_s": time.perf_counter() - t_run, "step_s": step})
     return TransientResult.build(model, h, grid, np.array(states).T, par, stats, scenario, mu, opts.snapshots)
 
 
@@ -143,10 +145,11 @@ class _State:
     """A point of the trajectory with what the next step needs (forces, tip rates, indicators)."""
 
     def __init__(self, st: Stepper, x: np.ndarray, par: np.ndarray, ticks: int = 0, string_prev=None,
-                 dt_prev: float = STEP, kernel=None):
-        self.st, self.x, self.par, self.ticks, self.dt_prev = st, x, par, ticks, dt_prev
+                 dt_prev: float | None = None, kernel=None):
+        self.st, self.x, self.par, self.ticks = st, x, par, ticks
+        self.dt_prev = dt_prev or st.step
         h = st.h
-        x[-1] = self.t = ticks * TICK
+        x[-1] = self.t = ticks * st.tick
         eta, eta_dot = x[:h.m], x[h.m:2 * h.m]
         if kernel is None:  # else: the converged Newton evaluation at this very state
             z, zdot = h.T @ eta, h.T @ eta_dot
@@ -236,7 +239,7 @@ def _apply_transition(st: Stepper, state: _State) -> _State:
 
 
 def _step(st: Stepper, s: _State, k: int) -> _State:
-    """One step of length STEP / 2^k from state s with the contact modes of s."""
+    """One step of length step / 2^k from state s with the contact modes of s."""
     h = st.h
     model, b = h.model, h.model.basis
     n, m = h.n, h.m
@@ -245,7 +248,7 @@ def _step(st: Stepper, s: _State, k: int) -> _State:
     x = s.x
     eta, eta_dot = x[:m], x[m:2 * m]
     ticks = s.ticks + (TICKS >> k)
-    t1 = ticks * TICK
+    t1 = ticks * st.tick
     a0 = (model.inflation_load + h.T.T @ s.Q + s.string) / b.mass
     # soft string forces: linear extrapolation from the last two accepted states (explicit, 2nd order)
     string_next = s.string + (s.string - s.string_prev) * (dt / s.dt_prev) if np.ndim(s.string) else 0.0

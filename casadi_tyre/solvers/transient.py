@@ -47,7 +47,7 @@ ERK_MAX_RATE = 2e4
 class TransientOptions:
     """Integrator settings; tolerances are rosenbrock's (absolute on states in SI units)."""
 
-    method: str = "auto"  # "integrator" | "stepper" | "auto" (integrator unless the modes are stiff)
+    method: str = "auto"  # "integrator" | "stepper" | "timestep" | "auto" (integrator unless stiff)
     plugin: str = "auto"  # "erk" | "rosenbrock" | "auto" (erk unless the modes are stiff)
     abstol: float = 1e-8
     reltol: float = 1e-6
@@ -58,6 +58,7 @@ class TransientOptions:
     compile: bool = True
     snapshots: tuple = ()  # times (s) of stored pressure distributions
     progress: bool | None = None  # None: on when stderr is a terminal
+    step: float | None = None  # s: stepper (default 1e-4) and time-stepped reference (default automatic)
     extra: dict = field(default_factory=dict)
 
 
@@ -193,8 +194,9 @@ class TransientSolver:
     def __init__(self, model: TyreModel, options: TransientOptions | None = None):
         self.model = model
         self.options = options or TransientOptions()
-        if self.options.method not in ("integrator", "stepper", "auto"):
-            raise ParameterError(f"method must be 'integrator', 'stepper' or 'auto', got {self.options.method!r}")
+        if self.options.method not in ("integrator", "stepper", "timestep", "auto"):
+            raise ParameterError(f"method must be 'integrator', 'stepper', 'timestep' or 'auto', "
+                                 f"got {self.options.method!r}")
         if self.options.plugin not in PLUGINS:
             raise ParameterError(f"plugin must be one of {PLUGINS}, got {self.options.plugin!r}")
         stiff = fastest_modal_rate(model) > ERK_MAX_RATE
@@ -259,6 +261,10 @@ class TransientSolver:
             from .stepper import run_stepper
 
             return run_stepper(self, half, scenario, mu)
+        if self.method == "timestep":
+            from .timestep import run_timestep
+
+            return run_timestep(self, half, scenario, mu, self.options.step)
         return self._integrate(half, scenario, mu)
 
     def _integrate(self, half: int, scenario: Scenario, mu: float) -> "TransientResult":
