@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 import json
 import sys
+from pathlib import Path
 from typing import Any, Sequence
 
 from .errors import CasadiTyreError
@@ -122,6 +123,20 @@ def cmd_transient(args: argparse.Namespace) -> None:
     _emit(args, data, "\n".join(lines))
 
 
+def cmd_bench(args: argparse.Namespace) -> None:
+    from . import bench
+
+    data = bench.load(args.json_file)
+    text = bench.report(data)
+    lines = [text]
+    if args.markdown:
+        Path(args.markdown).write_text(text)
+        lines.append(f"markdown written to {args.markdown}")
+    if args.plot:
+        lines.append(f"plot written to {bench.plot(data, args.plot)}")
+    print("\n".join(lines))
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="casadi-tyre",
@@ -162,6 +177,13 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--csv", metavar="FILE", help="write the load and participation history as CSV")
     p.add_argument("--plot", metavar="FILE", help="plot load, participation history and final pressures (PNG)")
     p.set_defaults(func=cmd_transient)
+
+    p = sub.add_parser("bench", help="report of a benchmark run (markdown table, ratios, scaling plot)",
+                       description="Turn the pytest-benchmark JSON of benchmarks/test_suite.py into a report.")
+    p.add_argument("json_file", metavar="JSON", help="output of pytest benchmarks/ --benchmark-json=JSON")
+    p.add_argument("--markdown", metavar="FILE", help="also write the report to FILE")
+    p.add_argument("--plot", metavar="FILE", help="plot cost against n_nodes (PNG)")
+    p.set_defaults(func=cmd_bench)
     return parser
 
 
