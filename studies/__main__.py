@@ -1,28 +1,28 @@
-"""Run the studies: ``python -m studies [NAME ...]`` (all by default), in parallel over the cores."""
+"""Run the studies: ``python -m studies [NAME ...]`` (all by default), in parallel over the cores.
+
+Each study runs in its own process (``python studies/figNN_*.py``); its checks and output files are
+reported as it finishes. The exit status is 1 if a trend of MODEL.md section 8 was not reproduced.
+"""
 
 from __future__ import annotations
 
-import importlib
-import multiprocessing
 import os
+import subprocess
 import sys
 import time
+from concurrent.futures import ThreadPoolExecutor, as_completed
 from pathlib import Path
 
 HERE = Path(__file__).parent
-sys.path.insert(0, str(HERE))
-
 NAMES = sorted(p.stem for p in HERE.glob("fig*.py"))
 
 
-def run(name: str):
-    sys.path.insert(0, str(HERE))
+def run(name: str) -> tuple[str, int, float, str]:
     start = time.perf_counter()
-    try:
-        checks = importlib.import_module(name).main()
-        return name, True, time.perf_counter() - start, f"{len(checks)} checks passed"
-    except Exception as exc:  # report every study, then fail at the end
-        return name, False, time.perf_counter() - start, f"{type(exc).__name__}: {exc}"
+    done = subprocess.run([sys.executable, str(HERE / f"{name}.py")], capture_output=True, text=True)
+    text = done.stdout + "".join(line + "\n" for line in done.stderr.splitlines()
+                                 if "Event support is experimental" not in line)
+    return name, done.returncode, time.perf_counter() - start, text
 
 
 def main(argv: list[str]) -> int:
@@ -30,12 +30,16 @@ def main(argv: list[str]) -> int:
     if not names:
         print(f"no study matches {argv}; studies: {', '.join(NAMES)}", file=sys.stderr)
         return 2
-    print(f"running {len(names)} studies on {os.cpu_count()} cores; output in {HERE / 'output'}")
+    workers = os.cpu_count() or 1
+    print(f"running {len(names)} studies, {workers} at a time; output in {HERE / 'output'}", flush=True)
     failed = 0
-    with multiprocessing.get_context("spawn").Pool(min(len(names), os.cpu_count() or 1)) as pool:
-        for k, (name, ok, seconds, text) in enumerate(pool.imap_unordered(run, names), 1):
-            failed += not ok
-            print(f"[{k}/{len(names)}] {'ok  ' if ok else 'FAIL'} {name} ({seconds:.1f} s): {text}", flush=True)
+    with ThreadPoolExecutor(workers) as pool:
+        jobs = [pool.submit(run, n) for n in names]
+        for k, job in enumerate(as_completed(jobs), 1):
+            name, code, seconds, text = job.result()
+            failed += code != 0
+            print(f"[{k}/{len(names)}] {'ok' if code == 0 else 'FAILED'}: {name} ({seconds:.0f} s)\n{text}", flush=True)
+    print("all trends reproduced" if not failed else f"{failed} studies did not reproduce their trends")
     return 1 if failed else 0
 
 

@@ -1,0 +1,42 @@
+"""The studies double as regression tests of the paper's trends (MODEL.md section 8).
+
+The fast one runs by default; every study runs in the slow step (pytest -m slow), as `python -m studies`.
+"""
+
+import importlib
+import sys
+from pathlib import Path
+
+import pytest
+
+STUDIES = Path(__file__).resolve().parent.parent / "studies"
+NAMES = sorted(p.stem for p in STUDIES.glob("fig*.py"))
+
+
+@pytest.fixture(autouse=True)
+def studies_on_path(tmp_path, monkeypatch):
+    monkeypatch.syspath_prepend(str(STUDIES))
+    monkeypatch.setenv("CASADI_TYRE_STUDIES_OUTPUT", str(tmp_path))
+    for name in ["_common", *NAMES]:
+        sys.modules.pop(name, None)
+
+
+def run(name, tmp_path):
+    checks = importlib.import_module(name).main()
+    assert checks and all(ok for ok, _ in checks)
+    assert any(tmp_path.glob("*.png")) and any(tmp_path.glob("*.csv"))
+
+
+def test_modes_and_cut_off_table(tmp_path):
+    run("fig01_table1_modes", tmp_path)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("name", [n for n in NAMES if n != "fig01_table1_modes"])
+def test_study(name, tmp_path):
+    run(name, tmp_path)
+
+
+def test_every_figure_group_has_a_study():
+    groups = {"fig01", "fig06", "fig09", "fig11", "fig12", "fig13", "fig16", "fig17", "fig18", "fig20"}
+    assert groups == {n[:5] for n in NAMES}
