@@ -115,7 +115,7 @@ def report(data: dict) -> str:
 
 
 def plot(data: dict, path: str | Path) -> Path:
-    from .plotting import plt
+    from .plotting import plt, save_figure
 
     scale = _rows(data, "scaling")
     fig, ax = plt.subplots(figsize=(5.5, 4.0))
@@ -129,8 +129,4 @@ def plot(data: dict, path: str | Path) -> Path:
     ax.set_title("Cost against model size, 30 mm load case", fontsize=10)
     ax.grid(alpha=0.3, which="both")
     ax.legend(fontsize=8)
-    fig.tight_layout()
-    path = Path(path)
-    fig.savefig(path, dpi=130)
-    plt.close(fig)
-    return path
+    return save_figure(fig, path)

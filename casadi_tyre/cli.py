@@ -62,6 +62,17 @@ def _add_modes(p: argparse.ArgumentParser) -> None:
                        help="reduced model: keep modes at or below this frequency (both groups)")
 
 
+def _finish(args: argparse.Namespace, result, plot: str, csv_what: str, lines: list[str]) -> None:
+    """Write the optional CSV and plot of a result, then print text or JSON."""
+    if args.csv:
+        lines.append(f"{csv_what} written to {result.to_csv(args.csv)}")
+    if args.plot:
+        from . import plotting
+
+        lines.append(f"plot written to {getattr(plotting, plot)(result, args.plot)}")
+    _emit(args, result.to_dict(), "\n".join(lines))
+
+
 def cmd_static(args: argparse.Namespace) -> None:
     from .simulation import Tyre
 
@@ -81,13 +92,7 @@ def cmd_static(args: argparse.Namespace) -> None:
         f"  solver: IPOPT {s.status}, {s.iterations} iterations in {s.nlp_solves} NLP solve(s), "
         f"{s.increments} increment(s), {s.time_s:.3f} s",
     ]
-    if args.csv:
-        lines.append(f"contact distribution written to {result.to_csv(args.csv)}")
-    if args.plot:
-        from .plotting import plot_static
-
-        lines.append(f"plot written to {plot_static(result, args.plot)}")
-    _emit(args, result.to_dict(), "\n".join(lines))
+    _finish(args, result, "plot_static", "contact distribution", lines)
 
 
 def cmd_transient(args: argparse.Namespace) -> None:
@@ -113,14 +118,7 @@ def cmd_transient(args: argparse.Namespace) -> None:
         f"compiled {s.extra['compiled']} (compile {s.extra['compile_time_s']:.1f} s"
         f"{', cached' if s.extra.get('compile_cached') else ''})",
     ]
-    if args.csv:
-        lines.append(f"history written to {result.to_csv(args.csv)}")
-    if args.plot:
-        from .plotting import plot_transient
-
-        lines.append(f"plot written to {plot_transient(result, args.plot)}")
-    data = result.to_dict()
-    _emit(args, data, "\n".join(lines))
+    _finish(args, result, "plot_transient", "history", lines)
 
 
 def cmd_bench(args: argparse.Namespace) -> None:

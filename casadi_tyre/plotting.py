@@ -13,6 +13,15 @@ import numpy as np  # noqa: E402
 from .ring import ModalBasis, Mode  # noqa: E402
 
 
+def save_figure(fig, path: str | Path) -> Path:
+    """Lay out, write (PNG at 130 dpi) and close a figure."""
+    path = Path(path)
+    fig.tight_layout()
+    fig.savefig(path, dpi=130)
+    plt.close(fig)
+    return path
+
+
 def _ring_xy(theta: np.ndarray, radius: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Cartesian points of a ring with the MODEL.md convention: theta from the downward vertical."""
     return radius * np.sin(theta), -radius * np.cos(theta)
@@ -52,11 +61,7 @@ def plot_modes(basis: ModalBasis, path: str | Path, n_radial: int = 5, scale: fl
         ax.set_visible(False)
     np.ravel(axes)[0].legend(fontsize=7, loc="upper right")
     fig.suptitle(f"Ring modes ({basis.sidewall} sidewall), amplitude exaggerated", fontsize=11)
-    fig.tight_layout()
-    path = Path(path)
-    fig.savefig(path, dpi=130)
-    plt.close(fig)
-    return path
+    return save_figure(fig, path)
 
 
 def plot_static(result, path: str | Path) -> Path:
@@ -96,11 +101,7 @@ def plot_static(result, path: str | Path) -> Path:
     ax.set_ylabel("Y (mm)")
     ax.legend(fontsize=7, loc="upper center", ncol=2)
     ax.grid(alpha=0.3)
-    fig.tight_layout()
-    path = Path(path)
-    fig.savefig(path, dpi=130)
-    plt.close(fig)
-    return path
+    return save_figure(fig, path)
 
 
 def plot_transient(result, path: str | Path) -> Path:
@@ -133,8 +134,4 @@ def plot_transient(result, path: str | Path) -> Path:
     ax.set_ylabel("pressure at the end (kPa)")
     ax.legend(fontsize=8)
     ax.grid(alpha=0.3)
-    fig.tight_layout()
-    path = Path(path)
-    fig.savefig(path, dpi=130)
-    plt.close(fig)
-    return path
+    return save_figure(fig, path)

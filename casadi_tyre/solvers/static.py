@@ -110,7 +110,7 @@ class _Window:
             k = model.stiffness
             if np.any(k <= 0):
                 j = int(np.flatnonzero(k <= 0)[0])
-                mode, orient = model.basis.columns[j]
+                mode, _ = model.basis.columns[j]
                 raise ParameterError(
                     f"static equilibrium with the linear sidewall needs every kept mode to have positive "
                     f"stiffness; mode (n={mode.n}, {mode.group}) has zero frequency (raise k_r or k_theta above 0)"
@@ -371,7 +371,6 @@ class StaticSolver:
             if change <= tol and moved <= TOUCH_DOWN_TOL:
                 stats.fixed_point_iterations += it
                 trial.slip = trial.contact[0] - x_ref
-                trial.bound = bound
                 return trial
             active = (target > 0) | (bound > 0)
             if history and not np.array_equal(history[-1][2], active):
@@ -495,7 +494,6 @@ class _State:
         self.normal_force = np.where(self.in_contact, (self.force[1] - slope * self.force[0]) / norm, 0.0)
         self.tangential_force = np.where(self.in_contact, (self.force[0] + slope * self.force[1]) / norm, 0.0)
         self.slip = np.zeros(window.n)
-        self.bound = np.zeros(window.n)
         self.lam_x = self.lam_g = None  # multipliers of the NLP solution that produced this state
 
     def _window_states(self, belt) -> np.ndarray:

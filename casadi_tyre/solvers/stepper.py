@@ -306,7 +306,7 @@ def _newton_matrix(J, contact, sl, lv, rows, n, dt):
     """d residual / d (Q_contact, X_slip): I - J_z B_z - J_zdot B_zdot and the tip couplings."""
     idx = np.flatnonzero(contact)
     nc = len(idx)
-    Jc = J.reshape(4, n, 7)[:, idx, :] if J.shape == (4, 7 * n) else J.reshape(4, 7, n)[:, :, idx].transpose(0, 2, 1)
+    Jc = J.reshape(4, n, 7)[:, idx, :]  # the mapped kernel stacks the 4 x 7 Jacobians side by side
     # response of the node states of contact elements to their forces: (3 nc) x (3 nc)
     Bz = lv.Bz[np.ix_(rows, rows)].reshape(3, nc, 3, nc)
     Bzd = lv.Bzdot[np.ix_(rows, rows)].reshape(3, nc, 3, nc)

@@ -59,7 +59,7 @@ class TransientOptions:
     snapshots: tuple = ()  # times (s) of stored pressure distributions
     progress: bool | None = None  # None: on when stderr is a terminal
     step: float | None = None  # s: stepper (default 1e-4) and time-stepped reference (default automatic)
-    extra: dict = field(default_factory=dict)
+    extra: dict = field(default_factory=dict)  # further CasADi integrator options
 
 
 @contextlib.contextmanager
@@ -219,8 +219,9 @@ class TransientSolver:
         key = ("integrator", h.half, h.scenario.ramp_start > 0, self.plugin, opts.abstol, opts.reltol,
                opts.output_dt, opts.max_step, opts.max_events, opts.compile, tuple(sorted(opts.extra.items())))
         if key not in self._hybrid:
-            small = h.m * 3 * h.n <= 60_000 and opts.extra.get("expand", False)
-            dae = h.dae.expand() if small else h.dae
+            # MX, not expanded to SX: the expanded integrator took 122 s to compile against 1.7 s, at
+            # the same run time (f_cut = 200 Hz, measured)
+            dae = h.dae
             grid = (opts.output_dt * np.arange(1, CHUNK + 1)).tolist()
             with quiet_event_warning():
                 integ = ca.integrator("transient", self.plugin, dae, 0.0, grid, {
