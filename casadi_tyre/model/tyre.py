@@ -126,12 +126,16 @@ class TyreModel:
             self.check_string_domain(eta, where=f"node {i}")
         return {"Q": np.asarray(out[1]), "L": L, "w": np.asarray(out[3]).ravel(), "F_s": np.asarray(out[4]).ravel()}
 
+    def string_chords(self, eta: np.ndarray) -> np.ndarray:
+        """Rim-to-belt chord L (m) of the string at every node, for modal amplitudes eta."""
+        z = self.node_states(eta)
+        return np.hypot(self.params.R + z[0], z[1]) - self.params.R_w
+
     def check_string_domain(self, eta: np.ndarray, where: str = "") -> None:
         """Raise ModelDomainError if some string chord L leaves (0, l_string)."""
         if self.string is None:
             return
-        z = self.node_states(eta)
-        L = np.hypot(self.params.R + z[0], z[1]) - self.params.R_w
+        L = self.string_chords(eta)
         bad = np.flatnonzero(~((L > 0) & (L < self.params.l_string)))
         if bad.size:
             i = int(bad[0])

@@ -336,8 +336,7 @@ class TransientSolver:
             t0 = float(x[-1])
             self.model.check_string_domain(eta, where=f"at t = {t0:.6g} s")
             # the last good state is still inside: the next step left the domain
-            z = self.model.node_states(eta)
-            L = np.hypot(self.model.params.R + z[0], z[1]) - self.model.params.R_w
+            L = self.model.string_chords(eta)
             i = int(np.argmin(np.minimum(L, self.model.params.l_string - L)))
             raise ModelDomainError(
                 f"string sidewall left its domain 0 < L < l_string = {self.model.params.l_string:g} m between "
