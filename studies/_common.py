@@ -46,6 +46,15 @@ def write_csv(name: str, header: list[str], rows) -> Path:
 
 
 def save(fig, name: str) -> Path:
+    """Legend and grid on every axes (twin axes share the first one's grid), then write the PNG."""
+    seen = []
+    for ax in fig.axes:
+        if ax.get_legend() is None and ax.get_legend_handles_labels()[0]:
+            ax.legend(fontsize=7)
+        box = tuple(ax.get_position().bounds)
+        if box not in seen:
+            ax.grid(alpha=0.3, which="both")
+            seen.append(box)
     OUTPUT.mkdir(parents=True, exist_ok=True)
     path = OUTPUT / name
     fig.tight_layout()

@@ -39,9 +39,6 @@ def main():
             title="Fig. 7: horizontal pressure (tread on road), linear sidewall")
     ax7.axhline(0, color="0.6", lw=0.8)
     ax8.set(xlabel="x / (L/2)", ylabel="p / p_max", title="Fig. 8: normalised vertical pressure, linear sidewall")
-    for ax in (ax6, ax7, ax8):
-        ax.legend(fontsize=8)
-        ax.grid(alpha=0.3)
     save(fig6, "fig06_pressure_vertical_linear.png")
     save(fig7, "fig07_pressure_horizontal_linear.png")
     save(fig8, "fig08_pressure_normalised_linear.png")

@@ -39,9 +39,6 @@ def main():
         ax.set(xlabel="harmonic n", ylabel="participation (mm)", title=f"Fig. 9: {title}")
     for ax, title in ((br, "radial group"), (bt, "tangential group")):
         ax.set(xlabel="harmonic n", ylabel="participation / max", title=f"Fig. 10: normalised, {title}")
-    for ax in (ar, at, br, bt):
-        ax.legend(fontsize=7)
-        ax.grid(alpha=0.3)
     save(fig9, "fig09_participation.png")
     save(fig10, "fig10_participation_normalised.png")
     check(breadth[0] > breadth[-1], "lower deflection involves a broader range of modes: mean normalised radial "

@@ -34,8 +34,6 @@ def main():
     ax.axvspan(-half, half, color="C3", alpha=0.08, label="contact")
     ax.set(xlabel="theta (rad, 0 = contact centre)", ylabel="radial displacement u_r - u_r0 (mm)",
            title="Fig. 11: belt shape along the contact and its radial-mode content, d = 30 mm")
-    ax.legend(fontsize=7)
-    ax.grid(alpha=0.3)
     save(fig, "fig11_belt_shape.png")
     write_csv("fig11_belt_shape.csv", ["highest_radial_n", "theta_rad", "u_r_m"], rows)
     check(all(a > b for a, b in zip(errors, errors[1:])),

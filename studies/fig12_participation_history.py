@@ -28,7 +28,6 @@ def main():
     ax.set(xlabel="t (ms)", ylabel="participation (mm)",
            title=f"Fig. 12: radial participation during loading, d = 30 mm, mu = 1 ({run.solver.extra['method']})")
     ax.legend(fontsize=8, loc="center right")
-    ax.grid(alpha=0.3)
     save(fig, "fig12_participation_history.png")
     write_csv("fig12_participation_history.csv", ["t_s", "deflection_m", "radial_n3_m", "radial_n5_m"], zip(*rows))
     check(run.participation(3, "radial")[-1] > run.participation(5, "radial")[-1], "n = 3 participates more than n = 5")

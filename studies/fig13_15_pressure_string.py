@@ -36,9 +36,6 @@ def main():
     ax13.set(xlabel="X (mm)", ylabel="vertical pressure (kPa)", title="Fig. 13: vertical pressure, string sidewall, mu = 1")
     ax14.set(xlabel="theta (rad)", ylabel="u_r - u_r0 (mm)", title="Fig. 14: belt radial deformation, string vs linear")
     ax15.set(xlabel="x / (L/2)", ylabel="p / p_max", title="Fig. 15: normalised vertical pressure, string sidewall")
-    for ax in (ax13, ax14, ax15):
-        ax.legend(fontsize=7)
-        ax.grid(alpha=0.3)
     save(fig13, "fig13_pressure_string.png")
     save(fig14, "fig14_belt_deformation_string.png")
     save(fig15, "fig15_pressure_normalised_string.png")

@@ -27,8 +27,6 @@ def main():
     ax.axhline(1.0, color="0.6", lw=0.8)
     ax.set(xlabel="harmonic n (radial group)", ylabel="participation string / linear",
            title="Fig. 16: participation ratio, both expanded in the k_r = 0 modes")
-    ax.legend(fontsize=8)
-    ax.grid(alpha=0.3)
     save(fig, "fig16_participation_ratio.png")
     write_csv("fig16_participation_ratio.csv", ["deflection_m", "n", "ratio_string_over_linear"], rows)
     check(all(v > 1 for v in low), "the softer string sidewall lets the belt translate more: n = 1 ratio "

@@ -21,8 +21,6 @@ def main():
     ax.axhline(0, color="0.6", lw=0.8)
     ax.set(xlabel="deflection (mm)", ylabel="breathing participation (mm)",
            title="Fig. 17: breathing mode participation (inflation included)")
-    ax.legend(fontsize=8)
-    ax.grid(alpha=0.3)
     save(fig, "fig17_breathing.png")
     write_csv("fig17_breathing.csv", ["sidewall", "deflection_m", "breathing_m"], rows)
     for sidewall, b in curves.items():

@@ -38,9 +38,6 @@ def main():
     ax18.set(xlabel="deflection (mm)", ylabel="vertical load (kN)", title="Fig. 18: vertical load, string sidewall")
     ax19.set(xlabel="deflection (mm)", ylabel="deviation from complete (%)", title="Fig. 19: load deviation by cut-off")
     ax19.set_yscale("symlog", linthresh=1e-2)
-    for ax in (ax18, ax19):
-        ax.legend(fontsize=7)
-        ax.grid(alpha=0.3, which="both")
     save(fig18, "fig18_load_cutoff.png")
     save(fig19, "fig19_load_deviation.png")
     write_csv("fig18-19_load_cutoff.csv", ["model", "deflection_m", "vertical_load_N"], rows)

@@ -44,8 +44,6 @@ def main():
         ax.axhline(0, color="0.6", lw=0.8)
         ax.set(xlabel="X (mm)", ylabel=f"{name} pressure deviation (% of peak)",
                title=f"Fig. {20 if name == 'vertical' else 21}: {name} pressure deviation from complete, 30 mm")
-        ax.legend(fontsize=7)
-        ax.grid(alpha=0.3)
     save(fig20, "fig20_pressure_vertical_deviation.png")
     save(fig21, "fig21_pressure_horizontal_deviation.png")
     write_csv("fig20-21_pressure_deviation.csv", ["f_cut_hz", "x_m", "vertical_deviation_of_peak",
