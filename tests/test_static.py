@@ -220,7 +220,7 @@ def test_inflated_state(params):
     assert params.K / params.R**2 * u0 * params.ds == pytest.approx(params.P * params.b * params.ds - F_s, rel=1e-9)
     # MODEL.md 7: l_string chosen so that the string's radial stiffness at inflation is ~ k_r ds
     h = 1e-7
-    pull = lambda u: -float(st.string(ca.DM([u, 0.0]))[1][0])  # noqa: E731
+    pull = lambda u: -float(st.string(ca.DM([u, 0.0]), st.p)[1][0])  # noqa: E731
     assert (pull(u0 + h) - pull(u0 - h)) / (2 * h) == pytest.approx(params.k_r * params.ds, rel=0.02)
 
 

@@ -7,7 +7,8 @@ import numpy as np
 import pytest
 
 from casadi_tyre import ModelDomainError, ParameterError, Scenario, Tyre
-from casadi_tyre.model.dynamics import FREE, SLIP_BWD, SLIP_FWD, STICK, ElementDynamics
+from casadi_tyre.model.dynamics import FREE, SLIP_BWD, SLIP_FWD, STICK, ElementDynamics, tread_is_undamped
+from casadi_tyre.model.symbols import parameter_vector
 
 brentq = pytest.importorskip("scipy.optimize").brentq
 solve_ivp = pytest.importorskip("scipy.integrate").solve_ivp
@@ -18,14 +19,15 @@ solve_ivp = pytest.importorskip("scipy.integrate").solve_ivp
 def run_element(params, motion, x0, mu, level, t_end, slots=12, tol=1e-12):
     """Integrate one element's hybrid dynamics (library kernels) with CasADi erk and events; the
     transition writes the event times into slot states. ``motion(t) -> (z, zdot)``."""
-    el = ElementDynamics(params)
+    el = ElementDynamics(params.n_nodes, undamped=tread_is_undamped(params))
+    p = parameter_vector(params)
     x = ca.SX.sym("x", 6 + slots)  # X, delta_n, delta_t, mode, time, event count, event-time slots
     z, zdot = motion(x[4])
-    out = dict(zip(el.rates.name_out(), el.rates(0.0, z, zdot, x[0], x[1:3], x[3], level, 0.0, mu)))
+    out = dict(zip(el.rates.name_out(), el.rates(0.0, z, zdot, x[0], x[1:3], x[3], level, 0.0, mu, p)))
     ode = ca.vertcat(out["Xdot"], out["dfree_dot"], 0, 1, ca.SX.zeros(1 + slots))
     idx = ca.SX.sym("index")
     fire = ca.logic_or(out["ind"] <= out["ind_tol"], ca.fabs(ca.DM([0, 1]) - idx) < 0.5)
-    new = el.transition(0.0, z, zdot, x[0], x[1:3], x[3], level, 0.0, mu, fire)
+    new = el.transition(0.0, z, zdot, x[0], x[1:3], x[3], level, 0.0, mu, p, fire)
     count = x[5]
     slot_values = [ca.if_else(ca.fabs(count - k) < 0.5, x[4], x[6 + k]) for k in range(slots)]
     post = ca.vertcat(new[0], new[1], new[2], x[4], count + 1, *slot_values)

@@ -21,6 +21,7 @@ import casadi as ca
 
 from ..parameters import Parameters
 from .road import Road
+from .symbols import N_P, ParameterView
 from .tread import cross2, tread_element, unit_radial, unit_tangential
 
 FREE, STICK, SLIP_FWD, SLIP_BWD = 0.0, 1.0, 2.0, 3.0
@@ -38,25 +39,30 @@ def tread_is_undamped(params: Parameters) -> bool:
 
 
 class ElementDynamics:
-    """CasADi kernels of one element's hybrid dynamics; built once per (parameters, road).
+    """CasADi kernels of one element's hybrid dynamics; built once per structure (node count, road,
+    damped or not), the parameter values are the kernels' last input ``p``.
 
     Common inputs: ``theta`` (rad), ``z`` = [u_r, u_theta, beta] and ``zdot`` of the belt node,
     ``X`` contact point (m), ``dfree`` relaxation deformation [delta_n, delta_t] (m), ``mode``,
-    ``level`` flat-road height (m) and ``level_rate`` its rate (m/s), ``mu`` friction coefficient.
+    ``level`` flat-road height (m) and ``level_rate`` its rate (m/s), ``mu`` friction coefficient,
+    ``p`` the parameter vector (:mod:`casadi_tyre.model.symbols`).
     """
 
-    inputs = ["theta", "z", "zdot", "X", "dfree", "mode", "level", "level_rate", "mu"]
+    inputs = ["theta", "z", "zdot", "X", "dfree", "mode", "level", "level_rate", "mu", "p"]
 
-    def __init__(self, params: Parameters, road: Road | None = None):
-        self.params = params
+    def __init__(self, n_nodes: int, road: Road | None = None, undamped: bool = False):
         self.road = road or Road()
-        self.undamped = tread_is_undamped(params)
-        tread = tread_element(params)
-        sx = {k: ca.SX.sym(k, n) for k, n in zip(self.inputs, (1, 3, 3, 1, 2, 1, 1, 1, 1))}
+        self.undamped = undamped
+        kernel = tread_element(n_nodes)
+        sx = {k: ca.SX.sym(k, n) for k, n in zip(self.inputs, (1, 3, 3, 1, 2, 1, 1, 1, 1, N_P))}
         theta, z, zdot, X, dfree, mode = (sx[k] for k in self.inputs[:6])
-        level, level_rate, mu = sx["level"], sx["level_rate"], sx["mu"]
+        level, level_rate, mu, p = sx["level"], sx["level_rate"], sx["mu"], sx["p"]
+        params = ParameterView(p, n_nodes)
         k_r, k_t = (params.k_tread_r * params.b * params.ds, params.k_tread_t * params.b * params.ds)
         c_r, c_t = (params.c_tread_r * params.b * params.ds, params.c_tread_t * params.b * params.ds)
+
+        def tread(*args):  # the tread kernel at this element's parameters
+            return kernel(*args, p)
 
         def road_point(x):
             return ca.vertcat(x, self.road.height(x, level))
@@ -76,9 +82,9 @@ class ElementDynamics:
         # --- contact: tip on the road ---------------------------------------------------------
         X_c = X
         if self.undamped:  # massless, undamped, frictionless tip: X_c solves F_t(X_c) = 0 (algebraic)
-            residual = self._elastic_tangential_force(tread)
+            residual = self._elastic_tangential_force(kernel)
             for _ in range(4):  # Newton; exact after one step on a flat road (F_t is linear in X_c)
-                ft, dft = residual(X_c, theta, z, level)
+                ft, dft = residual(X_c, theta, z, level, p)
                 X_c = X_c - ft / dft
             slope = self.road.slope(X_c)
             norm = ca.sqrt(1 + slope**2)
@@ -106,7 +112,7 @@ class ElementDynamics:
 
         point = ca.if_else(free, c_free, c)
         F = ca.if_else(free, ca.SX.zeros(2), F_contact)
-        r = (self.params.R + z[0]) * unit_radial(theta) + z[1] * unit_tangential(theta)
+        r = (params.R + z[0]) * unit_radial(theta) + z[1] * unit_tangential(theta)
         Q = ca.vertcat(ca.dot(F, unit_radial(theta)), ca.dot(F, unit_tangential(theta)), cross2(point - r, F))
         Fn, Ft = ca.dot(F, nu), ca.dot(F, tau)
         # elastic energy of the element; out of contact its relaxing deformation still stores energy
@@ -167,10 +173,11 @@ class ElementDynamics:
                                       self.inputs + ["fire"], ["X_new", "dfree_new", "mode_new"])
 
     def _elastic_tangential_force(self, tread) -> ca.Function:
-        """(X, theta, z, level) -> (F_t, dF_t/dX) of the elastic tread force with the tip on the road at X."""
+        """(X, theta, z, level, p) -> (F_t, dF_t/dX) of the elastic tread force with the tip on the road at X."""
         x, theta, z, level = ca.SX.sym("x"), ca.SX.sym("theta"), ca.SX.sym("z", 3), ca.SX.sym("level")
+        p = ca.SX.sym("p", N_P)
         c = ca.vertcat(x, self.road.height(x, level))
-        F = tread(theta, z, ca.SX.zeros(3), c, ca.SX.zeros(2))[0]
+        F = tread(theta, z, ca.SX.zeros(3), c, ca.SX.zeros(2), p)[0]
         slope = self.road.slope(x)
         ft = (F[0] + slope * F[1]) / ca.sqrt(1 + slope**2)
-        return ca.Function("ft", [x, theta, z, level], [ft, ca.jacobian(ft, x)])
+        return ca.Function("ft", [x, theta, z, level, p], [ft, ca.jacobian(ft, x)])

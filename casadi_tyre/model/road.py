@@ -28,6 +28,11 @@ class Road:
     def is_flat(self) -> bool:
         return self.profile is None
 
+    @property
+    def key(self) -> str:
+        """What identifies the road in built functions: "flat" or the profile's serialisation."""
+        return "flat" if self.profile is None else self.profile.serialize()
+
     def _mapped(self, fn: ca.Function, X):
         """Apply a scalar Function elementwise to a column or row of X (MX, SX or DM)."""
         shape = X.shape

@@ -53,12 +53,17 @@ class Scenario:
 
     def deflection_at(self, t, target=None, ramp_time=None, ramp_start=None):
         """(d, dd/dt) at time t; works on floats, numpy arrays and CasADi expressions."""
-        D = self.deflection if target is None else target
-        T = self.ramp_time if ramp_time is None else ramp_time
-        t0 = self.ramp_start if ramp_start is None else ramp_start
-        symbolic = any(isinstance(v, (ca.SX, ca.MX, ca.DM)) for v in (t, D, T, t0))
-        clip = (lambda v: ca.fmin(ca.fmax(v, 0), 1)) if symbolic else (lambda v: np.clip(v, 0.0, 1.0))
-        x = clip((t - t0) / T)
-        shape = x**3 * (10 - 15 * x + 6 * x**2)
-        rate = 30 * x**2 * (1 - x) ** 2 / T
-        return D * shape, D * rate
+        return ramp(t, self.deflection if target is None else target,
+                    self.ramp_time if ramp_time is None else ramp_time,
+                    self.ramp_start if ramp_start is None else ramp_start)
+
+
+def ramp(t, D, T, t0):
+    """(d, dd/dt) of the C2-smooth ramp (quintic smoothstep) from 0 at t0 to D at t0 + T; floats,
+    numpy arrays or CasADi expressions."""
+    symbolic = any(isinstance(v, (ca.SX, ca.MX, ca.DM)) for v in (t, D, T, t0))
+    clip = (lambda v: ca.fmin(ca.fmax(v, 0), 1)) if symbolic else (lambda v: np.clip(v, 0.0, 1.0))
+    x = clip((t - t0) / T)
+    shape = x**3 * (10 - 15 * x + 6 * x**2)
+    rate = 30 * x**2 * (1 - x) ** 2 / T
+    return D * shape, D * rate

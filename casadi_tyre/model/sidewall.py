@@ -15,7 +15,8 @@ import math
 
 import casadi as ca
 
-from ..parameters import N_SIDEWALLS, Parameters
+from ..parameters import N_SIDEWALLS
+from .symbols import symbolic
 
 #: Newton iterations for sin(alpha)/alpha = L/l from the start below; 6 reach round-off on (0, 1).
 NEWTON_ITERATIONS = 6
@@ -35,14 +36,15 @@ def string_angle(ratio):
     return alpha
 
 
-def string_node(params: Parameters) -> ca.Function:
-    """CasADi kernel of the string sidewall at one node.
+def string_node(n_nodes: int) -> ca.Function:
+    """CasADi kernel of the string sidewall at one node of a belt of ``n_nodes`` nodes.
 
-    Inputs ``u`` = [u_r, u_theta] (m). Outputs: ``V`` potential (J, zero-point arbitrary);
+    Inputs ``u`` = [u_r, u_theta] (m) and the parameter vector ``p``. Outputs: ``V`` potential (J, zero-point arbitrary);
     ``Q`` generalised force on the node along [e_r, e_theta] (N); ``L`` chord rim-to-node (m);
     ``w`` string angle (rad); ``F_s`` pull of both sidewalls towards the wheel centre (N).
     Outside 0 < L < l_string every output is NaN (the solvers report it as an error).
     """
+    p, params = symbolic(n_nodes)
     R, R_w, l = params.R, params.R_w, params.l_string
     scale = N_SIDEWALLS * params.P * params.ds
     u = ca.SX.sym("u", 2)
@@ -57,6 +59,6 @@ def string_node(params: Parameters) -> ca.Function:
     nan = ca.SX.nan()
     outs = [ca.if_else(inside, v, nan) for v in (V, Q[0], Q[1], L, math.pi / 2 - alpha, F_s)]
     return ca.Function(
-        "string_node", [u], [outs[0], ca.vertcat(outs[1], outs[2]), outs[3], outs[4], outs[5]],
-        ["u"], ["V", "Q", "L", "w", "F_s"],
+        "string_node", [u, p], [outs[0], ca.vertcat(outs[1], outs[2]), outs[3], outs[4], outs[5]],
+        ["u", "p"], ["V", "Q", "L", "w", "F_s"],
     )

@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import casadi as ca
 
-from ..parameters import Parameters
+from .symbols import symbolic
 
 
 def unit_radial(angle):
@@ -26,11 +26,12 @@ def cross2(a, b):
     return a[0] * b[1] - a[1] * b[0]
 
 
-def tread_element(params: Parameters) -> ca.Function:
-    """CasADi kernel of one tread element.
+def tread_element(n_nodes: int) -> ca.Function:
+    """CasADi kernel of one tread element on a belt of ``n_nodes`` nodes.
 
     Inputs: ``theta`` node angle (rad); ``z`` = [u_r, u_theta, beta] belt node state (m, m, rad);
-    ``zdot`` its rate (m/s, m/s, rad/s); ``c`` = [X_c, Y_c] contact point (m); ``cdot`` its rate (m/s).
+    ``zdot`` its rate (m/s, m/s, rad/s); ``c`` = [X_c, Y_c] contact point (m); ``cdot`` its rate (m/s);
+    ``p`` the parameter vector (:mod:`casadi_tyre.model.symbols`).
     Outputs: ``F`` force of the road on the tyre through the element (N, global x/y);
     ``Q`` generalised force on the belt node conjugate to z: [F.e_r, F.e_theta, (c - r) x F]
     (N, N, N*m); ``E`` elastic energy (J); ``tip`` free-tip position p (m); ``normal`` n (-);
@@ -41,6 +42,7 @@ def tread_element(params: Parameters) -> ca.Function:
     static equilibrium minimises the potential energy (MODEL.md 6) and an undamped bounce conserves
     energy. For the elastic part Q = -dE/dz exactly.
     """
+    p, params = symbolic(n_nodes)
     area = params.b * params.ds
     k_r, k_t = params.k_tread_r * area, params.k_tread_t * area
     c_r, c_t = params.c_tread_r * area, params.c_tread_t * area
@@ -61,8 +63,8 @@ def tread_element(params: Parameters) -> ca.Function:
     E = 0.5 * k_r * dn**2 + 0.5 * k_t * dt**2
     return ca.Function(
         "tread_element",
-        [theta, z, zdot, c, cdot],
+        [theta, z, zdot, c, cdot, p],
         [F, Q, E, tip, n, delta],
-        ["theta", "z", "zdot", "c", "cdot"],
+        ["theta", "z", "zdot", "c", "cdot", "p"],
         ["F", "Q", "E", "tip", "normal", "delta"],
     )

@@ -16,8 +16,10 @@ from ..errors import ModelDomainError, ParameterError
 from ..parameters import Parameters
 from ..ring import ModalBasis, ModeSelection, check_sidewall
 from .belt import inflation_load, node_operator
+from .dynamics import tread_is_undamped
 from .road import Road
 from .sidewall import string_node
+from .symbols import parameter_vector
 from .tread import tread_element
 
 
@@ -50,10 +52,20 @@ class TyreModel:
         self.basis = ModalBasis(params, sidewall, modes)
         self.road = road or Road()
         self._maps: dict[tuple[str, int], ca.Function] = {}
-        self.tread = tread_element(params)
-        self.string = string_node(params) if sidewall == "string" else None
+        #: the parameter values as the kernels' runtime input p (model/symbols.py)
+        self.p = parameter_vector(params)
+        self.tread = tread_element(params.n_nodes)
+        self.string = string_node(params.n_nodes) if sidewall == "string" else None
         self.inflation_load = inflation_load(self.basis)
         self.inflated = self._inflate()
+
+    @cached_property
+    def structure(self) -> tuple:
+        """What built functions depend on besides the runtime parameter values: node count, sidewall,
+        the basis columns (n, group, orientation), the road and whether the tread is undamped.
+        Functions keyed by it serve every parameter set of the same structure."""
+        columns = tuple((mode.n, mode.group, orientation) for mode, orientation in self.basis.columns)
+        return (self.params.n_nodes, self.sidewall, columns, self.road.key, tread_is_undamped(self.params))
 
     @property
     def theta(self) -> np.ndarray:
@@ -119,7 +131,7 @@ class TyreModel:
         if self.string is None:
             raise ParameterError("string_forces needs the string sidewall")
         z = self.node_states(eta)
-        out = self.mapped(self.string, self.params.n_nodes)(z[:2])
+        out = self.mapped(self.string, self.params.n_nodes)(z[:2], self.p)
         L = np.asarray(out[2]).ravel()
         if not np.all(np.isfinite(L)):
             i = int(np.flatnonzero(~np.isfinite(L))[0])
@@ -169,7 +181,7 @@ class TyreModel:
                 eta[j] = self.inflation_load[j] / basis.stiffness[j]
             return InflatedState(eta, float(eta[j]) if j is not None else 0.0)
         # string: k_b u - n_nodes * Q_r(u) = f_b for the uniform growth u (phi_breathing = 1)
-        Qr = lambda u: float(self.string(ca.DM([u, 0.0]))[1][0])  # noqa: E731
+        Qr = lambda u: float(self.string(ca.DM([u, 0.0]), self.p)[1][0])  # noqa: E731
         if j is not None:
             k_b, f_b = basis.stiffness[j], self.inflation_load[j]
             residual = lambda u: k_b * u - p.n_nodes * Qr(u) - f_b  # noqa: E731
@@ -184,7 +196,7 @@ class TyreModel:
                     break
             eta[j] = 0.5 * (lo + hi)
         u0 = float(eta[j]) if j is not None else 0.0
-        out = self.string(ca.DM([u0, 0.0]))
+        out = self.string(ca.DM([u0, 0.0]), self.p)
         return InflatedState(eta, u0, float(out[2]) / p.l_string, float(out[3]), float(out[4]))
 
     # --- tread ----------------------------------------------------------------------------------
@@ -196,7 +208,7 @@ class TyreModel:
         z = self.node_states(eta, nodes)
         zdot = np.zeros_like(z) if eta_dot is None else self.node_states(eta_dot, nodes)
         cdot = np.zeros((2, n)) if contact_dot is None else contact_dot
-        out = self.mapped(self.tread, n)(self.theta[nodes][None, :], z, zdot, contact, cdot)
+        out = self.mapped(self.tread, n)(self.theta[nodes][None, :], z, zdot, contact, cdot, self.p)
         names = self.tread.name_out()
         return {k: np.asarray(v) for k, v in zip(names, out)}
 

@@ -32,6 +32,7 @@ import casadi as ca
 import numpy as np
 
 from ..errors import ModelDomainError, ParameterError, SolverError
+from ..model.symbols import N_P
 from ..model.tyre import TyreModel
 from ..results import SolverStats, StaticResult
 from .blas import single_threaded_blas
@@ -166,8 +167,8 @@ class StaticSolver:
             energy = (0.5 * ca.sumsqr(belt * ca.DM(np.sqrt(model.stiffness)))
                       - ca.dot(ca.DM(model.inflation_load), belt))
             if model.string is not None:
-                energy += ca.sum2(model.mapped(model.string, N)(self._all_nodes_u(belt))[0])
-        energy += ca.sum2(model.mapped(model.tread, n)(theta_w, z, ca.DM.zeros(3, n), c, ca.DM.zeros(2, n))[2])
+                energy += ca.sum2(model.mapped(model.string, N)(self._all_nodes_u(belt), model.p)[0])
+        energy += ca.sum2(model.mapped(model.tread, n)(theta_w, z, ca.DM.zeros(3, n), c, ca.DM.zeros(2, n), model.p)[2])
         x, g, p = [belt, dc], [], []
         if not model.road.is_flat:
             g.append(c[1, :].T - model.road.height(c[0, :].T, 0.0))
@@ -202,7 +203,7 @@ class StaticSolver:
         (string, via :class:`TrigGram`)."""
         model, n = self.model, w.n
         N = model.params.n_nodes
-        He = lam_f * self._element_hessians(n)(ca.DM(model.theta[w.nodes]).T, z, c)  # 5 x 5n
+        He = lam_f * self._element_hessians(n)(ca.DM(model.theta[w.nodes]).T, z, c, model.p)  # 5 x 5n
         h = {(a, b): He[a, b::5] for a in range(5) for b in range(5)}  # 1 x n rows
         if w.condensed:
             V = [ca.DM(w.V[f * n:(f + 1) * n]) for f in range(3)]
@@ -213,7 +214,7 @@ class StaticSolver:
             gram = self._gram()
             weights = [(ca.vertcat(*[h[pq] for pq in gram.pairs]), w.nodes)]
             if model.string is not None:
-                Hs = lam_f * self._string_hessians(N)(self._all_nodes_u(belt))  # 2 x 2N, in [u_r, u_theta]
+                Hs = lam_f * self._string_hessians(N)(self._all_nodes_u(belt), model.p)  # 2 x 2N, [u_r, u_theta]
                 zero = ca.MX(1, N)
                 weights.append((ca.vertcat(*[Hs[a, b::2] if b < 2 else zero for a, b in gram.pairs]), np.arange(N)))
             H_bb = ca.diag(lam_f * ca.DM(model.stiffness)) + gram.expr(weights)
@@ -241,19 +242,19 @@ class StaticSolver:
         """Map over n elements of the 5 x 5 Hessian of the tread energy in [u_r, u_theta, beta, X, Y]."""
         key = ("tread_hessian", n)
         if key not in self._kernels:
-            theta, z, c = ca.SX.sym("theta"), ca.SX.sym("z", 3), ca.SX.sym("c", 2)
-            E = self.model.tread(theta, z, ca.SX.zeros(3), c, ca.SX.zeros(2))[2]
+            theta, z, c, p = ca.SX.sym("theta"), ca.SX.sym("z", 3), ca.SX.sym("c", 2), ca.SX.sym("p", N_P)
+            E = self.model.tread(theta, z, ca.SX.zeros(3), c, ca.SX.zeros(2), p)[2]
             H = ca.hessian(E, ca.vertcat(z, c))[0]
-            self._kernels[key] = ca.Function("tread_hessian", [theta, z, c], [ca.densify(H)]).map(n)
+            self._kernels[key] = ca.Function("tread_hessian", [theta, z, c, p], [ca.densify(H)]).map(n)
         return self._kernels[key]
 
     def _string_hessians(self, n: int) -> ca.Function:
         """Map over n nodes of the 2 x 2 Hessian of the string potential in [u_r, u_theta]."""
         key = ("string_hessian", n)
         if key not in self._kernels:
-            u = ca.SX.sym("u", 2)
-            H = ca.hessian(self.model.string(u)[0], u)[0]
-            self._kernels[key] = ca.Function("string_hessian", [u], [ca.densify(H)]).map(n)
+            u, p = ca.SX.sym("u", 2), ca.SX.sym("p", N_P)
+            H = ca.hessian(self.model.string(u, p)[0], u)[0]
+            self._kernels[key] = ca.Function("string_hessian", [u, p], [ca.densify(H)]).map(n)
         return self._kernels[key]
 
     def _gram(self) -> TrigGram:
@@ -504,7 +505,7 @@ class _State:
     def _tread(self, belt, contact):
         w, model = self.window, self.model
         return model.mapped(model.tread, w.n)(model.theta[w.nodes][None, :], self._window_states(belt),
-                                              np.zeros((3, w.n)), contact, np.zeros((2, w.n)))
+                                              np.zeros((3, w.n)), contact, np.zeros((2, w.n)), model.p)
 
     def _free_tips(self, belt) -> np.ndarray:
         return np.asarray(self._tread(belt, np.zeros((2, self.window.n)))[3])

@@ -20,6 +20,7 @@ import numpy as np
 
 from ..codegen import compile_functions
 from ..errors import ModelDomainError, SolverError
+from ..cache import LRUCache
 from ..model.dynamics import FREE, STICK
 from ..results import SolverStats, TransientResult
 
@@ -70,28 +71,43 @@ class _Level:
         self.Bzdot = (T * scale[:, 1]) @ T.T
 
 
+#: Compiled stepper kernels by (model structure, window half width, compiled or not): parameters are
+#: runtime inputs, so every tyre of the same structure shares them.
+_KERNELS = LRUCache(8)
+
+
+def _kernels(hybrid, compile: bool):
+    """Element rates with their Jacobian, element transitions and the string map, compiled together."""
+    model = hybrid.model
+    el = hybrid.elements.rates
+    sx = [ca.SX.sym(name, el.size1_in(i), el.size2_in(i)) for i, name in enumerate(el.name_in())]
+    out = dict(zip(el.name_out(), el(*sx)))
+    unknown = ca.vertcat(sx[1], sx[2], sx[3])  # z, zdot, X
+    J = ca.jacobian(ca.vertcat(out["Q"], out["Xdot"]), unknown)
+    kernel = ca.Function("step_kernel", sx, [out["Q"], out["Xdot"], out["ind"], ca.densify(J)],
+                         el.name_in(), ["Q", "Xdot", "ind", "J"]).map(hybrid.n)
+    functions = [kernel, hybrid.elements.transition.map(hybrid.n)]
+    if model.string is not None:
+        functions.append(model.string.map(model.params.n_nodes))
+    return compile_functions(f"stepper_{model.sidewall}", functions, compile)
+
+
 class Stepper:
-    """Compiled kernels and propagators of one window of a :class:`HybridModel`."""
+    """Compiled kernels (shared by structure) and this tyre's propagators on one window of a
+    :class:`HybridModel`."""
 
     def __init__(self, hybrid, compile: bool, step: float):
         self.h = hybrid
         self.step = step
         self.tick = step / TICKS
         model = hybrid.model
-        el = hybrid.elements.rates
-        sx = [ca.SX.sym(name, el.size1_in(i), el.size2_in(i)) for i, name in enumerate(el.name_in())]
-        out = dict(zip(el.name_out(), el(*sx)))
-        unknown = ca.vertcat(sx[1], sx[2], sx[3])  # z, zdot, X
-        J = ca.jacobian(ca.vertcat(out["Q"], out["Xdot"]), unknown)
-        kernel = ca.Function("step_kernel", sx, [out["Q"], out["Xdot"], out["ind"], ca.densify(J)],
-                             el.name_in(), ["Q", "Xdot", "ind", "J"]).map(hybrid.n)
-        functions = [kernel, model.mapped(hybrid.elements.transition, hybrid.n)]
-        if model.string is not None:
-            functions.append(model.mapped(model.string, model.params.n_nodes))
-        self.compiled = compile_functions(f"stepper_{model.sidewall}", functions, compile)
+        key = (model.structure, hybrid.half, compile)
+        self.built = key not in _KERNELS
+        self.compiled = _KERNELS.get(key, lambda: _kernels(hybrid, compile))
         fns = list(self.compiled.functions.values())
         self.kernel, self.transition = fns[0], fns[1]
         self.string = fns[2] if model.string is not None else None
+        self.p = model.p
         self.levels: dict[int, _Level] = {}
         self.theta = model.theta[hybrid.nodes][None, :]
 
@@ -106,8 +122,9 @@ def run_stepper(solver, half: int, scenario, mu: float) -> TransientResult:
     start = time.perf_counter()
     h = solver.hybrid(half, scenario)
     step = opts.step or STEP
-    key = ("stepper", half, scenario.ramp_start > 0, opts.compile, step)
-    if key not in solver._hybrid:
+    key = ("stepper", half, opts.compile, step)
+    fresh = key not in solver._hybrid
+    if fresh:
         solver._hybrid[key] = Stepper(h, opts.compile, step)
     st: Stepper = solver._hybrid[key]
     model, b = h.model, h.model.basis
@@ -136,7 +153,8 @@ def run_stepper(solver, half: int, scenario, mu: float) -> TransientResult:
         print(file=sys.stderr)
     stats = SolverStats("completed", steps, time.perf_counter() - start, extra={
         "steps": steps, "plugin": "exponential stepper", "method": "stepper", "compiled": st.compiled.compiled,
-        "compile_time_s": st.compiled.compile_time_s, "compile_cached": st.compiled.cached,
+        "compile_time_s": st.compiled.compile_time_s if fresh and st.built else 0.0,
+        "compile_cached": st.compiled.cached or not (fresh and st.built),
         "integration_time_s": time.perf_counter() - t_run, "step_s": step})
     return TransientResult.build(model, h, grid, np.array(states).T, par, stats, scenario, mu, opts.snapshots)
 
@@ -172,7 +190,7 @@ def _kernel(st: Stepper, z, zdot, x, par, t):
     X = x[2 * m:2 * m + n][None, :]
     dfree = np.vstack([x[2 * m + n:2 * m + 2 * n], x[2 * m + 2 * n:2 * m + 3 * n]])
     mode = x[2 * m + 3 * n:2 * m + 4 * n][None, :]
-    out = st.kernel(st.theta, z.reshape(3, n), zdot.reshape(3, n), X, dfree, mode, level, float(rate), par[0])
+    out = st.kernel(st.theta, z.reshape(3, n), zdot.reshape(3, n), X, dfree, mode, level, float(rate), par[0], st.p)
     Q = np.asarray(out[0]).ravel(order="C")  # field-major: Q_r (n), Q_theta (n), Q_beta (n)
     return Q, np.asarray(out[1]).ravel(), np.asarray(out[2]), np.asarray(out[3])
 
@@ -182,7 +200,7 @@ def _string_force(st: Stepper, eta, t: float):
         return 0.0
     b = st.h.model.basis
     u = np.vstack([b.phi_r @ eta, b.phi_t @ eta])
-    Q = np.asarray(st.string(u)[1])
+    Q = np.asarray(st.string(u, st.p)[1])
     if not np.all(np.isfinite(Q)):
         st.h.model.check_string_domain(eta, where=f"at t = {t:.6g} s")
     return b.phi_r.T @ Q[0] + b.phi_t.T @ Q[1]
@@ -224,7 +242,7 @@ def _apply_transition(st: Stepper, state: _State) -> _State:
     mode = x[2 * m + 3 * n:2 * m + 4 * n]
     fire = (state.ind <= 0).astype(float)
     out = st.transition(st.theta, state.z.reshape(3, n), state.zdot.reshape(3, n), X, dfree, mode[None, :],
-                        level, float(rate), state.par[0], fire)
+                        level, float(rate), state.par[0], st.p, fire)
     new_mode = np.asarray(out[2]).ravel()
     was_free, now_free = np.abs(mode - FREE) < 0.5, np.abs(new_mode - FREE) < 0.5
     was_stick, now_stick = np.abs(mode - STICK) < 0.5, np.abs(new_mode - STICK) < 0.5

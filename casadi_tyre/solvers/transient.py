@@ -27,8 +27,10 @@ import numpy as np
 
 from ..codegen import compile_functions
 from ..errors import ModelDomainError, ParameterError, SolverError
-from ..model.dynamics import FREE, SLIP_BWD, SLIP_FWD, STICK, ElementDynamics, is_mode
-from ..model.scenario import Scenario
+from ..cache import LRUCache
+from ..model.dynamics import FREE, STICK, ElementDynamics, is_mode, tread_is_undamped
+from ..model.scenario import Scenario, ramp
+from ..model.symbols import N_P, ParameterView
 from ..model.tyre import TyreModel
 from ..results import SolverStats, StaticResult, TransientResult
 from .blas import single_threaded_blas
@@ -79,36 +81,54 @@ def fastest_modal_rate(model: TyreModel) -> float:
     return float(np.max(np.where(z > 1, w * (z + np.sqrt(np.maximum(z**2 - 1, 0))), w)))
 
 
-class HybridModel:
-    """The transient model of one window: DAE right-hand side, indicators and transition as CasADi
-    Functions of (t, x, p) with p = [mu, deflection, ramp_time, ramp_start]."""
+#: Scalar run inputs at the head of the hybrid model's parameter vector: friction, the load case and
+#: the inflated road level -(R + u_r0 + l_tread) of MODEL.md 4.
+RUN_INPUTS = ("mu", "deflection", "ramp_time", "ramp_start", "level0")
+#: Built hybrid Functions by (model structure, window half width): shared by every parameter set.
+_FUNCTIONS = LRUCache(8)
+#: Compiled integrators by (model structure, window, plugin, build options).
+_INTEGRATORS = LRUCache(8)
 
-    def __init__(self, model: TyreModel, half: int, scenario: Scenario):
-        self.model, self.half = model, half
-        p = model.params
-        N = p.n_nodes
+
+class HybridFunctions:
+    """The CasADi Functions of the transient model on one window for one model *structure*.
+
+    Nothing numeric of a particular tyre is baked in: the parameter vector ``par`` of every Function
+    is [RUN_INPUTS, p (model/symbols.py), the window node operator T (3n x m), modal masses, modal
+    stiffnesses, modal inflation load and, for the string sidewall, the mode shapes phi_r and phi_t at
+    every node]. One build (and one compiled integrator) serves every parameter value.
+    """
+
+    def __init__(self, model: TyreModel, half: int):
+        N = model.params.n_nodes
+        self.half = half
         self.nodes = np.arange(-half, half + 1) % N
         n = self.n = len(self.nodes)
-        b = model.basis
-        m = self.m = b.n_modes
-        self.T = model.node_operator(self.nodes)  # z = T eta, stacked by field
-        self.elements = ElementDynamics(p, model.road)
+        m = self.m = model.basis.n_modes
+        self.n_nodes = N
+        self.string = model.string is not None
+        self.elements = ElementDynamics(N, model.road, tread_is_undamped(model.params))
+        self.n_par = len(RUN_INPUTS) + N_P + (3 * n + 3 + (2 * N if self.string else 0)) * m
         self.n_x = 2 * m + 4 * n + len(EVENT_TYPES) + 1  # the last state is time: the DAE is autonomous
-        self.scenario = scenario
 
-        tau, x, par = ca.MX.sym("tau"), ca.MX.sym("x", self.n_x), ca.MX.sym("p", 4)
+        tau, x, par = ca.MX.sym("tau"), ca.MX.sym("x", self.n_x), ca.MX.sym("p", self.n_par)
+        run, p, T, mass, stiffness, inflation, phi_r, phi_t = self.split_parameters(par)
+        self._theta = ca.DM(model.theta[self.nodes]).T
+        self._T = T
         t = x[-1]
         eta, eta_dot, X, dn, dt_, mode = self.split(x)
-        level, level_rate = self.road_level(t, par)
-        out = self._rates(eta, eta_dot, X, dn, dt_, mode, level, level_rate, par[0])
+        level, level_rate = self._road_level(t, run)
+
+        out = self._rates(eta, eta_dot, X, dn, dt_, mode, level, level_rate, run[0], p)
         Q = ca.vec(out["Q"].T)  # [Q_r (n); Q_theta (n); Q_beta (n)] matches the rows of T
-        force = ca.DM(model.inflation_load) + ca.mtimes(ca.DM(self.T.T), Q)
-        if model.string is not None:
-            u_all = ca.vertcat(ca.mtimes(ca.DM(b.phi_r), eta).T, ca.mtimes(ca.DM(b.phi_t), eta).T)
-            Qs = model.mapped(model.string, N)(u_all)[1]
-            force += ca.mtimes(ca.DM(b.phi_r.T), Qs[0, :].T) + ca.mtimes(ca.DM(b.phi_t.T), Qs[1, :].T)
-        damping = p.beta * b.stiffness  # 2 zeta omega M = beta k
-        accel = (force - damping * eta_dot - b.stiffness * eta) / b.mass
+        force = inflation + ca.mtimes(self._T.T, Q)
+        if self.string:
+            u_all = ca.vertcat(ca.mtimes(phi_r, eta).T, ca.mtimes(phi_t, eta).T)
+            string_out = model.string.map(N)(u_all, p)
+            Qs = string_out[1]
+            force += ca.mtimes(phi_r.T, Qs[0, :].T) + ca.mtimes(phi_t.T, Qs[1, :].T)
+        damping = ParameterView(p, N).beta * stiffness  # 2 zeta omega M = beta k
+        accel = (force - damping * eta_dot - stiffness * eta) / mass
         ode = ca.vertcat(eta_dot, accel, out["Xdot"].T, out["dfree_dot"][0, :].T, out["dfree_dot"][1, :].T,
                          ca.MX.zeros(n + len(EVENT_TYPES)), 1)
         zero = ca.vec(out["ind"].T)
@@ -125,8 +145,8 @@ class HybridModel:
         # the integrator reports one index: switch every indicator within a tenth of its offset of zero.
         which = ca.DM(np.arange(2 * n).reshape(2, n))
         fire = ca.logic_or(ind <= out["ind_tol"], ca.fabs(which - idx) < 0.5)
-        new = self._element_map("transition")(*self._element_args(eta, eta_dot, X, dn, dt_, mode, level,
-                                                                  level_rate, par[0]), fire)
+        new = self.elements.transition.map(n)(*self._element_args(eta, eta_dot, X, dn, dt_, mode, level,
+                                                                         level_rate, run[0], p), fire)
         new_X, new_d, new_mode = new[0], new[1], new[2]
         was_free, now_free = is_mode(mode.T, FREE), is_mode(new_mode, FREE)
         was_stick, now_stick = is_mode(mode.T, STICK), is_mode(new_mode, STICK)
@@ -140,10 +160,10 @@ class HybridModel:
                           x[-1 - len(EVENT_TYPES):-1] + counts, t)
         self.transition = ca.Function("transition", [idx, tau, x, ca.MX(0, 1), par, ca.MX(0, 1)],
                                       [post, ca.MX(0, 1)], ca.event_in(), ca.event_out())
-        energy = (0.5 * ca.sum1(b.mass * eta_dot**2) + 0.5 * ca.sum1(b.stiffness * eta**2)
-                  - ca.dot(ca.DM(model.inflation_load), eta) + ca.sum2(out["E"]))
-        if model.string is not None:
-            energy += ca.sum2(model.mapped(model.string, N)(u_all)[0])
+        energy = (0.5 * ca.sum1(mass * eta_dot**2) + 0.5 * ca.sum1(stiffness * eta**2)
+                  - ca.dot(inflation, eta) + ca.sum2(out["E"]))
+        if self.string:
+            energy += ca.sum2(string_out[0])
         self.energy = ca.Function("energy", [x, par], [energy])
 
     # --- layout --------------------------------------------------------------------------------
@@ -151,6 +171,53 @@ class HybridModel:
         m, n = self.m, self.n
         return (x[:m], x[m:2 * m], x[2 * m:2 * m + n], x[2 * m + n:2 * m + 2 * n],
                 x[2 * m + 2 * n:2 * m + 3 * n], x[2 * m + 3 * n:2 * m + 4 * n])
+
+    def split_parameters(self, par):
+        """(run inputs, p, T, masses, stiffnesses, inflation load, phi_r, phi_t) of ``par`` (the last
+        two None without the string sidewall)."""
+        m, n, N, r = self.m, self.n, self.n_nodes, len(RUN_INPUTS)
+        sizes = [r, N_P, 3 * n * m, m, m, m] + ([N * m, N * m] if self.string else [])
+        parts = ca.vertsplit(par, np.cumsum([0] + sizes).tolist())
+        run, p, T, mass, stiffness, inflation = parts[:6]
+        shapes = [ca.reshape(v, N, m) for v in parts[6:]] if self.string else [None, None]
+        return (run, p, ca.reshape(T, 3 * n, m), mass, stiffness, inflation, *shapes)
+
+    def parameters(self, model: TyreModel, scenario: Scenario, mu: float) -> np.ndarray:
+        """The runtime parameter vector ``par`` of ``model`` for a load case and friction coefficient."""
+        b = model.basis
+        run = [mu, scenario.deflection, scenario.ramp_time, scenario.ramp_start, model.road_level(0.0)]
+        parts = [run, model.p, model.node_operator(self.nodes).ravel(order="F"), b.mass, b.stiffness,
+                 model.inflation_load]
+        if self.string:
+            parts += [b.phi_r.ravel(order="F"), b.phi_t.ravel(order="F")]
+        return np.concatenate(parts)
+
+    def _road_level(self, t, run):
+        d, rate = ramp(t, run[1], run[2], run[3])
+        return run[4] + d, rate
+
+    def _element_args(self, eta, eta_dot, X, dn, dt_, mode, level, level_rate, mu, p):
+        z = ca.reshape(ca.mtimes(self._T, eta), self.n, 3).T
+        zdot = ca.reshape(ca.mtimes(self._T, eta_dot), self.n, 3).T
+        return (self._theta, z, zdot, X.T, ca.vertcat(dn.T, dt_.T), mode.T, level, level_rate, mu, p)
+
+    def _rates(self, *args):
+        out = self.elements.rates.map(self.n)(*self._element_args(*args))
+        return dict(zip(self.elements.rates.name_out(), out))
+
+
+class HybridModel:
+    """The transient model of one window of one :class:`TyreModel`: the structural Functions
+    (:class:`HybridFunctions`, built once per structure) and this tyre's runtime inputs."""
+
+    def __init__(self, model: TyreModel, half: int, scenario: Scenario):
+        self.model, self.half, self.scenario = model, half, scenario
+        self.functions = _FUNCTIONS.get((model.structure, half), lambda: HybridFunctions(model, half))
+        fn = self.functions
+        self.nodes, self.n, self.m, self.n_x, self.elements = fn.nodes, fn.n, fn.m, fn.n_x, fn.elements
+        self.dae, self.transition, self.outputs, self.energy = fn.dae, fn.transition, fn.outputs, fn.energy
+        self.split = fn.split
+        self.T = model.node_operator(self.nodes)  # numeric z = T eta of this tyre
 
     def initial_state(self) -> np.ndarray:
         model, s = self.model, self.scenario
@@ -166,26 +233,11 @@ class HybridModel:
         return x0
 
     def parameters(self, mu: float) -> np.ndarray:
-        s = self.scenario
-        return np.array([mu, s.deflection, s.ramp_time, s.ramp_start])
+        return self.functions.parameters(self.model, self.scenario, mu)
 
     def road_level(self, t, par):
-        d, rate = self.scenario.deflection_at(t, par[1], par[2], par[3])
-        return self.model.road_level(0.0) + d, rate
-
-    def _element_map(self, which: str) -> ca.Function:
-        kernel = self.elements.rates if which == "rates" else self.elements.transition
-        return self.model.mapped(kernel, self.n)
-
-    def _element_args(self, eta, eta_dot, X, dn, dt_, mode, level, level_rate, mu):
-        z = ca.reshape(ca.mtimes(ca.DM(self.T), eta), self.n, 3).T
-        zdot = ca.reshape(ca.mtimes(ca.DM(self.T), eta_dot), self.n, 3).T
-        return (ca.DM(self.model.theta[self.nodes]).T, z, zdot, X.T, ca.vertcat(dn.T, dt_.T), mode.T,
-                level, level_rate, mu)
-
-    def _rates(self, *args):
-        out = self._element_map("rates")(*self._element_args(*args))
-        return dict(zip(self.elements.rates.name_out(), out))
+        """Flat-road height (m) and its rate (m/s) at time t for the parameter vector ``par``."""
+        return self.functions._road_level(t, par)
 
 
 class TransientSolver:
@@ -205,31 +257,33 @@ class TransientSolver:
         self._hybrid: dict = {}
 
     def hybrid(self, half: int, scenario: Scenario) -> HybridModel:
-        key = (half, scenario.ramp_start > 0)
-        if key not in self._hybrid:
-            self._hybrid[key] = HybridModel(self.model, half, scenario)
-        h = self._hybrid[key]
+        if half not in self._hybrid:
+            self._hybrid[half] = HybridModel(self.model, half, scenario)
+        h = self._hybrid[half]
         h.scenario = scenario
         return h
 
     def integrator(self, h: HybridModel):
         """The CasADi integrator over one chunk of ``CHUNK`` output steps (relative time: the DAE is
-        autonomous), generated as C, compiled and cached; returns (Function, codegen info)."""
+        autonomous), generated as C, compiled and cached; shared by every tyre of the same structure
+        (parameters are runtime inputs). Returns (Function, codegen info, built by this call)."""
         opts = self.options
-        key = ("integrator", h.half, h.scenario.ramp_start > 0, self.plugin, opts.abstol, opts.reltol,
-               opts.output_dt, opts.max_step, opts.max_events, opts.compile, tuple(sorted(opts.extra.items())))
-        if key not in self._hybrid:
+        key = (self.model.structure, h.half, self.plugin, opts.abstol, opts.reltol, opts.output_dt, opts.max_step,
+               opts.max_events, opts.compile, tuple(sorted(opts.extra.items())))
+        built = key not in _INTEGRATORS
+
+        def build():
             # MX, not expanded to SX: the expanded integrator took 122 s to compile against 1.7 s, at
             # the same run time (f_cut = 200 Hz, measured)
-            dae = h.dae
             grid = (opts.output_dt * np.arange(1, CHUNK + 1)).tolist()
             with quiet_event_warning():
-                integ = ca.integrator("transient", self.plugin, dae, 0.0, grid, {
+                integ = ca.integrator("transient", self.plugin, h.dae, 0.0, grid, {
                     "transition": h.transition, "max_events": opts.max_events, "abstol": opts.abstol,
                     "reltol": opts.reltol, "max_step_size": opts.max_step, **opts.extra})
             compiled = compile_functions(f"transient_{self.model.sidewall}", [integ], opts.compile)
-            self._hybrid[key] = (compiled.functions["transient"], compiled, integ)
-        return self._hybrid[key]
+            return compiled.functions["transient"], compiled
+
+        return (*_INTEGRATORS.get(key, build), built)
 
     def run(self, scenario: Scenario, mu: float | None = None) -> "TransientResult":
         """Integrate the load case; see the module docstring. Raises on bad input or solver failure."""
@@ -272,7 +326,7 @@ class TransientSolver:
         opts = self.options
         start = time.perf_counter()
         h = self.hybrid(half, scenario)
-        integ, compiled, plain = self.integrator(h)
+        integ, compiled, built = self.integrator(h)
         n_chunks = int(math.ceil(scenario.end_time / (opts.output_dt * CHUNK) - 1e-9))
         grid = opts.output_dt * np.arange(n_chunks * CHUNK + 1)
         x = h.initial_state()
@@ -303,7 +357,8 @@ class TransientSolver:
         stats = SolverStats("completed", steps, wall, extra={
             "steps": None if compiled.compiled else steps,  # generated code keeps no statistics
             "plugin": self.plugin, "method": "integrator", "compiled": compiled.compiled,
-            "compile_time_s": compiled.compile_time_s, "compile_cached": compiled.cached,
+            "compile_time_s": compiled.compile_time_s if built else 0.0,
+            "compile_cached": compiled.cached or not built,
             "integration_time_s": time.perf_counter() - t_run})
         return TransientResult.build(self.model, h, grid, np.array(states).T, par, stats, scenario, mu,
                                      self.options.snapshots)
