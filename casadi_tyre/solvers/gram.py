@@ -39,58 +39,75 @@ class TrigGram:
 
     ``pairs`` lists the field pairs (f, g), f <= g, as indices into FIELDS. Weights are given per
     pair and node, as a (len(pairs) x len(nodes)) matrix, for any node set.
+
+    The sparsity of the assembly matrix and the layout of its terms depend only on the harmonic order
+    of each basis column (structure); its values, products of the coefficients alpha and gamma, on
+    the parameters (:meth:`values`), so one NLP built with a symbolic assembly matrix serves every
+    parameter set.
     """
 
-    def __init__(self, basis: ModalBasis, pairs: list[tuple[int, int]]):
-        self.basis = basis
+    def __init__(self, orders: np.ndarray, theta: np.ndarray, pairs: list[tuple[int, int]]):
+        self.theta = theta
         self.pairs = pairs
-        n_modes = basis.n_modes
-        n, alpha, gamma = harmonic_coefficients(basis)
+        n = self.orders = np.asarray(orders)
         self.n_freq = M = 2 * int(n.max()) + 1 if n.size else 1
-        self.sparsity = ca.Sparsity.upper(n_modes)
+        self.sparsity = ca.Sparsity.upper(len(n))
         rows, cols = (np.array(v) for v in self.sparsity.get_triplet())  # entry e -> (j, k), j <= k
+        self._rows, self._cols = rows, cols
         self.n_entries = len(rows)
         d, s = n[rows] - n[cols], n[rows] + n[cols]
-        ad, sd = np.abs(d), np.sign(d)
+        self._sign = np.sign(d)
         n_cols = 2 * M * len(pairs)
-        keys, values = [], []
         entry = np.arange(self.n_entries)
+        keys = []
         for p, (f, g) in enumerate(pairs):
             base = 2 * M * p
+            for _ in [(f, g)] if f == g else [(f, g), (g, f)]:
+                # cosine parts C(|d|), C(s); sine parts S(d) = sign(d) S(|d|), S(s)
+                keys += [entry * n_cols + column for column in (base + np.abs(d), base + s, base + M + s,
+                                                                base + M + np.abs(d))]
+        key, self._inverse = np.unique(np.concatenate(keys), return_inverse=True)  # sum coinciding terms
+        r, c = np.divmod(key, n_cols)
+        self.assembly_sparsity = ca.Sparsity.triplet(self.n_entries, n_cols, r.tolist(), c.tolist())
+        self._ccs = np.lexsort((r, c))  # unique-key order -> CasADi's column-major nonzero order
+        self._dft: dict[bytes, ca.DM] = {}
+
+    @classmethod
+    def of(cls, basis: ModalBasis, pairs: list[tuple[int, int]]) -> "TrigGram":
+        return cls(np.array([m.n for m, _ in basis.columns]), basis.theta, pairs)
+
+    def values(self, basis: ModalBasis) -> np.ndarray:
+        """Nonzeros (CasADi order) of the assembly matrix of ``basis`` (whose columns have this structure)."""
+        _, alpha, gamma = harmonic_coefficients(basis)
+        rows, cols, sd = self._rows, self._cols, self._sign
+        values = []
+        for f, g in self.pairs:
             for a, b in [(f, g)] if f == g else [(f, g), (g, f)]:
                 aj, ak, gj, gk = alpha[a][rows], alpha[b][cols], gamma[a][rows], gamma[b][cols]
-                # cosine parts C(|d|), C(s); sine parts S(d) = sign(d) S(|d|), S(s)
-                for coef, column in ((0.5 * (aj * ak + gj * gk), base + ad),
-                                     (0.5 * (aj * ak - gj * gk), base + s),
-                                     (0.5 * (aj * gk + gj * ak), base + M + s),
-                                     (0.5 * (gj * ak - aj * gk) * sd, base + M + ad)):
-                    nz = coef != 0
-                    keys.append(entry[nz] * n_cols + column[nz])
-                    values.append(coef[nz])
-        key, inverse = np.unique(np.concatenate(keys), return_inverse=True)  # sum coinciding terms
-        v = np.bincount(inverse, weights=np.concatenate(values))
-        r, c = np.divmod(key, n_cols)
-        self.assembly = ca.DM.triplet(r.tolist(), c.tolist(), ca.DM(v), self.n_entries, n_cols)
-        self._dft: dict[bytes, ca.DM] = {}
+                values += [0.5 * (aj * ak + gj * gk), 0.5 * (aj * ak - gj * gk), 0.5 * (aj * gk + gj * ak),
+                           0.5 * (gj * ak - aj * gk) * sd]
+        return np.bincount(self._inverse, weights=np.concatenate(values))[self._ccs]
 
     def dft(self, nodes: np.ndarray) -> ca.DM:
         """[cos(m theta_i); sin(m theta_i)] for m = 0..2 n_max at ``nodes`` (2M x len(nodes))."""
         nodes = np.asarray(nodes)
         key = nodes.tobytes()
         if key not in self._dft:
-            th = self.basis.theta[nodes]
+            th = self.theta[nodes]
             m = np.arange(self.n_freq)
             self._dft[key] = ca.DM(np.vstack([np.cos(np.outer(m, th)), np.sin(np.outer(m, th))]))
         return self._dft[key]
 
-    def expr(self, contributions) -> ca.MX:
-        """Upper-triangular Gram matrix; ``contributions`` = [(weights (pairs x nodes), nodes), ...]."""
+    def expr(self, contributions, assembly) -> ca.MX:
+        """Upper-triangular Gram matrix; ``contributions`` = [(weights (pairs x nodes), nodes), ...],
+        ``assembly`` the assembly matrix (symbolic with :attr:`assembly_sparsity`, or numeric)."""
         coeffs = sum(ca.mtimes(self.dft(nodes), weights.T, "classic") for weights, nodes in contributions)
-        return ca.MX(self.sparsity, ca.mtimes(self.assembly, ca.vec(coeffs)))
+        return ca.MX(self.sparsity, ca.mtimes(assembly, ca.vec(coeffs)))
 
-    def numeric(self, weights: np.ndarray, nodes: np.ndarray) -> np.ndarray:
-        """Dense symmetric Gram matrix for numeric weights (pairs x nodes)."""
+    def numeric(self, basis: ModalBasis, weights: np.ndarray, nodes: np.ndarray) -> np.ndarray:
+        """Dense symmetric Gram matrix of ``basis`` for numeric weights (pairs x nodes)."""
+        assembly = ca.DM(self.assembly_sparsity, self.values(basis))
         coeffs = np.asarray(self.dft(nodes)) @ np.atleast_2d(weights).T
-        entries = np.asarray(ca.mtimes(self.assembly, ca.DM(coeffs.ravel(order="F")))).ravel()
+        entries = np.asarray(ca.mtimes(assembly, ca.DM(coeffs.ravel(order="F")))).ravel()
         upper = np.asarray(ca.DM(self.sparsity, entries))
         return upper + np.triu(upper, 1).T

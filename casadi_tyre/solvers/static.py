@@ -27,6 +27,7 @@ from __future__ import annotations
 import math
 import time
 from dataclasses import dataclass, field
+from functools import cached_property
 
 import casadi as ca
 import numpy as np
@@ -37,6 +38,7 @@ from ..model.tyre import TyreModel
 from ..results import SolverStats, StaticResult
 from .blas import single_threaded_blas
 from .gram import TrigGram
+from ..cache import LRUCache
 
 #: IPOPT settings (measured on the 10-50 mm cases): bounds are hard (no relaxation), the start point is
 #: moved only 1e-6 inside its bounds (tip variables are mm-scale; the default 1e-2 m start compresses
@@ -68,6 +70,19 @@ IPOPT_WARM = {
     "warm_start_mult_bound_push": 1e-9,
     "mu_init": 1e-7,
 }
+#: Built NLPs by (model structure, window, friction, warm start, belt size, IPOPT settings): the
+#: parameters are runtime inputs, so every tyre of the same structure shares them.
+_NLPS = LRUCache(32)
+#: Gram assembly structures by the harmonic orders of the basis columns (the slow part to build).
+_GRAMS = LRUCache(4)
+GRAM_PAIRS = [(0, 0), (0, 1), (1, 1), (0, 2), (1, 2), (2, 2)]
+
+
+def _gram(basis) -> TrigGram:
+    orders = tuple(m.n for m, _ in basis.columns)
+    return _GRAMS.get((orders, basis.params.n_nodes), lambda: TrigGram.of(basis, GRAM_PAIRS))
+
+
 #: Eigenvalues of the window flexibility kept by the condensation, relative to the largest.
 CONDENSATION_TOL = 1e-13
 #: An element is in contact when its gap to the road is below this (m).
@@ -97,7 +112,7 @@ class StaticOptions:
 class _Window:
     """Candidate contact nodes -h..h around theta = 0 and the belt parametrisation over them."""
 
-    def __init__(self, model: TyreModel, half: int, condense: bool = True):
+    def __init__(self, model: TyreModel, half: int, condense: bool = True, gram_values: np.ndarray | None = None):
         n = model.params.n_nodes
         self.half = half
         self.nodes = np.arange(-half, half + 1) % n
@@ -124,6 +139,20 @@ class _Window:
             self.n_belt = int(keep.sum())
         else:
             self.n_belt = model.basis.n_modes
+        self.data = self._data(model, gram_values)
+
+    def _data(self, model: TyreModel, gram_values: np.ndarray | None) -> np.ndarray:
+        """The numeric inputs of this window's NLP (its ``p`` after the friction weights): parameters,
+        contact-point reference and the belt parametrisation, in :meth:`StaticSolver.split_data` order."""
+        parts = [model.p, self.c_ref.ravel(order="F")]
+        if self.condensed:
+            parts += [self.z0, self.V.ravel(order="F"), self.lam]
+        else:
+            b = model.basis
+            parts += [self.T.ravel(order="F"), model.stiffness, model.inflation_load, gram_values]
+            if model.string is not None:
+                parts += [b.phi_r.ravel(order="F"), b.phi_t.ravel(order="F")]
+        return np.concatenate(parts)
 
 
 class StaticSolver:
@@ -133,42 +162,75 @@ class StaticSolver:
         self.model = model
         self.options = options or StaticOptions()
         self._windows: dict[int, _Window] = {}
-        self._nlps: dict[tuple[int, bool, bool], ca.Function] = {}
         self._kernels: dict = {}
 
     # --- building ----------------------------------------------------------------------------
     def window(self, half: int) -> _Window:
         if half not in self._windows:
-            self._windows[half] = _Window(self.model, half, self.options.condense)
+            self._windows[half] = _Window(self.model, half, self.options.condense, self._gram_values)
         return self._windows[half]
+
+    @cached_property
+    def _gram_values(self) -> np.ndarray | None:
+        """The parameter-dependent values of the Gram assembly (all-mode NLPs only)."""
+        if self.options.condense and self.model.string is None:
+            return None  # the condensed NLP needs no Gram matrix
+        return _gram(self.model.basis).values(self.model.basis)
 
     def initial_half_width(self, deflection: float) -> int:
         return self.model.window_half_width(deflection, self.options.window_margin)
 
     def nlp(self, half: int, friction: bool, warm: bool = False) -> ca.Function:
-        key = (half, friction, warm)
-        if key not in self._nlps:
-            self._nlps[key] = self._build(self.window(half), friction, warm)
-        return self._nlps[key]
+        """The NLP of a window: built once per model structure and settings, for every parameter set
+        (the window's numeric data is the NLP's parameter input)."""
+        w, o = self.window(half), self.options
+        key = (self.model.structure, half, friction, warm, w.condensed, w.n_belt, o.tol, o.max_iter,
+               o.verbose >= 2, tuple(sorted(o.ipopt.items())))
+        return _NLPS.get(key, lambda: self._build(w, friction, warm))
+
+    def split_data(self, w: _Window, data):
+        """Named parts of a window's NLP data (symbolic or numeric), as :meth:`_Window._data` packs them."""
+        model, n = self.model, w.n
+        N, m = model.params.n_nodes, model.basis.n_modes
+        names, sizes = ["p", "c_ref"], [N_P, 2 * n]
+        if w.condensed:
+            names += ["z0", "V", "lam"]
+            sizes += [3 * n, 3 * n * w.n_belt, w.n_belt]
+        else:
+            names += ["T", "stiffness", "inflation", "gram"]
+            sizes += [3 * n * m, m, m, _gram(model.basis).assembly_sparsity.nnz()]
+            if model.string is not None:
+                names += ["phi_r", "phi_t"]
+                sizes += [N * m, N * m]
+        parts = dict(zip(names, ca.vertsplit(data, np.cumsum([0] + sizes).tolist())))
+        parts["c_ref"] = ca.reshape(parts["c_ref"], 2, n)
+        for name, rows in (("V", 3 * n), ("T", 3 * n), ("phi_r", N), ("phi_t", N)):
+            if name in parts:
+                parts[name] = ca.reshape(parts[name], rows, -1)
+        if "gram" in parts:
+            parts["gram"] = ca.MX(_gram(model.basis).assembly_sparsity, parts["gram"])
+        return parts
 
     def _build(self, w: _Window, friction: bool, warm: bool) -> ca.Function:
-        """The NLP of one window, with its exact Hessian assembled from per-element kernels."""
+        """The NLP of one window, with its exact Hessian assembled from per-element kernels; every
+        number that depends on the parameters is a runtime input (``p`` = [friction weights; data])."""
         model, n = self.model, w.n
         N = model.params.n_nodes
+        data = ca.MX.sym("data", w.data.size)
+        d = self.split_data(w, data)
         belt = ca.MX.sym("belt", w.n_belt)
         dc = ca.MX.sym("dc", 2 * n)  # contact-point offsets from the inflated free tips [dX; dY]
-        c = ca.DM(w.c_ref) + ca.reshape(dc, n, 2).T
+        c = d["c_ref"] + ca.reshape(dc, n, 2).T
         theta_w = ca.DM(model.theta[w.nodes]).T
         if w.condensed:
-            z = ca.reshape(ca.DM(w.z0) + ca.mtimes(ca.DM(w.V), belt), n, 3).T
-            energy = 0.5 * ca.sumsqr(belt / ca.DM(np.sqrt(w.lam)))
+            z = ca.reshape(d["z0"] + ca.mtimes(d["V"], belt), n, 3).T
+            energy = 0.5 * ca.sumsqr(belt / ca.sqrt(d["lam"]))
         else:
-            z = ca.reshape(ca.mtimes(ca.DM(w.T), belt), n, 3).T
-            energy = (0.5 * ca.sumsqr(belt * ca.DM(np.sqrt(model.stiffness)))
-                      - ca.dot(ca.DM(model.inflation_load), belt))
+            z = ca.reshape(ca.mtimes(d["T"], belt), n, 3).T
+            energy = 0.5 * ca.sumsqr(belt * ca.sqrt(d["stiffness"])) - ca.dot(d["inflation"], belt)
             if model.string is not None:
-                energy += ca.sum2(model.mapped(model.string, N)(self._all_nodes_u(belt), model.p)[0])
-        energy += ca.sum2(model.mapped(model.tread, n)(theta_w, z, ca.DM.zeros(3, n), c, ca.DM.zeros(2, n), model.p)[2])
+                energy += ca.sum2(model.mapped(model.string, N)(self._all_nodes_u(d, belt), d["p"])[0])
+        energy += ca.sum2(model.mapped(model.tread, n)(theta_w, z, ca.DM.zeros(3, n), c, ca.DM.zeros(2, n), d["p"])[2])
         x, g, p = [belt, dc], [], []
         if not model.road.is_flat:
             g.append(c[1, :].T - model.road.height(c[0, :].T, 0.0))
@@ -179,14 +241,16 @@ class StaticSolver:
             g.append(dc[:n] - slip[:n] + slip[n:])
             x.append(slip)
             p.append(weight)
+        p.append(data)
         x, g, p = ca.vertcat(*x), ca.vertcat(*g), ca.vertcat(*p)
         lam_f, lam_g = ca.MX.sym("lam_f"), ca.MX.sym("lam_g", g.numel())
-        hess = self._hessian(w, belt, z, c, lam_f, lam_g, x.numel())
+        hess = self._hessian(w, d, belt, z, c, lam_f, lam_g, x.numel())
         hess_lag = ca.Function("nlp_hess_l", [x, p, lam_f, lam_g], [hess], ["x", "p", "lam_f", "lam_g"],
                                ["hess_gamma_x_x"])
         opts = {
             "print_time": False,
             "show_eval_warnings": False,
+            "calc_lam_p": False,  # multipliers of the (large) data input are never used
             "hess_lag": hess_lag,
             "ipopt": {**IPOPT_DEFAULTS, **(IPOPT_WARM if warm else {}),
                       "print_level": 5 if self.options.verbose >= 2 else 0,
@@ -195,7 +259,7 @@ class StaticSolver:
         return ca.nlpsol(f"static_{model.sidewall}_{w.half}_{int(friction)}{'_warm' * warm}", "ipopt",
                          {"x": x, "f": energy, "g": g, "p": p}, opts)
 
-    def _hessian(self, w, belt, z, c, lam_f, lam_g, n_x) -> ca.MX:
+    def _hessian(self, w, d, belt, z, c, lam_f, lam_g, n_x) -> ca.MX:
         """Upper triangle of the Lagrangian Hessian: belt block + tread element blocks + road curvature.
 
         Element Hessians (5 x 5 in [u_r, u_theta, beta, X, Y]) come from the tread kernel by AD; the
@@ -203,22 +267,22 @@ class StaticSolver:
         (string, via :class:`TrigGram`)."""
         model, n = self.model, w.n
         N = model.params.n_nodes
-        He = lam_f * self._element_hessians(n)(ca.DM(model.theta[w.nodes]).T, z, c, model.p)  # 5 x 5n
+        He = lam_f * self._element_hessians(n)(ca.DM(model.theta[w.nodes]).T, z, c, d["p"])  # 5 x 5n
         h = {(a, b): He[a, b::5] for a in range(5) for b in range(5)}  # 1 x n rows
         if w.condensed:
-            V = [ca.DM(w.V[f * n:(f + 1) * n]) for f in range(3)]
+            V = [d["V"][f * n:(f + 1) * n, :] for f in range(3)]
             rows = [sum(ca.mtimes(ca.diag(h[(f, g)]), V[g]) for g in range(3)) for f in range(3)]
-            H_bb = ca.triu(ca.diag(lam_f / ca.DM(w.lam)) + ca.mtimes(ca.DM(w.V).T, ca.vertcat(*rows), "classic"))
+            H_bb = ca.triu(ca.diag(lam_f / d["lam"]) + ca.mtimes(d["V"].T, ca.vertcat(*rows), "classic"))
             T = V
         else:
-            gram = self._gram()
+            gram = _gram(model.basis)
             weights = [(ca.vertcat(*[h[pq] for pq in gram.pairs]), w.nodes)]
             if model.string is not None:
-                Hs = lam_f * self._string_hessians(N)(self._all_nodes_u(belt), model.p)  # 2 x 2N, [u_r, u_theta]
+                Hs = lam_f * self._string_hessians(N)(self._all_nodes_u(d, belt), d["p"])  # 2 x 2N, [u_r, u_theta]
                 zero = ca.MX(1, N)
                 weights.append((ca.vertcat(*[Hs[a, b::2] if b < 2 else zero for a, b in gram.pairs]), np.arange(N)))
-            H_bb = ca.diag(lam_f * ca.DM(model.stiffness)) + gram.expr(weights)
-            T = [ca.DM(w.T[f * n:(f + 1) * n]) for f in range(3)]
+            H_bb = ca.diag(lam_f * d["stiffness"]) + gram.expr(weights, d["gram"])
+            T = [d["T"][f * n:(f + 1) * n, :] for f in range(3)]
         H_bX = sum(ca.mtimes(T[f].T, ca.diag(h[(f, 3)])) for f in range(3))
         H_bY = sum(ca.mtimes(T[f].T, ca.diag(h[(f, 4)])) for f in range(3))
         H_XX = ca.diag(h[(3, 3)])
@@ -233,10 +297,10 @@ class StaticSolver:
             H = ca.diagcat(H, ca.MX(extra, extra))
         return H
 
-    def _all_nodes_u(self, eta: ca.MX) -> ca.MX:
+    @staticmethod
+    def _all_nodes_u(d, eta: ca.MX) -> ca.MX:
         """[u_r; u_theta] (2 x N) at every node for modal amplitudes eta."""
-        b = self.model.basis
-        return ca.vertcat(ca.mtimes(ca.DM(b.phi_r), eta).T, ca.mtimes(ca.DM(b.phi_t), eta).T)
+        return ca.vertcat(ca.mtimes(d["phi_r"], eta).T, ca.mtimes(d["phi_t"], eta).T)
 
     def _element_hessians(self, n: int) -> ca.Function:
         """Map over n elements of the 5 x 5 Hessian of the tread energy in [u_r, u_theta, beta, X, Y]."""
@@ -256,11 +320,6 @@ class StaticSolver:
             H = ca.hessian(self.model.string(u, p)[0], u)[0]
             self._kernels[key] = ca.Function("string_hessian", [u, p], [ca.densify(H)]).map(n)
         return self._kernels[key]
-
-    def _gram(self) -> TrigGram:
-        if "gram" not in self._kernels:
-            self._kernels["gram"] = TrigGram(self.model.basis, [(0, 0), (0, 1), (1, 1), (0, 2), (1, 2), (2, 2)])
-        return self._kernels["gram"]
 
     # --- solving -------------------------------------------------------------------------------
     def solve(self, deflection: float, mu: float | None = None, increments: int | None = None) -> StaticResult:
@@ -416,6 +475,7 @@ class StaticSolver:
             args["p"] = bound
         lbg = np.concatenate(lbg) if lbg else np.zeros(0)
         ubg = np.concatenate(ubg) if ubg else np.zeros(0)
+        args["p"] = np.concatenate([args.get("p", []), w.data])
         x0 = np.clip(x0, lbx, ubx)
         if warm:
             args.update(lam_x0=state.lam_x, lam_g0=state.lam_g)
