@@ -10,6 +10,8 @@ from typing import TYPE_CHECKING, Any
 import casadi as ca
 import numpy as np
 
+from .model.dynamics import EVENT_TYPES, FREE, STICK
+
 if TYPE_CHECKING:  # pragma: no cover
     from .model.tyre import InflatedState, TyreModel
     from .parameters import Parameters
@@ -193,29 +195,30 @@ class TransientResult:
     events: dict[str, int] = field(default_factory=dict)
     solver: SolverStats | None = None
     settling: dict[str, float] = field(default_factory=dict)
-    window_problem: str = ""
+    # the run's window: its nodes (window order), their element modes (n x n_t: FREE, STICK, SLIP_FWD,
+    # SLIP_BWD of casadi_tyre.model.dynamics) and the flat-road height history (m, tyre frame)
+    window_nodes: np.ndarray = field(default=None, repr=False)
+    element_mode: np.ndarray = field(default=None, repr=False)
+    road_level_m: np.ndarray = field(default=None, repr=False)
 
     @classmethod
     def build(cls, model, hybrid, grid, states, par, stats, scenario, mu, snapshot_times=()) -> "TransientResult":
         """Result from the state history of a :class:`HybridModel` (integrator and stepper paths)."""
-        n_t, n, m = len(grid), hybrid.n, hybrid.m
+        n_t, n, L = len(grid), hybrid.n, hybrid.layout
         pars = np.repeat(par[:, None], n_t, axis=1)
         out = hybrid.outputs.map(n_t)(states, pars)
         c = np.asarray(out[0]).reshape(2, n_t, n)
         F = np.asarray(out[1]).reshape(2, n_t, n)
         energy = np.asarray(hybrid.energy.map(n_t)(states, pars)).ravel()
-        return cls.from_arrays(model, hybrid.nodes, grid, states[:m], states[2 * m + 3 * n:2 * m + 4 * n],
-                               states[2 * m:2 * m + n], c, F, np.asarray(out[5]).ravel(), energy,
-                               states[-5:-1, -1], stats, scenario, mu, snapshot_times)
+        return cls.from_arrays(model, hybrid.nodes, grid, states[L.eta], states[L.mode], states[L.X], c, F,
+                               np.asarray(out[5]).ravel(), energy, states[L.events, -1], stats, scenario, mu,
+                               snapshot_times)
 
     @classmethod
     def from_arrays(cls, model, nodes, grid, eta, modes, X, c, F, level, energy, counts, stats, scenario, mu,
                     snapshot_times=()) -> "TransientResult":
         """Result from histories: eta (modes x t), element modes and contact points X (n x t), contact
         points c and forces F (2 x t x n), road level (t), energy (t), event counts (4)."""
-        from .model.dynamics import FREE, STICK
-        from .solvers.transient import EVENT_TYPES
-
         n_t, n = len(grid), len(nodes)
         cx, cy = c
         Fx, Fy = F
@@ -243,16 +246,6 @@ class TransientResult:
         Fz = Fy.sum(axis=1)
         hold = grid >= scenario.ramp_start + scenario.ramp_time + 0.9 * scenario.hold_time
         variation = float(np.max(np.abs(Fz[hold] - Fz[-1])) / max(abs(Fz[-1]), 1e-12)) if hold.any() else float("nan")
-        ever = np.any(np.abs(modes - FREE) > 0.5, axis=1)
-        problem = "an edge element of the window touched the road" if ever[[0, 1, -2, -1]].any() else ""
-        if not problem:
-            outside = np.setdiff1d(np.arange(model.params.n_nodes), nodes)
-            for k in range(0, n_t, max(1, n_t // 50)):
-                tips = model.free_tips(eta[:, k], outside)
-                road = np.asarray(model.road.height(ca.DM(tips[0]), level[k])).ravel()
-                if np.any(tips[1] < road):
-                    problem = f"a tread tip outside the window penetrated the road at t = {grid[k]:.4g} s"
-                    break
         return cls(
             scenario=scenario, mu=mu, t_s=grid, deflection_m=level - model.road_level(0.0), vertical_load_N=Fz,
             horizontal_force_N=Fx.sum(axis=1), energy_J=energy, eta=eta, participation_labels=labels,
@@ -260,7 +253,7 @@ class TransientResult:
             events={k: int(round(v)) for k, v in zip(EVENT_TYPES, counts)}, solver=stats,
             settling={"criterion": "max |F_z(t) - F_z(end)| / F_z(end) over the last 10 % of the hold",
                       "value": variation, "settled": bool(variation <= 1e-3)},
-            window_problem=problem,
+            window_nodes=np.asarray(nodes), element_mode=modes, road_level_m=level,
         )
 
     def participation(self, n: int, group: str) -> np.ndarray:

@@ -6,22 +6,28 @@
     >>> round(result.vertical_load_N)            # doctest: +SKIP
     14727
 
-Solvers and their compiled NLPs are built on first use and kept, so repeated solves are fast.
+Solvers and their compiled NLPs are built on first use and kept (bounded caches, keyed by the build
+options), so repeated solves are fast.
 """
 
 from __future__ import annotations
 
-from functools import lru_cache
 from pathlib import Path
 from typing import Any, Mapping
 
+from .lru import LRUDict, freeze
 from .model import Road, TyreModel
 from .parameters import DEFAULT_SET, Parameters, load_parameters
 from .model.scenario import Scenario
 from .results import StaticResult, TransientResult
 from .ring import ModeSelection
-from .solvers.static import StaticOptions, StaticSolver
-from .solvers.transient import TransientOptions, TransientSolver
+from .solvers.options import StaticOptions, TransientOptions
+from .solvers.static import StaticSolver
+from .solvers.transient import TransientSolver
+
+#: solvers kept per Tyre (each holds its own built NLPs or hybrid models), and tyres kept by solve_static
+SOLVER_CACHE_SIZE = 8
+TYRE_CACHE_SIZE = 8
 
 
 class Tyre:
@@ -39,18 +45,18 @@ class Tyre:
         if overrides:
             params = params.with_overrides(overrides)
         self.model = TyreModel(params, sidewall, modes, road)
-        self._static: dict[tuple, StaticSolver] = {}
-        self._transient: dict[tuple, TransientSolver] = {}
+        self._static: LRUDict = LRUDict(SOLVER_CACHE_SIZE)
+        self._transient: LRUDict = LRUDict(SOLVER_CACHE_SIZE)
 
     @property
     def params(self) -> Parameters:
         return self.model.params
 
     def static_solver(self, verbose: int = 0, **options: Any) -> StaticSolver:
-        key = (verbose, tuple(sorted(options.items())))
-        if key not in self._static:
-            self._static[key] = StaticSolver(self.model, StaticOptions(verbose=verbose, **options))
-        return self._static[key]
+        """The (cached) static solver for :class:`StaticOptions` ``options``; unknown or invalid options
+        raise :class:`ParameterError`."""
+        opts = StaticOptions.create(verbose=verbose, **options)
+        return self._static.get_or_build(opts.build_key(), lambda: StaticSolver(self.model, opts))
 
     def solve_static(self, deflection: float, mu: float | None = None, increments: int | None = None,
                      verbose: int = 0) -> StaticResult:
@@ -63,10 +69,11 @@ class Tyre:
         return self.static_solver(verbose).solve(deflection, mu, increments)
 
     def transient_solver(self, **options: Any) -> TransientSolver:
-        key = tuple(sorted((k, tuple(v) if isinstance(v, list) else v) for k, v in options.items()))
-        if key not in self._transient:
-            self._transient[key] = TransientSolver(self.model, TransientOptions(**options))
-        return self._transient[key]
+        """The transient solver for :class:`TransientOptions` ``options``, cached by the build options:
+        other run options (snapshots, progress) reuse the built hybrid models and compiled code."""
+        opts = TransientOptions.create(**options)
+        solver = self._transient.get_or_build(opts.build_key(), lambda: TransientSolver(self.model, opts))
+        return solver if solver.options == opts else solver.with_options(opts)
 
     def run_transient(self, deflection: float, ramp_time: float = 0.05, hold_time: float = 0.15,
                       mu: float | None = None, inflation: str = "equilibrium", **options: Any) -> TransientResult:
@@ -80,9 +87,11 @@ class Tyre:
         return self.transient_solver(**options).run(scenario, mu)
 
 
-@lru_cache(maxsize=8)
+_TYRES = LRUDict(TYRE_CACHE_SIZE)
+
+
 def _cached_tyre(params: Parameters, sidewall: str, modes, road) -> Tyre:
-    return Tyre(params, sidewall, modes, road)
+    return _TYRES.get_or_build((params, sidewall, freeze(modes), road), lambda: Tyre(params, sidewall, modes, road))
 
 
 def solve_static(deflection: float, params: Parameters | str | Path = DEFAULT_SET, sidewall: str = "linear",

@@ -17,13 +17,18 @@ Small offsets make every indicator strictly positive right after the transition 
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import casadi as ca
+import numpy as np
 
 from ..parameters import Parameters
 from .road import Road
 from .tread import cross2, tread_element, unit_radial, unit_tangential
 
 FREE, STICK, SLIP_FWD, SLIP_BWD = 0.0, 1.0, 2.0, 3.0
+#: the counted transitions, in the order of :func:`transition_counts` and of the state's event slots
+EVENT_TYPES = ("touch_down", "lift_off", "stick_to_slip", "slip_to_stick")
 #: indicator offsets: gap (m), force (N), slip velocity (m/s)
 EPS_GAP, EPS_FORCE, EPS_SLIP = 1e-12, 1e-8, 1e-10
 
@@ -31,6 +36,98 @@ EPS_GAP, EPS_FORCE, EPS_SLIP = 1e-12, 1e-8, 1e-10
 def is_mode(mode, value):
     """Discrete modes are stored as floats; compare with a tolerance, never with ==."""
     return ca.fabs(mode - value) < 0.5
+
+
+def transition_counts(old_mode, new_mode):
+    """Numbers of (touch-down, lift-off, stick -> slip, slip -> stick) transitions between the element
+    modes ``old_mode`` and ``new_mode`` (same shape), in the order of :data:`EVENT_TYPES`.
+
+    numpy arrays give a numpy array of 4 floats; CasADi expressions (SX/MX/DM) give a 4 x 1 expression
+    of the same counts, so the integrator's transition Function and the stepper count alike.
+    """
+    symbolic = isinstance(old_mode, (ca.SX, ca.MX, ca.DM)) or isinstance(new_mode, (ca.SX, ca.MX, ca.DM))
+    if symbolic:
+        def flag(mode, value):
+            return is_mode(mode, value)
+
+        def total(x):
+            return ca.sum1(ca.vec(x))
+    else:
+        def flag(mode, value):
+            return (np.abs(np.asarray(mode) - value) < 0.5).astype(float)
+
+        def total(x):
+            return np.sum(x)
+    was_free, now_free = flag(old_mode, FREE), flag(new_mode, FREE)
+    was_stick, now_stick = flag(old_mode, STICK), flag(new_mode, STICK)
+    # flags are 0/1: products are logical ands, 1 - f is the negation
+    counts = [total(was_free * (1 - now_free)),
+              total((1 - was_free) * now_free),
+              total(was_stick * (1 - now_free) * (1 - now_stick)),
+              total((1 - was_free) * (1 - was_stick) * now_stick)]
+    return ca.vertcat(*counts) if symbolic else np.array(counts, dtype=float)
+
+
+@dataclass(frozen=True)
+class StateLayout:
+    """Where each part lives in the transient state of a window of ``n`` elements on ``m`` modes:
+
+        [eta (m), eta_dot (m), X (n), delta_n (n), delta_t (n), mode (n), events (4), t (1)]
+
+    eta: modal amplitudes (m); eta_dot their rates; X contact points (m); delta_n, delta_t relaxation
+    deformations (m); mode the element modes (FREE, STICK, SLIP_FWD, SLIP_BWD); events the counts of
+    :data:`EVENT_TYPES`; t the time (s; the state carries it so that the DAE is autonomous).
+    Every attribute is a slice (``t`` an index), valid for numpy arrays (also 2-D histories, states
+    along axis 0) and CasADi vectors alike.
+    """
+
+    m: int
+    n: int
+
+    @property
+    def eta(self) -> slice:
+        return slice(0, self.m)
+
+    @property
+    def eta_dot(self) -> slice:
+        return slice(self.m, 2 * self.m)
+
+    def _element(self, k: int) -> slice:
+        start = 2 * self.m + k * self.n
+        return slice(start, start + self.n)
+
+    @property
+    def X(self) -> slice:
+        return self._element(0)
+
+    @property
+    def delta_n(self) -> slice:
+        return self._element(1)
+
+    @property
+    def delta_t(self) -> slice:
+        return self._element(2)
+
+    @property
+    def mode(self) -> slice:
+        return self._element(3)
+
+    @property
+    def events(self) -> slice:
+        start = 2 * self.m + 4 * self.n
+        return slice(start, start + len(EVENT_TYPES))
+
+    @property
+    def t(self) -> int:
+        return self.size - 1
+
+    @property
+    def size(self) -> int:
+        return 2 * self.m + 4 * self.n + len(EVENT_TYPES) + 1
+
+    def split(self, x):
+        """(eta, eta_dot, X, delta_n, delta_t, mode) of a state vector."""
+        return x[self.eta], x[self.eta_dot], x[self.X], x[self.delta_n], x[self.delta_t], x[self.mode]
 
 
 def tread_is_undamped(params: Parameters) -> bool:

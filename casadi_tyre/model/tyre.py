@@ -13,12 +13,16 @@ import casadi as ca
 import numpy as np
 
 from ..errors import ModelDomainError, ParameterError
+from ..lru import LRUDict
 from ..parameters import Parameters
 from ..ring import ModalBasis, ModeSelection, check_sidewall
 from .belt import inflation_load, node_operator
 from .road import Road
 from .sidewall import string_node
 from .tread import tread_element
+
+#: mapped kernels kept per model (one per kernel and element count)
+MAP_CACHE_SIZE = 64
 
 
 @dataclass(frozen=True)
@@ -49,7 +53,7 @@ class TyreModel:
         self.modes = modes
         self.basis = ModalBasis(params, sidewall, modes)
         self.road = road or Road()
-        self._maps: dict[tuple[str, int], ca.Function] = {}
+        self._maps: LRUDict = LRUDict(MAP_CACHE_SIZE)
         self.tread = tread_element(params)
         self.string = string_node(params) if sidewall == "string" else None
         self.inflation_load = inflation_load(self.basis)
@@ -102,11 +106,12 @@ class TyreModel:
         return z if nodes is None else z[:, np.asarray(nodes)]
 
     def mapped(self, kernel: ca.Function, n: int) -> ca.Function:
-        """``kernel.map(n)``, cached (building a map costs more than evaluating it)."""
-        key = (kernel.name(), n)
-        if key not in self._maps:
-            self._maps[key] = kernel.map(n)
-        return self._maps[key]
+        """``kernel.map(n)``, cached (building a map costs more than evaluating it).
+
+        Keyed on the kernel object itself (CasADi Functions hash by identity; the cache holds the
+        kernel, so its identity cannot be reused): two kernels with the same name never share a map.
+        """
+        return self._maps.get_or_build((kernel, n), lambda: kernel.map(n))
 
     def free_tips(self, eta: np.ndarray, nodes: np.ndarray | None = None) -> np.ndarray:
         """Free tread-tip positions p (2 x n, m) for modal amplitudes eta (from the tread kernel)."""

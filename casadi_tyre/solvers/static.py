@@ -26,16 +26,22 @@ from __future__ import annotations
 
 import math
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import casadi as ca
 import numpy as np
 
 from ..errors import ModelDomainError, ParameterError, SolverError
+from ..lru import LRUDict
 from ..model.tyre import TyreModel
 from ..results import SolverStats, StaticResult
 from .blas import single_threaded_blas
 from .gram import TrigGram
+from .options import StaticOptions
+
+__all__ = ["StaticOptions", "StaticSolver", "default_increments"]
+#: windows and NLPs kept per solver (an NLP per window size, friction and warm start)
+CACHE_SIZE = 16
 
 #: IPOPT settings (measured on the 10-50 mm cases): bounds are hard (no relaxation), the start point is
 #: moved only 1e-6 inside its bounds (tip variables are mm-scale; the default 1e-2 m start compresses
@@ -78,21 +84,6 @@ STICK_SLIP = 1e-10
 TOUCH_DOWN_TOL = 1e-8
 
 
-@dataclass
-class StaticOptions:
-    """Solver settings. ``verbose``: 0 silent, 1 progress lines, 2 IPOPT output too."""
-
-    tol: float = 1e-10
-    max_iter: int = 500
-    window_margin: float = 1.0  # window half-angle / geometric contact half-angle (+4 nodes)
-    friction_tol: float = 1e-10  # |w - mu F_n| relative to the largest contact force
-    max_fixed_point: int = 60
-    anderson_depth: int = 5
-    condense: bool = True  # linear sidewall: condense the ring onto the window (False: keep all modes)
-    verbose: int = 0
-    ipopt: dict = field(default_factory=dict)
-
-
 class _Window:
     """Candidate contact nodes -h..h around theta = 0 and the belt parametrisation over them."""
 
@@ -130,10 +121,12 @@ class StaticSolver:
 
     def __init__(self, model: TyreModel, options: StaticOptions | None = None):
         self.model = model
-        self.options = options or StaticOptions()
-        self._windows: dict[int, _Window] = {}
-        self._nlps: dict[tuple[int, bool, bool], ca.Function] = {}
-        self._kernels: dict = {}
+        self.options = options if options is not None else StaticOptions()
+        if not isinstance(self.options, StaticOptions):
+            raise ParameterError(f"options must be StaticOptions, got {type(self.options).__name__}")
+        self._windows: LRUDict = LRUDict(CACHE_SIZE)
+        self._nlps: LRUDict = LRUDict(CACHE_SIZE)
+        self._kernels: LRUDict = LRUDict(CACHE_SIZE)
 
     # --- building ----------------------------------------------------------------------------
     def window(self, half: int) -> _Window:

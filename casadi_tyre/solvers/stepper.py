@@ -20,8 +20,9 @@ import numpy as np
 
 from ..codegen import compile_functions
 from ..errors import ModelDomainError, SolverError
-from ..model.dynamics import FREE, STICK
+from ..model.dynamics import FREE, STICK, transition_counts
 from ..results import SolverStats, TransientResult
+from .propagators import foh_propagators
 
 #: default step (s) and bisection depth of event location (event time to step / 2^BISECTIONS)
 STEP = 1e-4
@@ -29,42 +30,14 @@ BISECTIONS = 10
 TICKS = 2**BISECTIONS  # time is counted in integer ticks of step / 2^BISECTIONS: dyadic steps stay exact
 
 
-def expm_batch(A: np.ndarray) -> np.ndarray:
-    """Matrix exponentials of a batch of small matrices (scaling and squaring, Taylor to order 18)."""
-    norms = np.abs(A).sum(axis=-2).max(axis=-1)
-    s = np.maximum(0, np.ceil(np.log2(np.maximum(norms, 1e-300) / 0.25))).astype(int)
-    X = A / (2.0 ** s)[:, None, None]
-    E = np.broadcast_to(np.eye(A.shape[-1]), A.shape).copy()
-    term = E.copy()
-    for k in range(1, 19):
-        term = term @ X / k
-        E = E + term
-    for _ in range(int(s.max())):
-        square = s > 0
-        E[square] = E[square] @ E[square]
-        s = s - 1
-    return E
-
-
 class _Level:
     """Propagators of one step length: per mode exp(A h) and the responses to a linear force, and the
     window response matrices B_z, B_zdot to the end-of-step force."""
 
     def __init__(self, basis, T: np.ndarray, h: float):
-        w, zeta = basis.omega, basis.zeta
-        m = len(w)
-        A = np.zeros((m, 4, 4))
-        A[:, 0, 1] = 1.0
-        A[:, 1, 0] = -w**2
-        A[:, 1, 1] = -2 * zeta * w
-        A[:, 1, 2] = 1.0  # acceleration input v
-        A[:, 2, 3] = 1.0  # v' = slope
-        E = expm_batch(A * h)
         self.h = h
-        self.Phi = E[:, :2, :2]  # state transition
-        g_v, g_c = E[:, :2, 2], E[:, :2, 3]  # responses to v(0) = 1 and to slope 1
-        self.G1 = g_c / h  # to the end-of-step acceleration
-        self.G0 = g_v - self.G1  # to the start-of-step acceleration
+        # state transition, responses to the start- and end-of-step accelerations
+        self.Phi, self.G0, self.G1 = foh_propagators(basis, h)
         scale = self.G1 / basis.mass[:, None]  # per unit modal force
         self.Bz = (T * scale[:, 0]) @ T.T
         self.Bzdot = (T * scale[:, 1]) @ T.T
@@ -75,6 +48,7 @@ class Stepper:
 
     def __init__(self, hybrid, compile: bool, step: float):
         self.h = hybrid
+        self.layout = hybrid.layout
         self.step = step
         self.tick = step / TICKS
         model = hybrid.model
@@ -101,15 +75,16 @@ class Stepper:
         return self.levels[k]
 
 
-def run_stepper(solver, half: int, scenario, mu: float) -> TransientResult:
+def run_stepper(solver, half: int, scenario, mu: float, run: dict) -> TransientResult:
+    """One window of a run (``run``: the run options, snapshots and progress)."""
     opts = solver.options
     start = time.perf_counter()
     h = solver.hybrid(half, scenario)
     step = opts.step or STEP
     key = ("stepper", half, scenario.ramp_start > 0, opts.compile, step)
-    if key not in solver._hybrid:
-        solver._hybrid[key] = Stepper(h, opts.compile, step)
-    st: Stepper = solver._hybrid[key]
+    st: Stepper = solver.cached(key, lambda: Stepper(h, opts.compile, step))
+    if st.h is not h:  # its hybrid model was evicted from the cache and rebuilt: follow it
+        st = solver.cached(key, lambda: Stepper(h, opts.compile, step), replace=True)
     model, b = h.model, h.model.basis
     n, m = h.n, h.m
     par = h.parameters(mu)
@@ -121,7 +96,7 @@ def run_stepper(solver, half: int, scenario, mu: float) -> TransientResult:
     n_out = int(np.ceil(scenario.end_time / opts.output_dt - 1e-9))
     grid = opts.output_dt * np.arange(n_out + 1)
     states = [state.x.copy()]
-    progress = opts.progress if opts.progress is not None else sys.stderr.isatty()
+    progress = run["progress"] if run["progress"] is not None else sys.stderr.isatty()
     steps = 0
     for k in range(n_out):
         target = (k + 1) * per_output * TICKS
@@ -138,7 +113,7 @@ def run_stepper(solver, half: int, scenario, mu: float) -> TransientResult:
         "steps": steps, "plugin": "exponential stepper", "method": "stepper", "compiled": st.compiled.compiled,
         "compile_time_s": st.compiled.compile_time_s, "compile_cached": st.compiled.cached,
         "integration_time_s": time.perf_counter() - t_run, "step_s": step})
-    return TransientResult.build(model, h, grid, np.array(states).T, par, stats, scenario, mu, opts.snapshots)
+    return TransientResult.build(model, h, grid, np.array(states).T, par, stats, scenario, mu, run["snapshots"])
 
 
 class _State:
@@ -149,8 +124,8 @@ class _State:
         self.st, self.x, self.par, self.ticks = st, x, par, ticks
         self.dt_prev = dt_prev or st.step
         h = st.h
-        x[-1] = self.t = ticks * st.tick
-        eta, eta_dot = x[:h.m], x[h.m:2 * h.m]
+        x[st.layout.t] = self.t = ticks * st.tick
+        eta, eta_dot = x[st.layout.eta], x[st.layout.eta_dot]
         if kernel is None:  # else: the converged Newton evaluation at this very state
             z, zdot = h.T @ eta, h.T @ eta_dot
             kernel = (z, zdot, *_kernel(st, z, zdot, x, par, self.t))
@@ -160,18 +135,17 @@ class _State:
 
     @property
     def mode(self):
-        h = self.st.h
-        return self.x[2 * h.m + 3 * h.n:2 * h.m + 4 * h.n]
+        return self.x[self.st.layout.mode]
 
 
 def _kernel(st: Stepper, z, zdot, x, par, t):
-    h = st.h
-    n, m = h.n, h.m
+    h, L = st.h, st.layout
+    n = h.n
     level, rate = h.scenario.deflection_at(t, par[1], par[2], par[3])
     level = float(h.model.road_level(0.0) + level)
-    X = x[2 * m:2 * m + n][None, :]
-    dfree = np.vstack([x[2 * m + n:2 * m + 2 * n], x[2 * m + 2 * n:2 * m + 3 * n]])
-    mode = x[2 * m + 3 * n:2 * m + 4 * n][None, :]
+    X = x[L.X][None, :]
+    dfree = np.vstack([x[L.delta_n], x[L.delta_t]])
+    mode = x[L.mode][None, :]
     out = st.kernel(st.theta, z.reshape(3, n), zdot.reshape(3, n), X, dfree, mode, level, float(rate), par[0])
     Q = np.asarray(out[0]).ravel(order="C")  # field-major: Q_r (n), Q_theta (n), Q_beta (n)
     return Q, np.asarray(out[1]).ravel(), np.asarray(out[2]), np.asarray(out[3])
@@ -214,27 +188,23 @@ def _crossed(before: "_State", after: "_State") -> bool:
 
 
 def _apply_transition(st: Stepper, state: _State) -> _State:
-    h = st.h
-    n, m = h.n, h.m
+    h, L = st.h, st.layout
+    n = h.n
     x = state.x.copy()
     level, rate = h.scenario.deflection_at(state.t, state.par[1], state.par[2], state.par[3])
     level = float(h.model.road_level(0.0) + level)
-    X = x[2 * m:2 * m + n][None, :]
-    dfree = np.vstack([x[2 * m + n:2 * m + 2 * n], x[2 * m + 2 * n:2 * m + 3 * n]])
-    mode = x[2 * m + 3 * n:2 * m + 4 * n]
+    X = x[L.X][None, :]
+    dfree = np.vstack([x[L.delta_n], x[L.delta_t]])
+    mode = x[L.mode]
     fire = (state.ind <= 0).astype(float)
     out = st.transition(st.theta, state.z.reshape(3, n), state.zdot.reshape(3, n), X, dfree, mode[None, :],
                         level, float(rate), state.par[0], fire)
     new_mode = np.asarray(out[2]).ravel()
-    was_free, now_free = np.abs(mode - FREE) < 0.5, np.abs(new_mode - FREE) < 0.5
-    was_stick, now_stick = np.abs(mode - STICK) < 0.5, np.abs(new_mode - STICK) < 0.5
-    counts = np.array([np.sum(was_free & ~now_free), np.sum(~was_free & now_free),
-                       np.sum(was_stick & ~now_free & ~now_stick), np.sum(~was_free & ~was_stick & now_stick)])
-    x[2 * m:2 * m + n] = np.asarray(out[0]).ravel()
+    x[L.X] = np.asarray(out[0]).ravel()
     d = np.asarray(out[1])
-    x[2 * m + n:2 * m + 2 * n], x[2 * m + 2 * n:2 * m + 3 * n] = d[0], d[1]
-    x[2 * m + 3 * n:2 * m + 4 * n] = new_mode
-    x[-5:-1] += counts
+    x[L.delta_n], x[L.delta_t] = d[0], d[1]
+    x[L.events] += transition_counts(mode, new_mode)
+    x[L.mode] = new_mode
     return _State(st, x, state.par, state.ticks, state.string_prev, state.dt_prev)
 
 
@@ -242,11 +212,12 @@ def _step(st: Stepper, s: _State, k: int) -> _State:
     """One step of length step / 2^k from state s with the contact modes of s."""
     h = st.h
     model, b = h.model, h.model.basis
-    n, m = h.n, h.m
+    n = h.n
     lv = st.level(k)
     dt = lv.h
     x = s.x
-    eta, eta_dot = x[:m], x[m:2 * m]
+    L = st.layout
+    eta, eta_dot = x[L.eta], x[L.eta_dot]
     ticks = s.ticks + (TICKS >> k)
     t1 = ticks * st.tick
     a0 = (model.inflation_load + h.T.T @ s.Q + s.string) / b.mass
@@ -259,15 +230,15 @@ def _step(st: Stepper, s: _State, k: int) -> _State:
     mode = s.mode
     contact = np.abs(mode - FREE) > 0.5
     slip = contact & (np.abs(mode - STICK) > 0.5)
-    X0 = x[2 * m:2 * m + n]
+    X0 = x[L.X]
     x_new = x.copy()
-    x_new[-1] = t1
+    x_new[L.t] = t1
     # relaxation of free elements: exact exponential decay
     p = model.params
     if p.c_tread_r > 0:
-        d_n, d_t = x[2 * m + n:2 * m + 2 * n], x[2 * m + 2 * n:2 * m + 3 * n]
-        x_new[2 * m + n:2 * m + 2 * n] = np.where(contact, d_n, d_n * np.exp(-p.k_tread_r / p.c_tread_r * dt))
-        x_new[2 * m + 2 * n:2 * m + 3 * n] = np.where(contact, d_t, d_t * np.exp(-p.k_tread_t / p.c_tread_t * dt))
+        d_n, d_t = x[L.delta_n], x[L.delta_t]
+        x_new[L.delta_n] = np.where(contact, d_n, d_n * np.exp(-p.k_tread_r / p.c_tread_r * dt))
+        x_new[L.delta_t] = np.where(contact, d_t, d_t * np.exp(-p.k_tread_t / p.c_tread_t * dt))
     Qc = np.zeros(3 * n)
     X = X0.copy()
     kernel = None
@@ -280,7 +251,7 @@ def _step(st: Stepper, s: _State, k: int) -> _State:
         for it in range(20):
             z = z_pred + Bz @ Qc[rows]
             zd = zdot_pred + Bzd @ Qc[rows]
-            x_new[2 * m:2 * m + n] = X
+            x_new[L.X] = X
             Q, Xdot, ind, J = _kernel(st, z, zd, x_new, s.par, t1)
             rQ = Qc[rows] - Q[rows]
             rX = X[sl] - X0[sl] - 0.5 * dt * (s.Xdot[sl] + Xdot[sl])
@@ -297,8 +268,8 @@ def _step(st: Stepper, s: _State, k: int) -> _State:
                               case=f"t = {t1:.6g} s")
     a1 = a1_known + (h.T.T @ Qc) / b.mass
     new_modal = pred + lv.G1 * (a1 - a1_known)[:, None]
-    x_new[:m], x_new[m:2 * m] = new_modal[:, 0], new_modal[:, 1]
-    x_new[2 * m:2 * m + n] = np.where(contact, X, X0)
+    x_new[L.eta], x_new[L.eta_dot] = new_modal[:, 0], new_modal[:, 1]
+    x_new[L.X] = np.where(contact, X, X0)
     return _State(st, x_new, s.par, ticks, s.string, dt, kernel)
 
 

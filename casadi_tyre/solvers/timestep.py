@@ -25,21 +25,9 @@ import numpy as np
 from ..errors import ModelDomainError, ParameterError
 from ..parameters import N_SIDEWALLS
 from ..results import SolverStats, TransientResult
-from .stepper import expm_batch
+from .propagators import zoh_propagators
 
 FREE, STICK, SLIP_FWD, SLIP_BWD = 0, 1, 2, 3
-
-
-def zoh_propagators(basis, h: float):
-    """Per mode: exp(A h) (2x2) and the response (2) to a unit acceleration held over the step."""
-    w, zeta = basis.omega, basis.zeta
-    A = np.zeros((len(w), 3, 3))
-    A[:, 0, 1] = 1.0
-    A[:, 1, 0] = -w**2
-    A[:, 1, 1] = -2 * zeta * w
-    A[:, 1, 2] = 1.0
-    E = expm_batch(A * h)
-    return E[:, :2, :2], E[:, :2, 2]
 
 
 def automatic_step(model, T: np.ndarray, n: int) -> float:
@@ -104,8 +92,11 @@ def string_forces(params, u_r, u_t):
     return -pull * (params.R + u_r) / radius, -pull * u_t / radius
 
 
-def run_timestep(solver, half: int, scenario, mu: float, step: float | None = None) -> TransientResult:
+def run_timestep(solver, half: int, scenario, mu: float, step: float | None = None, run: dict | None = None
+                 ) -> TransientResult:
+    """One window of a run (``run``: the run options, snapshots and progress; default the solver's)."""
     opts = solver.options
+    run = opts.run_options() if run is None else run
     start = time.perf_counter()
     model = solver.model
     p, b = model.params, model.basis
@@ -138,7 +129,7 @@ def run_timestep(solver, half: int, scenario, mu: float, step: float | None = No
     n_out = int(np.ceil(scenario.end_time / opts.output_dt - 1e-9))
     grid = opts.output_dt * np.arange(n_out + 1)
     hist = {k: [] for k in ("eta", "mode", "X", "cx", "cy", "Fx", "Fy", "level", "energy")}
-    progress = opts.progress if opts.progress is not None else sys.stderr.isatty()
+    progress = run["progress"] if run["progress"] is not None else sys.stderr.isatty()
     t = 0.0
     total = n_out * per_output
     for step_index in range(total + 1):
@@ -221,4 +212,4 @@ def run_timestep(solver, half: int, scenario, mu: float, step: float | None = No
     return TransientResult.from_arrays(
         model, nodes, grid, arr["eta"].T, arr["mode"].T.astype(float), arr["X"].T,
         np.array([arr["cx"], arr["cy"]]), np.array([arr["Fx"], arr["Fy"]]), arr["level"], arr["energy"], counts,
-        stats, scenario, mu, opts.snapshots)
+        stats, scenario, mu, run["snapshots"])

@@ -9,57 +9,43 @@ Two integrators share one hybrid model (the modal belt, the sidewall and the per
 * ``method="stepper"`` (:mod:`casadi_tyre.solvers.stepper`): an event-detecting exponential stepper
   for the complete model, where the rosenbrock linear algebra on ~1000 coupled states is too slow.
 
-State layout: [eta (m), eta_dot (m), X (n), delta_n (n), delta_t (n), mode (n), events (4)], for the
-n candidate elements of a window around the contact; elements outside it stay free (checked).
+State layout (:class:`casadi_tyre.model.dynamics.StateLayout`): [eta (m), eta_dot (m), X (n),
+delta_n (n), delta_t (n), mode (n), events (4), t], for the n candidate elements of a window around
+the contact; elements outside it stay free (checked after each run: the window grows if not).
 """
 
 from __future__ import annotations
 
 import contextlib
+import copy
 import io
 import math
 import sys
 import time
-from dataclasses import dataclass, field
+from typing import Any, Callable
 
 import casadi as ca
 import numpy as np
 
 from ..codegen import compile_functions
 from ..errors import ModelDomainError, ParameterError, SolverError
-from ..model.dynamics import FREE, SLIP_BWD, SLIP_FWD, STICK, ElementDynamics, is_mode
+from ..lru import LRUDict, freeze
+from ..model.dynamics import EVENT_TYPES, FREE, ElementDynamics, StateLayout, transition_counts
 from ..model.scenario import Scenario
 from ..model.tyre import TyreModel
-from ..results import SolverStats, StaticResult, TransientResult
+from ..results import SolverStats, TransientResult
 from .blas import single_threaded_blas
+from .options import PLUGINS, TransientOptions
 
-EVENT_TYPES = ("touch_down", "lift_off", "stick_to_slip", "slip_to_stick")
+__all__ = ["EVENT_TYPES", "HybridModel", "TransientOptions", "TransientSolver"]
+#: hybrid models, steppers and integrators kept per solver (each window size and ramp kind has its own)
+CACHE_SIZE = 16
 #: output steps per integrator call (the unit of progress reporting and of the compiled integrator)
 CHUNK = 20
-PLUGINS = ("rosenbrock", "erk", "auto")
 #: fastest modal eigenvalue (1/s) up to which the explicit erk is cheaper than the alternatives; measured
 #: (30 mm, mu = 1, compiled): f_cut 200 Hz erk 0.25 s / rosenbrock 2.7 s / stepper 3.4 s; 1 kHz erk 0.7 s /
 #: rosenbrock 13.4 s / stepper 5.6 s; the complete model (1.4e7 1/s) needs the stepper.
 ERK_MAX_RATE = 2e4
-
-
-@dataclass
-class TransientOptions:
-    """Integrator settings; tolerances are rosenbrock's (absolute on states in SI units)."""
-
-    method: str = "auto"  # "integrator" | "stepper" | "timestep" | "auto" (integrator unless stiff)
-    plugin: str = "auto"  # "erk" | "rosenbrock" | "auto" (erk unless the modes are stiff)
-    abstol: float = 1e-8
-    reltol: float = 1e-6
-    output_dt: float = 5e-4  # s between stored outputs
-    max_step: float = 5e-4  # s; bounds the step so that no two crossings hide in one step
-    max_events: int = 200_000
-    window_margin: float = 1.3
-    compile: bool = True
-    snapshots: tuple = ()  # times (s) of stored pressure distributions
-    progress: bool | None = None  # None: on when stderr is a terminal
-    step: float | None = None  # s: stepper (default 1e-4) and time-stepped reference (default automatic)
-    extra: dict = field(default_factory=dict)  # further CasADi integrator options
 
 
 @contextlib.contextmanager
@@ -93,11 +79,12 @@ class HybridModel:
         m = self.m = b.n_modes
         self.T = model.node_operator(self.nodes)  # z = T eta, stacked by field
         self.elements = ElementDynamics(p, model.road)
-        self.n_x = 2 * m + 4 * n + len(EVENT_TYPES) + 1  # the last state is time: the DAE is autonomous
+        L = self.layout = StateLayout(m, n)
+        self.n_x = L.size  # the last state is time: the DAE is autonomous
         self.scenario = scenario
 
         tau, x, par = ca.MX.sym("tau"), ca.MX.sym("x", self.n_x), ca.MX.sym("p", 4)
-        t = x[-1]
+        t = x[L.t]
         eta, eta_dot, X, dn, dt_, mode = self.split(x)
         level, level_rate = self.road_level(t, par)
         out = self._rates(eta, eta_dot, X, dn, dt_, mode, level, level_rate, par[0])
@@ -128,16 +115,8 @@ class HybridModel:
         new = self._element_map("transition")(*self._element_args(eta, eta_dot, X, dn, dt_, mode, level,
                                                                   level_rate, par[0]), fire)
         new_X, new_d, new_mode = new[0], new[1], new[2]
-        was_free, now_free = is_mode(mode.T, FREE), is_mode(new_mode, FREE)
-        was_stick, now_stick = is_mode(mode.T, STICK), is_mode(new_mode, STICK)
-        counts = ca.vertcat(
-            ca.sum2(ca.logic_and(was_free, ca.logic_not(now_free))),
-            ca.sum2(ca.logic_and(ca.logic_not(was_free), now_free)),
-            ca.sum2(ca.logic_and(was_stick, ca.logic_and(ca.logic_not(now_free), ca.logic_not(now_stick)))),
-            ca.sum2(ca.logic_and(ca.logic_not(was_free), ca.logic_and(ca.logic_not(was_stick), now_stick))),
-        )
         post = ca.vertcat(eta, eta_dot, new_X.T, new_d[0, :].T, new_d[1, :].T, new_mode.T,
-                          x[-1 - len(EVENT_TYPES):-1] + counts, t)
+                          x[L.events] + transition_counts(mode.T, new_mode), t)
         self.transition = ca.Function("transition", [idx, tau, x, ca.MX(0, 1), par, ca.MX(0, 1)],
                                       [post, ca.MX(0, 1)], ca.event_in(), ca.event_out())
         energy = (0.5 * ca.sum1(b.mass * eta_dot**2) + 0.5 * ca.sum1(b.stiffness * eta**2)
@@ -148,21 +127,21 @@ class HybridModel:
 
     # --- layout --------------------------------------------------------------------------------
     def split(self, x):
-        m, n = self.m, self.n
-        return (x[:m], x[m:2 * m], x[2 * m:2 * m + n], x[2 * m + n:2 * m + 2 * n],
-                x[2 * m + 2 * n:2 * m + 3 * n], x[2 * m + 3 * n:2 * m + 4 * n])
+        """(eta, eta_dot, X, delta_n, delta_t, mode) of a state (see :class:`StateLayout`)."""
+        return self.layout.split(x)
 
     def initial_state(self) -> np.ndarray:
         model, s = self.model, self.scenario
         eta = np.zeros(self.m) if s.inflation == "step" else model.inflated.eta.copy()
         tips = model.free_tips(eta, self.nodes)
-        x0 = np.zeros(self.n_x)
-        x0[:self.m] = eta
+        L = self.layout
+        x0 = np.zeros(L.size)
+        x0[L.eta] = eta
         if s.drop_velocity:  # rigid downward velocity: u_r' = V cos(theta), u_theta' = -V sin(theta)
             th = model.theta
-            x0[self.m:2 * self.m] = model.basis.project(s.drop_velocity * np.cos(th), -s.drop_velocity * np.sin(th))
-        x0[2 * self.m:2 * self.m + self.n] = tips[0]
-        x0[2 * self.m + 3 * self.n:2 * self.m + 4 * self.n] = FREE
+            x0[L.eta_dot] = model.basis.project(s.drop_velocity * np.cos(th), -s.drop_velocity * np.sin(th))
+        x0[L.X] = tips[0]
+        x0[L.mode] = FREE
         return x0
 
     def parameters(self, mu: float) -> np.ndarray:
@@ -189,26 +168,40 @@ class HybridModel:
 
 
 class TransientSolver:
-    """Runs :class:`Scenario` load cases on one :class:`TyreModel`; builds and compiles once per window."""
+    """Runs :class:`Scenario` load cases on one :class:`TyreModel`; builds and compiles once per window.
+
+    Built pieces (hybrid models, integrators, the stepper's kernels) are kept in a bounded cache,
+    shared by the copies :meth:`with_options` makes for other run options.
+    """
 
     def __init__(self, model: TyreModel, options: TransientOptions | None = None):
         self.model = model
-        self.options = options or TransientOptions()
-        if self.options.method not in ("integrator", "stepper", "timestep", "auto"):
-            raise ParameterError(f"method must be 'integrator', 'stepper', 'timestep' or 'auto', "
-                                 f"got {self.options.method!r}")
-        if self.options.plugin not in PLUGINS:
-            raise ParameterError(f"plugin must be one of {PLUGINS}, got {self.options.plugin!r}")
+        self.options = options if options is not None else TransientOptions()
+        if not isinstance(self.options, TransientOptions):
+            raise ParameterError(f"options must be TransientOptions, got {type(self.options).__name__}")
         stiff = fastest_modal_rate(model) > ERK_MAX_RATE
         self.method = ("stepper" if stiff else "integrator") if self.options.method == "auto" else self.options.method
         self.plugin = ("rosenbrock" if stiff else "erk") if self.options.plugin == "auto" else self.options.plugin
-        self._hybrid: dict = {}
+        self._cache = LRUDict(CACHE_SIZE)
+
+    def with_options(self, options: TransientOptions) -> "TransientSolver":
+        """This solver with other run options (same build options), sharing its cache."""
+        if options.build_key() != self.options.build_key():
+            raise ParameterError("with_options changes run options only (snapshots, progress); "
+                                 "build options need a new TransientSolver")
+        other = copy.copy(self)
+        other.options = options
+        return other
+
+    def cached(self, key: tuple, build: Callable[[], Any], replace: bool = False) -> Any:
+        """The cache entry ``key`` of this solver, built by ``build()`` when missing (or when ``replace``).
+        Other transient paths (the stepper) keep their built pieces here."""
+        if replace:
+            self._cache.pop(key, None)
+        return self._cache.get_or_build(key, build)
 
     def hybrid(self, half: int, scenario: Scenario) -> HybridModel:
-        key = (half, scenario.ramp_start > 0)
-        if key not in self._hybrid:
-            self._hybrid[key] = HybridModel(self.model, half, scenario)
-        h = self._hybrid[key]
+        h = self.cached(("hybrid", half, scenario.ramp_start > 0), lambda: HybridModel(self.model, half, scenario))
         h.scenario = scenario
         return h
 
@@ -217,8 +210,9 @@ class TransientSolver:
         autonomous), generated as C, compiled and cached; returns (Function, codegen info)."""
         opts = self.options
         key = ("integrator", h.half, h.scenario.ramp_start > 0, self.plugin, opts.abstol, opts.reltol,
-               opts.output_dt, opts.max_step, opts.max_events, opts.compile, tuple(sorted(opts.extra.items())))
-        if key not in self._hybrid:
+               opts.output_dt, opts.max_step, opts.max_events, opts.compile, freeze(opts.extra))
+        entry = self._cache.get(key)
+        if entry is None or entry[3] is not h:  # missing, or built on an evicted hybrid model
             # MX, not expanded to SX: the expanded integrator took 122 s to compile against 1.7 s, at
             # the same run time (f_cut = 200 Hz, measured)
             dae = h.dae
@@ -228,15 +222,20 @@ class TransientSolver:
                     "transition": h.transition, "max_events": opts.max_events, "abstol": opts.abstol,
                     "reltol": opts.reltol, "max_step_size": opts.max_step, **opts.extra})
             compiled = compile_functions(f"transient_{self.model.sidewall}", [integ], opts.compile)
-            self._hybrid[key] = (compiled.functions["transient"], compiled, integ)
-        return self._hybrid[key]
+            entry = self._cache[key] = (compiled.functions["transient"], compiled, integ, h)
+        return entry[:3]
 
-    def run(self, scenario: Scenario, mu: float | None = None) -> "TransientResult":
-        """Integrate the load case; see the module docstring. Raises on bad input or solver failure."""
+    def run(self, scenario: Scenario, mu: float | None = None, snapshots=None, progress: bool | None = None
+            ) -> "TransientResult":
+        """Integrate the load case; see the module docstring. Raises on bad input or solver failure.
+
+        ``snapshots`` (times, s) and ``progress`` override this solver's run options for this run.
+        """
+        run = dict(self.options.run_options(), **TransientOptions.check_run(snapshots, progress))
         with single_threaded_blas():
-            return self._run(scenario, mu)
+            return self._run(scenario, mu, run)
 
-    def _run(self, scenario: Scenario, mu: float | None) -> "TransientResult":
+    def _run(self, scenario: Scenario, mu: float | None, run: dict) -> "TransientResult":
         model, opts = self.model, self.options
         model.check_deflection(scenario.deflection)
         mu = model.params.mu if mu is None else float(mu)
@@ -249,26 +248,41 @@ class TransientSolver:
                 "an undamped tread (both 0) is supported for mu = 0 only")
         half = model.window_half_width(scenario.deflection, opts.window_margin)
         while True:
-            result = self._run_window(half, scenario, mu)
-            problem = result.window_problem
-            if not problem:
+            result = self._run_window(half, scenario, mu, run)
+            if not self.window_problem(result):
                 return result
             if half >= (model.params.n_nodes - 1) // 2:
                 raise SolverError("the contact reaches round the whole belt", case=f"d = {scenario.deflection} m")
             half = min(4 * int(math.ceil(1.5 * half / 4)), (model.params.n_nodes - 1) // 2)
 
-    def _run_window(self, half: int, scenario: Scenario, mu: float) -> "TransientResult":
+    def window_problem(self, result: TransientResult) -> str:
+        """Why the run's window was too small ("" if it was not): an edge element touched the road, or
+        a tread tip outside the window penetrated it (checked at about 50 output times)."""
+        model, grid, modes, eta = self.model, result.t_s, result.element_mode, result.eta
+        ever = np.any(np.abs(modes - FREE) > 0.5, axis=1)
+        if ever[[0, 1, -2, -1]].any():
+            return "an edge element of the window touched the road"
+        outside = np.setdiff1d(np.arange(model.params.n_nodes), result.window_nodes)
+        n_t = len(grid)
+        for k in range(0, n_t, max(1, n_t // 50)):
+            tips = model.free_tips(eta[:, k], outside)
+            road = np.asarray(model.road.height(ca.DM(tips[0]), result.road_level_m[k])).ravel()
+            if np.any(tips[1] < road):
+                return f"a tread tip outside the window penetrated the road at t = {grid[k]:.4g} s"
+        return ""
+
+    def _run_window(self, half: int, scenario: Scenario, mu: float, run: dict) -> "TransientResult":
         if self.method == "stepper":
             from .stepper import run_stepper
 
-            return run_stepper(self, half, scenario, mu)
+            return run_stepper(self, half, scenario, mu, run)
         if self.method == "timestep":
             from .timestep import run_timestep
 
-            return run_timestep(self, half, scenario, mu, self.options.step)
-        return self._integrate(half, scenario, mu)
+            return run_timestep(self, half, scenario, mu, self.options.step, run)
+        return self._integrate(half, scenario, mu, run)
 
-    def _integrate(self, half: int, scenario: Scenario, mu: float) -> "TransientResult":
+    def _integrate(self, half: int, scenario: Scenario, mu: float, run: dict) -> "TransientResult":
         opts = self.options
         start = time.perf_counter()
         h = self.hybrid(half, scenario)
@@ -278,20 +292,20 @@ class TransientSolver:
         x = h.initial_state()
         par = h.parameters(mu)
         states = [x]
-        progress = opts.progress if opts.progress is not None else sys.stderr.isatty()
+        progress = run["progress"] if run["progress"] is not None else sys.stderr.isatty()
         t_run = time.perf_counter()
         steps = 0
         for k in range(n_chunks):
             try:
                 xf = np.asarray(integ(x0=x, p=par)["xf"])
             except RuntimeError as exc:
-                self._explain_failure(h, states[-1], float(x[-1]), par, exc)
+                self._explain_failure(h, states[-1], float(x[h.layout.t]), par, exc)
             if not compiled.compiled:
                 steps += int(integ.stats().get("n_steps", 0))
             if not np.all(np.isfinite(xf)):
                 good = [c for c in xf.T if np.all(np.isfinite(c))]
                 last = good[-1] if good else states[-1]
-                self._explain_failure(h, last, float(last[-1]), par, RuntimeError("NaN in the state"))
+                self._explain_failure(h, last, float(last[h.layout.t]), par, RuntimeError("NaN in the state"))
             states.extend(xf.T)
             x = xf[:, -1]
             if progress and k % 2 == 1:
@@ -306,7 +320,7 @@ class TransientSolver:
             "compile_time_s": compiled.compile_time_s, "compile_cached": compiled.cached,
             "integration_time_s": time.perf_counter() - t_run})
         return TransientResult.build(self.model, h, grid, np.array(states).T, par, stats, scenario, mu,
-                                     self.options.snapshots)
+                                     run["snapshots"])
 
     def _locate_failure(self, h: HybridModel, x, par, span: float | None = None, depth: int = 3):
         """Re-run from the last good state on finer sub-intervals (virtual machine) to find the last
@@ -323,17 +337,17 @@ class TransientSolver:
             except RuntimeError:
                 nxt = None
             if nxt is None or not np.all(np.isfinite(nxt)):
-                return self._locate_failure(h, x, par, dt, depth - 1) if depth > 1 else (x, float(x[-1]) + dt)
+                return self._locate_failure(h, x, par, dt, depth - 1) if depth > 1 else (x, float(x[h.layout.t]) + dt)
             x = nxt
-        return x, float(x[-1])
+        return x, float(x[h.layout.t])
 
     def _explain_failure(self, h: HybridModel, x, t0: float, par, exc: Exception):
         """Turn an integrator failure into a clear error (string out of its domain, too many events)."""
         message = str(exc).strip().splitlines()[-1][:300] if str(exc).strip() else type(exc).__name__
         if self.model.string is not None:
             x, t1 = self._locate_failure(h, x, par)
-            eta = x[:h.m]
-            t0 = float(x[-1])
+            eta = x[h.layout.eta]
+            t0 = float(x[h.layout.t])
             self.model.check_string_domain(eta, where=f"at t = {t0:.6g} s")
             # the last good state is still inside: the next step left the domain
             L = self.model.string_chords(eta)

@@ -1,0 +1,141 @@
+"""Shared pieces: options (validation, build/run split, dict-valued options), bounded caches, the
+transition counting (CasADi and numpy alike) and the transient state layout."""
+
+import casadi as ca
+import numpy as np
+import pytest
+
+from casadi_tyre import ParameterError, Scenario, Tyre
+from casadi_tyre.lru import LRUDict, freeze
+from casadi_tyre.model.dynamics import (EVENT_TYPES, FREE, SLIP_BWD, SLIP_FWD, STICK, StateLayout,
+                                        transition_counts)
+from casadi_tyre.solvers.options import StaticOptions, TransientOptions
+
+
+@pytest.fixture(scope="module")
+def reduced():
+    return Tyre(modes=200.0)
+
+
+# --- options ------------------------------------------------------------------------------------------
+
+@pytest.mark.parametrize("cls, options, match", [
+    (TransientOptions, {"method": "magic"}, r"method must be one of \('integrator', 'stepper', 'timestep', 'auto'\)"),
+    (TransientOptions, {"plugin": "cvodes"}, r"plugin must be one of \('rosenbrock', 'erk', 'auto'\)"),
+    (TransientOptions, {"output_dt": 0.0}, r"option output_dt = 0.0 is out of range; valid range is \(0, inf\)"),
+    (TransientOptions, {"abstol": float("nan")}, "option abstol = nan is out of range"),
+    (TransientOptions, {"max_events": 2.5}, "option max_events = 2.5 is out of range; valid values are integers >= 1"),
+    (TransientOptions, {"compile": "yes"}, "option compile = 'yes' is invalid; valid values are True or False"),
+    (TransientOptions, {"snapshots": (0.1, -1.0)}, "option snapshots = .* every time must be in"),
+    (TransientOptions, {"step": -1e-4}, r"option step = -0.0001 is out of range; valid range is \(0, inf\) or None"),
+    (TransientOptions, {"extra": ["a"]}, "option extra = .* valid values are dicts with str keys"),
+    (TransientOptions, {"snapshot": (0.1,)}, "unknown TransientOptions option 'snapshot' \\(did you mean 'snapshots'"),
+    (StaticOptions, {"verbose": 3}, "option verbose = 3 is invalid; valid values are 0, 1, 2"),
+    (StaticOptions, {"max_iter": 0}, "option max_iter = 0 is out of range"),
+    (StaticOptions, {"ipopt": {"tol": np.zeros(2)}}, "option ipopt = .* its values must be"),
+    (StaticOptions, {"tolerance": 1e-9}, "unknown StaticOptions option 'tolerance'"),
+])
+def test_options_are_validated_once(cls, options, match):
+    with pytest.raises(ParameterError, match=match):
+        cls.create(**options)
+
+
+def test_build_and_run_options():
+    assert TransientOptions.run_fields() == ("snapshots", "progress")
+    assert "snapshots" not in TransientOptions.build_fields() and "method" in TransientOptions.build_fields()
+    a = TransientOptions(snapshots=[0.1, 0.2], progress=False)
+    assert a.snapshots == (0.1, 0.2) and a.build_key() == TransientOptions().build_key()
+    assert TransientOptions(extra={"b": [1, 2], "a": {"c": 1}}).build_key()[-1] == (
+        "extra", (("a", (("c", 1),)), ("b", (1, 2))))
+    assert hash(StaticOptions(ipopt={"linear_solver": "mumps"}).build_key())
+
+
+def test_dict_valued_options_work(reduced):
+    """Used to raise TypeError: unhashable type: 'dict'."""
+    solver = reduced.static_solver(ipopt={"print_timing_statistics": "no"})
+    assert solver is reduced.static_solver(ipopt={"print_timing_statistics": "no"})
+    assert solver.options.ipopt == {"print_timing_statistics": "no"}
+    assert solver.solve(0.02, mu=0.0).vertical_load_N == pytest.approx(reduced.solve_static(0.02, mu=0.0).vertical_load_N,
+                                                                       rel=1e-9)
+    transient = reduced.transient_solver(extra={"max_num_steps": 100_000})
+    assert transient is reduced.transient_solver(extra={"max_num_steps": 100_000})
+
+
+def test_run_options_reuse_the_built_solver(reduced):
+    """A new snapshot list or progress setting does not rebuild the hybrid model or recompile."""
+    first = reduced.run_transient(0.01, ramp_time=0.01, hold_time=0.01, mu=0.0, method="stepper", progress=False,
+                                  snapshots=(0.01,))
+    solver = reduced.transient_solver(method="stepper")
+    hybrid = solver.hybrid(reduced.model.window_half_width(0.01, solver.options.window_margin),
+                           Scenario(0.01, 0.01, 0.01))
+    other = reduced.transient_solver(method="stepper", snapshots=(0.005, 0.02), progress=False)
+    assert other is not solver and other.options.snapshots == (0.005, 0.02)
+    assert other._cache is solver._cache  # shared: nothing is rebuilt
+    second = other.run(Scenario(0.01, 0.01, 0.01), 0.0)
+    assert sorted(second.snapshots) == pytest.approx([0.005, 0.02])
+    assert solver.hybrid(hybrid.half, Scenario(0.01, 0.01, 0.01)) is hybrid
+    np.testing.assert_array_equal(first.vertical_load_N, second.vertical_load_N)
+    third = solver.run(Scenario(0.01, 0.01, 0.01), 0.0, snapshots=(0.015,), progress=False)
+    assert list(third.snapshots) == pytest.approx([0.015])
+    with pytest.raises(ParameterError, match="option snapshots"):
+        solver.run(Scenario(0.01, 0.01, 0.01), 0.0, snapshots=(-1.0,))
+    with pytest.raises(ParameterError, match="build options need a new TransientSolver"):
+        solver.with_options(TransientOptions(method="integrator"))
+
+
+# --- caches -------------------------------------------------------------------------------------------
+
+def test_lru_dict_is_bounded_and_keeps_the_recent():
+    d = LRUDict(2)
+    d["a"], d["b"] = 1, 2
+    assert d["a"] == 1  # a is now the most recent
+    d["c"] = 3
+    assert list(d) == ["a", "c"]
+    assert d.get_or_build("d", lambda: 4) == 4 and list(d) == ["c", "d"]
+    assert d.get_or_build("d", lambda: pytest.fail("rebuilt")) == 4
+    with pytest.raises(ValueError):
+        LRUDict(0)
+    assert freeze({"b": [1, {"x": 2}], "a": 1}) == (("a", 1), ("b", (1, (("x", 2),))))
+
+
+def test_in_process_caches_are_bounded(reduced):
+    model = reduced.model
+    for cache in (reduced._static, reduced._transient, reduced.static_solver()._nlps, model._maps,
+                  reduced.transient_solver()._cache):
+        assert isinstance(cache, LRUDict)
+
+
+def test_mapped_is_keyed_on_the_kernel_not_its_name(reduced):
+    x = ca.SX.sym("x")
+    square = ca.Function("kernel", [x], [x**2])
+    cube = ca.Function("kernel", [x], [x**3])  # same name, other function
+    model = reduced.model
+    assert model.mapped(square, 3) is model.mapped(square, 3)
+    out = np.asarray(model.mapped(cube, 3)(ca.DM([[1, 2, 3]]))).ravel()
+    np.testing.assert_array_equal(out, [1, 8, 27])
+
+
+# --- events and layout --------------------------------------------------------------------------------
+
+def test_transition_counts_numpy_and_casadi_agree():
+    old = np.array([FREE, FREE, STICK, STICK, SLIP_FWD, SLIP_BWD, STICK, SLIP_FWD, FREE])
+    new = np.array([STICK, FREE, SLIP_BWD, FREE, STICK, STICK, STICK, FREE, SLIP_FWD])
+    expected = [2, 2, 1, 2]  # touch-down, lift-off, stick -> slip, slip -> stick
+    np.testing.assert_array_equal(transition_counts(old, new), expected)
+    a, b = ca.MX.sym("a", 1, len(old)), ca.MX.sym("b", 1, len(old))
+    f = ca.Function("counts", [a, b], [transition_counts(a, b)])
+    np.testing.assert_array_equal(np.asarray(f(old[None, :], new[None, :])).ravel(), expected)
+    assert len(EVENT_TYPES) == 4
+
+
+def test_state_layout_tiles_the_state(reduced):
+    L = StateLayout(3, 5)
+    parts = [L.eta, L.eta_dot, L.X, L.delta_n, L.delta_t, L.mode, L.events]
+    index = np.concatenate([np.arange(L.size)[p] for p in parts] + [[L.t]])
+    np.testing.assert_array_equal(index, np.arange(L.size))
+    assert [p.stop - p.start for p in parts] == [3, 3, 5, 5, 5, 5, 4] and L.size == 31
+    h = reduced.transient_solver().hybrid(8, Scenario(0.01))
+    x0 = h.initial_state()
+    assert len(x0) == h.layout.size == h.n_x and np.all(x0[h.layout.mode] == FREE)
+    eta, *_ = h.split(x0)
+    np.testing.assert_array_equal(eta, reduced.model.inflated.eta)
