@@ -1,5 +1,6 @@
 """casadi_tyre: 2-D transient tyre-road contact on CasADi (MODEL.md)."""
 
+from ._version import __version__
 from .errors import CasadiTyreError, ModelDomainError, ParameterError, SolverError
 from .parameters import SCHEMA, Parameters, available_sets, load_parameters
 from .model import Road, TyreModel
@@ -14,4 +15,3 @@ __all__ = [
     "ModalBasis", "Mode", "ring_modes", "select_modes",
     "Road", "TyreModel", "Tyre", "solve_static", "StaticResult", "Scenario", "TransientResult",
 ]
-__version__ = "0.1.0"

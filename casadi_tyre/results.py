@@ -156,6 +156,58 @@ class StaticResult:
             "parameters": self.params.to_dict(),
         }
 
+    def to_xarray(self):
+        """The result as an :class:`xarray.Dataset`.
+
+        Dimensions: ``element`` (the window's tread elements sorted by x; index = the element's belt
+        node, so results with different windows align under an outer join), ``node`` (every belt node),
+        ``mode`` (labels "n_group" with coordinates ``n`` and ``group``), ``column`` (modal basis
+        columns) and ``axis`` (x, y). Scalars are 0-d variables. Units in ``attrs["units"]`` (from the
+        SI suffixes; "1" dimensionless), descriptions in ``attrs["long_name"]``; the dataset's attrs
+        hold the parameter values (``param_<name>``), sidewall, modes, road, mu, deflection and the
+        package version.
+        """
+        import xarray as xr
+
+        c = self.contact
+        elem = ("element",)
+        labels = [(n, g) for n, g, _ in self.participation]
+        data = {
+            "y_m": (elem, c.y_m), "force_x_N": (elem, c.force_x_N), "force_y_N": (elem, c.force_y_N),
+            "gap_m": (elem, c.gap_m), "in_contact": (elem, np.asarray(c.in_contact, bool)),
+            "state": (elem, np.asarray(c.state, dtype=str)), "slip_m": (elem, c.slip_m),
+            "pressure_vertical_Pa": (elem, c.pressure_vertical_Pa),
+            "pressure_horizontal_Pa": (elem, c.pressure_horizontal_Pa),
+            "u_r_m": (("node",), self.u_r_m), "u_theta_m": (("node",), self.u_theta_m),
+            "eta_m": (("column",), np.asarray(self.eta)),
+            "participation_m": (("mode",), np.array([a for _, _, a in self.participation], dtype=float)),
+            "wheel_force_N": (("axis",), np.asarray(self.wheel_force_N, dtype=float)),
+            "vertical_load_N": ((), self.vertical_load_N), "horizontal_force_N": ((), self.horizontal_force_N),
+            "contact_length_m": ((), self.contact_length_m),
+            "peak_pressure_vertical_Pa": ((), self.peak_pressure_vertical_Pa),
+            "peak_pressure_horizontal_Pa": ((), self.peak_pressure_horizontal_Pa),
+            "deflection_m": ((), float(self.deflection_m)), "mu": ((), float(self.mu)),
+            "breathing_participation_m": ((), self.breathing_participation_m),
+            "element_area_m2": ((), float(c.element_area_m2)),
+            "u_r0_m": ((), float(self.inflation.u_r0)),
+        }
+        coords = {
+            "element": np.asarray(c.node, dtype=int), "x_m": (elem, c.x_m),
+            "element_theta_rad": (elem, np.asarray(self.theta_rad)[np.asarray(c.node, dtype=int)]),
+            "node": np.arange(len(self.theta_rad)), "theta_rad": (("node",), np.asarray(self.theta_rad)),
+            "column": np.arange(len(self.eta)), "axis": ["x", "y"], **_mode_coords(labels),
+        }
+        return _label(xr.Dataset(data, coords, attrs=self._dataset_attrs()))
+
+    def _dataset_attrs(self) -> dict[str, Any]:
+        attrs = {"title": "casadi_tyre static contact equilibrium", "casadi_tyre_version": _version(),
+                 "sidewall": self.sidewall, "modes": self.modes, "road": self.road, "mu": float(self.mu),
+                 "deflection_m": float(self.deflection_m)}
+        if self.params.source:
+            attrs["parameter_source"] = str(self.params.source)
+        attrs.update({f"param_{k}": v for k, v in self.params.to_dict().items()})
+        return attrs
+
     def to_csv(self, path: str | Path) -> Path:
         """Write the in-contact distribution: x, vertical and horizontal pressure, state, node."""
         path = Path(path)
@@ -166,6 +218,65 @@ class StaticResult:
             out.writerows(zip(*(rows[k] for k in ("x_m", "pressure_vertical_Pa", "pressure_horizontal_Pa",
                                                    "state", "node"))))
         return path
+
+
+# --- labelled datasets (xarray) ---------------------------------------------------------------------
+
+#: SI suffix of a name -> unit (longest suffix first: "_m2" before "_m")
+UNIT_SUFFIXES = (("_m2", "m2"), ("_rad", "rad"), ("_Pa", "Pa"), ("_N", "N"), ("_J", "J"), ("_m", "m"),
+                 ("_s", "s"))
+#: descriptions of the dataset variables (CF long_name)
+LONG_NAMES = {
+    "x_m": "contact point x (free tip x out of contact)", "y_m": "contact point y",
+    "force_x_N": "horizontal force of the road on the tread element",
+    "force_y_N": "vertical force of the road on the tread element",
+    "gap_m": "gap of the contact point above the road", "in_contact": "element in contact",
+    "state": "element state (free, stick, slip)", "slip_m": "contact point movement in the last increment",
+    "pressure_vertical_Pa": "vertical contact pressure", "pressure_horizontal_Pa": "horizontal contact pressure",
+    "element": "belt node of the tread element", "element_theta_rad": "angle of the element's node",
+    "node": "belt node", "theta_rad": "node angle from the downward vertical",
+    "u_r_m": "radial belt displacement", "u_theta_m": "tangential belt displacement",
+    "mode": "ring mode (n, group)", "n": "circumferential wave number", "group": "mode group",
+    "column": "modal basis column", "eta_m": "modal amplitude", "participation_m":
+    "mode participation (|eta| over the cos/sin pair; n = 0 signed)",
+    "vertical_load_N": "vertical load", "horizontal_force_N": "horizontal force",
+    "contact_length_m": "contact length", "peak_pressure_vertical_Pa": "peak vertical pressure",
+    "peak_pressure_horizontal_Pa": "peak |horizontal pressure|", "wheel_force_N": "force of the belt on the wheel",
+    "axis": "force component", "deflection_m": "road deflection", "mu": "friction coefficient",
+    "breathing_participation_m": "breathing (n = 0 tangential) amplitude", "element_area_m2": "tread element area",
+    "time": "time", "energy_J": "kinetic + potential energy", "event": "transition type",
+    "events": "number of transitions", "u_r0_m": "radial growth under inflation",
+}
+
+
+def unit_of(name: str) -> str:
+    """The unit of a result name from its SI suffix (``force_y_N`` -> "N"); "1" (dimensionless) else."""
+    for suffix, unit in UNIT_SUFFIXES:
+        if name.endswith(suffix):
+            return unit
+    return "1"
+
+
+def _label(ds):
+    """Units on every variable and coordinate (an explicit entry wins), long names where known."""
+    for name in list(ds.variables):
+        var = ds[name].variable if name in ds.data_vars else ds.coords[name].variable
+        base = name[len("final_"):] if name.startswith("final_") else name
+        var.attrs.setdefault("units", unit_of(base))
+        if base in LONG_NAMES:
+            var.attrs.setdefault("long_name", LONG_NAMES[base])
+    return ds
+
+
+def _version() -> str:
+    from ._version import __version__
+
+    return __version__
+
+
+def _mode_coords(labels):
+    return {"mode": [f"{n}_{g}" for n, g in labels], "n": ("mode", np.array([n for n, _ in labels], dtype=int)),
+            "group": ("mode", np.array([g for _, g in labels], dtype=str))}
 
 
 def _describe_modes(selection) -> str:
@@ -255,6 +366,32 @@ class TransientResult:
                       "value": variation, "settled": bool(variation <= 1e-3)},
             window_nodes=np.asarray(nodes), element_mode=modes, road_level_m=level,
         )
+
+    def to_xarray(self):
+        """The run as an :class:`xarray.Dataset`: histories over ``time`` (vertical_load_N,
+        horizontal_force_N, deflection_m, energy_J; participation_m over (mode, time), eta_m over
+        (column, time)), the event counts over ``event``, and the final state (the static result's
+        variables, prefixed ``final_``, on the same element/node/mode/column dimensions). Units and
+        attrs as in :meth:`StaticResult.to_xarray`, plus the scenario."""
+        final = self.final.to_xarray()
+        final = final.rename({k: f"final_{k}" for k in final.data_vars})
+        ds = final.assign({
+            "vertical_load_N": (("time",), self.vertical_load_N),
+            "horizontal_force_N": (("time",), self.horizontal_force_N),
+            "deflection_m": (("time",), self.deflection_m), "energy_J": (("time",), self.energy_J),
+            "participation_m": (("mode", "time"), self.participation_m), "eta_m": (("column", "time"), self.eta),
+            "events": (("event",), np.array([self.events.get(k, 0) for k in EVENT_TYPES], dtype=int)),
+        })
+        ds = ds.assign_coords(time=("time", self.t_s), t_s=("time", self.t_s), event=list(EVENT_TYPES))
+        ds.coords["time"].attrs.update(units="s")
+        s = self.scenario
+        ds.attrs.update(title="casadi_tyre transient run", mu=float(self.mu),
+                        deflection_m=float(s.deflection), ramp_time_s=float(s.ramp_time),
+                        hold_time_s=float(s.hold_time), ramp_start_s=float(s.ramp_start),
+                        drop_velocity_m_s=float(s.drop_velocity), inflation=str(s.inflation), settled=int(bool(self.settling.get("settled", False))))
+        if self.solver is not None:
+            ds.attrs["method"] = str(self.solver.extra.get("method", ""))
+        return _label(ds)
 
     def participation(self, n: int, group: str) -> np.ndarray:
         """History of one (n, group) participation (m)."""
