@@ -37,7 +37,7 @@ from ..results import SolverStats, TransientResult
 from .blas import single_threaded_blas
 from .options import PLUGINS, TransientOptions
 
-__all__ = ["EVENT_TYPES", "HybridModel", "TransientOptions", "TransientSolver"]
+__all__ = ["EVENT_TYPES", "PLUGINS", "HybridModel", "TransientOptions", "TransientSolver"]
 #: hybrid models, steppers and integrators kept per solver (each window size and ramp kind has its own)
 CACHE_SIZE = 16
 #: output steps per integrator call (the unit of progress reporting and of the compiled integrator)
