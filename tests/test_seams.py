@@ -139,3 +139,16 @@ def test_state_layout_tiles_the_state(reduced):
     assert len(x0) == h.layout.size == h.n_x and np.all(x0[h.layout.mode] == FREE)
     eta, *_ = h.split(x0)
     np.testing.assert_array_equal(eta, reduced.model.inflated.eta)
+
+
+def test_the_solver_grows_a_too_small_window(reduced):
+    """The window decision lives in the solver: a run whose first window is too small is repeated on a
+    wider one; the returned run passes the check, the too-small one fails it."""
+    solver = reduced.transient_solver(method="stepper", window_margin=0.15, progress=False)
+    scenario = Scenario(0.03, ramp_time=0.02, hold_time=0.02)
+    first = reduced.model.window_half_width(0.03, 0.15)
+    run = solver.run(scenario, 1.0)
+    assert len(run.window_nodes) > 2 * first + 1 and solver.window_problem(run) == ""
+    assert run.element_mode.shape == (len(run.window_nodes), len(run.t_s)) and run.road_level_m.shape == run.t_s.shape
+    small = solver._run_window(first, scenario, 1.0, solver.options.run_options())
+    assert solver.window_problem(small) != ""
