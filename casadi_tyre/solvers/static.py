@@ -26,19 +26,24 @@ from __future__ import annotations
 
 import math
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from functools import cached_property
 
 import casadi as ca
 import numpy as np
 
 from ..errors import ModelDomainError, ParameterError, SolverError
+from ..lru import LRUDict, freeze
 from ..model.symbols import N_P
 from ..model.tyre import TyreModel
 from ..results import SolverStats, StaticResult
 from .blas import single_threaded_blas
 from .gram import TrigGram
-from ..cache import LRUCache
+from .options import StaticOptions
+
+__all__ = ["StaticOptions", "StaticSolver", "default_increments"]
+#: windows and kernels kept per solver
+CACHE_SIZE = 16
 
 #: IPOPT settings (measured on the 10-50 mm cases): bounds are hard (no relaxation), the start point is
 #: moved only 1e-6 inside its bounds (tip variables are mm-scale; the default 1e-2 m start compresses
@@ -72,15 +77,15 @@ IPOPT_WARM = {
 }
 #: Built NLPs by (model structure, window, friction, warm start, belt size, IPOPT settings): the
 #: parameters are runtime inputs, so every tyre of the same structure shares them.
-_NLPS = LRUCache(32)
+_NLPS = LRUDict(32)
 #: Gram assembly structures by the harmonic orders of the basis columns (the slow part to build).
-_GRAMS = LRUCache(4)
+_GRAMS = LRUDict(4)
 GRAM_PAIRS = [(0, 0), (0, 1), (1, 1), (0, 2), (1, 2), (2, 2)]
 
 
 def _gram(basis) -> TrigGram:
     orders = tuple(m.n for m, _ in basis.columns)
-    return _GRAMS.get((orders, basis.params.n_nodes), lambda: TrigGram.of(basis, GRAM_PAIRS))
+    return _GRAMS.get_or_build((orders, basis.params.n_nodes), lambda: TrigGram.of(basis, GRAM_PAIRS))
 
 
 #: Eigenvalues of the window flexibility kept by the condensation, relative to the largest.
@@ -92,21 +97,6 @@ STICK_SLIP = 1e-10
 #: Convergence of the interpolated touch-down points (m): 1e-8 m moves a tread force by ~1e-3 N, far
 #: below the O(increment^2) error of the interpolation itself; the vertical load changes by 5e-9.
 TOUCH_DOWN_TOL = 1e-8
-
-
-@dataclass
-class StaticOptions:
-    """Solver settings. ``verbose``: 0 silent, 1 progress lines, 2 IPOPT output too."""
-
-    tol: float = 1e-10
-    max_iter: int = 500
-    window_margin: float = 1.0  # window half-angle / geometric contact half-angle (+4 nodes)
-    friction_tol: float = 1e-10  # |w - mu F_n| relative to the largest contact force
-    max_fixed_point: int = 60
-    anderson_depth: int = 5
-    condense: bool = True  # linear sidewall: condense the ring onto the window (False: keep all modes)
-    verbose: int = 0
-    ipopt: dict = field(default_factory=dict)
 
 
 class _Window:
@@ -160,9 +150,11 @@ class StaticSolver:
 
     def __init__(self, model: TyreModel, options: StaticOptions | None = None):
         self.model = model
-        self.options = options or StaticOptions()
-        self._windows: dict[int, _Window] = {}
-        self._kernels: dict = {}
+        self.options = options if options is not None else StaticOptions()
+        if not isinstance(self.options, StaticOptions):
+            raise ParameterError(f"options must be StaticOptions, got {type(self.options).__name__}")
+        self._windows: LRUDict = LRUDict(CACHE_SIZE)
+        self._kernels: LRUDict = LRUDict(CACHE_SIZE)
 
     # --- building ----------------------------------------------------------------------------
     def window(self, half: int) -> _Window:
@@ -185,8 +177,8 @@ class StaticSolver:
         (the window's numeric data is the NLP's parameter input)."""
         w, o = self.window(half), self.options
         key = (self.model.structure, half, friction, warm, w.condensed, w.n_belt, o.tol, o.max_iter,
-               o.verbose >= 2, tuple(sorted(o.ipopt.items())))
-        return _NLPS.get(key, lambda: self._build(w, friction, warm))
+               o.verbose >= 2, freeze(o.ipopt))
+        return _NLPS.get_or_build(key, lambda: self._build(w, friction, warm))
 
     def split_data(self, w: _Window, data):
         """Named parts of a window's NLP data (symbolic or numeric), as :meth:`_Window._data` packs them."""
