@@ -99,9 +99,12 @@ def test_lru_dict_is_bounded_and_keeps_the_recent():
 
 
 def test_in_process_caches_are_bounded(reduced):
+    from casadi_tyre.solvers import static, stepper, transient
+
     model = reduced.model
-    for cache in (reduced._static, reduced._transient, reduced.static_solver()._nlps, model._maps,
-                  reduced.transient_solver()._cache):
+    for cache in (reduced._static, reduced._transient, reduced.static_solver()._windows, model._maps,
+                  reduced.transient_solver()._cache, static._NLPS, static._GRAMS, transient._FUNCTIONS,
+                  transient._INTEGRATORS, stepper._KERNELS):
         assert isinstance(cache, LRUDict)
 
 
