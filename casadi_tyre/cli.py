@@ -4,13 +4,23 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
+import re
+import signal
 import sys
+import tempfile
+import traceback
 from pathlib import Path
-from typing import Any, Sequence
+from typing import Any, Callable, Sequence
 
-from .errors import CasadiTyreError
-from .parameters import DEFAULT_SET, Parameters, load_parameters, parse_assignment
+from .errors import CasadiTyreError, ParameterError
+from .parameters import DEFAULT_SET, RELATIONS, SCHEMA, Parameters, available_sets, load_parameters, parse_assignment
 from .ring import SIDEWALLS, ModalBasis
+
+PROG = "casadi-tyre"
+#: Exit statuses (README): 0 done, 1 internal error (a bug), 2 bad input or solver failure, 130 Ctrl-C.
+EXIT_INTERNAL, EXIT_ERROR, EXIT_INTERRUPTED = 1, 2, 130
+DEBUG_ENV = "CASADI_TYRE_DEBUG"  # set to 1: print the traceback of every error too
 
 
 def _common(parser: argparse.ArgumentParser) -> None:
@@ -19,7 +29,8 @@ def _common(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--set", action="append", default=[], metavar="NAME=VALUE", dest="overrides",
                         help="override one parameter in SI units; repeatable, e.g. --set k_r=1.5e6")
     parser.add_argument("--sidewall", choices=SIDEWALLS, default="linear", help="sidewall model (default linear)")
-    parser.add_argument("--json", action="store_true", help="print one JSON object instead of text")
+    parser.add_argument("--json", action="store_true", help="print one JSON object instead of text (no progress)")
+    parser.add_argument("--quiet", action="store_true", help="no progress bars on stderr")
 
 
 def _parameters(args: argparse.Namespace) -> Parameters:
@@ -30,24 +41,94 @@ def _emit(args: argparse.Namespace, data: dict[str, Any], text: str) -> None:
     print(json.dumps(data, indent=2) if args.json else text)
 
 
+def _progress(args: argparse.Namespace) -> bool:
+    return not (args.quiet or args.json)
+
+
+# --- output files: checked before any solving, written atomically ---------------------------------
+#: Options that name an output file: dest -> (option, default suffix, is a plot).
+OUTPUTS = {"csv": ("--csv", None, False), "plot": ("--plot", ".png", True),
+           "markdown": ("--markdown", None, False), "toml": ("--toml", ".toml", False)}
+
+
+def _plot_formats() -> list[str]:
+    from matplotlib.backend_bases import FigureCanvasBase
+
+    return sorted(FigureCanvasBase.get_supported_filetypes())
+
+
+def _check_output(option: str, text: str, default_suffix: str | None, plot: bool) -> Path:
+    """The file an output option will write, or a ParameterError saying why it cannot be written."""
+    given = path = Path(text).expanduser()
+    if text.strip() and default_suffix and not path.suffix and not path.is_dir():
+        path = path.with_name(path.name + default_suffix)
+    if not text.strip() or path.is_dir():
+        what = "is a directory" if text.strip() else "is empty"
+        named = "" if path == given else f" ({path})"
+        raise ParameterError(f"{option} {text!r}{named} {what}; give a file name, e.g. {option} out"
+                             f"{default_suffix or '.csv'}")
+    if plot:
+        formats = _plot_formats()
+        if path.suffix[1:].lower() not in formats:
+            raise ParameterError(f"{option} {text!r}: unknown plot format {path.suffix!r}; "
+                               f"valid suffixes are {', '.join('.' + f for f in formats)}")
+    folder = path.parent
+    if not folder.is_dir():
+        what = "is a file, not a directory" if folder.exists() else "does not exist"
+        raise ParameterError(f"{option} {text!r}: the directory {str(folder)!r} {what}")
+    try:  # the only test that also holds for root, read-only mounts and immutable directories
+        fd, probe = tempfile.mkstemp(dir=folder, prefix=".casadi-tyre-probe-")
+        os.close(fd)
+        os.unlink(probe)
+    except OSError as exc:
+        raise ParameterError(f"{option} {text!r}: cannot write in the directory {str(folder)!r} ({exc.strerror})") from None
+    return path
+
+
+def _check_outputs(args: argparse.Namespace) -> None:
+    """Replace every output option's text by the Path it will write; fail before any work."""
+    for dest, (option, suffix, plot) in OUTPUTS.items():
+        if getattr(args, dest, None) is not None:
+            setattr(args, dest, _check_output(option, getattr(args, dest), suffix, plot))
+
+
+def _write_all(jobs: Sequence[tuple[Path, Callable[[Path], Any]]]) -> None:
+    """Run each ``write(temporary path)`` into a temporary file beside its target, then move them all
+    into place: an error or Ctrl-C leaves no partial file."""
+    temps: list[tuple[Path, Path]] = []
+    try:
+        for target, write in jobs:
+            temp = target.with_name(f".{target.name}.{os.getpid()}.tmp{target.suffix}")
+            temps.append((temp, target))
+            write(temp)
+        for temp, target in temps:
+            os.replace(temp, target)
+    finally:
+        for temp, _ in temps:
+            temp.unlink(missing_ok=True)
+
+
 def cmd_modes(args: argparse.Namespace) -> None:
     params = _parameters(args)
     basis = ModalBasis(params, args.sidewall, _modes(args))
     listed = basis.modes
     rows = [
-        {"n": m.n, "group": m.group, "frequency_hz": m.frequency_hz, "damping_ratio": params.beta * m.omega / 2}
+        {"n": m.n, "name": m.label, "group": m.group, "frequency_hz": m.frequency_hz,
+         "damping_ratio": params.beta * m.omega / 2}
         for m in listed
     ]
     lines = [f"Ring modes: parameter set {params.source}, {args.sidewall} sidewall, n = 0..{params.n_max}",
-             f"{'n':>4} {'group':<11} {'frequency (Hz)':>15} {'damping ratio':>14}"]
-    lines += [f"{r['n']:>4} {r['group']:<11} {r['frequency_hz']:>15.2f} {r['damping_ratio']:>14.4f}" for r in rows]
+             f"{'n':>4} {'mode':<11} {'frequency (Hz)':>15} {'damping ratio':>14}"]
+    lines += [f"{r['n']:>4} {r['name']:<11} {r['frequency_hz']:>15.2f} {r['damping_ratio']:>14.4f}" for r in rows]
     kept = "complete model" if args.f_cut is None else f"f_cut = {args.f_cut:g} Hz"
     lines.append(f"{kept}: keeps {len(listed)} (n, group) modes = {basis.n_modes} basis modes "
                  f"(cos/sin pairs counted twice) of {4 * params.n_max + 2}")
+    lines.append("(in (n, group) mode lists: breathing = (0, 'tangential'), extensional = group 'tangential')")
     if args.plot:
         from .plotting import plot_modes
 
-        lines.append(f"plot written to {plot_modes(basis, args.plot)}")
+        _write_all([(args.plot, lambda tmp: plot_modes(basis, tmp))])
+        lines.append(f"plot written to {args.plot}")
     _emit(args, {"parameters": params.to_dict(), "modes": rows}, "\n".join(lines))
 
 
@@ -55,21 +136,42 @@ def _modes(args: argparse.Namespace):
     return args.f_cut if args.f_cut is not None else "complete"
 
 
-def _add_modes(p: argparse.ArgumentParser) -> None:
+def _defaults() -> dict[str, str]:
+    """Help texts of the options whose default or range comes from the default parameter set."""
+    from .ring import ring_modes
+
+    p = load_parameters(DEFAULT_SET)
+    f1 = next(m.frequency_hz for m in ring_modes(p, "linear") if m.key == (1, "radial"))
+    lowest = min(m.frequency_hz for m in ring_modes(p, "linear"))
+    return {
+        "mu": f"Coulomb friction coefficient, valid range [0, 5] (default: the parameter set's mu, "
+              f"{p.mu:g} for {DEFAULT_SET})",
+        "deflection": f"road deflection in m, from 0 (first touch of the inflated tyre) to half the rim-to-belt gap "
+                      f"(R - R_w)/2 = {0.5 * (p.R - p.R_w):.4g} m for {DEFAULT_SET}",
+        "f_cut": f"reduced model: keep the ring modes (radial and extensional) at or below HZ; it must keep the "
+                 f"radial n = 1 mode to carry a load ({f1:.1f} Hz for {DEFAULT_SET}, linear sidewall; the lowest mode "
+                 f"is {lowest:.1f} Hz) (default: the complete model, every mode up to n_max = n_nodes/4)",
+    }
+
+
+def _add_modes(p: argparse.ArgumentParser, helps: dict[str, str]) -> None:
     group = p.add_mutually_exclusive_group()
     group.add_argument("--complete", action="store_true", help="keep every mode up to n_max (default)")
-    group.add_argument("--f-cut", type=float, default=None, metavar="HZ",
-                       help="reduced model: keep modes at or below this frequency (both groups)")
+    group.add_argument("--f-cut", type=float, default=None, metavar="HZ", help=helps["f_cut"])
 
 
 def _finish(args: argparse.Namespace, result, plot: str, csv_what: str, lines: list[str]) -> None:
     """Write the optional CSV and plot of a result, then print text or JSON."""
+    jobs = []
     if args.csv:
-        lines.append(f"{csv_what} written to {result.to_csv(args.csv)}")
+        jobs.append((args.csv, result.to_csv))
+        lines.append(f"{csv_what} written to {args.csv}")
     if args.plot:
         from . import plotting
 
-        lines.append(f"plot written to {getattr(plotting, plot)(result, args.plot)}")
+        jobs.append((args.plot, lambda tmp: getattr(plotting, plot)(result, tmp)))
+        lines.append(f"plot written to {args.plot}")
+    _write_all(jobs)
     _emit(args, result.to_dict(), "\n".join(lines))
 
 
@@ -77,7 +179,8 @@ def cmd_static(args: argparse.Namespace) -> None:
     from .simulation import Tyre
 
     tyre = Tyre(_parameters(args), args.sidewall, _modes(args))
-    result = tyre.solve_static(args.deflection, mu=args.mu, increments=args.increments, verbose=args.verbose)
+    result = tyre.solve_static(args.deflection, mu=args.mu, increments=args.increments, verbose=args.verbose,
+                               progress=_progress(args))
     s = result.solver
     lines = [
         f"Static contact: {args.sidewall} sidewall, d = {1e3 * result.deflection_m:.2f} mm, mu = {result.mu:g}, "
@@ -101,7 +204,7 @@ def cmd_transient(args: argparse.Namespace) -> None:
     tyre = Tyre(_parameters(args), args.sidewall, _modes(args))
     result = tyre.run_transient(args.deflection, args.ramp_time, args.hold_time, mu=args.mu,
                                 compile=not args.no_compile, method=args.solver,
-                                progress=None if not args.json else False)
+                                progress=_progress(args))
     s, f = result.solver, result.final
     ev = result.events
     lines = [
@@ -121,81 +224,187 @@ def cmd_transient(args: argparse.Namespace) -> None:
     _finish(args, result, "plot_transient", "history", lines)
 
 
+def _set_description(name: str) -> str:
+    """The first comment line of a shipped set, without its leading '#'."""
+    from importlib import resources
+
+    text = resources.files("casadi_tyre.data").joinpath(f"{name}.toml").read_text(encoding="utf-8")
+    first = next((line for line in text.splitlines() if line.startswith("#")), "")
+    return first.lstrip("# ").strip()
+
+
+def cmd_params(args: argparse.Namespace) -> None:
+    if args.list:
+        sets = [{"name": n, "description": _set_description(n)} for n in available_sets()]
+        text = "\n".join(["Shipped parameter sets (use with --params NAME or base = \"NAME\"):"]
+                         + [f"  {s['name']:<14} {s['description']}" for s in sets])
+        _emit(args, {"sets": sets}, text)
+        return
+    params = _parameters(args)
+    rows = params.describe()
+    lines = [f"Parameter set {params.source} (SI units)",
+             f"{'name':<10} {'value':>12}  {'unit':<8} {'valid range':<16} meaning"]
+    lines += [f"{r['name']:<10} {r['value']:>12.6g}  {r['unit']:<8} "
+              f"{r['range'].removesuffix(r['unit']).strip():<16} {r['meaning']}" for r in rows]
+    lines.append(f"{RELATIONS}.")
+    if args.toml:
+        _write_all([(args.toml, lambda tmp: tmp.write_text(params.to_toml(), encoding="utf-8"))])
+        lines.append(f"parameter file written to {args.toml} (edit it, then use --params {args.toml})")
+    schema = {r["name"]: {k: r[k] for k in ("unit", "range", "low", "high", "low_open", "meaning")} for r in rows}
+    for name, spec in SCHEMA.items():
+        schema[name]["integer"] = spec.integer
+    _emit(args, {"source": params.source, "parameters": params.to_dict(), "schema": schema,
+                 "relations": RELATIONS}, "\n".join(lines))
+
+
 def cmd_bench(args: argparse.Namespace) -> None:
     from . import bench
 
     data = bench.load(args.json_file)
     text = bench.report(data)
-    lines = [text]
+    lines, jobs = [text], []
     if args.markdown:
-        Path(args.markdown).write_text(text)
+        jobs.append((args.markdown, lambda tmp: tmp.write_text(text)))
         lines.append(f"markdown written to {args.markdown}")
     if args.plot:
-        lines.append(f"plot written to {bench.plot(data, args.plot)}")
+        jobs.append((args.plot, lambda tmp: bench.plot(data, tmp)))
+        lines.append(f"plot written to {args.plot}")
+    _write_all(jobs)
     print("\n".join(lines))
 
 
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
-        prog="casadi-tyre",
+        prog=PROG,
         description="2-D tyre-road contact model (modal ring belt, sidewall, viscoelastic tread, Coulomb friction).",
+        epilog="exit status: 0 done, 2 bad input or solver failure, 130 interrupted (Ctrl-C), 1 internal error",
     )
+    helps = _defaults()
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
     p = sub.add_parser("modes", help="ring mode frequencies and damping", description="List the ring modes.")
     _common(p)
-    _add_modes(p)
-    p.add_argument("--plot", metavar="FILE", help="draw the first radial modes and breathing (PNG)")
+    _add_modes(p, helps)
+    p.add_argument("--plot", metavar="FILE", help="draw the first radial modes and breathing "
+                   "(format by suffix, default .png)")
     p.set_defaults(func=cmd_modes)
 
     p = sub.add_parser("static", help="static contact equilibrium (IPOPT NLP)",
                        description="Solve the static contact equilibrium at a road deflection.")
     _common(p)
-    p.add_argument("--deflection", type=float, required=True, metavar="D", help="road deflection in m (e.g. 0.03)")
-    p.add_argument("--mu", type=float, default=None, help="friction coefficient (default: parameter set's mu)")
-    _add_modes(p)
+    p.add_argument("--deflection", type=float, required=True, metavar="D", help=helps["deflection"])
+    p.add_argument("--mu", type=float, default=None, help=helps["mu"])
+    _add_modes(p, helps)
     p.add_argument("--increments", type=int, default=None, metavar="K",
-                   help="load increments of the frictional path (default: one per 2.5 mm)")
+                   help="load increments of the frictional path, valid range [1, 1000] "
+                        "(default: one per 2.5 mm of deflection, 12 at 30 mm; 1 when mu = 0)")
     p.add_argument("--csv", metavar="FILE", help="write the contact pressure distribution as CSV")
-    p.add_argument("--plot", metavar="FILE", help="plot pressures and the deformed belt (PNG)")
-    p.add_argument("--verbose", type=int, default=0, choices=(0, 1, 2), help="0 silent, 1 progress, 2 IPOPT output")
+    p.add_argument("--plot", metavar="FILE", help="plot pressures and the deformed belt "
+                   "(format by suffix, default .png)")
+    p.add_argument("--verbose", type=int, default=0, choices=(0, 1, 2),
+                   help="0 silent (default), 1 fixed-point iterations, 2 IPOPT output too (on stdout)")
     p.set_defaults(func=cmd_static)
 
     p = sub.add_parser("transient", help="transient load case with event-driven contact switching",
                        description="Inflate, ramp the road to the deflection, hold; integrate with contact events.")
     _common(p)
-    p.add_argument("--deflection", type=float, required=True, metavar="D", help="target road deflection in m")
-    p.add_argument("--ramp-time", type=float, default=0.05, metavar="T", help="ramp duration in s (default 0.05)")
-    p.add_argument("--hold-time", type=float, default=0.15, metavar="T", help="hold duration in s (default 0.15)")
-    p.add_argument("--mu", type=float, default=None, help="friction coefficient (default: parameter set's mu)")
-    _add_modes(p)
+    p.add_argument("--deflection", type=float, required=True, metavar="D", help=helps["deflection"])
+    p.add_argument("--ramp-time", type=float, default=0.05, metavar="T",
+                   help="ramp duration in s, valid range (0, 100] (default 0.05)")
+    p.add_argument("--hold-time", type=float, default=0.15, metavar="T",
+                   help="hold duration in s, valid range [0, 100] (default 0.15)")
+    p.add_argument("--mu", type=float, default=None, help=helps["mu"])
+    _add_modes(p, helps)
     p.add_argument("--solver", choices=("auto", "integrator", "stepper", "timestep"), default="auto",
                    help="CasADi integrator with events, the exponential event stepper (auto: by stiffness), "
-                        "or the time-stepped numpy reference (the paper's algorithm)")
+                        "or the time-stepped numpy reference (the paper's algorithm) (default auto)")
     p.add_argument("--no-compile", action="store_true", help="run on CasADi's virtual machine (no C compiler)")
     p.add_argument("--csv", metavar="FILE", help="write the load and participation history as CSV")
-    p.add_argument("--plot", metavar="FILE", help="plot load, participation history and final pressures (PNG)")
+    p.add_argument("--plot", metavar="FILE", help="plot load, participation history and final pressures "
+                   "(format by suffix, default .png)")
     p.set_defaults(func=cmd_transient)
+
+    p = sub.add_parser("params", help="show a parameter set with units, valid ranges and meaning",
+                       description="Print a parameter set as a table (or JSON), or write it as a TOML file to edit.")
+    p.add_argument("params", nargs="?", default=DEFAULT_SET, metavar="NAME|PATH",
+                   help=f"a shipped set or a TOML file (default {DEFAULT_SET})")
+    p.add_argument("--set", action="append", default=[], metavar="NAME=VALUE", dest="overrides",
+                   help="override one parameter in SI units; repeatable")
+    p.add_argument("--toml", metavar="FILE", help="also write the set as a commented TOML file (for --params FILE)")
+    p.add_argument("--list", action="store_true", help="list the shipped parameter sets")
+    p.add_argument("--json", action="store_true", help="print one JSON object instead of text")
+    p.set_defaults(func=cmd_params)
 
     p = sub.add_parser("bench", help="report of a benchmark run (markdown table, ratios, scaling plot)",
                        description="Turn the pytest-benchmark JSON of benchmarks/test_suite.py into a report.")
     p.add_argument("json_file", metavar="JSON", help="output of pytest benchmarks/ --benchmark-json=JSON")
     p.add_argument("--markdown", metavar="FILE", help="also write the report to FILE")
-    p.add_argument("--plot", metavar="FILE", help="plot cost against n_nodes (PNG)")
+    p.add_argument("--plot", metavar="FILE", help="plot cost against n_nodes (format by suffix, default .png)")
     p.set_defaults(func=cmd_bench)
     return parser
 
 
+def _one_line(text: str) -> str:
+    """A message on one line, without CasADi's source locations ("/path/file.cpp:123:")."""
+    text = re.sub(r"\S+\.(?:cpp|hpp|cc|hh|c|h|py):\d+:?", "", str(text))
+    return " ".join(text.split()) or "(no message)"
+
+
+def _fail(message: str, status: int) -> int:
+    from . import progress
+
+    progress.close_all()  # a bar left open by the failure ends its line first
+    print(f"{PROG}: {message}", file=sys.stderr)
+    return status
+
+
 def main(argv: Sequence[str] | None = None) -> int:
+    """Run one command; return the exit status (see :data:`EXIT_ERROR` and friends)."""
     parser = build_parser()
     args = parser.parse_args(argv)
+    debug = os.environ.get(DEBUG_ENV, "") not in ("", "0")
+    interrupted = []
+
+    def on_sigint(signum, frame):  # remember it: CasADi may turn the KeyboardInterrupt into an error
+        interrupted.append(True)
+        signal.default_int_handler(signum, frame)
+
+    previous = _install_sigint(on_sigint)
     try:
+        _check_outputs(args)
         args.func(args)
-    except CasadiTyreError as exc:
-        print(f"casadi-tyre: error: {exc}", file=sys.stderr)
-        return 2
     except BrokenPipeError:  # output piped into `head` and closed early
         sys.stderr.close()
+    except BaseException as exc:  # noqa: BLE001 - the one place that turns every failure into one line
+        if isinstance(exc, KeyboardInterrupt) or interrupted:
+            return _fail("interrupted", EXIT_INTERRUPTED)
+        if isinstance(exc, SystemExit):
+            raise
+        if debug:
+            traceback.print_exc()
+        if isinstance(exc, CasadiTyreError):
+            return _fail(f"error: {_one_line(exc)}", EXIT_ERROR)
+        if isinstance(exc, OSError):
+            where = f"{exc.filename}: " if exc.filename else ""
+            return _fail(f"error: {where}{exc.strerror or _one_line(exc)}", EXIT_ERROR)
+        if isinstance(exc, (RuntimeError, MemoryError)):  # CasADi reports its failures as RuntimeError
+            return _fail(f"error: the numerical back end (CasADi) failed: {_one_line(exc)}", EXIT_ERROR)
+        return _fail(f"internal error (a bug in casadi_tyre, please report it with the command line): "
+                     f"{type(exc).__name__}: {_one_line(exc)}"
+                     + ("" if debug else f"; set {DEBUG_ENV}=1 for the traceback"), EXIT_INTERNAL)
+    finally:
+        _install_sigint(previous)
     return 0
+
+
+def _install_sigint(handler):
+    """Install a SIGINT handler (main thread only); return the previous one."""
+    import threading
+
+    if handler is None or threading.current_thread() is not threading.main_thread():
+        return None
+    if signal.getsignal(signal.SIGINT) is signal.SIG_IGN:  # started in the background: stay immune
+        return None
+    return signal.signal(signal.SIGINT, handler)
 
 
 if __name__ == "__main__":  # pragma: no cover

@@ -3,6 +3,8 @@
 Every parameter of MODEL.md section 7 is declared in :data:`SCHEMA` with its unit, meaning and
 valid range. Parameter sets are TOML files; the shipped ones live in ``casadi_tyre/data``.
 A set may be flat (names at the top level) or grouped into tables; names are the MODEL.md names.
+A file may start from another set with a top-level ``base = "tsotras2009"`` (a shipped name, or a
+path relative to the file) and then give only the values that change.
 """
 
 from __future__ import annotations
@@ -118,7 +120,8 @@ class Parameters(Mapping[str, float]):
             if name not in SCHEMA:
                 raise _unknown(name)
         if missing:
-            raise ParameterError(f"parameter set {source} lacks: {', '.join(missing)}")
+            raise ParameterError(f"parameter set {source} lacks: {', '.join(missing)} "
+                                 f"(give every parameter, or start from a set with base = \"{DEFAULT_SET}\")")
         checked = {name: SCHEMA[name].check(values[name]) for name in SCHEMA}
         _check_relations(checked)
         self._values = checked
@@ -168,6 +171,26 @@ class Parameters(Mapping[str, float]):
     def to_dict(self) -> dict[str, float]:
         return dict(self._values)
 
+    def describe(self) -> list[dict[str, Any]]:
+        """One row per parameter: name, value, unit, valid range (text and bounds) and meaning."""
+        return [{"name": s.name, "value": self._values[s.name], "unit": s.unit, "range": s.range_text(),
+                 "low": s.low, "high": s.high, "low_open": s.low_open, "meaning": s.meaning}
+                for s in SCHEMA.values()]
+
+    def to_toml(self) -> str:
+        """The set as a commented TOML file (one line per parameter) that :func:`load_parameters`
+        reads back to an equal set."""
+        lines = [f"# casadi_tyre parameter set, from {self.source}. SI units.",
+                 "# Edit the values; each comment gives the unit, the valid range and the meaning.",
+                 f"# {RELATIONS}.",
+                 f"# To list only what changes, delete the other lines and add: base = \"{DEFAULT_SET}\"", ""]
+        width = max(len(f"{n} = {_number_text(v)}") for n, v in self._values.items())
+        for s in SCHEMA.values():
+            assignment = f"{s.name} = {_number_text(self._values[s.name])}"
+            lines.append(f"{assignment:<{width}}  # {s.unit}, valid {s.range_text().removesuffix(s.unit).strip()}: "
+                         f"{s.meaning}")
+        return "\n".join(lines) + "\n"
+
     # Derived ring quantities (MODEL.md section 2)
     @property
     def D(self) -> float:
@@ -198,6 +221,21 @@ class Parameters(Mapping[str, float]):
     def n_max(self) -> int:
         """Highest harmonic the node grid resolves (four node spacings per wavelength)."""
         return self.n_nodes // 4
+
+
+def _number_text(value: float | int) -> str:
+    """The shorter of the plain and the exponent form of a number that reads back exactly (TOML too)."""
+    if isinstance(value, int):
+        return str(value)
+    plain = repr(value)
+    exponent = next(t for t in (f"{value:.{k}e}" for k in range(17)) if float(t) == value)
+    mantissa, power = exponent.split("e")
+    exponent = f"{mantissa}e{int(power)}" if "." in mantissa else f"{mantissa}.0e{int(power)}"
+    return exponent if len(exponent) < len(plain) else plain
+
+
+#: The constraints between parameters that :func:`_check_relations` enforces, for the user.
+RELATIONS = "Also R_w < R and l_string > R - R_w (the string is longer than the rim-to-belt gap)"
 
 
 def _check_relations(v: Mapping[str, float]) -> None:
@@ -235,30 +273,55 @@ def load_parameters(
 ) -> Parameters:
     """Load a parameter set by shipped name (e.g. ``"tsotras2009"``) or from a TOML file path.
 
-    ``overrides`` replace values after loading; everything is validated.
+    A file may name a ``base`` set (shipped name or path, relative to the file) and give only the
+    values that change; bases may have bases. ``overrides`` replace values after loading; everything
+    is validated.
     """
-    text_name = str(name_or_path)
-    path = Path(text_name)
-    if text_name in available_sets():
-        raw = resources.files("casadi_tyre.data").joinpath(f"{text_name}.toml").read_bytes()
-        source = text_name
+    values, source = _read_set(str(name_or_path), None, ())
+    params = Parameters(values, source)
+    return params.with_overrides(overrides) if overrides else params
+
+
+def _read_set(ref: str, parent: Path | None, chain: tuple[str, ...]) -> tuple[dict[str, Any], str]:
+    """Values and source description of the set ``ref``, named by the file ``parent`` (None: by the
+    caller); ``chain`` holds the files already being read, to find a cycle."""
+    shipped = available_sets()
+    path = Path(ref).expanduser()
+    if parent is not None and not path.is_absolute():
+        path = parent.parent / path
+    if ref in shipped:
+        raw = resources.files("casadi_tyre.data").joinpath(f"{ref}.toml").read_bytes()
+        key = f"<shipped {ref}>"
     elif path.suffix == ".toml" or path.exists():
+        key = str(path.resolve())
         try:
             raw = path.read_bytes()
         except OSError as exc:
-            raise ParameterError(f"cannot read parameter file {text_name!r}: {exc.strerror}") from None
-        source = str(path)
+            named = f" (base of {parent})" if parent is not None else ""
+            raise ParameterError(f"cannot read parameter file {str(path)!r}{named}: {exc.strerror}") from None
     else:
-        raise ParameterError(
-            f"unknown parameter set {text_name!r}: not a shipped set ({', '.join(available_sets())}) "
-            "and not a file"
-        )
+        close = difflib.get_close_matches(ref, shipped, n=1)
+        hint = f" (did you mean {close[0]!r}?)" if close else ""
+        named = f", named as base in {parent}" if parent is not None else ""
+        raise ParameterError(f"unknown parameter set {ref!r}{named}: not a shipped set ({', '.join(shipped)})"
+                             f"{hint} and not a file")
+    if key in chain:
+        raise ParameterError(f"parameter files inherit in a cycle: {' -> '.join([*chain, key])}; "
+                             "remove one of the base = lines")
+    source = ref if ref in shipped else str(path if parent is not None else ref)
     try:
         table = tomllib.loads(raw.decode("utf-8"))
     except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
         raise ParameterError(f"parameter file {source} is not valid TOML: {exc}") from None
-    params = Parameters(_flatten(table, source), source)
-    return params.with_overrides(overrides) if overrides else params
+    base = table.pop("base", None)
+    values = _flatten(table, source)
+    if base is None:
+        return values, source
+    if not isinstance(base, str) or not base.strip():
+        raise ParameterError(f"base in {source} must be a set name or a file path in quotes, got {base!r} "
+                             f"(e.g. base = \"{DEFAULT_SET}\")")
+    inherited, base_source = _read_set(base.strip(), None if ref in shipped else path, (*chain, key))
+    return {**inherited, **values}, f"{source} (base {base_source})"
 
 
 def parse_assignment(text: str) -> tuple[str, float]:

@@ -30,7 +30,7 @@ def _ring_xy(theta: np.ndarray, radius: np.ndarray) -> tuple[np.ndarray, np.ndar
 def plot_modes(basis: ModalBasis, path: str | Path, n_radial: int = 5, scale: float = 0.25) -> Path:
     """Draw the first ``n_radial`` radial modes and the breathing mode on the ring (paper Fig. 1)."""
     radial = [m for m in basis.all_modes if m.group == "radial"][:n_radial]
-    breathing = next(m for m in basis.all_modes if m.key == (0, "tangential"))
+    breathing = next(m for m in basis.all_modes if m.label == "breathing")
     shown: list[Mode] = [breathing, *radial]
     R = basis.params.R
     theta = np.linspace(0.0, 2.0 * np.pi, 721)
@@ -48,7 +48,7 @@ def plot_modes(basis: ModalBasis, path: str | Path, n_radial: int = 5, scale: fl
         y = -(R + amp * u_r) * np.cos(theta) + amp * u_t * np.sin(theta)
         ax.plot(x0, y0, color="0.6", lw=0.8, ls="--", label="undeformed")
         ax.plot(x, y, color="C0", lw=1.6, label="mode shape")
-        name = "breathing" if n == 0 else f"radial n = {n}"
+        name = mode.label if n == 0 else f"{mode.label} n = {n}"
         ax.set_title(f"{name}: {mode.frequency_hz:.1f} Hz", fontsize=10)
         ax.set_aspect("equal")
         ax.set_xlabel("X (m)")
@@ -64,8 +64,15 @@ def plot_modes(basis: ModalBasis, path: str | Path, n_radial: int = 5, scale: fl
     return save_figure(fig, path)
 
 
+def _no_contact_note(ax, text: str = "no contact: no tread element touches the road") -> None:
+    """Say so in a pressure panel that has nothing to show."""
+    ax.text(0.5, 0.5, text, transform=ax.transAxes, ha="center", va="center", fontsize=11, color="C3",
+            bbox={"boxstyle": "round", "facecolor": "white", "edgecolor": "C3"})
+
+
 def plot_static(result, path: str | Path) -> Path:
-    """Vertical and horizontal pressure along the contact and the deformed belt near it."""
+    """Vertical and horizontal pressure along the contact and the deformed belt near it
+    (with a "no contact" note when no element touches the road)."""
     c = result.contact
     m = c.in_contact
     x_mm = 1e3 * c.x_m[m]
@@ -82,6 +89,9 @@ def plot_static(result, path: str | Path) -> Path:
     for ax in axes[:2]:
         ax.set_xlabel("X (mm)")
         ax.grid(alpha=0.3)
+        if not m.any():
+            _no_contact_note(ax, f"no contact at d = {1e3 * result.deflection_m:.2f} mm: "
+                                 "no tread element touches the road")
     # belt near the contact
     th, R = result.theta_rad, result.params.R
     near = np.abs(np.angle(np.exp(1j * th))) < 2.5 * max(result.contact_length_m, 0.02) / R
@@ -114,6 +124,8 @@ def plot_transient(result, path: str | Path) -> Path:
     ax2 = ax.twinx()
     ax2.plot(t_ms, 1e3 * result.deflection_m, color="0.5", ls="--", label="road deflection")
     ax2.set_ylabel("deflection (mm)")
+    lines = ax.get_lines() + ax2.get_lines()
+    ax.legend(lines, [line.get_label() for line in lines], fontsize=8, loc="lower right")
     ax.set_title(f"transient: d = {1e3 * result.scenario.deflection:.0f} mm, ramp {1e3 * result.scenario.ramp_time:.0f} ms, "
                  f"mu = {result.mu:g}, {result.final.sidewall} sidewall, {result.final.modes}", fontsize=10)
     ax = axes[1]
@@ -132,6 +144,9 @@ def plot_transient(result, path: str | Path) -> Path:
     ax.plot(1e3 * c.x_m[m], 1e-3 * c.pressure_horizontal_Pa[m], "o-", ms=3, label="horizontal (road on tyre)")
     ax.set_xlabel("X (mm)")
     ax.set_ylabel("pressure at the end (kPa)")
-    ax.legend(fontsize=8)
+    if m.any():
+        ax.legend(fontsize=8)
+    else:
+        _no_contact_note(ax, "no contact at the end: no tread element touches the road")
     ax.grid(alpha=0.3)
     return save_figure(fig, path)

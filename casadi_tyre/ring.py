@@ -46,6 +46,14 @@ class Mode:
     def key(self) -> tuple[int, str]:
         return (self.n, self.group)
 
+    @property
+    def label(self) -> str:
+        """What the user sees: "breathing" (n = 0, uniform u_r), "rotation" (n = 0, rigid), "radial",
+        or "extensional" (the high, mostly tangential branch of n >= 1); ``group`` stays the model key."""
+        if self.n == 0:
+            return "breathing" if self.group == "tangential" else "rotation"
+        return "extensional" if self.group == "tangential" else self.group
+
 
 def check_sidewall(sidewall: str) -> str:
     if sidewall not in SIDEWALLS:

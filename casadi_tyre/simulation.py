@@ -15,6 +15,7 @@ from functools import lru_cache
 from pathlib import Path
 from typing import Any, Mapping
 
+from . import progress as _progress
 from .model import Road, TyreModel
 from .parameters import DEFAULT_SET, Parameters, load_parameters
 from .model.scenario import Scenario
@@ -53,14 +54,16 @@ class Tyre:
         return self._static[key]
 
     def solve_static(self, deflection: float, mu: float | None = None, increments: int | None = None,
-                     verbose: int = 0) -> StaticResult:
+                     verbose: int = 0, progress: bool | None = None) -> StaticResult:
         """Static contact equilibrium at road deflection ``deflection`` (m).
 
         ``mu``: friction coefficient (default: the parameter set's); 0 solves one frictionless NLP,
         > 0 follows the quasi-static loading path in ``increments`` steps (default: one per 2.5 mm).
         Raises :class:`SolverError` (with status and iterations) if IPOPT does not converge.
+        ``progress=True`` shows a progress bar of the load path on stderr.
         """
-        return self.static_solver(verbose).solve(deflection, mu, increments)
+        with _progress.reporting(progress):
+            return self.static_solver(verbose).solve(deflection, mu, increments)
 
     def transient_solver(self, **options: Any) -> TransientSolver:
         key = tuple(sorted((k, tuple(v) if isinstance(v, list) else v) for k, v in options.items()))
@@ -69,15 +72,18 @@ class Tyre:
         return self._transient[key]
 
     def run_transient(self, deflection: float, ramp_time: float = 0.05, hold_time: float = 0.15,
-                      mu: float | None = None, inflation: str = "equilibrium", **options: Any) -> TransientResult:
+                      mu: float | None = None, inflation: str = "equilibrium", progress: bool | None = None,
+                      **options: Any) -> TransientResult:
         """Transient load case: inflate, ramp the road to ``deflection`` (m) in ``ramp_time`` (s), hold.
 
         ``options`` are :class:`TransientOptions` fields, e.g. ``method="stepper"``, ``compile=False``,
         ``snapshots=(0.05, 0.2)``. Returns histories, pressure snapshots, the final state (in the static
-        result's form), the event log and integrator statistics.
+        result's form), the event log and integrator statistics. ``progress=True`` shows a progress bar
+        of the simulated time on stderr.
         """
         scenario = Scenario(deflection, ramp_time, hold_time, inflation)
-        return self.transient_solver(**options).run(scenario, mu)
+        with _progress.reporting(progress):
+            return self.transient_solver(**options).run(scenario, mu)
 
 
 @lru_cache(maxsize=8)
@@ -87,10 +93,10 @@ def _cached_tyre(params: Parameters, sidewall: str, modes, road) -> Tyre:
 
 def solve_static(deflection: float, params: Parameters | str | Path = DEFAULT_SET, sidewall: str = "linear",
                  modes: ModeSelection = "complete", mu: float | None = None, increments: int | None = None,
-                 road: Road | None = None, verbose: int = 0) -> StaticResult:
+                 road: Road | None = None, verbose: int = 0, progress: bool | None = None) -> StaticResult:
     """One-call static solve; the tyre model (and its NLPs) is cached between calls."""
     if not isinstance(params, Parameters):
         params = load_parameters(params)
     key_modes = tuple(tuple(m) for m in modes) if isinstance(modes, (list, tuple)) else modes
     tyre = _cached_tyre(params, sidewall, key_modes, road)
-    return tyre.solve_static(deflection, mu, increments, verbose)
+    return tyre.solve_static(deflection, mu, increments, verbose, progress)

@@ -23,6 +23,9 @@ def test_modes_table(capsys):
     assert "keeps 202 (n, group) modes = 402 basis modes" in out
     row = next(line for line in out.splitlines() if line.split()[:2] == ["1", "radial"])
     assert float(row.split()[2]) == pytest.approx(88.0, rel=0.01)
+    row = next(line for line in out.splitlines() if line.split()[:2] == ["0", "breathing"])
+    assert float(row.split()[2]) == pytest.approx(610.5, abs=0.1)
+    assert "tangential" not in "\n".join(out.splitlines()[:-1])  # only the note on mode lists names the key
 
 
 def test_modes_json_schema(capsys):
@@ -31,8 +34,15 @@ def test_modes_json_schema(capsys):
     assert set(data) == {"parameters", "modes"}
     assert data["parameters"]["k_r"] == 1.712e6
     assert len(data["modes"]) == 202  # one per (n, group)
-    assert {tuple(sorted(m)) for m in data["modes"]} == {("damping_ratio", "frequency_hz", "group", "n")}
+    assert {tuple(sorted(m)) for m in data["modes"]} == {("damping_ratio", "frequency_hz", "group", "n", "name")}
     assert {m["group"] for m in data["modes"]} == {"radial", "tangential", "rotation"}
+    # the user-facing name: n = 0 tangential is the breathing mode (uniform u_r, 610.5 Hz)
+    names = {(m["n"], m["group"]): m["name"] for m in data["modes"]}
+    assert names[(0, "tangential")] == "breathing" and names[(0, "rotation")] == "rotation"
+    assert {names[(n, "radial")] for n in range(1, 101)} == {"radial"}
+    assert {names[(n, "tangential")] for n in range(1, 101)} == {"extensional"}
+    breathing = next(m for m in data["modes"] if m["name"] == "breathing")
+    assert breathing["frequency_hz"] == pytest.approx(610.5, abs=0.1)
     code, out, _ = run(capsys, "modes", "--json", "--f-cut", "200", "--sidewall", "string", "--set", "k_r=1e6")
     modes = json.loads(out)["modes"]
     assert all(m["frequency_hz"] <= 200 for m in modes) and len(modes) > 3

@@ -12,12 +12,12 @@ path (tread force, element dynamics, string), generated as C and compiled.
 
 from __future__ import annotations
 
-import sys
 import time
 
 import casadi as ca
 import numpy as np
 
+from .. import progress
 from ..codegen import compile_functions
 from ..errors import ModelDomainError, SolverError
 from ..model.dynamics import FREE, STICK
@@ -121,7 +121,7 @@ def run_stepper(solver, half: int, scenario, mu: float) -> TransientResult:
     n_out = int(np.ceil(scenario.end_time / opts.output_dt - 1e-9))
     grid = opts.output_dt * np.arange(n_out + 1)
     states = [state.x.copy()]
-    progress = opts.progress if opts.progress is not None else sys.stderr.isatty()
+    shown = progress.time_bar(grid[-1], "transient (stepper)", opts.progress)
     steps = 0
     for k in range(n_out):
         target = (k + 1) * per_output * TICKS
@@ -129,11 +129,8 @@ def run_stepper(solver, half: int, scenario, mu: float) -> TransientResult:
             state, taken = _advance(st, state, target)
             steps += taken
         states.append(state.x.copy())
-        if progress and k % 40 == 39:
-            print(f"\r  transient (stepper): t = {state.t:.4f} / {grid[-1]:.4f} s  ({time.perf_counter() - t_run:.1f} s)",
-                  end="", file=sys.stderr, flush=True)
-    if progress:
-        print(file=sys.stderr)
+        progress.advance_to(shown, grid[k + 1])
+    shown.close()
     stats = SolverStats("completed", steps, time.perf_counter() - start, extra={
         "steps": steps, "plugin": "exponential stepper", "method": "stepper", "compiled": st.compiled.compiled,
         "compile_time_s": st.compiled.compile_time_s, "compile_cached": st.compiled.cached,

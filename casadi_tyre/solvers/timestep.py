@@ -16,12 +16,12 @@ the period of the fastest underdamped kept mode.
 from __future__ import annotations
 
 import math
-import sys
 import time
 
 import casadi as ca
 import numpy as np
 
+from .. import progress
 from ..errors import ModelDomainError, ParameterError
 from ..parameters import N_SIDEWALLS
 from ..results import SolverStats, TransientResult
@@ -138,7 +138,7 @@ def run_timestep(solver, half: int, scenario, mu: float, step: float | None = No
     n_out = int(np.ceil(scenario.end_time / opts.output_dt - 1e-9))
     grid = opts.output_dt * np.arange(n_out + 1)
     hist = {k: [] for k in ("eta", "mode", "X", "cx", "cy", "Fx", "Fy", "level", "energy")}
-    progress = opts.progress if opts.progress is not None else sys.stderr.isatty()
+    shown = progress.time_bar(grid[-1], "transient (time-stepped)", opts.progress)
     t = 0.0
     total = n_out * per_output
     for step_index in range(total + 1):
@@ -193,9 +193,7 @@ def run_timestep(solver, half: int, scenario, mu: float, step: float | None = No
             for key, value in (("eta", eta.copy()), ("mode", mode.copy()), ("X", X.copy()), ("cx", point[0]),
                                ("cy", point[1]), ("Fx", F[0]), ("Fy", F[1]), ("level", level), ("energy", energy)):
                 hist[key].append(value)
-            if progress and (step_index // per_output) % 40 == 0:
-                print(f"\r  transient (time-stepped, h = {h:.2e} s): t = {t:.4f} / {grid[-1]:.4f} s", end="",
-                      file=sys.stderr, flush=True)
+            progress.advance_to(shown, t)
         if step_index == total:
             break
         # advance: tips, relaxation, belt (zero-order hold on the forces)
@@ -212,8 +210,7 @@ def run_timestep(solver, half: int, scenario, mu: float, step: float | None = No
         state = np.einsum("jab,jb->ja", Phi, np.stack([eta, eta_dot], axis=1)) + G * (force_modal / b.mass)[:, None]
         eta, eta_dot = state[:, 0], state[:, 1]
         t = (step_index + 1) * h
-    if progress:
-        print(file=sys.stderr)
+    shown.close()
     stats = SolverStats("completed", total, time.perf_counter() - start, extra={
         "steps": total, "plugin": "time-stepped (zero-order hold)", "method": "timestep", "compiled": False,
         "compile_time_s": 0.0, "compile_cached": False, "step_s": h})

@@ -25,6 +25,7 @@ from dataclasses import dataclass, field
 import casadi as ca
 import numpy as np
 
+from .. import progress
 from ..codegen import compile_functions
 from ..errors import ModelDomainError, ParameterError, SolverError
 from ..model.dynamics import FREE, SLIP_BWD, SLIP_FWD, STICK, ElementDynamics, is_mode
@@ -57,7 +58,7 @@ class TransientOptions:
     window_margin: float = 1.3
     compile: bool = True
     snapshots: tuple = ()  # times (s) of stored pressure distributions
-    progress: bool | None = None  # None: on when stderr is a terminal
+    progress: bool | None = None  # progress bar on stderr; None: as casadi_tyre.progress.reporting says (off)
     step: float | None = None  # s: stepper (default 1e-4) and time-stepped reference (default automatic)
     extra: dict = field(default_factory=dict)  # further CasADi integrator options
 
@@ -278,7 +279,7 @@ class TransientSolver:
         x = h.initial_state()
         par = h.parameters(mu)
         states = [x]
-        progress = opts.progress if opts.progress is not None else sys.stderr.isatty()
+        shown = progress.time_bar(grid[-1], "transient (integrator)", opts.progress)
         t_run = time.perf_counter()
         steps = 0
         for k in range(n_chunks):
@@ -294,11 +295,8 @@ class TransientSolver:
                 self._explain_failure(h, last, float(last[-1]), par, RuntimeError("NaN in the state"))
             states.extend(xf.T)
             x = xf[:, -1]
-            if progress and k % 2 == 1:
-                print(f"\r  transient: t = {x[-1]:.4f} / {grid[-1]:.4f} s  ({time.perf_counter() - t_run:.1f} s)",
-                      end="", file=sys.stderr, flush=True)
-        if progress:
-            print(file=sys.stderr)
+            progress.advance_to(shown, float(x[-1]))
+        shown.close()
         wall = time.perf_counter() - start
         stats = SolverStats("completed", steps, wall, extra={
             "steps": None if compiled.compiled else steps,  # generated code keeps no statistics
