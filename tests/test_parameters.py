@@ -94,3 +94,68 @@ def test_parse_assignment():
     for text, fragment in [("k_r", "NAME=VALUE"), ("k_r=abc", "not a number"), ("x=1", "unknown parameter 'x'")]:
         with pytest.raises(ParameterError, match=fragment):
             parse_assignment(text)
+
+
+# --- base = inheritance --------------------------------------------------------------------------
+def test_base_chain_relative_to_the_file(tmp_path, params, monkeypatch):
+    sub = tmp_path / "sets"
+    sub.mkdir()
+    (sub / "soft.toml").write_text('base = "tsotras2009"\n[sidewall]\nk_r = 1.5e6\nk_theta = 5e5\n')
+    (tmp_path / "mine.toml").write_text('base = "sets/soft.toml"  # relative to this file\nmu = 0.8\nk_theta = 4e5\n')
+    elsewhere = tmp_path / "elsewhere"
+    elsewhere.mkdir()
+    monkeypatch.chdir(elsewhere)  # the base is found relative to the file, not to the working directory
+    p = load_parameters(tmp_path / "mine.toml")
+    assert p == params.with_overrides(k_r=1.5e6, k_theta=4e5, mu=0.8)  # the nearest file wins
+    assert p.source == f"{tmp_path / 'mine.toml'} (base {sub / 'soft.toml'} (base tsotras2009))"
+    assert load_parameters(sub / "soft.toml").source == f"{sub / 'soft.toml'} (base tsotras2009)"
+
+
+def test_base_absolute_path_and_overrides(tmp_path, params):
+    first = tmp_path / "a" / "first.toml"
+    first.parent.mkdir()
+    first.write_text("\n".join(f"{k} = {v!r}" for k, v in params.with_overrides(P=2.5e5).items()))
+    second = tmp_path / "b.toml"
+    second.write_text(f'base = "{first}"\n[tread]\nmu = 0.5\n')
+    p = load_parameters(second, {"n_nodes": 200})
+    assert p == params.with_overrides(P=2.5e5, mu=0.5, n_nodes=200)
+    assert p.source.startswith(f"{second} (base {first})")
+
+
+def test_base_errors(tmp_path):
+    (tmp_path / "x.toml").write_text('base = "y.toml"\nmu = 0.5\n')
+    (tmp_path / "y.toml").write_text('base = "x.toml"\n')
+    with pytest.raises(ParameterError, match="inherit in a cycle") as err:
+        load_parameters(tmp_path / "x.toml")
+    assert f"{tmp_path / 'x.toml'} -> {tmp_path / 'y.toml'} -> {tmp_path / 'x.toml'}" in str(err.value)
+    (tmp_path / "self.toml").write_text('base = "self.toml"\n')
+    with pytest.raises(ParameterError, match="inherit in a cycle"):
+        load_parameters(tmp_path / "self.toml")
+    cases = {
+        'base = "tsotras2090"\n': "unknown parameter set 'tsotras2090', named as base in .*did you mean 'tsotras2009'",
+        'base = "tsotras2009"\nkr = 1.0\n': "unknown parameter 'kr' \\(did you mean 'k_r'\\?\\)",
+        'base = "tsotras2009"\nk_r = -1.0\n': "'k_r' = -1 is out of range",
+        'base = 3\n': "base in .* must be a set name or a file path in quotes",
+        'base = "missing.toml"\n': "cannot read parameter file .*missing.toml.* \\(base of ",
+        '[belt]\nbase = "tsotras2009"\n': "unknown parameter 'base'",  # only at the top
+        'R = 0.3\n': 'lacks: b, d, E, .* or start from a set with base = "tsotras2009"',
+    }
+    for text, pattern in cases.items():
+        bad = tmp_path / "bad.toml"
+        bad.write_text(text)
+        with pytest.raises(ParameterError, match=pattern):
+            load_parameters(bad)
+
+
+# --- the set as a TOML file to edit --------------------------------------------------------------
+def test_to_toml_round_trip(tmp_path, params):
+    awkward = params.with_overrides(R=0.1 + 0.2, k_r=1.712e6 + 1e-7, beta=1e-7 / 3, E=2.0**40, P=0.0, n_nodes=401)
+    for p in (params, awkward):
+        path = tmp_path / "set.toml"
+        path.write_text(p.to_toml())
+        back = load_parameters(path)
+        assert back == p and all(type(back[k]) is type(p[k]) for k in p)  # exact, ints stay ints
+    lines = [line for line in params.to_toml().splitlines() if line and not line.startswith("#")]
+    assert [line.split()[0] for line in lines] == list(SCHEMA)  # one line per parameter, schema order
+    k_r = next(line for line in lines if line.startswith("k_r "))
+    assert k_r.startswith("k_r = 1.712e6 ") and "# N/m^2, valid [0, 1e+11]: radial sidewall" in k_r
