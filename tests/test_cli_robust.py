@@ -268,3 +268,29 @@ def test_help_shows_ranges_and_set_defaults(capsys):
         main(["--help"])
     out = " ".join(capsys.readouterr().out.split())
     assert "130 interrupted" in out and "params" in out
+
+
+def test_row6_sigint_during_compile(tmp_path):
+    """Ctrl-C in a terminal reaches the whole foreground group: the C compiler and the CLI."""
+    if not Path("/proc/self/task").exists():
+        pytest.skip("needs /proc to find the compiler process")
+    env = {**os.environ, "PYTHONPATH": str(ROOT), "CASADI_TYRE_CACHE": str(tmp_path / "cache")}
+    proc = subprocess.Popen([sys.executable, "-m", "casadi_tyre", "transient", "--deflection", "0.02", "--f-cut",
+                             "200", "--csv", "out.csv"], cwd=tmp_path, env=env,
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    children, deadline = [], time.time() + 120
+    while not children and time.time() < deadline and proc.poll() is None:
+        path = Path(f"/proc/{proc.pid}/task/{proc.pid}/children")
+        children = path.read_text().split() if path.exists() else []
+        time.sleep(0.02)
+    if not children:
+        proc.kill()
+        pytest.skip("no compiler process seen (no C compiler?)")
+    for pid in [proc.pid, *map(int, children)]:
+        try:
+            os.kill(pid, signal.SIGINT)
+        except ProcessLookupError:
+            pass
+    out, err = proc.communicate(timeout=60)
+    assert proc.returncode == 130 and err.endswith("casadi-tyre: interrupted\n") and "Traceback" not in err, err
+    assert out == "" and not (tmp_path / "out.csv").exists()
