@@ -10,6 +10,7 @@ import signal
 import sys
 import tempfile
 import traceback
+import warnings
 from pathlib import Path
 from typing import Any, Callable, Sequence
 
@@ -301,7 +302,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--plot", metavar="FILE", help="plot pressures and the deformed belt "
                    "(format by suffix, default .png)")
     p.add_argument("--verbose", type=int, default=0, choices=(0, 1, 2),
-                   help="0 silent (default), 1 fixed-point iterations, 2 IPOPT output too (on stdout)")
+                   help="0 silent (default), 1 fixed-point iterations (on stderr), 2 IPOPT's output too (on stdout)")
     p.set_defaults(func=cmd_static)
 
     p = sub.add_parser("transient", help="transient load case with event-driven contact switching",
@@ -349,6 +350,14 @@ def _one_line(text: str) -> str:
     return " ".join(text.split()) or "(no message)"
 
 
+def _show_warning(message, category, filename, lineno, file=None, line=None) -> None:
+    """Warnings (no compiler, cache rebuilt, ...) as one line each, like errors."""
+    from . import progress
+
+    progress.close_all()
+    print(f"{PROG}: warning: {_one_line(message)}", file=sys.stderr)
+
+
 def _fail(message: str, status: int) -> int:
     from . import progress
 
@@ -370,8 +379,10 @@ def main(argv: Sequence[str] | None = None) -> int:
 
     previous = _install_sigint(on_sigint)
     try:
-        _check_outputs(args)
-        args.func(args)
+        with warnings.catch_warnings():
+            warnings.showwarning = _show_warning
+            _check_outputs(args)
+            args.func(args)
     except BrokenPipeError:  # output piped into `head` and closed early
         sys.stderr.close()
     except BaseException as exc:  # noqa: BLE001 - the one place that turns every failure into one line

@@ -1,6 +1,7 @@
 """CLI robustness (issue 12 rows 1, 2, 6): output paths checked before any solving, one-line errors with
 exit status 2 (1 for an internal bug), Ctrl-C -> "interrupted" and 130, no partial output files."""
 
+import json
 import os
 import signal
 import subprocess
@@ -294,3 +295,25 @@ def test_row6_sigint_during_compile(tmp_path):
     out, err = proc.communicate(timeout=60)
     assert proc.returncode == 130 and err.endswith("casadi-tyre: interrupted\n") and "Traceback" not in err, err
     assert out == "" and not (tmp_path / "out.csv").exists()
+
+
+def test_warnings_are_one_line(capsys, monkeypatch):
+    import warnings
+
+    def warn_then_fail(*args, **kwargs):
+        warnings.warn("no C compiler found (set CC): running on CasADi's virtual machine, which is slower",
+                      RuntimeWarning, stacklevel=2)
+        from casadi_tyre import SolverError
+        raise SolverError("IPOPT did not converge (status Maximum_Iterations_Exceeded)")
+
+    monkeypatch.setattr(Tyre, "solve_static", warn_then_fail)
+    code, out, err = run(capsys, "static", "--deflection", "0.02", "--f-cut", "200")
+    assert code == 2 and out == ""
+    assert err.splitlines() == ["casadi-tyre: warning: no C compiler found (set CC): running on CasADi's virtual "
+                                "machine, which is slower",
+                                "casadi-tyre: error: IPOPT did not converge (status Maximum_Iterations_Exceeded)"]
+
+
+def test_verbose_static_keeps_stdout_json(capsys):
+    code, out, err = run(capsys, "static", "--deflection", "0.01", "--f-cut", "1000", "--verbose", "1", "--json")
+    assert code == 0 and json.loads(out)["solver"]["increments"] == 4 and "fixed point 1" in err

@@ -25,6 +25,7 @@ Belt parametrisation (the physics is the same model kernels either way):
 from __future__ import annotations
 
 import math
+import sys
 import time
 from dataclasses import dataclass, field
 
@@ -292,7 +293,7 @@ class StaticSolver:
                                   case=f"d = {d} m")
             half = min(int(math.ceil(1.5 * half / 4)) * 4, (model.params.n_nodes - 1) // 2)
             if self.options.verbose:
-                print(f"  window too small ({grow}); growing to +-{half} nodes")
+                print(f"  window too small ({grow}); growing to +-{half} nodes", file=sys.stderr)
         stats.time_s = time.perf_counter() - start
         moved = np.abs(state.slip) > STICK_SLIP
         states = np.where(~state.in_contact, "free", np.where(moved | (mu == 0), "slip", "stick"))
@@ -373,7 +374,7 @@ class StaticSolver:
             if opts.verbose:
                 print(f"  {case}: fixed point {it}: friction error {change:.3e} N, "
                       f"touch-down shift {moved:.2e} m, {int(trial.in_contact.sum())} in contact, "
-                      f"{int((slipping & trial.in_contact).sum())} slipping")
+                      f"{int((slipping & trial.in_contact).sum())} slipping", file=sys.stderr)
             if change <= tol and moved <= TOUCH_DOWN_TOL:
                 stats.fixed_point_iterations += it
                 trial.slip = trial.contact[0] - x_ref
