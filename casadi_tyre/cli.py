@@ -72,7 +72,7 @@ def _check_output(option: str, text: str, default_suffix: str | None, plot: bool
         formats = _plot_formats()
         if path.suffix[1:].lower() not in formats:
             raise ParameterError(f"{option} {text!r}: unknown plot format {path.suffix!r}; "
-                               f"valid suffixes are {', '.join('.' + f for f in formats)}")
+                                 f"valid suffixes are {', '.join('.' + f for f in formats)}")
     folder = path.parent
     if not folder.is_dir():
         what = "is a file, not a directory" if folder.exists() else "does not exist"
@@ -82,7 +82,8 @@ def _check_output(option: str, text: str, default_suffix: str | None, plot: bool
         os.close(fd)
         os.unlink(probe)
     except OSError as exc:
-        raise ParameterError(f"{option} {text!r}: cannot write in the directory {str(folder)!r} ({exc.strerror})") from None
+        raise ParameterError(f"{option} {text!r}: cannot write in the directory {str(folder)!r} "
+                             f"({exc.strerror})") from None
     return path
 
 
