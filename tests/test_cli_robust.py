@@ -72,6 +72,23 @@ def test_row1_bad_output_paths_fail_before_solving(capsys, tmp_path, no_solve, c
     assert no_solve == []
 
 
+def test_row1_immutable_directory(capsys, tmp_path, no_solve):
+    """A really unwritable directory, also for root: chattr +i (skipped where chattr is not supported)."""
+    import shutil
+
+    locked = tmp_path / "locked"
+    locked.mkdir()
+    chattr = shutil.which("chattr")
+    if not chattr or subprocess.run([chattr, "+i", str(locked)], capture_output=True).returncode != 0:
+        pytest.skip("chattr +i not available here")
+    try:
+        code, out, err = run(capsys, "static", "--deflection", "0.03", "--csv", locked / "x.csv")
+    finally:
+        subprocess.run([chattr, "-i", str(locked)], check=True)
+    assert code == 2 and out == "" and no_solve == []
+    one_line_error(err, "--csv", "cannot write in the directory", "Operation not permitted")
+
+
 def test_row1_unwritable_directory(capsys, tmp_path, no_solve, monkeypatch):
     """A directory that refuses new files (read-only mount, chattr +i, no permission for a normal user):
     the check creates and removes a probe file, so it is emulated by refusing that creation."""
