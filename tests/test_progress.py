@@ -31,13 +31,13 @@ def test_library_is_silent_unless_asked(capsys, tyre):
 def test_reporting_context_and_explicit_switch(capsys, tyre):
     with progress.reporting(True):
         assert progress.active()
-        tyre.solve_static(0.005, mu=0.0)  # progress=None: follows the block
+        tyre.solve_static(0.005, mu=1.0, increments=3)  # progress=None: follows the block
         with progress.reporting(None):
             assert progress.active()
-        tyre.solve_static(0.005, mu=1.0, progress=False)
+        tyre.solve_static(0.005, mu=1.0, increments=2, progress=False)
     assert not progress.active()
     out, err = capsys.readouterr()
-    assert out == "" and "static NLP (linear" in err and "static path" not in err
+    assert out == "" and "3/3 increments" in err and "/2 increments" not in err
     with progress.bar(3, "forced", enabled=True) as shown:
         shown.update(3)
     with progress.bar(3, "hidden", enabled=False) as shown:

@@ -32,10 +32,10 @@ from dataclasses import dataclass, field
 import casadi as ca
 import numpy as np
 
+from .. import progress
 from ..errors import ModelDomainError, ParameterError, SolverError
 from ..model.tyre import TyreModel
 from ..results import SolverStats, StaticResult
-from .. import progress
 from .blas import single_threaded_blas
 from .gram import TrigGram
 
@@ -318,22 +318,20 @@ class StaticSolver:
         model = self.model
         w = self.window(half)
         if mu == 0:
-            with progress.bar(1, f"static NLP ({model.sidewall}, +-{half} nodes)", "solves") as shown:
-                state = self._solve_nlp(w, _State.geometric_guess(model, w, d), d, None, stats)
-                shown.update(1)
-            return state
+            return self._solve_nlp(w, _State.geometric_guess(model, w, d), d, None, stats)
         state = before = _State.inflated(model, w)
-        with progress.bar(increments, f"static path ({model.sidewall}, +-{half} nodes)", "increments") as shown:
-            for k in range(1, increments + 1):
-                d_k = d * k / increments
-                if k == 1:
-                    guess = _State.geometric_guess(model, w, d_k, state.contact[0])
-                else:  # secant predictor from the last two increments, warm-started with the last multipliers
-                    guess = _State(model, w, 2 * state.belt - before.belt, 2 * state.contact - before.contact, d_k)
-                    guess.lam_x, guess.lam_g = state.lam_x, state.lam_g
-                before, state = state, self._increment(w, state, guess, d_k, mu, stats,
-                                                       f"d = {d_k:.6g} m, increment {k}/{increments}")
-                shown.update(1)
+        shown = progress.bar(increments, f"static path ({model.sidewall}, +-{half} nodes)", "increments")
+        for k in range(1, increments + 1):
+            d_k = d * k / increments
+            if k == 1:
+                guess = _State.geometric_guess(model, w, d_k, state.contact[0])
+            else:  # secant predictor from the last two increments, warm-started with the last multipliers
+                guess = _State(model, w, 2 * state.belt - before.belt, 2 * state.contact - before.contact, d_k)
+                guess.lam_x, guess.lam_g = state.lam_x, state.lam_g
+            before, state = state, self._increment(w, state, guess, d_k, mu, stats,
+                                                   f"d = {d_k:.6g} m, increment {k}/{increments}")
+            shown.update(1)
+        shown.close()
         return state
 
     def _increment(self, w, previous, guess, d_k, mu, stats, case) -> "_State":
