@@ -369,8 +369,6 @@ def _fail(message: str, status: int) -> int:
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Run one command; return the exit status (see :data:`EXIT_ERROR` and friends)."""
-    parser = build_parser()
-    args = parser.parse_args(argv)
     debug = os.environ.get(DEBUG_ENV, "") not in ("", "0")
     interrupted = []
 
@@ -382,6 +380,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     try:
         with warnings.catch_warnings():
             warnings.showwarning = _show_warning
+            args = build_parser().parse_args(argv)  # exits with status 2 (0 for --help) by itself
             _check_outputs(args)
             args.func(args)
     except BrokenPipeError:  # output piped into `head` and closed early
