@@ -176,7 +176,7 @@ class TransientOptions(_Options):
     window_margin: float = 1.3
     compile: bool = True
     snapshots: tuple = _run(())  # times (s) of stored pressure distributions
-    progress: bool | None = _run(None)  # None: on when stderr is a terminal
+    progress: bool | None = _run(None)  # None: as casadi_tyre.progress.reporting says (off by default)
     step: float | None = None  # s: stepper (default 1e-4) and time-stepped reference (default automatic)
     extra: dict = field(default_factory=dict)  # further CasADi integrator options
 

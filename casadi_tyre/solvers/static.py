@@ -25,6 +25,7 @@ Belt parametrisation (the physics is the same model kernels either way):
 from __future__ import annotations
 
 import math
+import sys
 import time
 from dataclasses import dataclass
 from functools import cached_property
@@ -32,6 +33,7 @@ from functools import cached_property
 import casadi as ca
 import numpy as np
 
+from .. import progress
 from ..errors import ModelDomainError, ParameterError, SolverError
 from ..lru import LRUDict, freeze
 from ..model.symbols import N_P
@@ -343,7 +345,7 @@ class StaticSolver:
                                   case=f"d = {d} m")
             half = min(int(math.ceil(1.5 * half / 4)) * 4, (model.params.n_nodes - 1) // 2)
             if self.options.verbose:
-                print(f"  window too small ({grow}); growing to +-{half} nodes")
+                print(f"  window too small ({grow}); growing to +-{half} nodes", file=sys.stderr)
         stats.time_s = time.perf_counter() - start
         moved = np.abs(state.slip) > STICK_SLIP
         states = np.where(~state.in_contact, "free", np.where(moved | (mu == 0), "slip", "stick"))
@@ -370,6 +372,7 @@ class StaticSolver:
         if mu == 0:
             return self._solve_nlp(w, _State.geometric_guess(model, w, d), d, None, stats)
         state = before = _State.inflated(model, w)
+        shown = progress.bar(increments, f"static path ({model.sidewall}, +-{half} nodes)", "increments")
         for k in range(1, increments + 1):
             d_k = d * k / increments
             if k == 1:
@@ -379,6 +382,8 @@ class StaticSolver:
                 guess.lam_x, guess.lam_g = state.lam_x, state.lam_g
             before, state = state, self._increment(w, state, guess, d_k, mu, stats,
                                                    f"d = {d_k:.6g} m, increment {k}/{increments}")
+            shown.update(1)
+        shown.close()
         return state
 
     def _increment(self, w, previous, guess, d_k, mu, stats, case) -> "_State":
@@ -419,7 +424,7 @@ class StaticSolver:
             if opts.verbose:
                 print(f"  {case}: fixed point {it}: friction error {change:.3e} N, "
                       f"touch-down shift {moved:.2e} m, {int(trial.in_contact.sum())} in contact, "
-                      f"{int((slipping & trial.in_contact).sum())} slipping")
+                      f"{int((slipping & trial.in_contact).sum())} slipping", file=sys.stderr)
             if change <= tol and moved <= TOUCH_DOWN_TOL:
                 stats.fixed_point_iterations += it
                 trial.slip = trial.contact[0] - x_ref

@@ -27,6 +27,7 @@ from typing import Any, Callable
 import casadi as ca
 import numpy as np
 
+from .. import progress
 from ..codegen import compile_functions
 from ..errors import ModelDomainError, ParameterError, SolverError
 from ..lru import LRUDict, freeze
@@ -346,7 +347,7 @@ class TransientSolver:
         x = h.initial_state()
         par = h.parameters(mu)
         states = [x]
-        progress = run["progress"] if run["progress"] is not None else sys.stderr.isatty()
+        shown = progress.time_bar(grid[-1], "transient (integrator)", run["progress"])
         t_run = time.perf_counter()
         steps = 0
         for k in range(n_chunks):
@@ -362,11 +363,8 @@ class TransientSolver:
                 self._explain_failure(h, last, float(last[h.layout.t]), par, RuntimeError("NaN in the state"))
             states.extend(xf.T)
             x = xf[:, -1]
-            if progress and k % 2 == 1:
-                print(f"\r  transient: t = {x[-1]:.4f} / {grid[-1]:.4f} s  ({time.perf_counter() - t_run:.1f} s)",
-                      end="", file=sys.stderr, flush=True)
-        if progress:
-            print(file=sys.stderr)
+            progress.advance_to(shown, float(x[-1]))
+        shown.close()
         wall = time.perf_counter() - start
         stats = SolverStats("completed", steps, wall, extra={
             "steps": None if compiled.compiled else steps,  # generated code keeps no statistics
