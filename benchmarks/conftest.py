@@ -1,6 +1,18 @@
+import atexit
+import os
+import shutil
+import tempfile
+
 import pytest
 
-from casadi_tyre import Tyre
+# Compiled code goes to a temporary cache of this benchmark session (compiled in the untimed first
+# calls), never into the user's real cache; CASADI_TYRE_TEST_CACHE names a persistent folder instead.
+_CACHE = os.environ.get("CASADI_TYRE_TEST_CACHE") or tempfile.mkdtemp(prefix="casadi_tyre_bench_cache_")
+if not os.environ.get("CASADI_TYRE_TEST_CACHE"):
+    atexit.register(shutil.rmtree, _CACHE, True)
+os.environ["CASADI_TYRE_CACHE"] = _CACHE
+
+from casadi_tyre import Tyre  # noqa: E402
 
 
 @pytest.fixture(scope="session")
