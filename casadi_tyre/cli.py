@@ -34,6 +34,8 @@ def cmd_modes(args: argparse.Namespace) -> None:
     params = _parameters(args)
     basis = ModalBasis(params, args.sidewall, _modes(args))
     listed = basis.modes
+    if basis.radial_problem:  # listing is fine; solving with this selection is an error
+        print(f"casadi-tyre: warning: {basis.radial_problem}", file=sys.stderr)
     rows = [
         {"n": m.n, "group": m.group, "frequency_hz": m.frequency_hz, "damping_ratio": params.beta * m.omega / 2}
         for m in listed

@@ -85,6 +85,30 @@ def ring_modes(params: Parameters, sidewall: str = "linear") -> list[Mode]:
     return modes
 
 
+def bound_text(value: float, accept: str, digits: int = 4) -> str:
+    """``value`` rounded to ``digits`` significant digits towards the accepted side and printed:
+    ``accept="above"`` for a lower bound (rounded up: 64.404 -> "64.41"), "below" for an upper bound
+    (rounded down). A user who types the printed bound is therefore accepted."""
+    value = float(value)
+    if not math.isfinite(value) or value == 0:
+        return f"{value:g}"
+    up = accept == "above"
+    step = 10.0 ** (math.floor(math.log10(abs(value))) - digits + 1)
+    for _ in range(4):  # round-off of the division may leave the rounded value on the wrong side
+        rounded = (math.ceil(value / step) if up else math.floor(value / step)) * step
+        text = f"{rounded:.{digits + 1}g}"
+        if (float(text) >= value) if up else (float(text) <= value):
+            return text
+        value = math.nextafter(value, math.inf if up else -math.inf)
+    return repr(value)
+
+
+def radial_cut_off(modes: Sequence[Mode]) -> tuple[float, str]:
+    """Frequency (Hz) of the n = 1 radial mode and the smallest printed cut-off that keeps it."""
+    f1 = next(m.frequency_hz for m in modes if m.key == (1, "radial"))
+    return f1, bound_text(f1, "above")
+
+
 def select_modes(modes: Sequence[Mode], selection: ModeSelection = "complete") -> list[Mode]:
     """Keep the modes of ``selection``: "complete"/None, a cut-off in Hz, or (n, group) pairs."""
     if selection is None or (isinstance(selection, str) and selection == "complete"):
@@ -96,7 +120,8 @@ def select_modes(modes: Sequence[Mode], selection: ModeSelection = "complete") -
         lowest = min(m.frequency_hz for m in modes)
         if not math.isfinite(f_cut) or f_cut < lowest:
             raise ParameterError(
-                f"f_cut = {f_cut:g} Hz keeps no mode; valid range is f_cut >= {lowest:.4g} Hz (the lowest mode)"
+                f"f_cut = {f_cut:g} Hz keeps no mode; valid range is f_cut >= {bound_text(lowest, 'above')} Hz "
+                "(the lowest mode)"
             )
         return [m for m in modes if m.frequency_hz <= f_cut]
     by_key = {m.key: m for m in modes}
@@ -131,6 +156,7 @@ class ModalBasis:
         self.params = params
         self.sidewall = check_sidewall(sidewall)
         self.all_modes = ring_modes(params, sidewall)
+        self.selection = selection
         self.modes = select_modes(self.all_modes, selection)
         n_nodes = params.n_nodes
         self.theta = 2.0 * np.pi * np.arange(n_nodes) / n_nodes
@@ -156,6 +182,26 @@ class ModalBasis:
         self.mass = params.m * params.ds * ((self.phi_r**2).sum(0) + (self.phi_t**2).sum(0))
         self.stiffness = self.omega**2 * self.mass
         self.zeta = params.beta * self.omega / 2.0
+
+    @property
+    def radial_problem(self) -> str:
+        """Why this selection cannot carry a contact ("" if it keeps a radial mode).
+
+        A road load is carried by the radial modes; a selection of only n = 0 modes (e.g. a cut-off
+        between the rotation mode and the n = 1 radial mode) gives a rigid-body answer (a stiff ring
+        pressed by its rotation and breathing modes alone), which is not the model."""
+        if any(m.group == "radial" for m in self.modes):
+            return ""
+        kept = ", ".join(f"({m.n}, {m.group})" for m in self.modes)
+        f1, cut = radial_cut_off(self.all_modes)
+        if isinstance(self.selection, (int, float)):
+            what = f"f_cut = {float(self.selection):g} Hz"
+            fix = f"valid range for a contact solution is f_cut >= {cut} Hz (the n = 1 radial mode is at {f1:.2f} Hz)"
+        else:
+            what = "the explicit mode list"
+            fix = "add at least (1, 'radial')"
+        return (f"{what} keeps no radial mode (only {kept}); a contact solution needs the radial modes: {fix}, "
+                "or use the complete model")
 
     @property
     def n_modes(self) -> int:

@@ -39,6 +39,10 @@ class InflatedState:
         return out
 
 
+#: Relative tolerance of the deflection limit (round-off of R - R_w and of its printed value).
+DEFLECTION_RTOL = 1e-12
+
+
 class TyreModel:
     """Everything a solver needs about one tyre: basis, kernels, inflation, road and node geometry."""
 
@@ -48,6 +52,8 @@ class TyreModel:
         self.sidewall = check_sidewall(sidewall)
         self.modes = modes
         self.basis = ModalBasis(params, sidewall, modes)
+        if self.basis.radial_problem:
+            raise ParameterError(self.basis.radial_problem)
         self.road = road or Road()
         self._maps: dict[tuple[str, int], ca.Function] = {}
         self.tread = tread_element(params)
@@ -72,11 +78,22 @@ class TyreModel:
         """Largest accepted deflection (m): half the rim-to-belt gap (small-displacement validity)."""
         return 0.5 * (self.params.R - self.params.R_w)
 
+    @property
+    def max_deflection_text(self) -> str:
+        """The limit as printed in messages (12 significant digits: 0.5 * (0.3 - 0.19) prints 0.055)."""
+        return f"{self.max_deflection:.12g}"
+
     def check_deflection(self, deflection: float, name: str = "deflection") -> float:
-        d = float(deflection)
-        if not math.isfinite(d) or d < 0 or d > self.max_deflection:
+        """Validate a deflection (m). The limit is compared with a relative tolerance of 1e-12, larger
+        than the round-off of R - R_w and of the 12-digit printed limit, so the printed bound itself
+        is accepted and nothing physically different is."""
+        try:
+            d = float(deflection)
+        except (TypeError, ValueError):
+            d = math.nan
+        if not math.isfinite(d) or d < 0 or d > self.max_deflection * (1 + DEFLECTION_RTOL):
             raise ParameterError(
-                f"{name} = {deflection!r} m is out of range; valid range is [0, {self.max_deflection:.4g}] m "
+                f"{name} = {deflection!r} m is out of range; valid range is [0, {self.max_deflection_text}] m "
                 "(0 = first touch of the inflated tyre; at most half the rim-to-belt gap R - R_w)"
             )
         return d
@@ -191,8 +208,11 @@ class TyreModel:
     def evaluate_tread(self, eta: np.ndarray, nodes: np.ndarray, contact: np.ndarray,
                        eta_dot: np.ndarray | None = None, contact_dot: np.ndarray | None = None) -> dict:
         """Tread kernel at ``nodes`` for contact points ``contact`` (2 x n): F, Q, E, tip, normal, delta."""
-        nodes = np.asarray(nodes)
+        nodes = np.asarray(nodes, dtype=int)
         n = len(nodes)
+        if n == 0:  # e.g. the nodes outside a window that covers the whole belt (odd n_nodes)
+            k = self.tread
+            return {name: np.zeros((k.size1_out(i), 0)) for i, name in enumerate(k.name_out())}
         z = self.node_states(eta, nodes)
         zdot = np.zeros_like(z) if eta_dot is None else self.node_states(eta_dot, nodes)
         cdot = np.zeros((2, n)) if contact_dot is None else contact_dot

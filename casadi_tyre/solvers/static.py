@@ -76,6 +76,11 @@ STICK_SLIP = 1e-10
 #: Convergence of the interpolated touch-down points (m): 1e-8 m moves a tread force by ~1e-3 N, far
 #: below the O(increment^2) error of the interpolation itself; the vertical load changes by 5e-9.
 TOUCH_DOWN_TOL = 1e-8
+#: The inflated state is the equilibrium (no NLP) when no free tip is more than this below the road (m):
+#: d = 0 puts the tip of the lowest element on the road up to round-off (~1e-17 m).
+NO_CONTACT_TOL = 1e-12
+#: Solver status of a load case without contact (the inflated state, e.g. d = 0).
+NO_CONTACT = "no contact"
 
 
 @dataclass
@@ -280,6 +285,8 @@ class StaticSolver:
         increments = int(increments)
         start = time.perf_counter()
         half = self.initial_half_width(d)
+        if self._no_contact(d):
+            return self._inflated_result(half, d, mu, start)
         while True:
             stats = _Stats()
             state = self._path(half, d, mu, increments, stats)
@@ -300,12 +307,36 @@ class StaticSolver:
         return StaticResult.build(model, state.eta, state.window.nodes, state.contact, state.force, state.gap,
                                   state.in_contact, states, state.slip, d, mu, solver)
 
+    def _no_contact(self, d: float) -> bool:
+        """True when no free tread tip of the inflated tyre reaches below the road at deflection d
+        (d = 0 on a flat road: the first touch, MODEL.md 4)."""
+        model = self.model
+        tips = model.free_tips(model.inflated.eta)
+        road = np.asarray(model.road.height(ca.DM(tips[0]), model.road_level(d))).ravel()
+        return bool(np.all(tips[1] - road >= -NO_CONTACT_TOL))
+
+    def _inflated_result(self, half: int, d: float, mu: float, start: float) -> StaticResult:
+        """The equilibrium without contact is the inflated state itself: no NLP, zero contact force,
+        every element free, status "no contact" with zero increments and iterations."""
+        model = self.model
+        nodes = np.arange(-half, half + 1) % model.params.n_nodes
+        eta = model.inflated.eta.copy()
+        tips = model.free_tips(eta, nodes)
+        road = np.asarray(model.road.height(ca.DM(tips[0]), model.road_level(d))).ravel()
+        n = len(nodes)
+        solver = SolverStats(NO_CONTACT, 0, time.perf_counter() - start, nlp_solves=0, fixed_point_iterations=0,
+                             increments=0)
+        return StaticResult.build(model, eta, nodes, tips, np.zeros((2, n)), np.maximum(tips[1] - road, 0.0),
+                                  np.zeros(n, bool), np.full(n, "free"), np.zeros(n), d, mu, solver)
+
     def _window_too_small(self, state: "_State") -> str:
         w = state.window
         edge = np.r_[0:2, w.n - 2:w.n]
         if np.any(state.in_contact[edge]):
             return "an edge element of the window is in contact"
         outside = np.setdiff1d(np.arange(self.model.params.n_nodes), w.nodes)
+        if outside.size == 0:  # the window covers the whole belt (small odd n_nodes)
+            return ""
         tips = self.model.free_tips(state.eta, outside)
         level = self.model.road_level(state.deflection)
         if np.any(tips[1] < np.asarray(self.model.road.height(ca.DM(tips[0]), level)).ravel() - CONTACT_GAP):
