@@ -174,7 +174,7 @@ def test_participation_combines_cos_sin_pairs(params):
 @pytest.mark.parametrize(
     "selection, fragment",
     [
-        (10.0, "f_cut = 10 Hz keeps no mode; valid range is f_cut >= 64.4 Hz"),
+        (10.0, "f_cut = 10 Hz keeps no mode; valid range is f_cut >= 64.41 Hz"),  # printed bound rounded up: accepted
         (math.nan, "keeps no mode"),
         ("some", "mode selection must be 'complete'"),
         ([(101, "radial")], "n must be in 0..100"),

@@ -83,15 +83,20 @@ class TyreModel:
         """The limit as printed in messages (12 significant digits: 0.5 * (0.3 - 0.19) prints 0.055)."""
         return f"{self.max_deflection:.12g}"
 
-    def check_deflection(self, deflection: float, name: str = "deflection") -> float:
-        """Validate a deflection (m). The limit is compared with a relative tolerance of 1e-12, larger
-        than the round-off of R - R_w and of the 12-digit printed limit, so the printed bound itself
+    @property
+    def deflection_limit(self) -> float:
+        """The enforced limit (m): the larger of the printed limit (12 digits, within 5e-12 of the
+        exact one) and the computed one plus a round-off tolerance, so that the printed bound itself
         is accepted and nothing physically different is."""
+        return max(self.max_deflection * (1 + DEFLECTION_RTOL), float(self.max_deflection_text))
+
+    def check_deflection(self, deflection: float, name: str = "deflection") -> float:
+        """Validate a deflection (m) against [0, :attr:`deflection_limit`]."""
         try:
             d = float(deflection)
         except (TypeError, ValueError):
             d = math.nan
-        if not math.isfinite(d) or d < 0 or d > self.max_deflection * (1 + DEFLECTION_RTOL):
+        if not math.isfinite(d) or d < 0 or d > self.deflection_limit:
             raise ParameterError(
                 f"{name} = {deflection!r} m is out of range; valid range is [0, {self.max_deflection_text}] m "
                 "(0 = first touch of the inflated tyre; at most half the rim-to-belt gap R - R_w)"
