@@ -49,6 +49,15 @@ def clean(tmp_path, monkeypatch):
     return library, library.read_bytes()
 
 
+def test_the_test_session_uses_a_temporary_cache(session_cache):
+    """pytest never writes into the user's real cache (tests/conftest.py)."""
+    import os
+
+    assert codegen.cache_dir() == Path(session_cache)
+    real = Path(os.path.expanduser("~")) / ".cache" / "casadi_tyre"
+    assert Path(session_cache) != real and real not in Path(session_cache).parents
+
+
 def test_clean_build_writes_checksum_and_is_reused(clean, monkeypatch):
     library, data = clean
     stored = codegen.checksum_path(library).read_text().split()[0]

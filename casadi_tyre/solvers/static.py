@@ -311,7 +311,9 @@ class StaticSolver:
         """True when no free tread tip of the inflated tyre reaches below the road at deflection d
         (d = 0 on a flat road: the first touch, MODEL.md 4)."""
         model = self.model
-        tips = model.free_tips(model.inflated.eta)
+        if "inflated_tips" not in self._kernels:
+            self._kernels["inflated_tips"] = model.free_tips(model.inflated.eta)
+        tips = self._kernels["inflated_tips"]
         road = np.asarray(model.road.height(ca.DM(tips[0]), model.road_level(d))).ravel()
         return bool(np.all(tips[1] - road >= -NO_CONTACT_TOL))
 
@@ -452,7 +454,9 @@ class StaticSolver:
         sol = solver(x0=x0, lbx=lbx, ubx=ubx, lbg=lbg, ubg=ubg, **args)
         st = solver.stats()
         stats.add(st)
-        if not st["success"]:
+        if not st["success"] and self._stalled_at_solution(st):
+            stats.status = f"{st['return_status']} (at an acceptable KKT point)"
+        elif not st["success"]:
             if model.sidewall == "string":
                 trial_eta = _State.from_solution(model, w, np.asarray(sol["x"]).ravel(), d).eta
                 model.check_string_domain(trial_eta, where=f"at {case}")
@@ -465,6 +469,24 @@ class StaticSolver:
         if model.sidewall == "string":
             model.check_string_domain(out.eta, where=f"at {case}")
         return out
+
+
+    def _stalled_at_solution(self, st: dict) -> bool:
+        """IPOPT's "Search_Direction_Becomes_Too_Small" at a point that meets the acceptable KKT
+        tolerances is a solution: the iterate cannot move any more at round-off, although an absolute
+        tolerance (dual_inf_tol in N*m) is missed by a stiff parameter set's larger gradients. Found by
+        the property-based test (string sidewall, 9 nodes: scaled dual infeasibility 3.8e-12, barrier
+        1.6e-17, reported as a failure). The physics checks hold at these points."""
+        if st.get("return_status") != "Search_Direction_Becomes_Too_Small":
+            return False
+        opts = {**IPOPT_DEFAULTS, **self.options.ipopt}
+        try:
+            it = st["iterations"]
+            inf_pr, inf_du, barrier = (float(it[k][-1]) for k in ("inf_pr", "inf_du", "mu"))
+        except (KeyError, IndexError, TypeError, ValueError):
+            return False
+        return (inf_du <= opts["acceptable_tol"] and inf_pr <= opts["acceptable_constr_viol_tol"]
+                and barrier <= opts["acceptable_compl_inf_tol"])
 
 
 def default_increments(deflection: float) -> int:
