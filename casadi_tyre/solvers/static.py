@@ -473,10 +473,14 @@ class StaticSolver:
 
     def _stalled_at_solution(self, st: dict) -> bool:
         """IPOPT's "Search_Direction_Becomes_Too_Small" at a point that meets the acceptable KKT
-        tolerances is a solution: the iterate cannot move any more at round-off, although an absolute
-        tolerance (dual_inf_tol in N*m) is missed by a stiff parameter set's larger gradients. Found by
-        the property-based test (string sidewall, 9 nodes: scaled dual infeasibility 3.8e-12, barrier
-        1.6e-17, reported as a failure). The physics checks hold at these points."""
+        tolerances is a solution: the step has shrunk to round-off, so the iterate cannot improve, and
+        the remaining dual infeasibility is the round-off of the gradient (it grows with the stiffness
+        of the parameter set). Accepted: constraint violation <= acceptable_constr_viol_tol, barrier
+        <= acceptable_compl_inf_tol and the scaled dual infeasibility <= acceptable_dual_inf_tol
+        (1e-7: a residual force of at most 1e-9 of the largest starting gradient). Found by the
+        property-based test: string sidewall, 9 to 40 nodes, stiff treads (scaled dual infeasibility
+        3.8e-12 to 1.3e-9, barrier < 1e-14, reported as failures before). The physics checks
+        (balance, no tension, Coulomb cone) hold at these points."""
         if st.get("return_status") != "Search_Direction_Becomes_Too_Small":
             return False
         opts = {**IPOPT_DEFAULTS, **self.options.ipopt}
@@ -485,7 +489,7 @@ class StaticSolver:
             inf_pr, inf_du, barrier = (float(it[k][-1]) for k in ("inf_pr", "inf_du", "mu"))
         except (KeyError, IndexError, TypeError, ValueError):
             return False
-        return (inf_du <= opts["acceptable_tol"] and inf_pr <= opts["acceptable_constr_viol_tol"]
+        return (inf_du <= opts["acceptable_dual_inf_tol"] and inf_pr <= opts["acceptable_constr_viol_tol"]
                 and barrier <= opts["acceptable_compl_inf_tol"])
 
 
