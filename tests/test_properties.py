@@ -2,8 +2,8 @@
 checks or raises a CasadiTyreError with a clear message, never anything else.
 
 Drawn: moderate perturbations of the default parameter set inside physically sensible sub-ranges of
-the schema, the sidewall, small node grids (8..40 nodes, odd and even), the mode selection (complete
-or a cut-off), two deflections d1 < d2 and mu. Checked at both deflections: everything finite, no
+the schema, the sidewall, small node grids (8..40 nodes, odd and even), the mode selection (complete,
+a cut-off or an explicit list), two deflections d1 < d2 and mu. Checked at both deflections: everything finite, no
 tension (F_y >= 0), the Coulomb cone |F_x| <= mu F_y, the contact forces balance the force the belt
 passes to the wheel (when the kept modes contain the rigid translation, see
 :func:`translates`), and the load grows with the deflection.
@@ -37,7 +37,10 @@ def cases(draw):
                   n_nodes=draw(st.sampled_from([8, 9, 12, 16, 17, 21, 24, 32, 40]), label="n_nodes"))
     params = DEFAULT.with_overrides(values)
     sidewall = draw(st.sampled_from(["linear", "string"]), label="sidewall")
-    modes = draw(st.one_of(st.just("complete"), st.floats(60.0, 2000.0)), label="modes")
+    low_modes = [(0, "tangential"), (0, "rotation"), (1, "radial"), (1, "tangential"), (2, "radial"),
+                 (2, "tangential")]  # present for every n_nodes >= 8
+    modes = draw(st.one_of(st.just("complete"), st.floats(60.0, 2000.0),
+                           st.lists(st.sampled_from(low_modes), min_size=1, max_size=6, unique=True)), label="modes")
     d_max = 0.5 * gap
     d1 = draw(st.sampled_from([0.0, 0.1, 0.3, 0.5]), label="d1 / d_max") * d_max
     d2 = d1 + draw(st.floats(0.2, 0.5), label="(d2 - d1) / d_max") * d_max
