@@ -16,8 +16,9 @@ its user** (the default one is). Within that assumption every entry is checked b
   rebuilds it, with a warning. An unverified file is never loaded (loading a truncated shared library
   can kill the process with SIGBUS);
 * a cache folder that cannot be created or written (no permission, a path under a regular file, a
-  read-only file system) falls back to a temporary folder of this process (removed at exit), with a
-  warning;
+  read-only file system), or one that other users could write (owned by another user, or group- or
+  world-writable), falls back to a temporary folder of this process (removed at exit), with a
+  warning; a new cache folder is created with permissions 0700;
 * without a working compiler, when compilation fails, or when even a verified library does not load,
   the Functions run on CasADi's virtual machine, with a warning. The results are the same, only slower.
 """
@@ -132,6 +133,24 @@ def _atomic_write_text(path: Path, text: str) -> None:
         raise
 
 
+def unsafe(folder: Path) -> str:
+    """Why code in ``folder`` must not be loaded because other users could write it ("" if safe or
+    absent; not checked where the platform has no user ids)."""
+    if not hasattr(os, "geteuid"):  # pragma: no cover - Windows
+        return ""
+    try:
+        st = folder.stat()
+    except OSError:
+        return ""
+    if not folder.is_dir():
+        return ""
+    if st.st_uid != os.geteuid():
+        return f"is owned by another user (uid {st.st_uid})"
+    if st.st_mode & 0o022:
+        return f"is writable by other users (mode {st.st_mode & 0o777:o}; chmod 700 it)"
+    return ""
+
+
 def _process_temp_dir() -> Path:
     """A private temporary cache folder of this process, removed at exit."""
     global _fallback_dir
@@ -148,7 +167,7 @@ class _CompileFailed(Exception):
 def _build(functions: list[ca.Function], key: str, cc: list[str], folder: Path) -> Path:
     """Generate, compile and install ``folder/KEY.so`` with its checksum; OSError if the folder is
     unusable, _CompileFailed if the compiler fails."""
-    folder.mkdir(parents=True, exist_ok=True)
+    folder.mkdir(mode=0o700, parents=True, exist_ok=True)
     library = folder / f"{key}.so"
     with tempfile.TemporaryDirectory(dir=folder, prefix=".build_") as tmp:
         gen = ca.CodeGenerator(f"{key}.c", {"with_header": False})
@@ -202,6 +221,16 @@ def compile_functions(name: str, functions: list[ca.Function], enabled: bool = T
     folders = [cache_dir()]
     while folders:
         folder = folders.pop(0)
+        why = unsafe(folder)
+        if why:
+            fallback = _process_temp_dir_or_none()
+            if fallback is None or fallback == folder:
+                _warn(f"compiled-code cache folder {folder} {why}; running on CasADi's virtual machine")
+                return vm
+            _warn(f"compiled-code cache folder {folder} {why}: its code is not loaded; using the temporary "
+                  f"folder {fallback} for this process")
+            folders.append(fallback)
+            continue
         library = folder / f"{key}.so"
         try:
             present = library.is_file()

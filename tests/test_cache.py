@@ -122,6 +122,27 @@ def test_cache_that_is_a_regular_file_falls_back(tmp_path, monkeypatch):
     np.testing.assert_allclose(value, reference(), rtol=1e-14)
 
 
+@pytest.mark.parametrize("mode", [0o777, 0o775, 0o757])
+def test_cache_writable_by_other_users_is_not_loaded(mode, clean, tmp_path, monkeypatch):
+    """The cache holds code that is loaded: a folder others could write is not trusted, even when its
+    entry verifies (an attacker could write both the library and its checksum)."""
+    library, data = clean
+    shared = tmp_path / "shared"
+    shared.mkdir()
+    shutil.copy(library, shared / library.name)
+    shutil.copy(codegen.checksum_path(library), codegen.checksum_path(shared / library.name))
+    shared.chmod(mode)
+    with pytest.warns(RuntimeWarning, match="writable by other users.*not loaded.*temporary folder"):
+        out, value = run(shared, monkeypatch)
+    assert out.compiled and Path(out.library).parent == codegen._process_temp_dir()
+    np.testing.assert_allclose(value, reference(), rtol=1e-14)
+
+
+def test_new_cache_folder_is_private(tmp_path, monkeypatch):
+    out, _ = run(tmp_path / "new" / "cache", monkeypatch)
+    assert out.compiled and (tmp_path / "new" / "cache").stat().st_mode & 0o077 == 0
+
+
 def test_unwritable_cache_falls_back(tmp_path, monkeypatch):
     """Root ignores permission bits, so the PermissionError of a read-only folder is simulated."""
     cache = tmp_path / "readonly"

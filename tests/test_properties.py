@@ -82,7 +82,7 @@ def check_physics(result, mu: float, translation: bool) -> None:
     assert math.isfinite(result.contact_length_m) and math.isfinite(result.peak_pressure_vertical_Pa)
 
 
-@settings(max_examples=30, deadline=None, suppress_health_check=[HealthCheck.too_slow], print_blob=True)
+@settings(max_examples=40, deadline=None, suppress_health_check=[HealthCheck.too_slow], print_blob=True)
 @given(case=cases())
 def test_static_solves_are_physical_or_a_clear_error(case):
     params, sidewall, modes, d1, d2, mu = case
