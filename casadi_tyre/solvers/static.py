@@ -12,6 +12,10 @@ whose KKT conditions are Coulomb's law with the frozen bound w_i = mu * F_n,i: s
 F_t = -mu F_n, s- > 0 only where F_t = +mu F_n, stick (s = 0) where |F_t| <= mu F_n. At the fixed
 point w_i = mu * F_n,i holds to round-off, so the increments satisfy Coulomb's law exactly.
 
+No contact (d = 0 on a flat road: the inflated tyre just touches; or any road that no free tread tip
+of the inflated tyre reaches): the inflated state is the equilibrium and is returned without an NLP,
+with zero contact force, every element free and status "no contact" (0 increments, 0 iterations).
+
 Only the nodes of a candidate window around the contact carry tread variables; the window grows
 until its edges are out of contact and no node outside it penetrates the road.
 
