@@ -246,3 +246,25 @@ def test_cli_transient_with_unusable_cache_falls_back(where, clean_cli_run, tmp_
         data, _ = cli(blocker / "cache" if where == "under_a_file" else blocker, monkeypatch, capsys)
     assert data["integrator"]["compiled"] is True
     assert data["vertical_load_N"] == pytest.approx(clean["vertical_load_N"], rel=1e-12)
+
+
+def test_cli_process_with_truncated_library_exits_0_not_sigbus(clean_cli_run, tmp_path):
+    """Row 4 as a user meets it: a fresh process whose cache holds half a library (and the checksum of
+    the whole one). Loading it used to kill the process with SIGBUS (exit 135)."""
+    import os
+    import subprocess
+    import sys
+
+    clean_cache, clean = clean_cli_run
+    cache = tmp_path / "cache"
+    cache.mkdir()
+    for lib in clean_cache.glob("*.so"):
+        data = lib.read_bytes()
+        (cache / lib.name).write_bytes(data[: len(data) // 2])
+        shutil.copy(codegen.checksum_path(lib), codegen.checksum_path(cache / lib.name))
+    env = dict(os.environ, CASADI_TYRE_CACHE=str(cache), PYTHONPATH=str(Path(__file__).resolve().parents[1]))
+    done = subprocess.run([sys.executable, "-m", "casadi_tyre", *TRANSIENT], capture_output=True, text=True,
+                          env=env, timeout=300)
+    assert done.returncode == 0, done.stderr
+    assert "removed, rebuilding" in done.stderr and "Traceback" not in done.stderr
+    assert json.loads(done.stdout)["vertical_load_N"] == pytest.approx(clean["vertical_load_N"], rel=1e-12)
