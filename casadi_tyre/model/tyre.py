@@ -45,6 +45,10 @@ class InflatedState:
         return out
 
 
+#: Relative tolerance of the deflection limit (round-off of R - R_w and of its printed value).
+DEFLECTION_RTOL = 1e-12
+
+
 class TyreModel:
     """Everything a solver needs about one tyre: basis, kernels, inflation, road and node geometry."""
 
@@ -54,6 +58,8 @@ class TyreModel:
         self.sidewall = check_sidewall(sidewall)
         self.modes = modes
         self.basis = ModalBasis(params, sidewall, modes)
+        if self.basis.radial_problem:
+            raise ParameterError(self.basis.radial_problem)
         self.road = road or Road()
         self._maps: LRUDict = LRUDict(MAP_CACHE_SIZE)
         #: the parameter values as the kernels' runtime input p (model/symbols.py)
@@ -88,11 +94,27 @@ class TyreModel:
         """Largest accepted deflection (m): half the rim-to-belt gap (small-displacement validity)."""
         return 0.5 * (self.params.R - self.params.R_w)
 
+    @property
+    def max_deflection_text(self) -> str:
+        """The limit as printed in messages (12 significant digits: 0.5 * (0.3 - 0.19) prints 0.055)."""
+        return f"{self.max_deflection:.12g}"
+
+    @property
+    def deflection_limit(self) -> float:
+        """The enforced limit (m): the larger of the printed limit (12 digits, within 5e-12 of the
+        exact one) and the computed one plus a round-off tolerance, so that the printed bound itself
+        is accepted and nothing physically different is."""
+        return max(self.max_deflection * (1 + DEFLECTION_RTOL), float(self.max_deflection_text))
+
     def check_deflection(self, deflection: float, name: str = "deflection") -> float:
-        d = float(deflection)
-        if not math.isfinite(d) or d < 0 or d > self.max_deflection:
+        """Validate a deflection (m) against [0, :attr:`deflection_limit`]."""
+        try:
+            d = float(deflection)
+        except (TypeError, ValueError):
+            d = math.nan
+        if not math.isfinite(d) or d < 0 or d > self.deflection_limit:
             raise ParameterError(
-                f"{name} = {deflection!r} m is out of range; valid range is [0, {self.max_deflection:.4g}] m "
+                f"{name} = {deflection!r} m is out of range; valid range is [0, {self.max_deflection_text}] m "
                 "(0 = first touch of the inflated tyre; at most half the rim-to-belt gap R - R_w)"
             )
         return d
@@ -208,8 +230,11 @@ class TyreModel:
     def evaluate_tread(self, eta: np.ndarray, nodes: np.ndarray, contact: np.ndarray,
                        eta_dot: np.ndarray | None = None, contact_dot: np.ndarray | None = None) -> dict:
         """Tread kernel at ``nodes`` for contact points ``contact`` (2 x n): F, Q, E, tip, normal, delta."""
-        nodes = np.asarray(nodes)
+        nodes = np.asarray(nodes, dtype=int)
         n = len(nodes)
+        if n == 0:  # e.g. the nodes outside a window that covers the whole belt (odd n_nodes)
+            k = self.tread
+            return {name: np.zeros((k.size1_out(i), 0)) for i, name in enumerate(k.name_out())}
         z = self.node_states(eta, nodes)
         zdot = np.zeros_like(z) if eta_dot is None else self.node_states(eta_dot, nodes)
         cdot = np.zeros((2, n)) if contact_dot is None else contact_dot

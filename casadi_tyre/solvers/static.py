@@ -12,6 +12,10 @@ whose KKT conditions are Coulomb's law with the frozen bound w_i = mu * F_n,i: s
 F_t = -mu F_n, s- > 0 only where F_t = +mu F_n, stick (s = 0) where |F_t| <= mu F_n. At the fixed
 point w_i = mu * F_n,i holds to round-off, so the increments satisfy Coulomb's law exactly.
 
+No contact (d = 0 on a flat road: the inflated tyre just touches; or any road that no free tread tip
+of the inflated tyre reaches): the inflated state is the equilibrium and is returned without an NLP,
+with zero contact force, every element free and status "no contact" (0 increments, 0 iterations).
+
 Only the nodes of a candidate window around the contact carry tread variables; the window grows
 until its edges are out of contact and no node outside it penetrates the road.
 
@@ -99,6 +103,11 @@ STICK_SLIP = 1e-10
 #: Convergence of the interpolated touch-down points (m): 1e-8 m moves a tread force by ~1e-3 N, far
 #: below the O(increment^2) error of the interpolation itself; the vertical load changes by 5e-9.
 TOUCH_DOWN_TOL = 1e-8
+#: The inflated state is the equilibrium (no NLP) when no free tip is more than this below the road (m):
+#: d = 0 puts the tip of the lowest element on the road up to round-off (~1e-17 m).
+NO_CONTACT_TOL = 1e-12
+#: Solver status of a load case without contact (the inflated state, e.g. d = 0).
+NO_CONTACT = "no contact"
 
 
 class _Window:
@@ -334,6 +343,8 @@ class StaticSolver:
         increments = int(increments)
         start = time.perf_counter()
         half = self.initial_half_width(d)
+        if self._no_contact(d):
+            return self._inflated_result(half, d, mu, start)
         while True:
             stats = _Stats()
             state = self._path(half, d, mu, increments, stats)
@@ -354,12 +365,38 @@ class StaticSolver:
         return StaticResult.build(model, state.eta, state.window.nodes, state.contact, state.force, state.gap,
                                   state.in_contact, states, state.slip, d, mu, solver)
 
+    def _no_contact(self, d: float) -> bool:
+        """True when no free tread tip of the inflated tyre reaches below the road at deflection d
+        (d = 0 on a flat road: the first touch, MODEL.md 4)."""
+        model = self.model
+        if "inflated_tips" not in self._kernels:
+            self._kernels["inflated_tips"] = model.free_tips(model.inflated.eta)
+        tips = self._kernels["inflated_tips"]
+        road = np.asarray(model.road.height(ca.DM(tips[0]), model.road_level(d))).ravel()
+        return bool(np.all(tips[1] - road >= -NO_CONTACT_TOL))
+
+    def _inflated_result(self, half: int, d: float, mu: float, start: float) -> StaticResult:
+        """The equilibrium without contact is the inflated state itself: no NLP, zero contact force,
+        every element free, status "no contact" with zero increments and iterations."""
+        model = self.model
+        nodes = np.arange(-half, half + 1) % model.params.n_nodes
+        eta = model.inflated.eta.copy()
+        tips = model.free_tips(eta, nodes)
+        road = np.asarray(model.road.height(ca.DM(tips[0]), model.road_level(d))).ravel()
+        n = len(nodes)
+        solver = SolverStats(NO_CONTACT, 0, time.perf_counter() - start, nlp_solves=0, fixed_point_iterations=0,
+                             increments=0)
+        return StaticResult.build(model, eta, nodes, tips, np.zeros((2, n)), np.maximum(tips[1] - road, 0.0),
+                                  np.zeros(n, bool), np.full(n, "free"), np.zeros(n), d, mu, solver)
+
     def _window_too_small(self, state: "_State") -> str:
         w = state.window
         edge = np.r_[0:2, w.n - 2:w.n]
         if np.any(state.in_contact[edge]):
             return "an edge element of the window is in contact"
         outside = np.setdiff1d(np.arange(self.model.params.n_nodes), w.nodes)
+        if outside.size == 0:  # the window covers the whole belt (small odd n_nodes)
+            return ""
         tips = self.model.free_tips(state.eta, outside)
         level = self.model.road_level(state.deflection)
         if np.any(tips[1] < np.asarray(self.model.road.height(ca.DM(tips[0]), level)).ravel() - CONTACT_GAP):
@@ -479,7 +516,9 @@ class StaticSolver:
         sol = solver(x0=x0, lbx=lbx, ubx=ubx, lbg=lbg, ubg=ubg, **args)
         st = solver.stats()
         stats.add(st)
-        if not st["success"]:
+        if not st["success"] and self._stalled_at_solution(st):
+            stats.status = f"{st['return_status']} (at an acceptable KKT point)"
+        elif not st["success"]:
             if model.sidewall == "string":
                 trial_eta = _State.from_solution(model, w, np.asarray(sol["x"]).ravel(), d).eta
                 model.check_string_domain(trial_eta, where=f"at {case}")
@@ -492,6 +531,28 @@ class StaticSolver:
         if model.sidewall == "string":
             model.check_string_domain(out.eta, where=f"at {case}")
         return out
+
+
+    def _stalled_at_solution(self, st: dict) -> bool:
+        """IPOPT's "Search_Direction_Becomes_Too_Small" at a point that meets the acceptable KKT
+        tolerances is a solution: the step has shrunk to round-off, so the iterate cannot improve, and
+        the remaining dual infeasibility is the round-off of the gradient (it grows with the stiffness
+        of the parameter set). Accepted: constraint violation <= acceptable_constr_viol_tol, barrier
+        <= acceptable_compl_inf_tol and the scaled dual infeasibility <= acceptable_dual_inf_tol
+        (1e-7: a residual force of at most 1e-9 of the largest starting gradient). Found by the
+        property-based test: string sidewall, 9 to 40 nodes, stiff treads (scaled dual infeasibility
+        3.8e-12 to 1.3e-9, barrier < 1e-14, reported as failures before). The physics checks
+        (balance, no tension, Coulomb cone) hold at these points."""
+        if st.get("return_status") != "Search_Direction_Becomes_Too_Small":
+            return False
+        opts = {**IPOPT_DEFAULTS, **self.options.ipopt}
+        try:
+            it = st["iterations"]
+            inf_pr, inf_du, barrier = (float(it[k][-1]) for k in ("inf_pr", "inf_du", "mu"))
+        except (KeyError, IndexError, TypeError, ValueError):
+            return False
+        return (inf_du <= opts["acceptable_dual_inf_tol"] and inf_pr <= opts["acceptable_constr_viol_tol"]
+                and barrier <= opts["acceptable_compl_inf_tol"])
 
 
 def default_increments(deflection: float) -> int:
