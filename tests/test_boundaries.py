@@ -186,7 +186,7 @@ def test_small_odd_n_nodes_transient_settles_to_static(params):
     run_ = tyre.run_transient(0.02, ramp_time=0.05, hold_time=0.1, mu=0.0, compile=False, progress=False)
     static = tyre.solve_static(0.02, mu=0.0)
     assert run_.final.vertical_load_N == pytest.approx(static.vertical_load_N, rel=2e-3)
-    assert not run_.window_problem
+    assert not tyre.transient_solver(compile=False).window_problem(run_)
 
 
 # --- d = 0: first touch, no contact -------------------------------------------------------------------

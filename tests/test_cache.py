@@ -14,6 +14,7 @@ import pytest
 
 from casadi_tyre import codegen
 from casadi_tyre.cli import main
+from casadi_tyre.solvers import clear_caches
 
 pytestmark = pytest.mark.skipif(codegen.compiler() is None, reason="needs a C compiler")
 
@@ -197,7 +198,9 @@ TRANSIENT = ["transient", "--f-cut", "200", "--deflection", "0.01", "--ramp-time
 
 
 def cli(cache, monkeypatch, capsys):
+    """The transient CLI as a new process meets the cache: nothing built in memory yet."""
     monkeypatch.setenv("CASADI_TYRE_CACHE", str(cache))
+    clear_caches()
     code = main(TRANSIENT)
     captured = capsys.readouterr()
     assert code == 0, captured.err
@@ -214,6 +217,7 @@ def clean_cli_run(tmp_path_factory):
         from contextlib import redirect_stdout
 
         buffer = io.StringIO()
+        clear_caches()
         with redirect_stdout(buffer):
             assert main(TRANSIENT) == 0
     data = json.loads(buffer.getvalue())
@@ -230,8 +234,8 @@ def test_cli_transient_with_corrupt_cache_rebuilds(case, clean_cli_run, tmp_path
         data = lib.read_bytes()
         (cache / lib.name).write_bytes(b"garbage" if case == "garbage" else data[: len(data) // 2])
         shutil.copy(codegen.checksum_path(lib), codegen.checksum_path(cache / lib.name))
-    with pytest.warns(RuntimeWarning, match="removed, rebuilding"):
-        data, _ = cli(cache, monkeypatch, capsys)
+    data, err = cli(cache, monkeypatch, capsys)
+    assert "casadi-tyre: warning:" in err and "removed, rebuilding" in err  # one line on stderr
     assert data["integrator"]["compiled"] is True
     assert data["vertical_load_N"] == pytest.approx(clean["vertical_load_N"], rel=1e-12)
     assert data["history"]["vertical_load_N"] == pytest.approx(clean["history"]["vertical_load_N"], rel=1e-9, abs=1e-9)
@@ -242,8 +246,8 @@ def test_cli_transient_with_unusable_cache_falls_back(where, clean_cli_run, tmp_
     _, clean = clean_cli_run
     blocker = tmp_path / "file"
     blocker.write_text("x")
-    with pytest.warns(RuntimeWarning, match="not usable"):
-        data, _ = cli(blocker / "cache" if where == "under_a_file" else blocker, monkeypatch, capsys)
+    data, err = cli(blocker / "cache" if where == "under_a_file" else blocker, monkeypatch, capsys)
+    assert "casadi-tyre: warning:" in err and "not usable" in err
     assert data["integrator"]["compiled"] is True
     assert data["vertical_load_N"] == pytest.approx(clean["vertical_load_N"], rel=1e-12)
 

@@ -16,17 +16,13 @@ from casadi_tyre import Tyre, codegen, load_parameters
 from casadi_tyre.model.sidewall import string_node
 from casadi_tyre.model.symbols import CONTINUOUS, parameter_vector
 from casadi_tyre.model.tread import tread_element
-from casadi_tyre.solvers import static, stepper, transient
+from casadi_tyre.solvers import clear_caches as clear_structural_caches
+from casadi_tyre.solvers import stepper, transient
 
 #: a radial-only reduced model (the explicit list keeps the structure fixed while parameters move the
 #: frequencies; a cut-off could select other modes)
 MODES = [(0, "tangential")] + [(n, "radial") for n in range(1, 9)]
 CHANGED = {"P": 2.5e5, "k_tread_r": 5.0e8, "beta": 2.0e-4, "E": 9.0e9, "l_tread": 0.012}
-
-
-def clear_structural_caches():
-    for cache in (transient._FUNCTIONS, transient._INTEGRATORS, stepper._KERNELS, static._NLPS, static._GRAMS):
-        cache.clear()
 
 
 @pytest.fixture
