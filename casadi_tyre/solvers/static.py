@@ -40,6 +40,7 @@ import numpy as np
 from .. import progress
 from ..errors import ModelDomainError, ParameterError, SolverError
 from ..lru import LRUDict, freeze
+from ..model.belt import node_displacements, ring_potential
 from ..model.symbols import N_P
 from ..model.tyre import TyreModel
 from ..results import SolverStats, StaticResult
@@ -230,7 +231,7 @@ class StaticSolver:
             energy = 0.5 * ca.sumsqr(belt / ca.sqrt(d["lam"]))
         else:
             z = ca.reshape(ca.mtimes(d["T"], belt), n, 3).T
-            energy = 0.5 * ca.sumsqr(belt * ca.sqrt(d["stiffness"])) - ca.dot(d["inflation"], belt)
+            energy = ring_potential(belt, d["stiffness"], d["inflation"])
             if model.string is not None:
                 energy += ca.sum2(model.mapped(model.string, N)(self._all_nodes_u(d, belt), d["p"])[0])
         energy += ca.sum2(model.mapped(model.tread, n)(theta_w, z, ca.DM.zeros(3, n), c, ca.DM.zeros(2, n), d["p"])[2])
@@ -303,7 +304,7 @@ class StaticSolver:
     @staticmethod
     def _all_nodes_u(d, eta: ca.MX) -> ca.MX:
         """[u_r; u_theta] (2 x N) at every node for modal amplitudes eta."""
-        return ca.vertcat(ca.mtimes(d["phi_r"], eta).T, ca.mtimes(d["phi_t"], eta).T)
+        return node_displacements(d["phi_r"], d["phi_t"], eta)
 
     def _element_hessians(self, n: int) -> ca.Function:
         """Map over n elements of the 5 x 5 Hessian of the tread energy in [u_r, u_theta, beta, X, Y]."""

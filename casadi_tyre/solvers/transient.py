@@ -31,6 +31,8 @@ from .. import progress
 from ..codegen import compile_functions
 from ..errors import ModelDomainError, ParameterError, SolverError
 from ..lru import LRUDict, freeze
+from ..model.belt import (kinetic_energy, modal_acceleration, modal_force, node_displacements, ring_potential,
+                          string_modal_force)
 from ..model.dynamics import EVENT_TYPES, FREE, ElementDynamics, StateLayout, transition_counts, tread_is_undamped
 from ..model.scenario import Scenario, ramp
 from ..model.symbols import N_P, ParameterView
@@ -108,14 +110,12 @@ class HybridFunctions:
 
         out = self._rates(eta, eta_dot, X, dn, dt_, mode, level, level_rate, run[0], p)
         Q = ca.vec(out["Q"].T)  # [Q_r (n); Q_theta (n); Q_beta (n)] matches the rows of T
-        force = inflation + ca.mtimes(self._T.T, Q)
+        force = modal_force(T, Q, inflation)
         if self.string:
-            u_all = ca.vertcat(ca.mtimes(phi_r, eta).T, ca.mtimes(phi_t, eta).T)
+            u_all = node_displacements(phi_r, phi_t, eta)
             string_out = model.string.map(N)(u_all, p)
-            Qs = string_out[1]
-            force += ca.mtimes(phi_r.T, Qs[0, :].T) + ca.mtimes(phi_t.T, Qs[1, :].T)
-        damping = ParameterView(p, N).beta * stiffness  # 2 zeta omega M = beta k
-        accel = (force - damping * eta_dot - stiffness * eta) / mass
+            force += string_modal_force(phi_r, phi_t, string_out[1])
+        accel = modal_acceleration(force, eta, eta_dot, mass, stiffness, ParameterView(p, N).beta)
         ode = ca.vertcat(eta_dot, accel, out["Xdot"].T, out["dfree_dot"][0, :].T, out["dfree_dot"][1, :].T,
                          ca.MX.zeros(n + len(EVENT_TYPES)), 1)
         zero = ca.vec(out["ind"].T)
@@ -139,8 +139,8 @@ class HybridFunctions:
                           x[L.events] + transition_counts(mode.T, new_mode), t)
         self.transition = ca.Function("transition", [idx, tau, x, ca.MX(0, 1), par, ca.MX(0, 1)],
                                       [post, ca.MX(0, 1)], ca.event_in(), ca.event_out())
-        energy = (0.5 * ca.sum1(mass * eta_dot**2) + 0.5 * ca.sum1(stiffness * eta**2)
-                  - ca.dot(inflation, eta) + ca.sum2(out["E"]))
+        energy = (kinetic_energy(eta_dot, mass) + ring_potential(eta, stiffness, inflation)
+                  + ca.sum2(out["E"]))
         if self.string:
             energy += ca.sum2(string_out[0])
         self.energy = ca.Function("energy", [x, par], [energy])
