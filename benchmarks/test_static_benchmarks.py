@@ -37,3 +37,52 @@ def test_static_linear_mu1_default_increments(benchmark, complete_linear):
     result = benchmark.pedantic(complete_linear.solve_static, args=(0.03,), kwargs={"mu": 1.0}, rounds=3,
                                 iterations=1)
     _record(benchmark, result)
+
+
+# --- parameters as runtime inputs (issue 15): a new parameter set reuses the built NLPs -------------------
+PRESSURES = [2.3e5, 2.1e5]  # alternate, so that every round is a parameter set the solver has not seen
+
+
+def _changed(sidewall):
+    """A new tyre (new parameter values, same structure) and its first solve, each round."""
+    rounds = iter(range(1000))
+
+    def run():
+        k = next(rounds)
+        return Tyre(sidewall=sidewall, overrides={"P": PRESSURES[k % 2] + k}).solve_static(0.03, mu=0.0)
+
+    return run
+
+
+def _basis(sidewall):
+    """The parameter-dependent numeric work of a new set alone: model (modal basis, inflation) and the
+    window data that the NLP takes as input."""
+    rounds = iter(range(1000))
+
+    def run():
+        k = next(rounds)
+        tyre = Tyre(sidewall=sidewall, overrides={"P": PRESSURES[k % 2] + k})
+        solver = tyre.static_solver()
+        return solver.window(solver.initial_half_width(0.03))
+
+    return run
+
+
+def test_static_linear_after_parameter_change(benchmark, complete_linear):
+    """Target (issue 15): <= warm solve + basis evaluation."""
+    result = benchmark.pedantic(_changed("linear"), rounds=5, iterations=1)
+    _record(benchmark, result)
+
+
+def test_static_linear_basis_evaluation(benchmark, complete_linear):
+    benchmark.pedantic(_basis("linear"), rounds=5, iterations=1)
+
+
+def test_static_string_after_parameter_change(benchmark, complete_string):
+    """Target (issue 15): <= warm solve + basis evaluation."""
+    result = benchmark.pedantic(_changed("string"), rounds=3, iterations=1)
+    _record(benchmark, result)
+
+
+def test_static_string_basis_evaluation(benchmark, complete_string):
+    benchmark.pedantic(_basis("string"), rounds=3, iterations=1)

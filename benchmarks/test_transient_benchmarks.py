@@ -35,3 +35,18 @@ def test_transient_complete(benchmark, compile):
     result = benchmark.pedantic(_run, args=(tyre,), kwargs={"compile": compile}, rounds=1, iterations=1,
                                 warmup_rounds=1)
     _record(benchmark, result)
+
+
+def test_transient_f_cut_200_after_parameter_change(benchmark):
+    """Issue 15: a new parameter set of the same structure reuses the compiled integrator (no compile);
+    target: the same wall time as a warm run of test_transient_f_cut_200[compiled]."""
+    _run(Tyre(modes=200.0))  # compile once
+    rounds = iter(range(1000))
+
+    def changed():
+        k = next(rounds)
+        return _run(Tyre(modes=200.0, overrides={"k_tread_r": 4.0e8 + 1e6 * k, "c_tread_t": 3.4e5 + 1e3 * k}))
+
+    result = benchmark.pedantic(changed, rounds=3, iterations=1)
+    assert result.solver.extra["compile_time_s"] == 0.0
+    _record(benchmark, result)

@@ -197,7 +197,9 @@ def cmd_static(args: argparse.Namespace) -> None:
         f"  peak vertical pressure    {1e-3 * result.peak_pressure_vertical_Pa:10.1f} kPa",
         f"  peak |horizontal| press.  {1e-3 * result.peak_pressure_horizontal_Pa:10.2f} kPa",
         f"  solver: IPOPT {s.status}, {s.iterations} iterations in {s.nlp_solves} NLP solve(s), "
-        f"{s.increments} increment(s), {s.time_s:.3f} s",
+        f"{s.increments} increment(s), {s.time_s:.3f} s" if s.nlp_solves else
+        f"  solver: none needed ({s.status}: no tread tip reaches the road, the inflated state is the "
+        f"equilibrium), {s.time_s:.3f} s",
     ]
     _finish(args, result, "plot_static", "contact distribution", lines)
 
