@@ -102,30 +102,47 @@ def test_scaling_transient(benchmark, n_nodes):
                                 vertical_load_N=run.final.vertical_load_N)
 
 
+def history_errors(run, fine, scenario_end_of_ramp=0.05, hold=0.15):
+    """Errors of a run's load history against a fine reference, relative to the peak load:
+
+    * ``rms``: RMS over the output samples (dominated by the touch-down instants: the damped tread's
+      force jumps at each touch-down, so the samples near an event measure where the estimates of the
+      event time fall, and the series over the step is not monotone);
+    * ``max``: the largest sample difference (the same, worse);
+    * ``settled``: the difference of the mean load over the second half of the hold. The settled load
+      depends on the path only through the stick anchors (touch-down positions), whose error is smooth
+      in the step, and the time average removes the residual oscillation: this is the measure the
+      equal-accuracy comparison uses.
+    """
+    peak = fine.vertical_load_N.max()
+    d = run.vertical_load_N - fine.vertical_load_N
+    late = run.t_s >= scenario_end_of_ramp + 0.5 * hold
+    return {"rms": float(np.sqrt(np.mean(d**2)) / peak), "max": float(np.abs(d).max() / peak),
+            "settled": float(abs(d[late].mean()) / peak)}
+
+
 @pytest.mark.parametrize("modes", ["200Hz", "complete"])
 def test_equal_accuracy(benchmark, modes):
-    """Load-history error against a fine event-driven reference, for the event-driven run and for the
-    time-stepped reference at its automatic step and 2x, 4x, 8x smaller: the report interpolates the
-    time-stepped cost at the event-driven error. The error is the RMS over the history relative to the
-    peak load: the damped tread's force jumps at each touch-down, so a maximum over output samples only
-    measures whether a sample falls between two estimates of an event time."""
+    """Load error against a fine event-driven reference, for the event-driven run and for the
+    time-stepped reference at its automatic step and 2x, 4x, 8x smaller (steps halving): the report
+    interpolates the time-stepped cost at the event-driven error (log-log). The error is the settled
+    load error of :func:`history_errors` (smooth in the step); the RMS and maximum over the history are
+    recorded beside it."""
     t = tyre("linear", modes)
     fine = (transient(t, 1.0, abstol=1e-11, reltol=1e-10) if modes != "complete"
             else transient(t, 1.0, method="stepper", step=2.5e-5))
-    peak = fine.vertical_load_N.max()
-
-    def err(run):
-        return float(np.sqrt(np.mean((run.vertical_load_N - fine.vertical_load_N) ** 2)) / peak)
-
-    def err_max(run):
-        return float(np.abs(run.vertical_load_N - fine.vertical_load_N).max() / peak)
-
     event = benchmark.pedantic(transient, args=(t, 1.0), rounds=1, iterations=1, warmup_rounds=1)
+    ev = history_errors(event, fine)
     series, h = [], None
     for div in (1, 2, 4, 8):
         run = transient(t, 1.0, method="timestep", step=h / div if h else None)
         h = h or run.solver.extra["step_s"]
-        series.append({"step_s": run.solver.extra["step_s"], "time_s": run.solver.time_s, "error": err(run),
-                       "max_error": err_max(run)})
-    benchmark.extra_info.update(kind="accuracy", modes=modes, event_error=err(event), event_max_error=err_max(event),
-                                event_method=event.solver.extra["method"], timestep=series)
+        e = history_errors(run, fine)
+        series.append({"step_s": run.solver.extra["step_s"], "time_s": run.solver.time_s, "error": e["settled"],
+                       "rms_error": e["rms"], "max_error": e["max"]})
+    extra = event.solver.extra
+    benchmark.extra_info.update(kind="accuracy", modes=modes, error_measure="settled load (mean over the second "
+                                "half of the hold)", event_error=ev["settled"], event_rms_error=ev["rms"],
+                                event_max_error=ev["max"], event_method=extra["method"], timestep=series,
+                                **{k: extra[k] for k in ("kernel_time_s", "step_time_s", "kernel_fraction")
+                                   if k in extra})

@@ -1,13 +1,20 @@
 """Transient speed: 30 mm load case (ramp 0.05 s, hold 0.15 s), mu = 1, linear sidewall.
 
-Targets: f_cut = 200 Hz <= 1 s wall; complete model <= 20 s; compiled >= 3x the virtual machine
-(complete model). Compilation happens in the first (untimed) call; the timed runs load the cache.
+Targets: f_cut = 200 Hz <= 1 s wall; complete model (exponential event stepper) <= 2 s (issue 9).
+The complete model's stepper spends most of each step in numpy and Python, not in the generated
+kernels, so instead of a compiled / VM ratio it reports the time inside the kernel calls against the
+whole-step time (``kernel_time_s``, ``step_time_s``, per step and as a fraction), with its Newton
+counts. Compilation happens in the first (untimed) call; the timed runs load the cache.
 Run: pytest benchmarks/test_transient_benchmarks.py --benchmark-json=transient.json
 """
 
 import pytest
 
 from casadi_tyre import Tyre
+
+#: what the stepper reports of its time and Newton iterations (solver.extra)
+STEPPER_KEYS = ("kernel_calls", "kernel_time_s", "step_time_s", "kernel_time_per_step_s", "step_time_per_step_s",
+                "kernel_fraction", "newton_iterations", "newton_factorisations", "postprocess_time_s")
 
 
 def _run(tyre, **options):
@@ -18,7 +25,8 @@ def _record(benchmark, result):
     s = result.solver
     benchmark.extra_info.update(method=s.extra["method"], plugin=s.extra["plugin"], steps=s.extra["steps"],
                                 compiled=s.extra["compiled"], vertical_load_N=result.final.vertical_load_N,
-                                events=sum(result.events.values()))
+                                events=sum(result.events.values()),
+                                **{k: s.extra[k] for k in STEPPER_KEYS if k in s.extra})
 
 
 @pytest.mark.parametrize("compile", [True, False], ids=["compiled", "vm"])
@@ -31,7 +39,8 @@ def test_transient_f_cut_200(benchmark, compile):
 
 @pytest.mark.parametrize("compile", [True, False], ids=["compiled", "vm"])
 def test_transient_complete(benchmark, compile):
+    """Target (compiled): <= 2 s. Records kernel time against whole-step time."""
     tyre = Tyre(modes="complete")
-    result = benchmark.pedantic(_run, args=(tyre,), kwargs={"compile": compile}, rounds=1, iterations=1,
+    result = benchmark.pedantic(_run, args=(tyre,), kwargs={"compile": compile}, rounds=3, iterations=1,
                                 warmup_rounds=1)
     _record(benchmark, result)

@@ -287,6 +287,22 @@ def _describe_modes(selection) -> str:
     return "list:" + ",".join(f"{n}{g[0]}" for n, g in selection)
 
 
+def participation_history(basis, eta: np.ndarray) -> tuple[list[tuple[int, str]], np.ndarray]:
+    """:meth:`ModalBasis.participation` of every column of ``eta`` (modes x t) at once: the (n, group)
+    labels and their amplitudes (labels x t), the same numbers (sums of squares in column order)."""
+    eta = np.asarray(eta, dtype=float).reshape(len(basis.columns), -1)
+    labels = [(mode.n, mode.group) for mode in basis.modes]
+    row = {key: i for i, key in enumerate(labels)}
+    acc = np.zeros((len(labels), eta.shape[1]))
+    for j, (mode, _) in enumerate(basis.columns):
+        acc[row[mode.key]] += eta[j] ** 2
+    amp = np.sqrt(acc)
+    for i, mode in enumerate(basis.modes):
+        if mode.n == 0:
+            amp[i] = eta[next(j for j, (m, _) in enumerate(basis.columns) if m is mode)]
+    return labels, amp
+
+
 @dataclass
 class TransientResult:
     """A transient run: histories on the output grid, pressure snapshots, final state, event log."""
@@ -316,11 +332,11 @@ class TransientResult:
     def build(cls, model, hybrid, grid, states, par, stats, scenario, mu, snapshot_times=()) -> "TransientResult":
         """Result from the state history of a :class:`HybridModel` (integrator and stepper paths)."""
         n_t, n, L = len(grid), hybrid.n, hybrid.layout
-        pars = np.repeat(par[:, None], n_t, axis=1)
-        out = hybrid.outputs.map(n_t)(states, pars)
+        # the parameter vector is shared by every time (not repeated: it holds the window's mode shapes)
+        out = hybrid.outputs.map(n_t, [False, True], [False] * hybrid.outputs.n_out())(states, par)
         c = np.asarray(out[0]).reshape(2, n_t, n)
         F = np.asarray(out[1]).reshape(2, n_t, n)
-        energy = np.asarray(hybrid.energy.map(n_t)(states, pars)).ravel()
+        energy = np.asarray(hybrid.energy.map(n_t, [False, True], [False])(states, par)).ravel()
         return cls.from_arrays(model, hybrid.nodes, grid, states[L.eta], states[L.mode], states[L.X], c, F,
                                np.asarray(out[5]).ravel(), energy, states[L.events, -1], stats, scenario, mu,
                                snapshot_times)
@@ -334,9 +350,7 @@ class TransientResult:
         cx, cy = c
         Fx, Fy = F
         # participation combined over cos/sin pairs (n = 0 keeps its sign)
-        part = [model.basis.participation(eta[:, k]) for k in range(n_t)]
-        labels = [(nn, g) for nn, g, _ in part[0]]
-        amp = np.array([[a for _, _, a in p_] for p_ in part]).T
+        labels, amp = participation_history(model.basis, eta)
         area = model.params.b * model.params.ds
         snapshots = {}
         for ts in snapshot_times:

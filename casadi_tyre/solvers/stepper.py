@@ -8,6 +8,13 @@ the constant matrices B = T diag(G1/M) T^T; the string sidewall forces are extra
 within a step; when an indicator changes sign the step is bisected down to h / 2^BISECTIONS and the
 shared element transition is applied there. The physics is the same CasADi kernels as the integrator
 path (tread force, element dynamics, string), generated as C and compiled.
+
+Cost (issue 9): the compiled kernels are called through preallocated numpy buffers (CasADi
+``Function.buffer``, no numpy <-> DM conversion per call); the Newton iteration is a chord iteration
+that keeps the inverse Newton matrix while the step length and the contact and slip sets are unchanged
+and takes a fresh Jacobian when it contracts slowly (the convergence test is unchanged, so the
+accepted steps satisfy the same tolerances); the outputs of the history (contact points, forces, tread
+energy) come from the kernel evaluations at the output states, not from a second pass over them.
 """
 
 from __future__ import annotations
@@ -16,12 +23,14 @@ import time
 
 import casadi as ca
 import numpy as np
+from collections import OrderedDict
 
 from .. import progress
 from ..codegen import compile_functions
 from ..errors import ModelDomainError, SolverError
 from ..lru import LRUDict
 from ..model.dynamics import FREE, STICK, transition_counts
+from ..model.symbols import N_P
 from ..results import SolverStats, TransientResult
 from .propagators import foh_propagators
 
@@ -29,6 +38,13 @@ from .propagators import foh_propagators
 STEP = 1e-4
 BISECTIONS = 10
 TICKS = 2**BISECTIONS  # time is counted in integer ticks of step / 2^BISECTIONS: dyadic steps stay exact
+#: Newton iterations per step (chord and fresh Jacobian together)
+MAX_NEWTON = 30
+#: the chord iteration takes a fresh Jacobian when the residual falls by less than this factor per iteration
+#: (<= 0: a fresh Jacobian at every iteration, the full Newton iteration)
+CONTRACTION = 0.1
+#: Newton matrices (their inverses) and contact-set slices kept per stepper
+NEWTON_CACHE = 16
 
 
 class _Level:
@@ -48,26 +64,90 @@ class _Level:
 #: runtime inputs, so every tyre of the same structure shares them.
 _KERNELS = LRUDict(8)
 
+#: outputs of the step kernel, each a flat vector (field-major: all elements' first component, then
+#: the second, ...; J column-major 4 x 7n as the mapped Jacobians stand side by side)
+KERNEL_OUT = ("Q", "Xdot", "ind", "J", "c", "F", "E")
+
 
 def _kernels(hybrid, compile: bool):
-    """Element rates with their Jacobian, element transitions and the string map, compiled together."""
+    """Element rates with their Jacobian and outputs, element transitions and the string map, compiled
+    together. The step kernel and the string map take and return flat field-major vectors, so that they
+    are called through numpy buffers without reshaping."""
     model = hybrid.model
+    n, N = hybrid.n, model.params.n_nodes
     el = hybrid.elements.rates
     sx = [ca.SX.sym(name, el.size1_in(i), el.size2_in(i)) for i, name in enumerate(el.name_in())]
     out = dict(zip(el.name_out(), el(*sx)))
     unknown = ca.vertcat(sx[1], sx[2], sx[3])  # z, zdot, X
     J = ca.jacobian(ca.vertcat(out["Q"], out["Xdot"]), unknown)
-    kernel = ca.Function("step_kernel", sx, [out["Q"], out["Xdot"], out["ind"], ca.densify(J)],
-                         el.name_in(), ["Q", "Xdot", "ind", "J"]).map(hybrid.n)
+    element = ca.Function("step_element", sx, [ca.densify(out[k]) if k != "J" else ca.densify(J) for k in KERNEL_OUT],
+                          el.name_in(), list(KERNEL_OUT))
+    # level, level_rate, mu and p are shared by the elements (not repeated by the map)
+    mapped = element.map(n, [False] * 6 + [True] * 4, [False] * len(KERNEL_OUT))
+    theta = ca.MX.sym("theta", 1, n)
+    zz = ca.MX.sym("z_zdot", 6 * n)  # [z (3n), zdot (3n)]
+    xe = ca.MX.sym("elements", 4 * n)  # [X, delta_n, delta_t, mode]: contiguous in the state
+    level, rate, mu, p = ca.MX.sym("level"), ca.MX.sym("level_rate"), ca.MX.sym("mu"), ca.MX.sym("p", N_P)
+    res = mapped(theta, ca.reshape(zz[:3 * n], n, 3).T, ca.reshape(zz[3 * n:], n, 3).T, xe[:n].T, ca.reshape(xe[n:3 * n], n, 2).T,
+                 xe[3 * n:].T, level, rate, mu, p)
+    flat = [ca.vec(r.T) if k != "J" else ca.vec(r) for k, r in zip(KERNEL_OUT, res)]
+    kernel = ca.Function("step_kernel", [theta, zz, xe, level, rate, mu, p], flat,
+                         ["theta", "z_zdot", "elements", "level", "level_rate", "mu", "p"], list(KERNEL_OUT))
     functions = [kernel, hybrid.elements.transition.map(hybrid.n)]
     if model.string is not None:
-        functions.append(model.string.map(model.params.n_nodes))
+        u, ps = ca.MX.sym("u", 2 * N), ca.MX.sym("p", N_P)
+        s_out = model.string.map(N, [False, True], [False] * model.string.n_out())(ca.reshape(u, N, 2).T, ps)
+        functions.append(ca.Function("string_flat", [u, ps], [ca.vec(s_out[0]), ca.vec(s_out[1].T)],
+                                     ["u", "p"], ["V", "Q"]))
     return compile_functions(f"stepper_{model.sidewall}", functions, compile)
 
 
+class _Buffered:
+    """A Function called through preallocated numpy buffers (``Function.buffer``: no DM conversion);
+    accumulates its call time."""
+
+    def __init__(self, fn: ca.Function):
+        self.fn = fn
+        self.buffer, self._trigger = fn.buffer()
+        self.args = [np.zeros(fn.nnz_in(i)) for i in range(fn.n_in())]
+        self.res = [np.zeros(fn.nnz_out(i)) for i in range(fn.n_out())]
+        for i, a in enumerate(self.args):
+            self.buffer.set_arg(i, memoryview(a))
+        for i, r in enumerate(self.res):
+            self.buffer.set_res(i, memoryview(r))
+        self.time = 0.0
+        self.calls = 0
+
+    def __call__(self):
+        t0 = time.perf_counter()
+        self._trigger()
+        self.time += time.perf_counter() - t0
+        self.calls += 1
+
+
+class _Contact:
+    """What the Newton iteration needs of one contact set at one step length: the rows of the contact
+    elements, the window responses to their forces and the chord iteration's inverse Newton matrix."""
+
+    def __init__(self, lv: "_Level", hybrid_T: np.ndarray, contact: np.ndarray, slip: np.ndarray, n: int):
+        self.idx = np.flatnonzero(contact)
+        self.sl = np.flatnonzero(slip)
+        nc = len(self.idx)
+        self.rows = np.concatenate([f * n + self.idx for f in range(3)])
+        Bz, Bzd = lv.Bz[:, self.rows], lv.Bzdot[:, self.rows]
+        self.B = np.vstack([Bz, Bzd])  # [z; zdot] of the window per unit contact force
+        self.Bz_cc = Bz[self.rows].reshape(3, nc, 3, nc)
+        self.Bzd_cc = Bzd[self.rows].reshape(3, nc, 3, nc)
+        pos = np.full(n, -1)
+        pos[self.idx] = np.arange(nc)
+        self.sp = pos[self.sl]  # positions of the slip elements among the contact elements
+        self.T_rows = np.ascontiguousarray(hybrid_T[self.rows].T)  # modal force of the contact forces
+        self.inverse = None  # inverse Newton matrix of the chord iteration
+
+
 class Stepper:
-    """Compiled kernels (shared by structure) and this tyre's propagators on one window of a
-    :class:`HybridModel`."""
+    """Compiled kernels (shared by structure), this tyre's propagators on one window of a
+    :class:`HybridModel` and the buffers of the kernel calls (one set per stepper)."""
 
     def __init__(self, hybrid, compile: bool, step: float):
         self.h = hybrid
@@ -79,16 +159,52 @@ class Stepper:
         self.built = key not in _KERNELS
         self.compiled = _KERNELS.get_or_build(key, lambda: _kernels(hybrid, compile))
         fns = list(self.compiled.functions.values())
-        self.kernel, self.transition = fns[0], fns[1]
-        self.string = fns[2] if model.string is not None else None
+        self.transition = fns[1]
+        self.kernel = _Buffered(fns[0])
+        self.string = _Buffered(fns[2]) if model.string is not None else None
         self.p = model.p
         self.levels: dict[int, _Level] = {}
         self.theta = model.theta[hybrid.nodes][None, :]
+        n = hybrid.n
+        args = self.kernel.args
+        args[0][:] = self.theta.ravel()
+        args[6][:] = np.asarray(self.p, dtype=float).ravel()
+        if self.string is not None:
+            self.string.args[1][:] = args[6]
+        L = self.layout
+        self.elements = slice(L.X.start, L.mode.stop)  # [X, delta_n, delta_t, mode] of the state
+        self.contacts: OrderedDict = OrderedDict()
+        self.run = None
+        self.reset_counters()
+        assert self.kernel.res[3].size == 28 * n
+
+    def reset_counters(self):
+        self.kernel.time = 0.0
+        self.kernel.calls = 0
+        if self.string is not None:
+            self.string.time = 0.0
+            self.string.calls = 0
+        self.factorisations = 0
+        self.newton_iterations = 0
+        self.contacts.clear()
 
     def level(self, k: int) -> _Level:
         if k not in self.levels:
             self.levels[k] = _Level(self.h.model.basis, self.h.T, self.step / 2**k)
         return self.levels[k]
+
+    def contact(self, k: int, mode: np.ndarray, contact: np.ndarray, slip: np.ndarray) -> _Contact:
+        """The Newton data of this contact set (and slip directions) at step level k (kept for the
+        NEWTON_CACHE most recent ones)."""
+        key = (k, mode.tobytes())
+        entry = self.contacts.get(key)
+        if entry is None:
+            entry = self.contacts[key] = _Contact(self.level(k), self.h.T, contact, slip, self.h.n)
+            if len(self.contacts) > NEWTON_CACHE:
+                self.contacts.popitem(last=False)
+        else:
+            self.contacts.move_to_end(key)
+        return entry
 
 
 def run_stepper(solver, half: int, scenario, mu: float, run: dict) -> TransientResult:
@@ -103,9 +219,11 @@ def run_stepper(solver, half: int, scenario, mu: float, run: dict) -> TransientR
     if st.h is not h:  # its hybrid model was evicted from the cache and rebuilt: follow it
         st = solver.cached(key, lambda: built.append(1) or Stepper(h, opts.compile, step), replace=True)
     fresh = bool(built)
-    model, b = h.model, h.model.basis
-    n, m = h.n, h.m
+    model = h.model
     par = h.parameters(mu)
+    st.kernel.args[5][0] = par[0]  # mu
+    st.run = par[:4]  # mu and the load case (deflection, ramp time, ramp start)
+    st.reset_counters()  # and a fresh Newton cache: a run does not depend on the runs before it
     t_run = time.perf_counter()
     state = _State(st, h.initial_state(), par)  # t = 0
     per_output = int(round(opts.output_dt / step))
@@ -113,7 +231,7 @@ def run_stepper(solver, half: int, scenario, mu: float, run: dict) -> TransientR
         raise SolverError(f"output_dt must be a multiple of the stepper step {step} s, got {opts.output_dt}")
     n_out = int(np.ceil(scenario.end_time / opts.output_dt - 1e-9))
     grid = opts.output_dt * np.arange(n_out + 1)
-    states = [state.x.copy()]
+    outputs = [state.outputs()]
     shown = progress.time_bar(grid[-1], "transient (stepper)", run["progress"])
     steps = 0
     for k in range(n_out):
@@ -121,61 +239,109 @@ def run_stepper(solver, half: int, scenario, mu: float, run: dict) -> TransientR
         while state.ticks < target:
             state, taken = _advance(st, state, target)
             steps += taken
-        states.append(state.x.copy())
+        outputs.append(state.outputs())
         progress.advance_to(shown, grid[k + 1])
     shown.close()
-    stats = SolverStats("completed", steps, time.perf_counter() - start, extra={
+    t_post = time.perf_counter()
+    integration = t_post - t_run
+    kernel_time = st.kernel.time + (st.string.time if st.string is not None else 0.0)
+    kernel_calls = st.kernel.calls + (st.string.calls if st.string is not None else 0)
+    extra = {
         "steps": steps, "plugin": "exponential stepper", "method": "stepper", "compiled": st.compiled.compiled,
         "compile_time_s": st.compiled.compile_time_s if fresh and st.built else 0.0,
         "compile_cached": st.compiled.cached or not (fresh and st.built),
-        "integration_time_s": time.perf_counter() - t_run, "step_s": step})
-    return TransientResult.build(model, h, grid, np.array(states).T, par, stats, scenario, mu, run["snapshots"])
+        "integration_time_s": integration, "step_s": step,
+        # where the stepping time goes: inside the (compiled) kernels, and the rest of each step
+        "kernel_calls": kernel_calls, "kernel_time_s": kernel_time, "step_time_s": integration,
+        "kernel_time_per_step_s": kernel_time / max(steps, 1), "step_time_per_step_s": integration / max(steps, 1),
+        "kernel_fraction": kernel_time / integration if integration > 0 else 0.0,
+        "newton_iterations": st.newton_iterations, "newton_factorisations": st.factorisations}
+    stats = SolverStats("completed", steps, t_post - start, extra=extra)  # as the integrator: to the last step
+    result = _result(st, grid, outputs, par, stats, scenario, mu, run["snapshots"])
+    extra["postprocess_time_s"] = time.perf_counter() - t_post
+    return result
+
+
+def _result(st: Stepper, grid, outputs, par, stats, scenario, mu, snapshot_times) -> TransientResult:
+    """The result from the output states and the kernel outputs there (vectorised over time)."""
+    h, L = st.h, st.layout
+    model, b = h.model, h.model.basis
+    n, n_t = h.n, len(grid)
+    states = np.array([o[0] for o in outputs]).T
+    c = np.array([o[1] for o in outputs]).reshape(n_t, 2, n).transpose(1, 0, 2)
+    F = np.array([o[2] for o in outputs]).reshape(n_t, 2, n).transpose(1, 0, 2)
+    level = np.array([o[4] for o in outputs])
+    eta, eta_dot = states[L.eta], states[L.eta_dot]
+    # the hybrid model's energy: kinetic + modal potential - inflation work + tread (+ string)
+    energy = (0.5 * np.sum(b.mass[:, None] * eta_dot**2, axis=0) + 0.5 * np.sum(b.stiffness[:, None] * eta**2, axis=0)
+              - model.inflation_load @ eta + np.array([o[3] for o in outputs]))
+    return TransientResult.from_arrays(model, h.nodes, grid, eta, states[L.mode], states[L.X], c, F, level, energy,
+                                       states[L.events, -1], stats, scenario, mu, snapshot_times)
 
 
 class _State:
     """A point of the trajectory with what the next step needs (forces, tip rates, indicators)."""
 
     def __init__(self, st: Stepper, x: np.ndarray, par: np.ndarray, ticks: int = 0, string_prev=None,
-                 dt_prev: float | None = None, kernel=None):
+                 dt_prev: float | None = None, kernel=None, Q_prev=None):
         self.st, self.x, self.par, self.ticks = st, x, par, ticks
         self.dt_prev = dt_prev or st.step
         h = st.h
         x[st.layout.t] = self.t = ticks * st.tick
         eta, eta_dot = x[st.layout.eta], x[st.layout.eta_dot]
         if kernel is None:  # else: the converged Newton evaluation at this very state
-            z, zdot = h.T @ eta, h.T @ eta_dot
-            kernel = (z, zdot, *_kernel(st, z, zdot, x, par, self.t))
-        self.z, self.zdot, self.Q, self.Xdot, self.ind, self.J = kernel
-        self.string = _string_force(st, eta, self.t)
+            zz = np.concatenate([h.T @ eta, h.T @ eta_dot])
+            kernel = (zz, *_kernel(st, zz, x, _road(st, self.t)))
+        # (J, a view of the kernel's buffer, is not kept)
+        self.zz, self.Q, self.Xdot, self.ind, _, self.c, self.F, self.E, self.level = kernel
+        self.Q_prev = self.Q if Q_prev is None else Q_prev  # forces of the state before (the predictor)
+        self.string, self.string_energy = _string_force(st, eta, self.t)
         self.string_prev = self.string if string_prev is None else string_prev
 
     @property
     def mode(self):
         return self.x[self.st.layout.mode]
 
+    def outputs(self):
+        """(state, contact points, forces, tread + string energy, road level) for the history."""
+        return self.x.copy(), self.c, self.F, float(np.sum(self.E)) + self.string_energy, self.level
 
-def _kernel(st: Stepper, z, zdot, x, par, t):
-    h, L = st.h, st.layout
-    n = h.n
-    level, rate = h.scenario.deflection_at(t, par[1], par[2], par[3])
-    level = float(h.model.road_level(0.0) + level)
-    X = x[L.X][None, :]
-    dfree = np.vstack([x[L.delta_n], x[L.delta_t]])
-    mode = x[L.mode][None, :]
-    out = st.kernel(st.theta, z.reshape(3, n), zdot.reshape(3, n), X, dfree, mode, level, float(rate), par[0], st.p)
-    Q = np.asarray(out[0]).ravel(order="C")  # field-major: Q_r (n), Q_theta (n), Q_beta (n)
-    return Q, np.asarray(out[1]).ravel(), np.asarray(out[2]), np.asarray(out[3])
+
+def _road(st: Stepper, t: float) -> tuple[float, float]:
+    """Flat-road height and its rate at time t."""
+    h = st.h
+    level, rate = h.scenario.deflection_at(t, st.run[1], st.run[2], st.run[3])
+    return float(h.model.road_level(0.0) + level), float(rate)
+
+
+def _kernel(st: Stepper, zz, x, road):
+    """The step kernel at ([z, zdot], element states of x, road): copies of Q, Xdot, ind, c, F, E and
+    a view of J (valid until the next call), and the road level."""
+    k = st.kernel
+    a = k.args
+    a[1][:] = zz
+    a[2][:] = x[st.elements]
+    a[3][0], a[4][0] = road
+    k()
+    r = k.res
+    return r[0].copy(), r[1].copy(), r[2].copy(), r[3], r[4].copy(), r[5].copy(), r[6].copy(), road[0]
 
 
 def _string_force(st: Stepper, eta, t: float):
+    """Modal string force and the string energy at eta (0, 0 without the string sidewall)."""
     if st.string is None:
-        return 0.0
+        return 0.0, 0.0
     b = st.h.model.basis
-    u = np.vstack([b.phi_r @ eta, b.phi_t @ eta])
-    Q = np.asarray(st.string(u, st.p)[1])
+    s = st.string
+    N = b.phi_r.shape[0]
+    u = s.args[0]
+    np.matmul(b.phi_r, eta, out=u[:N])
+    np.matmul(b.phi_t, eta, out=u[N:])
+    s()
+    V, Q = s.res
     if not np.all(np.isfinite(Q)):
         st.h.model.check_string_domain(eta, where=f"at t = {t:.6g} s")
-    return b.phi_r.T @ Q[0] + b.phi_t.T @ Q[1]
+    return b.phi_r.T @ Q[:N] + b.phi_t.T @ Q[N:], float(np.sum(V))
 
 
 def _advance(st: Stepper, state: _State, target_ticks: int):
@@ -207,28 +373,27 @@ def _apply_transition(st: Stepper, state: _State) -> _State:
     h, L = st.h, st.layout
     n = h.n
     x = state.x.copy()
-    level, rate = h.scenario.deflection_at(state.t, state.par[1], state.par[2], state.par[3])
-    level = float(h.model.road_level(0.0) + level)
+    level, rate = _road(st, state.t)
     X = x[L.X][None, :]
     dfree = np.vstack([x[L.delta_n], x[L.delta_t]])
     mode = x[L.mode]
-    fire = (state.ind <= 0).astype(float)
-    out = st.transition(st.theta, state.z.reshape(3, n), state.zdot.reshape(3, n), X, dfree, mode[None, :],
-                        level, float(rate), state.par[0], st.p, fire)
+    fire = (state.ind.reshape(2, n) <= 0).astype(float)
+    out = st.transition(st.theta, state.zz[:3 * n].reshape(3, n), state.zz[3 * n:].reshape(3, n), X, dfree,
+                        mode[None, :],
+                        level, rate, state.par[0], st.p, fire)
     new_mode = np.asarray(out[2]).ravel()
     x[L.X] = np.asarray(out[0]).ravel()
     d = np.asarray(out[1])
     x[L.delta_n], x[L.delta_t] = d[0], d[1]
     x[L.events] += transition_counts(mode, new_mode)
     x[L.mode] = new_mode
-    return _State(st, x, state.par, state.ticks, state.string_prev, state.dt_prev)
+    return _State(st, x, state.par, state.ticks, state.string_prev, state.dt_prev, Q_prev=state.Q_prev)
 
 
 def _step(st: Stepper, s: _State, k: int) -> _State:
     """One step of length step / 2^k from state s with the contact modes of s."""
     h = st.h
     model, b = h.model, h.model.basis
-    n = h.n
     lv = st.level(k)
     dt = lv.h
     x = s.x
@@ -236,16 +401,17 @@ def _step(st: Stepper, s: _State, k: int) -> _State:
     eta, eta_dot = x[L.eta], x[L.eta_dot]
     ticks = s.ticks + (TICKS >> k)
     t1 = ticks * st.tick
-    a0 = (model.inflation_load + h.T.T @ s.Q + s.string) / b.mass
+    mode = s.mode
+    contact = np.abs(mode - FREE) > 0.5
+    cs = st.contact(k, mode, contact, contact & (np.abs(mode - STICK) > 0.5)) if contact.any() else None
+    # modal force of the contact forces at the step start (they vanish out of contact)
+    a0 = (model.inflation_load + (cs.T_rows @ s.Q[cs.rows] if cs else 0.0) + s.string) / b.mass
     # soft string forces: linear extrapolation from the last two accepted states (explicit, 2nd order)
     string_next = s.string + (s.string - s.string_prev) * (dt / s.dt_prev) if np.ndim(s.string) else 0.0
     a1_known = (model.inflation_load + string_next) / b.mass
     pred = np.einsum("jab,jb->ja", lv.Phi, np.stack([eta, eta_dot], axis=1))
     pred += lv.G0 * a0[:, None] + lv.G1 * a1_known[:, None]
-    z_pred, zdot_pred = h.T @ pred[:, 0], h.T @ pred[:, 1]
-    mode = s.mode
-    contact = np.abs(mode - FREE) > 0.5
-    slip = contact & (np.abs(mode - STICK) > 0.5)
+    zz_pred = (h.T @ pred).T.ravel()  # [z; zdot] without the end-of-step contact forces
     X0 = x[L.X]
     x_new = x.copy()
     x_new[L.t] = t1
@@ -255,59 +421,77 @@ def _step(st: Stepper, s: _State, k: int) -> _State:
         d_n, d_t = x[L.delta_n], x[L.delta_t]
         x_new[L.delta_n] = np.where(contact, d_n, d_n * np.exp(-p.k_tread_r / p.c_tread_r * dt))
         x_new[L.delta_t] = np.where(contact, d_t, d_t * np.exp(-p.k_tread_t / p.c_tread_t * dt))
-    Qc = np.zeros(3 * n)
-    X = X0.copy()
+    road = _road(st, t1)
     kernel = None
-    if contact.any():
-        rows = np.concatenate([f * n + np.flatnonzero(contact) for f in range(3)])
-        Qc[rows] = s.Q[rows]  # start from the forces at the step start
-        Bz, Bzd = lv.Bz[:, rows], lv.Bzdot[:, rows]
-        sl = np.flatnonzero(slip)
-        X[sl] = X0[sl] + dt * s.Xdot[sl]
-        for it in range(20):
-            z = z_pred + Bz @ Qc[rows]
-            zd = zdot_pred + Bzd @ Qc[rows]
-            x_new[L.X] = X
-            Q, Xdot, ind, J = _kernel(st, z, zd, x_new, s.par, t1)
-            rQ = Qc[rows] - Q[rows]
-            rX = X[sl] - X0[sl] - 0.5 * dt * (s.Xdot[sl] + Xdot[sl])
-            # converged: forces to 1e-11 relative or 1e-9 N (round-off level), tip positions to 1e-13 m
-            if np.abs(rQ).max() <= 1e-11 * np.abs(Q[rows]).max() + 1e-9 and (not sl.size or np.abs(rX).max() <= 1e-13):
-                kernel = (z, zd, Q, Xdot, ind, J)
-                break
-            jac = _newton_matrix(J, contact, sl, lv, rows, n, dt)
-            delta = np.linalg.solve(jac, -np.concatenate([rQ, rX]))
-            Qc[rows] += delta[:len(rows)]
-            X[sl] += delta[len(rows):]
-        else:
-            raise SolverError(f"stepper Newton did not converge at t = {t1:.6g} s", status="NewtonFailed",
-                              case=f"t = {t1:.6g} s")
-    a1 = a1_known + (h.T.T @ Qc) / b.mass
+    if cs is not None:
+        kernel, Qrows, X = _newton(st, s, cs, lv, zz_pred, x_new, X0, road, t1)
+        dQ = cs.T_rows @ Qrows
+    else:
+        X = X0
+        dQ = 0.0
+    a1 = a1_known + dQ / b.mass
     new_modal = pred + lv.G1 * (a1 - a1_known)[:, None]
     x_new[L.eta], x_new[L.eta_dot] = new_modal[:, 0], new_modal[:, 1]
     x_new[L.X] = np.where(contact, X, X0)
-    return _State(st, x_new, s.par, ticks, s.string, dt, kernel)
+    return _State(st, x_new, s.par, ticks, s.string, dt, kernel, Q_prev=s.Q)
 
 
-def _newton_matrix(J, contact, sl, lv, rows, n, dt):
+def _newton(st: Stepper, s: _State, cs: _Contact, lv: _Level, zz_pred, x_new, X0, road, t1):
+    """The end-of-step contact forces (and slip tip positions): chord iteration on the inverse Newton
+    matrix kept for this contact set, a fresh Jacobian when it contracts by less than CONTRACTION per
+    iteration (or there is none yet). Returns (kernel outputs at the solution, forces, tips)."""
+    L = st.layout
+    dt = lv.h
+    rows, sl = cs.rows, cs.sl
+    # start from the forces extrapolated linearly from the last two states
+    Qc = s.Q[rows] + (s.Q[rows] - s.Q_prev[rows]) * (dt / s.dt_prev)
+    X = X0.copy()
+    X[sl] = X0[sl] + dt * s.Xdot[sl]
+    inverse = cs.inverse
+    previous = None  # residual norm of the last iteration
+    for _ in range(MAX_NEWTON):
+        zz = zz_pred + cs.B @ Qc
+        x_new[L.X] = X
+        out = _kernel(st, zz, x_new, road)
+        Q, Xdot, J = out[0], out[1], out[3]
+        rQ = Qc - Q[rows]
+        rX = X[sl] - X0[sl] - 0.5 * dt * (s.Xdot[sl] + Xdot[sl])
+        # converged: forces to 1e-11 relative or 1e-9 N (round-off level), tip positions to 1e-13 m
+        # (the same test as the full Newton iteration before); `norm` is the residual in those units
+        norm = np.abs(rQ).max() / (1e-11 * np.abs(Q[rows]).max() + 1e-9)
+        if sl.size:
+            norm = max(norm, np.abs(rX).max() / 1e-13)
+        if norm <= 1.0:
+            return (zz, *out), Qc, X
+        st.newton_iterations += 1
+        if inverse is None or CONTRACTION <= 0 or (previous is not None and norm > CONTRACTION * previous):
+            inverse = cs.inverse = np.linalg.inv(_newton_matrix(J, cs, lv, st.h.n, dt))
+            st.factorisations += 1
+        previous = norm
+        delta = inverse @ -np.concatenate([rQ, rX])
+        Qc += delta[:len(rows)]
+        X[sl] += delta[len(rows):]
+    raise SolverError(f"stepper Newton did not converge at t = {t1:.6g} s", status="NewtonFailed",
+                      case=f"t = {t1:.6g} s")
+
+
+def _newton_matrix(J, cs: _Contact, lv: _Level, n: int, dt: float):
     """d residual / d (Q_contact, X_slip): I - J_z B_z - J_zdot B_zdot and the tip couplings."""
-    idx = np.flatnonzero(contact)
+    idx, sp = cs.idx, cs.sp
     nc = len(idx)
-    Jc = J.reshape(4, n, 7)[:, idx, :]  # the mapped kernel stacks the 4 x 7 Jacobians side by side
+    # the kernel's J is column-major 4 x 7n (the mapped 4 x 7 Jacobians side by side): as (4, n, 7)
+    Jc = J.reshape(n, 7, 4).transpose(2, 0, 1)[:, idx, :]
     # response of the node states of contact elements to their forces: (3 nc) x (3 nc)
-    Bz = lv.Bz[np.ix_(rows, rows)].reshape(3, nc, 3, nc)
-    Bzd = lv.Bzdot[np.ix_(rows, rows)].reshape(3, nc, 3, nc)
+    Bz, Bzd = cs.Bz_cc, cs.Bzd_cc
     Jz, Jzd = Jc[:3, :, 0:3], Jc[:3, :, 3:6]  # dQ_f / dz_g per element: (3, nc, 3)
     dQ = np.einsum("fag,gacb->facb", Jz, Bz) + np.einsum("fag,gacb->facb", Jzd, Bzd)
     top = np.eye(3 * nc) - dQ.reshape(3 * nc, 3 * nc)
-    if not len(sl):
-        return top
-    pos = {e: a for a, e in enumerate(idx)}
-    sp = np.array([pos[e] for e in sl])
     ns = len(sp)
+    if not ns:
+        return top
     right = np.zeros((3 * nc, ns))
-    for j, a in enumerate(sp):
-        right[np.arange(3) * nc + a, j] = -Jc[:3, a, 6]
+    for f in range(3):
+        right[f * nc + sp, np.arange(ns)] = -Jc[f, sp, 6]
     xz, xzd = Jc[3, sp, 0:3], Jc[3, sp, 3:6]  # dXdot / dz per slip element (ns, 3)
     dX = np.einsum("sg,gscb->scb", xz, Bz[:, sp]) + np.einsum("sg,gscb->scb", xzd, Bzd[:, sp])
     bottom_left = -0.5 * dt * dX.reshape(ns, 3 * nc)
