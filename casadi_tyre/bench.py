@@ -89,12 +89,13 @@ def report(data: dict) -> str:
                          f"time-stepped / event-driven = {ts / ec:.2f}x; VM / compiled = {ev / ec:.2f}x")
     acc = _rows(data, "accuracy")
     if acc:
-        lines += ["", "**Equal load accuracy** (RMS load-history error against a fine event-driven run, "
-                  "relative to the peak load):", ""]
+        lines += ["", "**Equal load accuracy** (load error against a fine event-driven run, relative to the peak "
+                  "load; RMS over the history unless another measure is named):", ""]
         for r in acc:
             t_eq, ratio = equal_accuracy_ratio(r)
             series = ", ".join(f"h = {s['step_s']:.2e} s: {s['error']:.1e} in {s['time_s']:.1f} s" for s in r["timestep"])
-            lines.append(f"- {r['modes']}: event-driven ({r['event_method']}) error {r['event_error']:.1e} in "
+            measure = f" [{r['error_measure']}]" if r.get("error_measure") else ""
+            lines.append(f"- {r['modes']}{measure}: event-driven ({r['event_method']}) error {r['event_error']:.1e} in "
                          f"{r['time_s']:.2f} s; time-stepped {series}; at equal error the time-stepped run "
                          f"needs ~{t_eq:.1f} s = **{ratio:.1f}x** the event-driven time")
     scale = _rows(data, "scaling")
