@@ -21,13 +21,14 @@ from __future__ import annotations
 
 import time
 
+from collections import OrderedDict
+
 import casadi as ca
 import numpy as np
-from collections import OrderedDict
 
 from .. import progress
 from ..codegen import compile_functions
-from ..errors import ModelDomainError, SolverError
+from ..errors import SolverError
 from ..lru import LRUDict
 from ..model.dynamics import FREE, STICK, transition_counts
 from ..model.symbols import N_P
@@ -80,7 +81,7 @@ def _kernels(hybrid, compile: bool):
     out = dict(zip(el.name_out(), el(*sx)))
     unknown = ca.vertcat(sx[1], sx[2], sx[3])  # z, zdot, X
     J = ca.jacobian(ca.vertcat(out["Q"], out["Xdot"]), unknown)
-    element = ca.Function("step_element", sx, [ca.densify(out[k]) if k != "J" else ca.densify(J) for k in KERNEL_OUT],
+    element = ca.Function("step_element", sx, [ca.densify(J if k == "J" else out[k]) for k in KERNEL_OUT],
                           el.name_in(), list(KERNEL_OUT))
     # level, level_rate, mu and p are shared by the elements (not repeated by the map)
     mapped = element.map(n, [False] * 6 + [True] * 4, [False] * len(KERNEL_OUT))
@@ -88,8 +89,8 @@ def _kernels(hybrid, compile: bool):
     zz = ca.MX.sym("z_zdot", 6 * n)  # [z (3n), zdot (3n)]
     xe = ca.MX.sym("elements", 4 * n)  # [X, delta_n, delta_t, mode]: contiguous in the state
     level, rate, mu, p = ca.MX.sym("level"), ca.MX.sym("level_rate"), ca.MX.sym("mu"), ca.MX.sym("p", N_P)
-    res = mapped(theta, ca.reshape(zz[:3 * n], n, 3).T, ca.reshape(zz[3 * n:], n, 3).T, xe[:n].T, ca.reshape(xe[n:3 * n], n, 2).T,
-                 xe[3 * n:].T, level, rate, mu, p)
+    res = mapped(theta, ca.reshape(zz[:3 * n], n, 3).T, ca.reshape(zz[3 * n:], n, 3).T, xe[:n].T,
+                 ca.reshape(xe[n:3 * n], n, 2).T, xe[3 * n:].T, level, rate, mu, p)
     flat = [ca.vec(r.T) if k != "J" else ca.vec(r) for k, r in zip(KERNEL_OUT, res)]
     kernel = ca.Function("step_kernel", [theta, zz, xe, level, rate, mu, p], flat,
                          ["theta", "z_zdot", "elements", "level", "level_rate", "mu", "p"], list(KERNEL_OUT))
@@ -165,7 +166,6 @@ class Stepper:
         self.p = model.p
         self.levels: dict[int, _Level] = {}
         self.theta = model.theta[hybrid.nodes][None, :]
-        n = hybrid.n
         args = self.kernel.args
         args[0][:] = self.theta.ravel()
         args[6][:] = np.asarray(self.p, dtype=float).ravel()
@@ -176,7 +176,6 @@ class Stepper:
         self.contacts: OrderedDict = OrderedDict()
         self.run = None
         self.reset_counters()
-        assert self.kernel.res[3].size == 28 * n
 
     def reset_counters(self):
         self.kernel.time = 0.0
