@@ -89,6 +89,8 @@ class StaticResult:
     participation: list[tuple[int, str, float]] = field(repr=False)
     breathing_participation_m: float = 0.0
     solver: SolverStats | None = None
+    #: exact derivatives (identification.Sensitivities) when solve_static(..., sensitivities=[...]) asked
+    sensitivities: Any = field(default=None, repr=False)
 
     @property
     def vertical_load_N(self) -> float:
@@ -154,6 +156,8 @@ class StaticResult:
             "inflation": self.inflation.to_dict(),
             "solver": self.solver.to_dict() if self.solver else None,
             "parameters": self.params.to_dict(),
+            **({"sensitivities": self.sensitivities.to_dict(),
+                "sensitivity_warnings": list(self.sensitivities.warnings)} if self.sensitivities is not None else {}),
         }
 
     def to_xarray(self):

@@ -13,7 +13,7 @@ options), so repeated solves are fast.
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Any, Mapping
+from typing import Any, Mapping, Sequence
 
 from . import progress as _progress
 from .lru import LRUDict, freeze
@@ -60,16 +60,31 @@ class Tyre:
         return self._static.get_or_build(opts.build_key(), lambda: StaticSolver(self.model, opts))
 
     def solve_static(self, deflection: float, mu: float | None = None, increments: int | None = None,
-                     verbose: int = 0, progress: bool | None = None) -> StaticResult:
+                     verbose: int = 0, progress: bool | None = None,
+                     sensitivities: Sequence[str] | str | None = None) -> StaticResult:
         """Static contact equilibrium at road deflection ``deflection`` (m).
 
         ``mu``: friction coefficient (default: the parameter set's); 0 solves one frictionless NLP,
         > 0 follows the quasi-static loading path in ``increments`` steps (default: one per 2.5 mm).
         Raises :class:`SolverError` (with status and iterations) if IPOPT does not converge.
         ``progress=True`` shows a progress bar of the load path on stderr.
+        ``sensitivities``: parameter names (schema names and ``"deflection"``) for exact derivatives of
+        the result by the implicit function theorem (mu = 0, complete model): ``result.sensitivities``
+        (:class:`casadi_tyre.identification.Sensitivities`), in JSON as ``sensitivities``.
         """
+        names = None
+        if sensitivities is not None:
+            from .identification.sensitivity import check_model_for_sensitivities, check_parameters
+
+            names = check_parameters(sensitivities)
+            check_model_for_sensitivities(self.model, self.params.mu if mu is None else float(mu))
         with _progress.reporting(progress):
-            return self.static_solver(verbose).solve(deflection, mu, increments)
+            result = self.static_solver(verbose).solve(deflection, mu, increments)
+        if names is not None:
+            from .identification.sensitivity import static_sensitivities
+
+            result.sensitivities = static_sensitivities(self.model, result, names)
+        return result
 
     def transient_solver(self, **options: Any) -> TransientSolver:
         """The transient solver for :class:`TransientOptions` ``options``, cached by the build options:
@@ -102,10 +117,11 @@ def _cached_tyre(params: Parameters, sidewall: str, modes, road) -> Tyre:
 
 def solve_static(deflection: float, params: Parameters | str | Path = DEFAULT_SET, sidewall: str = "linear",
                  modes: ModeSelection = "complete", mu: float | None = None, increments: int | None = None,
-                 road: Road | None = None, verbose: int = 0, progress: bool | None = None) -> StaticResult:
+                 road: Road | None = None, verbose: int = 0, progress: bool | None = None,
+                 sensitivities: Sequence[str] | str | None = None) -> StaticResult:
     """One-call static solve; the tyre model (and its NLPs) is cached between calls."""
     if not isinstance(params, Parameters):
         params = load_parameters(params)
     key_modes = tuple(tuple(m) for m in modes) if isinstance(modes, (list, tuple)) else modes
     tyre = _cached_tyre(params, sidewall, key_modes, road)
-    return tyre.solve_static(deflection, mu, increments, verbose, progress)
+    return tyre.solve_static(deflection, mu, increments, verbose, progress, sensitivities)
