@@ -34,7 +34,7 @@ import numpy as np
 from ..errors import ParameterError
 from ..lru import LRUDict
 from ..model.symbols import CONTINUOUS, N_P, symbolic
-from ..parameters import N_SIDEWALLS, SCHEMA
+from ..solvers.blas import single_threaded_blas
 
 #: the extra "parameter": the imposed road deflection d (m); its load derivative is the tangent stiffness
 DEFLECTION = "deflection"
@@ -242,6 +242,11 @@ def check_model_for_sensitivities(model, mu: float) -> None:
 def static_sensitivities(model, result, parameters: Sequence[str]) -> Sensitivities:
     """Exact derivatives of ``result`` (a frictionless static solution of ``model``) with respect to
     ``parameters`` (schema names and/or ``"deflection"``)."""
+    with single_threaded_blas():  # small dense algebra: threads only contend (as in the solver)
+        return _sensitivities(model, result, parameters)
+
+
+def _sensitivities(model, result, parameters: Sequence[str]) -> Sensitivities:
     names = check_parameters(parameters)
     check_model_for_sensitivities(model, result.mu)
     prm, ker = model.params, _kernels(model)
