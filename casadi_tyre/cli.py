@@ -49,7 +49,8 @@ def _progress(args: argparse.Namespace) -> bool:
 # --- output files: checked before any solving, written atomically ---------------------------------
 #: Options that name an output file: dest -> (option, default suffix, is a plot).
 OUTPUTS = {"csv": ("--csv", None, False), "plot": ("--plot", ".png", True),
-           "markdown": ("--markdown", None, False), "toml": ("--toml", ".toml", False)}
+           "markdown": ("--markdown", None, False), "toml": ("--toml", ".toml", False),
+           "out": ("--out", ".toml", False)}
 
 
 def _plot_formats() -> list[str]:
@@ -182,9 +183,16 @@ def _finish(args: argparse.Namespace, result, plot: str, csv_what: str, lines: l
 def cmd_static(args: argparse.Namespace) -> None:
     from .simulation import Tyre
 
+    names = None
+    if args.sensitivities is not None:  # checked before any solving
+        from .identification.sensitivity import check_model_for_sensitivities, check_parameters
+
+        names = check_parameters(args.sensitivities)
     tyre = Tyre(_parameters(args), args.sidewall, _modes(args))
+    if names is not None:
+        check_model_for_sensitivities(tyre.model, tyre.params.mu if args.mu is None else args.mu)
     result = tyre.solve_static(args.deflection, mu=args.mu, increments=args.increments, verbose=args.verbose,
-                               progress=_progress(args))
+                               progress=_progress(args), sensitivities=names)
     s = result.solver
     lines = [
         f"Static contact: {args.sidewall} sidewall, d = {1e3 * result.deflection_m:.2f} mm, mu = {result.mu:g}, "
@@ -199,7 +207,59 @@ def cmd_static(args: argparse.Namespace) -> None:
         f"  solver: IPOPT {s.status}, {s.iterations} iterations in {s.nlp_solves} NLP solve(s), "
         f"{s.increments} increment(s), {s.time_s:.3f} s",
     ]
+    if result.sensitivities is not None:
+        sens = result.sensitivities
+        lines.append("  exact sensitivities (all outputs in --json):")
+        lines.append(f"    {'parameter':<10} {'d F_z / d p':>14} {'d peak p_y / d p':>18} {'elasticity of F_z':>18}")
+        for n in sens.parameters:
+            value = tyre.params[n] if n != "deflection" else result.deflection_m
+            dF = sens['vertical_load_N'][n]
+            el = value * dF / result.vertical_load_N if result.vertical_load_N else 0.0
+            lines.append(f"    {n:<10} {dF:>14.6g} {sens['peak_pressure_vertical_Pa'][n]:>18.6g} {el:>18.4g}")
+        lines += [f"  warning: {w}" for w in sens.warnings]
     _finish(args, result, "plot_static", "contact distribution", lines)
+
+
+def cmd_fit(args: argparse.Namespace) -> None:
+    from .identification.fit import check_fit_names, fit, plot_fit, read_data
+
+    data = read_data(args.data)
+    names = check_fit_names(args.fit, data, args.sidewall)  # before any solving
+    start = _parameters(args)
+    result = fit(data, start, names, args.sidewall, max_iter=args.max_iter)
+    base = args.params if args.params in available_sets() else str(Path(args.params).expanduser().resolve())
+    text = result.to_toml(base, load_parameters(args.params))
+    jobs = [(args.out, lambda tmp: tmp.write_text(text, encoding="utf-8"))]
+    lines = [result.report(), f"parameter file written to {args.out} (use --params {args.out})"]
+    if args.plot:
+        jobs.append((args.plot, lambda tmp: plot_fit(result, tmp)))
+        lines.append(f"plot written to {args.plot}")
+    _write_all(jobs)
+    _emit(args, {**result.to_dict(), "out": str(args.out)}, "\n".join(lines))
+
+
+def cmd_import_tir(args: argparse.Namespace) -> None:
+    from .io.tir import import_tir, read_tir
+
+    read_tir(args.tir)  # a malformed file fails before any solving
+    names = None
+    if args.fit:
+        from .identification.fit import check_fit_names
+
+        names = check_fit_names(args.fit, None, args.sidewall)
+    overrides = dict(parse_assignment(a) for a in args.overrides)
+    base = args.params if args.params in available_sets() else str(Path(args.params).expanduser().resolve())
+    params, text, result, mapping = import_tir(args.tir, base, args.sidewall, names, overrides)
+    _write_all([(args.out, lambda tmp: tmp.write_text(text, encoding="utf-8"))])
+    lines = [f"Imported {args.tir} ({args.sidewall} sidewall):"]
+    lines += [f"  {n:<10} = {params[n]:.6g}  ({why})" for n, why in mapping.provenance.items()]
+    lines += [f"  note: {n}" for n in mapping.notes]
+    if result is not None:
+        lines.append(result.report())
+    lines.append(f"parameter file written to {args.out} (use --params {args.out})")
+    data = {"parameters": params.to_dict(), "provenance": mapping.provenance, "notes": mapping.notes,
+            "fit": result.to_dict() if result is not None else None, "out": str(args.out)}
+    _emit(args, data, "\n".join(lines))
 
 
 def cmd_transient(args: argparse.Namespace) -> None:
@@ -306,7 +366,32 @@ def build_parser() -> argparse.ArgumentParser:
                    "(format by suffix, default .png)")
     p.add_argument("--verbose", type=int, default=0, choices=(0, 1, 2),
                    help="0 silent (default), 1 fixed-point iterations (on stderr), 2 IPOPT's output too (on stdout)")
+    p.add_argument("--sensitivities", metavar="P,k_r,...", default=None,
+                   help="exact derivatives of the results (load, pressures, belt, wheel force) with respect to these "
+                        "parameters (schema names and 'deflection'; mu = 0 and the complete model only)")
     p.set_defaults(func=cmd_static)
+
+    p = sub.add_parser("fit", help="fit parameters to static measurements (load vs deflection CSV)",
+                       description="Bounded least-squares fit (Levenberg-Marquardt, exact Jacobian) of parameters to "
+                                   "a CSV with columns deflection_m, vertical_load_N [, contact_length_m, "
+                                   "inflation_pressure_Pa]; writes a parameter file (base = the starting set).")
+    _common(p)
+    p.add_argument("data", metavar="DATA.csv", help="measurements (header row; SI units)")
+    p.add_argument("--fit", required=True, metavar="k_r,E,...", help="parameters to fit (comma-separated)")
+    p.add_argument("--out", required=True, metavar="FILE", help="parameter file to write (default suffix .toml)")
+    p.add_argument("--plot", metavar="FILE", help="plot data against the fitted model (format by suffix)")
+    p.add_argument("--max-iter", type=int, default=50, metavar="N", help="Levenberg-Marquardt iterations (default 50)")
+    p.set_defaults(func=cmd_fit)
+
+    p = sub.add_parser("import-tir", help="import a TeimOrbit .tir file (dimensions, vertical stiffness) as a set",
+                       description="Read a .tir file, map its dimensions and inflation pressure, fit the structural "
+                                   "parameters to its vertical stiffness curve (and PFZ1 pressure effect).")
+    _common(p)
+    p.add_argument("tir", metavar="FILE.tir", help="TeimOrbit tyre property file")
+    p.add_argument("--out", required=True, metavar="FILE", help="parameter file to write (default suffix .toml)")
+    p.add_argument("--fit", default=None, metavar="k_r,E,...",
+                   help="parameters to fit to the curve (default: k_r,E linear; l_string,E string)")
+    p.set_defaults(func=cmd_import_tir)
 
     p = sub.add_parser("transient", help="transient load case with event-driven contact switching",
                        description="Inflate, ramp the road to the deflection, hold; integrate with contact events.")

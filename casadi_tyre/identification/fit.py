@@ -163,11 +163,17 @@ class FitResult:
     message: str
     warnings: list[str] = field(default_factory=list)
 
-    def to_toml(self, base: str) -> str:
-        """Parameter file: ``base =`` the starting set, then the fitted values with their standard errors."""
+    def to_toml(self, base: str, base_params: Parameters | None = None) -> str:
+        """Parameter file: ``base =`` the starting set, the start's values that differ from ``base_params``
+        (the set ``base`` loads; e.g. --set overrides), then the fitted values with their standard errors."""
         lines = [f"# fitted by casadi-tyre fit to {self.data.source} ({self.data.size} points, {self.sidewall} "
                  f"sidewall, {self.iterations} iterations, rms relative residual {self.rms:.3g})",
                  f"base = {_toml_string(base)}", ""]
+        if base_params is not None:
+            for name in SCHEMA:
+                if name not in self.names and self.start[name] != base_params[name]:
+                    v = self.start[name]
+                    lines.append(f"{name} = {v if isinstance(v, int) else repr(float(v))}  # starting value (override)")
         for name, v, se in zip(self.names, self.values, self.standard_errors):
             lines.append(f"{name} = {float(v)!r}  # {SCHEMA[name].unit}, standard error {se:.3g}")
         return "\n".join(lines) + "\n"
@@ -304,7 +310,8 @@ def fit(data: FitData | str | Path, params: Parameters | str | Path = "tsotras20
             converged, message = True, "converged"
             break
     m, n = r.size, len(names)
-    warnings = []
+    warnings = [] if converged else [f"not converged in {max_iter} iterations (the values are the best found; "
+                                     "raise --max-iter, or fit fewer or less correlated parameters)"]
     Js = J  # scaled Jacobian (columns per unit relative change)
     dof = max(m - n, 1)
     s2 = 2 * cost / dof
@@ -328,8 +335,8 @@ def fit(data: FitData | str | Path, params: Parameters | str | Path = "tsotras20
             warnings.append(f"{name} has no effect on these data: it cannot be identified from them")
             continue
         if se[i] > REL_SE_LIMIT * abs(values[i]) and s2 > 0:
-            warnings.append(f"{name} is poorly identified by these data: standard error {se[i]:.3g} "
-                            f"({se[i] / abs(values[i]):.0%} of the value)")
+            rel = f"{se[i] / abs(values[i]):.0%} of the value" if values[i] else "the value is 0"
+            warnings.append(f"{name} is poorly identified by these data: standard error {se[i]:.3g} ({rel})")
         partners = [names[j] for j in range(n) if j != i and abs(corr[i, j]) > CORRELATION_LIMIT]
         if partners:
             warnings.append(f"{name} is strongly correlated (|r| > {CORRELATION_LIMIT}) with {', '.join(partners)}: "
@@ -340,4 +347,44 @@ def fit(data: FitData | str | Path, params: Parameters | str | Path = "tsotras20
                      converged, message, warnings)
 
 
-__all__ = ["FitData", "FitResult", "fit", "read_data", "fittable", "check_fit_names"]
+def plot_fit(result: FitResult, path, points: int = 25) -> None:
+    """Measured loads (markers) against the fitted model (lines, solved on a fine deflection grid) per
+    inflation pressure; contact length in a second panel when the data have it."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from ..simulation import Tyre
+
+    data = result.data
+    panels = 2 if data.contact_length_m is not None else 1
+    fig, axes = plt.subplots(1, panels, figsize=(6 * panels, 4.5), squeeze=False)
+    pressures = [None] if data.inflation_pressure_Pa is None else sorted(set(data.inflation_pressure_Pa.tolist()))
+    for k, P in enumerate(pressures):
+        rows = np.arange(data.size) if P is None else np.flatnonzero(data.inflation_pressure_Pa == P)
+        params = result.params if P is None else result.params.with_overrides(P=P)
+        tyre = Tyre(params, sidewall=result.sidewall)
+        grid = np.linspace(0.0, float(data.deflection_m[rows].max()) * 1.05, points)
+        grid = grid[grid <= tyre.model.max_deflection]
+        solved = [tyre.solve_static(float(x), mu=0.0) for x in grid]
+        label = "" if P is None else f" {P / 1e5:.3g} bar"
+        color = f"C{k}"
+        ax = axes[0, 0]
+        ax.plot(1e3 * data.deflection_m[rows], 1e-3 * data.vertical_load_N[rows], "o", color=color,
+                label="data" + label)
+        ax.plot(1e3 * grid, [1e-3 * r.vertical_load_N for r in solved], "-", color=color, label="fitted model" + label)
+        if panels == 2:
+            ax2 = axes[0, 1]
+            ax2.plot(1e3 * data.deflection_m[rows], 1e3 * data.contact_length_m[rows], "o", color=color)
+            ax2.plot(1e3 * grid, [1e3 * r.contact_length_m for r in solved], "-", color=color)
+            ax2.set(xlabel="deflection (mm)", ylabel="contact length (mm)")
+    axes[0, 0].set(xlabel="deflection (mm)", ylabel="vertical load (kN)",
+                   title=f"fit of {', '.join(result.names)} ({result.sidewall} sidewall), rms {result.rms:.2%}")
+    axes[0, 0].legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(path)
+    plt.close(fig)
+
+
+__all__ = ["plot_fit", "FitData", "FitResult", "fit", "read_data", "fittable", "check_fit_names"]

@@ -1,0 +1,1 @@
+"""Readers of external tyre data formats."""
