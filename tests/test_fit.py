@@ -7,8 +7,8 @@ from casadi_tyre import ParameterError, Tyre, load_parameters
 from casadi_tyre.identification.fit import FitData, fit, read_data
 
 BASE = load_parameters().with_overrides(n_nodes=120)
-TRUTH = BASE.with_overrides(k_r=BASE.k_r * 1.3, k_tread_r=BASE.k_tread_r * 0.8, E=BASE.E * 1.2, l_tread=0.012)
-NAMES = ["k_r", "k_tread_r", "E", "l_tread"]
+TRUTH = BASE.with_overrides(k_r=BASE.k_r * 1.3, k_tread_r=BASE.k_tread_r * 0.8, E=BASE.E * 1.2, b=BASE.b * 1.1)
+NAMES = ["k_r", "k_tread_r", "E", "b"]
 
 
 @pytest.fixture(scope="module")

@@ -35,6 +35,8 @@ NO_STATIC_EFFECT = {"rho": "the density", "beta": "the modal damping", "c_tread_
 #: a parameter is reported as poorly identified when its relative standard error exceeds this or its
 #: correlation with another fitted parameter exceeds CORRELATION_LIMIT in magnitude
 REL_SE_LIMIT = 0.1
+#: largest relative change of a fitted parameter in one Levenberg-Marquardt step
+MAX_STEP = 0.5
 CORRELATION_LIMIT = 0.99
 
 
@@ -263,7 +265,7 @@ class _Problem:
 
 
 def fit(data: FitData | str | Path, params: Parameters | str | Path = "tsotras2009", names: Sequence[str] | str = (),
-        sidewall: str = "linear", max_iter: int = 50, xtol: float = 1e-10) -> FitResult:
+        sidewall: str = "linear", max_iter: int = 50, xtol: float = 1e-10, verbose: bool = False) -> FitResult:
     """Bounded least-squares fit of ``names`` to static measurements (module docstring)."""
     from ..ring import check_sidewall
 
@@ -288,23 +290,41 @@ def fit(data: FitData | str | Path, params: Parameters | str | Path = "tsotras20
         for _ in range(30):
             D = np.diag(np.maximum(np.diag(A), 1e-30))
             step = np.linalg.solve(A + lam * D, -g)
+            # trust region in the scaled variables: at most MAX_STEP relative change per iteration, so a
+            # Gauss-Newton step of a strongly nonlinear parameter cannot jump onto a far bound
+            longest = float(np.max(np.abs(step) / np.maximum(np.abs(x), 1e-12)))
+            if longest > MAX_STEP:
+                step *= MAX_STEP / longest
             trial = np.clip(x + step, lo, hi)
+            actual = trial - x
+            predicted = -(g @ actual + 0.5 * actual @ A @ actual)
+            if predicted <= 1e-12 * cost:  # the linear model promises nothing measurable: a minimum
+                break
             try:
                 r_t, J_t, load_t, length_t = prob.evaluate(trial)
-            except (ParameterError, ModelDomainError, SolverError):
+            except (ParameterError, ModelDomainError, SolverError) as exc:
+                if verbose:
+                    import sys
+
+                    print(f"  fit iteration {it}: trial rejected ({exc})", file=sys.stderr)
                 lam *= 10
                 continue
             cost_t = 0.5 * float(r_t @ r_t)
+            if verbose:
+                import sys
+
+                print(f"  fit iteration {it}: lambda {lam:.1e}, cost {cost:.6e} -> {cost_t:.6e}, x = "
+                      f"{np.array2string(trial, precision=6)}", file=sys.stderr)
             if cost_t <= cost:
                 accepted = True
                 dx = float(np.max(np.abs(trial - x)))
-                small = cost - cost_t <= 1e-15 * max(cost, 1e-300) or cost_t <= 1e-30
+                small = cost - cost_t <= 1e-12 * max(cost, 1e-300) or cost_t <= 1e-30
                 x, r, J, load, length, cost = trial, r_t, J_t, load_t, length_t, cost_t
                 lam = max(lam / 10, 1e-12)
                 break
             lam *= 10
         if not accepted:
-            converged, message = True, "no decrease possible (converged to round-off)"
+            converged, message = True, "converged (no further decrease possible)"
             break
         if dx <= xtol or small:
             converged, message = True, "converged"
