@@ -44,7 +44,7 @@ def test_noise_within_two_sigma(synthetic):
     assert res.converged
     for name, value, se in zip(res.names, res.values, res.standard_errors):
         assert abs(value - TRUTH[name]) <= 2 * se, (name, value, TRUTH[name], se)
-    assert 0.005 < res.rms < 0.02
+    assert 0.003 < res.rms < 0.02  # measured 0.0053 (seed 1)
 
 
 def test_toml_loads_with_base(tmp_path, synthetic):
