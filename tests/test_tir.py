@@ -59,15 +59,17 @@ def test_malformed(tmp_path, text, match):
 
 
 def test_import_minimal_fits_the_stiffness(tmp_path):
-    """No PFZ1: one pressure; the fitted linear-sidewall tyre carries FNOMIN at the file's deflection."""
-    params, text, result, mapping = import_tir(MINIMAL, overrides={"n_nodes": 120})
+    """No PFZ1: one pressure. Fitting k_r alone (linear sidewall) matches the load at the file's FNOMIN
+    deflection to 1.5 % (measured); the rms over the curve is 5 % because the file's curve is linear
+    (Q_FZ2 = 0) and the model's is progressive — reported, not hidden."""
+    params, text, result, mapping = import_tir(MINIMAL, fit_names=["k_r"], overrides={"n_nodes": 120})
     out = tmp_path / "set.toml"
     out.write_text(text)
     loaded = load_parameters(out)
     assert loaded == params
     c = mapping.curve
-    tyre = Tyre(loaded)
-    load = tyre.solve_static(float(c.deflection(4000.0)), mu=0.0).vertical_load_N
-    assert result.rms < 0.05
-    assert load == pytest.approx(4000.0, rel=0.05)
+    load = Tyre(loaded).solve_static(float(c.deflection(4000.0)), mu=0.0).vertical_load_N
+    assert result.converged and result.rms < 0.1
+    assert load == pytest.approx(4000.0, rel=0.03)
     assert "UNLOADED_RADIUS" in text and "fitted to the file's vertical curve" in text
+    assert params.R + Tyre(params).model.inflated.u_r0 + params.l_tread == pytest.approx(0.3135, rel=1e-9)

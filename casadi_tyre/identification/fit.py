@@ -223,6 +223,7 @@ class _Problem:
         from ..simulation import Tyre  # noqa: F401 (import cycle at module level)
 
         self.data, self.start, self.names, self.sidewall = data, start, names, sidewall
+        self.retries = 0
         self.use_length = data.contact_length_m is not None
         self.scale = np.array([start[n] for n in names])
         if np.any(self.scale == 0):
@@ -239,6 +240,21 @@ class _Problem:
     def params_at(self, x: np.ndarray) -> Parameters:
         return self.start.with_overrides({n: float(v) for n, v in zip(self.names, x * self.scale)})
 
+    def _solve(self, tyre, d: float, jacobian: bool):
+        """One static solve (with its sensitivities); if IPOPT fails with the solver's default barrier
+        settings, once more with the adaptive barrier strategy (measured: a 120-node tyre at d = 3.57 mm
+        where the default monotone barrier hit its iteration limit and the adaptive one converged in 10
+        iterations to the same load within 3e-11). Retries are counted and reported."""
+        names = self.names if jacobian else None
+        try:
+            return tyre.solve_static(d, mu=0.0, sensitivities=names)
+        except SolverError:
+            result = tyre.static_solver(ipopt={"mu_strategy": "adaptive"}).solve(d, mu=0.0)
+            self.retries += 1
+            if jacobian:
+                result.sensitivities = static_sensitivities(tyre.model, result, names)
+            return result
+
     def evaluate(self, x: np.ndarray, jacobian: bool = True):
         from ..simulation import Tyre
 
@@ -250,8 +266,7 @@ class _Problem:
             p = params if P is None else params.with_overrides({"P": P})
             tyre = Tyre(p, sidewall=self.sidewall)
             for i in rows:
-                r = tyre.solve_static(float(self.data.deflection_m[i]), mu=0.0,
-                                      sensitivities=self.names if jacobian else None)
+                r = self._solve(tyre, float(self.data.deflection_m[i]), jacobian)
                 load[i], length[i] = r.vertical_load_N, r.contact_length_m
                 if jacobian:
                     J_load[i] = [r.sensitivities["vertical_load_N"][n] for n in self.names]
@@ -349,6 +364,9 @@ def fit(data: FitData | str | Path, params: Parameters | str | Path = "tsotras20
         warnings.append(f"the data cannot separate the fitted parameters (condition number of the scaled Jacobian "
                         f"{sv[0] / max(sv[-1], 1e-300):.2g}): fit fewer parameters or add data (other pressures, "
                         "contact length)")
+    if prob.retries:
+        warnings.append(f"{prob.retries} static solve(s) failed with the default IPOPT settings and were solved "
+                        "again with the adaptive barrier strategy")
     values = x * prob.scale
     for i, name in enumerate(names):
         if np.linalg.norm(Js[:, i]) == 0:

@@ -275,13 +275,29 @@ def curve_data(curve: VerticalCurve, pressures: list[float], points: int = 8, ma
     return FitData(np.array(d), np.array(F), inflation_pressure_Pa=np.array(P), source="vertical curve of the .tir")
 
 
+def _free_radius(params, r0: float, sidewall: str):
+    """``params`` with R such that the inflated free radius R + u_r0 + l_tread is r0 (fixed point: u_r0
+    depends weakly on R), and for the string sidewall l_string at least 1.15 (R - R_w)."""
+    from ..model.tyre import TyreModel
+
+    R = r0 - params.l_tread
+    for _ in range(50):
+        params = params.with_overrides(R=R)
+        if sidewall == "string" and params.l_string <= params.R - params.R_w:
+            params = params.with_overrides(l_string=1.15 * (params.R - params.R_w))
+        new = r0 - params.l_tread - TyreModel(params, sidewall).inflated.u_r0
+        if abs(new - R) <= 1e-13 * r0:
+            break
+        R = new
+    return params.with_overrides(R=new)
+
+
 def import_tir(path: str | Path, base="tsotras2009", sidewall: str = "linear", fit_names=None, overrides=None,
                pressures: tuple[float, ...] = (0.8, 1.0, 1.2), max_iter: int = 30):
     """Read ``path``, map its dimensions, then fit ``fit_names`` (default: linear k_r, E; string l_string, E:
     the foundation and the belt's bending, which set the stiffness and its curvature) to its vertical curve at ``pressures`` times NOMPRES (only the nominal one
     without PFZ1). Returns (Parameters, TOML text, FitResult or None, TirMapping)."""
     from ..identification.fit import fit
-    from ..model.tyre import TyreModel
     from ..parameters import Parameters, load_parameters
 
     tir = read_tir(path)
@@ -290,15 +306,7 @@ def import_tir(path: str | Path, base="tsotras2009", sidewall: str = "linear", f
     values = {k: v for k, v in mapping.values.items() if not k.startswith("_")}
     r0 = mapping.values["_R0"]
     # R from the free radius: R + u_r0(R) + l_tread = R0 (fixed point; u_r0 is a small correction)
-    params = start.with_overrides({**values, **(overrides or {})})
-    R = r0 - params.l_tread
-    for _ in range(5):
-        params = params.with_overrides(R=R)
-        if sidewall == "string" and params.l_string <= params.R - params.R_w:
-            params = params.with_overrides(l_string=1.15 * (params.R - params.R_w))
-        u0 = TyreModel(params, sidewall).inflated.u_r0
-        R = r0 - params.l_tread - u0
-    params = params.with_overrides(R=R)
+    params = _free_radius(start.with_overrides({**values, **(overrides or {})}), r0, sidewall)
     mapping.provenance["R"] = "[DIMENSION] UNLOADED_RADIUS minus l_tread and the inflated growth u_r0"
     result = None
     if mapping.curve is not None:
@@ -308,7 +316,12 @@ def import_tir(path: str | Path, base="tsotras2009", sidewall: str = "linear", f
         p_nom = curve.p_nom or params.P
         data = curve_data(curve, [f * p_nom for f in factors])
         result = fit(data, params, names, sidewall, max_iter=max_iter)
-        params = result.params.with_overrides(P=values.get("P", params.P))
+        # the fitted values change the inflated growth u_r0: R is solved again so that the free radius
+        # stays the file's (a shift of |dR| ~ |d u_r0|, reported in the notes)
+        fitted = _free_radius(result.params.with_overrides(P=values.get("P", params.P)), r0, sidewall)
+        mapping.notes.append(f"R re-solved after the fit for the fitted set's inflated growth: changed by "
+                             f"{fitted.R - result.params.R:+.3g} m")
+        params = fitted
     lines = [f"# imported by casadi-tyre import-tir from {Path(path).name} ({sidewall} sidewall)",
              "# provenance of each value is in its comment; values not listed are the base set's"]
     lines += [f"# note: {n}" for n in mapping.notes]
