@@ -334,7 +334,7 @@ def import_tir(path: str | Path, base="tsotras2009", sidewall: str = "linear", f
             why = mapping.provenance.get(name, "")
             if name in fitted:
                 i = result.names.index(name)
-                why = (f"fitted to the file's vertical curve (FNOMIN, VERTICAL_STIFFNESS, Q_FZ2, PFZ1), "
+                why = (f"fitted to the file's vertical curve (MF 6.1 form from its [VERTICAL] keys), "
                        f"standard error {result.standard_errors[i]:.3g}")
             elif overrides and name in overrides:
                 why = "given with --set"
