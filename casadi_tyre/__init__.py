@@ -8,10 +8,11 @@ from .model.scenario import Scenario
 from .results import StaticResult, TransientResult
 from .ring import ModalBasis, Mode, ring_modes, select_modes
 from .simulation import Tyre, solve_static
+from .identification.fit import fit
 
 __all__ = [
     "CasadiTyreError", "ModelDomainError", "ParameterError", "SolverError",
     "SCHEMA", "Parameters", "available_sets", "load_parameters",
     "ModalBasis", "Mode", "ring_modes", "select_modes",
-    "Road", "TyreModel", "Tyre", "solve_static", "StaticResult", "Scenario", "TransientResult",
+    "Road", "TyreModel", "Tyre", "solve_static", "fit", "StaticResult", "Scenario", "TransientResult",
 ]
