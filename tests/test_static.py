@@ -5,7 +5,7 @@ import math
 import numpy as np
 import pytest
 
-from casadi_tyre import ModalBasis, ModelDomainError, ParameterError, Road, SolverError, Tyre
+from casadi_tyre import ModalBasis, ModelDomainError, ParameterError, Road, SolverError, Tyre, load_parameters
 from casadi_tyre.model import TyreModel
 from casadi_tyre.solvers.static import StaticOptions, StaticSolver
 
@@ -293,3 +293,22 @@ def test_string_pushed_out_of_its_domain(params):
 def test_zero_stiffness_mode_is_rejected(params):
     with pytest.raises(ParameterError, match="positive stiffness"):
         Tyre(params.with_overrides(k_theta=0.0), modes=300.0).solve_static(0.01, mu=0.0)
+
+
+def test_failed_nlp_is_retried_with_the_adaptive_barrier():
+    """Reproduction (found by the sweep work): 100 nodes, 600 Hz modes, d = 2 mm, mu = 0: IPOPT's
+    monotone barrier stops at its iteration limit; the solver tries the same NLP once more with the
+    adaptive barrier, says so in the status, and gets what a solve with the adaptive barrier alone gets."""
+    params = load_parameters().with_overrides(n_nodes=100)
+    result = Tyre(params, modes=600.0).solve_static(0.002, mu=0.0)
+    assert result.solver.status == "Solve_Succeeded (adaptive barrier after Maximum_Iterations_Exceeded)"
+    assert result.solver.nlp_solves == 2
+    direct = Tyre(params, modes=600.0).static_solver(ipopt={"mu_strategy": "adaptive"}).solve(0.002, mu=0.0)
+    assert direct.solver.nlp_solves == 1
+    assert result.vertical_load_N == pytest.approx(direct.vertical_load_N, rel=1e-12)
+
+
+def test_solver_failure_after_the_fallback_names_both(params):
+    with pytest.raises(SolverError, match=r"also with the adaptive barrier") as info:
+        Tyre(params, modes=1000.0).static_solver(max_iter=2).solve(0.03, mu=0.0)
+    assert info.value.status == "Maximum_Iterations_Exceeded" and info.value.iterations == 2

@@ -25,7 +25,7 @@ import numpy as np
 
 from ..errors import CasadiTyreError, ModelDomainError, ParameterError, SolverError
 from ..parameters import SCHEMA, Parameters, load_parameters
-from .sensitivity import CONTINUOUS, static_sensitivities
+from .sensitivity import CONTINUOUS
 
 REQUIRED = ("deflection_m", "vertical_load_N")
 OPTIONAL = ("contact_length_m", "inflation_pressure_Pa")
@@ -241,19 +241,11 @@ class _Problem:
         return self.start.with_overrides({n: float(v) for n, v in zip(self.names, x * self.scale)})
 
     def _solve(self, tyre, d: float, jacobian: bool):
-        """One static solve (with its sensitivities); if IPOPT fails with the solver's default barrier
-        settings, once more with the adaptive barrier strategy (measured: a 120-node tyre at d = 3.57 mm
-        where the default monotone barrier hit its iteration limit and the adaptive one converged in 10
-        iterations to the same load within 3e-11). Retries are counted and reported."""
-        names = self.names if jacobian else None
-        try:
-            return tyre.solve_static(d, mu=0.0, sensitivities=names)
-        except SolverError:
-            result = tyre.static_solver(ipopt={"mu_strategy": "adaptive"}).solve(d, mu=0.0)
-            self.retries += 1
-            if jacobian:
-                result.sensitivities = static_sensitivities(tyre.model, result, names)
-            return result
+        """One static solve (with its sensitivities). A solve that IPOPT finished only with its
+        adaptive barrier (the static solver's fallback, solvers/static.py) is counted and reported."""
+        result = tyre.solve_static(d, mu=0.0, sensitivities=self.names if jacobian else None)
+        self.retries += "adaptive barrier" in result.solver.status
+        return result
 
     def evaluate(self, x: np.ndarray, jacobian: bool = True):
         from ..simulation import Tyre
@@ -366,7 +358,7 @@ def fit(data: FitData | str | Path, params: Parameters | str | Path = "tsotras20
                         "contact length)")
     if prob.retries:
         warnings.append(f"{prob.retries} static solve(s) failed with the default IPOPT settings and were solved "
-                        "again with the adaptive barrier strategy")
+                        "again with the adaptive barrier strategy (the static solver's fallback)")
     values = x * prob.scale
     for i, name in enumerate(names):
         if np.linalg.norm(Js[:, i]) == 0:

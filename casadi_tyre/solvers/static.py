@@ -95,6 +95,12 @@ def _gram(basis) -> TrigGram:
     return _GRAMS.get_or_build((orders, basis.params.n_nodes), lambda: TrigGram.of(basis, GRAM_PAIRS))
 
 
+#: A failed solve is tried once more with IPOPT's adaptive barrier (reported in the status). Measured
+#: (identification work, issue 13): a 120-node tyre (b = 0.205 m, R = 0.3029 m, d = 3.57 mm) where the
+#: monotone barrier from 1e-4 hit its 500-iteration limit; the adaptive one converged in 10 iterations
+#: to the same load within 3e-11. A change of R in the 12th digit made the default converge too: the
+#: default start/barrier pair is fast but not robust everywhere.
+IPOPT_FALLBACK = {"mu_strategy": "adaptive"}
 #: Eigenvalues of the window flexibility kept by the condensation, relative to the largest.
 CONDENSATION_TOL = 1e-13
 #: An element is in contact when its gap to the road is below this (m).
@@ -184,13 +190,14 @@ class StaticSolver:
     def initial_half_width(self, deflection: float) -> int:
         return self.model.window_half_width(deflection, self.options.window_margin)
 
-    def nlp(self, half: int, friction: bool, warm: bool = False) -> ca.Function:
+    def nlp(self, half: int, friction: bool, warm: bool = False, fallback: bool = False) -> ca.Function:
         """The NLP of a window: built once per model structure and settings, for every parameter set
-        (the window's numeric data is the NLP's parameter input)."""
+        (the window's numeric data is the NLP's parameter input). ``fallback``: the same NLP with
+        IPOPT's adaptive barrier (:data:`IPOPT_FALLBACK`)."""
         w, o = self.window(half), self.options
-        key = (self.model.structure, half, friction, warm, w.condensed, w.n_belt, o.tol, o.max_iter,
+        key = (self.model.structure, half, friction, warm, fallback, w.condensed, w.n_belt, o.tol, o.max_iter,
                o.verbose >= 2, freeze(o.ipopt))
-        return _NLPS.get_or_build(key, lambda: self._build(w, friction, warm))
+        return _NLPS.get_or_build(key, lambda: self._build(w, friction, warm, fallback))
 
     def split_data(self, w: _Window, data):
         """Named parts of a window's NLP data (symbolic or numeric), as :meth:`_Window._data` packs them."""
@@ -215,7 +222,7 @@ class StaticSolver:
             parts["gram"] = ca.MX(_gram(model.basis).assembly_sparsity, parts["gram"])
         return parts
 
-    def _build(self, w: _Window, friction: bool, warm: bool) -> ca.Function:
+    def _build(self, w: _Window, friction: bool, warm: bool, fallback: bool = False) -> ca.Function:
         """The NLP of one window, with its exact Hessian assembled from per-element kernels; every
         number that depends on the parameters is a runtime input (``p`` = [friction weights; data])."""
         model, n = self.model, w.n
@@ -256,11 +263,12 @@ class StaticSolver:
             "show_eval_warnings": False,
             "calc_lam_p": False,  # multipliers of the (large) data input are never used
             "hess_lag": hess_lag,
-            "ipopt": {**IPOPT_DEFAULTS, **(IPOPT_WARM if warm else {}),
+            "ipopt": {**IPOPT_DEFAULTS, **(IPOPT_WARM if warm else {}), **(IPOPT_FALLBACK if fallback else {}),
                       "print_level": 5 if self.options.verbose >= 2 else 0,
                       "tol": self.options.tol, "max_iter": self.options.max_iter, **self.options.ipopt},
         }
-        return ca.nlpsol(f"static_{model.sidewall}_{w.half}_{int(friction)}{'_warm' * warm}", "ipopt",
+        return ca.nlpsol(f"static_{model.sidewall}_{w.half}_{int(friction)}{'_warm' * warm}{'_fallback' * fallback}",
+                         "ipopt",
                          {"x": x, "f": energy, "g": g, "p": p}, opts)
 
     def _hessian(self, w, d, belt, z, c, lam_f, lam_g, n_x) -> ca.MX:
@@ -517,6 +525,18 @@ class StaticSolver:
         sol = solver(x0=x0, lbx=lbx, ubx=ubx, lbg=lbg, ubg=ubg, **args)
         st = solver.stats()
         stats.add(st)
+        if not st["success"] and not self._stalled_at_solution(st) and "mu_strategy" not in self.options.ipopt:
+            if model.sidewall == "string":  # out of the model's domain is an answer, not a solver failure
+                model.check_string_domain(_State.from_solution(model, w, np.asarray(sol["x"]).ravel(), d).eta,
+                                          where=f"at {case}")
+            first = st["return_status"]
+            solver = self.nlp(w.half, friction is not None, warm, fallback=True)
+            sol = solver(x0=x0, lbx=lbx, ubx=ubx, lbg=lbg, ubg=ubg, **args)
+            st = solver.stats()
+            stats.add(st)
+            stats.fallbacks += 1
+            if st["success"]:
+                stats.status = f"{st['return_status']} (adaptive barrier after {first})"
         if not st["success"] and self._stalled_at_solution(st):
             stats.status = f"{st['return_status']} (at an acceptable KKT point)"
         elif not st["success"]:
@@ -524,7 +544,8 @@ class StaticSolver:
                 trial_eta = _State.from_solution(model, w, np.asarray(sol["x"]).ravel(), d).eta
                 model.check_string_domain(trial_eta, where=f"at {case}")
             raise SolverError(
-                f"IPOPT did not converge at {case}: status {st['return_status']} after {st['iter_count']} iterations",
+                f"IPOPT did not converge at {case}: status {st['return_status']} after {st['iter_count']} iterations"
+                + (" (also with the adaptive barrier)" if stats.fallbacks else ""),
                 status=st["return_status"], iterations=st["iter_count"], case=case,
             )
         out = _State.from_solution(model, w, np.asarray(sol["x"]).ravel(), d)
@@ -581,6 +602,7 @@ class _Stats:
     nlp_solves: int = 0
     fixed_point_iterations: int = 0
     time_s: float = 0.0
+    fallbacks: int = 0  # NLP solves retried with the adaptive barrier
 
     def add(self, st: dict) -> None:
         self.status = st["return_status"]
