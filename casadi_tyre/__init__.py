@@ -8,10 +8,12 @@ from .model.scenario import Scenario
 from .results import StaticResult, TransientResult
 from .ring import ModalBasis, Mode, ring_modes, select_modes
 from .simulation import Tyre, solve_static
+from .sweeps import load_spec, sweep
 
 __all__ = [
     "CasadiTyreError", "ModelDomainError", "ParameterError", "SolverError",
     "SCHEMA", "Parameters", "available_sets", "load_parameters",
     "ModalBasis", "Mode", "ring_modes", "select_modes",
     "Road", "TyreModel", "Tyre", "solve_static", "StaticResult", "Scenario", "TransientResult",
+    "sweep", "load_spec",
 ]
