@@ -261,6 +261,49 @@ def cmd_params(args: argparse.Namespace) -> None:
                  "relations": RELATIONS}, "\n".join(lines))
 
 
+def cmd_sweep(args: argparse.Namespace) -> None:
+    from .sweeps import check_out, load_spec, sweep
+
+    spec = load_spec(args.spec)  # the whole spec is checked before any case runs
+    out = check_out(args.out)
+    summary: dict[str, Any] = {}
+    previous = signal.getsignal(signal.SIGTERM)
+
+    def on_sigterm(signum, frame):  # stop like Ctrl-C: the cluster shuts down, finished parts stay
+        raise KeyboardInterrupt
+
+    if threading_main():
+        signal.signal(signal.SIGTERM, on_sigterm)
+    try:
+        sweep(spec, out, scheduler=args.scheduler, workers=args.workers, resume=args.resume,
+              progress=_progress(args), summary=summary)
+    except KeyboardInterrupt:
+        from .sweeps.engine import parts_dir
+
+        print(f"{PROG}: sweep stopped; finished cases are kept in {parts_dir(out)} "
+              f"(run again with --resume to continue)", file=sys.stderr)
+        raise
+    finally:
+        if threading_main():
+            signal.signal(signal.SIGTERM, previous)
+    dims = " x ".join(f"{d.name} {len(d)}" for d in spec.dims) or "one case"
+    lines = [f"Sweep {spec.source}: {spec.analysis}, {summary['cases']} cases ({dims}), base {spec.base}",
+             f"  solved {summary['solved']}, failed or rejected {summary['failed']}"
+             + (f", {summary['skipped']} already stored (resumed)" if summary["skipped"] else ""),
+             f"  {summary['wall_s']:.2f} s on {summary['engine'] or 'nothing to run'}: "
+             f"{summary['cases_per_s']:.2f} cases/s",
+             f"  results written to {out}"]
+    if summary["statuses"]:
+        lines.insert(2, "  statuses: " + ", ".join(f"{k} {v}" for k, v in sorted(summary["statuses"].items())))
+    _emit(args, summary, "\n".join(lines))
+
+
+def threading_main() -> bool:
+    import threading
+
+    return threading.current_thread() is threading.main_thread()
+
+
 def cmd_bench(args: argparse.Namespace) -> None:
     from . import bench
 
@@ -337,6 +380,23 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--list", action="store_true", help="list the shipped parameter sets")
     p.add_argument("--json", action="store_true", help="print one JSON object instead of text")
     p.set_defaults(func=cmd_params)
+
+    p = sub.add_parser("sweep", help="parameter sweep on dask.distributed into a netCDF dataset (resumable)",
+                       description="Run the cases of a sweep spec (TOML: base set, analysis, [fixed], [sweep] "
+                                   "dimensions as lists, {start, stop, num} ranges or a [sweep.lhs] Latin "
+                                   "hypercube) and write one xarray dataset as netCDF.")
+    p.add_argument("spec", metavar="SPEC.toml", help="the sweep spec (see README, section Sweeps)")
+    p.add_argument("--out", required=True, metavar="RESULTS.nc", help="netCDF file to write; finished cases "
+                   "stream to RESULTS.nc.parts/ until the end")
+    engine = p.add_mutually_exclusive_group()
+    engine.add_argument("--scheduler", metavar="ADDRESS", help="a running dask scheduler, tcp://HOST:PORT")
+    engine.add_argument("--workers", type=int, default=None, metavar="N",
+                        help="workers of the embedded dask LocalCluster, integers >= 1 (default: one per core); "
+                             "0 solves in this process without dask")
+    p.add_argument("--resume", action="store_true", help="continue a stopped sweep: skip the cases already stored")
+    p.add_argument("--json", action="store_true", help="print the summary as one JSON object (no progress)")
+    p.add_argument("--quiet", action="store_true", help="no progress bar on stderr")
+    p.set_defaults(func=cmd_sweep)
 
     p = sub.add_parser("bench", help="report of a benchmark run (markdown table, ratios, scaling plot)",
                        description="Turn the pytest-benchmark JSON of benchmarks/test_suite.py into a report.")

@@ -342,7 +342,7 @@ def _bar(total: int, on: bool):
     from ..progress import DELAY_S
 
     tty = bool(getattr(sys.stderr, "isatty", lambda: False)())
-    fmt = "{desc}: {percentage:3.0f}%|{bar}| {n_fmt}/{total_fmt} cases, {postfix} [{elapsed}<{remaining}, {rate_fmt}]"
+    fmt = "{desc}: {percentage:3.0f}%|{bar}| {n_fmt}/{total_fmt} cases{postfix} [{elapsed}<{remaining}, {rate_fmt}]"
     return tqdm(total=total, desc="sweep", disable=not on, file=sys.stderr, bar_format=fmt, leave=True,
                 delay=DELAY_S, mininterval=0.1 if tty else 1.0, dynamic_ncols=tty, ncols=None if tty else 100,
                 unit="case", postfix="0 failed")

@@ -344,11 +344,11 @@ def _lhs(table: Any, fixed: dict, grid_names: list[str], where: str) -> Dimensio
     names = []
     for name, lohi in bounds.items():
         w = f"{where} {name}"
-        if name in fixed or name in grid_names:
-            raise ParameterError(f"{w}: {name!r} is already fixed or swept; give it in one place")
         if name in ("sidewall", "modes") or name in FIXED_ONLY or (name in SCHEMA and SCHEMA[name].integer):
             raise ParameterError(f"{w}: {name!r} is not continuous; a Latin hypercube samples continuous "
                                  f"quantities (parameters, deflection, mu)")
+        if name in fixed or name in grid_names:
+            raise ParameterError(f"{w}: {name!r} is already fixed or swept; give it in one place")
         if name not in SCHEMA and name not in CASE_KEYS:
             check_value(name, 0.0, w)
         if not (isinstance(lohi, list) and len(lohi) == 2):
