@@ -234,14 +234,12 @@ def test_existing_cluster_via_scheduler_address(tmp_path):
         spec = small_grid()
         spec["sweep"] = {"deflection": [0.01, 0.03], "P": [2.0e5, 2.4e5]}
         (tmp_path / "spec.toml").write_text(_toml(spec))
-        deadline = time.monotonic() + 60
-        run = None
-        while time.monotonic() < deadline:  # the scheduler may still be starting
-            run = cli("sweep", str(tmp_path / "spec.toml"), "--out", str(tmp_path / "r.nc"), "--scheduler", address,
-                      "--json", timeout=240)
-            if run.returncode == 0 or "cannot connect" not in run.stderr:
-                break
-            time.sleep(1)
+        from distributed import Client
+
+        with Client(address, timeout=60) as client:  # both workers up before the sweep starts
+            client.wait_for_workers(2, timeout=90)
+        run = cli("sweep", str(tmp_path / "spec.toml"), "--out", str(tmp_path / "r.nc"), "--scheduler", address,
+                  "--json", timeout=240)
         assert run.returncode == 0, run.stderr
         summary = json.loads(run.stdout)
         assert summary["workers"] == 2 and summary["solved"] == 4 and summary["engine"] == f"dask scheduler {address}"
@@ -332,3 +330,37 @@ def test_cli_summary_text(tmp_path):
     assert "2 cases (deflection 2)" in run.stdout and "solved 2" in run.stdout and "results written to" in run.stdout
     ds = xr.open_dataset(tmp_path / "r.nc", engine="scipy")
     assert ds.vertical_load_N.dims == ("deflection",)
+
+
+def test_cli_sigterm_shuts_down_its_local_cluster(tmp_path):
+    """SIGTERM to a CLI running an embedded LocalCluster: exit 130 and no worker process left behind."""
+    import psutil
+
+    spec = {"fixed": {**SMALL, "mu": 0.0}, "sweep": {"deflection": [0.005, 0.01, 0.015, 0.02, 0.025, 0.03],
+                                                     "sidewall": ["linear", "string"], "P": [2.0e5, 2.4e5]}}
+    path = tmp_path / "spec.toml"
+    path.write_text(_toml(spec))
+    parts = tmp_path / "r.nc.parts"
+    proc = subprocess.Popen([sys.executable, "-m", "casadi_tyre", "sweep", str(path), "--out", str(tmp_path / "r.nc"),
+                             "--workers", "2", "--quiet"], env=env(), stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                            text=True)
+    children = []
+    try:
+        deadline = time.monotonic() + 120
+        while time.monotonic() < deadline and len(list(parts.glob("part-*.npz"))) < 1:
+            time.sleep(0.05)
+        children = psutil.Process(proc.pid).children(recursive=True)
+        assert children, "the LocalCluster runs worker processes"
+        proc.send_signal(signal.SIGTERM)
+        _, stderr = proc.communicate(timeout=60)
+        assert proc.returncode == 130, stderr
+        gone, alive = psutil.wait_procs(children, timeout=30)
+        assert not alive
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait(timeout=10)
+        for child in children:
+            if child.is_running():
+                child.kill()
+    assert len(list(parts.glob("part-*.npz"))) >= 1
