@@ -364,3 +364,29 @@ def test_cli_sigterm_shuts_down_its_local_cluster(tmp_path):
             if child.is_running():
                 child.kill()
     assert len(list(parts.glob("part-*.npz"))) >= 1
+
+
+def test_readme_example_spec_is_the_issue_grid():
+    """The spec in README's Sweeps section parses to the issue's dimensions (the README's command runs it
+    on the complete model; measured in the report, too slow for the default tests)."""
+    import re
+
+    text = (ROOT / "README.md").read_text(encoding="utf-8")
+    toml = re.search(r"cat > grid.toml <<'TOML'\n(.*?)TOML\n", text, re.S).group(1)
+    from casadi_tyre.sweeps.spec import tomllib  # tomli on Python 3.10
+
+    spec = load_spec(tomllib.loads(toml))
+    assert [(d.name, len(d)) for d in spec.dims] == [("deflection", 2), ("mu", 2), ("sidewall", 2), ("P", 2)]
+    assert spec.n_cases == 16 and spec.base == "tsotras2009"
+
+
+def test_a_chunk_whose_worker_died_is_recorded_as_failed():
+    from casadi_tyre.sweeps import assemble
+    from casadi_tyre.sweeps.cases import lost_chunk
+
+    spec = load_spec({"fixed": SMALL, "sweep": {"deflection": [0.01, 0.02]}})
+    cases = [spec.case((i,)) for i in range(2)]
+    ds = assemble(spec, iter([lost_chunk(cases, spec.x_grid, "KilledWorker: boom")]))
+    assert ds.status.values.tolist() == ["failed", "failed"]
+    assert ds.solver_status.values.tolist() == ["worker died"] * 2 and "boom" in str(ds.error.values[0])
+    assert np.isnan(ds.vertical_load_N.values).all()

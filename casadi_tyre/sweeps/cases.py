@@ -111,6 +111,19 @@ def solve_chunk(cases: list[dict[str, Any]], grid: tuple[float, ...]) -> dict[st
     return packed
 
 
+def lost_chunk(cases: list[dict[str, Any]], grid: tuple[float, ...], message: str) -> dict[str, Any]:
+    """The records of a chunk whose worker process died while solving it (e.g. killed for memory): every
+    case failed with ``message``."""
+    g = np.asarray(grid, dtype=float)
+    rec = {k: fill for k, (_, fill) in SCALARS.items()}
+    rec.update(status=FAILED, solver_status="worker died", solver_method="", error=message)
+    rec.update({k: np.full(g.shape, np.nan) for k in PROFILES})
+    packed = pack([dict(rec) for _ in cases], [c["flat"] for c in cases], len(g))
+    packed["compute_s"] = np.array(0.0)
+    packed["pid"] = np.array(-1)
+    return packed
+
+
 def pack(records: list[dict[str, Any]], flats: list[int], n_grid: int) -> dict[str, np.ndarray]:
     out = {"flat": np.asarray(flats, dtype=np.int64)}
     for k, (dtype, _) in SCALARS.items():

@@ -24,7 +24,7 @@ import numpy as np
 from .._version import __version__
 from ..errors import ParameterError
 from ..parameters import SCHEMA, load_parameters
-from .cases import PROFILES, SCALARS, SOLVED, TEXTS, solve_chunk
+from .cases import PROFILES, SCALARS, SOLVED, TEXTS, lost_chunk, solve_chunk
 from .spec import LHS, SweepSpec, load_spec
 
 #: chunks in flight per worker (the client holds at most this many pending chunks per worker)
@@ -385,14 +385,25 @@ def _run_dask(spec, done, todo, recorded, info, scheduler, workers, client) -> N
         pending = chunks(spec, done, size)
         limit = IN_FLIGHT_PER_WORKER * n_workers
         flying = distributed.as_completed()
+        given: dict = {}  # future key -> its chunk (to record it if its worker dies)
+
+        def submit(chunk):
+            future = client.submit(solve_chunk, chunk, spec.x_grid, pure=False)
+            given[future.key] = chunk
+            flying.add(future)
+
         for chunk in _take(pending, limit):
-            flying.add(client.submit(solve_chunk, chunk, spec.x_grid, pure=False))
+            submit(chunk)
         for future in flying:
-            packed = future.result()
+            chunk = given.pop(future.key)
+            try:
+                packed = future.result()
+            except distributed.KilledWorker as exc:  # the chunk killed its workers (crash, memory): record it
+                packed = lost_chunk(chunk, spec.x_grid, f"KilledWorker: {' '.join(str(exc).split())}")
             future.release()
             recorded(packed)
             for chunk in _take(pending, 1):
-                flying.add(client.submit(solve_chunk, chunk, spec.x_grid, pure=False))
+                submit(chunk)
 
 
 def _take(iterator, n):
