@@ -267,25 +267,15 @@ def cmd_sweep(args: argparse.Namespace) -> None:
     spec = load_spec(args.spec)  # the whole spec is checked before any case runs
     out = check_out(args.out)
     summary: dict[str, Any] = {}
-    previous = signal.getsignal(signal.SIGTERM)
-
-    def on_sigterm(signum, frame):  # stop like Ctrl-C: the cluster shuts down, finished parts stay
-        raise KeyboardInterrupt
-
-    if threading_main():
-        signal.signal(signal.SIGTERM, on_sigterm)
-    try:
+    try:  # SIGTERM stops like Ctrl-C: the cluster shuts down, finished parts stay
         sweep(spec, out, scheduler=args.scheduler, workers=args.workers, resume=args.resume,
-              progress=_progress(args), summary=summary)
+              progress=_progress(args), summary=summary, _signals=(signal.SIGTERM,))
     except KeyboardInterrupt:
         from .sweeps.engine import parts_dir
 
         print(f"{PROG}: sweep stopped; finished cases are kept in {parts_dir(out)} "
               f"(run again with --resume to continue)", file=sys.stderr)
         raise
-    finally:
-        if threading_main():
-            signal.signal(signal.SIGTERM, previous)
     dims = " x ".join(f"{d.name} {len(d)}" for d in spec.dims) or "one case"
     lines = [f"Sweep {spec.source}: {spec.analysis}, {summary['cases']} cases ({dims}), base {spec.base}",
              f"  solved {summary['solved']}, failed or rejected {summary['failed']}"
@@ -296,12 +286,6 @@ def cmd_sweep(args: argparse.Namespace) -> None:
     if summary["statuses"]:
         lines.insert(2, "  statuses: " + ", ".join(f"{k} {v}" for k, v in sorted(summary["statuses"].items())))
     _emit(args, summary, "\n".join(lines))
-
-
-def threading_main() -> bool:
-    import threading
-
-    return threading.current_thread() is threading.main_thread()
 
 
 def cmd_bench(args: argparse.Namespace) -> None:

@@ -264,8 +264,43 @@ def chunk_size(cases: int, workers: int) -> int:
     return max(1, min(MAX_CHUNK, math.ceil(cases / (4 * max(workers, 1)))))
 
 
+class _Interrupts:
+    """While a sweep runs: SIGINT (and the CLI's SIGTERM) set a flag, then raise KeyboardInterrupt as
+    usual. CasADi turns a KeyboardInterrupt inside IPOPT into a failed solve; the flag tells the sweep
+    that such a chunk was interrupted, so it is dropped (not stored as failed) and the sweep stops."""
+
+    def __init__(self, signals):
+        self.signals, self.previous, self.hit = tuple(signals), {}, False
+
+    def __enter__(self):
+        import signal
+        import threading
+
+        if threading.current_thread() is threading.main_thread():
+            for sig in self.signals:
+                if signal.getsignal(sig) is not signal.SIG_IGN:
+                    self.previous[sig] = signal.signal(sig, self._handle)
+        return self
+
+    def _handle(self, signum, frame):
+        self.hit = True
+        raise KeyboardInterrupt
+
+    def check(self) -> None:
+        if self.hit:
+            raise KeyboardInterrupt
+
+    def __exit__(self, *exc):
+        import signal
+
+        for sig, handler in self.previous.items():
+            signal.signal(sig, handler)
+        return False
+
+
 def sweep(spec, out: str | Path | None = None, *, scheduler: str | None = None, workers: int | None = None,
-          resume: bool = False, progress: bool = False, client=None, summary: dict | None = None):
+          resume: bool = False, progress: bool = False, client=None, summary: dict | None = None,
+          _signals: tuple = ()):
     """Run a parameter sweep and return its :class:`xarray.Dataset` (see casadi_tyre/sweeps/spec.py).
 
     ``spec``: a TOML path, a dict of the same form or a :class:`SweepSpec`. ``out``: a ``.nc`` file to
@@ -301,10 +336,13 @@ def sweep(spec, out: str | Path | None = None, *, scheduler: str | None = None, 
         else:
             memory.append(dict(packed))
 
+    import signal
+
     start = time.perf_counter()
     todo = spec.n_cases - len(done)
-    with _bar(todo, progress) as shown:
+    with _Interrupts((signal.SIGINT, *_signals)) as interrupts, _bar(todo, progress) as shown:
         def recorded(packed):
+            interrupts.check()  # a chunk solved while interrupted may hold cases IPOPT stopped: drop it
             record(packed)
             shown.update(len(packed["flat"]))
             failed = info.failed

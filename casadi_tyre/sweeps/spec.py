@@ -205,7 +205,9 @@ class SweepSpec:
         for dim, i in zip(self.dims, index):
             values.update(dim.assign(i))
         options = values.pop("options", {})
-        overrides = {k: values.pop(k) for k in list(values) if k in SCHEMA}
+        # mu is a solve input (the parameter set's mu is only its default): not a parameter override, so
+        # cases that differ only in mu share one tyre
+        overrides = {k: values.pop(k) for k in list(values) if k in SCHEMA and k != "mu"}
         return {"flat": int(np.ravel_multi_index(index, self.shape)) if self.dims else 0,
                 "base": self.base, "analysis": self.analysis, "overrides": overrides,
                 "sidewall": values.get("sidewall", "linear"), "modes": values.get("modes", "complete"),
