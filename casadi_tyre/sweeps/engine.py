@@ -348,12 +348,17 @@ def sweep(spec, out: str | Path | None = None, *, scheduler: str | None = None, 
             failed = info.failed
             shown.set_postfix_str(f"{failed} failed", refresh=False)
 
-        if todo and workers == 0:
-            info.engine, info.workers = "in process", 1
-            for chunk in chunks(spec, done, MAX_CHUNK):
-                recorded(solve_chunk(chunk, spec.x_grid))
-        elif todo:
-            _run_dask(spec, done, todo, recorded, info, scheduler, workers, client)
+        try:
+            if todo and workers == 0:
+                info.engine, info.workers = "in process", 1
+                for chunk in chunks(spec, done, MAX_CHUNK):
+                    recorded(solve_chunk(chunk, spec.x_grid))
+            elif todo:
+                _run_dask(spec, done, todo, recorded, info, scheduler, workers, client)
+        except Exception as exc:  # CasADi may turn the KeyboardInterrupt of a signal into another error
+            if interrupts.hit:
+                raise KeyboardInterrupt from exc
+            raise
     info.wall_s = time.perf_counter() - start
     if store is not None:
         ds = assemble(spec, _load_parts(store), info)
