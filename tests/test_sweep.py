@@ -390,3 +390,17 @@ def test_a_chunk_whose_worker_died_is_recorded_as_failed():
     assert ds.status.values.tolist() == ["failed", "failed"]
     assert ds.solver_status.values.tolist() == ["worker died"] * 2 and "boom" in str(ds.error.values[0])
     assert np.isnan(ds.vertical_load_N.values).all()
+
+
+def test_unreachable_scheduler_is_a_clear_error_and_leaves_nothing(tmp_path, monkeypatch):
+    import distributed
+
+    def refuse(address, timeout=None, **kw):
+        raise OSError(f"Timed out trying to connect to {address} after {timeout} s")
+
+    monkeypatch.setattr(distributed, "Client", refuse)
+    with pytest.raises(ParameterError, match="cannot connect to the dask scheduler tcp://127.0.0.1:9"):
+        sweep(small_grid(), tmp_path / "r.nc", scheduler="tcp://127.0.0.1:9")
+    assert list(tmp_path.iterdir()) == []
+    with pytest.raises(ParameterError, match="tcp://HOST:PORT"):
+        sweep(small_grid(), tmp_path / "r.nc", scheduler="127.0.0.1:9")

@@ -99,6 +99,7 @@ class Store:
 
     def __init__(self, directory: Path, spec: SweepSpec, resume: bool):
         self.dir = directory
+        self.created = not directory.exists()
         meta = directory / "spec.json"
         if directory.exists() and not resume:
             raise ParameterError(f"{directory} holds an earlier, unfinished run of this output; use --resume "
@@ -355,9 +356,11 @@ def sweep(spec, out: str | Path | None = None, *, scheduler: str | None = None, 
                     recorded(solve_chunk(chunk, spec.x_grid))
             elif todo:
                 _run_dask(spec, done, todo, recorded, info, scheduler, workers, client)
-        except Exception as exc:  # CasADi may turn the KeyboardInterrupt of a signal into another error
-            if interrupts.hit:
-                raise KeyboardInterrupt from exc
+        except BaseException as exc:
+            if store is not None and store.created and not store.parts():  # nothing stored: leave nothing
+                shutil.rmtree(store.dir, ignore_errors=True)
+            if interrupts.hit and not isinstance(exc, KeyboardInterrupt):
+                raise KeyboardInterrupt from exc  # CasADi may turn the interrupt into another error
             raise
     info.wall_s = time.perf_counter() - start
     if store is not None:
@@ -409,7 +412,7 @@ def _run_dask(spec, done, todo, recorded, info, scheduler, workers, client) -> N
             if scheduler is not None:
                 try:
                     client = stack.enter_context(distributed.Client(scheduler, timeout=30))
-                except (OSError, TimeoutError) as exc:
+                except (OSError, TimeoutError, ValueError) as exc:
                     raise ParameterError(f"cannot connect to the dask scheduler {scheduler}: "
                                          f"{' '.join(str(exc).split())}") from None
                 info.engine = f"dask scheduler {scheduler}"
