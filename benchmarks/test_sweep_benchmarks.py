@@ -90,21 +90,35 @@ def test_sweep_scheduling_overhead_per_case(benchmark, cluster):
     assert summary["solved"] == 96
 
 
-def _peak(spec, out, client) -> tuple[int, int]:
+def _peak(spec, out, client) -> dict:
     """Peak traced memory (bytes) of the client process (client and LocalCluster scheduler; the workers are
-    other processes) during a sweep into ``out``, and the assembled dataset's size."""
+    other processes) while the cases run, and then while the dataset is assembled and written, with the
+    dataset's size."""
+    from casadi_tyre.sweeps import engine
+
+    marks = {}
+    assemble = engine.assemble
+
+    def measured(*args, **kw):  # the run phase ends where the assembly starts
+        marks["run_B"] = tracemalloc.get_traced_memory()[1]
+        tracemalloc.reset_peak()
+        return assemble(*args, **kw)
+
+    engine.assemble = measured
     tracemalloc.start()
     try:
         ds = sweep(spec, out, client=client)
-        _, peak = tracemalloc.get_traced_memory()
+        marks["assembly_B"] = tracemalloc.get_traced_memory()[1]
     finally:
         tracemalloc.stop()
-    return peak, int(ds.nbytes)
+        engine.assemble = assemble
+    marks["dataset_B"] = int(ds.nbytes)
+    return marks
 
 
 def test_sweep_client_memory_48_vs_96_cases(benchmark, cluster, tmp_path):
-    """Target: the client's peak memory does not grow with the number of cases (small model, 48 and 96
-    cases, streamed to the store); what grows is the assembled dataset itself, reported beside it."""
+    """Target: the client's peak memory while the cases run does not grow with the number of cases (small
+    model, 48 and 96 cases, streamed to the store); the final assembly holds the dataset (reported apart)."""
     def spec(n):
         return {"fixed": {"n_nodes": 100, "modes": 600.0, "mu": 0.0},
                 "sweep": {"deflection": [float(d) for d in np.linspace(0.004, 0.03, n)]}}
@@ -117,8 +131,7 @@ def test_sweep_client_memory_48_vs_96_cases(benchmark, cluster, tmp_path):
         result["96"] = _peak(spec(96), tmp_path / "b.nc", cluster)
 
     benchmark.pedantic(run, rounds=1, iterations=1)
-    (p48, ds48), (p96, ds96) = result["48"], result["96"]
-    benchmark.extra_info.update(kind="sweep", peak_48_B=p48, peak_96_B=p96, dataset_48_B=ds48, dataset_96_B=ds96,
-                                peak_minus_dataset_48_B=p48 - ds48, peak_minus_dataset_96_B=p96 - ds96,
-                                growth_ratio=p96 / p48)
+    for n in ("48", "96"):
+        benchmark.extra_info.update({f"{k}_{n}": v for k, v in result[n].items()})
+    benchmark.extra_info.update(kind="sweep", run_growth_ratio=result["96"]["run_B"] / result["48"]["run_B"])
     print(json.dumps(benchmark.extra_info, indent=1))
