@@ -185,6 +185,10 @@ def test_resume_refuses_another_spec_and_a_stale_store(tmp_path):
     (tmp_path / "r.nc.parts" / "spec.json").write_text(json.dumps({"digest": "0" * 16, "version": "0"}))
     with pytest.raises(ParameterError, match="another spec"):
         sweep(small_grid(), out, workers=0, resume=True)
+    with pytest.raises(ParameterError, match="resume=True needs out"):
+        sweep(small_grid(), workers=0, resume=True)
+    with pytest.raises(ParameterError, match="workers = -1"):
+        sweep(small_grid(), workers=-1)
 
 
 # --- engines -----------------------------------------------------------------------------------

@@ -319,6 +319,8 @@ def sweep(spec, out: str | Path | None = None, *, scheduler: str | None = None, 
         raise ParameterError("give either a scheduler address or a number of workers, not both")
     if scheduler is not None and (not isinstance(scheduler, str) or "://" not in scheduler):
         raise ParameterError(f"scheduler = {scheduler!r} is invalid; give an address like tcp://HOST:PORT")
+    if resume and out is None:
+        raise ParameterError("resume=True needs out (the .nc file whose stored cases to continue)")
     out_path = check_out(out) if out is not None else None
     store = Store(parts_dir(out_path), spec, resume) if out_path is not None else None
     done = store.done() if store is not None else set()
