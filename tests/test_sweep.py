@@ -100,7 +100,11 @@ def test_spec_file_ranges_and_base_relative_to_spec(tmp_path):
     assert [d.name for d in spec.dims] == ["P", "k_theta"]
     np.testing.assert_allclose(spec.dims[0].values, [2.0e5, 2.2e5, 2.4e5], rtol=1e-15)
     np.testing.assert_allclose(spec.dims[1].values, [1e5, 1e6, 1e7], rtol=1e-14)
-    assert spec.case((1, 2))["overrides"] == {"P": spec.dims[0].values[1], "k_theta": spec.dims[1].values[2]}
+    case = spec.case((1, 2))  # a file base travels as its values: workers need not read the file
+    soft = casadi_tyre.load_parameters(tmp_path / "sets" / "soft.toml")
+    assert case["base"] == "tsotras2009"
+    assert case["overrides"] == {**soft.to_dict(), "P": spec.dims[0].values[1], "k_theta": spec.dims[1].values[2]}
+    assert case["overrides"]["k_r"] == 1.2e6
 
 
 def test_latin_hypercube_has_one_sample_per_stratum():

@@ -44,7 +44,7 @@ else:  # pragma: no cover - Python 3.10 only
 
 from .._version import __version__
 from ..errors import ParameterError
-from ..parameters import SCHEMA, available_sets, load_parameters
+from ..parameters import DEFAULT_SET, SCHEMA, available_sets, load_parameters
 from ..ring import SIDEWALLS
 from ..solvers.options import StaticOptions
 
@@ -184,6 +184,8 @@ class SweepSpec:
     x_grid: tuple  # pressure profile grid (m)
     source: str
     text: str  # the normalised spec as JSON (what resume compares)
+    #: a base given as a file: its values, shipped with every case (workers need not see the file)
+    base_values: tuple = ()
 
     @property
     def shape(self) -> tuple[int, ...]:
@@ -208,8 +210,11 @@ class SweepSpec:
         # mu is a solve input (the parameter set's mu is only its default): not a parameter override, so
         # cases that differ only in mu share one tyre
         overrides = {k: values.pop(k) for k in list(values) if k in SCHEMA and k != "mu"}
+        base = self.base
+        if self.base_values:  # a file base travels as values over the default set
+            base, overrides = DEFAULT_SET, {**dict(self.base_values), **overrides}
         return {"flat": int(np.ravel_multi_index(index, self.shape)) if self.dims else 0,
-                "base": self.base, "analysis": self.analysis, "overrides": overrides,
+                "base": base, "analysis": self.analysis, "overrides": overrides,
                 "sidewall": values.get("sidewall", "linear"), "modes": values.get("modes", "complete"),
                 "deflection": values["deflection"], "mu": values.get("mu"),
                 "increments": values.get("increments"), "options": options}
@@ -328,8 +333,11 @@ def load_spec(spec: str | Path | Mapping[str, Any] | SweepSpec) -> SweepSpec:
     normal = {"base": base, "analysis": analysis, "fixed": fixed,
               "dims": [{"name": d.name, "values": list(d.values), "columns": {q: list(v) for q, v in d.columns}}
                        for d in dims], "x_m": list(grid)}
+    values = tuple(params.to_dict().items()) if base not in available_sets() else ()
+    if values:
+        normal["base_values"] = dict(values)  # resume compares the file's values too
     return SweepSpec(base, analysis, tuple(sorted(fixed.items(), key=lambda kv: kv[0])), tuple(dims), tuple(grid),
-                     source, json.dumps(normal, sort_keys=True))
+                     source, json.dumps(normal, sort_keys=True), values)
 
 
 def _lhs(table: Any, fixed: dict, grid_names: list[str], where: str) -> Dimension:
