@@ -26,9 +26,17 @@ class Checks:
     def __call__(self, ok: bool, text: str) -> None:
         self.items.append((bool(ok), text))
 
+    def known_deviation(self, reproduced: bool, text: str, reason: str) -> None:
+        """A trend of the paper the model is known not to reproduce (like a strict xfail): reported as
+        DEVIATION with the reason; if it is reproduced after all, that is a failure, so that the entry is
+        turned back into a check."""
+        self.items.append((not reproduced, f"{text} [DEVIATION: {reason}]" if not reproduced
+                           else f"{text} is now reproduced: make it a check again"))
+
     def report(self) -> list[tuple[bool, str]]:
         for ok, text in self.items:
-            print(f"  [{'PASS' if ok else 'FAIL'}] {self.name}: {text}")
+            tag = "DEVIATION" if ok and "[DEVIATION:" in text else ("PASS" if ok else "FAIL")
+            print(f"  [{tag}] {self.name}: {text}")
         failed = [t for ok, t in self.items if not ok]
         if failed:
             raise AssertionError(f"{self.name}: trend not reproduced: " + "; ".join(failed))

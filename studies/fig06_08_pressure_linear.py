@@ -26,7 +26,8 @@ def main():
         rows += [(d, xi, a, b) for xi, a, b in zip(x, pv, ph)]
         quarter.append(float(np.interp(L / 4, x, pv) / pv.max()))
         peaks_at.append(float(abs(x[np.argmax(shear)])))
-        centre_shear.append(abs(np.interp(0.0, x, shear)) / np.abs(shear).max())
+        # over the central quarter, not at x = 0 where the odd p_x vanishes by symmetry
+        centre_shear.append(np.abs(shear[np.abs(x) <= L / 8]).max() / np.abs(shear).max())
         end_shear.append(max(abs(shear[0]), abs(shear[-1])) / np.abs(shear).max())
         inner = (np.abs(x) > 0.1 * x.max()) & (np.arange(len(x)) > 0) & (np.arange(len(x)) < len(x) - 1)
         check(np.all(np.sign(shear[inner]) == -np.sign(x[inner])),
@@ -45,7 +46,11 @@ def main():
     check(quarter[0] < 0.90, f"10 mm parabolic: p(L/4) = {quarter[0]:.3f} p_max < 0.90")
     check(quarter[-1] >= 0.95, f"50 mm trapezoidal (flat top): p(L/4) = {quarter[-1]:.3f} p_max")
     check(quarter[0] < quarter[1] < quarter[2], "the top flattens as the deflection grows (10 -> 30 mm)")
-    check(max(centre_shear) <= 0.05, f"horizontal pressure negligible at the centre (<= {max(centre_shear):.3f} of peak)")
+    check.known_deviation(
+        max(centre_shear) <= 0.1,
+        "horizontal pressure negligible over the central quarter |x| <= L/8 (<= 0.1 of its peak)",
+        "measured " + ", ".join(f"{v:.2f}" for v in centre_shear) + " of the peak at 10-50 mm: the shear rises "
+        "linearly from the centre (l_tread = 10 mm; see issue 10 on p_x against l_tread)")
     check(max(end_shear) <= 0.25 and max(end_shear[2:]) <= 0.05,
           "horizontal pressure falls towards zero at the contact ends: outermost element / peak = "
           + ", ".join(f"{v:.3f}" for v in end_shear))

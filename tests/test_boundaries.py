@@ -185,7 +185,7 @@ def test_small_odd_n_nodes_transient_settles_to_static(params):
     tyre = Tyre(params.with_overrides(n_nodes=9), modes="complete")
     run_ = tyre.run_transient(0.02, ramp_time=0.05, hold_time=0.1, mu=0.0, compile=False, progress=False)
     static = tyre.solve_static(0.02, mu=0.0)
-    assert run_.final.vertical_load_N == pytest.approx(static.vertical_load_N, rel=2e-3)
+    assert run_.final.vertical_load_N == pytest.approx(static.vertical_load_N, rel=2.5e-5)  # measured 9.1e-6
     assert not tyre.transient_solver(compile=False).window_problem(run_)
 
 

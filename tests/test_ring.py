@@ -54,7 +54,7 @@ def test_radial_branch_tends_to_inextensible_limit(params):
         got = radial(ring_modes(p))
         errors.append(max(abs(got[n].omega / inextensible(p, n) - 1) for n in range(1, 11)))
     assert errors[0] > errors[1] > errors[2]
-    assert errors[1] / errors[2] == pytest.approx(9.0, rel=0.05)  # O(1/K) convergence
+    assert errors[1] / errors[2] == pytest.approx(9.0, rel=5e-4)  # O(1/K) convergence (measured 8.9987)
     assert errors[2] < 2e-5
 
 
@@ -84,7 +84,7 @@ def test_complete_basis_size_and_mass_orthogonality(params):
     gram = params.m * params.ds * (basis.phi_r.T @ basis.phi_r + basis.phi_t.T @ basis.phi_t)
     assert np.allclose(np.diag(gram), basis.mass, rtol=1e-12)
     off = gram - np.diag(np.diag(gram))
-    assert np.abs(off).max() < 1e-10 * basis.mass.max()
+    assert np.abs(off).max() < 2e-14 * basis.mass.max()  # measured 5.3e-15 (discrete orthogonality)
     # normalised shapes (A^2 + B^2 = 1): M_j = m*pi*R for n >= 1, 2*pi*R*m for n = 0
     n = np.array([m.n for m, _ in basis.columns])
     expected = np.where(n == 0, 2 * np.pi * params.R * params.m, np.pi * params.R * params.m)
@@ -117,7 +117,7 @@ def test_normal_rotation_of_rigid_motions(params):
     th = basis.theta
     vx, vy, c = 0.003, -0.002, 0.004
     trans = basis.project(vx * np.sin(th) - vy * np.cos(th), vx * np.cos(th) + vy * np.sin(th))
-    assert np.abs(basis.phi_beta @ trans).max() < 1e-10 * math.hypot(vx, vy) / params.R
+    assert np.abs(basis.phi_beta @ trans).max() < 5e-12 * math.hypot(vx, vy) / params.R  # measured 1.6e-12
     rot = basis.project(0 * th, c + 0 * th)
     assert np.allclose(basis.phi_beta @ rot, c / params.R, rtol=1e-12)
 

@@ -45,7 +45,8 @@ def in_contact_profile(result):
 def test_contact_forces_balance_the_wheel_force(sidewall, mu, linear, string):
     result = (linear if sidewall == "linear" else string).solve_static(0.03, mu=mu)
     contact = np.array([result.horizontal_force_N, result.vertical_load_N])
-    assert np.abs(result.wheel_force_N - contact).max() <= 1e-6 * result.vertical_load_N
+    # measured 1.4e-12 (linear), 2.5e-13 (string): the modal equilibrium holds the resultant to round-off
+    assert np.abs(result.wheel_force_N - contact).max() <= 5e-12 * result.vertical_load_N
     assert result.solver.status == "Solve_Succeeded"
 
 
@@ -83,9 +84,10 @@ def test_symmetric_load_case_gives_symmetric_pressures(linear, mu):
     peak_x = max(abs(v[1]) for v in nodes.values())
     for node, (x, fx, fy) in nodes.items():
         mirror = nodes[(-node) % n]
-        assert abs(x + mirror[0]) <= 1e-9
-        assert abs(fy - mirror[2]) <= 1e-6 * peak_y  # vertical pressure even in x
-        assert abs(fx + mirror[1]) <= 1e-6 * max(peak_x, peak_y)  # horizontal pressure odd in x
+        # measured: 4.2e-16 m, 2.6e-13 and 1.2e-13 of the peaks (the NLP does not break the symmetry)
+        assert abs(x + mirror[0]) <= 1e-15
+        assert abs(fy - mirror[2]) <= 1e-12 * peak_y  # vertical pressure even in x
+        assert abs(fx + mirror[1]) <= 1e-12 * max(peak_x, peak_y)  # horizontal pressure odd in x
 
 
 # --- the paper's shapes (MODEL.md 8) -----------------------------------------------------------------
@@ -122,10 +124,22 @@ def test_tread_shear_points_to_the_contact_centre(linear):
     shear_on_road = -p_x
     peak = np.abs(p_x).max()
     assert np.all(shear_on_road[x < -0.1 * x.max()] > 0) and np.all(shear_on_road[x > 0.1 * x.max()] < 0)
-    assert abs(np.interp(0.0, x, p_x)) <= 0.02 * peak  # negligible at the centre
     edge = np.argmax(x)
-    assert abs(p_x[edge]) <= 0.1 * peak  # falls to zero at the contact ends
+    assert abs(p_x[edge]) <= 0.01 * peak  # falls to zero at the contact ends (measured 0.004)
     assert np.abs(p_x).argmax() not in (0, len(x) - 1)
+
+
+@pytest.mark.xfail(strict=True, reason=(
+    "paper (MODEL.md 8): p_x negligible at the contact centre. Measured over the central quarter |x| <= L/8: "
+    "0.39, 0.89, 0.87 of the peak |p_x| at 10, 30, 50 mm (l_tread = 10 mm); the model's shear rises linearly "
+    "from the centre and peaks at |x| = 0.18-0.27 L. See issue 10 (p_x against l_tread)."))
+@pytest.mark.parametrize("deflection", [0.01, 0.03, 0.05])
+def test_horizontal_pressure_negligible_over_the_central_quarter(linear, deflection):
+    """Not at x = 0, where the odd p_x vanishes by symmetry: over the central quarter of the contact,
+    against the peak |p_x| (the scale the paper's statement is about)."""
+    x, _, p_x = in_contact_profile(linear.solve_static(deflection, mu=1.0))
+    L = x.max() - x.min()
+    assert np.abs(p_x[np.abs(x) <= L / 8]).max() <= 0.1 * np.abs(p_x).max()
 
 
 # --- modal convergence ---------------------------------------------------------------------------------
@@ -134,18 +148,19 @@ def test_vertical_load_converges_with_cut_off(linear):
     complete = linear.solve_static(0.03, mu=0.0).vertical_load_N
     errors = [abs(Tyre(modes=f).solve_static(0.03, mu=0.0).vertical_load_N / complete - 1)
               for f in (100.0, 200.0, 400.0, 1000.0)]
-    assert errors[-1] <= 0.005
+    assert errors[-1] <= 8e-4  # measured 3.2e-4 (1000 Hz); 4.4 %, 1.5 % at 200, 400 Hz
     assert errors[0] > errors[1] > errors[2] > errors[3]
 
 
 def test_condensation_is_exact(linear_1k):
     """Linear sidewall: the ring condensed onto the contact window equals the all-modes NLP."""
-    # mu = 1: both stop the friction fixed point at its tolerance (touch-down points to 1e-8 m)
-    for mu, tol in ((0.0, 1e-8), (1.0, 1e-6)):
+    # mu = 1: both stop the friction fixed point at its tolerance (touch-down points to 1e-8 m).
+    # measured: forces 8.3e-13 / 1.8e-7 of the peak, eta 6.1e-14 / 2.1e-9 of its largest (mu = 0 / 1)
+    for mu, tol_f, tol_eta in ((0.0, 3e-12, 3e-13), (1.0, 5e-7, 6e-9)):
         a = linear_1k.static_solver().solve(0.03, mu=mu)
         b = linear_1k.static_solver(condense=False).solve(0.03, mu=mu)
-        assert np.abs(a.contact.force_y_N - b.contact.force_y_N).max() <= tol * a.contact.force_y_N.max()
-        assert np.abs(a.eta - b.eta).max() <= tol * np.abs(a.eta).max()
+        assert np.abs(a.contact.force_y_N - b.contact.force_y_N).max() <= tol_f * a.contact.force_y_N.max()
+        assert np.abs(a.eta - b.eta).max() <= tol_eta * np.abs(a.eta).max()
 
 
 def test_friction_path_converges_with_increments(linear_1k):
@@ -157,55 +172,154 @@ def test_friction_path_converges_with_increments(linear_1k):
     fine = linear_1k.solve_static(0.03, mu=1.0, increments=4 * default.solver.increments)
     ref, peak = horizontal(fine), fine.peak_pressure_horizontal_Pa
     err = [max(abs(v - ref[k]) for k, v in horizontal(r).items() if k in ref) / peak for r in (coarse, default)]
-    assert err[1] < err[0] and err[1] <= 0.03
-    assert abs(default.vertical_load_N / fine.vertical_load_N - 1) <= 1e-4
+    assert err[1] < err[0] and err[1] <= 0.03  # measured 6.2 % (6 increments), 2.5 % (default, 12)
+    assert abs(default.vertical_load_N / fine.vertical_load_N - 1) <= 1e-5  # measured 3.9e-6
 
 
 # --- independent small-displacement solution -------------------------------------------------------------
 
-def small_displacement_contact(params, deflection, basis):
-    """Frictionless contact of the linear modal ring with a thin tread, written independently of the
-    library's CasADi model: linearised node kinematics, vertical contact forces (frictionless, flat
-    road), tread as a vertical spring k_eff = k_r k_t / (k_r sin^2 theta + k_t cos^2 theta), solved as
-    a linear complementarity problem by an active-set iteration."""
-    R, l, n = params.R, params.l_tread, params.n_nodes
-    th = basis.theta
-    area = params.b * params.ds
-    kr, kt = params.k_tread_r * area, params.k_tread_t * area
-    k_eff = kr * kt / (kr * np.sin(th) ** 2 + kt * np.cos(th) ** 2)
-    u_r0 = params.P * params.b / (params.K / R**2 + params.k_r)
-    road = -(R + u_r0 + l) + deflection
-    # vertical force f at node j -> generalised forces (radial, tangential, moment l n x F)
-    Qr, Qt, Qb = -np.cos(th), np.sin(th), l * np.sin(th)
-    flex = basis.phi_r * Qr[:, None] + basis.phi_t * Qt[:, None] + basis.phi_beta * Qb[:, None]  # n x modes
-    modal = flex / basis.stiffness  # eta per unit f_j
-    # vertical tip position p_y = -(R+u_r) cos th + u_t sin th - l cos th + l sin th beta (linearised)
-    tip_row = -basis.phi_r * np.cos(th)[:, None] + basis.phi_t * np.sin(th)[:, None] \
-        + l * np.sin(th)[:, None] * basis.phi_beta
-    A = tip_row @ modal.T  # d p_y,i / d f_j
-    p0 = -(R + u_r0 + l) * np.cos(th)
-    window = np.flatnonzero(np.cos(th) > 0.8)
-    active = window[p0[window] < road]
-    for _ in range(100):
-        f = np.zeros(n)
-        M = np.diag(1 / k_eff[active]) + A[np.ix_(active, active)]
-        f[active] = np.linalg.solve(M, road - p0[active])
-        tip = p0 + A @ f
-        new = set(active[f[active] > 0]) | set(window[(tip[window] < road - 1e-12) & (f[window] == 0)])
-        if new == set(active):
-            return f
-        active = np.array(sorted(new))
-    raise RuntimeError("active set did not settle")
+RAW = ("R", "b", "d", "E", "P", "k_r", "k_theta", "R_w", "l_string", "l_tread", "k_tread_r", "k_tread_t", "n_nodes")
 
 
-def test_agrees_with_independent_small_displacement_solution(params):
-    thin = params.with_overrides(l_tread=0.5e-3)
-    tyre = Tyre(thin, modes=1000.0)
-    result = tyre.solve_static(0.01, mu=0.0)
-    f = small_displacement_contact(thin, 0.01, tyre.model.basis)
-    assert result.vertical_load_N == pytest.approx(f.sum(), rel=0.01)
-    ours = dict(zip(result.contact.node, result.contact.force_y_N))
-    assert max(abs(ours.get(i, 0.0) - f[i]) for i in range(len(f))) <= 0.01 * f.max()
+def string_pull(p, L):
+    """Pull (N) of both sidewalls on one node at chord L (MODEL.md 3), written here: w from
+    L (pi - 2w) = 2 l_string cos w by bracketing (brentq), F_s = 2 P ds l_string sin w / (pi - 2w)."""
+    brentq = pytest.importorskip("scipy.optimize").brentq
+    ds = 2 * math.pi * p["R"] / p["n_nodes"]
+    ls = p["l_string"]
+    w = brentq(lambda w: L * (math.pi - 2 * w) - 2 * ls * math.cos(w), -math.pi / 2 + 1e-14, math.pi / 2 - 1e-14,
+               xtol=1e-15, rtol=1e-15)
+    return 2 * p["P"] * ds * ls * math.sin(w) / (math.pi - 2 * w)
+
+
+def small_displacement_contact(p, sidewall, deflection):
+    """Frictionless contact of the ring with a thin tread, written from MODEL.md alone in numpy/scipy
+    (no casadi_tyre code: not its modal basis, eigen-solver, inflation or kernels).
+
+    Ring: for each harmonic n = 0..n_nodes/4 (the complete model) the two patterns
+    (u_r, u_theta) = (a cos n th, b sin n th) and (a sin n th, -b cos n th) have the stiffness matrix
+    L_n K_n of MODEL.md 2.1 (L_n = pi R, 2 pi R for n = 0), so the flexibility of the node states
+    z = (u_r, u_theta, beta = (u_theta - u_r')/R) is G = sum_n S_n (L_n K_n)^-1 S_n^T with the closed-form
+    pattern values S_n: no eigenvectors, no modal masses. String sidewall: k_r = 0 in K_n, and the string
+    linearised about the inflated state (own string formula and own inflation, :func:`string_pull`):
+    radial foundation dF_s/dL / ds and tangential k_theta + F_s0 / ((R + u_r0) ds) (the pre-tensioned
+    string turns with the node). Uniform node springs equal a continuous foundation for n <= n_nodes/4
+    (discrete orthogonality).
+    Contact: a vertical force f_i >= 0 at tip i does the virtual work of the linearised tip height
+    J_i z_i, J_i = (-cos th, sin th, l_tread sin th); the tread deforms by f (cos^2 phi / K_r + sin^2 phi / K_t)
+    with phi = th + beta the rotated belt normal (a fixed point on beta: this rotation is first order in the
+    tread compliance); the linear complementarity problem is solved by an active-set iteration.
+    Returns (f per node (N), u_r0 (m))."""
+    R, b, l, n_nodes = p["R"], p["b"], p["l_tread"], p["n_nodes"]
+    D, K, N = p["E"] * b * p["d"] ** 3 / 12, p["E"] * b * p["d"], p["P"] * b * R
+    ds = 2 * math.pi * R / n_nodes
+    k_r, k_t = p["k_r"], p["k_theta"]
+    if sidewall == "linear":
+        u0 = p["P"] * b / (K / R**2 + k_r)
+    else:
+        brentq = pytest.importorskip("scipy.optimize").brentq
+        u0 = brentq(lambda u: K / R**2 * u * ds - p["P"] * b * ds + string_pull(p, R + u - p["R_w"]), 0.0, 0.01,
+                    xtol=1e-16)
+        L0, h = R + u0 - p["R_w"], 1e-7
+        k_r = (string_pull(p, L0 + h) - string_pull(p, L0 - h)) / (2 * h) / ds
+        k_t = k_t + string_pull(p, L0) / (R + u0) / ds
+    theta = 2 * math.pi * np.arange(n_nodes) / n_nodes
+    window = np.flatnonzero(np.cos(theta) > 0.8)
+    th, W = theta[window], len(window)
+    G = np.zeros((3 * W, 3 * W))
+    for n in range(n_nodes // 4 + 1):
+        off = D * n**3 / R**4 + K * n / R**2 + N * n / R**2
+        Kn = np.array([[D * n**4 / R**4 + K / R**2 + N * n**2 / R**2 + k_r, off],
+                       [off, D * n**2 / R**4 + K * n**2 / R**2 + N * n**2 / R**2 + k_t]])
+        c, s = np.cos(n * th), np.sin(n * th)
+        patterns = [(1 + 0 * th, 1 + 0 * th, 0 * th, 1 / R + 0 * th, 2 * math.pi * R)] if n == 0 else \
+            [(c, s, n * s / R, s / R, math.pi * R), (s, -c, -n * c / R, -c / R, math.pi * R)]
+        for ur, ut, beta_a, beta_b, length in patterns:
+            S = np.block([[ur[:, None], 0 * th[:, None]], [0 * th[:, None], ut[:, None]],
+                          [beta_a[:, None], beta_b[:, None]]])
+            G += S @ np.linalg.solve(length * Kn, S.T)
+    J = np.hstack([np.diag(-np.cos(th)), np.diag(np.sin(th)), np.diag(l * np.sin(th))])
+    A = J @ G @ J.T  # tip height per unit vertical force
+    area = b * ds
+    kr, kt = p["k_tread_r"] * area, p["k_tread_t"] * area
+    road = -(R + u0 + l) + deflection
+    tip0 = -(R + u0 + l) * np.cos(th)
+
+    def lcp(phi):
+        compliance = np.cos(phi) ** 2 / kr + np.sin(phi) ** 2 / kt
+        active = np.flatnonzero(tip0 < road)
+        for _ in range(100):
+            f = np.zeros(W)
+            f[active] = np.linalg.solve(np.diag(compliance[active]) + A[np.ix_(active, active)], road - tip0[active])
+            tip = tip0 + A @ f
+            new = set(active[f[active] > 0]) | set(np.flatnonzero((tip < road - 1e-13) & (f == 0)))
+            if new == set(active):
+                return f, (G @ (J.T @ f))[2 * W:]
+            active = np.array(sorted(new))
+        raise RuntimeError("active set did not settle")
+
+    f, beta = lcp(th)
+    for _ in range(50):
+        f_new, beta = lcp(th + beta)
+        if np.abs(f_new - f).max() <= 1e-12 * f.max():
+            break
+        f = f_new
+    out = np.zeros(n_nodes)
+    out[window] = f_new
+    return out, u0
+
+
+@pytest.fixture(scope="module")
+def thin_tread(params):
+    return params.with_overrides(l_tread=0.5e-3)
+
+
+# (deflection, measured |load error|, measured max node-force error / peak); tolerances are 2.5x these
+# (and at least 5e-5: the 2 mm case agrees to 1e-5 on 7 nodes, below what the NLP tolerance warrants).
+# What is left is the second-order tread kinematics the reference linearises (l_tread beta^2/2, the
+# moment arm of the tread deformation), which grows with the belt rotation at the contact edge.
+LINEAR_CASES = [(0.002, 1.3e-5, 6.4e-5), (0.005, 6.2e-6, 3.2e-4), (0.01, 1.4e-4, 6.8e-4),
+                (0.02, 3.4e-4, 5.7e-4), (0.03, 4.4e-4, 9.5e-4)]
+
+
+@pytest.mark.parametrize("deflection, load_err, force_err", LINEAR_CASES)
+def test_linear_sidewall_agrees_with_independent_small_displacement_solution(thin_tread, deflection, load_err,
+                                                                               force_err):
+    raw = {k: thin_tread[k] for k in RAW}
+    f, u0 = small_displacement_contact(raw, "linear", deflection)
+    result = Tyre(thin_tread, modes="complete").solve_static(deflection, mu=0.0)
+    assert result.inflation.u_r0 == pytest.approx(u0, rel=1e-12)
+    ours = np.zeros_like(f)
+    ours[result.contact.node] = result.contact.force_y_N
+    assert set(np.flatnonzero(ours > 1e-6 * f.max())) == set(np.flatnonzero(f > 0))  # the same nodes touch
+    assert abs(result.vertical_load_N / f.sum() - 1) <= max(2.5 * load_err, 5e-5)
+    assert np.abs(ours - f).max() <= max(2.5 * force_err, 5e-5) * f.max()
+
+
+# String sidewall against its linearisation about the inflated state: the library's string is the full
+# nonlinear one, whose radial stiffness falls by ~9 % per mm the belt is pushed in (own formula:
+# dF_s/dL = 1.70e6, 1.54e6, 1.41e6 N/m^2 at 0, -1, -2 mm). So the linearised reference is the d -> 0 limit:
+# measured load error -0.45 %, -0.96 %, -2.14 % at 0.5, 1, 2 mm (max node-force error 0.26, 0.73, 1.6 % of
+# the peak); the linearisation holds to 0.5 % below 0.5 mm and the error is first order in d.
+STRING_CASES = [(0.0005, -4.5e-3, 2.6e-3), (0.001, -9.6e-3, 7.3e-3), (0.002, -2.14e-2, 1.64e-2)]
+
+
+def test_string_sidewall_tends_to_its_linearisation_at_small_deflection(thin_tread):
+    raw = {k: thin_tread[k] for k in RAW}
+    tyre = Tyre(thin_tread, sidewall="string", modes="complete")
+    errors = []
+    for deflection, load_err, force_err in STRING_CASES:
+        f, u0 = small_displacement_contact(raw, "string", deflection)
+        result = tyre.solve_static(deflection, mu=0.0)
+        assert result.inflation.u_r0 == pytest.approx(u0, rel=1e-9)
+        ours = np.zeros_like(f)
+        ours[result.contact.node] = result.contact.force_y_N
+        errors.append(result.vertical_load_N / f.sum() - 1)
+        # softer than the linearisation (the string's stiffness falls as it is pushed in), by the measured amount
+        assert 0.8 * load_err >= errors[-1] >= 1.25 * load_err
+        assert np.abs(ours - f).max() <= 1.25 * force_err * f.max()
+    # first order in d: doubling the deflection doubles the linearisation error
+    assert 1.9 <= errors[1] / errors[0] <= 2.5 and 1.9 <= errors[2] / errors[1] <= 2.5
 
 
 # --- inflation ---------------------------------------------------------------------------------------
@@ -225,8 +339,8 @@ def test_inflated_state(params):
 
 
 def test_result_reports_inflation_and_breathing(linear, string):
-    r = linear.solve_static(0.0, mu=0.0)  # d = 0: first touch (only the barrier force of IPOPT remains)
-    assert r.vertical_load_N == pytest.approx(0.0, abs=1e-2) and r.contact_length_m == 0.0
+    r = linear.solve_static(0.0, mu=0.0)  # d = 0: first touch, no contact (no NLP is solved)
+    assert r.vertical_load_N == 0.0 and r.contact_length_m == 0.0
     assert r.breathing_participation_m == pytest.approx(r.inflation.u_r0, rel=1e-9)
     # MODEL.md 8 / Fig. 17: the string's breathing participation turns negative at large deflection
     assert string.solve_static(0.05, mu=0.0).breathing_participation_m < 0 < string.solve_static(0.01, mu=0.0).breathing_participation_m

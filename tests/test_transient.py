@@ -79,11 +79,11 @@ def test_single_element_drop_against_closed_form(params):
         t = t_lo
     assert len(ref) >= 5  # contact on and off several times
     assert len(events) == len(ref)
-    assert np.abs(events - np.array(ref)).max() < 1e-6
+    assert np.abs(events - np.array(ref)).max() < 1.5e-11  # measured 4.6e-12 s
     # the state at the end: free, relaxing from the last lift-off as the closed form says
     if len(ref) % 2 == 0:
         assert xf[3] == FREE
-        assert xf[1] == pytest.approx(delta_n0 * math.exp(-(t_end - t_lo) / tau), rel=1e-6, abs=1e-12)
+        assert xf[1] == pytest.approx(delta_n0 * math.exp(-(t_end - t_lo) / tau), rel=3e-6, abs=0)  # measured 1.3e-6
 
 
 def test_stick_slip_oscillator_against_scipy(params):
@@ -133,8 +133,8 @@ def test_stick_slip_oscillator_against_scipy(params):
         t0 += 1e-13  # step past the crossing
     assert len(ref) >= 6
     assert len(events) == len(ref)
-    assert np.abs(events - np.array(ref)).max() < 1e-6
-    assert xf[0] == pytest.approx(X, abs=1e-9)
+    assert np.abs(events - np.array(ref)).max() < 1e-10  # measured 3.3e-11 s
+    assert xf[0] == pytest.approx(X, abs=1e-12)  # measured 3.7e-13 m
 
 
 # --- the whole tyre --------------------------------------------------------------------------------
@@ -170,7 +170,10 @@ def test_settled_transient_equals_static(reduced, sidewall, mu):
     (with the default 0.05 s ramp the tread damping and belt inertia shift the touch-down points and the
     horizontal pressure differs by ~13 % of its peak; see the convergence with ramp time in the notes)."""
     dz, dv, dh, run = compare_with_static(reduced[sidewall], mu, 0.3 if mu else 0.05)
-    assert dz <= 0.005 and dv <= 0.02 and dh <= 0.05
+    # measured (linear / string): dz 7.8e-6 / 2.3e-5 (mu = 0), 1.1e-5 / 2.1e-5 (mu = 1); dv 2.8e-5 / 1.3e-4,
+    # 6.1e-5 / 8.2e-5; dh 2.2e-2 / 1.5e-2 at mu = 1 and 6e-11 / 3e-12 frictionless (no horizontal force at all)
+    assert dz <= 6e-5 and dv <= 3e-4
+    assert dh <= (0.05 if mu else 1e-9)
     assert run.events["touch_down"] - run.events["lift_off"] == int(run.final.contact.in_contact.sum())
 
 
@@ -198,8 +201,9 @@ def test_stepper_agrees_with_integrator(reduced):
     a = tyre.run_transient(0.03, mu=1.0, method="integrator")
     b = tyre.run_transient(0.03, mu=1.0, method="stepper")
     assert a.events == b.events
-    assert np.abs(a.vertical_load_N - b.vertical_load_N).max() <= 2e-3 * a.vertical_load_N.max()
-    assert b.final.vertical_load_N == pytest.approx(a.final.vertical_load_N, rel=1e-5)
+    # measured 2.2e-4 of the peak load along the history, 3.5e-8 at the end
+    assert np.abs(a.vertical_load_N - b.vertical_load_N).max() <= 5e-4 * a.vertical_load_N.max()
+    assert b.final.vertical_load_N == pytest.approx(a.final.vertical_load_N, rel=1e-7)
 
 
 def test_undamped_frictionless_bounce_conserves_energy(params):
@@ -241,10 +245,21 @@ def test_result_and_event_log(reduced, tmp_path):
     assert set(data["integrator"]) >= {"plugin", "steps", "time_s", "compiled", "compile_time_s"}
     assert run.to_csv(tmp_path / "h.csv").read_text().startswith("t_s,deflection_m,vertical_load_N")
     assert np.load(run.to_npz(tmp_path / "h.npz"))["vertical_load_N"].shape == run.t_s.shape
-    # Fig. 12: the n = 3 and n = 5 radial participation grow during loading and settle
+    # Fig. 12: the n = 3 and n = 5 radial participation grow during loading and settle at the static
+    # equilibrium of the same path (the IPOPT NLP, an independent algorithm). p[0] = 0 by construction
+    # (inflation excites only the breathing mode), so growth is checked along the ramp, not against p[0].
+    static = reduced["linear"].solve_static(0.03, mu=1.0)
+    settled = {(n, g): a for n, g, a in static.participation}
+    ramp = run.t_s <= 0.05
     for n in (3, 5):
         p = run.participation(n, "radial")
-        assert p[-1] > 10 * p[0] and abs(p[-1] - p[-20]) <= 1e-3 * p[-1]
+        assert p[0] == 0.0
+        quarters = np.interp([0.0125, 0.025, 0.0375, 0.05], run.t_s, p)
+        assert np.all(np.diff(quarters) > 0.05 * p[-1])  # grows through the whole ramp
+        assert np.all(np.diff(p[ramp]) > 0)  # strictly, step by step (measured: smallest step 1e-6 p[-1])
+        # measured: 6.0e-5 (n = 3), 3.2e-4 (n = 5) from the static one; settled to 3.5e-6, 4.1e-6 over 10 ms
+        assert p[-1] == pytest.approx(settled[(n, "radial")], rel=1e-3)
+        assert abs(p[-1] - p[-20]) <= 1e-5 * p[-1]
 
 
 # --- bad input --------------------------------------------------------------------------------------
