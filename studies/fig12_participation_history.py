@@ -19,7 +19,8 @@ def main():
         ax.plot(1e3 * t, 1e3 * p, label=f"radial n = {n}")
         rows.append(p)
         end = t >= t[-1] - 0.02
-        check(p[t <= 0.005].max() < 0.05 * p[-1] and np.ptp(p[end]) <= 1e-3 * p[-1],
+        # measured variation over the last 20 ms: 4.8e-5 (n = 3), 1.5e-5 (n = 5) of the settled value
+        check(p[t <= 0.005].max() < 0.05 * p[-1] and np.ptp(p[end]) <= 1.5e-4 * p[-1],
               f"n = {n} grows during the 50 ms ramp and settles in the hold (last 20 ms vary "
               f"{np.ptp(p[end]) / p[-1]:.1e})")
     ax2 = ax.twinx()
@@ -31,8 +32,8 @@ def main():
     save(fig, "fig12_participation_history.png")
     write_csv("fig12_participation_history.csv", ["t_s", "deflection_m", "radial_n3_m", "radial_n5_m"], zip(*rows))
     check(run.participation(3, "radial")[-1] > run.participation(5, "radial")[-1], "n = 3 participates more than n = 5")
-    check(abs(run.final.vertical_load_N / tyre.solve_static(0.03, mu=1.0).vertical_load_N - 1) < 0.005,
-          "the settled transient carries the static load (within 0.5 %)")
+    deviation = abs(run.final.vertical_load_N / tyre.solve_static(0.03, mu=1.0).vertical_load_N - 1)
+    check(deviation < 5e-4, f"the settled transient carries the static load (within 0.05 %; measured {deviation:.1e})")
     return check.report()
 
 

@@ -30,6 +30,7 @@ def test_modes_table(capsys):
 
 def test_modes_json_schema(capsys):
     code, out, _ = run(capsys, "modes", "--json")
+    assert code == 0
     data = json.loads(out)
     assert set(data) == {"parameters", "modes"}
     assert data["parameters"]["k_r"] == 1.712e6
@@ -44,6 +45,7 @@ def test_modes_json_schema(capsys):
     breathing = next(m for m in data["modes"] if m["name"] == "breathing")
     assert breathing["frequency_hz"] == pytest.approx(610.5, abs=0.1)
     code, out, _ = run(capsys, "modes", "--json", "--f-cut", "200", "--sidewall", "string", "--set", "k_r=1e6")
+    assert code == 0
     modes = json.loads(out)["modes"]
     assert all(m["frequency_hz"] <= 200 for m in modes) and len(modes) > 3
 

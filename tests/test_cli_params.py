@@ -31,6 +31,7 @@ def test_params_table(capsys, params):
 
 def test_params_json_and_overrides(capsys, params):
     code, out, _ = run(capsys, "params", "--json", "--set", "k_r=1.5e6")
+    assert code == 0
     data = json.loads(out)
     assert data["parameters"] == params.with_overrides(k_r=1.5e6).to_dict()
     assert data["source"] == "tsotras2009 + k_r"

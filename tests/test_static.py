@@ -288,7 +288,7 @@ def test_linear_sidewall_agrees_with_independent_small_displacement_solution(thi
     raw = {k: thin_tread[k] for k in RAW}
     f, u0 = small_displacement_contact(raw, "linear", deflection)
     result = Tyre(thin_tread, modes="complete").solve_static(deflection, mu=0.0)
-    assert result.inflation.u_r0 == pytest.approx(u0, rel=1e-12)
+    assert result.inflation.u_r0 == pytest.approx(u0, rel=1e-14)  # measured 2.4e-15
     ours = np.zeros_like(f)
     ours[result.contact.node] = result.contact.force_y_N
     assert set(np.flatnonzero(ours > 1e-6 * f.max())) == set(np.flatnonzero(f > 0))  # the same nodes touch
@@ -311,7 +311,7 @@ def test_string_sidewall_tends_to_its_linearisation_at_small_deflection(thin_tre
     for deflection, load_err, force_err in STRING_CASES:
         f, u0 = small_displacement_contact(raw, "string", deflection)
         result = tyre.solve_static(deflection, mu=0.0)
-        assert result.inflation.u_r0 == pytest.approx(u0, rel=1e-9)
+        assert result.inflation.u_r0 == pytest.approx(u0, rel=4e-12)  # measured 1.2e-12 (own string formula)
         ours = np.zeros_like(f)
         ours[result.contact.node] = result.contact.force_y_N
         errors.append(result.vertical_load_N / f.sum() - 1)
@@ -331,7 +331,7 @@ def test_inflated_state(params):
     u0 = st.inflated.u_r0
     # breathing equilibrium: K/R^2 u0 ds = P b ds - F_s (one node, uniform state)
     F_s = st.inflated.string_force
-    assert params.K / params.R**2 * u0 * params.ds == pytest.approx(params.P * params.b * params.ds - F_s, rel=1e-9)
+    assert params.K / params.R**2 * u0 * params.ds == pytest.approx(params.P * params.b * params.ds - F_s, rel=4e-12)  # 1.3e-12
     # MODEL.md 7: l_string chosen so that the string's radial stiffness at inflation is ~ k_r ds
     h = 1e-7
     pull = lambda u: -float(st.string(ca.DM([u, 0.0]), st.p)[1][0])  # noqa: E731

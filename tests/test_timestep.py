@@ -28,6 +28,7 @@ def test_settled_time_stepped_equals_static_complete(sidewall):
     # measured (linear / string): dz 2.3e-5 / 6.4e-5, dv 5.7e-4 / 5.1e-4, dh 2.27e-2 / 1.92e-2 of the peak
     # horizontal pressure (the friction path of the 0.3 s ramp against the quasi-static increments, as in the
     # event-driven runs; the vertical pressure agrees 40x better)
+    assert run.solver.extra["method"] == "timestep"
     assert dz <= 1.5e-4 and dv <= 1.5e-3 and dh <= 0.05
 
 
