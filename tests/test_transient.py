@@ -183,7 +183,12 @@ def test_settled_transient_equals_static(reduced, sidewall, mu):
 def test_settled_transient_equals_static_complete(sidewall, mu):
     dz, dv, dh, run = compare_with_static(Tyre(sidewall=sidewall), mu, 0.3 if mu else 0.05)
     assert run.solver.extra["method"] == "stepper"
-    assert dz <= 0.005 and dv <= 0.02 and dh <= 0.05
+    # (dz, dv, dh) bounds at ~2.5x the measured agreement: linear mu = 0 / 1: dz 8.6e-6 / 2.3e-5,
+    # dv 3.6e-5 / 5.7e-4, dh 2.7e-10 / 2.26e-2; string mu = 0: 1.3e-5, 9.0e-5, 2e-11. The string mu = 1 case
+    # keeps the former bounds: its measurement did not finish here (see the notes of issue 10)
+    bounds = {("linear", 0.0): (3e-5, 1e-4, 1e-9), ("linear", 1.0): (6e-5, 1.5e-3, 0.05),
+              ("string", 0.0): (3e-5, 2.5e-4, 1e-9), ("string", 1.0): (0.005, 0.02, 0.05)}[(sidewall, mu)]
+    assert dz <= bounds[0] and dv <= bounds[1] and dh <= bounds[2]
 
 
 def test_compiled_and_virtual_machine_agree(reduced):
