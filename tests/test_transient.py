@@ -185,7 +185,7 @@ def test_settled_transient_equals_static_complete(sidewall, mu):
     assert run.solver.extra["method"] == "stepper"
     # (dz, dv, dh) bounds at ~2.5x the measured agreement: linear mu = 0 / 1: dz 8.6e-6 / 2.3e-5,
     # dv 3.6e-5 / 5.7e-4, dh 2.7e-10 / 2.26e-2; string mu = 0: 1.3e-5, 9.0e-5, 2e-11. The string mu = 1 case
-    # keeps the former bounds: its measurement did not finish here (see the notes of issue 10)
+    # keeps the former bounds: its measuring process was killed out of memory (23.7 GB RSS), not measured yet
     bounds = {("linear", 0.0): (3e-5, 1e-4, 1e-9), ("linear", 1.0): (6e-5, 1.5e-3, 0.05),
               ("string", 0.0): (3e-5, 2.5e-4, 1e-9), ("string", 1.0): (0.005, 0.02, 0.05)}[(sidewall, mu)]
     assert dz <= bounds[0] and dv <= bounds[1] and dh <= bounds[2]
