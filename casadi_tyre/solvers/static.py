@@ -148,6 +148,19 @@ class _Window:
         else:
             self.n_belt = model.basis.n_modes
         self.data = self._data(model, gram_values)
+        # The NLP's parameter input as a DM, kept: converting a large numpy array to a DM costs ~0.2 us
+        # per entry (0.43 s for the 2.4 million entries of the complete string NLP) and ca.vertcat of
+        # DMs 0.34 s (measured), per NLP call otherwise. The frictional NLPs take their friction weights
+        # in the first n entries, written in place per call (:meth:`nlp_parameters`).
+        self._p = {False: ca.DM(self.data), True: ca.DM(np.concatenate([np.zeros(self.n), self.data]))}
+
+    def nlp_parameters(self, weights: np.ndarray | None) -> ca.DM:
+        """The parameter input of this window's NLP: [friction weights (frictional NLP); data]."""
+        if weights is None:
+            return self._p[False]
+        p = self._p[True]
+        p[0:self.n] = weights
+        return p
 
     def _data(self, model: TyreModel, gram_values: np.ndarray | None) -> np.ndarray:
         """The numeric inputs of this window's NLP (its ``p`` after the friction weights): parameters,
@@ -213,7 +226,10 @@ class StaticSolver:
             if model.string is not None:
                 names += ["phi_r", "phi_t"]
                 sizes += [N * m, N * m]
-        parts = dict(zip(names, ca.vertsplit(data, np.cumsum([0] + sizes).tolist())))
+        # slices, not one vertsplit: each function then copies only the parts it reads (the objective
+        # and gradient never touch the Gram values, ~15 MB for the complete model)
+        offsets = np.cumsum([0] + sizes).tolist()
+        parts = {name: data[offsets[k]:offsets[k + 1]] for k, name in enumerate(names)}
         parts["c_ref"] = ca.reshape(parts["c_ref"], 2, n)
         for name, rows in (("V", 3 * n), ("T", 3 * n), ("phi_r", N), ("phi_t", N)):
             if name in parts:
@@ -518,7 +534,7 @@ class StaticSolver:
             args["p"] = bound
         lbg = np.concatenate(lbg) if lbg else np.zeros(0)
         ubg = np.concatenate(ubg) if ubg else np.zeros(0)
-        args["p"] = np.concatenate([args.get("p", []), w.data])
+        args["p"] = w.nlp_parameters(args.get("p"))
         x0 = np.clip(x0, lbx, ubx)
         if warm:
             args.update(lam_x0=state.lam_x, lam_g0=state.lam_g)
