@@ -63,7 +63,8 @@ def _basis(sidewall):
         k = next(rounds)
         tyre = Tyre(sidewall=sidewall, overrides={"P": PRESSURES[k % 2] + k})
         solver = tyre.static_solver()
-        return solver.window(solver.initial_half_width(0.03))
+        window = solver.window(solver.initial_half_width(0.03))
+        return window.nlp_parameters(None)  # the data as the NLP's input
 
     return run
 

@@ -152,14 +152,16 @@ class _Window:
         # per entry (0.43 s for the 2.4 million entries of the complete string NLP) and ca.vertcat of
         # DMs 0.34 s (measured), per NLP call otherwise. The frictional NLPs take their friction weights
         # in the first n entries, written in place per call (:meth:`nlp_parameters`).
-        self._p = {False: ca.DM(self.data), True: ca.DM(np.concatenate([np.zeros(self.n), self.data]))}
+        self._p: dict[bool, ca.DM] = {}
 
     def nlp_parameters(self, weights: np.ndarray | None) -> ca.DM:
         """The parameter input of this window's NLP: [friction weights (frictional NLP); data]."""
-        if weights is None:
-            return self._p[False]
-        p = self._p[True]
-        p[0:self.n] = weights
+        friction = weights is not None
+        if friction not in self._p:
+            self._p[friction] = ca.DM(np.concatenate([np.zeros(self.n), self.data]) if friction else self.data)
+        p = self._p[friction]
+        if friction:
+            p[0:self.n] = weights
         return p
 
     def _data(self, model: TyreModel, gram_values: np.ndarray | None) -> np.ndarray:
