@@ -157,8 +157,9 @@ class Stepper:
         self.tick = step / TICKS
         model = hybrid.model
         key = (model.structure, hybrid.half, compile)
-        self.built = key not in _KERNELS
+        built = key not in _KERNELS
         self.compiled = _KERNELS.get_or_build(key, lambda: _kernels(hybrid, compile))
+        self.owns_build = built  # its first run reports the compile (later runs and other tyres: 0)
         fns = list(self.compiled.functions.values())
         self.transition = fns[1]
         self.kernel = _Buffered(fns[0])
@@ -213,11 +214,10 @@ def run_stepper(solver, half: int, scenario, mu: float, run: dict) -> TransientR
     h = solver.hybrid(half, scenario)
     step = opts.step or STEP
     key = ("stepper", half, opts.compile, step)
-    built = []  # whether this run built the stepper (and so owns its compile time)
-    st: Stepper = solver.cached(key, lambda: built.append(1) or Stepper(h, opts.compile, step))
+    st: Stepper = solver.cached(key, lambda: Stepper(h, opts.compile, step))
     if st.h is not h:  # its hybrid model was evicted from the cache and rebuilt: follow it
-        st = solver.cached(key, lambda: built.append(1) or Stepper(h, opts.compile, step), replace=True)
-    fresh = bool(built)
+        st = solver.cached(key, lambda: Stepper(h, opts.compile, step), replace=True)
+    built, st.owns_build = st.owns_build, False
     model = h.model
     par = h.parameters(mu)
     st.kernel.args[5][0] = par[0]  # mu
@@ -247,8 +247,7 @@ def run_stepper(solver, half: int, scenario, mu: float, run: dict) -> TransientR
     kernel_calls = st.kernel.calls + (st.string.calls if st.string is not None else 0)
     extra = {
         "steps": steps, "plugin": "exponential stepper", "method": "stepper", "compiled": st.compiled.compiled,
-        "compile_time_s": st.compiled.compile_time_s if fresh and st.built else 0.0,
-        "compile_cached": st.compiled.cached or not (fresh and st.built),
+        "compile_time_s": st.compiled.compile_time_s if built else 0.0, "compile_cached": st.compiled.cached or not built,
         "integration_time_s": integration, "step_s": step,
         # where the stepping time goes: inside the (compiled) kernels, and the rest of each step
         "kernel_calls": kernel_calls, "kernel_time_s": kernel_time, "step_time_s": integration,
