@@ -23,7 +23,7 @@ from typing import Sequence
 
 import numpy as np
 
-from ..errors import CasadiTyreError, ModelDomainError, ParameterError, SolverError
+from ..errors import ModelDomainError, ParameterError, SolverError
 from ..parameters import SCHEMA, Parameters, load_parameters
 from .sensitivity import CONTINUOUS
 
@@ -220,8 +220,6 @@ def _bounds(name: str) -> tuple[float, float]:
 
 class _Problem:
     def __init__(self, data: FitData, start: Parameters, names: list[str], sidewall: str):
-        from ..simulation import Tyre  # noqa: F401 (import cycle at module level)
-
         self.data, self.start, self.names, self.sidewall = data, start, names, sidewall
         self.retries = 0
         self.use_length = data.contact_length_m is not None

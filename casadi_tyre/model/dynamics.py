@@ -174,7 +174,6 @@ class ElementDynamics:
         out0 = tread(theta, z, zdot, zero2, zero2)
         tip, normal = out0[3], out0[4]
         tangent = unit_tangential(theta + z[2])
-        tip_rate = zdot[0] * unit_radial(theta) + zdot[1] * unit_tangential(theta) + params.l_tread * zdot[2] * tangent
 
         # --- contact: tip on the road ---------------------------------------------------------
         X_c = X

@@ -38,7 +38,7 @@ import casadi as ca
 import numpy as np
 
 from .. import progress
-from ..errors import ModelDomainError, ParameterError, SolverError
+from ..errors import ParameterError, SolverError
 from ..lru import LRUDict, freeze
 from ..model.belt import node_displacements, ring_potential
 from ..model.symbols import N_P

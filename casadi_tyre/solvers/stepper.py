@@ -218,7 +218,6 @@ def run_stepper(solver, half: int, scenario, mu: float, run: dict) -> TransientR
     if st.h is not h:  # its hybrid model was evicted from the cache and rebuilt: follow it
         st = solver.cached(key, lambda: Stepper(h, opts.compile, step), replace=True)
     built, st.owns_build = st.owns_build, False
-    model = h.model
     par = h.parameters(mu)
     st.kernel.args[5][0] = par[0]  # mu
     st.run = par[:4]  # mu and the load case (deflection, ramp time, ramp start)

@@ -484,8 +484,6 @@ def _takes_n_workers(client) -> bool:
 def _worker_env() -> dict[str, str]:
     """Environment of LocalCluster workers: single-threaded BLAS, and this process's import path and
     compile cache."""
-    import sys
-
     env = {"OMP_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1", "MKL_NUM_THREADS": "1"}
     here = str(Path(__file__).resolve().parents[2])
     env["PYTHONPATH"] = os.pathsep.join([here, os.environ.get("PYTHONPATH", "")]).strip(os.pathsep)
