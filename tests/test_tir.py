@@ -73,3 +73,37 @@ def test_import_minimal_fits_the_stiffness(tmp_path):
     assert load == pytest.approx(4000.0, rel=0.03)
     assert "UNLOADED_RADIUS" in text and "fitted to the file's vertical curve" in text
     assert params.R + Tyre(params).model.inflated.u_r0 + params.l_tread == pytest.approx(0.3135, rel=1e-9)
+
+
+TABLE = DATA / "sample_deflection_table.tir"
+
+
+def test_deflection_load_table_is_the_data():
+    """A [DEFLECTION_LOAD_CURVE] table (mm) is read in SI; points above FZMAX are dropped except the
+    first one at or above it (so the range is covered), the zero point is dropped."""
+    m = map_tir(read_tir(TABLE))
+    rho, load = m.table
+    np.testing.assert_array_equal(rho, np.array([10.0, 20.0, 30.0, 40.0, 50.0]) * 1e-3)
+    np.testing.assert_array_equal(load, [7000.0, 15500.0, 25000.0, 35500.0, 47000.0])
+    assert any("5 of 7 points used" in n and "FZMAX = 45000 N" in n for n in m.notes)
+
+
+@pytest.mark.parametrize("rows, match", [
+    ("0 0\n10 500\n5 900\n", "increasing deflections"),
+    ("0 0\n10 -5\n", "loads >= 0"),
+])
+def test_deflection_load_table_malformed(tmp_path, rows, match):
+    path = tmp_path / "bad.tir"
+    path.write_text("[DIMENSION]\nUNLOADED_RADIUS = 0.5\n[DEFLECTION_LOAD_CURVE]\n{pen fz}\n" + rows)
+    with pytest.raises(ParameterError, match=match):
+        map_tir(read_tir(path))
+
+
+def test_curve_without_pressure_keys_has_no_pressure_effect(tmp_path):
+    """No NOMPRES/INFLPRES and no PFZ1 (e.g. a PAC2002 file with the pressure only in a comment): the
+    curve is F = C_z rho at any pressure (it used to divide by a zero NOMPRES)."""
+    path = tmp_path / "nopress.tir"
+    path.write_text("[DIMENSION]\nUNLOADED_RADIUS = 0.376\n[VERTICAL]\nFNOMIN = 3800\nVERTICAL_STIFFNESS = 175000\n")
+    c = map_tir(read_tir(path)).curve
+    assert c.load(0.02, 1.9e5) == pytest.approx(175000 * 0.02, rel=1e-13)
+    assert c.deflection(3800.0, 2.5e5) == pytest.approx(3800 / 175000, rel=1e-13)

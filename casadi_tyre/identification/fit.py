@@ -286,6 +286,7 @@ def fit(data: FitData | str | Path, params: Parameters | str | Path = "tsotras20
     r, J, load, length = prob.evaluate(x)
     cost = 0.5 * float(r @ r)
     lam, it, converged, message = 1e-3, 0, False, "iteration limit reached"
+    radius = MAX_STEP
     for it in range(1, max_iter + 1):
         A, g = J.T @ J, J.T @ r
         if np.max(np.abs(g)) <= 1e-14 * max(1.0, cost):
@@ -295,11 +296,14 @@ def fit(data: FitData | str | Path, params: Parameters | str | Path = "tsotras20
         for _ in range(30):
             D = np.diag(np.maximum(np.diag(A), 1e-30))
             step = np.linalg.solve(A + lam * D, -g)
-            # trust region in the scaled variables: at most MAX_STEP relative change per iteration, so a
-            # Gauss-Newton step of a strongly nonlinear parameter cannot jump onto a far bound
+            # trust region in the scaled variables: at most `radius` (<= MAX_STEP) relative change per
+            # iteration, so a Gauss-Newton step of a strongly nonlinear parameter cannot jump onto a far
+            # bound; a rejected trial halves it. (Raising lambda alone left a capped step unchanged: the
+            # same trial was rejected again and again while lambda climbed from 1e-12. Measured on a
+            # 3-parameter truck fit, issue 13: 30 iterations to rms 34 % before, see docs/IDENTIFICATION.md.)
             longest = float(np.max(np.abs(step) / np.maximum(np.abs(x), 1e-12)))
-            if longest > MAX_STEP:
-                step *= MAX_STEP / longest
+            if longest > radius:
+                step *= radius / longest
             trial = np.clip(x + step, lo, hi)
             actual = trial - x
             predicted = -(g @ actual + 0.5 * actual @ A @ actual)
@@ -312,7 +316,7 @@ def fit(data: FitData | str | Path, params: Parameters | str | Path = "tsotras20
                     import sys
 
                     print(f"  fit iteration {it}: trial rejected ({exc})", file=sys.stderr)
-                lam *= 10
+                lam, radius = lam * 10, max(radius / 2, 1e-6)
                 continue
             cost_t = 0.5 * float(r_t @ r_t)
             if verbose:
@@ -325,9 +329,9 @@ def fit(data: FitData | str | Path, params: Parameters | str | Path = "tsotras20
                 dx = float(np.max(np.abs(trial - x)))
                 small = cost - cost_t <= 1e-12 * max(cost, 1e-300) or cost_t <= 1e-30
                 x, r, J, load, length, cost = trial, r_t, J_t, load_t, length_t, cost_t
-                lam = max(lam / 10, 1e-12)
+                lam, radius = max(lam / 10, 1e-12), min(2 * radius, MAX_STEP)
                 break
-            lam *= 10
+            lam, radius = lam * 10, max(radius / 2, 1e-6)
         if not accepted:
             converged, message = True, "converged (no further decrease possible)"
             break

@@ -15,6 +15,9 @@ Mapped (section: key -> parameter):
   characteristic F_z = (Q_FZ1 rho/R0 + Q_FZ2 (rho/R0)^2)(1 + PFZ1 dp) FNOMIN, dp = (P - NOMPRES)/NOMPRES,
   Q_FZ1 = sqrt((VERTICAL_STIFFNESS R0 / FNOMIN)^2 - 4 Q_FZ2) when not given (speed, camber and
   force-coupling terms are zero for a standing tyre and dropped), sampled up to 1.5 FNOMIN and fitted;
+- DEFLECTION_LOAD_CURVE (a ``{pen fz}`` table, PAC2002/MF-Tyre 5 files): when present, its points are
+  the data of the fit instead of the MF formula, restricted to the file's VERTICAL_FORCE_RANGE (FZMAX)
+  when it gives one;
 - BOTTOM_OFFST / BOTTOM_STIFF (rim bottoming) are reported: the model has no rim contact.
 """
 
@@ -188,16 +191,19 @@ class VerticalCurve:
     pfz1: float
     p_nom: float
 
+    def pressure_factor(self, pressure=None):
+        """1 + PFZ1 dp, dp = (P - NOMPRES) / NOMPRES (1 without PFZ1 or a pressure: no pressure effect)."""
+        if pressure is None or not self.pfz1:
+            return 1.0
+        return 1 + self.pfz1 * (np.asarray(pressure, float) - self.p_nom) / self.p_nom
+
     def load(self, rho, pressure=None):
-        rho = np.asarray(rho, float)
-        dp = 0.0 if pressure is None else (np.asarray(pressure, float) - self.p_nom) / self.p_nom
-        x = rho / self.R0
-        return (self.q1 * x + self.q2 * x * x) * (1 + self.pfz1 * dp) * self.F0
+        x = np.asarray(rho, float) / self.R0
+        return (self.q1 * x + self.q2 * x * x) * self.pressure_factor(pressure) * self.F0
 
     def deflection(self, load, pressure=None):
         """rho for a load (inverse of :meth:`load`, the positive root)."""
-        dp = 0.0 if pressure is None else (pressure - self.p_nom) / self.p_nom
-        f = np.asarray(load, float) / (self.F0 * (1 + self.pfz1 * dp))
+        f = np.asarray(load, float) / (self.F0 * self.pressure_factor(pressure))
         if self.q2 == 0:
             return f / self.q1 * self.R0
         return (-self.q1 + np.sqrt(self.q1**2 + 4 * self.q2 * f)) / (2 * self.q2) * self.R0
@@ -209,6 +215,8 @@ class TirMapping:
     provenance: dict[str, str]
     curve: VerticalCurve | None
     notes: list[str]
+    #: the file's [DEFLECTION_LOAD_CURVE] points (deflection m, load N) within its load range, if any
+    table: tuple[np.ndarray, np.ndarray] | None = None
 
 
 def map_tir(tir: TirFile) -> TirMapping:
@@ -254,11 +262,36 @@ def map_tir(tir: TirFile) -> TirMapping:
             curve.pfz1 = 0.0
     else:
         notes.append("FNOMIN or VERTICAL_STIFFNESS missing: no vertical curve to fit")
+    table = _deflection_load_table(tir, notes)
     for key in ("BOTTOM_OFFST", "BOTTOM_STIFF"):
         if tir.get("VERTICAL", key) is not None:
             notes.append(f"{key} (rim bottoming) read but not used: the model has no rim contact")
     values["_R0"] = r0
-    return TirMapping(values, prov, curve, notes)
+    return TirMapping(values, prov, curve, notes, table)
+
+
+def _deflection_load_table(tir: TirFile, notes: list[str]) -> tuple[np.ndarray, np.ndarray] | None:
+    """Points (rho > 0) of [DEFLECTION_LOAD_CURVE] in SI, up to [VERTICAL_FORCE_RANGE] FZMAX if given."""
+    table = tir.tables.get("DEFLECTION_LOAD_CURVE")
+    if table is None:
+        return None
+    if table.ndim != 2 or table.shape[1] != 2 or table.shape[0] == 0:
+        raise ParameterError(f"{tir.path}: [DEFLECTION_LOAD_CURVE] must be a table of two columns (pen fz), "
+                             f"got shape {table.shape}")
+    rho, load = table[:, 0] * tir.unit("LENGTH"), table[:, 1] * tir.unit("FORCE")
+    if np.any(np.diff(rho) <= 0) or np.any(rho < 0) or np.any(load < 0):
+        raise ParameterError(f"{tir.path}: [DEFLECTION_LOAD_CURVE] needs increasing deflections >= 0 and "
+                             "loads >= 0")
+    keep = rho > 0
+    fz_max = tir.number("VERTICAL_FORCE_RANGE", "FZMAX", "FORCE")
+    if fz_max is not None:
+        # the first point at or above FZMAX is kept so that the range is covered
+        above = np.flatnonzero(load >= fz_max)
+        if above.size:
+            keep &= np.arange(len(rho)) <= above[0]
+    notes.append(f"[DEFLECTION_LOAD_CURVE]: {int(keep.sum())} of {len(rho)} points used"
+                 + (f" (loads up to FZMAX = {fz_max:g} N)" if fz_max is not None else ""))
+    return rho[keep], load[keep]
 
 
 def curve_data(curve: VerticalCurve, pressures: list[float], points: int = 8, max_load: float = 1.5):
@@ -275,16 +308,18 @@ def curve_data(curve: VerticalCurve, pressures: list[float], points: int = 8, ma
     return FitData(np.array(d), np.array(F), inflation_pressure_Pa=np.array(P), source="vertical curve of the .tir")
 
 
-def _free_radius(params, r0: float, sidewall: str):
+def with_free_radius(params, r0: float, sidewall: str):
     """``params`` with R such that the inflated free radius R + u_r0 + l_tread is r0 (fixed point: u_r0
-    depends weakly on R), and for the string sidewall l_string at least 1.15 (R - R_w)."""
+    depends weakly on R), and l_string at least 1.15 (R - R_w) when the base's is too short for the gap."""
     from ..model.tyre import TyreModel
 
     R = r0 - params.l_tread
     for _ in range(50):
-        params = params.with_overrides(R=R)
-        if sidewall == "string" and params.l_string <= params.R - params.R_w:
-            params = params.with_overrides(l_string=1.15 * (params.R - params.R_w))
+        # l_string must exceed the rim-to-belt gap whatever the sidewall (the schema checks it)
+        change = {"R": R}
+        if params.l_string <= 1.001 * (R - params.R_w):
+            change["l_string"] = 1.15 * (R - params.R_w)
+        params = params.with_overrides(change)
         new = r0 - params.l_tread - TyreModel(params, sidewall).inflated.u_r0
         if abs(new - R) <= 1e-13 * r0:
             break
@@ -306,19 +341,25 @@ def import_tir(path: str | Path, base="tsotras2009", sidewall: str = "linear", f
     values = {k: v for k, v in mapping.values.items() if not k.startswith("_")}
     r0 = mapping.values["_R0"]
     # R from the free radius: R + u_r0(R) + l_tread = R0 (fixed point; u_r0 is a small correction)
-    params = _free_radius(start.with_overrides({**values, **(overrides or {})}), r0, sidewall)
+    params = with_free_radius(start.with_overrides({**values, **(overrides or {})}), r0, sidewall)
     mapping.provenance["R"] = "[DIMENSION] UNLOADED_RADIUS minus l_tread and the inflated growth u_r0"
     result = None
-    if mapping.curve is not None:
+    if mapping.curve is not None or mapping.table is not None:
+        from ..identification.fit import FitData
+
         names = fit_names or (["k_r", "E"] if sidewall == "linear" else ["l_string", "E"])
-        curve = mapping.curve
-        factors = pressures if curve.pfz1 else (1.0,)
-        p_nom = curve.p_nom or params.P
-        data = curve_data(curve, [f * p_nom for f in factors])
+        if mapping.table is not None:
+            rho, load = mapping.table
+            data = FitData(rho, load, source="[DEFLECTION_LOAD_CURVE] of the .tir")
+        else:
+            curve = mapping.curve
+            factors = pressures if curve.pfz1 else (1.0,)
+            p_nom = curve.p_nom or params.P
+            data = curve_data(curve, [f * p_nom for f in factors])
         result = fit(data, params, names, sidewall, max_iter=max_iter)
         # the fitted values change the inflated growth u_r0: R is solved again so that the free radius
         # stays the file's (a shift of |dR| ~ |d u_r0|, reported in the notes)
-        fitted = _free_radius(result.params.with_overrides(P=values.get("P", params.P)), r0, sidewall)
+        fitted = with_free_radius(result.params.with_overrides(P=values.get("P", params.P)), r0, sidewall)
         mapping.notes.append(f"R re-solved after the fit for the fitted set's inflated growth: changed by "
                              f"{fitted.R - result.params.R:+.3g} m")
         params = fitted
@@ -334,8 +375,9 @@ def import_tir(path: str | Path, base="tsotras2009", sidewall: str = "linear", f
             why = mapping.provenance.get(name, "")
             if name in fitted:
                 i = result.names.index(name)
-                why = (f"fitted to the file's vertical curve (MF 6.1 form from its [VERTICAL] keys), "
-                       f"standard error {result.standard_errors[i]:.3g}")
+                what = ("the file's [DEFLECTION_LOAD_CURVE] points" if mapping.table is not None
+                        else "the file's vertical curve (MF 6.1 form from its [VERTICAL] keys)")
+                why = f"fitted to {what}, standard error {result.standard_errors[i]:.3g}"
             elif overrides and name in overrides:
                 why = "given with --set"
             value = params[name]
@@ -344,4 +386,4 @@ def import_tir(path: str | Path, base="tsotras2009", sidewall: str = "linear", f
     return params, "\n".join(lines) + "\n", result, mapping
 
 
-__all__ = ["TirFile", "read_tir", "map_tir", "import_tir", "VerticalCurve", "curve_data"]
+__all__ = ["TirFile", "read_tir", "map_tir", "import_tir", "VerticalCurve", "curve_data", "with_free_radius"]
