@@ -23,12 +23,16 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
+from casadi_tyre import Tyre  # noqa: E402
 from casadi_tyre.identification.fit import FitData, fit  # noqa: E402
 from casadi_tyre.io.tir import VerticalCurve, curve_data, with_free_radius  # noqa: E402
 from casadi_tyre.parameters import SCHEMA, load_parameters  # noqa: E402
 
 DATA = ROOT / "casadi_tyre" / "data"
 CALIBRATION = DATA / "calibration"
+#: fit passes at most, and the change of R (m) below which the radius has settled
+MAX_PASSES = 3
+R_TOL = 1e-6
 
 
 @dataclass
@@ -62,8 +66,9 @@ SOURCES = {
                     "P": (4.14e5, "[GOODYEAR] INFLATION_PRESSURE = 4.14 bar (the 60 psi file)")},
         unloaded_radius=(0.4987, "[DIMENSION] UNLOADED_RADIUS"),
         fits={"string": ["l_string", "k_tread_r"], "linear": ["k_r"]},
-        why="the string sidewall predicts the files' stiffness at 2.7-6.5 bar within 7 % (normalised at the fit "
-            "pressure); the linear k_r cannot follow the pressure (up to 22 % off), see fig22_calibrated_sets",
+        why="normalised at the fit pressure, the string sidewall predicts the other files' stiffness at 2.7-6.5 bar "
+            "within about 11 % (too soft at 6.5 bar), the linear one only within about 23 % (its k_r does not grow "
+            "with the pressure), see fig22_calibrated_sets",
         notes=["k_tread_r is an effective value: it also carries the growth of the contact width with the load, "
                "which a plane model lacks (the source curve is soft at small deflections), so it is not a rubber "
                "property"],
@@ -121,30 +126,42 @@ def calibrate(name: str) -> str:
     start = load_parameters("tsotras2009")
     params = with_free_radius(start.with_overrides(dims), r0, src.recommended)
     data = fit_data(src, dims["P"])
-    results = {}
-    for sidewall, names in src.fits.items():
-        print(f"{name}: fitting {', '.join(names)} ({sidewall} sidewall) to {data.size} points", flush=True)
-        res = fit(data, params, names, sidewall)
-        results[sidewall] = res
-        print(res.report(), flush=True)
-        if not res.converged:
-            raise SystemExit(f"{name}: the {sidewall} fit did not converge: {res.message}")
-        params = res.params
-        if sidewall == src.recommended:
-            params = with_free_radius(params, r0, sidewall)
-    text = _toml(name, src, params, results, data)
+    # the fit holds R, but the fitted values move the inflated growth u_r0 and with it the free radius:
+    # R is solved again after each pass and the fits repeated until R settles
+    for sweep in range(1, MAX_PASSES + 1):
+        results, R_before = {}, params.R
+        for sidewall, names in src.fits.items():
+            print(f"{name}, pass {sweep}: fitting {', '.join(names)} ({sidewall} sidewall) to {data.size} points",
+                  flush=True)
+            res = fit(data, params, names, sidewall)
+            print(res.report(), flush=True)
+            if not res.converged:
+                raise SystemExit(f"{name}: the {sidewall} fit did not converge: {res.message}")
+            results[sidewall] = res
+            params = res.params
+            if sidewall == src.recommended:
+                params = with_free_radius(params, r0, sidewall)
+        if abs(params.R - R_before) <= R_TOL:
+            break
+    # the shipped set's own residuals (after the last radius update)
+    rms = {}
+    for sidewall in src.fits:
+        tyre = Tyre(params, sidewall=sidewall)
+        load = np.array([tyre.solve_static(float(d), mu=0.0).vertical_load_N for d in data.deflection_m])
+        rms[sidewall] = float(np.sqrt(np.mean((load / data.vertical_load_N - 1) ** 2)))
+    text = _toml(name, src, params, results, rms, data)
     (DATA / f"{name}.toml").write_text(text, encoding="utf-8")
     return text
 
 
-def _toml(name, src: Source, params, results, data) -> str:
+def _toml(name, src: Source, params, results, rms, data) -> str:
     lines = [f"# {src.title}: calibrated parameter set ({name}). SI units.",
              f"# Written by studies/calibrate_sets.py; source: {src.provenance}.",
              f"# Data: casadi_tyre/data/calibration/{src.csv} ({data.size} points at the nominal pressure only).",
              f"# Recommended sidewall: {src.recommended}; {src.why}."]
     for sidewall, res in results.items():
-        lines.append(f"# {sidewall} sidewall: fitted {', '.join(res.names)}, rms relative load residual "
-                     f"{res.rms:.2%}, {res.iterations} iterations ({res.message}).")
+        lines.append(f"# {sidewall} sidewall: fitted {', '.join(res.names)} ({res.iterations} iterations, {res.message}); "
+                     f"rms relative load residual of this set on the data {rms[sidewall]:.2%}.")
     lines += [f"# Note: {n}." for n in src.notes]
     lines.append("# Every other value is the paper's set (tsotras2009): not identified by vertical data.")
     lines.append("")
