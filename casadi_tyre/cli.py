@@ -192,7 +192,7 @@ def cmd_static(args: argparse.Namespace) -> None:
     if names is not None:
         check_model_for_sensitivities(tyre.model, tyre.params.mu if args.mu is None else args.mu)
     result = tyre.solve_static(args.deflection, mu=args.mu, increments=args.increments, verbose=args.verbose,
-                               progress=_progress(args), sensitivities=names)
+                               progress=_progress(args), sensitivities=names, method=args.method)
     s = result.solver
     lines = [
         f"Static contact: {args.sidewall} sidewall, d = {1e3 * result.deflection_m:.2f} mm, mu = {result.mu:g}, "
@@ -204,8 +204,8 @@ def cmd_static(args: argparse.Namespace) -> None:
         f"({int(result.contact.in_contact.sum())} elements)",
         f"  peak vertical pressure    {1e-3 * result.peak_pressure_vertical_Pa:10.1f} kPa",
         f"  peak |horizontal| press.  {1e-3 * result.peak_pressure_horizontal_Pa:10.2f} kPa",
-        f"  solver: IPOPT {s.status}, {s.iterations} iterations in {s.nlp_solves} NLP solve(s), "
-        f"{s.increments} increment(s), {s.time_s:.3f} s" if s.nlp_solves else
+        f"  solver: {'Newton' if s.method == 'newton' else 'IPOPT'} {s.status}, {s.iterations} iterations in "
+        f"{s.nlp_solves} NLP solve(s), {s.increments} increment(s), {s.time_s:.3f} s" if s.nlp_solves else
         f"  solver: none needed ({s.status}: no tread tip reaches the road, the inflated state is the "
         f"equilibrium), {s.time_s:.3f} s",
     ]
@@ -381,7 +381,7 @@ def build_parser() -> argparse.ArgumentParser:
                    "(format by suffix, default .png)")
     p.set_defaults(func=cmd_modes)
 
-    p = sub.add_parser("static", help="static contact equilibrium (IPOPT NLP)",
+    p = sub.add_parser("static", help="static contact equilibrium (Newton or IPOPT)",
                        description="Solve the static contact equilibrium at a road deflection.")
     _common(p)
     p.add_argument("--deflection", type=float, required=True, metavar="D", help=helps["deflection"])
@@ -390,6 +390,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--increments", type=int, default=None, metavar="K",
                    help="load increments of the frictional path, valid range [1, 1000] "
                         "(default: one per 2.5 mm of deflection, 12 at 30 mm; 1 when mu = 0)")
+    p.add_argument("--method", choices=("auto", "newton", "ipopt"), default="auto",
+                   help="static solver: newton (structured semismooth Newton; mu = 0 on a flat road only), ipopt "
+                        "(the NLP), auto (default: Newton where it applies, IPOPT elsewhere and if Newton fails)")
     p.add_argument("--csv", metavar="FILE", help="write the contact pressure distribution as CSV")
     p.add_argument("--plot", metavar="FILE", help="plot pressures and the deformed belt "
                    "(format by suffix, default .png)")

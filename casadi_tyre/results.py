@@ -60,11 +60,15 @@ class SolverStats:
     fixed_point_iterations: int = 0
     increments: int = 1
     extra: dict[str, Any] = field(default_factory=dict)
+    #: static solves: the solver that produced the result, "newton" or "ipopt" ("none" without contact)
+    method: str | None = None
 
     def to_dict(self) -> dict[str, Any]:
         out = {"status": self.status, "iterations": self.iterations, "time_s": self.time_s,
                "nlp_solves": self.nlp_solves, "fixed_point_iterations": self.fixed_point_iterations,
                "increments": self.increments}
+        if self.method is not None:
+            out["method"] = self.method
         out.update(self.extra)
         return out
 

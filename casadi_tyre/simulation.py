@@ -61,13 +61,15 @@ class Tyre:
 
     def solve_static(self, deflection: float, mu: float | None = None, increments: int | None = None,
                      verbose: int = 0, progress: bool | None = None,
-                     sensitivities: Sequence[str] | str | None = None) -> StaticResult:
+                     sensitivities: Sequence[str] | str | None = None, method: str = "auto") -> StaticResult:
         """Static contact equilibrium at road deflection ``deflection`` (m).
 
         ``mu``: friction coefficient (default: the parameter set's); 0 solves one frictionless NLP,
         > 0 follows the quasi-static loading path in ``increments`` steps (default: one per 2.5 mm).
         Raises :class:`SolverError` (with status and iterations) if IPOPT does not converge.
         ``progress=True`` shows a progress bar of the load path on stderr.
+        ``method``: "auto" (default: the structured Newton solver where it applies, mu = 0 on a flat
+        road, else or if it fails IPOPT), "newton" or "ipopt"; ``result.solver.method`` says which ran.
         ``sensitivities``: parameter names (schema names and ``"deflection"``) for exact derivatives of
         the result by the implicit function theorem (mu = 0, complete model): ``result.sensitivities``
         (:class:`casadi_tyre.identification.Sensitivities`), in JSON as ``sensitivities``.
@@ -79,7 +81,7 @@ class Tyre:
             names = check_parameters(sensitivities)
             check_model_for_sensitivities(self.model, self.params.mu if mu is None else float(mu))
         with _progress.reporting(progress):
-            result = self.static_solver(verbose).solve(deflection, mu, increments)
+            result = self.static_solver(verbose, method=method).solve(deflection, mu, increments)
         if names is not None:
             from .identification.sensitivity import static_sensitivities
 
@@ -118,10 +120,10 @@ def _cached_tyre(params: Parameters, sidewall: str, modes, road) -> Tyre:
 def solve_static(deflection: float, params: Parameters | str | Path = DEFAULT_SET, sidewall: str = "linear",
                  modes: ModeSelection = "complete", mu: float | None = None, increments: int | None = None,
                  road: Road | None = None, verbose: int = 0, progress: bool | None = None,
-                 sensitivities: Sequence[str] | str | None = None) -> StaticResult:
+                 sensitivities: Sequence[str] | str | None = None, method: str = "auto") -> StaticResult:
     """One-call static solve; the tyre model (and its NLPs) is cached between calls."""
     if not isinstance(params, Parameters):
         params = load_parameters(params)
     key_modes = tuple(tuple(m) for m in modes) if isinstance(modes, (list, tuple)) else modes
     tyre = _cached_tyre(params, sidewall, key_modes, road)
-    return tyre.solve_static(deflection, mu, increments, verbose, progress, sensitivities)
+    return tyre.solve_static(deflection, mu, increments, verbose, progress, sensitivities, method)

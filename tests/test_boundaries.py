@@ -224,7 +224,7 @@ def test_small_positive_deflection_still_solves(params):
     """The no-contact shortcut is d = 0 only: 1 micrometre already carries a (small) load."""
     tyre = Tyre(params, modes=1000.0)
     r = tyre.solve_static(1e-6, mu=0.0)
-    assert r.solver.status == "Solve_Succeeded" and r.vertical_load_N > 0
+    assert r.solver.status == "Newton_Converged" and r.vertical_load_N > 0
     assert r.vertical_load_N < tyre.solve_static(1e-5, mu=0.0).vertical_load_N
 
 

@@ -17,8 +17,10 @@ def run(capsys, *argv):
 def test_static_summary(capsys):
     code, out, err = run(capsys, "static", "--deflection", "0.02", "--f-cut", "1000", "--mu", "0")
     assert code == 0 and err == ""
-    for text in ("vertical load F_z", "contact length", "peak vertical pressure", "IPOPT Solve_Succeeded"):
+    for text in ("vertical load F_z", "contact length", "peak vertical pressure", "Newton Newton_Converged"):
         assert text in out
+    code, out, err = run(capsys, "static", "--deflection", "0.02", "--f-cut", "1000", "--mu", "0", "--method", "ipopt")
+    assert code == 0 and err == "" and "IPOPT Solve_Succeeded" in out
 
 
 def test_static_json_csv_plot(tmp_path, capsys):

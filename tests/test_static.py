@@ -47,7 +47,9 @@ def test_contact_forces_balance_the_wheel_force(sidewall, mu, linear, string):
     contact = np.array([result.horizontal_force_N, result.vertical_load_N])
     # measured 1.4e-12 (linear), 2.5e-13 (string): the modal equilibrium holds the resultant to round-off
     assert np.abs(result.wheel_force_N - contact).max() <= 5e-12 * result.vertical_load_N
-    assert result.solver.status == "Solve_Succeeded"
+    # mu = 0 on the flat road goes to the structured Newton solver (method "auto"), mu = 1 to IPOPT
+    assert (result.solver.method, result.solver.status) == (("newton", "Newton_Converged") if mu == 0 else
+                                                           ("ipopt", "Solve_Succeeded"))
 
 
 @pytest.mark.parametrize("mu", [0.0, 0.1, 1.0])
@@ -387,7 +389,7 @@ def test_cut_off_below_lowest_mode():
 
 
 def test_ipopt_failure_is_an_error_with_status(params):
-    solver = StaticSolver(TyreModel(params, "linear", 1000.0), StaticOptions(max_iter=2))
+    solver = StaticSolver(TyreModel(params, "linear", 1000.0), StaticOptions(max_iter=2, method="ipopt"))
     with pytest.raises(SolverError) as err:
         solver.solve(0.03, mu=0.0)
     assert err.value.status == "Maximum_Iterations_Exceeded" and err.value.iterations == 2
@@ -414,15 +416,16 @@ def test_failed_nlp_is_retried_with_the_adaptive_barrier():
     monotone barrier stops at its iteration limit; the solver tries the same NLP once more with the
     adaptive barrier, says so in the status, and gets what a solve with the adaptive barrier alone gets."""
     params = load_parameters().with_overrides(n_nodes=100)
-    result = Tyre(params, modes=600.0).solve_static(0.002, mu=0.0)
+    result = Tyre(params, modes=600.0).solve_static(0.002, mu=0.0, method="ipopt")
     assert result.solver.status == "Solve_Succeeded (adaptive barrier after Maximum_Iterations_Exceeded)"
     assert result.solver.nlp_solves == 2
-    direct = Tyre(params, modes=600.0).static_solver(ipopt={"mu_strategy": "adaptive"}).solve(0.002, mu=0.0)
+    direct = Tyre(params, modes=600.0).static_solver(ipopt={"mu_strategy": "adaptive"}, method="ipopt").solve(0.002,
+                                                                                                        mu=0.0)
     assert direct.solver.nlp_solves == 1
     assert result.vertical_load_N == pytest.approx(direct.vertical_load_N, rel=1e-12)
 
 
 def test_solver_failure_after_the_fallback_names_both(params):
     with pytest.raises(SolverError, match=r"also with the adaptive barrier") as info:
-        Tyre(params, modes=1000.0).static_solver(max_iter=2).solve(0.03, mu=0.0)
+        Tyre(params, modes=1000.0).static_solver(max_iter=2, method="ipopt").solve(0.03, mu=0.0)
     assert info.value.status == "Maximum_Iterations_Exceeded" and info.value.iterations == 2

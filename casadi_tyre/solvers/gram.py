@@ -111,3 +111,36 @@ class TrigGram:
         entries = np.asarray(ca.mtimes(assembly, ca.DM(coeffs.ravel(order="F")))).ravel()
         upper = np.asarray(ca.DM(self.sparsity, entries))
         return upper + np.triu(upper, 1).T
+
+
+class TrigMap:
+    """Mode <-> node maps of a trigonometric basis by real FFTs instead of dense products.
+
+    ``fields(eta)`` = [Phi_r; Phi_t; Phi_beta] eta at every node (3 x n_nodes) and ``adjoint(W)`` =
+    sum_f Phi_f^T W_f (n_modes), both exact identities of the single-harmonic columns
+    (:func:`harmonic_coefficients`): O(N log N) instead of O(N n_modes) per product.
+    """
+
+    def __init__(self, basis: ModalBasis):
+        self.n_nodes = N = basis.params.n_nodes
+        self.orders, self.alpha, self.gamma = harmonic_coefficients(basis)
+        self.n_freq = N // 2 + 1
+        if self.orders.size and 2 * int(self.orders.max()) >= N:
+            raise ValueError("TrigMap needs every harmonic order below n_nodes / 2")
+        # real-FFT scale of order n: irfft gives (2/N) Re(X e^{i n theta}) for 0 < n < N/2, X/N for n = 0
+        self._scale = np.where(self.orders == 0, float(N), N / 2.0)
+
+    def fields(self, eta: np.ndarray) -> np.ndarray:
+        """Node fields (3 x n_nodes: u_r m, u_theta m, beta rad) of modal amplitudes eta (m)."""
+        w = np.asarray(eta, dtype=float) * self._scale
+        X = np.zeros((3, self.n_freq), dtype=complex)
+        for f in range(3):
+            X[f] = np.bincount(self.orders, w * self.alpha[f], self.n_freq) \
+                - 1j * np.bincount(self.orders, w * self.gamma[f], self.n_freq)
+        return np.fft.irfft(X, self.n_nodes, axis=1)
+
+    def adjoint(self, weights: np.ndarray) -> np.ndarray:
+        """sum_f Phi_f^T weights_f (n_modes) for node weights (3 x n_nodes, or 2 rows: u_r, u_theta)."""
+        W = np.fft.rfft(np.asarray(weights, dtype=float), axis=1)[:, self.orders]
+        k = W.shape[0]
+        return (self.alpha[:k] * W.real - self.gamma[:k] * W.imag).sum(axis=0)

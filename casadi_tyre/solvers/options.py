@@ -27,6 +27,7 @@ from ..lru import freeze
 
 METHODS = ("integrator", "stepper", "timestep", "auto")
 PLUGINS = ("rosenbrock", "erk", "auto")
+STATIC_METHODS = ("ipopt", "newton", "auto")
 
 
 def _positive(name, value, optional=False):
@@ -138,8 +139,13 @@ class _Options:
 @dataclass
 class StaticOptions(_Options):
     """Static solver settings (all of them shape the built NLPs or the solve loop of a solver, so all
-    are build options). ``verbose``: 0 silent, 1 progress lines, 2 IPOPT output too."""
+    are build options). ``verbose``: 0 silent, 1 progress lines, 2 IPOPT output too. ``tol``,
+    ``max_iter`` and ``ipopt`` are IPOPT's; the Newton solver has its own fixed tolerances
+    (solvers/newton.py)."""
 
+    #: "newton" (structured semismooth Newton, solvers/newton.py: mu = 0 on a flat road only),
+    #: "ipopt" (the NLP), "auto" (Newton where it applies, IPOPT elsewhere and if Newton fails)
+    method: str = "auto"
     tol: float = 1e-10
     max_iter: int = 500
     window_margin: float = 1.0  # window half-angle / geometric contact half-angle (+4 nodes)
@@ -151,7 +157,8 @@ class StaticOptions(_Options):
     ipopt: dict = field(default_factory=dict)  # further IPOPT options (they override the defaults)
 
     def _checks(self) -> dict:
-        return {"tol": _positive, "max_iter": lambda n, v: _integer(n, v, 1),
+        return {"method": lambda n, v: _choice(n, v, STATIC_METHODS), "tol": _positive,
+                "max_iter": lambda n, v: _integer(n, v, 1),
                 "window_margin": _positive, "friction_tol": _positive,
                 "max_fixed_point": lambda n, v: _integer(n, v, 1),
                 "anderson_depth": lambda n, v: _integer(n, v, 1), "condense": _flag,

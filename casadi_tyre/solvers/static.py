@@ -188,6 +188,7 @@ class StaticSolver:
             raise ParameterError(f"options must be StaticOptions, got {type(self.options).__name__}")
         self._windows: LRUDict = LRUDict(CACHE_SIZE)
         self._kernels: LRUDict = LRUDict(CACHE_SIZE)
+        self._newton = None  # the structured Newton solver (solvers/newton.py), built on first use
 
     # --- building ----------------------------------------------------------------------------
     def window(self, half: int) -> _Window:
@@ -372,6 +373,16 @@ class StaticSolver:
         half = self.initial_half_width(d)
         if self._no_contact(d):
             return self._inflated_result(half, d, mu, start)
+        fallback = ""
+        if self._use_newton(mu):
+            try:
+                return self._newton_result(half, d, mu, start)
+            except SolverError as exc:
+                if self.options.method == "newton":
+                    raise
+                fallback = f" (IPOPT after Newton failed: {exc.status})"
+                if self.options.verbose:
+                    print(f"  Newton failed ({exc}); solving with IPOPT", file=sys.stderr)
         while True:
             stats = _Stats()
             state = self._path(half, d, mu, increments, stats)
@@ -387,10 +398,33 @@ class StaticSolver:
         stats.time_s = time.perf_counter() - start
         moved = np.abs(state.slip) > STICK_SLIP
         states = np.where(~state.in_contact, "free", np.where(moved | (mu == 0), "slip", "stick"))
-        solver = SolverStats(stats.status, stats.iterations, stats.time_s, stats.nlp_solves,
-                             stats.fixed_point_iterations, increments if mu > 0 else 1)
+        solver = SolverStats(stats.status + fallback, stats.iterations, stats.time_s, stats.nlp_solves,
+                             stats.fixed_point_iterations, increments if mu > 0 else 1, method="ipopt")
         return StaticResult.build(model, state.eta, state.window.nodes, state.contact, state.force, state.gap,
                                   state.in_contact, states, state.slip, d, mu, solver)
+
+    def _use_newton(self, mu: float) -> bool:
+        """Whether this solve goes to the structured Newton solver (:mod:`.newton`): ``method="newton"``
+        where it applies (else a ParameterError naming why), ``"auto"`` where it applies."""
+        if self.options.method == "ipopt":
+            return False
+        from .newton import unsupported
+
+        why = unsupported(self.model, mu)
+        if why and self.options.method == "newton":
+            raise ParameterError(f"method = 'newton' does not apply: {why}; use method = 'ipopt' or 'auto'")
+        return not why
+
+    def _newton_result(self, half: int, d: float, mu: float, start: float) -> StaticResult:
+        if self._newton is None:
+            from .newton import NewtonSolver
+
+            self._newton = NewtonSolver(self.model, self.options.window_margin, self.options.verbose)
+        eta, nodes, contact, force, gap, in_contact, solver = self._newton.solve(d, mu, half)
+        solver.time_s = time.perf_counter() - start
+        states = np.where(in_contact, "slip", "free")
+        return StaticResult.build(self.model, eta, nodes, contact, force, gap, in_contact, states,
+                                  np.zeros(len(nodes)), d, mu, solver)
 
     def _no_contact(self, d: float) -> bool:
         """True when no free tread tip of the inflated tyre reaches below the road at deflection d
@@ -412,7 +446,7 @@ class StaticSolver:
         road = np.asarray(model.road.height(ca.DM(tips[0]), model.road_level(d))).ravel()
         n = len(nodes)
         solver = SolverStats(NO_CONTACT, 0, time.perf_counter() - start, nlp_solves=0, fixed_point_iterations=0,
-                             increments=0)
+                             increments=0, method="none")
         return StaticResult.build(model, eta, nodes, tips, np.zeros((2, n)), np.maximum(tips[1] - road, 0.0),
                                   np.zeros(n, bool), np.full(n, "free"), np.zeros(n), d, mu, solver)
 

@@ -83,7 +83,7 @@ def solve_case(case: dict[str, Any], grid: np.ndarray) -> dict[str, Any]:
     s, c = result.solver, result.contact
     m = c.in_contact
     rec.update(
-        status=SOLVED, solver_status=s.status, solver_method="ipopt" if s.nlp_solves else "none (no contact)",
+        status=SOLVED, solver_status=s.status, solver_method=(s.method or "ipopt") if s.nlp_solves else "none (no contact)",
         vertical_load_N=result.vertical_load_N, horizontal_force_N=result.horizontal_force_N,
         contact_length_m=result.contact_length_m, peak_pressure_vertical_Pa=result.peak_pressure_vertical_Pa,
         peak_pressure_horizontal_Pa=result.peak_pressure_horizontal_Pa,

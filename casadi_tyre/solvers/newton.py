@@ -1,0 +1,479 @@
+"""Structured semismooth Newton solver of the frictionless static problem on a flat road (MODEL.md 6).
+
+The problem is the IPOPT NLP's (:mod:`casadi_tyre.solvers.static`): minimum potential energy of belt,
+sidewall and tread over the modal amplitudes eta and the contact points c, subject to Y_c,i >= road level.
+
+Reduction (flat road, mu = 0). For a fixed belt the tread energy E_i of element i is a convex quadratic
+in c_i (``tread_element``). If its free tip lies above the road the minimum over c_i is E_i = 0 at
+c_i = tip. Otherwise the minimiser lies on the road, Y = level, and the frictionless X follows in
+closed form: E is quadratic in X, so one Newton step from X = tip_x is exact. That leaves the
+unconstrained minimisation of the C^1, piecewise C^2 reduced energy
+
+    Pi(eta) = 1/2 sum_j k_j eta_j^2 - f_inflation . eta + sum_nodes V_string(u_i) + sum_window e_i(z_i),
+
+e_i = min_{c_i} E_i (zero off the active set A: elements whose free tip is below the road). Its
+gradient is semismooth, so Newton's method on it with an Armijo line search on Pi is the primal-dual
+active-set method: the active set is re-read from the tips at every iterate. Complementarity
+0 <= gap _|_ F_y >= 0 holds by construction (on A: gap = 0, F_y = k_eff (level - tip_y) > 0; off A:
+c = tip, F = 0). Every energy, gradient and Hessian is the AD of the existing kernels (``tread_element``,
+``string_node``, ``belt.ring_potential``): one copy of the physics.
+
+Structure of the Newton matrix H = K + Phi^T H_s Phi + T_A^T H_A T_A:
+- the mode <-> node maps are real FFTs (:class:`~casadi_tyre.solvers.gram.TrigMap`);
+- P = K + Phi^T H_s(inflated) Phi (the ring and the *uniform* inflated string tangent) is block
+  diagonal in the harmonics (one block of at most 4 columns per order n); with the linear sidewall
+  P = K (diagonal);
+- the tread acts on the active elements only (rank 3|A|): M = P + T_A^T H_A T_A is inverted by
+  Woodbury with the window flexibility T_w P^-1 T_w^T (built once per window);
+- linear sidewall: M = H, the step is exact; string sidewall: M preconditions conjugate gradients on
+  the exact H (the deviation of the string tangent from its inflated value is what CG resolves).
+
+After convergence the KKT conditions of the NLP (stationarity in eta and X, feasibility, sign of the
+normal force) are checked with the original kernels; an answer that fails them is never returned
+(:class:`SolverError`, which ``method="auto"`` turns into an IPOPT solve).
+
+Where it applies: mu = 0 and a flat road (non-flat roads: the contact point on a profile has no closed
+form; they use IPOPT), a basis whose harmonic orders stay below n_nodes / 2 and positive modal
+stiffness (else IPOPT reports the problem).
+"""
+
+from __future__ import annotations
+
+import math
+import time
+
+import casadi as ca
+import numpy as np
+
+from ..codegen import compile_functions
+from ..errors import SolverError
+from ..lru import LRUDict
+from ..model.belt import ring_potential
+from ..model.symbols import N_P
+from ..model.tyre import TyreModel
+from ..results import SolverStats
+from .gram import TrigMap
+
+#: Newton iterations before giving up (measured: 6-12 on the benchmark matrix).
+MAX_ITERATIONS = 60
+#: Converged when the largest modal force residual is below this fraction of the force scale
+#: (largest of the inflation modal force and T^T Q of the tread). Measured floors of round-off:
+#: 1e-15 .. 3e-14 (linear), up to 1e-13 (string); 1e-11 leaves two decades of margin.
+GRADIENT_RTOL = 1e-11
+#: Accepted KKT residuals of the returned point (relative to the force scale / peak normal force).
+KKT_RTOL = 1e-9
+#: CG stopping: relative residual min(CG_RTOL_MAX, ||g|| / scale) (inexact Newton, exact at the end).
+CG_RTOL_MAX = 1e-2
+CG_MAX_ITERATIONS = 200
+#: Armijo constant and smallest step of the backtracking line search.
+ARMIJO = 1e-4
+MIN_STEP = 1e-10
+#: An element is in contact when its gap to the road is below this (m), as in static.py.
+CONTACT_GAP = 1e-9
+STATUS = "Newton_Converged"
+
+_KERNELS = LRUDict(16)
+
+
+def unsupported(model: TyreModel, mu: float) -> str:
+    """Why the Newton solver does not apply to this load case ("" if it does)."""
+    if mu != 0:
+        return f"mu = {mu:g} > 0 (friction is path-dependent: the frictional path uses IPOPT)"
+    if not model.road.is_flat:
+        return "the road is not flat (no closed-form contact point on a profile)"
+    orders = [m.n for m, _ in model.basis.columns]
+    if orders and 2 * max(orders) >= model.params.n_nodes:
+        return "a kept harmonic order reaches n_nodes / 2"
+    if np.any(model.stiffness <= 0):
+        return "a kept mode has zero stiffness"
+    return ""
+
+
+def contact_kernel(model: TyreModel) -> ca.Function:
+    """Map-ready kernel of one frictionless element on the flat road, from ``tread_element``.
+
+    Inputs theta (rad), z = [u_r, u_theta, beta], level (m), p. Outputs: e = min over the contact
+    point of the tread energy (J), its gradient (3) and Hessian (3 x 3) in z, the force F (N) and
+    contact point c (m) at the minimiser, and the free tip's gap to the road tip_y - level (m)."""
+    key = ("contact", model.params.n_nodes)
+
+    def build() -> ca.Function:
+        tread = model.tread
+        theta, z, level, p = ca.SX.sym("theta"), ca.SX.sym("z", 3), ca.SX.sym("level"), ca.SX.sym("p", N_P)
+        X = ca.SX.sym("X")
+        z3, z2 = ca.SX.zeros(3), ca.SX.zeros(2)
+        tip = tread(theta, z, z3, z2, z2, p)[3]
+        E = tread(theta, z, z3, ca.vertcat(X, level), z2, p)[2]
+        dE = ca.gradient(E, X)
+        d2E = ca.gradient(dE, X)  # E is quadratic in X: one Newton step from any X is exact
+        X_star = tip[0] - ca.substitute(dE, X, tip[0]) / ca.substitute(d2E, X, tip[0])
+        c = ca.vertcat(X_star, level)
+        out = tread(theta, z, z3, c, z2, p)
+        active = tip[1] < level
+        e = ca.if_else(active, out[2], 0)
+        grad, H = ca.gradient(e, z), ca.hessian(e, z)[0]
+        F = ca.if_else(active, out[0], ca.SX.zeros(2))
+        return ca.Function("frictionless_contact", [theta, z, level, p],
+                           [e, grad, ca.densify(H), F, ca.if_else(active, c, tip), tip[1] - level],
+                           ["theta", "z", "level", "p"], ["e", "grad", "H", "F", "c", "gap"])
+
+    return _KERNELS.get_or_build(key, build)
+
+
+def string_kernel(model: TyreModel) -> ca.Function:
+    """Potential (J), gradient (2) and Hessian entries [rr, rt, tt] of the string at one node, from
+    ``string_node``."""
+
+    def build() -> ca.Function:
+        u, p = ca.SX.sym("u", 2), ca.SX.sym("p", N_P)
+        V = model.string(u, p)[0]
+        H = ca.hessian(V, u)[0]
+        return ca.Function("string_tangent", [u, p], [V, ca.gradient(V, u), ca.vertcat(H[0, 0], H[0, 1], H[1, 1])])
+
+    return _KERNELS.get_or_build(("string", model.params.n_nodes), build)
+
+
+def ring_kernel(n_modes: int) -> ca.Function:
+    """Ring potential and its gradient (``belt.ring_potential``) for ``n_modes`` modes, as a Function."""
+
+    def build() -> ca.Function:
+        eta, k, f = (ca.SX.sym(name, n_modes) for name in ("eta", "k", "f"))
+        V = ring_potential(eta, k, f)
+        return ca.Function("ring", [eta, k, f], [V, ca.gradient(V, eta)])
+
+    return _KERNELS.get_or_build(("ring", n_modes), build)
+
+
+def compiled_kernels(model: TyreModel) -> dict[str, ca.Function]:
+    """The element kernels as compiled C (built once per node count and kept on disk by
+    :mod:`casadi_tyre.codegen`; measured 0.2-0.3 s to compile each, 30-60x faster than CasADi's VM
+    per call); the VM when there is no compiler."""
+    kinds = ("contact", "string") if model.string is not None else ("contact",)
+
+    def build() -> dict[str, ca.Function]:
+        fns = [contact_kernel(model)] + ([string_kernel(model)] if model.string is not None else [])
+        return compile_functions(f"newton_{model.params.n_nodes}_{len(kinds)}", fns).functions
+
+    return _KERNELS.get_or_build(("compiled", model.params.n_nodes, kinds), build)
+
+
+class _Call:
+    """A kernel mapped over ``n`` elements (``shared`` inputs not repeated), called through numpy
+    buffers (``Function.buffer``: no DM conversion). Inputs are given as arrays of the map's shapes;
+    outputs are copies, column-major nonzeros reshaped to (rows, n * cols)."""
+
+    def __init__(self, kernel: ca.Function, n: int, shared: tuple[bool, ...]):
+        self.fn = kernel.map(n, list(shared), [False] * kernel.n_out())
+        self.buffer, self._trigger = self.fn.buffer()
+        self.args = [np.zeros(self.fn.nnz_in(i)) for i in range(self.fn.n_in())]
+        self.res = [np.zeros(self.fn.nnz_out(i)) for i in range(self.fn.n_out())]
+        for i, a in enumerate(self.args):
+            self.buffer.set_arg(i, memoryview(a))
+        for i, r in enumerate(self.res):
+            self.buffer.set_res(i, memoryview(r))
+        self.shapes = [self.fn.size_out(i) for i in range(self.fn.n_out())]
+
+    def __call__(self, *inputs) -> list[np.ndarray]:
+        for buf, x in zip(self.args, inputs):
+            buf[:] = np.ravel(x, order="F")
+        self._trigger()
+        return [r.reshape(shape, order="F").copy() for r, shape in zip(self.res, self.shapes)]
+
+
+class _Blocks:
+    """P = K + Phi^T H0 Phi for a node-uniform string tangent H0, exactly block diagonal per harmonic
+    order (discrete orthogonality, orders < N/2): inverted block by block."""
+
+    def __init__(self, model: TyreModel, h0: np.ndarray | None):
+        b = model.basis
+        orders = np.array([m.n for m, _ in b.columns])
+        starts = np.flatnonzero(np.r_[True, np.diff(orders) != 0])
+        sizes = np.diff(np.r_[starts, len(orders)])
+        width = int(sizes.max())
+        m = len(orders)
+        idx = np.full((len(starts), width), m)  # index m is a zero pad
+        for g, (s, k) in enumerate(zip(starts, sizes)):
+            idx[g, :k] = np.arange(s, s + k)
+        self.idx, self.valid, self.m = idx, idx < m, m
+        P = np.zeros(idx.shape + (width,))
+        P[:, np.arange(width), np.arange(width)] = np.r_[model.stiffness, 1.0][idx]
+        if h0 is not None:
+            pr = np.c_[b.phi_r, np.zeros(b.params.n_nodes)][:, idx]  # nodes x groups x width
+            pt = np.c_[b.phi_t, np.zeros(b.params.n_nodes)][:, idx]
+            P += h0[0] * np.einsum("ngi,ngj->gij", pr, pr) + h0[2] * np.einsum("ngi,ngj->gij", pt, pt) \
+                + h0[1] * (np.einsum("ngi,ngj->gij", pr, pt) + np.einsum("ngi,ngj->gij", pt, pr))
+        self.inv = np.linalg.inv(P)
+
+    def solve(self, x: np.ndarray) -> np.ndarray:
+        """P^-1 x for x of shape (m,) or (m, k)."""
+        xp = np.concatenate([x, np.zeros((1,) + x.shape[1:])])[self.idx]
+        y = (self.inv @ xp) if x.ndim == 2 else (self.inv @ xp[..., None])[..., 0]
+        out = np.empty_like(x)
+        out[self.idx[self.valid]] = y[self.valid]
+        return out
+
+
+class _Window:
+    """Tread window: nodes, node operator T_w and flexibility T_w P^-1 T_w^T (once per window)."""
+
+    def __init__(self, model: TyreModel, half: int, blocks: _Blocks, contact: ca.Function):
+        self.half = half
+        self.nodes = np.arange(-half, half + 1) % model.params.n_nodes
+        self.n = len(self.nodes)
+        self.T = model.node_operator(self.nodes)
+        self.Y = blocks.solve(self.T.T)  # P^-1 T_w^T
+        self.G = self.T @ self.Y
+        self.theta = model.theta[self.nodes]
+        self.outside = np.setdiff1d(np.arange(model.params.n_nodes), self.nodes)
+        self.contact = _Call(contact, self.n, (False, False, True, True))
+        self.contact_outside = _Call(contact, self.outside.size, (False, False, True, True)) if self.outside.size else None
+
+
+class _Point:
+    """Reduced energy, gradient and the pieces of the Newton matrix at one eta."""
+
+    __slots__ = ("eta", "energy", "grad", "fields", "tread", "h_string", "active")
+
+
+class NewtonSolver:
+    """Semismooth Newton solver of the frictionless flat-road static problem of one model."""
+
+    def __init__(self, model: TyreModel, window_margin: float = 1.0, verbose: int = 0):
+        self.model, self.margin, self.verbose = model, window_margin, verbose
+        self.map = TrigMap(model.basis)
+        kernels = compiled_kernels(model)
+        self.contact = kernels["frictionless_contact"]
+        self.ring = _Call(ring_kernel(model.basis.n_modes), 1, (False, False, False))
+        self.string = None
+        h0 = None
+        if model.string is not None:
+            self.string = _Call(kernels["string_tangent"], model.params.n_nodes, (False, True))
+            u0 = np.array([[model.inflated.u_r0], [0.0]])
+            h0 = np.asarray(kernels["string_tangent"](u0, model.p)[2]).ravel()
+        self.blocks = _Blocks(model, h0)
+        self._windows: LRUDict = LRUDict(8)
+        self._tips: np.ndarray | None = None  # free tips of the inflated tyre (the start point's reference)
+
+    def window(self, half: int) -> _Window:
+        return self._windows.get_or_build(half, lambda: _Window(self.model, half, self.blocks, self.contact))
+
+    # --- evaluation ------------------------------------------------------------------------------
+    def _point(self, w: _Window, eta: np.ndarray, level: float, hessian: bool) -> _Point:
+        model = self.model
+        pt = _Point()
+        pt.eta = eta
+        fields = self.map.fields(eta)
+        V, g = self.ring(eta, model.stiffness, model.inflation_load)
+        energy = float(V[0, 0])
+        W = np.zeros_like(fields)
+        out = w.contact(w.theta, fields[:, w.nodes], level, model.p)
+        energy += out[0].sum()
+        W[:, w.nodes] += out[1]
+        pt.h_string = None
+        if self.string is not None:
+            s = self.string(fields[:2], model.p)
+            energy += float(np.sum(s[0]))
+            W[:2] += s[1]
+            pt.h_string = s[2] if hessian else None
+        pt.energy = energy if math.isfinite(energy) else math.inf
+        pt.grad = g.ravel() + self.map.adjoint(W)
+        pt.fields = fields
+        pt.tread = out
+        pt.active = out[5].ravel() < 0
+        return pt
+
+    def _direction(self, w: _Window, pt: _Point, scale: float) -> tuple[np.ndarray, int]:
+        """Newton direction -H^-1 g: Woodbury on the active elements (exact for the linear sidewall),
+        the preconditioner of CG on the exact H with the string. Returns (direction, CG iterations)."""
+        A = np.flatnonzero(pt.active)
+        n, na = w.n, len(A)
+        idx = np.r_[A, n + A, 2 * n + A]
+        He = pt.tread[2].reshape(3, n, 3)  # H[f, i, g] (the map stacks the 3 x 3 blocks column-wise)
+        HA = np.zeros((3, na, 3, na))
+        r = np.arange(na)
+        HA[:, r, :, r] = He[:, A, :].transpose(1, 0, 2)
+        HA = HA.reshape(3 * na, 3 * na)
+        TA, YA = w.T[idx], w.Y[:, idx]
+        # G_AA H_A with H_A block diagonal per element: 9 scaled column blocks instead of a dense product
+        GAA = w.G[np.ix_(idx, idx)].reshape(3 * na, 3, na)
+        S = np.eye(3 * na) + (GAA[:, :, :, None] * He[None, :, A, :]).sum(1).transpose(0, 2, 1).reshape(3 * na, 3 * na)
+        # numpy's LAPACK (single-threaded inside solvers/blas.py's context; scipy's bundled one is not).
+        # The linear sidewall applies M^-1 once (a vector solve); CG applies it repeatedly (an inverse).
+        Sinv = np.linalg.inv(S) if na and pt.h_string is not None else None
+
+        def precondition(v: np.ndarray) -> np.ndarray:
+            x = self.blocks.solve(v)
+            if na:
+                y = TA @ x
+                x -= YA @ (HA @ (Sinv @ y if Sinv is not None else np.linalg.solve(S, y)))
+            return x
+
+        rhs = -pt.grad
+        if pt.h_string is None:
+            return precondition(rhs), 0
+
+        hs = pt.h_string
+        He_full = He  # (3, n, 3)
+
+        def matvec(v: np.ndarray) -> np.ndarray:
+            f = self.map.fields(v)
+            W = np.zeros_like(f)
+            W[0] = hs[0] * f[0] + hs[1] * f[1]
+            W[1] = hs[1] * f[0] + hs[2] * f[1]
+            W[:, w.nodes] += np.einsum("fig,gi->fi", He_full, f[:, w.nodes])
+            return self.model.stiffness * v + self.map.adjoint(W)
+
+        rtol = min(CG_RTOL_MAX, float(np.abs(pt.grad).max()) / scale)
+        return _pcg(matvec, precondition, rhs, rtol)
+
+    # --- solving ---------------------------------------------------------------------------------
+    def solve(self, deflection: float, mu: float, half: int) -> tuple:
+        """Equilibrium at ``deflection`` (m) on a window of half width ``half`` (grown when the contact
+        reaches its edges). Returns (eta, window nodes, contact, force, gap, in contact, SolverStats)."""
+        model = self.model
+        start = time.perf_counter()
+        level = model.road_level(deflection)
+        while True:
+            w = self.window(half)
+            try:
+                eta, pt, its, cg = self._newton(w, level)
+            except np.linalg.LinAlgError as exc:
+                raise SolverError(f"Newton: singular linear system ({exc})", status="SingularMatrix",
+                                  case=f"d = {deflection:.6g} m") from None
+            grow = self._too_small(w, pt, level)
+            if not grow:
+                break
+            if half >= (model.params.n_nodes - 1) // 2:
+                raise SolverError("contact reaches round the whole belt; deflection too large for the model",
+                                  status="WindowTooSmall", iterations=its, case=f"d = {deflection} m")
+            half = min(int(math.ceil(1.5 * half / 4)) * 4, (model.params.n_nodes - 1) // 2)
+        contact = np.asarray(pt.tread[4])
+        gap = contact[1] - level
+        in_contact = gap < CONTACT_GAP
+        tread = model.evaluate_tread(eta, w.nodes, contact)
+        force = np.where(in_contact, tread["F"], 0.0)
+        kkt = self._kkt(w, eta, tread, force, in_contact, gap, level)
+        bad = {k: v for k, v in kkt.items() if not v <= KKT_RTOL}
+        if bad:
+            raise SolverError(f"Newton solution fails its KKT check at d = {deflection:.6g} m: "
+                              + ", ".join(f"{k} = {v:.2e}" for k, v in bad.items()) + f" (limit {KKT_RTOL:g})",
+                              status="KKTCheckFailed", iterations=its, case=f"d = {deflection:.6g} m")
+        stats = SolverStats(STATUS, its, time.perf_counter() - start, nlp_solves=1, fixed_point_iterations=0,
+                            increments=1, extra={"cg_iterations": cg, **{f"kkt_{k}": v for k, v in kkt.items()}},
+                            method="newton")
+        return eta, w.nodes, contact, force, gap, in_contact, stats
+
+    def _newton(self, w: _Window, level: float):
+        model = self.model
+        eta = self._start(level)
+        pt = self._point(w, eta, level, True)
+        scale = self._scale(w, pt)
+        cg_total = 0
+        for it in range(1, MAX_ITERATIONS + 1):
+            step, cg = self._direction(w, pt, scale)
+            cg_total += cg
+            slope = float(pt.grad @ step)
+            if not slope < 0:
+                raise SolverError(f"Newton direction is not a descent direction (slope {slope:.3e})",
+                                  status="NotDescent", iterations=it)
+            alpha = 1.0
+            while True:
+                trial = self._point(w, eta + alpha * step, level, True)
+                # round-off allowance: near the solution Pi changes by less than its last digits
+                if trial.energy <= pt.energy + ARMIJO * alpha * slope + 1e-15 * abs(pt.energy):
+                    break
+                alpha *= 0.5
+                if alpha < MIN_STEP:
+                    raise SolverError("Newton line search failed", status="LineSearchFailed", iterations=it)
+            same = np.array_equal(trial.active, pt.active)
+            eta, pt = trial.eta, trial
+            scale = max(scale, self._scale(w, pt))
+            residual = float(np.abs(pt.grad).max()) / scale
+            if self.verbose:
+                import sys
+
+                print(f"  newton {it}: step {alpha:g}, |g|/scale {residual:.3e}, {int(pt.active.sum())} active, "
+                      f"cg {cg}", file=sys.stderr)
+            if same and residual <= GRADIENT_RTOL:
+                return eta, pt, it, cg_total
+        raise SolverError(f"Newton did not converge in {MAX_ITERATIONS} iterations (|g|/scale {residual:.3e})",
+                          status="NewtonMaxIterations", iterations=MAX_ITERATIONS)
+
+    def _start(self, level: float) -> np.ndarray:
+        """Start point: the inflated belt pushed radially so that the inflated tips that would penetrate
+        the road sit on it (the geometric intersection), projected onto the kept modes (as IPOPT's)."""
+        model = self.model
+        if self._tips is None:
+            self._tips = model.free_tips(model.inflated.eta)
+        push = np.maximum(level - self._tips[1], 0.0) / np.maximum(np.cos(model.theta), 0.2)
+        p = model.params
+        return model.inflated.eta + p.m * p.ds * self.map.adjoint(np.array([-push, 0.0 * push])) / model.basis.mass
+
+    def _scale(self, w: _Window, pt: _Point) -> float:
+        """Force scale of the modal residual: largest inflation modal force or tread modal force."""
+        tread = self.map.adjoint(_scatter(pt.tread[1], pt.fields.shape, w.nodes))
+        return max(float(np.abs(self.model.inflation_load).max()), float(np.abs(tread).max()), 1e-30)
+
+    def _too_small(self, w: _Window, pt: _Point, level: float) -> str:
+        """Contact at the window's edges, or a free tip outside it below the road: grow the window."""
+        edge = np.r_[0:2, w.n - 2:w.n]
+        if np.any(pt.active[edge]):
+            return "an edge element of the window is in contact"
+        model = self.model
+        outside = np.setdiff1d(np.arange(model.params.n_nodes), w.nodes)
+        if outside.size:
+            gap = w.contact_outside(model.theta[outside], pt.fields[:, outside], level, model.p)[5]
+            if np.any(gap < -CONTACT_GAP):
+                return "a tread tip outside the window penetrates the road"
+        return ""
+
+    def _kkt(self, w, eta, tread, force, in_contact, gap, level) -> dict[str, float]:
+        """KKT residuals of the NLP at the returned point, from the original kernels: stationarity in
+        eta (relative to the force scale) and in X (|F_x| / peak F_y), feasibility (penetration / 1 m)
+        and the sign of the normal force (-min F_y / peak F_y)."""
+        model = self.model
+        Q = np.where(in_contact, tread["Q"], 0.0)
+        W = _scatter(Q, (3, model.params.n_nodes), w.nodes)
+        if model.string is not None:
+            W[:2] += model.string_forces(eta)["Q"]
+        modal = self.map.adjoint(W)
+        residual = model.stiffness * eta - model.inflation_load - modal
+        scale = max(float(np.abs(model.inflation_load).max()), float(np.abs(modal).max()))
+        peak = max(float(force[1].max()), 1e-30)
+        tips = model.free_tips(eta, w.nodes)
+        free_gap = np.where(in_contact, 0.0, tips[1] - level)
+        return {"stationarity": float(np.abs(residual).max()) / scale,
+                "tangential": float(np.abs(force[0]).max()) / peak,
+                "feasibility": max(0.0, -float(np.min(gap)), -float(np.min(free_gap))),
+                "normal_sign": max(0.0, -float(force[1].min())) / peak}
+
+
+def _scatter(values, shape, nodes) -> np.ndarray:
+    W = np.zeros(shape)
+    W[:, nodes] = np.asarray(values)
+    return W
+
+
+def _pcg(matvec, precondition, b: np.ndarray, rtol: float) -> tuple[np.ndarray, int]:
+    """Preconditioned conjugate gradients for H x = b (H symmetric positive definite)."""
+    x = precondition(b)
+    r = b - matvec(x)
+    target = rtol * float(np.linalg.norm(b))
+    z = precondition(r)
+    d = z.copy()
+    rz = float(r @ z)
+    for k in range(1, CG_MAX_ITERATIONS + 1):
+        if float(np.linalg.norm(r)) <= target:
+            return x, k
+        Hd = matvec(d)
+        curvature = float(d @ Hd)
+        if not curvature > 0:
+            raise SolverError(f"Newton matrix not positive definite in CG (curvature {curvature:.3e})",
+                              status="IndefiniteHessian")
+        a = rz / curvature
+        x += a * d
+        r -= a * Hd
+        z = precondition(r)
+        rz, rz_old = float(r @ z), rz
+        d = z + (rz / rz_old) * d
+    raise SolverError(f"CG did not converge in {CG_MAX_ITERATIONS} iterations", status="CGNotConverged")
