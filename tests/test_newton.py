@@ -1,0 +1,203 @@
+"""The structured Newton solver (solvers/newton.py) against IPOPT on the same static problem (mu = 0).
+
+Tolerances are the agreement measured on 2026-12-14 (tests/test_newton.py cases, 2-core machine) with
+a margin of at most 10x; the limit is IPOPT's accuracy (its contact points sit ~1e-13 m off the road,
+compl_inf_tol = 1e-12 N*m), not Newton's: the KKT residual of the Newton points is 1e-17 .. 4e-12.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from casadi_tyre import Tyre, load_parameters
+from casadi_tyre.cli import main
+from casadi_tyre.errors import ParameterError, SolverError
+from casadi_tyre.model import Road
+from casadi_tyre.solvers import newton
+from casadi_tyre.solvers.gram import TrigMap
+
+
+def _tyre(sidewall: str, modes, n_nodes: int = 400) -> Tyre:
+    return Tyre(load_parameters().with_overrides(n_nodes=n_nodes), sidewall=sidewall, modes=modes)
+
+
+def _by_node(result) -> dict[int, float]:
+    c = result.contact
+    return {int(k): float(f) for k, f, on in zip(c.node, c.force_y_N, c.in_contact) if on}
+
+
+def _agreement(tyre: Tyre, d: float) -> tuple:
+    """(relative load difference, largest vertical pressure difference / peak, Newton result, IPOPT result)."""
+    a = tyre.solve_static(d, mu=0.0, method="newton")
+    b = tyre.solve_static(d, mu=0.0, method="ipopt")
+    assert (a.solver.method, a.solver.status) == ("newton", newton.STATUS)
+    assert b.solver.method == "ipopt"
+    pa, pb = _by_node(a), _by_node(b)
+    assert set(pa) == set(pb)  # the same contact set
+    peak = max(pb.values())
+    dp = max(abs(pa[k] - pb[k]) for k in pa) / peak
+    return abs(a.vertical_load_N / b.vertical_load_N - 1), dp, a, b
+
+
+def _modal_residual(tyre: Tyre, result) -> float:
+    """Stationarity of the NLP at a result, with dense mode shapes (independent of the FFT maps):
+    K eta - f_inflation - T^T Q_tread - Phi^T Q_string, relative to the largest inflation modal force."""
+    m, c = tyre.model, result.contact
+    tread = m.evaluate_tread(result.eta, c.node, np.array([c.x_m, c.y_m]))
+    Q = np.where(c.in_contact, tread["Q"], 0.0)
+    g = m.stiffness * result.eta - m.inflation_load - m.node_operator(c.node).T @ Q.ravel()
+    if m.string is not None:
+        Qs = m.string_forces(result.eta)["Q"]
+        g -= m.basis.phi_r.T @ Qs[0] + m.basis.phi_t.T @ Qs[1]
+    return float(np.abs(g).max() / np.abs(m.inflation_load).max())
+
+
+# Measured (30 mm, 400 nodes): load 5e-13 .. 1.1e-11, peak pressure 3e-13 .. 1.2e-9 (string, complete).
+MATRIX = [("linear", 200.0), ("linear", 1000.0), ("linear", "complete"), ("string", 200.0), ("string", 1000.0),
+          pytest.param("string", "complete", marks=pytest.mark.slow)]
+
+
+@pytest.mark.parametrize("sidewall, modes", MATRIX)
+def test_newton_agrees_with_ipopt_on_the_frictionless_matrix(sidewall, modes):
+    dl, dp, a, b = _agreement(_tyre(sidewall, modes), 0.03)
+    assert dl <= 1e-10 and dp <= 1e-8
+    assert np.abs(a.wheel_force_N - b.wheel_force_N).max() <= 1e-9 * b.vertical_load_N
+
+
+@pytest.mark.parametrize("sidewall", ["linear", "string"])
+@pytest.mark.parametrize("n_nodes", [9, 15, 101, 401])
+def test_newton_agrees_on_odd_node_counts(sidewall, n_nodes):
+    """Odd node counts (9 and 15: the window covers the whole belt). Measured: load <= 1.5e-11, peak
+    pressure <= 1.3e-9 (string, 401), <= 2.5e-11 (linear, 101)."""
+    dl, dp, a, _ = _agreement(_tyre(sidewall, "complete", n_nodes), 0.03)
+    assert dl <= 1e-10 and dp <= 1e-8
+    assert len(a.theta_rad) == n_nodes
+
+
+@pytest.mark.parametrize("sidewall", ["linear", "string"])
+@pytest.mark.parametrize("d", [1e-3, 1e-2, 5e-2])
+def test_newton_agrees_at_several_deflections(sidewall, d):
+    """f_cut = 1 kHz. Measured: load 7.7e-12 .. 5.1e-9 (1 mm, linear), peak pressure <= 9.4e-10."""
+    dl, dp, _, _ = _agreement(_tyre(sidewall, 1000.0), d)
+    assert dl <= 5e-8 and dp <= 1e-8
+
+
+@pytest.mark.parametrize("sidewall", ["linear", "string"])
+def test_one_element_in_contact(sidewall):
+    """d = 10 um: only the element under the centre touches (its neighbours' tips are ~40 um higher).
+    IPOPT's barrier leaves its contact point ~4e-13 m off the road, i.e. ~1.3e-7 N on a 1.7 N load
+    (measured 7.7e-8 relative, linear; 5.6e-9, string); Newton's point satisfies the stationarity
+    to 3e-17 (dense check) against IPOPT's 1.2e-13."""
+    tyre = _tyre(sidewall, 1000.0)
+    a = tyre.solve_static(1e-5, mu=0.0, method="newton")
+    b = tyre.solve_static(1e-5, mu=0.0, method="ipopt")
+    assert _by_node(a).keys() == _by_node(b).keys() == {0}
+    assert abs(a.vertical_load_N - b.vertical_load_N) <= 2e-7
+    assert _modal_residual(tyre, a) <= 1e-15
+
+
+@pytest.mark.parametrize("sidewall", ["linear", "string"])
+def test_zero_deflection_is_the_inflated_state(sidewall):
+    r = _tyre(sidewall, 1000.0).solve_static(0.0, mu=0.0, method="newton")
+    assert r.solver.status == "no contact" and r.solver.method == "none" and r.vertical_load_N == 0.0
+
+
+@pytest.mark.parametrize("sidewall, modes", [("linear", "complete"), ("string", 1000.0)])
+def test_kkt_residual_of_the_newton_point(sidewall, modes):
+    """The solver's own KKT check (recorded in solver.extra) and an independent one with dense mode
+    shapes: stationarity in eta, no tangential force (frictionless), feasibility, F_y >= 0.
+    Measured: stationarity 9e-14 .. 3.9e-12 (own), dense <= 4e-12."""
+    tyre = _tyre(sidewall, modes)
+    r = tyre.solve_static(0.03, mu=0.0, method="newton")
+    extra = r.solver.extra
+    for key in ("kkt_stationarity", "kkt_tangential", "kkt_feasibility", "kkt_normal_sign"):
+        assert 0.0 <= extra[key] <= newton.KKT_RTOL
+    assert _modal_residual(tyre, r) <= 4e-11
+    c = r.contact
+    assert np.all(c.force_y_N[c.in_contact] > 0) and np.all(c.force_y_N[~c.in_contact] == 0)
+    assert np.abs(c.force_x_N).max() <= 1e-12 * c.force_y_N.max()
+    assert np.all(c.gap_m >= 0) and np.all(c.gap_m[c.in_contact] <= 1e-9)
+
+
+def test_fft_maps_equal_the_dense_mode_shapes():
+    """TrigMap against the dense Phi products (random amplitudes and weights); measured 4.5e-14."""
+    rng = np.random.default_rng(3)
+    for n_nodes, modes in ((400, "complete"), (401, "complete"), (400, 200.0), (9, "complete")):
+        basis = _tyre("string", modes, n_nodes).model.basis
+        trig = TrigMap(basis)
+        eta, W = rng.standard_normal(basis.n_modes), rng.standard_normal((3, n_nodes))
+        dense = np.array([basis.phi_r @ eta, basis.phi_t @ eta, basis.phi_beta @ eta])
+        adjoint = basis.phi_r.T @ W[0] + basis.phi_t.T @ W[1] + basis.phi_beta.T @ W[2]
+        assert np.abs(trig.fields(eta) - dense).max() <= 5e-13 * np.abs(dense).max()
+        assert np.abs(trig.adjoint(W) - adjoint).max() <= 5e-13 * np.abs(adjoint).max()
+
+
+# --- dispatch, fallback and errors -------------------------------------------------------------------
+
+def test_auto_uses_newton_where_it_applies_and_ipopt_elsewhere():
+    tyre = _tyre("linear", 1000.0)
+    assert tyre.solve_static(0.02, mu=0.0).solver.method == "newton"
+    assert tyre.solve_static(0.02, mu=1.0, increments=2).solver.method == "ipopt"
+
+
+def test_auto_falls_back_to_ipopt_when_newton_fails(monkeypatch):
+    tyre = _tyre("linear", 1000.0)
+    expected = tyre.solve_static(0.02, mu=0.0, method="ipopt")
+
+    def fail(self, w, level):
+        raise SolverError("forced", status="NewtonMaxIterations", iterations=3)
+
+    monkeypatch.setattr(newton.NewtonSolver, "_newton", fail)
+    r = tyre.solve_static(0.02, mu=0.0)
+    assert r.solver.method == "ipopt"
+    assert r.solver.status == "Solve_Succeeded (IPOPT after Newton failed: NewtonMaxIterations)"
+    assert r.vertical_load_N == expected.vertical_load_N
+    assert r.to_dict()["solver"]["method"] == "ipopt"
+    with pytest.raises(SolverError, match="forced") as info:
+        tyre.solve_static(0.02, mu=0.0, method="newton")
+    assert info.value.status == "NewtonMaxIterations" and info.value.iterations == 3
+
+
+def test_an_unconverged_point_fails_the_kkt_check(monkeypatch):
+    """With a loose stopping test the iterate is returned early: the KKT check rejects it (Newton alone
+    raises; auto solves with IPOPT and says so)."""
+    monkeypatch.setattr(newton, "GRADIENT_RTOL", 1e-3)
+    tyre = _tyre("linear", 1000.0)
+    with pytest.raises(SolverError, match="KKT check") as info:
+        tyre.solve_static(0.02, mu=0.0, method="newton")
+    assert info.value.status == "KKTCheckFailed"
+    r = tyre.solve_static(0.02, mu=0.0)
+    assert r.solver.method == "ipopt" and r.solver.status.endswith("(IPOPT after Newton failed: KKTCheckFailed)")
+
+
+def test_newton_where_it_does_not_apply_is_a_clear_error():
+    tyre = _tyre("linear", 1000.0)
+    with pytest.raises(ParameterError, match=r"method = 'newton' does not apply: mu = 1 > 0"):
+        tyre.solve_static(0.02, mu=1.0, method="newton")
+    import casadi as ca
+
+    X = ca.SX.sym("X")
+    bump = Road(ca.Function("bump", [X], [1e-3 * ca.exp(-(X / 0.05) ** 2)]))
+    rough = Tyre(modes=1000.0, road=bump)
+    with pytest.raises(ParameterError, match="road is not flat"):
+        rough.solve_static(0.02, mu=0.0, method="newton")
+    assert rough.solve_static(0.02, mu=0.0).solver.method == "ipopt"  # auto: IPOPT on a profile
+    with pytest.raises(ParameterError, match=r"method must be one of \('ipopt', 'newton', 'auto'\)"):
+        tyre.solve_static(0.02, mu=0.0, method="newtn")
+    with pytest.raises(ParameterError, match="deflection = 0.2 m is out of range"):
+        tyre.solve_static(0.2, mu=0.0, method="newton")
+
+
+def test_cli_method(capsys):
+    code = main(["static", "--deflection", "0.02", "--f-cut", "1000", "--mu", "0", "--method", "newton", "--json"])
+    import json
+
+    data = json.loads(capsys.readouterr().out)
+    assert code in (0, None) and data["solver"]["method"] == "newton" and data["solver"]["status"] == newton.STATUS
+    with pytest.raises(SystemExit) as info:
+        main(["static", "--deflection", "0.02", "--method", "fast"])
+    assert info.value.code == 2
+    assert "invalid choice: 'fast'" in capsys.readouterr().err
+    code = main(["static", "--deflection", "0.02", "--f-cut", "1000", "--mu", "1", "--method", "newton"])
+    assert code == 2 and "does not apply: mu = 1 > 0" in capsys.readouterr().err
