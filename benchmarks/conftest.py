@@ -18,12 +18,14 @@ from casadi_tyre import Tyre  # noqa: E402
 @pytest.fixture(scope="session")
 def complete_linear():
     tyre = Tyre(sidewall="linear", modes="complete")
-    tyre.solve_static(0.03, mu=0.0)  # build once: the benchmarks time warm solves
+    for method in ("ipopt", "newton"):  # build once: the benchmarks time warm solves
+        tyre.solve_static(0.03, mu=0.0, method=method)
     return tyre
 
 
 @pytest.fixture(scope="session")
 def complete_string():
     tyre = Tyre(sidewall="string", modes="complete")
-    tyre.solve_static(0.03, mu=0.0)
+    for method in ("ipopt", "newton"):
+        tyre.solve_static(0.03, mu=0.0, method=method)
     return tyre

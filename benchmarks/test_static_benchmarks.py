@@ -1,35 +1,106 @@
-"""Static NLP speed, complete model (400 nodes, 402 modes), d = 30 mm (issue targets in the docstrings).
+"""Static solver speed, complete model (400 nodes, 402 modes), d = 30 mm (issue targets in the docstrings).
 
-Run: pytest benchmarks/test_static_benchmarks.py --benchmark-json=static.json
+IPOPT cases pin ``method="ipopt"``; the ``newton`` cases time the structured Newton solver
+(solvers/newton.py, what ``method="auto"`` takes at mu = 0 on a flat road) in the same run.
+
+Run: pytest benchmarks/test_static_benchmarks.py --benchmark-only -q --benchmark-json=static.json
 """
 
-from casadi_tyre import Tyre
+import json
+import os
+import subprocess
+import sys
+
+import pytest
+
+from casadi_tyre import Tyre, load_parameters
 
 
 def _record(benchmark, result):
     benchmark.extra_info.update(
         vertical_load_N=result.vertical_load_N, iterations=result.solver.iterations,
-        nlp_solves=result.solver.nlp_solves, increments=result.solver.increments,
+        nlp_solves=result.solver.nlp_solves, increments=result.solver.increments, method=result.solver.method,
     )
 
 
 def test_static_linear_mu0_warm(benchmark, complete_linear):
-    """Target: median <= 50 ms."""
-    result = benchmark(complete_linear.solve_static, 0.03, mu=0.0)
+    """IPOPT. Target: median <= 50 ms."""
+    result = benchmark(complete_linear.solve_static, 0.03, mu=0.0, method="ipopt")
     _record(benchmark, result)
 
 
 def test_static_linear_mu0_first_call(benchmark):
-    """Target: <= 5 s including the model and NLP build."""
-    result = benchmark.pedantic(lambda: Tyre(sidewall="linear").solve_static(0.03, mu=0.0), rounds=3, iterations=1)
+    """IPOPT. Target: <= 5 s including the model and NLP build."""
+    result = benchmark.pedantic(lambda: Tyre(sidewall="linear").solve_static(0.03, mu=0.0, method="ipopt"),
+                                rounds=3, iterations=1)
     _record(benchmark, result)
 
 
 def test_static_string_mu0_warm(benchmark, complete_string):
-    """Target: <= 3x the linear sidewall."""
-    result = benchmark.pedantic(complete_string.solve_static, args=(0.03,), kwargs={"mu": 0.0}, rounds=5,
+    """IPOPT. Target: <= 3x the linear sidewall."""
+    result = benchmark.pedantic(complete_string.solve_static, args=(0.03,), kwargs={"mu": 0.0, "method": "ipopt"},
+                                rounds=5, iterations=1)
+    _record(benchmark, result)
+
+
+# --- the structured Newton solver (issue 9, item 1) ----------------------------------------------------
+
+def test_static_newton_linear_mu0_warm(benchmark, complete_linear):
+    """Target (issue 9): <= 15 ms warm."""
+    result = benchmark(complete_linear.solve_static, 0.03, mu=0.0, method="newton")
+    _record(benchmark, result)
+
+
+def test_static_newton_string_mu0_warm(benchmark, complete_string):
+    """Target (issue 9): <= 2x the linear Newton solve."""
+    result = benchmark(complete_string.solve_static, 0.03, mu=0.0, method="newton")
+    _record(benchmark, result)
+
+
+def test_static_newton_linear_mu0_first_call(benchmark, complete_linear):
+    """A new Tyre in this process (kernels already compiled): model build + first solve."""
+    result = benchmark.pedantic(lambda: Tyre(sidewall="linear").solve_static(0.03, mu=0.0, method="newton"),
+                                rounds=3, iterations=1)
+    _record(benchmark, result)
+
+
+_FRESH = """
+import json, time
+t0 = time.perf_counter()
+from casadi_tyre import Tyre
+t1 = time.perf_counter()
+r = Tyre(sidewall="linear").solve_static(0.03, mu=0.0)
+t2 = time.perf_counter()
+print(json.dumps({"import_s": t1 - t0, "build_and_solve_s": t2 - t1, "method": r.solver.method}))
+"""
+
+
+def test_static_newton_first_call_fresh_process(benchmark, complete_linear):
+    """Target (issue 9): first call in a fresh process, model build included, <= 0.5 s. The timed
+    value is the whole subprocess (interpreter, imports, build, solve); the build + solve part alone is
+    in extra_info. The compiled Newton kernels are on disk (this session's cache) already."""
+    env = dict(os.environ, PYTHONPATH=os.pathsep.join(sys.path))
+    seen = []
+
+    def run():
+        out = subprocess.run([sys.executable, "-c", _FRESH], capture_output=True, text=True, env=env, check=True)
+        seen.append(json.loads(out.stdout.strip().splitlines()[-1]))
+
+    benchmark.pedantic(run, rounds=3, iterations=1)
+    benchmark.extra_info.update(build_and_solve_s=sorted(s["build_and_solve_s"] for s in seen),
+                                import_s=sorted(s["import_s"] for s in seen), method=seen[-1]["method"])
+
+
+@pytest.mark.parametrize("sidewall", ["linear", "string"])
+@pytest.mark.parametrize("n_nodes", [400, 800, 1600])
+def test_static_newton_scaling(benchmark, sidewall, n_nodes):
+    """Target (issue 9): cost exponent <= 1.5 from 400 to 1600 nodes (complete model, 30 mm)."""
+    tyre = Tyre(load_parameters().with_overrides(n_nodes=n_nodes), sidewall=sidewall)
+    tyre.solve_static(0.03, mu=0.0, method="newton")
+    result = benchmark.pedantic(tyre.solve_static, args=(0.03,), kwargs={"mu": 0.0, "method": "newton"}, rounds=5,
                                 iterations=1)
     _record(benchmark, result)
+    benchmark.extra_info.update(kind="scaling", n_nodes=n_nodes, n_modes=tyre.model.basis.n_modes)
 
 
 def test_static_linear_mu1_default_increments(benchmark, complete_linear):
@@ -43,13 +114,14 @@ def test_static_linear_mu1_default_increments(benchmark, complete_linear):
 PRESSURES = [2.3e5, 2.1e5]  # alternate, so that every round is a parameter set the solver has not seen
 
 
-def _changed(sidewall):
+def _changed(sidewall, method="ipopt"):
     """A new tyre (new parameter values, same structure) and its first solve, each round."""
     rounds = iter(range(1000))
 
     def run():
         k = next(rounds)
-        return Tyre(sidewall=sidewall, overrides={"P": PRESSURES[k % 2] + k}).solve_static(0.03, mu=0.0)
+        return Tyre(sidewall=sidewall, overrides={"P": PRESSURES[k % 2] + k}).solve_static(0.03, mu=0.0,
+                                                                                          method=method)
 
     return run
 
@@ -70,8 +142,14 @@ def _basis(sidewall):
 
 
 def test_static_linear_after_parameter_change(benchmark, complete_linear):
-    """Target (issue 15): <= warm solve + basis evaluation."""
+    """IPOPT. Target (issue 15): <= warm solve + basis evaluation."""
     result = benchmark.pedantic(_changed("linear"), rounds=5, iterations=1)
+    _record(benchmark, result)
+
+
+def test_static_newton_linear_after_parameter_change(benchmark, complete_linear):
+    """Newton: a new parameter set (new model, blocks and window flexibility; kernels reused)."""
+    result = benchmark.pedantic(_changed("linear", "newton"), rounds=5, iterations=1)
     _record(benchmark, result)
 
 
@@ -80,8 +158,14 @@ def test_static_linear_basis_evaluation(benchmark, complete_linear):
 
 
 def test_static_string_after_parameter_change(benchmark, complete_string):
-    """Target (issue 15): <= warm solve + basis evaluation."""
+    """IPOPT. Target (issue 15): <= warm solve + basis evaluation."""
     result = benchmark.pedantic(_changed("string"), rounds=3, iterations=1)
+    _record(benchmark, result)
+
+
+def test_static_newton_string_after_parameter_change(benchmark, complete_string):
+    """Newton: a new parameter set (kernels reused)."""
+    result = benchmark.pedantic(_changed("string", "newton"), rounds=3, iterations=1)
     _record(benchmark, result)
 
 

@@ -63,7 +63,8 @@ def test_static(benchmark, sidewall, mu, modes):
     t = tyre(sidewall, modes)
     t.solve_static(D, mu=mu)
     result = benchmark.pedantic(t.solve_static, args=(D,), kwargs={"mu": mu}, rounds=3, iterations=1)
-    record(benchmark, sidewall, mu, modes, "static", result, iterations=result.solver.iterations)
+    record(benchmark, sidewall, mu, modes, "static", result, iterations=result.solver.iterations,
+           solver=result.solver.method)
 
 
 @pytest.mark.parametrize("compile", [True, False], ids=["compiled", "vm"])
@@ -84,7 +85,7 @@ def test_time_stepped(benchmark, sidewall, mu, modes):
            settled=run.settling["value"])
 
 
-@pytest.mark.parametrize("n_nodes", [100, 200, 400, 800])
+@pytest.mark.parametrize("n_nodes", [100, 200, 400, 800, 1600])
 def test_scaling_static(benchmark, n_nodes):
     t = tyre("linear", "complete", n_nodes)
     t.solve_static(D, mu=0.0)

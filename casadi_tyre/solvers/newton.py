@@ -68,6 +68,8 @@ CG_MAX_ITERATIONS = 200
 #: Armijo constant and smallest step of the backtracking line search.
 ARMIJO = 1e-4
 MIN_STEP = 1e-10
+#: Relative size of the potential energy's round-off: smaller predicted decreases are not measurable.
+ENERGY_ROUNDOFF = 1e-11
 #: An element is in contact when its gap to the road is below this (m), as in static.py.
 CONTACT_GAP = 1e-9
 STATUS = "Newton_Converged"
@@ -214,15 +216,14 @@ class _Blocks:
 
 
 class _Window:
-    """Tread window: nodes, node operator T_w and flexibility T_w P^-1 T_w^T (once per window)."""
+    """Tread window: nodes and the flexibility G = T_w P^-1 T_w^T of its node states (once per window)."""
 
     def __init__(self, model: TyreModel, half: int, blocks: _Blocks, contact: ca.Function):
         self.half = half
         self.nodes = np.arange(-half, half + 1) % model.params.n_nodes
         self.n = len(self.nodes)
-        self.T = model.node_operator(self.nodes)
-        self.Y = blocks.solve(self.T.T)  # P^-1 T_w^T
-        self.G = self.T @ self.Y
+        T = model.node_operator(self.nodes)
+        self.G = T @ blocks.solve(T.T)
         self.theta = model.theta[self.nodes]
         self.outside = np.setdiff1d(np.arange(model.params.n_nodes), self.nodes)
         self.contact = _Call(contact, self.n, (False, False, True, True))
@@ -284,28 +285,39 @@ class NewtonSolver:
 
     def _direction(self, w: _Window, pt: _Point, scale: float) -> tuple[np.ndarray, int]:
         """Newton direction -H^-1 g: Woodbury on the active elements (exact for the linear sidewall),
-        the preconditioner of CG on the exact H with the string. Returns (direction, CG iterations)."""
+        the preconditioner of CG on the exact H with the string. Returns (direction, CG iterations).
+
+        The reduced tread energy of an element depends on its node state only through the node height
+        and the normal's rotation, so its 3 x 3 Hessian has rank 2 (measured null eigenvalue 1e-11 of
+        3e5): H_i = U_i diag(lam_i) U_i^T with the two eigenpairs of largest magnitude. The update is
+        then of rank 2|A|, and the products with T_A are FFT maps restricted to the active nodes."""
         A = np.flatnonzero(pt.active)
         n, na = w.n, len(A)
-        idx = np.r_[A, n + A, 2 * n + A]
         He = pt.tread[2].reshape(3, n, 3)  # H[f, i, g] (the map stacks the 3 x 3 blocks column-wise)
-        HA = np.zeros((3, na, 3, na))
-        r = np.arange(na)
-        HA[:, r, :, r] = He[:, A, :].transpose(1, 0, 2)
-        HA = HA.reshape(3 * na, 3 * na)
-        TA, YA = w.T[idx], w.Y[:, idx]
-        # G_AA H_A with H_A block diagonal per element: 9 scaled column blocks instead of a dense product
-        GAA = w.G[np.ix_(idx, idx)].reshape(3 * na, 3, na)
-        S = np.eye(3 * na) + (GAA[:, :, :, None] * He[None, :, A, :]).sum(1).transpose(0, 2, 1).reshape(3 * na, 3 * na)
-        # numpy's LAPACK (single-threaded inside solvers/blas.py's context; scipy's bundled one is not).
-        # The linear sidewall applies M^-1 once (a vector solve); CG applies it repeatedly (an inverse).
-        Sinv = np.linalg.inv(S) if na and pt.h_string is not None else None
+        nodes = w.nodes[A]
+        if na:
+            lam, V = np.linalg.eigh(He[:, A, :].transpose(1, 0, 2))  # (na, 3), (na, 3, 3)
+            keep = np.argsort(np.abs(lam), axis=1)[:, 1:]
+            lam = np.take_along_axis(lam, keep, 1).ravel()  # (2 na,), element-major
+            U = np.take_along_axis(V, keep[:, None, :], 2)  # (na, 3, 2)
+            idx = np.r_[A, n + A, 2 * n + A]
+            GAA = w.G[np.ix_(idx, idx)].reshape(3, na, 3 * na).transpose(1, 0, 2)  # [a, f, (g, b)]
+            T1 = (U.transpose(0, 2, 1) @ GAA).reshape(na, 2, 3, na)  # U_a^T G[a, :]: [a, k, g, b]
+            C = (T1.transpose(3, 0, 1, 2).reshape(na, 2 * na, 3) @ U)  # [b, (a, k), l]
+            S = np.eye(2 * na) + C.transpose(1, 0, 2).reshape(2 * na, 2 * na) * lam[None, :]
+            # numpy's LAPACK (single-threaded inside solvers/blas.py's context; scipy's bundled one is not);
+            # the linear sidewall applies M^-1 once (a vector solve), CG repeatedly (an inverse)
+            Sinv = np.linalg.inv(S) if pt.h_string is not None else None
 
         def precondition(v: np.ndarray) -> np.ndarray:
             x = self.blocks.solve(v)
             if na:
-                y = TA @ x
-                x -= YA @ (HA @ (Sinv @ y if Sinv is not None else np.linalg.solve(S, y)))
+                z = self.map.fields(x)[:, nodes]  # T_A x, (3, na)
+                y = np.einsum("afk,fa->ak", U, z).ravel()
+                y = (Sinv @ y if Sinv is not None else np.linalg.solve(S, y)) * lam
+                W = np.zeros((3, self.map.n_nodes))
+                W[:, nodes] = np.einsum("afk,ak->fa", U, y.reshape(na, 2))
+                x -= self.blocks.solve(self.map.adjoint(W))
             return x
 
         rhs = -pt.grad
@@ -350,9 +362,12 @@ class NewtonSolver:
         contact = np.asarray(pt.tread[4])
         gap = contact[1] - level
         in_contact = gap < CONTACT_GAP
-        tread = model.evaluate_tread(eta, w.nodes, contact)
+        # the original tread kernel at the solution (force, generalised force, free tip)
+        out = model.mapped(model.tread, w.n)(w.theta[None, :], pt.fields[:, w.nodes], np.zeros((3, w.n)), contact,
+                                             np.zeros((2, w.n)), model.p)
+        tread = {"F": np.asarray(out[0]), "Q": np.asarray(out[1]), "tip": np.asarray(out[3])}
         force = np.where(in_contact, tread["F"], 0.0)
-        kkt = self._kkt(w, eta, tread, force, in_contact, gap, level)
+        kkt = self._kkt(w, pt, tread, force, in_contact, gap, level)
         bad = {k: v for k, v in kkt.items() if not v <= KKT_RTOL}
         if bad:
             raise SolverError(f"Newton solution fails its KKT check at d = {deflection:.6g} m: "
@@ -379,8 +394,12 @@ class NewtonSolver:
             alpha = 1.0
             while True:
                 trial = self._point(w, eta + alpha * step, level, True)
-                # round-off allowance: near the solution Pi changes by less than its last digits
-                if trial.energy <= pt.energy + ARMIJO * alpha * slope + 1e-15 * abs(pt.energy):
+                if trial.energy <= pt.energy + ARMIJO * alpha * slope:
+                    break
+                # near the solution the predicted decrease is below the round-off of Pi (a sum of terms
+                # ~1e2 J): there the residual decides (measured: 9 nodes, string, |g|/scale 1e-9)
+                if (-alpha * slope <= ENERGY_ROUNDOFF * abs(pt.energy) and math.isfinite(trial.energy)
+                        and np.abs(trial.grad).max() < np.abs(pt.grad).max()):
                     break
                 alpha *= 0.5
                 if alpha < MIN_STEP:
@@ -427,21 +446,24 @@ class NewtonSolver:
                 return "a tread tip outside the window penetrates the road"
         return ""
 
-    def _kkt(self, w, eta, tread, force, in_contact, gap, level) -> dict[str, float]:
+    def _kkt(self, w, pt, tread, force, in_contact, gap, level) -> dict[str, float]:
         """KKT residuals of the NLP at the returned point, from the original kernels: stationarity in
         eta (relative to the force scale) and in X (|F_x| / peak F_y), feasibility (penetration / 1 m)
         and the sign of the normal force (-min F_y / peak F_y)."""
         model = self.model
         Q = np.where(in_contact, tread["Q"], 0.0)
         W = _scatter(Q, (3, model.params.n_nodes), w.nodes)
+        eta = pt.eta
         if model.string is not None:
-            W[:2] += model.string_forces(eta)["Q"]
+            Qs = np.asarray(model.mapped(model.string, model.params.n_nodes)(pt.fields[:2], model.p)[1])
+            if not np.all(np.isfinite(Qs)):
+                model.check_string_domain(eta, where="at the Newton solution")
+            W[:2] += Qs
         modal = self.map.adjoint(W)
         residual = model.stiffness * eta - model.inflation_load - modal
         scale = max(float(np.abs(model.inflation_load).max()), float(np.abs(modal).max()))
         peak = max(float(force[1].max()), 1e-30)
-        tips = model.free_tips(eta, w.nodes)
-        free_gap = np.where(in_contact, 0.0, tips[1] - level)
+        free_gap = np.where(in_contact, 0.0, tread["tip"][1] - level)
         return {"stationarity": float(np.abs(residual).max()) / scale,
                 "tangential": float(np.abs(force[0]).max()) / peak,
                 "feasibility": max(0.0, -float(np.min(gap)), -float(np.min(free_gap))),
