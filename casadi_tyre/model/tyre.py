@@ -133,11 +133,20 @@ class TyreModel:
     def node_operator(self, nodes: np.ndarray) -> np.ndarray:
         return node_operator(self.basis, nodes)
 
+    @cached_property
+    def trig_map(self):
+        """The mode <-> node maps as real FFTs (:class:`casadi_tyre.solvers.gram.TrigMap`): the same
+        products as the dense mode shapes (an exact identity, round-off 1e-14 relative), O(N log N)."""
+        from ..solvers.gram import TrigMap
+
+        return TrigMap(self.basis)
+
     def node_states(self, eta: np.ndarray, nodes: np.ndarray | None = None) -> np.ndarray:
         """[u_r, u_theta, beta] (3 x n) at ``nodes`` (all if None) for modal amplitudes eta."""
-        b = self.basis
-        z = np.array([b.phi_r @ eta, b.phi_t @ eta, b.phi_beta @ eta])
-        return z if nodes is None else z[:, np.asarray(nodes)]
+        if nodes is None:
+            return self.trig_map.fields(np.asarray(eta, dtype=float))
+        b, nodes = self.basis, np.asarray(nodes)
+        return np.array([b.phi_r[nodes] @ eta, b.phi_t[nodes] @ eta, b.phi_beta[nodes] @ eta])
 
     def mapped(self, kernel: ca.Function, n: int) -> ca.Function:
         """``kernel.map(n)``, cached (building a map costs more than evaluating it).

@@ -27,6 +27,8 @@ def _openblas_libraries() -> tuple:
     candidates = glob.glob(os.path.join(os.path.dirname(casadi.__file__), "libcasadi-tp-openblas.so*"))
     libs_dir = os.path.join(os.path.dirname(os.path.dirname(numpy.__file__)), "numpy.libs")
     candidates += glob.glob(os.path.join(libs_dir, "*openblas*.so*"))
+    # scipy's own OpenBLAS (scipy.linalg's LU in the static Newton solver)
+    candidates += glob.glob(os.path.join(os.path.dirname(libs_dir), "scipy.libs", "*openblas*.so*"))
     for path in sorted({os.path.realpath(c) for c in candidates}):
         try:
             lib = ctypes.CDLL(path)
@@ -34,6 +36,7 @@ def _openblas_libraries() -> tuple:
             continue
         for set_name, get_name in (("openblas_set_num_threads", "openblas_get_num_threads"),
                                    ("scipy_openblas_set_num_threads64_", "scipy_openblas_get_num_threads64_"),
+                                   ("scipy_openblas_set_num_threads", "scipy_openblas_get_num_threads"),
                                    ("openblas_set_num_threads64_", "openblas_get_num_threads64_")):
             if hasattr(lib, set_name) and hasattr(lib, get_name):
                 found.append((getattr(lib, set_name), getattr(lib, get_name)))

@@ -44,6 +44,7 @@ import time
 
 import casadi as ca
 import numpy as np
+import scipy.linalg as sla
 
 from ..codegen import compile_functions
 from ..errors import SolverError
@@ -223,11 +224,31 @@ class _Window:
         self.nodes = np.arange(-half, half + 1) % model.params.n_nodes
         self.n = len(self.nodes)
         T = model.node_operator(self.nodes)
-        self.G = T @ blocks.solve(T.T)
+        G = (T @ blocks.solve(T.T)).reshape(3, self.n, 3, self.n)
+        # in the coordinates the reduced tread energy depends on (see _range_basis): [j1 . z, beta]
+        J = _range_basis(model.theta[self.nodes])  # (n, 3, 2)
+        self.Gj = np.einsum("afk,fagb,bgl->akbl", J, G, J, optimize=True).reshape(2 * self.n, 2 * self.n)
+        self.J = J
         self.theta = model.theta[self.nodes]
         self.outside = np.setdiff1d(np.arange(model.params.n_nodes), self.nodes)
         self.contact = _Call(contact, self.n, (False, False, True, True))
         self.contact_outside = _Call(contact, self.outside.size, (False, False, True, True)) if self.outside.size else None
+
+
+def _range_basis(theta: np.ndarray) -> np.ndarray:
+    """Per node (n x 3 x 2): an orthonormal basis of the node states z = [u_r, u_theta, beta] that the
+    frictionless flat-road tread energy depends on. Its free tip's height is the node height
+    r_y = -(R + u_r) cos(theta) + u_theta sin(theta) plus a function of beta, and the minimum over
+    X removes the tip's x, so the energy is a function of (r_y, beta): its Hessian vanishes along
+    (sin theta, cos theta, 0) (checked per iterate: :data:`RANK_TOL`)."""
+    J = np.zeros((len(theta), 3, 2))
+    J[:, 0, 0], J[:, 1, 0], J[:, 2, 1] = -np.cos(theta), np.sin(theta), 1.0
+    return J
+
+
+#: Largest accepted |H_i n_i| / |H_i| of an element Hessian along its null direction n_i (measured
+#: 1e-16 .. 1e-15): a tread model that breaks the rank-2 structure fails the Newton solve (-> IPOPT).
+RANK_TOL = 1e-9
 
 
 class _Point:
@@ -288,35 +309,38 @@ class NewtonSolver:
         the preconditioner of CG on the exact H with the string. Returns (direction, CG iterations).
 
         The reduced tread energy of an element depends on its node state only through the node height
-        and the normal's rotation, so its 3 x 3 Hessian has rank 2 (measured null eigenvalue 1e-11 of
-        3e5): H_i = U_i diag(lam_i) U_i^T with the two eigenpairs of largest magnitude. The update is
-        then of rank 2|A|, and the products with T_A are FFT maps restricted to the active nodes."""
+        and the normal's rotation, so its 3 x 3 Hessian is H_i = J_i h_i J_i^T with the fixed basis J_i
+        of :func:`_range_basis` and a 2 x 2 h_i: the update is of rank 2|A|, its capacitance matrix
+        I + (J^T G J)_AA h is gathered from the window's J^T G J, and the products with T_A are FFT
+        maps restricted to the active nodes."""
         A = np.flatnonzero(pt.active)
         n, na = w.n, len(A)
-        He = pt.tread[2].reshape(3, n, 3)  # H[f, i, g] (the map stacks the 3 x 3 blocks column-wise)
+        He = pt.tread[2].reshape(3, n, 3)[:, A, :].transpose(1, 0, 2)  # (na, 3, 3): the map stacks the blocks
         nodes = w.nodes[A]
         if na:
-            lam, V = np.linalg.eigh(He[:, A, :].transpose(1, 0, 2))  # (na, 3), (na, 3, 3)
-            keep = np.argsort(np.abs(lam), axis=1)[:, 1:]
-            lam = np.take_along_axis(lam, keep, 1).ravel()  # (2 na,), element-major
-            U = np.take_along_axis(V, keep[:, None, :], 2)  # (na, 3, 2)
-            idx = np.r_[A, n + A, 2 * n + A]
-            GAA = w.G[np.ix_(idx, idx)].reshape(3, na, 3 * na).transpose(1, 0, 2)  # [a, f, (g, b)]
-            T1 = (U.transpose(0, 2, 1) @ GAA).reshape(na, 2, 3, na)  # U_a^T G[a, :]: [a, k, g, b]
-            C = (T1.transpose(3, 0, 1, 2).reshape(na, 2 * na, 3) @ U)  # [b, (a, k), l]
-            S = np.eye(2 * na) + C.transpose(1, 0, 2).reshape(2 * na, 2 * na) * lam[None, :]
-            # numpy's LAPACK (single-threaded inside solvers/blas.py's context; scipy's bundled one is not);
-            # the linear sidewall applies M^-1 once (a vector solve), CG repeatedly (an inverse)
-            Sinv = np.linalg.inv(S) if pt.h_string is not None else None
+            th = w.theta[A]
+            null = np.stack([np.sin(th), np.cos(th), 0 * th], axis=1)
+            leak = np.abs((He @ null[:, :, None])[:, :, 0]).max(axis=1) / np.abs(He.reshape(na, 9)).max(axis=1)
+            if not np.all(leak <= RANK_TOL):
+                raise SolverError(f"element Hessian is not of rank 2 (|H n| / |H| = {leak.max():.2e})",
+                                  status="StructureMismatch")
+            J = w.J[A]
+            h = J.transpose(0, 2, 1) @ He @ J  # (na, 2, 2)
+            ie = (2 * A[:, None] + np.arange(2)).ravel()
+            GAA = w.Gj[np.ix_(ie, ie)].reshape(2 * na, na, 2).transpose(1, 0, 2)  # [b, q, k]
+            S = (GAA @ h).transpose(1, 0, 2).reshape(2 * na, 2 * na)  # (G_AA h)[q, (b, l)]
+            S[np.diag_indices(2 * na)] += 1.0
+            lu = sla.lu_factor(S, check_finite=False)
 
         def precondition(v: np.ndarray) -> np.ndarray:
             x = self.blocks.solve(v)
             if na:
                 z = self.map.fields(x)[:, nodes]  # T_A x, (3, na)
-                y = np.einsum("afk,fa->ak", U, z).ravel()
-                y = (Sinv @ y if Sinv is not None else np.linalg.solve(S, y)) * lam
+                y = np.einsum("afk,fa->ak", J, z).ravel()
+                s = sla.lu_solve(lu, y, check_finite=False).reshape(na, 2)
+                s = (h @ s[:, :, None])[:, :, 0]
                 W = np.zeros((3, self.map.n_nodes))
-                W[:, nodes] = np.einsum("afk,ak->fa", U, y.reshape(na, 2))
+                W[:, nodes] = np.einsum("afk,ak->fa", J, s)
                 x -= self.blocks.solve(self.map.adjoint(W))
             return x
 
@@ -325,14 +349,13 @@ class NewtonSolver:
             return precondition(rhs), 0
 
         hs = pt.h_string
-        He_full = He  # (3, n, 3)
 
         def matvec(v: np.ndarray) -> np.ndarray:
             f = self.map.fields(v)
             W = np.zeros_like(f)
             W[0] = hs[0] * f[0] + hs[1] * f[1]
             W[1] = hs[1] * f[0] + hs[2] * f[1]
-            W[:, w.nodes] += np.einsum("fig,gi->fi", He_full, f[:, w.nodes])
+            W[:, nodes] += np.einsum("afg,ga->fa", He, f[:, nodes])  # inactive elements: zero Hessian
             return self.model.stiffness * v + self.map.adjoint(W)
 
         rtol = min(CG_RTOL_MAX, float(np.abs(pt.grad).max()) / scale)
