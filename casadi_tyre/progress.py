@@ -12,9 +12,11 @@ from __future__ import annotations
 import contextlib
 import contextvars
 import sys
-from typing import Iterator
+from typing import TYPE_CHECKING, Iterator
 
-from tqdm import tqdm
+if TYPE_CHECKING:  # pragma: no cover
+    from tqdm import tqdm
+# tqdm itself is imported on first use (it costs ~75 ms of the package's import, measured)
 
 #: A bar appears only once its job has run this long (s): quick solves print nothing.
 DELAY_S = 0.5
@@ -37,12 +39,14 @@ def active() -> bool:
     return _active.get()
 
 
-def bar(total: float, desc: str, unit: str = "", enabled: bool | None = None) -> tqdm:
+def bar(total: float, desc: str, unit: str = "", enabled: bool | None = None) -> "tqdm":
     """A progress bar on stderr of ``total`` units (``update(n)`` advances it; use it as a context).
 
     ``enabled``: True/False force it on/off; None (default) follows :func:`reporting`. A disabled
     bar prints nothing and costs nothing.
     """
+    from tqdm import tqdm
+
     on = active() if enabled is None else bool(enabled)
     stream = sys.stderr
     tty = bool(getattr(stream, "isatty", lambda: False)())
@@ -52,12 +56,12 @@ def bar(total: float, desc: str, unit: str = "", enabled: bool | None = None) ->
                 delay=DELAY_S, mininterval=0.1 if tty else 1.0, dynamic_ncols=tty, ncols=None if tty else 80)
 
 
-def time_bar(end_time_s: float, desc: str, enabled: bool | None = None) -> tqdm:
+def time_bar(end_time_s: float, desc: str, enabled: bool | None = None) -> "tqdm":
     """A bar over simulated time, in ms; advance it with :func:`advance_to`."""
     return bar(int(round(1e3 * end_time_s)), desc, "ms simulated", enabled)
 
 
-def advance_to(shown: tqdm, t_s: float) -> None:
+def advance_to(shown: "tqdm", t_s: float) -> None:
     """Move a :func:`time_bar` to simulated time ``t_s`` (s)."""
     step = min(int(round(1e3 * t_s)), shown.total) - shown.n
     if step > 0:
@@ -66,5 +70,8 @@ def advance_to(shown: tqdm, t_s: float) -> None:
 
 def close_all() -> None:
     """End every open bar (its line stays), e.g. before an error message after an interrupt."""
-    for shown in list(getattr(tqdm, "_instances", ())):
+    module = sys.modules.get("tqdm")
+    if module is None:  # no bar was ever made
+        return
+    for shown in list(getattr(module.tqdm, "_instances", ())):
         shown.close()

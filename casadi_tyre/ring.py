@@ -242,14 +242,16 @@ class ModalBasis:
         The n = 0 amplitudes keep their sign (breathing growth is positive outward).
         """
         eta = np.asarray(eta, dtype=float)
-        acc: dict[tuple[int, str], float] = {}
-        for j, (mode, _) in enumerate(self.columns):
-            acc[mode.key] = acc.get(mode.key, 0.0) + eta[j] ** 2
-        out = []
-        for mode in self.modes:
-            value = math.sqrt(acc[mode.key])
-            if mode.n == 0:
-                j = next(j for j, (m, _) in enumerate(self.columns) if m is mode)
-                value = float(eta[j])
-            out.append((mode.n, mode.group, value))
-        return out
+        mode_of, first = self._column_modes
+        values = np.sqrt(np.bincount(mode_of, eta**2, len(self.modes)))
+        signed = np.array([m.n == 0 for m in self.modes])
+        values[signed] = eta[first[signed]]
+        return [(m.n, m.group, float(v)) for m, v in zip(self.modes, values)]
+
+    @cached_property
+    def _column_modes(self) -> tuple[np.ndarray, np.ndarray]:
+        """Index into ``modes`` of every column, and the first column of every mode."""
+        index = {id(m): k for k, m in enumerate(self.modes)}
+        mode_of = np.array([index[id(m)] for m, _ in self.columns], dtype=int)
+        first = np.array([int(np.flatnonzero(mode_of == k)[0]) for k in range(len(self.modes))], dtype=int)
+        return mode_of, first

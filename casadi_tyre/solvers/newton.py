@@ -154,7 +154,9 @@ def compiled_kernels(model: TyreModel) -> dict[str, ca.Function]:
     kinds = ("contact", "string") if model.string is not None else ("contact",)
 
     def build() -> dict[str, ca.Function]:
-        fns = [contact_kernel(model)] + ([string_kernel(model)] if model.string is not None else [])
+        fns = [contact_kernel(model), model.tread]  # the original tread kernel: the KKT check's
+        if model.string is not None:
+            fns += [string_kernel(model), model.string]
         return compile_functions(f"newton_{model.params.n_nodes}_{len(kinds)}", fns).functions
 
     return _KERNELS.get_or_build(("compiled", model.params.n_nodes, kinds), build)
@@ -219,7 +221,7 @@ class _Blocks:
 class _Window:
     """Tread window: nodes and the flexibility G = T_w P^-1 T_w^T of its node states (once per window)."""
 
-    def __init__(self, model: TyreModel, half: int, blocks: _Blocks, contact: ca.Function):
+    def __init__(self, model: TyreModel, half: int, blocks: _Blocks, kernels: dict[str, ca.Function]):
         self.half = half
         self.nodes = np.arange(-half, half + 1) % model.params.n_nodes
         self.n = len(self.nodes)
@@ -231,8 +233,10 @@ class _Window:
         self.J = J
         self.theta = model.theta[self.nodes]
         self.outside = np.setdiff1d(np.arange(model.params.n_nodes), self.nodes)
+        contact = kernels["frictionless_contact"]
         self.contact = _Call(contact, self.n, (False, False, True, True))
         self.contact_outside = _Call(contact, self.outside.size, (False, False, True, True)) if self.outside.size else None
+        self.tread = _Call(kernels["tread_element"], self.n, (False,) * 5 + (True,))
 
 
 def _range_basis(theta: np.ndarray) -> np.ndarray:
@@ -263,13 +267,13 @@ class NewtonSolver:
     def __init__(self, model: TyreModel, window_margin: float = 1.0, verbose: int = 0):
         self.model, self.margin, self.verbose = model, window_margin, verbose
         self.map = TrigMap(model.basis)
-        kernels = compiled_kernels(model)
-        self.contact = kernels["frictionless_contact"]
+        self.kernels = kernels = compiled_kernels(model)
         self.ring = _Call(ring_kernel(model.basis.n_modes), 1, (False, False, False))
         self.string = None
         h0 = None
         if model.string is not None:
             self.string = _Call(kernels["string_tangent"], model.params.n_nodes, (False, True))
+            self.string_node = _Call(kernels["string_node"], model.params.n_nodes, (False, True))
             u0 = np.array([[model.inflated.u_r0], [0.0]])
             h0 = np.asarray(kernels["string_tangent"](u0, model.p)[2]).ravel()
         self.blocks = _Blocks(model, h0)
@@ -277,7 +281,7 @@ class NewtonSolver:
         self._tips: np.ndarray | None = None  # free tips of the inflated tyre (the start point's reference)
 
     def window(self, half: int) -> _Window:
-        return self._windows.get_or_build(half, lambda: _Window(self.model, half, self.blocks, self.contact))
+        return self._windows.get_or_build(half, lambda: _Window(self.model, half, self.blocks, self.kernels))
 
     # --- evaluation ------------------------------------------------------------------------------
     def _point(self, w: _Window, eta: np.ndarray, level: float, hessian: bool) -> _Point:
@@ -386,9 +390,8 @@ class NewtonSolver:
         gap = contact[1] - level
         in_contact = gap < CONTACT_GAP
         # the original tread kernel at the solution (force, generalised force, free tip)
-        out = model.mapped(model.tread, w.n)(w.theta[None, :], pt.fields[:, w.nodes], np.zeros((3, w.n)), contact,
-                                             np.zeros((2, w.n)), model.p)
-        tread = {"F": np.asarray(out[0]), "Q": np.asarray(out[1]), "tip": np.asarray(out[3])}
+        out = w.tread(w.theta, pt.fields[:, w.nodes], np.zeros((3, w.n)), contact, np.zeros((2, w.n)), model.p)
+        tread = {"F": out[0], "Q": out[1], "tip": out[3]}
         force = np.where(in_contact, tread["F"], 0.0)
         kkt = self._kkt(w, pt, tread, force, in_contact, gap, level)
         bad = {k: v for k, v in kkt.items() if not v <= KKT_RTOL}
@@ -478,7 +481,7 @@ class NewtonSolver:
         W = _scatter(Q, (3, model.params.n_nodes), w.nodes)
         eta = pt.eta
         if model.string is not None:
-            Qs = np.asarray(model.mapped(model.string, model.params.n_nodes)(pt.fields[:2], model.p)[1])
+            Qs = self.string_node(pt.fields[:2], model.p)[1]
             if not np.all(np.isfinite(Qs)):
                 model.check_string_domain(eta, where="at the Newton solution")
             W[:2] += Qs
