@@ -133,6 +133,27 @@ def test_fft_maps_equal_the_dense_mode_shapes():
         assert np.abs(trig.adjoint(W) - adjoint).max() <= 5e-13 * np.abs(adjoint).max()
 
 
+def test_parameter_change_reuses_the_compiled_kernels(monkeypatch):
+    """Parameters are runtime inputs of the Newton kernels too: a tyre with other values compiles
+    nothing, and its answer is bit-identical to one from freshly built kernels."""
+    from casadi_tyre.solvers import clear_caches
+
+    params = load_parameters().with_overrides(n_nodes=160)
+    changed = {"P": 2.5e5, "k_tread_r": 5.0e8, "E": 9.0e9, "l_tread": 0.012, "l_string": 0.125}
+    clear_caches()
+    calls = []
+    real = newton.compile_functions
+    monkeypatch.setattr(newton, "compile_functions", lambda *a, **kw: calls.append(a[0]) or real(*a, **kw))
+    first = Tyre(params, sidewall="string").solve_static(0.02, mu=0.0, method="newton")
+    assert len(calls) == 1
+    second = Tyre(params.with_overrides(changed), sidewall="string").solve_static(0.02, mu=0.0, method="newton")
+    assert len(calls) == 1 and abs(second.vertical_load_N / first.vertical_load_N - 1) > 0.02
+    clear_caches()
+    fresh = Tyre(params.with_overrides(changed), sidewall="string").solve_static(0.02, mu=0.0, method="newton")
+    assert len(calls) == 2 and np.array_equal(second.eta, fresh.eta)
+    clear_caches()
+
+
 # --- dispatch, fallback and errors -------------------------------------------------------------------
 
 def test_auto_uses_newton_where_it_applies_and_ipopt_elsewhere():

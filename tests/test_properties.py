@@ -113,7 +113,7 @@ def test_found_search_direction_too_small_at_a_solution_is_accepted():
         l_tread=0.009705927830616494, k_tread_r=558243821.2567188, c_tread_r=1062458.9806429555,
         k_tread_t=304164390.1092891, c_tread_t=687011.7207914677, n_nodes=9)
     tyre = Tyre(params, sidewall="string", modes=1687.9197516875067)
-    first, second = tyre.solve_static(0.01872734181552635, mu=0.0), tyre.solve_static(0.0395354993883334, mu=0.0)
+    first, second = (tyre.solve_static(d, mu=0.0, method="ipopt") for d in (0.01872734181552635, 0.0395354993883334))
     assert second.solver.status == "Search_Direction_Becomes_Too_Small (at an acceptable KKT point)"
     for result in (first, second):
         check_physics(result, 0.0, translates(tyre.model.basis))

@@ -84,14 +84,14 @@ def test_static_nlp_reused_after_parameter_change(monkeypatch, sidewall, mu):
     built = []
     real = ca.nlpsol
     monkeypatch.setattr(ca, "nlpsol", lambda *a, **kw: built.append(a[0]) or real(*a, **kw))
-    first = Tyre(params, sidewall=sidewall).solve_static(0.02, mu=mu)
+    first = Tyre(params, sidewall=sidewall).solve_static(0.02, mu=mu, method="ipopt")
     n_built = len(built)
     assert n_built >= 1
-    second = Tyre(params.with_overrides(CHANGED), sidewall=sidewall).solve_static(0.02, mu=mu)
+    second = Tyre(params.with_overrides(CHANGED), sidewall=sidewall).solve_static(0.02, mu=mu, method="ipopt")
     assert len(built) == n_built  # every NLP of the changed tyre was one already built
     assert abs(second.vertical_load_N / first.vertical_load_N - 1) > 0.02
     clear_structural_caches()
-    fresh = Tyre(params.with_overrides(CHANGED), sidewall=sidewall).solve_static(0.02, mu=mu)
+    fresh = Tyre(params.with_overrides(CHANGED), sidewall=sidewall).solve_static(0.02, mu=mu, method="ipopt")
     assert len(built) > n_built
     assert np.array_equal(second.contact.force_y_N, fresh.contact.force_y_N)
     assert np.array_equal(second.eta, fresh.eta)

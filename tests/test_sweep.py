@@ -154,7 +154,8 @@ def test_grid_equals_cases_solved_one_by_one(tmp_path):
 def test_failures_are_recorded_and_the_sweep_completes(tmp_path):
     """max_iter = 9: 0.5 mm converges (6 iterations), 30 mm does not (12 needed); 80 mm is beyond this
     tyre's deflection range (0.055 m) and is rejected at solve time."""
-    spec = {"fixed": {**SMALL, "mu": 0.0, "options": {"max_iter": 9}}, "sweep": {"deflection": [0.0005, 0.03, 0.08]}}
+    spec = {"fixed": {**SMALL, "mu": 0.0, "options": {"max_iter": 9, "method": "ipopt"}},
+            "sweep": {"deflection": [0.0005, 0.03, 0.08]}}
     summary = {}
     ds = sweep(spec, tmp_path / "r.nc", workers=0, summary=summary)
     assert ds.status.values.tolist() == ["solved", "failed", "rejected"]
