@@ -52,7 +52,7 @@ from ..lru import LRUDict
 from ..model.belt import ring_potential
 from ..model.symbols import N_P
 from ..model.tyre import TyreModel
-from ..results import SolverStats
+from ..results import SolverStats, StaticResult
 from .gram import TrigMap
 
 #: Newton iterations before giving up (measured: 6-12 on the benchmark matrix).
@@ -366,6 +366,15 @@ class NewtonSolver:
         return _pcg(matvec, precondition, rhs, rtol)
 
     # --- solving ---------------------------------------------------------------------------------
+    def result(self, deflection: float, mu: float, half: int, start: float) -> StaticResult:
+        """:meth:`solve` as a :class:`StaticResult` (elements in contact slip: mu = 0); ``start`` is
+        the perf_counter time at which the caller began (the reported solver time counts from it)."""
+        eta, nodes, contact, force, gap, in_contact, solver = self.solve(deflection, mu, half)
+        solver.time_s = time.perf_counter() - start
+        states = np.where(in_contact, "slip", "free")
+        return StaticResult.build(self.model, eta, nodes, contact, force, gap, in_contact, states,
+                                  np.zeros(len(nodes)), deflection, mu, solver)
+
     def solve(self, deflection: float, mu: float, half: int) -> tuple:
         """Equilibrium at ``deflection`` (m) on a window of half width ``half`` (grown when the contact
         reaches its edges). Returns (eta, window nodes, contact, force, gap, in contact, SolverStats)."""

@@ -420,11 +420,7 @@ class StaticSolver:
             from .newton import NewtonSolver
 
             self._newton = NewtonSolver(self.model, self.options.window_margin, self.options.verbose)
-        eta, nodes, contact, force, gap, in_contact, solver = self._newton.solve(d, mu, half)
-        solver.time_s = time.perf_counter() - start
-        states = np.where(in_contact, "slip", "free")
-        return StaticResult.build(self.model, eta, nodes, contact, force, gap, in_contact, states,
-                                  np.zeros(len(nodes)), d, mu, solver)
+        return self._newton.result(d, mu, half, start)
 
     def _no_contact(self, d: float) -> bool:
         """True when no free tread tip of the inflated tyre reaches below the road at deflection d
