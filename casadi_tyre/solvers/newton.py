@@ -266,7 +266,7 @@ class NewtonSolver:
 
     def __init__(self, model: TyreModel, window_margin: float = 1.0, verbose: int = 0):
         self.model, self.margin, self.verbose = model, window_margin, verbose
-        self.map = TrigMap(model.basis)
+        self.map: TrigMap = model.trig_map
         self.kernels = kernels = compiled_kernels(model)
         self.ring = _Call(ring_kernel(model.basis.n_modes), 1, (False, False, False))
         self.string = None
@@ -278,7 +278,7 @@ class NewtonSolver:
             h0 = np.asarray(kernels["string_tangent"](u0, model.p)[2]).ravel()
         self.blocks = _Blocks(model, h0)
         self._windows: LRUDict = LRUDict(8)
-        self._tips: np.ndarray | None = None  # free tips of the inflated tyre (the start point's reference)
+        self._tips: np.ndarray | None = None  # free-tip heights of the inflated tyre (the start's reference)
 
     def window(self, half: int) -> _Window:
         return self._windows.get_or_build(half, lambda: _Window(self.model, half, self.blocks, self.kernels))
@@ -457,9 +457,11 @@ class NewtonSolver:
         """Start point: the inflated belt pushed radially so that the inflated tips that would penetrate
         the road sit on it (the geometric intersection), projected onto the kept modes (as IPOPT's)."""
         model = self.model
-        if self._tips is None:
-            self._tips = model.free_tips(model.inflated.eta)
-        push = np.maximum(level - self._tips[1], 0.0) / np.maximum(np.cos(model.theta), 0.2)
+        if self._tips is None:  # inflated free-tip heights of every node (the kernel's gap to level 0)
+            N = model.params.n_nodes
+            every = _Call(self.kernels["frictionless_contact"], N, (False, False, True, True))
+            self._tips = every(model.theta, self.map.fields(model.inflated.eta), 0.0, model.p)[5].ravel()
+        push = np.maximum(level - self._tips, 0.0) / np.maximum(np.cos(model.theta), 0.2)
         p = model.params
         return model.inflated.eta + p.m * p.ds * self.map.adjoint(np.array([-push, 0.0 * push])) / model.basis.mass
 
