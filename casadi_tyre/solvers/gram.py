@@ -129,14 +129,20 @@ class TrigMap:
             raise ValueError("TrigMap needs every harmonic order below n_nodes / 2")
         # real-FFT scale of order n: irfft gives (2/N) Re(X e^{i n theta}) for 0 < n < N/2, X/N for n = 0
         self._scale = np.where(self.orders == 0, float(N), N / 2.0)
+        # columns are grouped by order (any order): sums over each group by one reduceat
+        self._sort = np.argsort(self.orders, kind="stable")
+        ordered = self.orders[self._sort]
+        self._starts = np.flatnonzero(np.r_[True, np.diff(ordered) != 0])
+        self._present = ordered[self._starts]
+        self._coef = (np.vstack([self.alpha, -self.gamma]) * self._scale)[:, self._sort]  # (6, m)
 
     def fields(self, eta: np.ndarray) -> np.ndarray:
         """Node fields (3 x n_nodes: u_r m, u_theta m, beta rad) of modal amplitudes eta (m)."""
-        w = np.asarray(eta, dtype=float) * self._scale
+        if self.orders.size == 0:
+            return np.zeros((3, self.n_nodes))
+        sums = np.add.reduceat(self._coef * np.asarray(eta, dtype=float)[self._sort], self._starts, axis=1)
         X = np.zeros((3, self.n_freq), dtype=complex)
-        for f in range(3):
-            X[f] = np.bincount(self.orders, w * self.alpha[f], self.n_freq) \
-                - 1j * np.bincount(self.orders, w * self.gamma[f], self.n_freq)
+        X[:, self._present] = sums[:3] + 1j * sums[3:]
         return np.fft.irfft(X, self.n_nodes, axis=1)
 
     def adjoint(self, weights: np.ndarray) -> np.ndarray:

@@ -125,13 +125,15 @@ def contact_kernel(model: TyreModel) -> ca.Function:
 
 def string_kernel(model: TyreModel) -> ca.Function:
     """Potential (J), gradient (2) and Hessian entries [rr, rt, tt] of the string at one node, from
-    ``string_node``."""
+    ``string_node``: the gradient is its generalised force, -Q = dV/du, and the Hessian -dQ/du (one
+    AD pass through the string-angle Newton iterations instead of two)."""
 
     def build() -> ca.Function:
         u, p = ca.SX.sym("u", 2), ca.SX.sym("p", N_P)
-        V = model.string(u, p)[0]
-        H = ca.hessian(V, u)[0]
-        return ca.Function("string_tangent", [u, p], [V, ca.gradient(V, u), ca.vertcat(H[0, 0], H[0, 1], H[1, 1])])
+        out = model.string(u, p)
+        grad = -out[1]
+        H = ca.jacobian(grad, u)
+        return ca.Function("string_tangent", [u, p], [out[0], grad, ca.vertcat(H[0, 0], H[0, 1], H[1, 1])])
 
     return _KERNELS.get_or_build(("string", model.params.n_nodes), build)
 
