@@ -27,10 +27,12 @@ def harmonic_coefficients(basis: ModalBasis) -> tuple[np.ndarray, np.ndarray, np
     th = basis.theta
     n = np.array([m.n for m, _ in basis.columns])
     shapes = np.array([basis.phi_r, basis.phi_t, basis.phi_beta])  # 3 x nodes x modes
+    # projections sum_i phi cos(n theta_i), sum_i phi sin(n theta_i) by a real FFT of each column
+    F = np.fft.rfft(shapes, axis=1)[:, n, np.arange(len(n))] if n.size else np.zeros((3, 0), complex)
     c, s = np.cos(np.outer(th, n)), np.sin(np.outer(th, n))
     cc, ss = (c**2).sum(0), (s**2).sum(0)
-    alpha = (shapes * c[None]).sum(1) / cc
-    gamma = np.where(ss > 0, (shapes * s[None]).sum(1) / np.where(ss > 0, ss, 1.0), 0.0)
+    alpha = F.real / cc
+    gamma = np.where(ss > 0, -F.imag / np.where(ss > 0, ss, 1.0), 0.0)
     return n, alpha, gamma
 
 

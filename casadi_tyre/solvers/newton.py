@@ -44,7 +44,6 @@ import time
 
 import casadi as ca
 import numpy as np
-import scipy.linalg as sla
 
 from ..codegen import compile_functions
 from ..errors import SolverError
@@ -234,7 +233,9 @@ class _Window:
         self.Gj = np.einsum("afk,fagb,bgl->akbl", J, G, J, optimize=True).reshape(2 * self.n, 2 * self.n)
         self.J = J
         self.theta = model.theta[self.nodes]
-        self.outside = np.setdiff1d(np.arange(model.params.n_nodes), self.nodes)
+        inside = np.zeros(model.params.n_nodes, bool)
+        inside[self.nodes] = True
+        self.outside = np.flatnonzero(~inside)  # (not setdiff1d: its first call imports numpy.ma, ~70 ms)
         contact = kernels["frictionless_contact"]
         self.contact = _Call(contact, self.n, (False, False, True, True))
         self.contact_outside = _Call(contact, self.outside.size, (False, False, True, True)) if self.outside.size else None
@@ -336,14 +337,14 @@ class NewtonSolver:
             GAA = w.Gj[np.ix_(ie, ie)].reshape(2 * na, na, 2).transpose(1, 0, 2)  # [b, q, k]
             S = (GAA @ h).transpose(1, 0, 2).reshape(2 * na, 2 * na)  # (G_AA h)[q, (b, l)]
             S[np.diag_indices(2 * na)] += 1.0
-            lu = sla.lu_factor(S, check_finite=False)
+            solve_S = _factor(S, once=pt.h_string is None)
 
         def precondition(v: np.ndarray) -> np.ndarray:
             x = self.blocks.solve(v)
             if na:
                 z = self.map.fields(x)[:, nodes]  # T_A x, (3, na)
                 y = np.einsum("afk,fa->ak", J, z).ravel()
-                s = sla.lu_solve(lu, y, check_finite=False).reshape(na, 2)
+                s = solve_S(y).reshape(na, 2)
                 s = (h @ s[:, :, None])[:, :, 0]
                 W = np.zeros((3, self.map.n_nodes))
                 W[:, nodes] = np.einsum("afk,ak->fa", J, s)
@@ -478,7 +479,7 @@ class NewtonSolver:
         if np.any(pt.active[edge]):
             return "an edge element of the window is in contact"
         model = self.model
-        outside = np.setdiff1d(np.arange(model.params.n_nodes), w.nodes)
+        outside = w.outside
         if outside.size:
             gap = w.contact_outside(model.theta[outside], pt.fields[:, outside], level, model.p)[5]
             if np.any(gap < -CONTACT_GAP):
@@ -513,6 +514,26 @@ def _scatter(values, shape, nodes) -> np.ndarray:
     W = np.zeros(shape)
     W[:, nodes] = np.asarray(values)
     return W
+
+
+#: Capacitance matrices up to this size are inverted with numpy; larger ones are LU-factorised with
+#: scipy (imported then: it costs ~0.3 s of a fresh process's first solve, measured).
+INVERSE_MAX = 256
+
+
+def _factor(S: np.ndarray, once: bool):
+    """A solver of S y = b: numpy's solve when applied ``once`` (linear sidewall), else an inverse
+    (small S) or scipy's LU (large S). BLAS is single-threaded inside solvers/blas.py's context,
+    which covers scipy's own OpenBLAS."""
+    if once:
+        return lambda b: np.linalg.solve(S, b)
+    if S.shape[0] <= INVERSE_MAX:
+        inverse = np.linalg.inv(S)
+        return lambda b: inverse @ b
+    import scipy.linalg as sla
+
+    lu = sla.lu_factor(S, check_finite=False)
+    return lambda b: sla.lu_solve(lu, b, check_finite=False)
 
 
 def _pcg(matvec, precondition, b: np.ndarray, rtol: float) -> tuple[np.ndarray, int]:
