@@ -57,6 +57,24 @@ def test_static_newton_string_mu0_warm(benchmark, complete_string):
     _record(benchmark, result)
 
 
+def test_static_newton_string_over_linear(benchmark, complete_linear, complete_string):
+    """Target (issue 9): string <= 2x linear. The two solves alternate (30 pairs), so that the shared
+    machine's load affects both alike; the ratio of their medians is in extra_info."""
+    import time
+
+    times = {"linear": [], "string": []}
+
+    def pair():
+        for name, tyre in (("linear", complete_linear), ("string", complete_string)):
+            start = time.perf_counter()
+            tyre.solve_static(0.03, mu=0.0, method="newton")
+            times[name].append(time.perf_counter() - start)
+
+    benchmark.pedantic(pair, rounds=30, iterations=1)
+    lin, st = (sorted(times[k])[len(times[k]) // 2] for k in ("linear", "string"))
+    benchmark.extra_info.update(linear_median_s=lin, string_median_s=st, ratio=st / lin)
+
+
 def test_static_newton_linear_mu0_first_call(benchmark, complete_linear):
     """A new Tyre in this process (kernels already compiled): model build + first solve."""
     result = benchmark.pedantic(lambda: Tyre(sidewall="linear").solve_static(0.03, mu=0.0, method="newton"),
@@ -97,7 +115,7 @@ def test_static_newton_scaling(benchmark, sidewall, n_nodes):
     """Target (issue 9): cost exponent <= 1.5 from 400 to 1600 nodes (complete model, 30 mm)."""
     tyre = Tyre(load_parameters().with_overrides(n_nodes=n_nodes), sidewall=sidewall)
     tyre.solve_static(0.03, mu=0.0, method="newton")
-    result = benchmark.pedantic(tyre.solve_static, args=(0.03,), kwargs={"mu": 0.0, "method": "newton"}, rounds=5,
+    result = benchmark.pedantic(tyre.solve_static, args=(0.03,), kwargs={"mu": 0.0, "method": "newton"}, rounds=15,
                                 iterations=1)
     _record(benchmark, result)
     benchmark.extra_info.update(kind="scaling", n_nodes=n_nodes, n_modes=tyre.model.basis.n_modes)
