@@ -27,10 +27,12 @@ def harmonic_coefficients(basis: ModalBasis) -> tuple[np.ndarray, np.ndarray, np
     th = basis.theta
     n = np.array([m.n for m, _ in basis.columns])
     shapes = np.array([basis.phi_r, basis.phi_t, basis.phi_beta])  # 3 x nodes x modes
+    # projections sum_i phi cos(n theta_i), sum_i phi sin(n theta_i) by a real FFT of each column
+    F = np.fft.rfft(shapes, axis=1)[:, n, np.arange(len(n))] if n.size else np.zeros((3, 0), complex)
     c, s = np.cos(np.outer(th, n)), np.sin(np.outer(th, n))
     cc, ss = (c**2).sum(0), (s**2).sum(0)
-    alpha = (shapes * c[None]).sum(1) / cc
-    gamma = np.where(ss > 0, (shapes * s[None]).sum(1) / np.where(ss > 0, ss, 1.0), 0.0)
+    alpha = F.real / cc
+    gamma = np.where(ss > 0, -F.imag / np.where(ss > 0, ss, 1.0), 0.0)
     return n, alpha, gamma
 
 
@@ -111,3 +113,42 @@ class TrigGram:
         entries = np.asarray(ca.mtimes(assembly, ca.DM(coeffs.ravel(order="F")))).ravel()
         upper = np.asarray(ca.DM(self.sparsity, entries))
         return upper + np.triu(upper, 1).T
+
+
+class TrigMap:
+    """Mode <-> node maps of a trigonometric basis by real FFTs instead of dense products.
+
+    ``fields(eta)`` = [Phi_r; Phi_t; Phi_beta] eta at every node (3 x n_nodes) and ``adjoint(W)`` =
+    sum_f Phi_f^T W_f (n_modes), both exact identities of the single-harmonic columns
+    (:func:`harmonic_coefficients`): O(N log N) instead of O(N n_modes) per product.
+    """
+
+    def __init__(self, basis: ModalBasis):
+        self.n_nodes = N = basis.params.n_nodes
+        self.orders, self.alpha, self.gamma = harmonic_coefficients(basis)
+        self.n_freq = N // 2 + 1
+        if self.orders.size and 2 * int(self.orders.max()) >= N:
+            raise ValueError("TrigMap needs every harmonic order below n_nodes / 2")
+        # real-FFT scale of order n: irfft gives (2/N) Re(X e^{i n theta}) for 0 < n < N/2, X/N for n = 0
+        self._scale = np.where(self.orders == 0, float(N), N / 2.0)
+        # columns are grouped by order (any order): sums over each group by one reduceat
+        self._sort = np.argsort(self.orders, kind="stable")
+        ordered = self.orders[self._sort]
+        self._starts = np.flatnonzero(np.r_[True, np.diff(ordered) != 0])
+        self._present = ordered[self._starts]
+        self._coef = (np.vstack([self.alpha, -self.gamma]) * self._scale)[:, self._sort]  # (6, m)
+
+    def fields(self, eta: np.ndarray) -> np.ndarray:
+        """Node fields (3 x n_nodes: u_r m, u_theta m, beta rad) of modal amplitudes eta (m)."""
+        if self.orders.size == 0:
+            return np.zeros((3, self.n_nodes))
+        sums = np.add.reduceat(self._coef * np.asarray(eta, dtype=float)[self._sort], self._starts, axis=1)
+        X = np.zeros((3, self.n_freq), dtype=complex)
+        X[:, self._present] = sums[:3] + 1j * sums[3:]
+        return np.fft.irfft(X, self.n_nodes, axis=1)
+
+    def adjoint(self, weights: np.ndarray) -> np.ndarray:
+        """sum_f Phi_f^T weights_f (n_modes) for node weights (3 x n_nodes, or 2 rows: u_r, u_theta)."""
+        W = np.fft.rfft(np.asarray(weights, dtype=float), axis=1)[:, self.orders]
+        k = W.shape[0]
+        return (self.alpha[:k] * W.real - self.gamma[:k] * W.imag).sum(axis=0)
