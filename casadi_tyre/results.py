@@ -91,6 +91,8 @@ class StaticResult:
     solver: SolverStats | None = None
     #: exact derivatives (identification.Sensitivities) when solve_static(..., sensitivities=[...]) asked
     sensitivities: Any = field(default=None, repr=False)
+    keep_breathing: bool = True  # a cut-off selection kept the breathing mode
+    static_correction: bool = False  # the cut modes respond quasi-statically (docs/MODEL.md 2.3)
 
     @property
     def vertical_load_N(self) -> float:
@@ -99,6 +101,23 @@ class StaticResult:
     @property
     def horizontal_force_N(self) -> float:
         return float(self.contact.force_x_N.sum())
+
+    @property
+    def contact_force_N(self) -> np.ndarray:
+        """Sum of the road's forces on the tread elements, [X, Y] (N)."""
+        return np.array([self.contact.force_x_N.sum(), self.contact.force_y_N.sum()])
+
+    @property
+    def force_balance_N(self) -> np.ndarray:
+        """Wheel force minus the summed contact forces, [X, Y] (N): zero in equilibrium of the complete
+        (or statically corrected) model; a truncated basis only balances the loads' projection on its modes."""
+        return np.asarray(self.wheel_force_N, dtype=float) - self.contact_force_N
+
+    @property
+    def force_balance_relative(self) -> float:
+        """|force balance| / |summed contact force| (0 without contact force)."""
+        total = float(np.hypot(*self.contact_force_N))
+        return float(np.hypot(*self.force_balance_N)) / total if total > 0 else 0.0
 
     @property
     def contact_length_m(self) -> float:
@@ -116,8 +135,13 @@ class StaticResult:
     @classmethod
     def build(cls, model: "TyreModel", eta: np.ndarray, nodes: np.ndarray, contact: np.ndarray,
               force: np.ndarray, gap: np.ndarray, in_contact: np.ndarray, states: np.ndarray,
-              slip: np.ndarray, deflection: float, mu: float, solver: "SolverStats | None") -> "StaticResult":
-        """Result from per-element arrays of a window (any order); elements are sorted by x."""
+              slip: np.ndarray, deflection: float, mu: float, solver: "SolverStats | None",
+              complete_eta: np.ndarray | None = None) -> "StaticResult":
+        """Result from per-element arrays of a window (any order); elements are sorted by x.
+
+        ``complete_eta`` (static correction only): the state in the complete basis, from which the belt
+        field, the wheel force and the participation (kept modes and the cut modes' quasi-static
+        amplitudes) are taken; ``eta`` stays the kept amplitudes."""
         order = np.argsort(contact[0])
         distribution = ContactDistribution(
             node=np.asarray(nodes)[order], x_m=contact[0][order], y_m=contact[1][order],
@@ -125,14 +149,20 @@ class StaticResult:
             in_contact=np.asarray(in_contact, bool)[order], state=np.asarray(states)[order], slip_m=slip[order],
             element_area_m2=model.params.b * model.params.ds,
         )
-        u = model.node_states(eta)
-        j = model.basis.breathing_column
+        shape, amplitudes = model, eta
+        if complete_eta is not None:
+            shape, amplitudes = model.correction.complete, complete_eta
+        u = shape.node_states(amplitudes)
+        j = shape.basis.breathing_column
         return cls(
-            params=model.params, sidewall=model.sidewall, modes=_describe_modes(model.modes),
+            params=model.params, sidewall=model.sidewall,
+            modes=_describe_modes(model.modes, model.keep_breathing),
             road=model.road.name, deflection_m=deflection, mu=mu, inflation=model.inflated,
             eta=eta, theta_rad=model.theta, u_r_m=u[0], u_theta_m=u[1], contact=distribution,
-            wheel_force_N=model.wheel_force(eta), participation=model.basis.participation(eta),
-            breathing_participation_m=float(eta[j]) if j is not None else 0.0, solver=solver,
+            wheel_force_N=shape.wheel_force(amplitudes), participation=shape.basis.participation(amplitudes),
+            breathing_participation_m=float(amplitudes[j]) if j is not None else 0.0, solver=solver,
+            keep_breathing=model.keep_breathing,
+            static_correction=model.static_correction,
         )
 
     def to_dict(self) -> dict[str, Any]:
@@ -145,6 +175,9 @@ class StaticResult:
             "vertical_load_N": self.vertical_load_N,
             "horizontal_force_N": self.horizontal_force_N,
             "wheel_force_N": self.wheel_force_N.tolist(),
+            "force_balance_N": self.force_balance_N.tolist(),
+            "force_balance_relative": self.force_balance_relative,
+            "static_correction": self.static_correction,
             "contact_length_m": self.contact_length_m,
             "peak_pressure_vertical_Pa": self.peak_pressure_vertical_Pa,
             "peak_pressure_horizontal_Pa": self.peak_pressure_horizontal_Pa,
@@ -186,6 +219,7 @@ class StaticResult:
             "eta_m": (("column",), np.asarray(self.eta)),
             "participation_m": (("mode",), np.array([a for _, _, a in self.participation], dtype=float)),
             "wheel_force_N": (("axis",), np.asarray(self.wheel_force_N, dtype=float)),
+            "force_balance_N": (("axis",), self.force_balance_N),
             "vertical_load_N": ((), self.vertical_load_N), "horizontal_force_N": ((), self.horizontal_force_N),
             "contact_length_m": ((), self.contact_length_m),
             "peak_pressure_vertical_Pa": ((), self.peak_pressure_vertical_Pa),
@@ -206,7 +240,7 @@ class StaticResult:
     def _dataset_attrs(self) -> dict[str, Any]:
         attrs = {"title": "casadi_tyre static contact equilibrium", "casadi_tyre_version": _version(),
                  "sidewall": self.sidewall, "modes": self.modes, "road": self.road, "mu": float(self.mu),
-                 "deflection_m": float(self.deflection_m)}
+                 "deflection_m": float(self.deflection_m), "static_correction": int(self.static_correction)}
         if self.params.source:
             attrs["parameter_source"] = str(self.params.source)
         attrs.update({f"param_{k}": v for k, v in self.params.to_dict().items()})
@@ -246,6 +280,7 @@ LONG_NAMES = {
     "vertical_load_N": "vertical load", "horizontal_force_N": "horizontal force",
     "contact_length_m": "contact length", "peak_pressure_vertical_Pa": "peak vertical pressure",
     "peak_pressure_horizontal_Pa": "peak |horizontal pressure|", "wheel_force_N": "force of the belt on the wheel",
+    "force_balance_N": "wheel force minus the summed contact forces",
     "axis": "force component", "deflection_m": "road deflection", "mu": "friction coefficient",
     "breathing_participation_m": "breathing (n = 0 tangential) amplitude", "element_area_m2": "tread element area",
     "time": "time", "energy_J": "kinetic + potential energy", "event": "transition type",
@@ -283,11 +318,11 @@ def _mode_coords(labels):
             "group": ("mode", np.array([g for _, g in labels], dtype=str))}
 
 
-def _describe_modes(selection) -> str:
+def _describe_modes(selection, keep_breathing: bool = True) -> str:
     if selection is None or selection == "complete":
         return "complete"
     if isinstance(selection, (int, float)):
-        return f"f_cut={float(selection):g}Hz"
+        return f"f_cut={float(selection):g}Hz" + ("" if keep_breathing else ",no-breathing")
     return "list:" + ",".join(f"{n}{g[0]}" for n, g in selection)
 
 

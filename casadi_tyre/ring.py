@@ -117,8 +117,15 @@ def radial_cut_off(modes: Sequence[Mode]) -> tuple[float, str]:
     return f1, bound_text(f1, "above")
 
 
-def select_modes(modes: Sequence[Mode], selection: ModeSelection = "complete") -> list[Mode]:
-    """Keep the modes of ``selection``: "complete"/None, a cut-off in Hz, or (n, group) pairs."""
+def select_modes(modes: Sequence[Mode], selection: ModeSelection = "complete",
+                 keep_breathing: bool = True) -> list[Mode]:
+    """Keep the modes of ``selection``: "complete"/None, a cut-off in Hz, or (n, group) pairs.
+
+    A cut-off keeps every mode at or below ``f_cut`` and, with ``keep_breathing`` (default), the
+    breathing mode (n = 0, tangential group) whatever its frequency, as the paper's reduced models do
+    (its 130/180 Hz models keep breathing, 610 Hz for the default set): breathing carries the
+    inflation growth and the mean radius change under load. ``keep_breathing=False`` is the strict
+    frequency cut-off. An explicit list is taken as given (``keep_breathing`` does not apply)."""
     if selection is None or (isinstance(selection, str) and selection == "complete"):
         return list(modes)
     if isinstance(selection, str):
@@ -131,7 +138,7 @@ def select_modes(modes: Sequence[Mode], selection: ModeSelection = "complete") -
                 f"f_cut = {f_cut:g} Hz keeps no mode; valid range is f_cut >= {bound_text(lowest, 'above')} Hz "
                 "(the lowest mode)"
             )
-        return [m for m in modes if m.frequency_hz <= f_cut]
+        return [m for m in modes if m.frequency_hz <= f_cut or (keep_breathing and m.key == (0, "tangential"))]
     by_key = {m.key: m for m in modes}
     chosen = []
     for item in selection:
@@ -160,12 +167,14 @@ class ModalBasis:
     modal amplitude eta (m); ``mass`` in kg, ``stiffness`` in N/m, ``omega`` in rad/s.
     """
 
-    def __init__(self, params: Parameters, sidewall: str = "linear", selection: ModeSelection = "complete"):
+    def __init__(self, params: Parameters, sidewall: str = "linear", selection: ModeSelection = "complete",
+                 keep_breathing: bool = True):
         self.params = params
         self.sidewall = check_sidewall(sidewall)
         self.all_modes = ring_modes(params, sidewall)
         self.selection = selection
-        self.modes = select_modes(self.all_modes, selection)
+        self.keep_breathing = bool(keep_breathing)
+        self.modes = select_modes(self.all_modes, selection, self.keep_breathing)
         n_nodes = params.n_nodes
         self.theta = 2.0 * np.pi * np.arange(n_nodes) / n_nodes
         columns: list[tuple[Mode, str]] = []

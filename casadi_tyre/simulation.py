@@ -35,17 +35,22 @@ class Tyre:
     """A tyre model ready to solve: ``Tyre(params, sidewall="linear"|"string", modes=..., road=...)``.
 
     ``params``: a :class:`Parameters`, a shipped set name or a TOML path; ``overrides`` replace values.
-    ``modes``: "complete", a cut-off frequency in Hz, or a list of (n, group) pairs.
+    ``modes``: "complete", a cut-off frequency in Hz, or a list of (n, group) pairs; a cut-off keeps the
+    breathing mode unless ``keep_breathing=False`` (the strict frequency cut-off).
+    ``static_correction=True``: the modes a reduced model cuts respond quasi-statically (residual
+    flexibility on the contact window, docs/MODEL.md 2.3); static solves only; an error on the
+    complete model (nothing is cut).
     """
 
     def __init__(self, params: Parameters | str | Path = DEFAULT_SET, sidewall: str = "linear",
                  modes: ModeSelection = "complete", road: Road | None = None,
-                 overrides: Mapping[str, Any] | None = None):
+                 overrides: Mapping[str, Any] | None = None, keep_breathing: bool = True,
+                 static_correction: bool = False):
         if not isinstance(params, Parameters):
             params = load_parameters(params)
         if overrides:
             params = params.with_overrides(overrides)
-        self.model = TyreModel(params, sidewall, modes, road)
+        self.model = TyreModel(params, sidewall, modes, road, keep_breathing, static_correction)
         self._static: LRUDict = LRUDict(SOLVER_CACHE_SIZE)
         self._transient: LRUDict = LRUDict(SOLVER_CACHE_SIZE)
 
@@ -111,17 +116,21 @@ class Tyre:
 _TYRES = LRUDict(TYRE_CACHE_SIZE)
 
 
-def _cached_tyre(params: Parameters, sidewall: str, modes, road) -> Tyre:
-    return _TYRES.get_or_build((params, sidewall, freeze(modes), road), lambda: Tyre(params, sidewall, modes, road))
+def _cached_tyre(params: Parameters, sidewall: str, modes, road, keep_breathing: bool = True,
+                 static_correction: bool = False) -> Tyre:
+    key = (params, sidewall, freeze(modes), road, bool(keep_breathing), bool(static_correction))
+    return _TYRES.get_or_build(key, lambda: Tyre(params, sidewall, modes, road, keep_breathing=keep_breathing,
+                                                 static_correction=static_correction))
 
 
 def solve_static(deflection: float, params: Parameters | str | Path = DEFAULT_SET, sidewall: str = "linear",
                  modes: ModeSelection = "complete", mu: float | None = None, increments: int | None = None,
                  road: Road | None = None, verbose: int = 0, progress: bool | None = None,
-                 sensitivities: Sequence[str] | str | None = None) -> StaticResult:
+                 sensitivities: Sequence[str] | str | None = None, keep_breathing: bool = True,
+                 static_correction: bool = False) -> StaticResult:
     """One-call static solve; the tyre model (and its NLPs) is cached between calls."""
     if not isinstance(params, Parameters):
         params = load_parameters(params)
     key_modes = tuple(tuple(m) for m in modes) if isinstance(modes, (list, tuple)) else modes
-    tyre = _cached_tyre(params, sidewall, key_modes, road)
+    tyre = _cached_tyre(params, sidewall, key_modes, road, keep_breathing, static_correction)
     return tyre.solve_static(deflection, mu, increments, verbose, progress, sensitivities)

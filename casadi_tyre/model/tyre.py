@@ -6,7 +6,7 @@ Solvers (static, transient, time-stepped) take a :class:`TyreModel`; none of the
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from functools import cached_property
 
 import casadi as ca
@@ -17,6 +17,7 @@ from ..lru import LRUDict
 from ..parameters import Parameters
 from ..ring import ModalBasis, ModeSelection, check_sidewall
 from .belt import inflation_load, node_operator
+from .correction import StaticCorrection
 from .dynamics import tread_is_undamped
 from .road import Road
 from .sidewall import string_node
@@ -37,6 +38,10 @@ class InflatedState:
     string_angle: float | None = None  # w, rad
     string_force: float | None = None  # F_s per node, N
 
+    def with_eta(self, eta: np.ndarray) -> "InflatedState":
+        """The same inflated state expressed in other modal coordinates (e.g. the kept columns)."""
+        return replace(self, eta=np.asarray(eta, dtype=float))
+
     def to_dict(self) -> dict:
         out = {"u_r0_m": self.u_r0, "breathing_amplitude_m": self.u_r0}
         if self.string_angle is not None:
@@ -53,11 +58,13 @@ class TyreModel:
     """Everything a solver needs about one tyre: basis, kernels, inflation, road and node geometry."""
 
     def __init__(self, params: Parameters, sidewall: str = "linear", modes: ModeSelection = "complete",
-                 road: Road | None = None):
+                 road: Road | None = None, keep_breathing: bool = True, static_correction: bool = False):
         self.params = params
         self.sidewall = check_sidewall(sidewall)
         self.modes = modes
-        self.basis = ModalBasis(params, sidewall, modes)
+        self.keep_breathing = bool(keep_breathing)
+        self.static_correction = bool(static_correction)
+        self.basis = ModalBasis(params, sidewall, modes, keep_breathing)
         if self.basis.radial_problem:
             raise ParameterError(self.basis.radial_problem)
         self.road = road or Road()
@@ -67,7 +74,16 @@ class TyreModel:
         self.tread = tread_element(params.n_nodes)
         self.string = string_node(params.n_nodes) if sidewall == "string" else None
         self.inflation_load = inflation_load(self.basis)
-        self.inflated = self._inflate()
+        #: the static correction (residual flexibility of the cut modes), or None (docs/MODEL.md 2.3)
+        self.correction: StaticCorrection | None = None
+        #: node states [u_r, u_theta, beta] (3 x n_nodes) that the cut modes add at inflation (correction only)
+        self.static_offset = np.zeros((3, params.n_nodes))
+        if self.static_correction:
+            self.correction = StaticCorrection(self, TyreModel(params, sidewall, "complete", self.road))
+            self.static_offset = self.correction.offset
+            self.inflated = self.correction.complete.inflated.with_eta(self.correction.eta_kept_inflated)
+        else:
+            self.inflated = self._inflate()
 
     @cached_property
     def structure(self) -> tuple:
@@ -75,7 +91,8 @@ class TyreModel:
         the basis columns (n, group, orientation), the road and whether the tread is undamped.
         Functions keyed by it serve every parameter set of the same structure."""
         columns = tuple((mode.n, mode.group, orientation) for mode, orientation in self.basis.columns)
-        return (self.params.n_nodes, self.sidewall, columns, self.road.key, tread_is_undamped(self.params))
+        key = (self.params.n_nodes, self.sidewall, columns, self.road.key, tread_is_undamped(self.params))
+        return key + (("static_correction",) if self.static_correction else ())
 
     @property
     def theta(self) -> np.ndarray:
@@ -134,9 +151,10 @@ class TyreModel:
         return node_operator(self.basis, nodes)
 
     def node_states(self, eta: np.ndarray, nodes: np.ndarray | None = None) -> np.ndarray:
-        """[u_r, u_theta, beta] (3 x n) at ``nodes`` (all if None) for modal amplitudes eta."""
+        """[u_r, u_theta, beta] (3 x n) at ``nodes`` (all if None) for modal amplitudes eta (with the
+        static correction: plus the cut modes' inflated states, :attr:`static_offset`)."""
         b = self.basis
-        z = np.array([b.phi_r @ eta, b.phi_t @ eta, b.phi_beta @ eta])
+        z = np.array([b.phi_r @ eta, b.phi_t @ eta, b.phi_beta @ eta]) + self.static_offset
         return z if nodes is None else z[:, np.asarray(nodes)]
 
     def mapped(self, kernel: ca.Function, n: int) -> ca.Function:

@@ -126,10 +126,14 @@ class _Window:
         self.nodes = np.arange(-half, half + 1) % n
         self.n = len(self.nodes)
         self.T = model.node_operator(self.nodes)  # z = T eta, stacked (u_r; u_theta; beta)
-        self.z0 = self.T @ model.inflated.eta
+        #: static correction on this window (docs/MODEL.md 2.3): z = T eta + z_cut + G_r f_w, or None
+        self.correction = model.correction.window(self.nodes) if model.correction is not None else None
+        self.z_offset = self.correction.z_cut if self.correction is not None else np.zeros(3 * self.n)
+        self.z0 = self.T @ model.inflated.eta + self.z_offset
         tips = model.free_tips(model.inflated.eta, self.nodes)
         self.c_ref = tips  # contact-point variables are offsets from the inflated free tips
         self.condensed = condense and model.string is None
+        self.n_residual = 0  # belt variables of the residual flexibility (string sidewall with the correction)
         if self.condensed:
             k = model.stiffness
             if np.any(k <= 0):
@@ -141,18 +145,34 @@ class _Window:
                 )
             scale = np.concatenate([np.ones(2 * self.n), np.full(self.n, model.params.R)])
             Ts = self.T * scale[:, None]
-            lam, V = np.linalg.eigh(Ts @ (Ts.T / k[:, None]))
-            keep = lam > CONDENSATION_TOL * lam.max()
-            self.lam, self.V = lam[keep], V[:, keep] / scale[:, None]  # z = z0 + V a
-            self.n_belt = int(keep.sum())
+            G = Ts @ (Ts.T / k[:, None])
+            if self.correction is not None:  # complete flexibility = kept + residual
+                G = G + self.correction.G_r * scale[:, None] * scale[None, :]
+            self.lam, self.V = _eigen(G, scale)  # z = z0 + V a
+            self.n_belt = len(self.lam)
         else:
             self.n_belt = model.basis.n_modes
+            if self.correction is not None:  # belt = [eta; a], residual window states V_r a
+                scale = np.concatenate([np.ones(2 * self.n), np.full(self.n, model.params.R)])
+                self.lam_r, self.V_r = _eigen(self.correction.G_r * scale[:, None] * scale[None, :], scale)
+                self.n_residual = len(self.lam_r)
+                self.n_belt += self.n_residual
         self.data = self._data(model, gram_values)
         # The NLP's parameter input as a DM, kept: converting a large numpy array to a DM costs ~0.2 us
         # per entry (0.43 s for the 2.4 million entries of the complete string NLP) and ca.vertcat of
         # DMs 0.34 s (measured), per NLP call otherwise. The frictional NLPs take their friction weights
         # in the first n entries, written in place per call (:meth:`nlp_parameters`).
         self._p: dict[bool, ca.DM] = {}
+
+    def states(self, belt: np.ndarray) -> np.ndarray:
+        """Window node states z (3 x n) for the NLP's belt variables (numeric)."""
+        if self.condensed:
+            return (self.z0 + self.V @ belt).reshape(3, -1)
+        m = len(belt) - self.n_residual
+        z = self.T @ belt[:m] + self.z_offset
+        if self.n_residual:
+            z = z + self.V_r @ belt[m:]
+        return z.reshape(3, -1)
 
     def nlp_parameters(self, weights: np.ndarray | None) -> ca.DM:
         """The parameter input of this window's NLP: [friction weights (frictional NLP); data]."""
@@ -175,6 +195,8 @@ class _Window:
             parts += [self.T.ravel(order="F"), model.stiffness, model.inflation_load, gram_values]
             if model.string is not None:
                 parts += [b.phi_r.ravel(order="F"), b.phi_t.ravel(order="F")]
+            if self.correction is not None:
+                parts += [self.z_offset, model.static_offset[:2].ravel(), self.V_r.ravel(order="F"), self.lam_r]
         return np.concatenate(parts)
 
 
@@ -228,12 +250,15 @@ class StaticSolver:
             if model.string is not None:
                 names += ["phi_r", "phi_t"]
                 sizes += [N * m, N * m]
+            if w.correction is not None:
+                names += ["z_offset", "u_offset", "V_r", "lam_r"]
+                sizes += [3 * n, 2 * N, 3 * n * w.n_residual, w.n_residual]
         # slices, not one vertsplit: each function then copies only the parts it reads (the objective
         # and gradient never touch the Gram values, ~15 MB for the complete model)
         offsets = np.cumsum([0] + sizes).tolist()
         parts = {name: data[offsets[k]:offsets[k + 1]] for k, name in enumerate(names)}
         parts["c_ref"] = ca.reshape(parts["c_ref"], 2, n)
-        for name, rows in (("V", 3 * n), ("T", 3 * n), ("phi_r", N), ("phi_t", N)):
+        for name, rows in (("V", 3 * n), ("T", 3 * n), ("phi_r", N), ("phi_t", N), ("V_r", 3 * n), ("u_offset", 2)):
             if name in parts:
                 parts[name] = ca.reshape(parts[name], rows, -1)
         if "gram" in parts:
@@ -255,10 +280,18 @@ class StaticSolver:
             z = ca.reshape(d["z0"] + ca.mtimes(d["V"], belt), n, 3).T
             energy = 0.5 * ca.sumsqr(belt / ca.sqrt(d["lam"]))
         else:
-            z = ca.reshape(ca.mtimes(d["T"], belt), n, 3).T
-            energy = ring_potential(belt, d["stiffness"], d["inflation"])
+            eta = belt[:model.basis.n_modes]
+            zf = ca.mtimes(d["T"], eta)
+            energy = ring_potential(eta, d["stiffness"], d["inflation"])
+            u_all = self._all_nodes_u(d, eta)
+            if w.n_residual:  # static correction: residual window states V_r a with energy 1/2 a^T Lambda_r^-1 a
+                a = belt[model.basis.n_modes:]
+                zf = zf + d["z_offset"] + ca.mtimes(d["V_r"], a)
+                energy += 0.5 * ca.sumsqr(a / ca.sqrt(d["lam_r"]))
+                u_all = u_all + d["u_offset"]
+            z = ca.reshape(zf, n, 3).T
             if model.string is not None:
-                energy += ca.sum2(model.mapped(model.string, N)(self._all_nodes_u(d, belt), d["p"])[0])
+                energy += ca.sum2(model.mapped(model.string, N)(u_all, d["p"])[0])
         energy += ca.sum2(model.mapped(model.tread, n)(theta_w, z, ca.DM.zeros(3, n), c, ca.DM.zeros(2, n), d["p"])[2])
         x, g, p = [belt, dc], [], []
         if not model.road.is_flat:
@@ -307,12 +340,22 @@ class StaticSolver:
         else:
             gram = _gram(model.basis)
             weights = [(ca.vertcat(*[h[pq] for pq in gram.pairs]), w.nodes)]
+            m = model.basis.n_modes
+            eta = belt[:m]
+            u_all = self._all_nodes_u(d, eta) + (d["u_offset"] if w.n_residual else 0)
             if model.string is not None:
-                Hs = lam_f * self._string_hessians(N)(self._all_nodes_u(d, belt), d["p"])  # 2 x 2N, [u_r, u_theta]
+                Hs = lam_f * self._string_hessians(N)(u_all, d["p"])  # 2 x 2N, [u_r, u_theta]
                 zero = ca.MX(1, N)
                 weights.append((ca.vertcat(*[Hs[a, b::2] if b < 2 else zero for a, b in gram.pairs]), np.arange(N)))
             H_bb = ca.diag(lam_f * d["stiffness"]) + gram.expr(weights, d["gram"])
             T = [d["T"][f * n:(f + 1) * n, :] for f in range(3)]
+            if w.n_residual:  # belt = [eta; a]: dense tread blocks of the residual states z_r = V_r a
+                Vr = [d["V_r"][f * n:(f + 1) * n, :] for f in range(3)]
+                rows = [sum(ca.mtimes(ca.diag(h[(f, g)]), Vr[g]) for g in range(3)) for f in range(3)]
+                H_ea = sum(ca.mtimes(T[f].T, rows[f]) for f in range(3))
+                H_aa = ca.triu(ca.diag(lam_f / d["lam_r"]) + sum(ca.mtimes(Vr[f].T, rows[f]) for f in range(3)))
+                H_bb = ca.vertcat(ca.horzcat(H_bb, H_ea), ca.horzcat(ca.MX(w.n_residual, m), H_aa))
+                T = [ca.horzcat(T[f], Vr[f]) for f in range(3)]
         H_bX = sum(ca.mtimes(T[f].T, ca.diag(h[(f, 3)])) for f in range(3))
         H_bY = sum(ca.mtimes(T[f].T, ca.diag(h[(f, 4)])) for f in range(3))
         H_XX = ca.diag(h[(3, 3)])
@@ -390,7 +433,8 @@ class StaticSolver:
         solver = SolverStats(stats.status, stats.iterations, stats.time_s, stats.nlp_solves,
                              stats.fixed_point_iterations, increments if mu > 0 else 1)
         return StaticResult.build(model, state.eta, state.window.nodes, state.contact, state.force, state.gap,
-                                  state.in_contact, states, state.slip, d, mu, solver)
+                                  state.in_contact, states, state.slip, d, mu, solver,
+                                  complete_eta=self._complete_eta(state.window, state.eta, state.Q))
 
     def _no_contact(self, d: float) -> bool:
         """True when no free tread tip of the inflated tyre reaches below the road at deflection d
@@ -414,7 +458,15 @@ class StaticSolver:
         solver = SolverStats(NO_CONTACT, 0, time.perf_counter() - start, nlp_solves=0, fixed_point_iterations=0,
                              increments=0)
         return StaticResult.build(model, eta, nodes, tips, np.zeros((2, n)), np.maximum(tips[1] - road, 0.0),
-                                  np.zeros(n, bool), np.full(n, "free"), np.zeros(n), d, mu, solver)
+                                  np.zeros(n, bool), np.full(n, "free"), np.zeros(n), d, mu, solver,
+                                  complete_eta=self._complete_eta(self.window(half), eta, np.zeros(3 * n)))
+
+    def _complete_eta(self, w: _Window, eta: np.ndarray, Q: np.ndarray) -> np.ndarray | None:
+        """With the static correction: the state in the complete basis (kept amplitudes and the cut
+        modes' quasi-static response to the window's generalised forces Q); None without it."""
+        if w.correction is None:
+            return None
+        return self.model.correction.complete_eta(eta, Q, w.correction)
 
     def _window_too_small(self, state: "_State") -> str:
         w = state.window
@@ -424,7 +476,11 @@ class StaticSolver:
         outside = np.setdiff1d(np.arange(self.model.params.n_nodes), w.nodes)
         if outside.size == 0:  # the window covers the whole belt (small odd n_nodes)
             return ""
-        tips = self.model.free_tips(state.eta, outside)
+        if w.correction is None:
+            tips = self.model.free_tips(state.eta, outside)
+        else:  # the corrected belt outside the window: kept modes and the cut modes' quasi-static response
+            eta = self._complete_eta(w, state.eta, state.Q)
+            tips = self.model.correction.complete.free_tips(eta, outside)
         level = self.model.road_level(state.deflection)
         if np.any(tips[1] < np.asarray(self.model.road.height(ca.DM(tips[0]), level)).ravel() - CONTACT_GAP):
             return "a tread tip outside the window penetrates the road"
@@ -595,6 +651,14 @@ class StaticSolver:
                 and barrier <= opts["acceptable_compl_inf_tol"])
 
 
+def _eigen(G: np.ndarray, scale: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Eigen-pairs of a scaled flexibility G (beta rows scaled by R) above CONDENSATION_TOL of the largest:
+    eigenvalues and the unscaled shapes V, so that the flexibility is V diag(lam) V^T."""
+    lam, V = np.linalg.eigh(G)
+    keep = lam > CONDENSATION_TOL * lam.max()
+    return lam[keep], V[:, keep] / scale[:, None]
+
+
 def default_increments(deflection: float) -> int:
     """Load increments of the frictional path: one per 2.5 mm of deflection, at least 4 (see tests)."""
     return max(4, int(math.ceil(deflection / 2.5e-3)))
@@ -644,7 +708,8 @@ class _State:
             contact[:, free] = self._free_tips(belt)[:, free]
         self.contact = contact
         self.eta = self._modal(belt)
-        out = model.evaluate_tread(self.eta, window.nodes, contact)
+        # the tread at the window states the NLP saw (with the static correction they hold the residual part)
+        out = dict(zip(model.tread.name_out(), (np.asarray(v) for v in self._tread(belt, contact))))
         self.force, self.Q, self.tip = out["F"], out["Q"], out["tip"]
         self.road_y = np.asarray(model.road.height(ca.DM(contact[0]), level)).ravel()
         self.gap = contact[1] - self.road_y
@@ -658,8 +723,7 @@ class _State:
 
     def _window_states(self, belt) -> np.ndarray:
         """Node states z (3 x n) of the window as the NLP sees them."""
-        w = self.window
-        return (w.z0 + w.V @ belt).reshape(3, -1) if w.condensed else (w.T @ belt).reshape(3, -1)
+        return self.window.states(belt)
 
     def _tread(self, belt, contact):
         w, model = self.window, self.model
@@ -672,7 +736,7 @@ class _State:
     def _modal(self, belt):
         model, w = self.model, self.window
         if not w.condensed:
-            return belt
+            return belt[:model.basis.n_modes]
         # exact reconstruction from the condensed solution: K eta = f_inflation + T^T Q(z, c)
         Q = np.asarray(self._tread(belt, self.contact)[1])
         return model.inflated.eta + w.T.T @ Q.ravel() / model.stiffness
@@ -687,10 +751,10 @@ class _State:
         push = np.maximum(road - tips[1], 0.0) / np.maximum(np.cos(model.theta), 0.2)
         eta = model.inflated.eta + model.basis.project(-push, 0.0 * push)
         if not window.condensed:
-            belt = eta
+            belt = np.r_[eta, np.zeros(window.n_residual)]
         else:
             scale = np.concatenate([np.ones(2 * window.n), np.full(window.n, model.params.R)])
-            dz = window.T @ eta - window.z0
+            dz = window.T @ eta + window.z_offset - window.z0
             belt = np.linalg.lstsq(window.V * scale[:, None], dz * scale, rcond=None)[0]
         tips_w = model.free_tips(eta, window.nodes)
         x = tips_w[0] if x_contact is None else x_contact
@@ -699,7 +763,7 @@ class _State:
 
     @classmethod
     def inflated(cls, model, window):
-        belt = np.zeros(window.n_belt) if window.condensed else model.inflated.eta.copy()
+        belt = np.zeros(window.n_belt) if window.condensed else np.r_[model.inflated.eta, np.zeros(window.n_residual)]
         return cls(model, window, belt, window.c_ref.copy(), 0.0)
 
     @classmethod

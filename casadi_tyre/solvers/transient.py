@@ -228,6 +228,11 @@ class TransientSolver:
     """
 
     def __init__(self, model: TyreModel, options: TransientOptions | None = None):
+        if model.correction is not None:
+            raise ParameterError(
+                "static_correction is implemented for static solves only; a transient with the quasi-static "
+                "correction of the cut modes is not available yet (use static_correction=False, or the complete model)"
+            )
         self.model = model
         self.options = options if options is not None else TransientOptions()
         if not isinstance(self.options, TransientOptions):

@@ -1,0 +1,113 @@
+"""Static correction of a reduced modal model: the cut modes respond quasi-statically (docs/MODEL.md 2.3).
+
+The complete model (every mode with n <= n_max) is the reference. Its tangent stiffness at the inflated
+state, in its own modal coordinates, is K = diag(k_j) for the linear sidewall and
+K = diag(k_j) + Phi^T H_s Phi for the string sidewall (H_s: the 2 x 2 stiffness of the strings at each
+node, linearised about the inflated state). Split into kept (k) and cut (c) columns, the residual
+flexibility of the window node states z_w = (u_r, u_theta, beta) is
+
+    G_r = W S^-1 W^T,   W = T_c - T_k A,   A = K_kk^-1 K_kc,   S = K_cc - K_ck A   (Schur complement)
+
+which equals T K^-1 T^T - T_k K_kk^-1 T_k^T (complete minus kept flexibility) and is positive
+semi-definite by construction. For the linear sidewall K_kc = 0, so W = T_c and G_r = T_c K_cc^-1 T_c^T:
+the static response of the cut modes. The reduced model with the correction solves its kept modes as
+before and adds G_r f_w to its window states (f_w: the window's generalised tread forces), plus the
+inflated response of the cut modes (the inflation growth when breathing is cut).
+
+Its state is reported in the complete basis: cut amplitudes eta_c = eta_c,inflated + xi with
+xi = S^-1 W^T f_w and kept amplitudes eta_k - A xi. For a linear model (linear sidewall) this is the
+complete model's solution exactly; for the string sidewall it is exact for the linearised strings.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from functools import cached_property
+from typing import TYPE_CHECKING
+
+import casadi as ca
+import numpy as np
+
+from ..errors import ParameterError
+from .symbols import N_P
+
+if TYPE_CHECKING:  # pragma: no cover
+    from .tyre import TyreModel
+
+
+@dataclass(frozen=True)
+class WindowCorrection:
+    """The correction on one window of nodes: residual flexibility and the cut modes' inflated states."""
+
+    G_r: np.ndarray  # residual flexibility of z_w (3n x 3n; m/N, m/(N m) for beta rows)
+    W: np.ndarray  # 3n x n_cut, shapes of the cut modes relative to the kept ones (W = T_c - T_k A)
+    z_cut: np.ndarray  # 3n, window states of the cut modes at inflation (stacked u_r; u_theta; beta)
+
+
+def string_tangent(model: "TyreModel", eta_complete: np.ndarray) -> np.ndarray:
+    """Stiffness -dQ/du (2 x 2 per node, shape 2 x 2 x N, N/m) of the string sidewall about the belt field
+    of ``eta_complete`` (complete basis), from the model's string kernel by AD."""
+    u, p = ca.SX.sym("u", 2), ca.SX.sym("p", N_P)
+    jac = ca.Function("string_tangent", [u, p], [-ca.jacobian(model.string(u, p)[1], u)])
+    basis = model.basis
+    fields = np.vstack([basis.phi_r @ eta_complete, basis.phi_t @ eta_complete])
+    out = np.asarray(jac.map(model.params.n_nodes)(fields, model.p))  # 2 x 2N
+    return np.stack([out[:, 0::2], out[:, 1::2]], axis=1)
+
+
+class StaticCorrection:
+    """Residual flexibility of the modes that a reduced :class:`TyreModel` cuts from the complete model."""
+
+    def __init__(self, reduced: "TyreModel", complete: "TyreModel"):
+        self.reduced, self.complete = reduced, complete
+        index = {(m.n, m.group, o): j for j, (m, o) in enumerate(complete.basis.columns)}
+        self.kept = np.array([index[(m.n, m.group, o)] for m, o in reduced.basis.columns], dtype=int)
+        self.cut = np.setdiff1d(np.arange(complete.basis.n_modes), self.kept)
+        if self.cut.size == 0:
+            raise ParameterError(
+                "static_correction needs a reduced model: this mode selection keeps every mode of the complete "
+                "model, so there are no cut modes to correct (use static_correction=False)"
+            )
+        K = np.diag(complete.basis.stiffness)
+        if complete.string is not None:
+            H = string_tangent(complete, complete.inflated.eta)
+            b = complete.basis
+            K = K + sum(pr.T @ (H[a, c][:, None] * pt)
+                        for a, pr in enumerate((b.phi_r, b.phi_t)) for c, pt in enumerate((b.phi_r, b.phi_t)))
+            K = 0.5 * (K + K.T)
+        k, c = self.kept, self.cut
+        K_kk, K_kc, K_cc = K[np.ix_(k, k)], K[np.ix_(k, c)], K[np.ix_(c, c)]
+        if np.any(np.linalg.eigvalsh(K) <= 0):
+            raise ParameterError("static_correction needs a positive definite complete stiffness at inflation "
+                                 "(every mode with positive frequency: raise k_r or k_theta above 0)")
+        self.A = np.linalg.solve(K_kk, K_kc)  # kept response to unit cut amplitudes
+        S = K_cc - K_kc.T @ self.A
+        self.S = 0.5 * (S + S.T)
+        eta_inf = complete.inflated.eta
+        self.eta_kept_inflated = eta_inf[k].copy()
+        self.eta_cut_inflated = eta_inf[c].copy()
+
+    @cached_property
+    def offset(self) -> np.ndarray:
+        """[u_r, u_theta, beta] (3 x N) of the cut modes at inflation, at every node."""
+        b, eta = self.complete.basis, self.eta_cut_inflated
+        return np.array([b.phi_r[:, self.cut] @ eta, b.phi_t[:, self.cut] @ eta, b.phi_beta[:, self.cut] @ eta])
+
+    def window(self, nodes: np.ndarray) -> WindowCorrection:
+        """Residual flexibility on the window ``nodes`` (z stacked field by field, as the node operator)."""
+        T = self.complete.node_operator(nodes)
+        W = T[:, self.cut] - T[:, self.kept] @ self.A
+        G_r = W @ np.linalg.solve(self.S, W.T)
+        return WindowCorrection(0.5 * (G_r + G_r.T), W, T[:, self.cut] @ self.eta_cut_inflated)
+
+    def complete_eta(self, eta_kept: np.ndarray, Q: np.ndarray, window: WindowCorrection) -> np.ndarray:
+        """The corrected state in the complete basis from the kept amplitudes and the window's generalised
+        forces Q (3n, stacked as the node operator): eta_k - A xi and eta_c,inflated + xi, xi = S^-1 W^T Q."""
+        xi = np.linalg.solve(self.S, window.W.T @ np.asarray(Q, dtype=float).ravel())
+        eta = np.zeros(self.complete.basis.n_modes)
+        eta[self.kept] = np.asarray(eta_kept, dtype=float) - self.A @ xi
+        eta[self.cut] = self.eta_cut_inflated + xi
+        return eta
+
+
+__all__ = ["StaticCorrection", "WindowCorrection", "string_tangent"]
