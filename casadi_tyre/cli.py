@@ -113,7 +113,7 @@ def _write_all(jobs: Sequence[tuple[Path, Callable[[Path], Any]]]) -> None:
 
 def cmd_modes(args: argparse.Namespace) -> None:
     params = _parameters(args)
-    basis = ModalBasis(params, args.sidewall, _modes(args))
+    basis = ModalBasis(params, args.sidewall, _modes(args), not args.no_breathing)
     listed = basis.modes
     if basis.radial_problem:  # listing is fine; solving with this selection is an error
         print(f"casadi-tyre: warning: {basis.radial_problem}", file=sys.stderr)
@@ -163,6 +163,22 @@ def _add_modes(p: argparse.ArgumentParser, helps: dict[str, str]) -> None:
     group = p.add_mutually_exclusive_group()
     group.add_argument("--complete", action="store_true", help="keep every mode up to n_max (default)")
     group.add_argument("--f-cut", type=float, default=None, metavar="HZ", help=helps["f_cut"])
+    p.add_argument("--no-breathing", action="store_true",
+                   help="strict frequency cut-off: drop the breathing mode (n = 0, 610 Hz for the default set) "
+                        "when it lies above --f-cut (default: a cut-off keeps breathing, as the paper's reduced models)")
+
+
+def _add_correction(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--static-correction", action="store_true",
+                   help="reduced model (--f-cut) with the quasi-static response of the cut modes (residual "
+                        "flexibility on the contact window); static solves only; an error on the complete model")
+
+
+def _tyre(args: argparse.Namespace):
+    from .simulation import Tyre
+
+    return Tyre(_parameters(args), args.sidewall, _modes(args), keep_breathing=not args.no_breathing,
+                static_correction=args.static_correction)
 
 
 def _finish(args: argparse.Namespace, result, plot: str, csv_what: str, lines: list[str]) -> None:
@@ -181,14 +197,12 @@ def _finish(args: argparse.Namespace, result, plot: str, csv_what: str, lines: l
 
 
 def cmd_static(args: argparse.Namespace) -> None:
-    from .simulation import Tyre
-
     names = None
     if args.sensitivities is not None:  # checked before any solving
         from .identification.sensitivity import check_model_for_sensitivities, check_parameters
 
         names = check_parameters(args.sensitivities)
-    tyre = Tyre(_parameters(args), args.sidewall, _modes(args))
+    tyre = _tyre(args)
     if names is not None:
         check_model_for_sensitivities(tyre.model, tyre.params.mu if args.mu is None else args.mu)
     result = tyre.solve_static(args.deflection, mu=args.mu, increments=args.increments, verbose=args.verbose,
@@ -204,6 +218,8 @@ def cmd_static(args: argparse.Namespace) -> None:
         f"({int(result.contact.in_contact.sum())} elements)",
         f"  peak vertical pressure    {1e-3 * result.peak_pressure_vertical_Pa:10.1f} kPa",
         f"  peak |horizontal| press.  {1e-3 * result.peak_pressure_horizontal_Pa:10.2f} kPa",
+        f"  wheel force Y             {result.wheel_force_N[1]:10.1f} N (balance against the contact forces "
+        f"{result.force_balance_N[1]:+.3g} N{', static correction' if result.static_correction else ''})",
         f"  solver: IPOPT {s.status}, {s.iterations} iterations in {s.nlp_solves} NLP solve(s), "
         f"{s.increments} increment(s), {s.time_s:.3f} s" if s.nlp_solves else
         f"  solver: none needed ({s.status}: no tread tip reaches the road, the inflated state is the "
@@ -265,9 +281,7 @@ def cmd_import_tir(args: argparse.Namespace) -> None:
 
 
 def cmd_transient(args: argparse.Namespace) -> None:
-    from .simulation import Tyre
-
-    tyre = Tyre(_parameters(args), args.sidewall, _modes(args))
+    tyre = _tyre(args)
     result = tyre.run_transient(args.deflection, args.ramp_time, args.hold_time, mu=args.mu,
                                 compile=not args.no_compile, method=args.solver,
                                 progress=_progress(args))
@@ -398,6 +412,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--sensitivities", metavar="P,k_r,...", default=None,
                    help="exact derivatives of the results (load, pressures, belt, wheel force) with respect to these "
                         "parameters (schema names and 'deflection'; mu = 0 and the complete model only)")
+    _add_correction(p)
     p.set_defaults(func=cmd_static)
 
     p = sub.add_parser("fit", help="fit parameters to static measurements (load vs deflection CSV)",
@@ -436,6 +451,7 @@ def build_parser() -> argparse.ArgumentParser:
                    help="CasADi integrator with events, the exponential event stepper (auto: by stiffness), "
                         "or the time-stepped numpy reference (the paper's algorithm) (default auto)")
     p.add_argument("--no-compile", action="store_true", help="run on CasADi's virtual machine (no C compiler)")
+    _add_correction(p)
     p.add_argument("--csv", metavar="FILE", help="write the load and participation history as CSV")
     p.add_argument("--plot", metavar="FILE", help="plot load, participation history and final pressures "
                    "(format by suffix, default .png)")

@@ -196,7 +196,7 @@ class _Window:
             if model.string is not None:
                 parts += [b.phi_r.ravel(order="F"), b.phi_t.ravel(order="F")]
             if self.correction is not None:
-                parts += [self.z_offset, model.static_offset[:2].ravel(), self.V_r.ravel(order="F"), self.lam_r]
+                parts += [self.z_offset, model.static_offset[:2].ravel(order="F"), self.V_r.ravel(order="F"), self.lam_r]
         return np.concatenate(parts)
 
 
