@@ -95,7 +95,9 @@ def test_lowest_mode_bound_is_accepted(params):
         select_modes(modes, 64.4)
     printed = float(str(err.value).split("f_cut >= ")[1].split(" Hz")[0])
     assert printed >= lowest and printed - lowest < 0.01
-    assert [m.key for m in select_modes(modes, printed)] == [(0, "rotation")]
+    # the lowest mode and breathing, which a cut-off keeps unless told (keep_breathing=False)
+    assert [m.key for m in select_modes(modes, printed)] == [(0, "rotation"), (0, "tangential")]
+    assert [m.key for m in select_modes(modes, printed, keep_breathing=False)] == [(0, "rotation")]
 
 
 # --- a selection without radial mode ------------------------------------------------------------------
@@ -104,10 +106,10 @@ def test_no_radial_mode_is_an_error_naming_the_n1_cut_off(params):
     f1 = next(m.frequency_hz for m in ring_modes(params) if m.key == (1, "radial"))
     cut = bound_text(f1, "above")
     assert cut == "87.97"
-    for f_cut in (64.41, 65.0, 87.95):  # the rotation mode (64.4 Hz) alone
+    for f_cut in (64.41, 65.0, 87.95):  # the rotation mode (64.4 Hz) and breathing (kept by a cut-off)
         with pytest.raises(ParameterError) as err:
             Tyre(params, modes=f_cut)
-        assert "keeps no radial mode (only (0, rotation))" in str(err.value)
+        assert "keeps no radial mode (only (0, rotation), (0, tangential))" in str(err.value)
         assert f"f_cut >= {cut} Hz" in str(err.value)
     # the named cut-off works and keeps n = 1 radial
     assert (1, "radial") in {m.key for m in Tyre(params, modes=float(cut)).model.basis.modes}
@@ -119,7 +121,7 @@ def test_string_sidewall_lowest_mode_is_radial(params):
     lowest = min(modes, key=lambda m: m.frequency_hz)
     assert lowest.key == (1, "radial")
     basis = Tyre(params, sidewall="string", modes=float(bound_text(lowest.frequency_hz, "above"))).model.basis
-    assert {m.key for m in basis.modes} == {(1, "radial")}
+    assert {m.key for m in basis.modes} == {(1, "radial"), (0, "tangential")}  # breathing kept by the cut-off
     with pytest.raises(ParameterError, match="keeps no radial mode"):
         Tyre(params, sidewall="string", modes=[(0, "rotation")])
 
@@ -140,7 +142,7 @@ def test_cli_f_cut_65_is_an_error_for_solves(command, capsys):
 def test_cli_modes_f_cut_65_lists_with_a_warning(capsys):
     code, out, err = run(capsys, "modes", "--f-cut", "65", "--json")
     assert code == 0
-    assert [r["group"] for r in json.loads(out)["modes"]] == ["rotation"]
+    assert [r["name"] for r in json.loads(out)["modes"]] == ["rotation", "breathing"]
     assert err.startswith("casadi-tyre: warning:") and "87.97 Hz" in err
 
 

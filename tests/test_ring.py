@@ -136,9 +136,11 @@ def test_analytic_slope_matches_finite_difference(params):
 def test_cut_off_selection(params):
     modes = ring_modes(params)
     for f_cut in (100.0, 200.0, 400.0, 1000.0, 5000.0):
-        kept = select_modes(modes, f_cut)
+        # strict cut-off: exactly the modes at or below f_cut; the default also keeps breathing (610 Hz)
+        kept = select_modes(modes, f_cut, keep_breathing=False)
         assert all(m.frequency_hz <= f_cut for m in kept)
         assert {m.key for m in modes if m.frequency_hz <= f_cut} == {m.key for m in kept}
+        assert {m.key for m in select_modes(modes, f_cut)} == {m.key for m in kept} | {(0, "tangential")}
     kept = select_modes(modes, 1000.0)
     assert {(0, "rotation"), (0, "tangential"), (1, "tangential"), (21, "radial")} <= {m.key for m in kept}
     assert (22, "radial") not in {m.key for m in kept}

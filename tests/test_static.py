@@ -414,10 +414,11 @@ def test_failed_nlp_is_retried_with_the_adaptive_barrier():
     monotone barrier stops at its iteration limit; the solver tries the same NLP once more with the
     adaptive barrier, says so in the status, and gets what a solve with the adaptive barrier alone gets."""
     params = load_parameters().with_overrides(n_nodes=100)
-    result = Tyre(params, modes=600.0).solve_static(0.002, mu=0.0)
+    # strict cut-off (breathing, 610 Hz, left out): the selection of the original reproduction
+    result = Tyre(params, modes=600.0, keep_breathing=False).solve_static(0.002, mu=0.0)
     assert result.solver.status == "Solve_Succeeded (adaptive barrier after Maximum_Iterations_Exceeded)"
     assert result.solver.nlp_solves == 2
-    direct = Tyre(params, modes=600.0).static_solver(ipopt={"mu_strategy": "adaptive"}).solve(0.002, mu=0.0)
+    direct = Tyre(params, modes=600.0, keep_breathing=False).static_solver(ipopt={"mu_strategy": "adaptive"}).solve(0.002, mu=0.0)
     assert direct.solver.nlp_solves == 1
     assert result.vertical_load_N == pytest.approx(direct.vertical_load_N, rel=1e-12)
 

@@ -283,14 +283,13 @@ class StaticSolver:
             eta = belt[:model.basis.n_modes]
             zf = ca.mtimes(d["T"], eta)
             energy = ring_potential(eta, d["stiffness"], d["inflation"])
-            u_all = self._all_nodes_u(d, eta)
             if w.n_residual:  # static correction: residual window states V_r a with energy 1/2 a^T Lambda_r^-1 a
                 a = belt[model.basis.n_modes:]
                 zf = zf + d["z_offset"] + ca.mtimes(d["V_r"], a)
                 energy += 0.5 * ca.sumsqr(a / ca.sqrt(d["lam_r"]))
-                u_all = u_all + d["u_offset"]
             z = ca.reshape(zf, n, 3).T
             if model.string is not None:
+                u_all = self._all_nodes_u(d, eta) + (d["u_offset"] if w.n_residual else 0)
                 energy += ca.sum2(model.mapped(model.string, N)(u_all, d["p"])[0])
         energy += ca.sum2(model.mapped(model.tread, n)(theta_w, z, ca.DM.zeros(3, n), c, ca.DM.zeros(2, n), d["p"])[2])
         x, g, p = [belt, dc], [], []
@@ -341,9 +340,8 @@ class StaticSolver:
             gram = _gram(model.basis)
             weights = [(ca.vertcat(*[h[pq] for pq in gram.pairs]), w.nodes)]
             m = model.basis.n_modes
-            eta = belt[:m]
-            u_all = self._all_nodes_u(d, eta) + (d["u_offset"] if w.n_residual else 0)
             if model.string is not None:
+                u_all = self._all_nodes_u(d, belt[:m]) + (d["u_offset"] if w.n_residual else 0)
                 Hs = lam_f * self._string_hessians(N)(u_all, d["p"])  # 2 x 2N, [u_r, u_theta]
                 zero = ca.MX(1, N)
                 weights.append((ca.vertcat(*[Hs[a, b::2] if b < 2 else zero for a, b in gram.pairs]), np.arange(N)))

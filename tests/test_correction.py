@@ -1,0 +1,211 @@
+"""Reduced models: the breathing mode in cut-offs, the static correction and the wheel force balance.
+
+References are independent of the code under test: the complete model solved with all its modes
+(another basis and another NLP than the corrected reduced one), the harmonic series of the ring
+flexibility summed to convergence from MODEL.md's 2x2 stiffness written out here, and the vertical
+resultant of the cut modes' overlap with the rigid translation.
+"""
+
+import json
+
+import numpy as np
+import pytest
+
+from casadi_tyre import ParameterError, Tyre, load_parameters, ring_modes, select_modes
+from casadi_tyre.cli import main
+
+
+@pytest.fixture(scope="module")
+def complete():
+    return Tyre(sidewall="linear")
+
+
+def by_node(result, name="pressure_vertical_Pa"):
+    c = result.contact
+    return dict(zip(c.node.tolist(), getattr(c, name).tolist()))
+
+
+def pressure_error(result, reference, name="pressure_vertical_Pa"):
+    """Largest nodewise pressure difference relative to the reference's peak."""
+    a, b = by_node(result, name), by_node(reference, name)
+    peak = max(abs(v) for v in b.values())
+    return max(abs(a.get(k, 0.0) - b.get(k, 0.0)) for k in set(a) | set(b)) / peak
+
+
+# --- breathing in the cut-off --------------------------------------------------------------------------
+
+def test_cut_off_keeps_breathing_unless_told(params):
+    modes = ring_modes(params)
+    breathing = next(m for m in modes if m.key == (0, "tangential"))
+    assert breathing.frequency_hz > 600.0  # 610 Hz: above the paper's 130/180 Hz cut-offs
+    for f_cut in (130.0, 180.0, 200.0):
+        kept = {m.key for m in select_modes(modes, f_cut)}
+        strict = {m.key for m in select_modes(modes, f_cut, keep_breathing=False)}
+        assert kept - strict == {(0, "tangential")}
+        assert all(m.frequency_hz <= f_cut for m in modes if m.key in strict)
+    # above breathing both forms agree; an explicit list is taken as given
+    assert select_modes(modes, 700.0) == select_modes(modes, 700.0, keep_breathing=False)
+    assert [m.key for m in select_modes(modes, [(1, "radial")], keep_breathing=True)] == [(1, "radial")]
+
+
+def test_breathing_carries_the_inflation_growth(params):
+    """With breathing the reduced tyre is inflated like the complete one (u_r0 = P b / (K/R^2 + k_r),
+    MODEL.md 5.1); the strict cut-off leaves the belt at its uninflated radius."""
+    p = params
+    u_r0 = p.P * p.b / (p.E * p.b * p.d / p.R**2 + p.k_r)
+    assert Tyre(modes=200.0).model.inflated.u_r0 == pytest.approx(u_r0, rel=1e-12)
+    assert Tyre(modes=200.0, keep_breathing=False).model.inflated.u_r0 == 0.0
+
+
+# --- wheel force balance -------------------------------------------------------------------------------
+
+def cut_translation_resultant(tyre_cut, tyre_complete, result):
+    """Vertical resultant of the contact loads on the cut modes: sum over the cut columns j of
+    c_j F_j, where c_j is the mass-weighted overlap of the rigid vertical translation
+    (u_r = -cos theta, u_theta = sin theta) with column j and F_j the column's modal force of the
+    generalised tread forces. A truncated model balances t_y^T P_k f, so its wheel force misses this."""
+    full, model = tyre_complete.model, tyre_cut.model
+    b = full.basis
+    theta = b.theta
+    t_r, t_t = -np.cos(theta), np.sin(theta)
+    overlap = (b.phi_r.T @ t_r + b.phi_t.T @ t_t) * full.params.m * full.params.ds / b.mass
+    kept = {(m.n, m.group, o) for m, o in model.basis.columns}
+    cut = np.array([(m.n, m.group, o) not in kept for m, o in b.columns])
+    c = result.contact
+    Q = model.evaluate_tread(result.eta, c.node, np.array([c.x_m, c.y_m]))["Q"]
+    F = full.node_operator(c.node).T @ Q.ravel()
+    return float(overlap[cut] @ F[cut])
+
+
+@pytest.mark.parametrize("deflection", [0.01, 0.03])
+def test_truncated_model_misses_the_cut_modes_resultant(complete, deflection):
+    ref = complete.solve_static(deflection, mu=0.0)
+    # complete model: measured 2e-15 relative (round-off of the modal sums)
+    assert ref.force_balance_relative <= 1e-10
+    tyre = Tyre(modes=200.0)
+    r = tyre.solve_static(deflection, mu=0.0)
+    relative = r.force_balance_N[1] / r.vertical_load_N
+    # measured -0.491 % at 30 mm (issue 10: -0.49 %); the n = 1 extensional pair (856 Hz) is cut
+    if deflection == 0.03:
+        assert relative == pytest.approx(-4.9e-3, rel=0.03)
+    # the imbalance is the cut modes' share of the vertical resultant; measured agreement 1e-11
+    missing = cut_translation_resultant(tyre, complete, r)
+    assert r.force_balance_N[1] == pytest.approx(-missing, rel=1e-8)
+    assert abs(r.force_balance_N[0]) <= 1e-9 * r.vertical_load_N  # symmetric load: no X resultant lost
+
+
+def test_truncated_string_model_imbalance():
+    r = Tyre(sidewall="string", modes=200.0).solve_static(0.03, mu=0.0)
+    # measured +0.126 % at 100 nodes and +0.12 % at 400 nodes (issue 10: +0.12 %)
+    assert r.force_balance_N[1] / r.vertical_load_N == pytest.approx(1.2e-3, abs=0.3e-3)
+    data = r.to_dict()
+    assert data["wheel_force_N"] == pytest.approx(r.wheel_force_N.tolist())
+    assert data["force_balance_N"][1] == pytest.approx(r.force_balance_N[1])
+    assert data["static_correction"] is False
+
+
+# --- static correction, linear sidewall: exact ----------------------------------------------------------
+
+@pytest.mark.parametrize("deflection", [0.01, 0.03, 0.05])
+@pytest.mark.parametrize("modes,keep_breathing", [(200.0, True), (200.0, False), (1000.0, True)])
+def test_corrected_linear_model_is_the_complete_model(complete, deflection, modes, keep_breathing):
+    ref = complete.solve_static(deflection, mu=0.0)
+    tyre = Tyre(modes=modes, keep_breathing=keep_breathing, static_correction=True)
+    r = tyre.solve_static(deflection, mu=0.0)
+    # measured <= 3.5e-11 load, <= 1.5e-9 of the peak pressure (10-50 mm; both NLPs stop at IPOPT's
+    # tolerance), belt fields 3e-11 of max |u_r|; required: 1e-8 for load and pressure
+    assert r.vertical_load_N == pytest.approx(ref.vertical_load_N, rel=1e-8)
+    assert pressure_error(r, ref) <= 1e-8
+    # the corrected belt is the complete one (kept modes + the cut modes' quasi-static response)
+    scale = np.abs(ref.u_r_m).max()
+    assert np.abs(r.u_r_m - ref.u_r_m).max() <= 1e-8 * scale
+    assert np.abs(r.u_theta_m - ref.u_theta_m).max() <= 1e-8 * scale
+    # and it balances the wheel force (measured 3e-15); the uncorrected model does not (-0.49 % at 30 mm)
+    assert r.force_balance_relative <= 1e-8
+    assert r.inflation.u_r0 == pytest.approx(ref.inflation.u_r0, rel=1e-12)
+    assert r.static_correction and r.to_dict()["static_correction"] is True
+
+
+def test_corrected_linear_model_with_friction(complete):
+    """The friction path goes through the same window equations: corrected = complete."""
+    ref = complete.solve_static(0.02, mu=1.0)
+    r = Tyre(modes=200.0, static_correction=True).solve_static(0.02, mu=1.0)
+    # both stop the friction fixed point at its tolerance; measured 1.0e-9 load, 1.8e-7 of the peak vertical
+    # pressure, 1.3e-5 of the peak horizontal pressure (11x smaller than the vertical one)
+    assert r.vertical_load_N == pytest.approx(ref.vertical_load_N, rel=1e-8)
+    assert pressure_error(r, ref) <= 1e-6
+    assert pressure_error(r, ref, "pressure_horizontal_Pa") <= 5e-5
+    assert r.force_balance_relative <= 1e-8
+
+
+def test_residual_flexibility_of_a_point_load_is_the_harmonic_series(params):
+    """u_r at theta = 0 per unit radial point force there: the ring's harmonic series (MODEL.md 2.1 with
+    the 2x2 K_n written out here) minus the kept modes' share, summed to convergence."""
+    p = params
+    R, D, K, N, k_r, k_t = p.R, p.E * p.b * p.d**3 / 12, p.E * p.b * p.d, p.P * p.b * p.R, p.k_r, p.k_theta
+
+    def flexibility_00(n):  # [K_n^-1]_00 (m^2/N) of harmonic n
+        a = D * n**4 / R**4 + K / R**2 + N * n**2 / R**2 + k_r
+        b = D * n**3 / R**4 + K * n / R**2 + N * n / R**2
+        c = D * n**2 / R**4 + K * n**2 / R**2 + N * n**2 / R**2 + k_t
+        return c / (a * c - b * b)
+
+    # a point force F at a node is F / ds per unit length: harmonic amplitude F/(2 pi R) at n = 0, F/(pi R) above
+    series = lambda n_hi: flexibility_00(0) / (2 * np.pi * R) + sum(flexibility_00(n) / (np.pi * R)  # noqa: E731
+                                                                   for n in range(1, n_hi + 1))
+    tyre = Tyre(modes=200.0, static_correction=True)
+    kept = sum(m.A**2 / (p.m * m.omega**2 * (2 if m.n == 0 else 1) * np.pi * R) for m in tyre.model.basis.modes)
+    G_r = tyre.model.correction.window(np.array([0])).G_r[0, 0]
+    # the complete model is the series up to n_max = 100 (measured agreement 2e-15) ...
+    assert G_r == pytest.approx(series(p.n_max) - kept, rel=1e-12)
+    # ... and misses the bending-dominated tail R^3/(3 pi D n_max^3) = 7.3e-10 m/N, 8.5e-4 of G_r (measured
+    # 7.1e-10 from the series summed to n = 20000; the integral estimate is 3 % high at n_max = 100)
+    tail = series(20000) - series(p.n_max)
+    assert tail == pytest.approx(R**3 / (3 * np.pi * D * p.n_max**3), rel=0.05)
+    assert tail < 1e-3 * G_r
+    assert series(p.n_max) - kept > 0.1 * series(p.n_max)  # the correction is not negligible: 200 Hz cuts much
+
+
+# --- static correction, string sidewall: linearised about the inflated state -----------------------------
+
+@pytest.fixture(scope="module")
+def string_100():
+    p = load_parameters().with_overrides(n_nodes=100)
+    return p, Tyre(p, sidewall="string")
+
+
+@pytest.mark.parametrize("deflection,load_tol,pressure_tol", [
+    (0.0003, 1.2e-3, 1.2e-3), (0.002, 7e-3, 7e-3), (0.01, 2.5e-2, 4e-2)])
+def test_corrected_string_model_approaches_the_complete_model(string_100, deflection, load_tol, pressure_tol):
+    """Exact for the linearised strings, so the error vanishes with the deflection; measured (100 nodes,
+    200 Hz): load 7.7e-4 / 4.7e-3 / 1.8e-2 and peak pressure 7.7e-4 / 4.7e-3 / 2.9e-2 at 0.3 / 2 / 10 mm,
+    against 22 % / 22 % / 15 % and 22 % / 22 % / 55 % without the correction."""
+    p, full = string_100
+    ref = full.solve_static(deflection, mu=0.0)
+    r = Tyre(p, sidewall="string", modes=200.0, static_correction=True).solve_static(deflection, mu=0.0)
+    plain = Tyre(p, sidewall="string", modes=200.0).solve_static(deflection, mu=0.0)
+    assert abs(r.vertical_load_N / ref.vertical_load_N - 1) <= load_tol
+    assert pressure_error(r, ref) <= pressure_tol
+    assert abs(r.vertical_load_N / ref.vertical_load_N - 1) < 0.2 * abs(plain.vertical_load_N / ref.vertical_load_N - 1)
+
+
+# --- options that do not apply ---------------------------------------------------------------------------
+
+def test_correction_of_the_complete_model_is_an_error():
+    with pytest.raises(ParameterError, match="static_correction needs a reduced model"):
+        Tyre(static_correction=True)
+    with pytest.raises(ParameterError, match="static solves only"):
+        Tyre(modes=200.0, static_correction=True).transient_solver()
+
+
+def test_cli_records_the_correction_and_the_balance(capsys):
+    code = main(["static", "--deflection", "0.02", "--f-cut", "200", "--mu", "0", "--static-correction", "--json"])
+    out = json.loads(capsys.readouterr().out)
+    assert code == 0 and out["static_correction"] is True and out["modes"] == "f_cut=200Hz"
+    assert abs(out["force_balance_N"][1]) <= 1e-8 * out["vertical_load_N"]
+    code = main(["static", "--deflection", "0.02", "--f-cut", "200", "--no-breathing", "--mu", "0", "--json"])
+    out = json.loads(capsys.readouterr().out)
+    assert code == 0 and out["modes"] == "f_cut=200Hz,no-breathing" and out["static_correction"] is False
+    assert out["wheel_force_N"][1] == pytest.approx(out["vertical_load_N"] + out["force_balance_N"][1], rel=1e-12)
+    assert main(["static", "--deflection", "0.02", "--mu", "0", "--static-correction"]) == 2
+    assert "static_correction needs a reduced model" in capsys.readouterr().err
