@@ -174,19 +174,23 @@ def string_100():
     return p, Tyre(p, sidewall="string")
 
 
-@pytest.mark.parametrize("deflection,load_tol,pressure_tol", [
-    (0.0003, 1.2e-3, 1.2e-3), (0.002, 7e-3, 7e-3), (0.01, 2.5e-2, 4e-2)])
-def test_corrected_string_model_approaches_the_complete_model(string_100, deflection, load_tol, pressure_tol):
-    """Exact for the linearised strings, so the error vanishes with the deflection; measured (100 nodes,
-    200 Hz): load 7.7e-4 / 4.7e-3 / 1.8e-2 and peak pressure 7.7e-4 / 4.7e-3 / 2.9e-2 at 0.3 / 2 / 10 mm,
-    against 22 % / 22 % / 15 % and 22 % / 22 % / 55 % without the correction."""
+def test_corrected_string_model_approaches_the_complete_model(string_100):
+    """Exact for the linearised strings, with the strings' nonlinear remainder carried as a window force:
+    the error vanishes with the deflection, to first order. Measured (100 nodes, 200 Hz, breathing kept):
+    load 2.0e-5 / 1.4e-4 / 6.7e-4 and peak pressure 2.0e-5 / 1.4e-4 / 6.1e-4 at 0.3 / 2 / 10 mm, against
+    22 % / 22 % / 15 % (load) and 22 % / 22 % / 55 % (pressure) without the correction."""
     p, full = string_100
-    ref = full.solve_static(deflection, mu=0.0)
-    r = Tyre(p, sidewall="string", modes=200.0, static_correction=True).solve_static(deflection, mu=0.0)
-    plain = Tyre(p, sidewall="string", modes=200.0).solve_static(deflection, mu=0.0)
-    assert abs(r.vertical_load_N / ref.vertical_load_N - 1) <= load_tol
-    assert pressure_error(r, ref) <= pressure_tol
-    assert abs(r.vertical_load_N / ref.vertical_load_N - 1) < 0.2 * abs(plain.vertical_load_N / ref.vertical_load_N - 1)
+    corrected = Tyre(p, sidewall="string", modes=200.0, static_correction=True)
+    plain = Tyre(p, sidewall="string", modes=200.0)
+    errors = []
+    for deflection, tol in ((0.0003, 3e-5), (0.002, 2e-4), (0.01, 1e-3)):
+        ref = full.solve_static(deflection, mu=0.0)
+        r, q = corrected.solve_static(deflection, mu=0.0), plain.solve_static(deflection, mu=0.0)
+        error = abs(r.vertical_load_N / ref.vertical_load_N - 1)
+        assert error <= tol and pressure_error(r, ref) <= tol
+        assert error < 0.01 * abs(q.vertical_load_N / ref.vertical_load_N - 1)
+        errors.append(error)
+    assert errors[0] < 0.2 * errors[1]  # first order in the deflection: measured ratio 0.14 (d ratio 0.15)
 
 
 # --- options that do not apply ---------------------------------------------------------------------------

@@ -70,7 +70,7 @@ class StaticCorrection:
             )
         K = np.diag(complete.basis.stiffness)
         if complete.string is not None:
-            H = string_tangent(complete, complete.inflated.eta)
+            self.string_tangent = H = string_tangent(complete, complete.inflated.eta)
             b = complete.basis
             K = K + sum(pr.T @ (H[a, c][:, None] * pt)
                         for a, pr in enumerate((b.phi_r, b.phi_t)) for c, pt in enumerate((b.phi_r, b.phi_t)))
@@ -99,6 +99,17 @@ class StaticCorrection:
         W = T[:, self.cut] - T[:, self.kept] @ self.A
         G_r = W @ np.linalg.solve(self.S, W.T)
         return WindowCorrection(0.5 * (G_r + G_r.T), W, T[:, self.cut] @ self.eta_cut_inflated)
+
+    def string_reference(self, nodes: np.ndarray) -> np.ndarray:
+        """The strings' linearisation point at ``nodes`` (string sidewall): rows u0 (2: inflated u_r, u_theta,
+        m), g0 (2: potential gradient -Q there, N) and H0 (3: stiffness rr, rt, tt, N/m), shape 7 x n.
+        The window's string remainder S - S_lin is measured from it."""
+        nodes = np.asarray(nodes, dtype=int)
+        full = self.complete
+        u0 = full.node_states(full.inflated.eta, nodes)[:2]
+        g0 = -np.asarray(full.mapped(full.string, len(nodes))(u0, full.p)[1])
+        H = self.string_tangent[:, :, nodes]
+        return np.vstack([u0, g0, H[0, 0], H[0, 1], H[1, 1]])
 
     def complete_eta(self, eta_kept: np.ndarray, Q: np.ndarray, window: WindowCorrection) -> np.ndarray:
         """The corrected state in the complete basis from the kept amplitudes and the window's generalised

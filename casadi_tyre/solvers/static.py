@@ -197,6 +197,8 @@ class _Window:
                 parts += [b.phi_r.ravel(order="F"), b.phi_t.ravel(order="F")]
             if self.correction is not None:
                 parts += [self.z_offset, model.static_offset[:2].ravel(order="F"), self.V_r.ravel(order="F"), self.lam_r]
+                if model.string is not None:
+                    parts.append(model.correction.string_reference(self.nodes).ravel(order="F"))
         return np.concatenate(parts)
 
 
@@ -253,12 +255,15 @@ class StaticSolver:
             if w.correction is not None:
                 names += ["z_offset", "u_offset", "V_r", "lam_r"]
                 sizes += [3 * n, 2 * N, 3 * n * w.n_residual, w.n_residual]
+                if model.string is not None:
+                    names.append("s_ref")
+                    sizes.append(7 * n)
         # slices, not one vertsplit: each function then copies only the parts it reads (the objective
         # and gradient never touch the Gram values, ~15 MB for the complete model)
         offsets = np.cumsum([0] + sizes).tolist()
         parts = {name: data[offsets[k]:offsets[k + 1]] for k, name in enumerate(names)}
         parts["c_ref"] = ca.reshape(parts["c_ref"], 2, n)
-        for name, rows in (("V", 3 * n), ("T", 3 * n), ("phi_r", N), ("phi_t", N), ("V_r", 3 * n), ("u_offset", 2)):
+        for name, rows in (("V", 3 * n), ("T", 3 * n), ("phi_r", N), ("phi_t", N), ("V_r", 3 * n), ("u_offset", 2), ("s_ref", 7)):
             if name in parts:
                 parts[name] = ca.reshape(parts[name], rows, -1)
         if "gram" in parts:
@@ -291,6 +296,8 @@ class StaticSolver:
             if model.string is not None:
                 u_all = self._all_nodes_u(d, eta) + (d["u_offset"] if w.n_residual else 0)
                 energy += ca.sum2(model.mapped(model.string, N)(u_all, d["p"])[0])
+                if w.n_residual:
+                    energy += self._string_remainder(w, d, belt)
         energy += ca.sum2(model.mapped(model.tread, n)(theta_w, z, ca.DM.zeros(3, n), c, ca.DM.zeros(2, n), d["p"])[2])
         x, g, p = [belt, dc], [], []
         if not model.road.is_flat:
@@ -345,11 +352,24 @@ class StaticSolver:
                 Hs = lam_f * self._string_hessians(N)(u_all, d["p"])  # 2 x 2N, [u_r, u_theta]
                 zero = ca.MX(1, N)
                 weights.append((ca.vertcat(*[Hs[a, b::2] if b < 2 else zero for a, b in gram.pairs]), np.arange(N)))
+            h_a = dict(h)  # second derivatives in the residual states: tread (+ string remainder)
+            if w.n_residual and model.string is not None:
+                # remainder R(u_k + y) - R(u_k): d2/du_k2 = H(u_k + y) - H(u_k), d2/du_k dy = d2/dy2 = H(u_k + y) - H0
+                u_k, y = self._string_window(w, d, belt)
+                H_full = lam_f * self._string_hessians(n)(u_k + y, d["p"])
+                H_kept = lam_f * self._string_hessians(n)(u_k, d["p"])
+                zero = ca.MX(1, n)
+                diff = H_full - H_kept
+                weights.append((ca.vertcat(*[diff[a, b::2] if b < 2 else zero for a, b in gram.pairs]), w.nodes))
+                ref = d["s_ref"]
+                H0 = {(0, 0): ref[4, :], (0, 1): ref[5, :], (1, 0): ref[5, :], (1, 1): ref[6, :]}
+                for (a, b), h0 in H0.items():
+                    h_a[(a, b)] = h[(a, b)] + H_full[a, b::2] - lam_f * h0
             H_bb = ca.diag(lam_f * d["stiffness"]) + gram.expr(weights, d["gram"])
             T = [d["T"][f * n:(f + 1) * n, :] for f in range(3)]
             if w.n_residual:  # belt = [eta; a]: dense tread blocks of the residual states z_r = V_r a
                 Vr = [d["V_r"][f * n:(f + 1) * n, :] for f in range(3)]
-                rows = [sum(ca.mtimes(ca.diag(h[(f, g)]), Vr[g]) for g in range(3)) for f in range(3)]
+                rows = [sum(ca.mtimes(ca.diag(h_a[(f, g)]), Vr[g]) for g in range(3)) for f in range(3)]
                 H_ea = sum(ca.mtimes(T[f].T, rows[f]) for f in range(3))
                 H_aa = ca.triu(ca.diag(lam_f / d["lam_r"]) + sum(ca.mtimes(Vr[f].T, rows[f]) for f in range(3)))
                 H_bb = ca.vertcat(ca.horzcat(H_bb, H_ea), ca.horzcat(ca.MX(w.n_residual, m), H_aa))
@@ -367,6 +387,29 @@ class StaticSolver:
         if extra:
             H = ca.diagcat(H, ca.MX(extra, extra))
         return H
+
+    def _string_window(self, w: _Window, d, belt: ca.MX) -> tuple[ca.MX, ca.MX]:
+        """String sidewall with the correction: [u_r; u_theta] (2 x n) of the window nodes from the kept
+        modes (with the cut modes' inflated offset) and from the residual flexibility."""
+        m, n = self.model.basis.n_modes, w.n
+        kept = ca.reshape(ca.mtimes(d["T"], belt[:m]) + d["z_offset"], n, 3).T
+        residual = ca.reshape(ca.mtimes(d["V_r"], belt[m:]), n, 3).T
+        return kept[0:2, :], residual[0:2, :]
+
+    def _string_remainder(self, w: _Window, d, belt: ca.MX) -> ca.MX:
+        """The strings' nonlinear remainder R = S - S_lin (S_lin: second-order expansion about the inflated
+        state) on the window's residual displacement y: sum over the window of R(u_k + y) - R(u_k)
+        (docs/MODEL.md 2.3). Its gradient in y is the remainder force, which the residual flexibility
+        then carries as an extra window force."""
+        u_k, y = self._string_window(w, d, belt)
+        ref = d["s_ref"]
+        string = self.model.mapped(self.model.string, w.n)
+        du = u_k - ref[0:2, :]
+        H_rr, H_rt, H_tt = ref[4, :], ref[5, :], ref[6, :]
+        Hy_r, Hy_t = H_rr * y[0, :] + H_rt * y[1, :], H_rt * y[0, :] + H_tt * y[1, :]
+        linear = ca.sum2(ref[2, :] * y[0, :] + ref[3, :] * y[1, :] + Hy_r * (du[0, :] + 0.5 * y[0, :])
+                         + Hy_t * (du[1, :] + 0.5 * y[1, :]))
+        return ca.sum2(string(u_k + y, d["p"])[0]) - ca.sum2(string(u_k, d["p"])[0]) - linear
 
     @staticmethod
     def _all_nodes_u(d, eta: ca.MX) -> ca.MX:
@@ -432,7 +475,7 @@ class StaticSolver:
                              stats.fixed_point_iterations, increments if mu > 0 else 1)
         return StaticResult.build(model, state.eta, state.window.nodes, state.contact, state.force, state.gap,
                                   state.in_contact, states, state.slip, d, mu, solver,
-                                  complete_eta=self._complete_eta(state.window, state.eta, state.Q))
+                                  complete_eta=self._complete_eta(state.window, state.eta, state.Q, state.belt))
 
     def _no_contact(self, d: float) -> bool:
         """True when no free tread tip of the inflated tyre reaches below the road at deflection d
@@ -459,12 +502,31 @@ class StaticSolver:
                                   np.zeros(n, bool), np.full(n, "free"), np.zeros(n), d, mu, solver,
                                   complete_eta=self._complete_eta(self.window(half), eta, np.zeros(3 * n)))
 
-    def _complete_eta(self, w: _Window, eta: np.ndarray, Q: np.ndarray) -> np.ndarray | None:
+    def _complete_eta(self, w: _Window, eta: np.ndarray, Q: np.ndarray, belt: np.ndarray | None = None
+                      ) -> np.ndarray | None:
         """With the static correction: the state in the complete basis (kept amplitudes and the cut
-        modes' quasi-static response to the window's generalised forces Q); None without it."""
+        modes' quasi-static response to the window's generalised forces Q, with the string sidewall
+        plus the strings' remainder force at the window nodes); None without it."""
         if w.correction is None:
             return None
-        return self.model.correction.complete_eta(eta, Q, w.correction)
+        Q = np.asarray(Q, dtype=float).reshape(3, -1).copy()
+        if self.model.string is not None and belt is not None and w.n_residual:
+            Q[:2] += self._remainder_force(w, belt)
+        return self.model.correction.complete_eta(eta, Q.ravel(), w.correction)
+
+    def _remainder_force(self, w: _Window, belt: np.ndarray) -> np.ndarray:
+        """The strings' remainder force at the window nodes (2 x n, N): -(dS/du - dS_lin/du) at u_k + y,
+        the force that the residual flexibility carries besides the tread's (the y-gradient of
+        :meth:`_string_remainder`, evaluated numerically)."""
+        u_k = w.states(np.r_[belt[:-w.n_residual], np.zeros(w.n_residual)])[:2]
+        y = (w.V_r @ belt[-w.n_residual:]).reshape(3, -1)[:2]
+        ref = self.model.correction.string_reference(w.nodes)
+        model = self.model
+        grad_full = -np.asarray(model.mapped(model.string, w.n)(u_k + y, model.p)[1])  # dS/du at u_k + y
+        H_rr, H_rt, H_tt = ref[4], ref[5], ref[6]
+        u = u_k + y - ref[0:2]
+        grad_lin = ref[2:4] + np.array([H_rr * u[0] + H_rt * u[1], H_rt * u[0] + H_tt * u[1]])
+        return -(grad_full - grad_lin)
 
     def _window_too_small(self, state: "_State") -> str:
         w = state.window
@@ -477,7 +539,7 @@ class StaticSolver:
         if w.correction is None:
             tips = self.model.free_tips(state.eta, outside)
         else:  # the corrected belt outside the window: kept modes and the cut modes' quasi-static response
-            eta = self._complete_eta(w, state.eta, state.Q)
+            eta = self._complete_eta(w, state.eta, state.Q, state.belt)
             tips = self.model.correction.complete.free_tips(eta, outside)
         level = self.model.road_level(state.deflection)
         if np.any(tips[1] < np.asarray(self.model.road.height(ca.DM(tips[0]), level)).ravel() - CONTACT_GAP):
