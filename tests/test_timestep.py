@@ -32,9 +32,14 @@ def test_settled_time_stepped_equals_static_complete(sidewall):
     assert dz <= 1.5e-4 and dv <= 1.5e-3 and dh <= 0.05
 
 
-def test_independent_implementations_agree(reduced):
+def test_independent_implementations_agree():
     """The numpy reference and the CasADi event-driven run are written separately: their load histories
-    agree to the first-order error of the fixed step, and their event logs match."""
+    agree to the first-order error of the fixed step, and their event logs match.
+
+    Strict 200 Hz cut-off (no breathing): with breathing (610 Hz) kept, the error at the automatic step
+    is no longer dominated by its first-order part (measured: 17.1 N at the step, 1.42 N at a quarter,
+    ratio 0.083), so the order check below would not test what it says."""
+    reduced = Tyre(modes=200.0, keep_breathing=False)
     a = reduced.run_transient(0.03, mu=1.0, method="integrator")
     b = reduced.run_transient(0.03, mu=1.0, method="timestep")
     peak = a.vertical_load_N.max()
