@@ -171,7 +171,8 @@ def _add_modes(p: argparse.ArgumentParser, helps: dict[str, str]) -> None:
 def _add_correction(p: argparse.ArgumentParser) -> None:
     p.add_argument("--static-correction", action="store_true",
                    help="reduced model (--f-cut) with the quasi-static response of the cut modes (residual "
-                        "flexibility on the contact window); static solves only; an error on the complete model")
+                        "flexibility on the contact window); statics, and transients with the linear sidewall (stepper); "
+                        "an error on the complete model")
 
 
 def _tyre(args: argparse.Namespace):

@@ -382,9 +382,10 @@ class TransientResult:
 
     @classmethod
     def from_arrays(cls, model, nodes, grid, eta, modes, X, c, F, level, energy, counts, stats, scenario, mu,
-                    snapshot_times=()) -> "TransientResult":
+                    snapshot_times=(), complete_eta=None) -> "TransientResult":
         """Result from histories: eta (modes x t), element modes and contact points X (n x t), contact
-        points c and forces F (2 x t x n), road level (t), energy (t), event counts (4)."""
+        points c and forces F (2 x t x n), road level (t), energy (t), event counts (4); ``complete_eta``:
+        the final state in the complete basis (static correction, see :meth:`StaticResult.build`)."""
         n_t, n = len(grid), len(nodes)
         cx, cy = c
         Fx, Fy = F
@@ -406,7 +407,7 @@ class TransientResult:
         gap = cy[-1] - np.asarray(model.road.height(ca.DM(cx[-1]), level[-1])).ravel()
         final = StaticResult.build(model, eta[:, -1], nodes, np.array([cx[-1], cy[-1]]),
                                    np.array([Fx[-1], Fy[-1]]), np.where(in_contact, 0.0, gap), in_contact,
-                                   labels_state, slip, float(scenario.deflection), mu, stats)
+                                   labels_state, slip, float(scenario.deflection), mu, stats, complete_eta)
         Fz = Fy.sum(axis=1)
         hold = grid >= scenario.ramp_start + scenario.ramp_time + 0.9 * scenario.hold_time
         variation = float(np.max(np.abs(Fz[hold] - Fz[-1])) / max(abs(Fz[-1]), 1e-12)) if hold.any() else float("nan")

@@ -38,7 +38,8 @@ class Tyre:
     ``modes``: "complete", a cut-off frequency in Hz, or a list of (n, group) pairs; a cut-off keeps the
     breathing mode unless ``keep_breathing=False`` (the strict frequency cut-off).
     ``static_correction=True``: the modes a reduced model cuts respond quasi-statically (residual
-    flexibility on the contact window, docs/MODEL.md 2.3); static solves only; an error on the
+    flexibility on the contact window, docs/MODEL.md 2.3): static solves, and transients with the
+    linear sidewall (the stepper); an error on the
     complete model (nothing is cut).
     """
 

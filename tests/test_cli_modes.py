@@ -47,7 +47,9 @@ def test_modes_json_schema(capsys):
     code, out, _ = run(capsys, "modes", "--json", "--f-cut", "200", "--sidewall", "string", "--set", "k_r=1e6")
     assert code == 0
     modes = json.loads(out)["modes"]
-    assert all(m["frequency_hz"] <= 200 for m in modes) and len(modes) > 3
+    # a cut-off keeps breathing (n = 0 tangential, above 200 Hz) and otherwise the modes at or below it
+    assert all(m["frequency_hz"] <= 200 for m in modes if m["name"] != "breathing") and len(modes) > 3
+    assert [m["frequency_hz"] > 200 for m in modes].count(True) == 1 and "breathing" in {m["name"] for m in modes}
 
 
 def test_modes_plot(tmp_path, capsys):

@@ -52,13 +52,16 @@ class _Level:
     """Propagators of one step length: per mode exp(A h) and the responses to a linear force, and the
     window response matrices B_z, B_zdot to the end-of-step force."""
 
-    def __init__(self, basis, T: np.ndarray, h: float):
+    def __init__(self, basis, T: np.ndarray, h: float, G_r: np.ndarray | None = None):
         self.h = h
         # state transition, responses to the start- and end-of-step accelerations
         self.Phi, self.G0, self.G1 = foh_propagators(basis, h)
         scale = self.G1 / basis.mass[:, None]  # per unit modal force
         self.Bz = (T * scale[:, 0]) @ T.T
         self.Bzdot = (T * scale[:, 1]) @ T.T
+        if G_r is not None:  # static correction: the cut modes answer the end-of-step force at once
+            self.Bz = self.Bz + G_r
+            self.Bzdot = self.Bzdot + G_r / h
 
 
 #: Compiled stepper kernels by (model structure, window half width, compiled or not): parameters are
@@ -176,6 +179,12 @@ class Stepper:
         self.elements = slice(L.X.start, L.mode.stop)  # [X, delta_n, delta_t, mode] of the state
         self.contacts: OrderedDict = OrderedDict()
         self.run = None
+        #: static correction (docs/MODEL.md 2.3): residual flexibility of the window and the cut modes'
+        #: inflated window states; without it G_r is None and the offset zero
+        self.correction = model.correction.window(hybrid.nodes) if model.correction is not None else None
+        self.G_r = self.correction.G_r if self.correction is not None else None
+        self.z_cut = self.correction.z_cut if self.correction is not None else np.zeros(3 * hybrid.n)
+        self.complete_eta = None  # the last run's final state in the complete basis (correction only)
         self.reset_counters()
 
     def reset_counters(self):
@@ -190,7 +199,7 @@ class Stepper:
 
     def level(self, k: int) -> _Level:
         if k not in self.levels:
-            self.levels[k] = _Level(self.h.model.basis, self.h.T, self.step / 2**k)
+            self.levels[k] = _Level(self.h.model.basis, self.h.T, self.step / 2**k, self.G_r)
         return self.levels[k]
 
     def contact(self, k: int, mode: np.ndarray, contact: np.ndarray, slip: np.ndarray) -> _Contact:
@@ -254,9 +263,20 @@ def run_stepper(solver, half: int, scenario, mu: float, run: dict) -> TransientR
         "kernel_fraction": kernel_time / integration if integration > 0 else 0.0,
         "newton_iterations": st.newton_iterations, "newton_factorisations": st.factorisations}
     stats = SolverStats("completed", steps, t_post - start, extra=extra)  # as the integrator: to the last step
+    st.complete_eta = _complete_eta(st, state)
     result = _result(st, grid, outputs, par, stats, scenario, mu, run["snapshots"])
     extra["postprocess_time_s"] = time.perf_counter() - t_post
     return result
+
+
+def _complete_eta(st: Stepper, state: "_State") -> np.ndarray | None:
+    """With the static correction: the final state in the complete basis (the cut modes' quasi-static
+    response to the contact forces of the final state); None without it."""
+    if st.correction is None:
+        return None
+    contact = np.abs(state.mode - FREE) > 0.5
+    Q = state.Q * np.tile(contact, 3)
+    return st.h.model.correction.complete_eta(state.x[st.layout.eta], Q, st.correction)
 
 
 def _result(st: Stepper, grid, outputs, par, stats, scenario, mu, snapshot_times) -> TransientResult:
@@ -273,21 +293,24 @@ def _result(st: Stepper, grid, outputs, par, stats, scenario, mu, snapshot_times
     energy = (0.5 * np.sum(b.mass[:, None] * eta_dot**2, axis=0) + 0.5 * np.sum(b.stiffness[:, None] * eta**2, axis=0)
               - model.inflation_load @ eta + np.array([o[3] for o in outputs]))
     return TransientResult.from_arrays(model, h.nodes, grid, eta, states[L.mode], states[L.X], c, F, level, energy,
-                                       states[L.events, -1], stats, scenario, mu, snapshot_times)
+                                       states[L.events, -1], stats, scenario, mu, snapshot_times, st.complete_eta)
 
 
 class _State:
     """A point of the trajectory with what the next step needs (forces, tip rates, indicators)."""
 
     def __init__(self, st: Stepper, x: np.ndarray, par: np.ndarray, ticks: int = 0, string_prev=None,
-                 dt_prev: float | None = None, kernel=None, Q_prev=None):
+                 dt_prev: float | None = None, kernel=None, Q_prev=None, residual=None):
         self.st, self.x, self.par, self.ticks = st, x, par, ticks
         self.dt_prev = dt_prev or st.step
         h = st.h
         x[st.layout.t] = self.t = ticks * st.tick
         eta, eta_dot = x[st.layout.eta], x[st.layout.eta_dot]
+        # static correction: window states G_r Q of the cut modes, their rate and energy (zero without it)
+        self.residual = residual if residual is not None else (np.zeros(3 * h.n), np.zeros(3 * h.n), 0.0)
         if kernel is None:  # else: the converged Newton evaluation at this very state
-            zz = np.concatenate([h.T @ eta, h.T @ eta_dot])
+            z_res, zdot_res, _ = self.residual
+            zz = np.concatenate([h.T @ eta + st.z_cut + z_res, h.T @ eta_dot + zdot_res])
             kernel = (zz, *_kernel(st, zz, x, _road(st, self.t)))
         # (J, a view of the kernel's buffer, is not kept)
         self.zz, self.Q, self.Xdot, self.ind, _, self.c, self.F, self.E, self.level = kernel
@@ -301,7 +324,7 @@ class _State:
 
     def outputs(self):
         """(state, contact points, forces, tread + string energy, road level) for the history."""
-        return self.x.copy(), self.c, self.F, float(np.sum(self.E)) + self.string_energy, self.level
+        return self.x.copy(), self.c, self.F, float(np.sum(self.E)) + self.string_energy + self.residual[2], self.level
 
 
 def _road(st: Stepper, t: float) -> tuple[float, float]:
@@ -384,7 +407,8 @@ def _apply_transition(st: Stepper, state: _State) -> _State:
     x[L.delta_n], x[L.delta_t] = d[0], d[1]
     x[L.events] += transition_counts(mode, new_mode)
     x[L.mode] = new_mode
-    return _State(st, x, state.par, state.ticks, state.string_prev, state.dt_prev, Q_prev=state.Q_prev)
+    return _State(st, x, state.par, state.ticks, state.string_prev, state.dt_prev, Q_prev=state.Q_prev,
+                  residual=state.residual)
 
 
 def _step(st: Stepper, s: _State, k: int) -> _State:
@@ -409,6 +433,10 @@ def _step(st: Stepper, s: _State, k: int) -> _State:
     pred = np.einsum("jab,jb->ja", lv.Phi, np.stack([eta, eta_dot], axis=1))
     pred += lv.G0 * a0[:, None] + lv.G1 * a1_known[:, None]
     zz_pred = (h.T @ pred).T.ravel()  # [z; zdot] without the end-of-step contact forces
+    if st.G_r is not None:  # the cut modes' inflated states; their rate (z_res,end - z_res,start) / dt
+        n3 = 3 * h.n
+        zz_pred[:n3] += st.z_cut
+        zz_pred[n3:] -= s.residual[0] / dt
     X0 = x[L.X]
     x_new = x.copy()
     x_new[L.t] = t1
@@ -420,28 +448,48 @@ def _step(st: Stepper, s: _State, k: int) -> _State:
         x_new[L.delta_t] = np.where(contact, d_t, d_t * np.exp(-p.k_tread_t / p.c_tread_t * dt))
     road = _road(st, t1)
     kernel = None
+    residual = None
     if cs is not None:
         kernel, Qrows, X = _newton(st, s, cs, lv, zz_pred, x_new, X0, road, t1)
         dQ = cs.T_rows @ Qrows
+        if st.G_r is not None:
+            z_res = st.G_r[:, cs.rows] @ Qrows
+            residual = (z_res, (z_res - s.residual[0]) / dt, 0.5 * float(Qrows @ z_res[cs.rows]))
     else:
         X = X0
         dQ = 0.0
+        if st.G_r is not None:
+            residual = (np.zeros(3 * h.n), -s.residual[0] / dt, 0.0)
     a1 = a1_known + dQ / b.mass
     new_modal = pred + lv.G1 * (a1 - a1_known)[:, None]
     x_new[L.eta], x_new[L.eta_dot] = new_modal[:, 0], new_modal[:, 1]
     x_new[L.X] = np.where(contact, X, X0)
-    return _State(st, x_new, s.par, ticks, s.string, dt, kernel, Q_prev=s.Q)
+    return _State(st, x_new, s.par, ticks, s.string, dt, kernel, Q_prev=s.Q, residual=residual)
 
 
 def _newton(st: Stepper, s: _State, cs: _Contact, lv: _Level, zz_pred, x_new, X0, road, t1):
     """The end-of-step contact forces (and slip tip positions): chord iteration on the inverse Newton
     matrix kept for this contact set, a fresh Jacobian when it contracts by less than CONTRACTION per
     iteration (or there is none yet). Returns (kernel outputs at the solution, forces, tips)."""
+    dt = lv.h
+    rows = cs.rows
+    # start from the forces extrapolated linearly from the last two states; if that fails, from the last
+    # forces (met with the static correction around bisected transitions, where the extrapolation carries
+    # a force jump across steps of different length and its quasi-static cut modes stiffen the forces)
+    starts = [s.Q[rows] + (s.Q[rows] - s.Q_prev[rows]) * (dt / s.dt_prev), s.Q[rows].copy()]
+    for Qc in starts:
+        solved = _newton_from(st, s, cs, lv, zz_pred, x_new, X0, road, Qc)
+        if solved is not None:
+            return solved
+    raise SolverError(f"stepper Newton did not converge at t = {t1:.6g} s", status="NewtonFailed",
+                      case=f"t = {t1:.6g} s")
+
+
+def _newton_from(st: Stepper, s: _State, cs: _Contact, lv: _Level, zz_pred, x_new, X0, road, Qc):
+    """The Newton (chord) iteration of :func:`_newton` from the start forces Qc; None if it fails."""
     L = st.layout
     dt = lv.h
     rows, sl = cs.rows, cs.sl
-    # start from the forces extrapolated linearly from the last two states
-    Qc = s.Q[rows] + (s.Q[rows] - s.Q_prev[rows]) * (dt / s.dt_prev)
     X = X0.copy()
     X[sl] = X0[sl] + dt * s.Xdot[sl]
     inverse = cs.inverse
@@ -466,10 +514,11 @@ def _newton(st: Stepper, s: _State, cs: _Contact, lv: _Level, zz_pred, x_new, X0
             st.factorisations += 1
         previous = norm
         delta = inverse @ -np.concatenate([rQ, rX])
-        Qc += delta[:len(rows)]
+        Qc = Qc + delta[:len(rows)]
         X[sl] += delta[len(rows):]
-    raise SolverError(f"stepper Newton did not converge at t = {t1:.6g} s", status="NewtonFailed",
-                      case=f"t = {t1:.6g} s")
+        if not np.all(np.isfinite(Qc)):
+            return None
+    return None
 
 
 def _newton_matrix(J, cs: _Contact, lv: _Level, n: int, dt: float):

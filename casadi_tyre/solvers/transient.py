@@ -228,17 +228,22 @@ class TransientSolver:
     """
 
     def __init__(self, model: TyreModel, options: TransientOptions | None = None):
-        if model.correction is not None:
-            raise ParameterError(
-                "static_correction is implemented for static solves only; a transient with the quasi-static "
-                "correction of the cut modes is not available yet (use static_correction=False, or the complete model)"
-            )
         self.model = model
         self.options = options if options is not None else TransientOptions()
         if not isinstance(self.options, TransientOptions):
             raise ParameterError(f"options must be TransientOptions, got {type(self.options).__name__}")
         stiff = fastest_modal_rate(model) > ERK_MAX_RATE
         self.method = ("stepper" if stiff else "integrator") if self.options.method == "auto" else self.options.method
+        if model.correction is not None:
+            # the quasi-static cut modes make the window coupling implicit: the stepper solves it (its
+            # Newton iteration in window coordinates takes the residual flexibility, docs/MODEL.md 2.3)
+            if model.string is not None:
+                raise ParameterError("static_correction in transients is implemented for the linear sidewall only "
+                                     "(the string forces act at every node); use it in static solves")
+            if self.options.method not in ("auto", "stepper"):
+                raise ParameterError(f"static_correction in transients needs method 'stepper' (or 'auto'), "
+                                     f"got {self.options.method!r}")
+            self.method = "stepper"
         self.plugin = ("rosenbrock" if stiff else "erk") if self.options.plugin == "auto" else self.options.plugin
         self._cache = LRUDict(CACHE_SIZE)
 
