@@ -196,19 +196,20 @@ def test_corrected_string_model_approaches_the_complete_model(string_100):
 # --- static correction in transients (linear sidewall, stepper) -----------------------------------------
 
 def test_corrected_transient_follows_the_complete_model():
-    """The cut modes answer the contact forces quasi-statically inside the stepper's implicit step.
-    100 nodes (complete: 102 modes), 200 Hz, mu = 1, 30 mm ramped in 50 ms, held 100 ms; measured at the
-    end: load 6.2e-6, pressure 2.0e-4 of the peak (uncorrected: 4.1 %, 76 %); over the history the load
-    differs by at most 1.5 % of its peak (the cut modes' inertia during the ramp; uncorrected 8.1 %)."""
+    """The cut modes answer the contact forces quasi-statically (with their own damping lag beta) inside
+    the stepper's implicit step. 100 nodes (complete: 102 modes), 200 Hz, mu = 1, 30 mm ramped in 50 ms,
+    held 100 ms; measured at the end: load 6.4e-7, pressure 4.5e-5 of the peak (uncorrected: 4.1 %, 76 %);
+    over the history the load differs by at most 1.1 % of its peak (the cut modes' inertia during the
+    ramp; uncorrected 8.1 %). 400 nodes, 150 ms hold: 1.7e-8, 1.7e-5 and 0.38 % (report)."""
     p = load_parameters().with_overrides(n_nodes=100)
     kw = dict(ramp_time=0.05, hold_time=0.1, mu=1.0)
     ref = Tyre(p).run_transient(0.03, method="stepper", **kw)
     run = Tyre(p, modes=200.0, static_correction=True).run_transient(0.03, **kw)
     assert run.solver.extra["method"] == "stepper"
-    assert run.final.vertical_load_N == pytest.approx(ref.final.vertical_load_N, rel=5e-5)
-    assert pressure_error(run.final, ref.final) <= 1e-3
-    assert np.abs(run.vertical_load_N - ref.vertical_load_N).max() <= 0.025 * ref.vertical_load_N.max()
-    # still moving at the end (inertia): both balance alike, measured 2.65e-4 / 2.61e-4
+    assert run.final.vertical_load_N == pytest.approx(ref.final.vertical_load_N, rel=5e-6)
+    assert pressure_error(run.final, ref.final) <= 3e-4
+    assert np.abs(run.vertical_load_N - ref.vertical_load_N).max() <= 0.02 * ref.vertical_load_N.max()
+    # still moving at the end (inertia): both balance alike, measured 2.49e-4 / 2.61e-4
     assert run.final.force_balance_relative <= 1.5 * ref.final.force_balance_relative + 1e-6
     assert run.final.static_correction and run.to_dict()["static_correction"] is True
 

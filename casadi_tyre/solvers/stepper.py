@@ -59,9 +59,20 @@ class _Level:
         scale = self.G1 / basis.mass[:, None]  # per unit modal force
         self.Bz = (T * scale[:, 0]) @ T.T
         self.Bzdot = (T * scale[:, 1]) @ T.T
-        if G_r is not None:  # static correction: the cut modes answer the end-of-step force at once
-            self.Bz = self.Bz + G_r
-            self.Bzdot = self.Bzdot + G_r / h
+        if G_r is not None:
+            # static correction: the cut modes without inertia, with their own stiffness-proportional damping,
+            # beta z_r' + z_r = G_r f (time constant beta; quasi-static for slower loads), integrated exactly
+            # for f linear over the step: z_r1 = E z_r0 + c0 G_r f0 + c1 G_r f1, z_r1' = (G_r f1 - z_r1) / beta
+            tau = basis.params.beta
+            if tau > 0:
+                E = np.exp(-h / tau)
+                c1 = 1.0 - tau / h * (1.0 - E) if h > 1e-3 * tau else h / (2 * tau) - h**2 / (6 * tau**2)
+                self.lag = (tau, E, 1.0 - E - c1, c1)
+                self.Bzdot = self.Bzdot + G_r * ((1.0 - c1) / tau)
+            else:  # undamped: quasi-static at once, its rate by the backward difference
+                self.lag = (0.0, 0.0, 0.0, 1.0)
+                self.Bzdot = self.Bzdot + G_r / h
+            self.Bz = self.Bz + self.lag[3] * G_r
 
 
 #: Compiled stepper kernels by (model structure, window half width, compiled or not): parameters are
@@ -133,7 +144,8 @@ class _Contact:
     """What the Newton iteration needs of one contact set at one step length: the rows of the contact
     elements, the window responses to their forces and the chord iteration's inverse Newton matrix."""
 
-    def __init__(self, lv: "_Level", hybrid_T: np.ndarray, contact: np.ndarray, slip: np.ndarray, n: int):
+    def __init__(self, lv: "_Level", hybrid_T: np.ndarray, contact: np.ndarray, slip: np.ndarray, n: int,
+                 G_r: np.ndarray | None = None):
         self.idx = np.flatnonzero(contact)
         self.sl = np.flatnonzero(slip)
         nc = len(self.idx)
@@ -146,6 +158,8 @@ class _Contact:
         pos[self.idx] = np.arange(nc)
         self.sp = pos[self.sl]  # positions of the slip elements among the contact elements
         self.T_rows = np.ascontiguousarray(hybrid_T[self.rows].T)  # modal force of the contact forces
+        #: static correction: the residual flexibility's columns of the contact forces (None without it)
+        self.G_rows = np.ascontiguousarray(G_r[:, self.rows]) if G_r is not None else None
         self.inverse = None  # inverse Newton matrix of the chord iteration
 
 
@@ -208,7 +222,7 @@ class Stepper:
         key = (k, mode.tobytes())
         entry = self.contacts.get(key)
         if entry is None:
-            entry = self.contacts[key] = _Contact(self.level(k), self.h.T, contact, slip, self.h.n)
+            entry = self.contacts[key] = _Contact(self.level(k), self.h.T, contact, slip, self.h.n, self.G_r)
             if len(self.contacts) > NEWTON_CACHE:
                 self.contacts.popitem(last=False)
         else:
@@ -306,10 +320,12 @@ class _State:
         h = st.h
         x[st.layout.t] = self.t = ticks * st.tick
         eta, eta_dot = x[st.layout.eta], x[st.layout.eta_dot]
-        # static correction: window states G_r Q of the cut modes, their rate and energy (zero without it)
-        self.residual = residual if residual is not None else (np.zeros(3 * h.n), np.zeros(3 * h.n), 0.0)
+        # static correction: window states z_r of the cut modes, their rate, energy and the target G_r Q
+        # (zero without it)
+        self.residual = residual if residual is not None else (np.zeros(3 * h.n), np.zeros(3 * h.n), 0.0,
+                                                               np.zeros(3 * h.n))
         if kernel is None:  # else: the converged Newton evaluation at this very state
-            z_res, zdot_res, _ = self.residual
+            z_res, zdot_res = self.residual[:2]
             zz = np.concatenate([h.T @ eta + st.z_cut + z_res, h.T @ eta_dot + zdot_res])
             kernel = (zz, *_kernel(st, zz, x, _road(st, self.t)))
         # (J, a view of the kernel's buffer, is not kept)
@@ -433,10 +449,12 @@ def _step(st: Stepper, s: _State, k: int) -> _State:
     pred = np.einsum("jab,jb->ja", lv.Phi, np.stack([eta, eta_dot], axis=1))
     pred += lv.G0 * a0[:, None] + lv.G1 * a1_known[:, None]
     zz_pred = (h.T @ pred).T.ravel()  # [z; zdot] without the end-of-step contact forces
-    if st.G_r is not None:  # the cut modes' inflated states; their rate (z_res,end - z_res,start) / dt
+    if st.G_r is not None:  # the cut modes: inflated states and their lag without the end-of-step force
         n3 = 3 * h.n
-        zz_pred[:n3] += st.z_cut
-        zz_pred[n3:] -= s.residual[0] / dt
+        tau, E, c0, c1 = lv.lag
+        base = E * s.residual[0] + c0 * s.residual[3]
+        zz_pred[:n3] += st.z_cut + base
+        zz_pred[n3:] -= base / tau if tau > 0 else s.residual[0] / dt
     X0 = x[L.X]
     x_new = x.copy()
     x_new[L.t] = t1
@@ -453,13 +471,16 @@ def _step(st: Stepper, s: _State, k: int) -> _State:
         kernel, Qrows, X = _newton(st, s, cs, lv, zz_pred, x_new, X0, road, t1)
         dQ = cs.T_rows @ Qrows
         if st.G_r is not None:
-            z_res = st.G_r[:, cs.rows] @ Qrows
-            residual = (z_res, (z_res - s.residual[0]) / dt, 0.5 * float(Qrows @ z_res[cs.rows]))
+            target = cs.G_rows @ Qrows
+            z_res = base + c1 * target
+            rate = (target - z_res) / tau if tau > 0 else (z_res - s.residual[0]) / dt
+            residual = (z_res, rate, 0.5 * float(Qrows @ z_res[cs.rows]), target)
     else:
         X = X0
         dQ = 0.0
         if st.G_r is not None:
-            residual = (np.zeros(3 * h.n), -s.residual[0] / dt, 0.0)
+            rate = -base / tau if tau > 0 else (base - s.residual[0]) / dt
+            residual = (base, rate, 0.0, np.zeros(3 * h.n))
     a1 = a1_known + dQ / b.mass
     new_modal = pred + lv.G1 * (a1 - a1_known)[:, None]
     x_new[L.eta], x_new[L.eta_dot] = new_modal[:, 0], new_modal[:, 1]
