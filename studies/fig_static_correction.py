@@ -8,8 +8,6 @@ every cut-off; with the string sidewall it is exact for the linearised strings a
 nonlinear remainder on the window, so a small first-order error remains.
 """
 
-import numpy as np
-
 from casadi_tyre import Tyre
 
 from _common import Checks, plt, save, write_csv

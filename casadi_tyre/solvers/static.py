@@ -47,6 +47,7 @@ from ..results import SolverStats, StaticResult
 from .blas import single_threaded_blas
 from .gram import TrigGram
 from .options import StaticOptions
+from .residual import remainder_force, string_remainder, string_window
 
 __all__ = ["StaticOptions", "StaticSolver", "default_increments"]
 #: windows and kernels kept per solver
@@ -196,7 +197,8 @@ class _Window:
             if model.string is not None:
                 parts += [b.phi_r.ravel(order="F"), b.phi_t.ravel(order="F")]
             if self.correction is not None:
-                parts += [self.z_offset, model.static_offset[:2].ravel(order="F"), self.V_r.ravel(order="F"), self.lam_r]
+                parts += [self.z_offset, model.static_offset[:2].ravel(order="F"), self.V_r.ravel(order="F"),
+                          self.lam_r]
                 if model.string is not None:
                     parts.append(model.correction.string_reference(self.nodes).ravel(order="F"))
         return np.concatenate(parts)
@@ -263,7 +265,8 @@ class StaticSolver:
         offsets = np.cumsum([0] + sizes).tolist()
         parts = {name: data[offsets[k]:offsets[k + 1]] for k, name in enumerate(names)}
         parts["c_ref"] = ca.reshape(parts["c_ref"], 2, n)
-        for name, rows in (("V", 3 * n), ("T", 3 * n), ("phi_r", N), ("phi_t", N), ("V_r", 3 * n), ("u_offset", 2), ("s_ref", 7)):
+        for name, rows in (("V", 3 * n), ("T", 3 * n), ("phi_r", N), ("phi_t", N), ("V_r", 3 * n), ("u_offset", 2),
+                           ("s_ref", 7)):
             if name in parts:
                 parts[name] = ca.reshape(parts[name], rows, -1)
         if "gram" in parts:
@@ -297,7 +300,7 @@ class StaticSolver:
                 u_all = self._all_nodes_u(d, eta) + (d["u_offset"] if w.n_residual else 0)
                 energy += ca.sum2(model.mapped(model.string, N)(u_all, d["p"])[0])
                 if w.n_residual:
-                    energy += self._string_remainder(w, d, belt)
+                    energy += string_remainder(self.model, w, d, belt)
         energy += ca.sum2(model.mapped(model.tread, n)(theta_w, z, ca.DM.zeros(3, n), c, ca.DM.zeros(2, n), d["p"])[2])
         x, g, p = [belt, dc], [], []
         if not model.road.is_flat:
@@ -355,7 +358,7 @@ class StaticSolver:
             h_a = dict(h)  # second derivatives in the residual states: tread (+ string remainder)
             if w.n_residual and model.string is not None:
                 # remainder R(u_k + y) - R(u_k): d2/du_k2 = H(u_k + y) - H(u_k), d2/du_k dy = d2/dy2 = H(u_k + y) - H0
-                u_k, y = self._string_window(w, d, belt)
+                u_k, y = string_window(self.model, w, d, belt)
                 H_full = lam_f * self._string_hessians(n)(u_k + y, d["p"])
                 H_kept = lam_f * self._string_hessians(n)(u_k, d["p"])
                 zero = ca.MX(1, n)
@@ -387,29 +390,6 @@ class StaticSolver:
         if extra:
             H = ca.diagcat(H, ca.MX(extra, extra))
         return H
-
-    def _string_window(self, w: _Window, d, belt: ca.MX) -> tuple[ca.MX, ca.MX]:
-        """String sidewall with the correction: [u_r; u_theta] (2 x n) of the window nodes from the kept
-        modes (with the cut modes' inflated offset) and from the residual flexibility."""
-        m, n = self.model.basis.n_modes, w.n
-        kept = ca.reshape(ca.mtimes(d["T"], belt[:m]) + d["z_offset"], n, 3).T
-        residual = ca.reshape(ca.mtimes(d["V_r"], belt[m:]), n, 3).T
-        return kept[0:2, :], residual[0:2, :]
-
-    def _string_remainder(self, w: _Window, d, belt: ca.MX) -> ca.MX:
-        """The strings' nonlinear remainder R = S - S_lin (S_lin: second-order expansion about the inflated
-        state) on the window's residual displacement y: sum over the window of R(u_k + y) - R(u_k)
-        (docs/MODEL.md 2.3). Its gradient in y is the remainder force, which the residual flexibility
-        then carries as an extra window force."""
-        u_k, y = self._string_window(w, d, belt)
-        ref = d["s_ref"]
-        string = self.model.mapped(self.model.string, w.n)
-        du = u_k - ref[0:2, :]
-        H_rr, H_rt, H_tt = ref[4, :], ref[5, :], ref[6, :]
-        Hy_r, Hy_t = H_rr * y[0, :] + H_rt * y[1, :], H_rt * y[0, :] + H_tt * y[1, :]
-        linear = ca.sum2(ref[2, :] * y[0, :] + ref[3, :] * y[1, :] + Hy_r * (du[0, :] + 0.5 * y[0, :])
-                         + Hy_t * (du[1, :] + 0.5 * y[1, :]))
-        return ca.sum2(string(u_k + y, d["p"])[0]) - ca.sum2(string(u_k, d["p"])[0]) - linear
 
     @staticmethod
     def _all_nodes_u(d, eta: ca.MX) -> ca.MX:
@@ -511,22 +491,8 @@ class StaticSolver:
             return None
         Q = np.asarray(Q, dtype=float).reshape(3, -1).copy()
         if self.model.string is not None and belt is not None and w.n_residual:
-            Q[:2] += self._remainder_force(w, belt)
+            Q[:2] += remainder_force(self.model, w, belt)
         return self.model.correction.complete_eta(eta, Q.ravel(), w.correction)
-
-    def _remainder_force(self, w: _Window, belt: np.ndarray) -> np.ndarray:
-        """The strings' remainder force at the window nodes (2 x n, N): -(dS/du - dS_lin/du) at u_k + y,
-        the force that the residual flexibility carries besides the tread's (the y-gradient of
-        :meth:`_string_remainder`, evaluated numerically)."""
-        u_k = w.states(np.r_[belt[:-w.n_residual], np.zeros(w.n_residual)])[:2]
-        y = (w.V_r @ belt[-w.n_residual:]).reshape(3, -1)[:2]
-        ref = self.model.correction.string_reference(w.nodes)
-        model = self.model
-        grad_full = -np.asarray(model.mapped(model.string, w.n)(u_k + y, model.p)[1])  # dS/du at u_k + y
-        H_rr, H_rt, H_tt = ref[4], ref[5], ref[6]
-        u = u_k + y - ref[0:2]
-        grad_lin = ref[2:4] + np.array([H_rr * u[0] + H_rt * u[1], H_rt * u[0] + H_tt * u[1]])
-        return -(grad_full - grad_lin)
 
     def _window_too_small(self, state: "_State") -> str:
         w = state.window
