@@ -148,7 +148,7 @@ def test_vertical_load_converges_with_cut_off(linear):
     complete = linear.solve_static(0.03, mu=0.0).vertical_load_N
     errors = [abs(Tyre(modes=f).solve_static(0.03, mu=0.0).vertical_load_N / complete - 1)
               for f in (100.0, 200.0, 400.0, 1000.0)]
-    assert errors[-1] <= 8e-4  # measured 3.2e-4 (1000 Hz); 4.4 %, 1.5 % at 200, 400 Hz
+    assert errors[-1] <= 8e-4  # measured 3.2e-4 (1000 Hz); 3.8 %, 0.78 % at 200, 400 Hz (breathing kept)
     assert errors[0] > errors[1] > errors[2] > errors[3]
 
 
