@@ -236,3 +236,8 @@ def test_cli_records_the_correction_and_the_balance(capsys):
     assert out["wheel_force_N"][1] == pytest.approx(out["vertical_load_N"] + out["force_balance_N"][1], rel=1e-12)
     assert main(["static", "--deflection", "0.02", "--mu", "0", "--static-correction"]) == 2
     assert "static_correction needs a reduced model" in capsys.readouterr().err
+    code = main(["transient", "--deflection", "0.01", "--f-cut", "200", "--static-correction", "--ramp-time", "0.01",
+                 "--hold-time", "0.01", "--set", "n_nodes=100", "--no-compile", "--json"])
+    out = json.loads(capsys.readouterr().out)
+    assert code == 0 and out["static_correction"] is True and out["integrator"]["method"] == "stepper"
+    assert len(out["wheel_force_N"]) == 2 and len(out["force_balance_N"]) == 2
