@@ -102,6 +102,9 @@ def test_truncated_string_model_imbalance():
     assert data["wheel_force_N"] == pytest.approx(r.wheel_force_N.tolist())
     assert data["force_balance_N"][1] == pytest.approx(r.force_balance_N[1])
     assert data["static_correction"] is False
+    ds = r.to_xarray()
+    assert ds["force_balance_N"].values.tolist() == pytest.approx(r.force_balance_N.tolist())
+    assert ds.attrs["static_correction"] == 0
 
 
 # --- static correction, linear sidewall: exact ----------------------------------------------------------
