@@ -88,11 +88,14 @@ class TyreModel:
     @cached_property
     def structure(self) -> tuple:
         """What built functions depend on besides the runtime parameter values: node count, sidewall,
-        the basis columns (n, group, orientation), the road and whether the tread is undamped.
-        Functions keyed by it serve every parameter set of the same structure."""
+        the basis columns (n, group, orientation), the road, whether the tread is undamped and (string
+        sidewall) the static correction. Functions keyed by it serve every parameter set of the same
+        structure."""
         columns = tuple((mode.n, mode.group, orientation) for mode, orientation in self.basis.columns)
         key = (self.params.n_nodes, self.sidewall, columns, self.road.key, tread_is_undamped(self.params))
-        return key + (("static_correction",) if self.static_correction else ())
+        # the static correction changes the built functions only for the string sidewall (its static NLP
+        # carries residual variables); the linear sidewall's enters as data (window flexibility, stepper G_r)
+        return key + (("static_correction",) if self.static_correction and self.string is not None else ())
 
     @property
     def theta(self) -> np.ndarray:
