@@ -95,6 +95,8 @@ class StaticResult:
     solver: SolverStats | None = None
     #: exact derivatives (identification.Sensitivities) when solve_static(..., sensitivities=[...]) asked
     sensitivities: Any = field(default=None, repr=False)
+    keep_breathing: bool = True  # a cut-off selection kept the breathing mode
+    static_correction: bool = False  # the cut modes respond quasi-statically (docs/MODEL.md 2.3)
 
     @property
     def vertical_load_N(self) -> float:
@@ -103,6 +105,23 @@ class StaticResult:
     @property
     def horizontal_force_N(self) -> float:
         return float(self.contact.force_x_N.sum())
+
+    @property
+    def contact_force_N(self) -> np.ndarray:
+        """Sum of the road's forces on the tread elements, [X, Y] (N)."""
+        return np.array([self.contact.force_x_N.sum(), self.contact.force_y_N.sum()])
+
+    @property
+    def force_balance_N(self) -> np.ndarray:
+        """Wheel force minus the summed contact forces, [X, Y] (N): zero in equilibrium of the complete
+        (or statically corrected) model; a truncated basis only balances the loads' projection on its modes."""
+        return np.asarray(self.wheel_force_N, dtype=float) - self.contact_force_N
+
+    @property
+    def force_balance_relative(self) -> float:
+        """|force balance| / |summed contact force| (0 without contact force)."""
+        total = float(np.hypot(*self.contact_force_N))
+        return float(np.hypot(*self.force_balance_N)) / total if total > 0 else 0.0
 
     @property
     def contact_length_m(self) -> float:
@@ -120,8 +139,13 @@ class StaticResult:
     @classmethod
     def build(cls, model: "TyreModel", eta: np.ndarray, nodes: np.ndarray, contact: np.ndarray,
               force: np.ndarray, gap: np.ndarray, in_contact: np.ndarray, states: np.ndarray,
-              slip: np.ndarray, deflection: float, mu: float, solver: "SolverStats | None") -> "StaticResult":
-        """Result from per-element arrays of a window (any order); elements are sorted by x."""
+              slip: np.ndarray, deflection: float, mu: float, solver: "SolverStats | None",
+              complete_eta: np.ndarray | None = None) -> "StaticResult":
+        """Result from per-element arrays of a window (any order); elements are sorted by x.
+
+        ``complete_eta`` (static correction only): the state in the complete basis, from which the belt
+        field, the wheel force and the participation (kept modes and the cut modes' quasi-static
+        amplitudes) are taken; ``eta`` stays the kept amplitudes."""
         order = np.argsort(contact[0])
         distribution = ContactDistribution(
             node=np.asarray(nodes)[order], x_m=contact[0][order], y_m=contact[1][order],
@@ -129,14 +153,20 @@ class StaticResult:
             in_contact=np.asarray(in_contact, bool)[order], state=np.asarray(states)[order], slip_m=slip[order],
             element_area_m2=model.params.b * model.params.ds,
         )
-        u = model.node_states(eta)
-        j = model.basis.breathing_column
+        shape, amplitudes = model, eta
+        if complete_eta is not None:
+            shape, amplitudes = model.correction.complete, complete_eta
+        u = shape.node_states(amplitudes)
+        j = shape.basis.breathing_column
         return cls(
-            params=model.params, sidewall=model.sidewall, modes=_describe_modes(model.modes),
+            params=model.params, sidewall=model.sidewall,
+            modes=_describe_modes(model.modes, model.keep_breathing),
             road=model.road.name, deflection_m=deflection, mu=mu, inflation=model.inflated,
             eta=eta, theta_rad=model.theta, u_r_m=u[0], u_theta_m=u[1], contact=distribution,
-            wheel_force_N=model.wheel_force(eta), participation=model.basis.participation(eta),
-            breathing_participation_m=float(eta[j]) if j is not None else 0.0, solver=solver,
+            wheel_force_N=shape.wheel_force(amplitudes), participation=shape.basis.participation(amplitudes),
+            breathing_participation_m=float(amplitudes[j]) if j is not None else 0.0, solver=solver,
+            keep_breathing=model.keep_breathing,
+            static_correction=model.static_correction,
         )
 
     def to_dict(self) -> dict[str, Any]:
@@ -149,6 +179,9 @@ class StaticResult:
             "vertical_load_N": self.vertical_load_N,
             "horizontal_force_N": self.horizontal_force_N,
             "wheel_force_N": self.wheel_force_N.tolist(),
+            "force_balance_N": self.force_balance_N.tolist(),
+            "force_balance_relative": self.force_balance_relative,
+            "static_correction": self.static_correction,
             "contact_length_m": self.contact_length_m,
             "peak_pressure_vertical_Pa": self.peak_pressure_vertical_Pa,
             "peak_pressure_horizontal_Pa": self.peak_pressure_horizontal_Pa,
@@ -190,6 +223,7 @@ class StaticResult:
             "eta_m": (("column",), np.asarray(self.eta)),
             "participation_m": (("mode",), np.array([a for _, _, a in self.participation], dtype=float)),
             "wheel_force_N": (("axis",), np.asarray(self.wheel_force_N, dtype=float)),
+            "force_balance_N": (("axis",), self.force_balance_N),
             "vertical_load_N": ((), self.vertical_load_N), "horizontal_force_N": ((), self.horizontal_force_N),
             "contact_length_m": ((), self.contact_length_m),
             "peak_pressure_vertical_Pa": ((), self.peak_pressure_vertical_Pa),
@@ -210,7 +244,7 @@ class StaticResult:
     def _dataset_attrs(self) -> dict[str, Any]:
         attrs = {"title": "casadi_tyre static contact equilibrium", "casadi_tyre_version": _version(),
                  "sidewall": self.sidewall, "modes": self.modes, "road": self.road, "mu": float(self.mu),
-                 "deflection_m": float(self.deflection_m)}
+                 "deflection_m": float(self.deflection_m), "static_correction": int(self.static_correction)}
         if self.params.source:
             attrs["parameter_source"] = str(self.params.source)
         attrs.update({f"param_{k}": v for k, v in self.params.to_dict().items()})
@@ -250,6 +284,7 @@ LONG_NAMES = {
     "vertical_load_N": "vertical load", "horizontal_force_N": "horizontal force",
     "contact_length_m": "contact length", "peak_pressure_vertical_Pa": "peak vertical pressure",
     "peak_pressure_horizontal_Pa": "peak |horizontal pressure|", "wheel_force_N": "force of the belt on the wheel",
+    "force_balance_N": "wheel force minus the summed contact forces",
     "axis": "force component", "deflection_m": "road deflection", "mu": "friction coefficient",
     "breathing_participation_m": "breathing (n = 0 tangential) amplitude", "element_area_m2": "tread element area",
     "time": "time", "energy_J": "kinetic + potential energy", "event": "transition type",
@@ -287,11 +322,11 @@ def _mode_coords(labels):
             "group": ("mode", np.array([g for _, g in labels], dtype=str))}
 
 
-def _describe_modes(selection) -> str:
+def _describe_modes(selection, keep_breathing: bool = True) -> str:
     if selection is None or selection == "complete":
         return "complete"
     if isinstance(selection, (int, float)):
-        return f"f_cut={float(selection):g}Hz"
+        return f"f_cut={float(selection):g}Hz" + ("" if keep_breathing else ",no-breathing")
     return "list:" + ",".join(f"{n}{g[0]}" for n, g in selection)
 
 
@@ -351,9 +386,10 @@ class TransientResult:
 
     @classmethod
     def from_arrays(cls, model, nodes, grid, eta, modes, X, c, F, level, energy, counts, stats, scenario, mu,
-                    snapshot_times=()) -> "TransientResult":
+                    snapshot_times=(), complete_eta=None) -> "TransientResult":
         """Result from histories: eta (modes x t), element modes and contact points X (n x t), contact
-        points c and forces F (2 x t x n), road level (t), energy (t), event counts (4)."""
+        points c and forces F (2 x t x n), road level (t), energy (t), event counts (4); ``complete_eta``:
+        the final state in the complete basis (static correction, see :meth:`StaticResult.build`)."""
         n_t, n = len(grid), len(nodes)
         cx, cy = c
         Fx, Fy = F
@@ -375,7 +411,7 @@ class TransientResult:
         gap = cy[-1] - np.asarray(model.road.height(ca.DM(cx[-1]), level[-1])).ravel()
         final = StaticResult.build(model, eta[:, -1], nodes, np.array([cx[-1], cy[-1]]),
                                    np.array([Fx[-1], Fy[-1]]), np.where(in_contact, 0.0, gap), in_contact,
-                                   labels_state, slip, float(scenario.deflection), mu, stats)
+                                   labels_state, slip, float(scenario.deflection), mu, stats, complete_eta)
         Fz = Fy.sum(axis=1)
         hold = grid >= scenario.ramp_start + scenario.ramp_time + 0.9 * scenario.hold_time
         variation = float(np.max(np.abs(Fz[hold] - Fz[-1])) / max(abs(Fz[-1]), 1e-12)) if hold.any() else float("nan")

@@ -150,7 +150,7 @@ def test_vertical_load_converges_with_cut_off(linear):
     complete = linear.solve_static(0.03, mu=0.0).vertical_load_N
     errors = [abs(Tyre(modes=f).solve_static(0.03, mu=0.0).vertical_load_N / complete - 1)
               for f in (100.0, 200.0, 400.0, 1000.0)]
-    assert errors[-1] <= 8e-4  # measured 3.2e-4 (1000 Hz); 4.4 %, 1.5 % at 200, 400 Hz
+    assert errors[-1] <= 8e-4  # measured 3.2e-4 (1000 Hz); 3.8 %, 0.78 % at 200, 400 Hz (breathing kept)
     assert errors[0] > errors[1] > errors[2] > errors[3]
 
 
@@ -416,11 +416,12 @@ def test_failed_nlp_is_retried_with_the_adaptive_barrier():
     monotone barrier stops at its iteration limit; the solver tries the same NLP once more with the
     adaptive barrier, says so in the status, and gets what a solve with the adaptive barrier alone gets."""
     params = load_parameters().with_overrides(n_nodes=100)
-    result = Tyre(params, modes=600.0).solve_static(0.002, mu=0.0, method="ipopt")
+    # strict cut-off (breathing, 610 Hz, left out): the selection of the original reproduction
+    result = Tyre(params, modes=600.0, keep_breathing=False).solve_static(0.002, mu=0.0, method="ipopt")
     assert result.solver.status == "Solve_Succeeded (adaptive barrier after Maximum_Iterations_Exceeded)"
     assert result.solver.nlp_solves == 2
-    direct = Tyre(params, modes=600.0).static_solver(ipopt={"mu_strategy": "adaptive"}, method="ipopt").solve(0.002,
-                                                                                                        mu=0.0)
+    direct = Tyre(params, modes=600.0, keep_breathing=False).static_solver(
+        ipopt={"mu_strategy": "adaptive"}, method="ipopt").solve(0.002, mu=0.0)
     assert direct.solver.nlp_solves == 1
     assert result.vertical_load_N == pytest.approx(direct.vertical_load_N, rel=1e-12)
 

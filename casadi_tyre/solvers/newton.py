@@ -81,6 +81,8 @@ def unsupported(model: TyreModel, mu: float) -> str:
     """Why the Newton solver does not apply to this load case ("" if it does)."""
     if mu != 0:
         return f"mu = {mu:g} > 0 (friction is path-dependent: the frictional path uses IPOPT)"
+    if model.static_correction:
+        return "the static correction (residual flexibility of the cut modes) is built into the IPOPT NLP only"
     if not model.road.is_flat:
         return "the road is not flat (no closed-form contact point on a profile)"
     orders = [m.n for m, _ in model.basis.columns]
