@@ -94,6 +94,7 @@ SCHEMA: dict[str, Spec] = {
         Spec("k_tread_t", "N/m^3", "tangential tread stiffness per unit contact area", 0.0, 1e13, low_open=True),
         Spec("c_tread_t", "N*s/m^3", "tangential tread damping per unit contact area", 0.0, 1e11),
         Spec("mu", "-", "Coulomb friction coefficient tread/road", 0.0, 5.0),
+        Spec("alpha", "-", "share of the centrifugal load of a spinning belt carried by hoop tension", 0.0, 1.0),
         Spec("n_nodes", "-", "number of belt nodes (= tread elements)", 8, 4096, integer=True),
     ]
 }

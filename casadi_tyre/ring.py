@@ -152,6 +152,41 @@ def select_modes(modes: Sequence[Mode], selection: ModeSelection = "complete") -
     return sorted(chosen, key=lambda m: (m.n, GROUPS.index(m.group)))
 
 
+@dataclass(frozen=True)
+class Shapes:
+    """Mode shapes sampled at angles ``theta`` (rows) for the columns (mode, orientation): u_r, u_theta
+    and their analytic theta-derivatives, per unit modal amplitude (u_r in m/m, derivatives per rad)."""
+
+    columns: list
+    r: np.ndarray
+    t: np.ndarray
+    dr: np.ndarray  # d u_r / d theta
+    dt: np.ndarray  # d u_theta / d theta
+    ddr: np.ndarray  # d^2 u_r / d theta^2
+
+
+def sample_shapes(modes: Sequence[Mode], theta: np.ndarray) -> Shapes:
+    """The mode shapes of ``modes`` at angles ``theta`` (rad, from the downward vertical), both
+    orientations of every n >= 1 mode: "cos" (u_r = A cos n theta, u_theta = B sin n theta) and "sin"
+    (u_r = A sin n theta, u_theta = -B cos n theta); n = 0: one uniform column."""
+    theta = np.asarray(theta, dtype=float)
+    columns: list[tuple[Mode, str]] = []
+    fields: list[tuple] = []  # (u_r, u_theta, u_r', u_theta', u_r'') per column
+    for mode in modes:
+        n, A, B = mode.n, mode.A, mode.B
+        c, s = np.cos(n * theta), np.sin(n * theta)
+        z = 0.0 * c
+        if n == 0:  # breathing (A = 1) or rotation (B = 1): uniform fields
+            columns.append((mode, "cos"))
+            fields.append((A * c, B * c, z, z, z))
+        else:
+            columns += [(mode, "cos"), (mode, "sin")]
+            fields.append((A * c, B * s, -A * n * s, B * n * c, -A * n * n * c))
+            fields.append((A * s, -B * c, A * n * c, B * n * s, -A * n * n * s))
+    arrays = [np.array([f[k] for f in fields]).T for k in range(5)]
+    return Shapes(columns, *arrays)
+
+
 class ModalBasis:
     """Mode shapes sampled on the node grid, with modal masses, stiffnesses and damping.
 
@@ -168,25 +203,12 @@ class ModalBasis:
         self.modes = select_modes(self.all_modes, selection)
         n_nodes = params.n_nodes
         self.theta = 2.0 * np.pi * np.arange(n_nodes) / n_nodes
-        columns: list[tuple[Mode, str]] = []
-        phi_r, phi_t, dphi_r = [], [], []
-        for mode in self.modes:
-            n, A, B = mode.n, mode.A, mode.B
-            c, s = np.cos(n * self.theta), np.sin(n * self.theta)
-            if n == 0:  # breathing (A = 1) or rotation (B = 1): uniform fields
-                orientations = [("cos", A * c, B * c, 0.0 * c)]
-            else:
-                orientations = [("cos", A * c, B * s, -A * n * s), ("sin", A * s, -B * c, A * n * c)]
-            for name, r, t, dr in orientations:
-                columns.append((mode, name))
-                phi_r.append(r)
-                phi_t.append(t)
-                dphi_r.append(dr)
-        self.columns = columns
-        self.phi_r = np.array(phi_r).T  # u_r at nodes per unit eta
-        self.phi_t = np.array(phi_t).T  # u_theta at nodes per unit eta
-        self.dphi_r = np.array(dphi_r).T  # d u_r / d theta, analytic
-        self.omega = np.array([m.omega for m, _ in columns])
+        shapes = sample_shapes(self.modes, self.theta)
+        self.columns = shapes.columns
+        self.phi_r = shapes.r  # u_r at nodes per unit eta
+        self.phi_t = shapes.t  # u_theta at nodes per unit eta
+        self.dphi_r = shapes.dr  # d u_r / d theta, analytic
+        self.omega = np.array([m.omega for m, _ in self.columns])
         self.mass = params.m * params.ds * ((self.phi_r**2).sum(0) + (self.phi_t**2).sum(0))
         self.stiffness = self.omega**2 * self.mass
         self.zeta = params.beta * self.omega / 2.0

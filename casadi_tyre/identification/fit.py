@@ -31,7 +31,8 @@ REQUIRED = ("deflection_m", "vertical_load_N")
 OPTIONAL = ("contact_length_m", "inflation_pressure_Pa")
 #: parameters without effect on the frictionless static equilibrium (cannot be identified from it)
 NO_STATIC_EFFECT = {"rho": "the density", "beta": "the modal damping", "c_tread_r": "a tread damping",
-                    "c_tread_t": "a tread damping", "mu": "friction (the fit uses mu = 0)"}
+                    "c_tread_t": "a tread damping", "mu": "friction (the fit uses mu = 0)",
+                    "alpha": "the centrifugal hoop share (rolling only)"}
 #: a parameter is reported as poorly identified when its relative standard error exceeds this or its
 #: correlation with another fitted parameter exceeds CORRELATION_LIMIT in magnitude
 REL_SE_LIMIT = 0.1
