@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 import csv
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -449,3 +450,111 @@ class TransientResult:
                             participation_labels=np.array([f"{n}:{g}" for n, g in self.participation_labels]))
         return path
 
+
+
+@dataclass
+class RollingResult:
+    """Steady rolling on a flat track (docs/MODEL.md 9.4): forces, the contact along the window (sorted
+    front to rear), the slip ratio, the effective rolling radius and the power balance (SI units)."""
+
+    params: "Parameters"
+    sidewall: str
+    modes: str
+    deflection_m: float
+    speed_m_s: float
+    spin_rad_s: float  # Omega = -Omega_z > 0
+    effective_rolling_radius_m: float  # R_e = V / Omega at free rolling
+    slip_ratio: float  # K = (Omega R_e - V) / V
+    free_rolling: bool  # zero drive torque (no slip or torque imposed)
+    mu: float
+    eta: np.ndarray = field(repr=False)
+    x_m: np.ndarray = field(repr=False)  # deformed tip (contact point) x per window point
+    y_m: np.ndarray = field(repr=False)
+    force_x_N: np.ndarray = field(repr=False)
+    force_y_N: np.ndarray = field(repr=False)
+    gap_m: np.ndarray = field(repr=False)
+    slip_speed_m_s: np.ndarray = field(repr=False)  # dxi/dt: tip speed on the road
+    state: np.ndarray = field(repr=False)  # "free" | "stick" | "slip"
+    element_area_m2: float = 0.0
+    wheel_torque_Nm: float = 0.0  # drive torque M = sum (x F_y - y F_x), the road forces' moment about the axle
+    rim_torque_Nm: float = 0.0  # the linear belt's rim-side value 2 pi R^2 k_theta eta_rotation
+    power_W: dict = field(default_factory=dict)
+    solver: dict = field(default_factory=dict)
+
+    @property
+    def in_contact(self) -> np.ndarray:
+        return self.state != "free"
+
+    @property
+    def vertical_load_N(self) -> float:
+        return float(self.force_y_N.sum())
+
+    @property
+    def longitudinal_force_N(self) -> float:
+        return float(self.force_x_N.sum())
+
+    @property
+    def rolling_resistance_N(self) -> float | None:
+        """-F_x at free rolling (None otherwise)."""
+        return -self.longitudinal_force_N if self.free_rolling else None
+
+    @property
+    def contact_length_m(self) -> float:
+        x = self.x_m[self.in_contact]
+        return float(x.max() - x.min()) if x.size else 0.0
+
+    @property
+    def pressure_vertical_Pa(self) -> np.ndarray:
+        return self.force_y_N / self.element_area_m2
+
+    @property
+    def pressure_horizontal_Pa(self) -> np.ndarray:
+        return self.force_x_N / self.element_area_m2
+
+    @classmethod
+    def build(cls, model: "TyreModel", grid, eta, fields, deflection, speed, spin, R_e, slip, mu, D_theta,
+              solver, refine, free_rolling: bool) -> "RollingResult":
+        """Result from the solver's window fields [F, q, q_rate, power, E, rate, slip speed, gap]."""
+        p = model.params
+        F, q, _, power, E, _, v, gap = fields
+        v, gap, power, E = v.ravel(), gap.ravel(), power.ravel(), E.ravel()
+        contact = gap < 1e-8
+        state = np.where(~contact, "free", np.where(np.abs(v) > 1e-6, "slip", "stick"))
+        j = next(j for j, (mode, _) in enumerate(model.basis.columns) if mode.key == (0, "rotation"))
+        rim = 2 * math.pi * p.R**2 * p.k_theta * float(eta[j])
+        Fx, Fy = F[0], F[1]
+        torque = float(np.sum(q[0] * Fy - q[1] * Fx))
+        K = (spin * R_e - speed) / speed if slip is None else slip
+        Deta = D_theta @ eta
+        flow = spin / grid.dtheta  # elements per second through a window point
+        power_W = {
+            "input": torque * spin - float(Fx.sum()) * speed,
+            "tread_damping": float(power.sum()),
+            "belt_damping": spin**2 * float(np.sum(p.beta * model.basis.stiffness * Deta**2)),
+            "sliding": float(np.sum(np.abs(Fx * v)[contact])),
+            "relaxation_outflow": float(E[-1]) * flow,
+        }
+        power_W["dissipation"] = sum(power_W[k] for k in ("tread_damping", "belt_damping", "sliding",
+                                                           "relaxation_outflow"))
+        power_W["balance_error"] = power_W["input"] - power_W["dissipation"]
+        return cls(params=p, sidewall=model.sidewall, modes=_describe_modes(model.modes), deflection_m=deflection,
+                   speed_m_s=speed, spin_rad_s=spin, effective_rolling_radius_m=R_e, slip_ratio=float(K),
+                   free_rolling=free_rolling, mu=mu,
+                   eta=eta, x_m=q[0], y_m=q[1], force_x_N=Fx, force_y_N=Fy, gap_m=gap, slip_speed_m_s=v,
+                   state=state, element_area_m2=p.b * p.ds / refine, wheel_torque_Nm=torque, rim_torque_Nm=rim,
+                   power_W=power_W, solver=solver)
+
+    def to_dict(self) -> dict[str, Any]:
+        m = self.in_contact
+        return {
+            "deflection_m": self.deflection_m, "speed_m_s": self.speed_m_s, "spin_rad_s": self.spin_rad_s,
+            "slip_ratio": self.slip_ratio, "mu": self.mu, "sidewall": self.sidewall, "modes": self.modes,
+            "vertical_load_N": self.vertical_load_N, "longitudinal_force_N": self.longitudinal_force_N,
+            "wheel_torque_Nm": self.wheel_torque_Nm, "rim_torque_Nm": self.rim_torque_Nm,
+            "effective_rolling_radius_m": self.effective_rolling_radius_m,
+            "rolling_resistance_N": self.rolling_resistance_N, "contact_length_m": self.contact_length_m,
+            "contact": {"x_m": self.x_m[m].tolist(), "pressure_vertical_Pa": self.pressure_vertical_Pa[m].tolist(),
+                        "pressure_horizontal_Pa": self.pressure_horizontal_Pa[m].tolist(),
+                        "state": self.state[m].tolist()},
+            "power_W": dict(self.power_W), "solver": dict(self.solver), "parameters": self.params.to_dict(),
+        }

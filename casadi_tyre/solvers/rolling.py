@@ -1,0 +1,426 @@
+"""Steady rolling on a flat track solved directly, without time marching (docs/MODEL.md 9.4, ROLLING.md 5).
+
+In the fixed frame the steady state has d/dt = 0 and D/Dt = Omega_z d/dtheta. The unknowns are the modal
+amplitudes eta, the deformation of each tread element in its own axes (delta_n, delta_t) at the points
+of a window grid (front to rear, ``refine`` points per node spacing, finer than the modal node grid)
+and, when the torque is imposed (free rolling: M = 0), the spin Omega_z. The equations:
+
+- belt: (K + Omega_z C D_theta - (1 - alpha) m Omega^2 L) eta = f_inflation + F_Omega + T^T Q(eta, delta);
+- tread: the material rates are first-order upwind differences along the characteristics,
+  D delta/Dt = |Omega_z| (delta_j - delta_{j-1}) / dtheta_w with the inflow condition delta_{-1} = 0 (elements
+  arrive relaxed); the tip rate Dq/Dt uses the analytic Dp/Dt of the belt (model/rolling.py), so only
+  the small relaxation states are transported, not the tip's rigid motion at Omega R;
+- contact: min(F_y, k_e g) = 0 with the actual tip's gap g (no penetration, no tension, one of them zero);
+- Coulomb: F_x = clip(F_x - r v, -mu F_y, mu F_y), v = Dq_x/Dt + V the slip velocity on the road (stick
+  v = 0 inside the cone, slip F_x = -mu F_y sign v on it);
+- drive torque (imposed-torque mode, free rolling M = 0): M = sum (q_x F_y - q_y F_x) = M_target, the
+  moment of the road forces about the axle. [decision] Not the linear belt's rim-side value
+  2 pi R^2 k_theta eta_rotation: the small-displacement torque balance of the belt omits the lever arm of
+  the displacement (u x F), 1.8 N*m at F_z = 8.7 kN, which is 6 % of the rolling-resistance moment; with
+  the contact-side torque the power balance closes (docs/MODEL.md 9.4). Both are reported.
+
+This square, semismooth system (min/clip) is solved by Newton's method with a backtracking line search
+on the residual norm, with the min/clip smoothed as 1/2 (a + b - sqrt((a - b)^2 + eps^2)) and eps
+continued from 1 N down to 1e-9 N (the last stage is the exact complementarity to 1e-9 N). The start is
+the static (mu = 0) solution at the same deflection; then continuation in the slip ratio when Newton
+fails on a direct step. Imposed slip needs the effective rolling radius R_e = V / Omega_free, so a free-
+rolling solve comes first (cached per deflection and speed).
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass
+
+import casadi as ca
+import numpy as np
+import scipy.sparse as sps
+import scipy.sparse.linalg as spla
+
+from ..errors import ParameterError, SolverError
+from ..lru import LRUDict
+from ..model.rolling import (centrifugal_load, centrifugal_matrix, d_theta, damping_matrix, rolling_tread_element,
+                             rotation_column)
+from ..model.tyre import TyreModel
+from ..ring import sample_shapes
+from .static import StaticSolver
+
+#: largest accepted speed (m/s): 100 m/s = 360 km/h, the belt spins at ~330 rad/s
+MAX_SPEED = 100.0
+#: smoothing continuation of the complementarity functions (N)
+EPS_SEQUENCE = (1.0, 1e-2, 1e-4, 1e-6, 1e-9)
+#: an element is in contact when its tip is within this of the road (m)
+CONTACT_GAP = 1e-8
+#: an element in contact slips when its slip velocity exceeds this (m/s)
+SLIP_SPEED = 1e-6
+
+
+@dataclass(frozen=True)
+class RollingOptions:
+    """Build and run options of the steady rolling solver."""
+
+    refine: int = 4  # window points per node spacing
+    window_margin: float = 1.6  # window half width / geometric contact half width
+    tol: float = 1e-6  # N, largest residual (force) at the end
+    max_iter: int = 40  # Newton iterations per smoothing stage
+    verbose: int = 0
+
+    def __post_init__(self):
+        if int(self.refine) != self.refine or not 1 <= self.refine <= 64:
+            raise ParameterError(f"refine = {self.refine!r} is out of range; valid range is integers [1, 64]")
+        if not 1.0 <= self.window_margin <= 5.0:
+            raise ParameterError(f"window_margin = {self.window_margin!r} is out of range; valid range is [1, 5]")
+
+
+class _Grid:
+    """Window points theta_j, front (theta > 0) to rear, and the node operators of eta there."""
+
+    def __init__(self, model: TyreModel, half: int, refine: int):
+        p = model.params
+        self.half, self.refine = half, refine
+        self.dtheta = 2 * math.pi / (p.n_nodes * refine)
+        self.theta = half * refine * self.dtheta - self.dtheta * np.arange(2 * half * refine + 1)
+        self.J = len(self.theta)
+        s = sample_shapes(model.basis.modes, self.theta)
+        beta, dbeta = (s.t - s.dr) / p.R, (s.dt - s.ddr) / p.R
+        self.Tz = np.vstack([s.r, s.t, beta])  # [u_r; u_theta; beta] = Tz eta
+        self.Tdz = np.vstack([s.dr, s.dt, dbeta])  # their theta-derivatives
+
+
+class SteadyRollingSolver:
+    """Builds (once per window) and solves the steady rolling problem of one :class:`TyreModel`."""
+
+    def __init__(self, model: TyreModel, options: RollingOptions | None = None):
+        if model.sidewall != "linear":
+            raise ParameterError("steady rolling is implemented for the linear sidewall; use sidewall='linear'")
+        if rotation_column(model.basis) is None:
+            raise ParameterError("steady rolling needs the rotation mode (n = 0) in the mode selection")
+        self.model = model
+        self.options = options or RollingOptions()
+        self.kernel = rolling_tread_element(model.params.n_nodes * self.options.refine, model.tread)
+        b = model.basis
+        self._D = d_theta(b)
+        self._CD = damping_matrix(b) @ self._D
+        self._L = centrifugal_matrix(b) if model.params.alpha < 1 else None
+        self._f_omega = centrifugal_load(b, 1.0)  # per (rad/s)^2
+        self._functions: LRUDict = LRUDict(8)
+        self._free: LRUDict = LRUDict(16)  # free-rolling solutions by (deflection, speed, mu)
+        self._static = StaticSolver(model)
+
+    # --- building ------------------------------------------------------------------------------------
+    def _function(self, half: int, free: bool):
+        key = (half, free)
+        return self._functions.get_or_build(key, lambda: self._build(_Grid(self.model, half, self.options.refine),
+                                                                      free))
+
+    def _build(self, g: _Grid, free: bool) -> "_System":
+        return _System(self, g, free)
+
+    # --- solving -------------------------------------------------------------------------------------
+    def check_speed(self, speed: float) -> float:
+        try:
+            v = float(speed)
+        except (TypeError, ValueError):
+            v = math.nan
+        if not math.isfinite(v) or v <= 0 or v > MAX_SPEED:
+            raise ParameterError(f"speed = {speed!r} m/s is out of range; valid range is (0, {MAX_SPEED:g}] m/s "
+                                 "(the road moves backwards at V > 0)")
+        return v
+
+    @staticmethod
+    def check_slip(slip: float) -> float:
+        try:
+            k = float(slip)
+        except (TypeError, ValueError):
+            k = math.nan
+        if not math.isfinite(k) or k <= -1 or k > 1:
+            raise ParameterError(f"slip = {slip!r} is out of range; valid range is (-1, 1] "
+                                 "(K = (Omega R_e - V)/V; -1 is the locked wheel, not a rolling state)")
+        return k
+
+    def solve(self, deflection: float, speed: float, slip: float | None = None, torque: float | None = None,
+              mu: float | None = None):
+        """Steady rolling at deflection ``deflection`` (m) and speed ``speed`` (m/s), with the slip ratio
+        ``slip`` imposed, or the drive torque ``torque`` (N*m, positive in the spin direction); neither:
+        free rolling (torque 0). Returns a :class:`~casadi_tyre.results.RollingResult`."""
+        from ..results import RollingResult
+
+        model = self.model
+        d = model.check_deflection(deflection)
+        V = self.check_speed(speed)
+        mu = model.params.mu if mu is None else float(mu)
+        if not math.isfinite(mu) or mu < 0 or mu > 5:
+            raise ParameterError(f"mu = {mu!r} is out of range; valid range is [0, 5]")
+        if slip is not None and torque is not None:
+            raise ParameterError("give the slip ratio or the drive torque, not both")
+        if slip is not None:
+            slip = self.check_slip(slip)
+        if torque is not None and not math.isfinite(float(torque)):
+            raise ParameterError(f"torque = {torque!r} N*m must be a finite number")
+        if d == 0:
+            raise ParameterError("deflection = 0 m: the tyre only touches the road; valid range for rolling is "
+                                 f"(0, {model.max_deflection_text}] m")
+        start = time.perf_counter()
+        stats = {"iterations": 0, "stages": 0}
+        half = model.window_half_width(d, self.options.window_margin)
+        while True:
+            free_x, R_e = self._free_rolling(half, d, V, mu, stats)
+            if slip is None and not torque:
+                x, omega_z, fun_free = free_x, free_x[-1], True
+                par = self._par(V, omega_z, 0.0, d, mu)
+            elif slip is not None:
+                omega_z = -V * (1 + slip) / R_e
+                x, par = self._imposed_spin(half, free_x, d, V, mu, R_e, slip, stats)
+                fun_free = False
+            else:
+                par = self._par(V, free_x[-1], float(torque), d, mu)
+                x = self._newton(half, True, free_x, par, stats, f"torque {torque} N*m")
+                omega_z, fun_free = x[-1], True
+            system = self._function(half, fun_free)
+            grid = system.grid
+            problem = self._window_problem(system, x, par, d)
+            if not problem:
+                break
+            new = min(int(math.ceil(1.4 * half / 4)) * 4, (model.params.n_nodes - 1) // 2)
+            if new == half:
+                raise SolverError(f"steady rolling: {problem} and the window covers the belt", case=f"d = {d} m")
+            half = new
+        elapsed = time.perf_counter() - start
+        solver = {"method": "semismooth Newton (smoothed min/clip, eps -> 1e-9 N)", "status": "converged",
+                  "iterations": stats["iterations"], "time_s": elapsed, "window_points": grid.J,
+                  "refine": self.options.refine, "window_half_nodes": half}
+        fields = system.fields(x, par)
+        eta = x[:model.basis.n_modes]
+        return RollingResult.build(model, grid, eta, fields, d, V, float(-omega_z), R_e, slip, mu,
+                                   self._D, solver, self.options.refine, free_rolling=slip is None and not torque)
+
+    def _par(self, V, omega_z, torque, d, mu, eps=EPS_SEQUENCE[0]) -> np.ndarray:
+        return np.array([V, omega_z, torque, self.model.road_level(d), eps, mu], dtype=float)
+
+    def _free_rolling(self, half, d, V, mu, stats):
+        """Free rolling (M = 0) at (d, V): the solution vector (with Omega_z last) and R_e = V / Omega."""
+        key = (half, d, V, mu)
+        if key in self._free:
+            return self._free[key]
+        x0 = self._initial_guess(half, d, V)
+        x = self._newton(half, True, x0, self._par(V, x0[-1], 0.0, d, mu), stats, f"free rolling d = {d} m, V = {V} m/s")
+        result = (x, -V / x[-1])
+        self._free[key] = result
+        return result
+
+    def _imposed_spin(self, half, free_x, d, V, mu, R_e, slip, stats):
+        """Imposed Omega = V (1 + K) / R_e, continued in K from free rolling (steps halved on failure)."""
+        x = free_x[:-1].copy()
+        k_now, step = 0.0, slip
+        while True:
+            k_next = k_now + step if abs(slip - k_now) > abs(step) else slip
+            par = self._par(V, -V * (1 + k_next) / R_e, 0.0, d, mu)
+            try:
+                x = self._newton(half, False, x, par, stats, f"slip {k_next:.4g}")
+                k_now = k_next
+                if k_now == slip:
+                    return x, par
+                step = (slip - k_now) if abs(step) * 2 > abs(slip - k_now) else 2 * step
+            except SolverError:
+                step /= 2
+                if abs(step) < 1e-4:
+                    raise
+
+    def _initial_guess(self, half, d, V) -> np.ndarray:
+        """The static (mu = 0) solution at the same deflection; each window element compressed onto the
+        road without shear; Omega_z from the loaded radius estimate R_t - d / 3."""
+        model, p = self.model, self.model.params
+        static = self._static.solve(d, mu=0.0)
+        eta = static.eta
+        grid = self._function(half, True).grid
+        theta = grid.theta
+        z = (grid.Tz @ eta).reshape(3, -1)
+        tread = model.mapped(model.tread, grid.J)(theta[None, :], z, np.zeros((3, grid.J)), np.zeros((2, grid.J)),
+                                                  np.zeros((2, grid.J)), model.p)
+        tip, n = np.asarray(tread[3]), np.asarray(tread[4])
+        lift = np.maximum(model.road_level(d) - tip[1], 0.0)
+        t = np.array([-n[1], n[0]])
+        dn, dt = lift * n[1], lift * t[1]
+        R_t = p.R + model.inflated.u_r0 + p.l_tread
+        return np.concatenate([eta, dn, dt, [-V / (R_t - d / 3)]])
+
+    def _newton(self, half, free, x0, par, stats, case) -> np.ndarray:
+        """Newton with backtracking on |residual|_2 through the smoothing stages; raises SolverError."""
+        system = self._function(half, free)
+        x = np.array(x0, dtype=float)
+        par = par.copy()
+        opts = self.options
+        for k, eps in enumerate(EPS_SEQUENCE):
+            par[4] = eps
+            last = k == len(EPS_SEQUENCE) - 1
+            tol = opts.tol if last else max(opts.tol, 1e-3 * eps)
+            for it in range(opts.max_iter + 1):
+                r, A = system.residual(x, par, jacobian=True)
+                norm = float(np.abs(r).max())
+                if opts.verbose:
+                    print(f"  {case}: eps {eps:g} N, iteration {it}, residual {norm:.3e} N")
+                if norm <= tol:
+                    break
+                if it == opts.max_iter:
+                    raise SolverError(f"steady rolling did not converge at {case}: residual {norm:.3e} N after "
+                                      f"{opts.max_iter} Newton iterations (smoothing eps = {eps:g} N)",
+                                      status="MaxIterations", iterations=stats["iterations"], case=case)
+                try:
+                    dx = spla.splu(A).solve(-r)
+                except RuntimeError as exc:
+                    raise SolverError(f"steady rolling: singular Jacobian at {case} ({exc})", status="Singular",
+                                      iterations=stats["iterations"], case=case) from None
+                stats["iterations"] += 1
+                r2, step = float(r @ r), 1.0
+                while step > 1e-6:
+                    trial = x + step * dx
+                    if not free or trial[-1] < 0:
+                        rt = system.residual(trial, par)
+                        if np.all(np.isfinite(rt)) and float(rt @ rt) <= (1 - 1e-4 * step) * r2:
+                            x = trial
+                            break
+                    step *= 0.5
+                else:
+                    raise SolverError(f"steady rolling: line search failed at {case} (residual {norm:.3e} N, "
+                                      f"eps = {eps:g} N)", status="LineSearchFailed",
+                                      iterations=stats["iterations"], case=case)
+            stats["stages"] += 1
+        return x
+
+    def _window_problem(self, system, x, par, d) -> str:
+        """Why the window is too small ("" if it is not): an end element in contact, or a free tip outside
+        the window below the road."""
+        model = self.model
+        grid = system.grid
+        gap = system.fields(x, par)[7].ravel()
+        if gap[0] < 10 * CONTACT_GAP or gap[-1] < 10 * CONTACT_GAP:
+            return "an end element of the window is in contact"
+        n = model.params.n_nodes
+        inside = np.arange(-grid.half, grid.half + 1) % n
+        outside = np.setdiff1d(np.arange(n), inside)
+        tips = model.free_tips(x[:model.basis.n_modes], outside)
+        if np.any(tips[1] < model.road_level(d)):
+            return "a free tread tip outside the window is below the road"
+        return ""
+
+
+def _smin(a, b, eps):
+    """Smoothed min(a, b): 1/2 (a + b - sqrt((a - b)^2 + eps^2)); exact for eps = 0."""
+    return 0.5 * (a + b - ca.sqrt((a - b) ** 2 + eps**2))
+
+
+def _smax(a, b, eps):
+    return 0.5 * (a + b + ca.sqrt((a - b) ** 2 + eps**2))
+
+
+class _System:
+    """The steady rolling equations on one window: residual and its Jacobian, assembled from the
+    per-element kernel (its 6 x 11 local Jacobian by AD) and the node operators (numpy).
+
+    Unknowns x = [eta (m); delta_n (J); delta_t (J); Omega_z (free)]; residuals (N) = [belt (m); normal
+    contact (J); Coulomb (J); drive torque / R (free)]. ``par`` = [V, Omega_z (imposed), M_target, road
+    level, eps, mu]. The drive torque is the moment of the road forces about the axle,
+    sum (q_x F_y - q_y F_x), the steady-state torque balance of the whole tyre (docs/MODEL.md 9.4)."""
+
+    #: local inputs: z (3), dz (3), delta (2), delta upstream (2), Omega_z (1)
+    N_LOCAL = 11
+
+    def __init__(self, solver: "SteadyRollingSolver", g: _Grid, free: bool):
+        model, p = solver.model, solver.model.params
+        self.model, self.grid, self.free = model, g, free
+        self.m, self.J = model.basis.n_modes, g.J
+        self.Tz3 = g.Tz.reshape(3, g.J, self.m)
+        self.Tdz3 = g.Tdz.reshape(3, g.J, self.m)
+        self.stiffness, self.CD, self.L = model.basis.stiffness, solver._CD, solver._L
+        self.f_inflation, self.f_omega = model.inflation_load, solver._f_omega
+        self.alpha, self.R = p.alpha, p.R
+        area = p.b * p.ds / solver.options.refine
+        k_e, r_f = p.k_tread_r * area, p.k_tread_t * area * g.dtheta
+
+        theta, z, dz = ca.SX.sym("theta"), ca.SX.sym("z", 3), ca.SX.sym("dz", 3)
+        d, dp, om = ca.SX.sym("delta", 2), ca.SX.sym("delta_up", 2), ca.SX.sym("omega_z")
+        s, pp = ca.SX.sym("s", 4), ca.SX.sym("p", model.p.size)  # s = [V, level, eps, mu]
+        V, level, eps, mu = s[0], s[1], s[2], s[3]
+        rate = (d - dp) * (-om / g.dtheta)  # upwind along the characteristic (Omega_z < 0)
+        F, Q, q, q_rate, power, E = solver.kernel(theta, z, dz, d, rate, om, pp)
+        slip = q_rate[0] + V
+        normal = _smin(F[1], k_e * (q[1] - level), eps)
+        friction = F[0] - _smax(-mu * F[1], _smin(mu * F[1], F[0] - (r_f / -om) * slip, eps), eps)
+        out = ca.vertcat(normal, friction, Q, q[0] * F[1] - q[1] * F[0])
+        inputs = ca.vertcat(z, dz, d, dp, om)
+        args = [theta, z, dz, d, dp, om, s, pp]
+        local = ca.Function("rolling_local", args, [out, ca.densify(ca.jacobian(out, inputs))])
+        fields = ca.Function("rolling_fields", args, [F, q, q_rate, power, E, rate, slip, q[1] - level])
+        self.local, self.fields_fn = local.map(g.J), fields.map(g.J)
+        self.p = model.p
+
+    def _split(self, x, par):
+        m, J = self.m, self.J
+        eta = x[:m]
+        delta = np.vstack([x[m:m + J], x[m + J:m + 2 * J]])
+        om = x[-1] if self.free else par[1]
+        z = (self.grid.Tz @ eta).reshape(3, J)
+        dz = (self.grid.Tdz @ eta).reshape(3, J)
+        up = np.hstack([np.zeros((2, 1)), delta[:, :-1]])  # inflow: elements arrive relaxed
+        s = np.array([par[0], par[3], par[4], par[5]])
+        args = (self.grid.theta[None, :], z, dz, delta, up, np.full((1, J), om), s, self.p)
+        return eta, om, args
+
+    def fields(self, x, par) -> list[np.ndarray]:
+        """[F, q, q_rate, power, E, rate, slip speed, gap] per window point."""
+        return [np.asarray(a) for a in self.fields_fn(*self._split(x, par)[2])]
+
+    def belt_operator(self, om):
+        A = np.diag(self.stiffness) + om * self.CD
+        if self.L is not None:
+            A = A - (1 - self.alpha) * om**2 * self.L
+        return A
+
+    def residual(self, x, par, jacobian: bool = False):
+        m, J = self.m, self.J
+        eta, om, args = self._split(x, par)
+        out, jl = self.local(*args)
+        out = np.asarray(out)
+        A = self.belt_operator(om)
+        belt = A @ eta - self.f_inflation - om**2 * self.f_omega - self.grid.Tz.T @ out[2:5].ravel()
+        res = [belt, out[0], out[1]]
+        if self.free:
+            res.append(np.array([(out[5].sum() - par[2]) / self.R]))
+        res = np.concatenate(res)
+        if not jacobian:
+            return res
+        jl = np.asarray(jl).reshape(6, J, self.N_LOCAL)
+        d_eta = np.einsum("ajc,cjm->ajm", jl[:, :, 0:3], self.Tz3) + np.einsum("ajc,cjm->ajm", jl[:, :, 3:6], self.Tdz3)
+        # d out_j / d delta_k: own state (k = j) and, through the upstream rate, element j + 1 (k = j)
+        d_own, d_up = jl[:, :, 6:8], jl[:, :, 8:10]
+        d_delta = d_own.copy()  # of sums over elements (the torque row)
+        d_delta[:, :-1] += d_up[:, 1:]
+        T = self.Tz3
+        belt_eta = A - np.einsum("cjm,cjn->mn", T, d_eta[2:5])
+        belt_delta = -np.einsum("cjm,cjk->mkj", T, d_own[2:5])
+        belt_delta[:, :, :-1] -= np.einsum("cjm,cjk->mkj", T[:, 1:], d_up[2:5, 1:])
+        belt_delta = belt_delta.reshape(m, 2 * J)
+        rows, cols, vals = [], [], []
+        j = np.arange(J)
+        for a in range(2):
+            for b in range(2):
+                rows += [a * J + j, a * J + j[1:]]
+                cols += [b * J + j, b * J + j[1:] - 1]
+                vals += [d_own[a, :, b], d_up[a, 1:, b]]
+        tread_delta = sps.coo_matrix((np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))),
+                                     shape=(2 * J, 2 * J))
+        tread_eta = d_eta[0:2].reshape(2 * J, m)
+        blocks = [[belt_eta, belt_delta], [tread_eta, tread_delta]]
+        if self.free:
+            belt_om = self.CD @ eta - 2 * om * self.f_omega - np.einsum("cjm,cj->m", T, jl[2:5, :, 10])
+            if self.L is not None:
+                belt_om -= 2 * (1 - self.alpha) * om * self.L @ eta
+            blocks[0].append(belt_om[:, None])
+            blocks[1].append(jl[0:2, :, 10].reshape(2 * J, 1))
+            blocks.append([d_eta[5].sum(0)[None, :] / self.R, d_delta[5].T.reshape(1, 2 * J) / self.R,
+                           np.array([[jl[5, :, 10].sum() / self.R]])])
+        return res, sps.bmat(blocks, format="csc")
+
+
+__all__ = ["RollingOptions", "SteadyRollingSolver", "MAX_SPEED"]
