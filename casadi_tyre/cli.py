@@ -290,6 +290,36 @@ def cmd_transient(args: argparse.Namespace) -> None:
     _finish(args, result, "plot_transient", "history", lines)
 
 
+def cmd_rolling(args: argparse.Namespace) -> None:
+    from .simulation import Tyre
+
+    if not args.steady:
+        raise ParameterError("transient rolling is not implemented yet; add --steady (the steady state solved directly)")
+    tyre = Tyre(_parameters(args), args.sidewall, _modes(args))
+    r = tyre.run_rolling(args.deflection, args.speed, slip=args.slip, torque=args.torque, mu=args.mu,
+                         refine=args.refine)
+    s, pw = r.solver, r.power_W
+    how = f"slip K = {r.slip_ratio:g}" if args.slip is not None else (
+        f"torque {args.torque:g} N*m" if args.torque is not None else "free rolling")
+    lines = [
+        f"Steady rolling: {args.sidewall} sidewall, d = {1e3 * r.deflection_m:.2f} mm, V = {r.speed_m_s:g} m/s, {how}, "
+        f"mu = {r.mu:g}, modes: {r.modes} ({tyre.model.basis.n_modes} basis modes)",
+        f"  vertical load F_z         {r.vertical_load_N:10.1f} N",
+        f"  longitudinal force F_x    {r.longitudinal_force_N:10.2f} N",
+        f"  drive torque M            {r.wheel_torque_Nm:10.2f} N*m",
+        f"  spin Omega                {r.spin_rad_s:10.4f} rad/s (slip ratio K = {r.slip_ratio:.5g})",
+        f"  effective rolling radius  {1e3 * r.effective_rolling_radius_m:10.3f} mm",
+        *([f"  rolling resistance F_r    {r.rolling_resistance_N:10.2f} N "
+           f"(coefficient {r.rolling_resistance_N / r.vertical_load_N:.4f})"] if r.free_rolling else []),
+        f"  contact length            {1e3 * r.contact_length_m:10.2f} mm "
+        f"({int(r.in_contact.sum())} window points, {int((r.state == 'slip').sum())} sliding)",
+        f"  power in {pw['input']:.1f} W, dissipated {pw['dissipation']:.1f} W (balance {pw['balance_error']:+.2f} W)",
+        f"  solver: {s['method']}, {s['status']}, {s['iterations']} iterations, {s['window_points']} window points, "
+        f"{s['time_s']:.2f} s",
+    ]
+    _emit(args, r.to_dict(), "\n".join(lines))
+
+
 def _set_description(name: str) -> str:
     """The first comment line of a shipped set, without its leading '#'."""
     from importlib import resources
@@ -440,6 +470,23 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--plot", metavar="FILE", help="plot load, participation history and final pressures "
                    "(format by suffix, default .png)")
     p.set_defaults(func=cmd_transient)
+
+    p = sub.add_parser("rolling", help="rolling on a flat track: slip, longitudinal force, rolling resistance",
+                       description="Roll the tyre at a fixed axle deflection on a road moving at --speed; "
+                                   "impose the slip ratio or the drive torque (neither: free rolling).")
+    _common(p)
+    p.add_argument("--deflection", type=float, required=True, metavar="D", help=helps["deflection"])
+    p.add_argument("--speed", type=float, required=True, metavar="V", help="road speed in m/s, valid range (0, 100]")
+    drive = p.add_mutually_exclusive_group()
+    drive.add_argument("--slip", type=float, default=None, metavar="K",
+                       help="slip ratio K = (Omega R_e - V)/V, valid range (-1, 1]; K > 0 drives")
+    drive.add_argument("--torque", type=float, default=None, metavar="M", help="drive torque in N*m (spin direction)")
+    p.add_argument("--steady", action="store_true", help="solve the steady state directly (required for now)")
+    p.add_argument("--mu", type=float, default=None, help="friction coefficient, valid range (0, 5] (default: the set's)")
+    p.add_argument("--refine", type=int, default=4, metavar="N",
+                   help="tread points per node spacing, valid range [1, 64] (default 4)")
+    _add_modes(p, helps)
+    p.set_defaults(func=cmd_rolling)
 
     p = sub.add_parser("params", help="show a parameter set with units, valid ranges and meaning",
                        description="Print a parameter set as a table (or JSON), or write it as a TOML file to edit.")

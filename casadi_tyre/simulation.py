@@ -16,11 +16,12 @@ from pathlib import Path
 from typing import Any, Mapping, Sequence
 
 from . import progress as _progress
+from .errors import ParameterError
 from .lru import LRUDict, freeze
 from .model import Road, TyreModel
 from .parameters import DEFAULT_SET, Parameters, load_parameters
 from .model.scenario import Scenario
-from .results import StaticResult, TransientResult
+from .results import RollingResult, StaticResult, TransientResult
 from .ring import ModeSelection
 from .solvers.options import StaticOptions, TransientOptions
 from .solvers.static import StaticSolver
@@ -48,6 +49,7 @@ class Tyre:
         self.model = TyreModel(params, sidewall, modes, road)
         self._static: LRUDict = LRUDict(SOLVER_CACHE_SIZE)
         self._transient: LRUDict = LRUDict(SOLVER_CACHE_SIZE)
+        self._rolling: LRUDict = LRUDict(SOLVER_CACHE_SIZE)
 
     @property
     def params(self) -> Parameters:
@@ -106,6 +108,32 @@ class Tyre:
         scenario = Scenario(deflection, ramp_time, hold_time, inflation)
         with _progress.reporting(progress):
             return self.transient_solver(**options).run(scenario, mu)
+
+    def rolling_solver(self, **options: Any):
+        """The (cached) steady rolling solver for :class:`~casadi_tyre.solvers.rolling.RollingOptions`
+        ``options`` (refine, window_margin, tol, max_iter, verbose)."""
+        from .solvers.rolling import RollingOptions, SteadyRollingSolver
+
+        try:
+            opts = RollingOptions(**options)
+        except TypeError as exc:
+            raise ParameterError(f"unknown rolling option: {exc}; valid options are refine, window_margin, tol, "
+                                 "max_iter, verbose") from None
+        return self._rolling.get_or_build(opts, lambda: SteadyRollingSolver(self.model, opts))
+
+    def run_rolling(self, deflection: float, speed: float, slip: float | None = None, torque: float | None = None,
+                    steady: bool = True, mu: float | None = None, **options: Any) -> RollingResult:
+        """Rolling on a flat track at axle deflection ``deflection`` (m) and road speed ``speed`` (m/s, > 0).
+
+        Give the slip ratio ``slip`` K = (Omega R_e - V)/V in (-1, 1] (K > 0 driving), or the drive torque
+        ``torque`` (N*m, positive in the spin direction); neither gives free rolling (zero torque), whose
+        spin defines R_e = V / Omega. ``steady=True`` solves the periodic steady state directly (docs/MODEL.md
+        9.4); transient rolling is not implemented yet. ``options``: RollingOptions (e.g. ``refine=8``).
+        Raises :class:`ParameterError` for bad input and :class:`SolverError` if Newton does not converge.
+        """
+        if not steady:
+            raise ParameterError("steady=False (transient rolling) is not implemented yet; use steady=True")
+        return self.rolling_solver(**options).solve(deflection, speed, slip=slip, torque=torque, mu=mu)
 
 
 _TYRES = LRUDict(TYRE_CACHE_SIZE)

@@ -150,8 +150,9 @@ class SteadyRollingSolver:
         d = model.check_deflection(deflection)
         V = self.check_speed(speed)
         mu = model.params.mu if mu is None else float(mu)
-        if not math.isfinite(mu) or mu < 0 or mu > 5:
-            raise ParameterError(f"mu = {mu!r} is out of range; valid range is [0, 5]")
+        if not math.isfinite(mu) or mu <= 0 or mu > 5:
+            raise ParameterError(f"mu = {mu!r} is out of range for rolling; valid range is (0, 5] (with mu = 0 the "
+                                 "road passes no tangential force, so the spin and the slip ratio are undetermined)")
         if slip is not None and torque is not None:
             raise ParameterError("give the slip ratio or the drive torque, not both")
         if slip is not None:
