@@ -1,0 +1,180 @@
+"""Steady rolling solved directly (solvers/rolling.py) against independent facts (issue 11, ROLLING.md 3-5).
+
+Default tests use the 1000 Hz model (46 basis columns) and 4 window points per node spacing; measured
+agreement is in the comments (d = 20 mm, V = 10 m/s, tsotras2009).
+"""
+
+import json
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from casadi_tyre import ParameterError, Tyre
+from casadi_tyre.solvers.rolling import RollingOptions, SteadyRollingSolver
+
+D, V = 0.02, 10.0
+
+
+@pytest.fixture(scope="module")
+def tyre():
+    return Tyre("tsotras2009", modes=1000.0)
+
+
+@pytest.fixture(scope="module")
+def free(tyre):
+    return tyre.run_rolling(D, V)
+
+
+def test_assembled_jacobian_matches_finite_differences(tyre):
+    solver = SteadyRollingSolver(Tyre("tsotras2009", modes=600.0).model, RollingOptions(refine=1))
+    half = 40
+    system = solver._function(half, True)
+    x = solver._initial_guess(half, D, V)
+    x = x + 1e-5 * np.random.default_rng(0).normal(size=x.size) * np.r_[np.ones(x.size - 1), 1e3]
+    par = solver._par(V, x[-1], 0.0, D, 1.0, eps=1e-2)
+    _, A = system.residual(x, par, jacobian=True)
+    A = A.toarray()
+    fd = np.zeros_like(A)
+    for k in range(x.size):
+        h = 1e-7 * (1e3 if k == x.size - 1 else 1.0)
+        e = np.zeros(x.size)
+        e[k] = h
+        fd[:, k] = (system.residual(x + e, par) - system.residual(x - e, par)) / (2 * h)
+    # measured: largest error 0.37 (of entries up to 4.8e7), at a smoothed kink of the Coulomb function
+    assert np.abs(A - fd).max() < 2e-8 * np.abs(A).max()
+
+
+def test_slow_free_rolling_is_the_static_solution(tyre):
+    # V -> 0, K = 0 against the static NLP (a different solver, loading by indentation): measured load
+    # -1.3e-4 relative, vertical pressure within 0.85 % of the peak (V = 0.01 m/s)
+    static = tyre.solve_static(D)
+    r = tyre.run_rolling(D, 0.01)
+    assert r.vertical_load_N == pytest.approx(static.vertical_load_N, rel=5e-3)
+    c = static.contact
+    m = c.in_contact
+    p_roll = np.interp(c.x_m[m], r.x_m[::-1], r.pressure_vertical_Pa[::-1])
+    assert np.abs(p_roll - c.pressure_vertical_Pa[m]).max() < 0.02 * c.pressure_vertical_Pa.max()
+
+
+def test_free_rolling_power_balance(tyre, free):
+    # F_r V = dissipation (tread dampers, belt damping, sliding, relaxation outflow). Measured balance error
+    # -20.1 W (1.7 %) at refine 2, -1.3 W (0.11 %) at refine 4, -0.1 W at 8, +0.5 W at 16 (of 1211-1231 W)
+    p = free.power_W
+    assert free.free_rolling and abs(free.wheel_torque_Nm) < 1e-6
+    assert free.rolling_resistance_N * V == pytest.approx(p["input"], rel=1e-12)
+    assert abs(p["balance_error"]) < 0.005 * p["input"]
+    assert free.rolling_resistance_N > 0  # the road holds the free-rolling tyre back
+    coarse = tyre.run_rolling(D, V, refine=2).power_W
+    assert abs(coarse["balance_error"]) > 5 * abs(p["balance_error"])  # first order in the window spacing
+
+
+def test_rim_and_contact_torque_agree_to_the_linear_belt_error(free):
+    # the linear belt's rim-side torque omits the displacement's lever arm: measured 1.86 N*m at F_z = 8.7 kN,
+    # 0.07 % of F_z R
+    assert abs(free.rim_torque_Nm - free.wheel_torque_Nm) < 1e-3 * free.vertical_load_N * free.params.R
+
+
+def test_slip_sign_and_monotone(tyre, free):
+    forces = [tyre.run_rolling(D, V, slip=k).longitudinal_force_N for k in (-0.05, -0.01, 0.01, 0.05)]
+    # measured F_x = -7284, -2257, +1979, +7779 N; free rolling -121 N
+    assert forces[0] < forces[1] < free.longitudinal_force_N < forces[2] < forces[3]
+    assert forces[1] < 0 < forces[2]
+
+
+@pytest.mark.parametrize("slip", [1.0, -0.5])
+def test_large_slip_saturates_at_mu_fz(tyre, slip):
+    r = tyre.run_rolling(D, V, slip=slip)
+    # measured |F_x| / (mu F_z) - 1: 1.4e-8 (K = 1), 3e-12 (K = -0.5): every element slides
+    assert abs(r.longitudinal_force_N) == pytest.approx(r.mu * r.vertical_load_N, rel=0.02)
+    assert np.sign(r.longitudinal_force_N) == np.sign(slip)
+    assert np.all(r.state[r.in_contact] == "slip")
+
+
+@pytest.mark.parametrize("damped", [True, False])
+def test_slip_stiffness_against_the_brush_model(damped):
+    """C_Fk = dF_x/dK at free rolling vs the brush model (rigid carcass, same tread stiffness, same contact
+    length): c_px L^2 / 2 + c_tread_t b V L (Pacejka 3.2, ROLLING.md 4), written out here.
+
+    Measured ratio (flexible / brush): damped 0.9976 (refine 4), 0.9871 (refine 8); elastic tread 1.0057
+    (refine 4), 0.9959 (refine 8). The contact length is resolved to one window point (+-2 % in L^2 at
+    refine 4), so the carcass reduction is at most ~1-2 % here; at refine 8 the ratio is below one."""
+    over = {} if damped else {"c_tread_r": 0.0, "c_tread_t": 0.0}
+    tyre = Tyre("tsotras2009", modes=1000.0, overrides=over)
+    h = 1e-3
+    r0 = tyre.run_rolling(D, V, refine=8)
+    plus, minus = (tyre.run_rolling(D, V, slip=s, refine=8).longitudinal_force_N for s in (h, -h))
+    C = (plus - minus) / (2 * h)
+    p, L = tyre.params, r0.contact_length_m
+    brush = p.k_tread_t * p.b * L**2 / 2 + p.c_tread_t * p.b * V * L
+    ratio = C / brush
+    assert 0.97 < ratio < 1.0
+
+
+def test_imposed_torque_reproduces_the_slip(tyre):
+    driven = tyre.run_rolling(D, V, slip=0.01)
+    r = tyre.run_rolling(D, V, torque=driven.wheel_torque_Nm)
+    # measured: K back to 1e-9, F_x to 1e-6 N
+    assert r.slip_ratio == pytest.approx(0.01, abs=1e-6)
+    assert r.longitudinal_force_N == pytest.approx(driven.longitudinal_force_N, rel=1e-6)
+    assert r.wheel_torque_Nm == pytest.approx(driven.wheel_torque_Nm, rel=1e-9)
+
+
+def test_result_dict_fields(free):
+    d = json.loads(json.dumps(free.to_dict()))
+    for key in ("vertical_load_N", "longitudinal_force_N", "wheel_torque_Nm", "effective_rolling_radius_m",
+                "slip_ratio", "speed_m_s", "rolling_resistance_N"):
+        assert isinstance(d[key], float), key
+    assert set(d["contact"]) == {"x_m", "pressure_vertical_Pa", "pressure_horizontal_Pa", "state"}
+    assert {"method", "status", "time_s"} <= set(d["solver"])
+    assert set(d["contact"]["state"]) <= {"stick", "slip"}
+    assert sum(d["contact"]["pressure_vertical_Pa"]) * free.element_area_m2 == pytest.approx(d["vertical_load_N"])
+
+
+@pytest.mark.parametrize("kwargs, names", [
+    ({"speed": 0.0}, "speed"), ({"speed": -1.0}, "speed"), ({"speed": 1e3}, "speed"), ({"speed": float("nan")}, "speed"),
+    ({"slip": 1.5}, "slip"), ({"slip": -1.0}, "slip"), ({"mu": 0.0}, "mu"), ({"slip": 0.1, "torque": 1.0}, "not both"),
+    ({"deflection": 0.0}, "deflection"), ({"deflection": 0.2}, "deflection"), ({"steady": False}, "steady"),
+    ({"refine": 0}, "refine"), ({"bogus": 1}, "option"),
+])
+def test_bad_input_names_the_input_and_its_range(tyre, kwargs, names):
+    args = {"deflection": D, "speed": V, **kwargs}
+    with pytest.raises(ParameterError, match=names):
+        tyre.run_rolling(**args)
+
+
+def _cli(*args):
+    return subprocess.run([sys.executable, "-m", "casadi_tyre", "rolling", *args], capture_output=True, text=True,
+                          timeout=300)
+
+
+def test_cli_rolling_json_and_text():
+    out = _cli("--deflection", "0.02", "--speed", "10", "--steady", "--f-cut", "1000", "--json")
+    assert out.returncode == 0, out.stderr
+    d = json.loads(out.stdout)
+    assert d["rolling_resistance_N"] > 0 and d["vertical_load_N"] > 8000
+    text = _cli("--deflection", "0.02", "--speed", "10", "--slip", "0.01", "--steady", "--f-cut", "1000")
+    assert text.returncode == 0 and "longitudinal force F_x" in text.stdout
+
+
+@pytest.mark.parametrize("args, word", [(("--speed", "-1"), "speed"), (("--speed", "10", "--slip", "2"), "slip"),
+                                        (("--speed", "10", "--slip", "0.1", "--torque", "1"), "not allowed")])
+def test_cli_rolling_bad_input(args, word):
+    out = _cli("--deflection", "0.02", "--steady", *args)
+    assert out.returncode == 2 and word in out.stderr.strip().splitlines()[-1]  # one-line error (after argparse's usage)
+
+
+def test_cli_rolling_needs_steady():
+    out = _cli("--deflection", "0.02", "--speed", "10")
+    assert out.returncode == 2 and "--steady" in out.stderr
+
+
+@pytest.mark.slow
+def test_convergence_in_the_window_spacing():
+    # measured (d = 20 mm, V = 10 m/s, 1000 Hz): F_x = -118.33, -121.10, -122.49, -123.09 N and F_z = 8731.74,
+    # 8732.47, 8732.53, 8732.29 N at refine 2, 4, 8, 16; first order in the spacing (differences 2.8, 1.4, 0.6 N)
+    tyre = Tyre("tsotras2009", modes=1000.0)
+    fx = [tyre.run_rolling(D, V, refine=k).longitudinal_force_N for k in (2, 4, 8, 16)]
+    steps = np.abs(np.diff(fx))
+    assert steps[1] < 0.7 * steps[0] and steps[2] < 0.7 * steps[1]
