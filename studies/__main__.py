@@ -14,7 +14,7 @@ from concurrent.futures import ThreadPoolExecutor, as_completed
 from pathlib import Path
 
 HERE = Path(__file__).parent
-NAMES = sorted(p.stem for p in HERE.glob("fig*.py"))
+NAMES = sorted(p.stem for p in [*HERE.glob("fig*.py"), *HERE.glob("rolling_*.py")])
 
 
 def run(name: str) -> tuple[str, int, float, str]:

@@ -40,3 +40,10 @@ def test_study(name, tmp_path):
 def test_every_figure_group_has_a_study():
     groups = {"fig01", "fig06", "fig09", "fig11", "fig12", "fig13", "fig16", "fig17", "fig18", "fig20"}
     assert groups == {n[:5] for n in NAMES}
+
+
+@pytest.mark.slow
+def test_rolling_fx_slip_study(tmp_path):
+    # about 60 s on a shared core: F_x(K) at two loads with the brush model overlaid (issue 11)
+    sys.modules.pop("rolling_fx_slip", None)
+    run("rolling_fx_slip", tmp_path)
