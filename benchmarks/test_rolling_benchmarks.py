@@ -24,7 +24,8 @@ def _record(benchmark, result):
 
 @pytest.mark.parametrize("modes", [1000.0, "complete"])
 def test_steady_free_rolling(benchmark, modes):
-    """Measured (2 shared cores): 1000 Hz ~0.5 s, complete ~6 s per solve."""
+    """Measured (2 cores shared with other jobs, load ~6): 1000 Hz 0.76-1.1 s, complete 8.7-12 s per solve
+    (the complete model: 16 Newton iterations, sparse LU 0.16 s each)."""
     tyre = Tyre(modes=modes)
     _solve(tyre)  # build once
     result = benchmark.pedantic(_solve, args=(tyre,), rounds=3, iterations=1)

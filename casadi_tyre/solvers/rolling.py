@@ -392,15 +392,15 @@ class _System:
         if not jacobian:
             return res
         jl = np.asarray(jl).reshape(6, J, self.N_LOCAL)
-        d_eta = np.einsum("ajc,cjm->ajm", jl[:, :, 0:3], self.Tz3) + np.einsum("ajc,cjm->ajm", jl[:, :, 3:6], self.Tdz3)
+        d_eta = sum(jl[:, :, c, None] * self.Tz3[c] + jl[:, :, 3 + c, None] * self.Tdz3[c] for c in range(3))
         # d out_j / d delta_k: own state (k = j) and, through the upstream rate, element j + 1 (k = j)
         d_own, d_up = jl[:, :, 6:8], jl[:, :, 8:10]
         d_delta = d_own.copy()  # of sums over elements (the torque row)
         d_delta[:, :-1] += d_up[:, 1:]
         T = self.Tz3
-        belt_eta = A - np.einsum("cjm,cjn->mn", T, d_eta[2:5])
-        belt_delta = -np.einsum("cjm,cjk->mkj", T, d_own[2:5])
-        belt_delta[:, :, :-1] -= np.einsum("cjm,cjk->mkj", T[:, 1:], d_up[2:5, 1:])
+        belt_eta = A - self.grid.Tz.T @ d_eta[2:5].reshape(3 * J, m)
+        belt_delta = -sum(T[c].T[:, None, :] * d_own[2 + c].T[None] for c in range(3))  # m x 2 x J
+        belt_delta[:, :, :-1] -= sum(T[c, 1:].T[:, None, :] * d_up[2 + c, 1:].T[None] for c in range(3))
         belt_delta = belt_delta.reshape(m, 2 * J)
         rows, cols, vals = [], [], []
         j = np.arange(J)
