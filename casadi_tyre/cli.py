@@ -297,7 +297,7 @@ def cmd_rolling(args: argparse.Namespace) -> None:
         raise ParameterError("transient rolling is not implemented yet; add --steady (the steady state solved directly)")
     tyre = Tyre(_parameters(args), args.sidewall, _modes(args))
     r = tyre.run_rolling(args.deflection, args.speed, slip=args.slip, torque=args.torque, mu=args.mu,
-                         refine=args.refine)
+                         load=args.load, refine=args.refine)
     s, pw = r.solver, r.power_W
     how = f"slip K = {r.slip_ratio:g}" if args.slip is not None else (
         f"torque {args.torque:g} N*m" if args.torque is not None else "free rolling")
@@ -475,7 +475,9 @@ def build_parser() -> argparse.ArgumentParser:
                        description="Roll the tyre at a fixed axle deflection on a road moving at --speed; "
                                    "impose the slip ratio or the drive torque (neither: free rolling).")
     _common(p)
-    p.add_argument("--deflection", type=float, required=True, metavar="D", help=helps["deflection"])
+    axle = p.add_mutually_exclusive_group(required=True)
+    axle.add_argument("--deflection", type=float, metavar="D", help=helps["deflection"])
+    axle.add_argument("--load", type=float, metavar="F", help="vertical load in N (the deflection is found), > 0")
     p.add_argument("--speed", type=float, required=True, metavar="V", help="road speed in m/s, valid range (0, 100]")
     drive = p.add_mutually_exclusive_group()
     drive.add_argument("--slip", type=float, default=None, metavar="K",

@@ -121,9 +121,11 @@ class Tyre:
                                  "max_iter, verbose") from None
         return self._rolling.get_or_build(opts, lambda: SteadyRollingSolver(self.model, opts))
 
-    def run_rolling(self, deflection: float, speed: float, slip: float | None = None, torque: float | None = None,
-                    steady: bool = True, mu: float | None = None, **options: Any) -> RollingResult:
-        """Rolling on a flat track at axle deflection ``deflection`` (m) and road speed ``speed`` (m/s, > 0).
+    def run_rolling(self, deflection: float | None = None, speed: float | None = None, slip: float | None = None,
+                    torque: float | None = None, steady: bool = True, mu: float | None = None,
+                    load: float | None = None, **options: Any) -> RollingResult:
+        """Rolling on a flat track at axle deflection ``deflection`` (m), or at the vertical load ``load`` (N,
+        the deflection found by root finding), and road speed ``speed`` (m/s, > 0).
 
         Give the slip ratio ``slip`` K = (Omega R_e - V)/V in (-1, 1] (K > 0 driving), or the drive torque
         ``torque`` (N*m, positive in the spin direction); neither gives free rolling (zero torque), whose
@@ -133,7 +135,14 @@ class Tyre:
         """
         if not steady:
             raise ParameterError("steady=False (transient rolling) is not implemented yet; use steady=True")
-        return self.rolling_solver(**options).solve(deflection, speed, slip=slip, torque=torque, mu=mu)
+        if speed is None:
+            raise ParameterError("speed (m/s) is required; valid range is (0, 100] m/s")
+        if (deflection is None) == (load is None):
+            raise ParameterError("give the deflection (m) or the vertical load (N), exactly one of them")
+        solver = self.rolling_solver(**options)
+        if load is not None:
+            return solver.solve_load(load, speed, slip=slip, torque=torque, mu=mu)
+        return solver.solve(deflection, speed, slip=slip, torque=torque, mu=mu)
 
 
 _TYRES = LRUDict(TYRE_CACHE_SIZE)

@@ -156,6 +156,8 @@ def test_cli_rolling_json_and_text():
     assert d["rolling_resistance_N"] > 0 and d["vertical_load_N"] > 8000
     text = _cli("--deflection", "0.02", "--speed", "10", "--slip", "0.01", "--steady", "--f-cut", "1000")
     assert text.returncode == 0 and "longitudinal force F_x" in text.stdout
+    by_load = _cli("--load", "5000", "--speed", "10", "--steady", "--f-cut", "1000", "--json")
+    assert by_load.returncode == 0 and json.loads(by_load.stdout)["vertical_load_N"] == pytest.approx(5000, rel=1e-5)
 
 
 @pytest.mark.parametrize("args, word", [(("--speed", "-1"), "speed"), (("--speed", "10", "--slip", "2"), "slip"),
@@ -178,3 +180,17 @@ def test_convergence_in_the_window_spacing():
     fx = [tyre.run_rolling(D, V, refine=k).longitudinal_force_N for k in (2, 4, 8, 16)]
     steps = np.abs(np.diff(fx))
     assert steps[1] < 0.7 * steps[0] and steps[2] < 0.7 * steps[1]
+
+
+def test_load_controlled_rolling(tyre):
+    r = tyre.run_rolling(load=5000.0, speed=V)
+    # measured: F_z = 5000.02 N at d = 12.756 mm after 3 rolling solves (static start at the static d)
+    assert r.vertical_load_N == pytest.approx(5000.0, rel=1e-5)
+    static = tyre.solve_static(r.deflection_m)  # an independent solver at the deflection found
+    assert static.vertical_load_N == pytest.approx(5000.0, rel=0.01)  # measured: -0.63 % (rolling at 10 m/s carries 0.6 % more)
+    with pytest.raises(ParameterError, match=r"load = 1e\+06 N is out of range; valid range is \(0, "):
+        tyre.run_rolling(load=1e6, speed=V)
+    with pytest.raises(ParameterError, match="exactly one"):
+        tyre.run_rolling(deflection=D, load=5000.0, speed=V)
+    with pytest.raises(ParameterError, match="load"):
+        tyre.run_rolling(load=-1.0, speed=V)
