@@ -513,13 +513,14 @@ class RollingResult:
 
     @classmethod
     def build(cls, model: "TyreModel", grid, eta, fields, deflection, speed, spin, R_e, slip, mu, D_theta,
-              solver, refine, free_rolling: bool) -> "RollingResult":
-        """Result from the solver's window fields [F, q, q_rate, power, E, rate, slip speed, gap]."""
+              solver, refine, free_rolling: bool, contact_gap: float, slip_speed: float) -> "RollingResult":
+        """Result from the solver's window fields [F, q, q_rate, power, E, rate, slip speed, gap]; a point is
+        in contact when its gap is below ``contact_gap`` (m) and slips above ``slip_speed`` (m/s)."""
         p = model.params
         F, q, _, power, E, _, v, gap = fields
         v, gap, power, E = v.ravel(), gap.ravel(), power.ravel(), E.ravel()
-        contact = gap < 1e-8
-        state = np.where(~contact, "free", np.where(np.abs(v) > 1e-6, "slip", "stick"))
+        contact = gap < contact_gap
+        state = np.where(~contact, "free", np.where(np.abs(v) > slip_speed, "slip", "stick"))
         j = next(j for j, (mode, _) in enumerate(model.basis.columns) if mode.key == (0, "rotation"))
         rim = 2 * math.pi * p.R**2 * p.k_theta * float(eta[j])
         Fx, Fy = F[0], F[1]

@@ -136,7 +136,7 @@ def test_result_dict_fields(free):
     ({"speed": 0.0}, "speed"), ({"speed": -1.0}, "speed"), ({"speed": 1e3}, "speed"), ({"speed": float("nan")}, "speed"),
     ({"slip": 1.5}, "slip"), ({"slip": -1.0}, "slip"), ({"mu": 0.0}, "mu"), ({"slip": 0.1, "torque": 1.0}, "not both"),
     ({"deflection": 0.0}, "deflection"), ({"deflection": 0.2}, "deflection"), ({"steady": False}, "steady"),
-    ({"refine": 0}, "refine"), ({"bogus": 1}, "option"),
+    ({"refine": 0}, "refine"), ({"bogus": 1}, "option"), ({"torque": "x"}, "torque"), ({"speed": None}, "speed"),
 ])
 def test_bad_input_names_the_input_and_its_range(tyre, kwargs, names):
     args = {"deflection": D, "speed": V, **kwargs}

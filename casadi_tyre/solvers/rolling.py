@@ -157,8 +157,13 @@ class SteadyRollingSolver:
             raise ParameterError("give the slip ratio or the drive torque, not both")
         if slip is not None:
             slip = self.check_slip(slip)
-        if torque is not None and not math.isfinite(float(torque)):
-            raise ParameterError(f"torque = {torque!r} N*m must be a finite number")
+        if torque is not None:
+            try:
+                torque = float(torque)
+            except (TypeError, ValueError):
+                torque = math.nan
+            if not math.isfinite(torque):
+                raise ParameterError(f"torque must be a finite number of N*m, got {torque!r}")
         if d == 0:
             raise ParameterError("deflection = 0 m: the tyre only touches the road; valid range for rolling is "
                                  f"(0, {model.max_deflection_text}] m")
@@ -190,11 +195,12 @@ class SteadyRollingSolver:
         elapsed = time.perf_counter() - start
         solver = {"method": "semismooth Newton (smoothed min/clip, eps -> 1e-9 N)", "status": "converged",
                   "iterations": stats["iterations"], "time_s": elapsed, "window_points": grid.J,
-                  "refine": self.options.refine, "window_half_nodes": half}
+                  "smoothing_stages": stats["stages"], "refine": self.options.refine, "window_half_nodes": half}
         fields = system.fields(x, par)
         eta = x[:model.basis.n_modes]
         return RollingResult.build(model, grid, eta, fields, d, V, float(-omega_z), R_e, slip, mu,
-                                   self._D, solver, self.options.refine, free_rolling=slip is None and not torque)
+                                   self._D, solver, self.options.refine, free_rolling=slip is None and not torque,
+                                   contact_gap=CONTACT_GAP, slip_speed=SLIP_SPEED)
 
     def solve_load(self, load: float, speed: float, slip: float | None = None, torque: float | None = None,
                    mu: float | None = None, rtol: float = 1e-5):
