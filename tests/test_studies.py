@@ -43,7 +43,8 @@ def test_every_figure_group_has_a_study():
 
 
 @pytest.mark.slow
-def test_rolling_fx_slip_study(tmp_path):
-    # about 60 s on a shared core: F_x(K) at two loads with the brush model overlaid (issue 11)
-    sys.modules.pop("rolling_fx_slip", None)
-    run("rolling_fx_slip", tmp_path)
+@pytest.mark.parametrize("name", ["rolling_fx_slip", "rolling_contact", "rolling_resistance_speed"])
+def test_rolling_study(name, tmp_path):
+    # 20-70 s each on a shared core (issue 11): F_x(K) with the brush model, the contact while rolling, F_r(V)
+    sys.modules.pop(name, None)
+    run(name, tmp_path)
