@@ -11,7 +11,7 @@ import sys
 import numpy as np
 import pytest
 
-from casadi_tyre import ParameterError, Tyre
+from casadi_tyre import ParameterError, SolverError, Tyre
 from casadi_tyre.solvers.rolling import RollingOptions, SteadyRollingSolver
 
 D, V = 0.02, 10.0
@@ -27,7 +27,7 @@ def free(tyre):
     return tyre.run_rolling(D, V)
 
 
-def test_assembled_jacobian_matches_finite_differences(tyre):
+def test_assembled_jacobian_matches_finite_differences():
     solver = SteadyRollingSolver(Tyre("tsotras2009", modes=600.0).model, RollingOptions(refine=1))
     half = 40
     system = solver._function(half, True)
@@ -194,3 +194,10 @@ def test_load_controlled_rolling(tyre):
         tyre.run_rolling(deflection=D, load=5000.0, speed=V)
     with pytest.raises(ParameterError, match="load"):
         tyre.run_rolling(load=-1.0, speed=V)
+
+
+def test_a_solve_that_does_not_converge_raises_solver_error():
+    tyre = Tyre("tsotras2009", modes=600.0)
+    with pytest.raises(SolverError, match="did not converge") as info:
+        tyre.run_rolling(D, V, max_iter=2)
+    assert info.value.status == "MaxIterations" and info.value.iterations > 0
