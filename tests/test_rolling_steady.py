@@ -115,7 +115,7 @@ def test_slip_stiffness_against_the_brush_model(damped):
 def test_imposed_torque_reproduces_the_slip(tyre):
     driven = tyre.run_rolling(D, V, slip=0.01)
     r = tyre.run_rolling(D, V, torque=driven.wheel_torque_Nm)
-    # measured: K back to 1e-9, F_x to 1e-6 N
+    # measured: K back to 4e-14, F_x to 1e-13 relative (continued in torque from free rolling)
     assert r.slip_ratio == pytest.approx(0.01, abs=1e-6)
     assert r.longitudinal_force_N == pytest.approx(driven.longitudinal_force_N, rel=1e-6)
     assert r.wheel_torque_Nm == pytest.approx(driven.wheel_torque_Nm, rel=1e-9)
@@ -136,7 +136,7 @@ def test_result_dict_fields(free):
     ({"speed": 0.0}, "speed"), ({"speed": -1.0}, "speed"), ({"speed": 1e3}, "speed"), ({"speed": float("nan")}, "speed"),
     ({"slip": 1.5}, "slip"), ({"slip": -1.0}, "slip"), ({"mu": 0.0}, "mu"), ({"slip": 0.1, "torque": 1.0}, "not both"),
     ({"deflection": 0.0}, "deflection"), ({"deflection": 0.2}, "deflection"), ({"steady": False}, "steady"),
-    ({"refine": 0}, "refine"), ({"bogus": 1}, "option"), ({"torque": "x"}, "torque"), ({"speed": None}, "speed"),
+    ({"refine": 0}, "refine"), ({"bogus": 1}, "option"), ({"torque": 5000.0}, "torque = 5000 N.m is out of range"), ({"torque": "x"}, "torque"), ({"speed": None}, "speed"),
 ])
 def test_bad_input_names_the_input_and_its_range(tyre, kwargs, names):
     args = {"deflection": D, "speed": V, **kwargs}

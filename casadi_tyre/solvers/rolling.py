@@ -180,8 +180,7 @@ class SteadyRollingSolver:
                 x, par = self._imposed_spin(half, free_x, d, V, mu, R_e, slip, stats)
                 fun_free = False
             else:
-                par = self._par(V, free_x[-1], float(torque), d, mu)
-                x = self._newton(half, True, free_x, par, stats, f"torque {torque} N*m")
+                x, par = self._imposed_torque(half, free_x, d, V, mu, torque, stats)
                 omega_z, fun_free = x[-1], True
             system = self._function(half, fun_free)
             grid = system.grid
@@ -264,21 +263,47 @@ class SteadyRollingSolver:
 
     def _imposed_spin(self, half, free_x, d, V, mu, R_e, slip, stats):
         """Imposed Omega = V (1 + K) / R_e, continued in K from free rolling (steps halved on failure)."""
-        x = free_x[:-1].copy()
-        k_now, step = 0.0, slip
+        def par(k):
+            return self._par(V, -V * (1 + k) / R_e, 0.0, d, mu)
+
+        x = self._continue(half, False, free_x[:-1], slip, par, stats, "slip")
+        return x, par(slip)
+
+    def _imposed_torque(self, half, free_x, d, V, mu, torque, stats):
+        """Imposed drive torque, continued from free rolling (M = 0). A torque beyond the friction limit
+        mu F_z R_t has no steady state (the wheel spins up or locks): ParameterError."""
+        F_z = float(np.sum(self._function(half, True).fields(free_x, self._par(V, free_x[-1], 0.0, d, mu))[0][1]))
+        p = self.model.params
+        limit = mu * F_z * (p.R + self.model.inflated.u_r0 + p.l_tread)
+        if abs(torque) > limit:
+            raise ParameterError(f"torque = {torque:g} N*m is out of range; valid range at this load is "
+                                 f"[-{limit:.6g}, {limit:.6g}] N*m (mu F_z R_t: beyond it no steady rolling exists, "
+                                 "the wheel spins up or locks)")
+
+        def par(m):
+            return self._par(V, free_x[-1], m, d, mu)
+
+        x = self._continue(half, True, free_x, torque, par, stats, "torque")
+        return x, par(torque)
+
+    def _continue(self, half, free, x, target, par, stats, name):
+        """Newton solves from 0 to ``target`` of the continuation parameter (first one full step; a
+        failed step is halved, a successful one doubles the next)."""
+        x = np.array(x, dtype=float)
+        now, step = 0.0, target
         while True:
-            k_next = k_now + step if abs(slip - k_now) > abs(step) else slip
-            par = self._par(V, -V * (1 + k_next) / R_e, 0.0, d, mu)
+            nxt = now + step if abs(target - now) > abs(step) else target
             try:
-                x = self._newton(half, False, x, par, stats, f"slip {k_next:.4g}")
-                k_now = k_next
-                if k_now == slip:
-                    return x, par
-                step = (slip - k_now) if abs(step) * 2 > abs(slip - k_now) else 2 * step
+                x = self._newton(half, free, x, par(nxt), stats, f"{name} {nxt:.6g}")
             except SolverError:
                 step /= 2
-                if abs(step) < 1e-4:
+                if abs(step) < 1e-4 * max(abs(target), 1e-12):
                     raise
+                continue
+            now = nxt
+            if now == target:
+                return x
+            step = (target - now) if abs(step) * 2 > abs(target - now) else 2 * step
 
     def _initial_guess(self, half, d, V) -> np.ndarray:
         """The static (mu = 0) solution at the same deflection; each window element compressed onto the
