@@ -36,7 +36,8 @@ def main():
     rows = []
     for d, colour in zip(DEFLECTIONS, ("C0", "C3")):
         free = tyre.run_rolling(d, SPEED)
-        F_z, L = free.vertical_load_N, free.contact_length_m
+        x = np.sort(free.x_m[free.in_contact])
+        F_z, L = free.vertical_load_N, x[-1] - x[0] + np.median(np.diff(x))  # spread + one spacing
         results = [tyre.run_rolling(d, SPEED, slip=k) if k != 0 else free for k in SLIPS]
         fx = np.array([r.longitudinal_force_N for r in results])
         fz = np.array([r.vertical_load_N for r in results])
