@@ -41,3 +41,11 @@ def test_every_figure_group_has_a_study():
     groups = {"fig01", "fig06", "fig09", "fig11", "fig12", "fig13", "fig16", "fig17", "fig18", "fig20", "fig22"}
     new = {"fig_static_correction"}  # studies beyond the paper's figures (issue 10)
     assert groups == {n[:5] for n in NAMES if n not in new} and new <= set(NAMES)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("name", ["rolling_fx_slip", "rolling_contact", "rolling_resistance_speed"])
+def test_rolling_study(name, tmp_path):
+    # 20-70 s each on a shared core (issue 11): F_x(K) with the brush model, the contact while rolling, F_r(V)
+    sys.modules.pop(name, None)
+    run(name, tmp_path)
