@@ -1,8 +1,8 @@
 """The structured Newton solver (solvers/newton.py) against IPOPT on the same static problem (mu = 0).
 
-Tolerances are the agreement measured on 2026-12-14 (tests/test_newton.py cases, 2-core machine) with
+Tolerances are the agreement measured on 2026-12-14 (these cases, 2-core machine), per sidewall, with
 a margin of at most 10x; the limit is IPOPT's accuracy (its contact points sit ~1e-13 m off the road,
-compl_inf_tol = 1e-12 N*m), not Newton's: the KKT residual of the Newton points is 1e-17 .. 4e-12.
+compl_inf_tol = 1e-12 N*m), not Newton's: the KKT residual of the Newton points is 3e-17 .. 4e-12.
 """
 
 from __future__ import annotations
@@ -53,48 +53,55 @@ def _modal_residual(tyre: Tyre, result) -> float:
     return float(np.abs(g).max() / np.abs(m.inflation_load).max())
 
 
-# Measured (30 mm, 400 nodes): load 5e-13 .. 1.1e-11, peak pressure 3e-13 .. 1.2e-9 (string, complete).
+# 30 mm, the matrix and the odd node counts. Measured largest (linear / string): relative load 8.0e-12
+# (101 nodes) / 1.5e-11 (401 nodes), peak pressure 8.6e-11 (200 Hz) / 1.3e-9 (401 nodes), wheel force
+# 1.2e-12 / 1.1e-11 of the load. Limits: at most 10x these.
+AT_30_MM = {"linear": (5e-11, 5e-10, 1e-11), "string": (1e-10, 1e-8, 1e-10)}
 MATRIX = [("linear", 200.0), ("linear", 1000.0), ("linear", "complete"), ("string", 200.0), ("string", 1000.0),
           pytest.param("string", "complete", marks=pytest.mark.slow)]
 
 
 @pytest.mark.parametrize("sidewall, modes", MATRIX)
 def test_newton_agrees_with_ipopt_on_the_frictionless_matrix(sidewall, modes):
+    load, pressure, wheel = AT_30_MM[sidewall]
     dl, dp, a, b = _agreement(_tyre(sidewall, modes), 0.03)
-    assert dl <= 1e-10 and dp <= 1e-8
-    assert np.abs(a.wheel_force_N - b.wheel_force_N).max() <= 1e-9 * b.vertical_load_N
+    assert dl <= load and dp <= pressure
+    assert np.abs(a.wheel_force_N - b.wheel_force_N).max() <= wheel * b.vertical_load_N
 
 
 @pytest.mark.parametrize("sidewall", ["linear", "string"])
 @pytest.mark.parametrize("n_nodes", [9, 15, 101, 401])
 def test_newton_agrees_on_odd_node_counts(sidewall, n_nodes):
-    """Odd node counts (9 and 15: the window covers the whole belt). Measured: load <= 1.5e-11, peak
-    pressure <= 1.3e-9 (string, 401), <= 2.5e-11 (linear, 101)."""
+    """Odd node counts (9 and 15: the window covers the whole belt)."""
+    load, pressure, _ = AT_30_MM[sidewall]
     dl, dp, a, _ = _agreement(_tyre(sidewall, "complete", n_nodes), 0.03)
-    assert dl <= 1e-10 and dp <= 1e-8
+    assert dl <= load and dp <= pressure
     assert len(a.theta_rad) == n_nodes
 
 
 @pytest.mark.parametrize("sidewall", ["linear", "string"])
 @pytest.mark.parametrize("d", [1e-3, 1e-2, 5e-2])
 def test_newton_agrees_at_several_deflections(sidewall, d):
-    """f_cut = 1 kHz. Measured: load 7.7e-12 .. 5.1e-9 (1 mm, linear), peak pressure <= 9.4e-10."""
+    """f_cut = 1 kHz. Measured largest (linear / string): load 5.1e-9 (1 mm) / 1.1e-10 (1 mm), peak
+    pressure 8.0e-10 / 9.4e-10 (50 mm): IPOPT's barrier weighs more on small loads."""
+    load, pressure = {"linear": (5e-8, 5e-9), "string": (1e-9, 5e-9)}[sidewall]
     dl, dp, _, _ = _agreement(_tyre(sidewall, 1000.0), d)
-    assert dl <= 5e-8 and dp <= 1e-8
+    assert dl <= load and dp <= pressure
 
 
 @pytest.mark.parametrize("sidewall", ["linear", "string"])
 def test_one_element_in_contact(sidewall):
     """d = 10 um: only the element under the centre touches (its neighbours' tips are ~40 um higher).
-    IPOPT's barrier leaves its contact point ~4e-13 m off the road, i.e. ~1.3e-7 N on a 1.7 N load
-    (measured 7.7e-8 relative, linear; 5.6e-9, string); Newton's point satisfies the stationarity
-    to 3e-17 (dense check) against IPOPT's 1.2e-13."""
+    IPOPT's barrier leaves its contact point ~4e-13 m off the road: measured load difference 1.3e-7 N
+    of 1.7 N (linear), 9.5e-9 N (string); Newton's point satisfies the stationarity to 3.1e-17 /
+    2.3e-16 (dense check), IPOPT's to 1.2e-13 / 1.5e-13."""
     tyre = _tyre(sidewall, 1000.0)
     a = tyre.solve_static(1e-5, mu=0.0, method="newton")
     b = tyre.solve_static(1e-5, mu=0.0, method="ipopt")
     assert _by_node(a).keys() == _by_node(b).keys() == {0}
-    assert abs(a.vertical_load_N - b.vertical_load_N) <= 2e-7
-    assert _modal_residual(tyre, a) <= 1e-15
+    load, stationarity = {"linear": (5e-7, 3e-16), "string": (5e-8, 2e-15)}[sidewall]
+    assert abs(a.vertical_load_N - b.vertical_load_N) <= load
+    assert _modal_residual(tyre, a) <= stationarity < _modal_residual(tyre, b)
 
 
 @pytest.mark.parametrize("sidewall", ["linear", "string"])
@@ -107,16 +114,19 @@ def test_zero_deflection_is_the_inflated_state(sidewall):
 def test_kkt_residual_of_the_newton_point(sidewall, modes):
     """The solver's own KKT check (recorded in solver.extra) and an independent one with dense mode
     shapes: stationarity in eta, no tangential force (frictionless), feasibility, F_y >= 0.
-    Measured: stationarity 9e-14 .. 3.9e-12 (own), dense <= 4e-12."""
+    Measured (linear complete / string 1 kHz): dense stationarity 2.8e-13 / 3.9e-12 (the solver's own
+    check the same to two digits), tangential force 1.5e-15 / 1.3e-15 of the peak normal force."""
     tyre = _tyre(sidewall, modes)
     r = tyre.solve_static(0.03, mu=0.0, method="newton")
     extra = r.solver.extra
     for key in ("kkt_stationarity", "kkt_tangential", "kkt_feasibility", "kkt_normal_sign"):
         assert 0.0 <= extra[key] <= newton.KKT_RTOL
-    assert _modal_residual(tyre, r) <= 4e-11
+    dense = _modal_residual(tyre, r)
+    assert dense <= {"linear": 2e-12, "string": 3e-11}[sidewall]
+    assert extra["kkt_stationarity"] == pytest.approx(dense, rel=0.1)
     c = r.contact
     assert np.all(c.force_y_N[c.in_contact] > 0) and np.all(c.force_y_N[~c.in_contact] == 0)
-    assert np.abs(c.force_x_N).max() <= 1e-12 * c.force_y_N.max()
+    assert np.abs(c.force_x_N).max() <= 1e-14 * c.force_y_N.max()
     assert np.all(c.gap_m >= 0) and np.all(c.gap_m[c.in_contact] <= 1e-9)
 
 
