@@ -207,10 +207,11 @@ def cmd_static(args: argparse.Namespace) -> None:
     if names is not None:
         check_model_for_sensitivities(tyre.model, tyre.params.mu if args.mu is None else args.mu)
     result = tyre.solve_static(args.deflection, mu=args.mu, increments=args.increments, verbose=args.verbose,
-                               progress=_progress(args), sensitivities=names, method=args.method)
+                               progress=_progress(args), sensitivities=names, method=args.method, load=args.load)
     s = result.solver
+    found = "" if args.load is None else f" (found for F_z = {args.load:g} N in {s.extra['deflection_solves']} solves)"
     lines = [
-        f"Static contact: {args.sidewall} sidewall, d = {1e3 * result.deflection_m:.2f} mm, mu = {result.mu:g}, "
+        f"Static contact: {args.sidewall} sidewall, d = {1e3 * result.deflection_m:.2f} mm{found}, mu = {result.mu:g}, "
         f"modes: {result.modes} ({tyre.model.basis.n_modes} basis modes), parameter set {tyre.params.source}",
         f"  inflation growth u_r0     {1e3 * result.inflation.u_r0:10.4f} mm",
         f"  vertical load F_z         {result.vertical_load_N:10.1f} N",
@@ -427,9 +428,11 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(func=cmd_modes)
 
     p = sub.add_parser("static", help="static contact equilibrium (Newton or IPOPT)",
-                       description="Solve the static contact equilibrium at a road deflection.")
+                       description="Solve the static contact equilibrium at a road deflection or a vertical load.")
     _common(p)
-    p.add_argument("--deflection", type=float, required=True, metavar="D", help=helps["deflection"])
+    axle = p.add_mutually_exclusive_group(required=True)
+    axle.add_argument("--deflection", type=float, metavar="D", help=helps["deflection"])
+    axle.add_argument("--load", type=float, metavar="F", help="vertical load in N, > 0 (the deflection is found)")
     p.add_argument("--mu", type=float, default=None, help=helps["mu"])
     _add_modes(p, helps)
     p.add_argument("--increments", type=int, default=None, metavar="K",

@@ -67,10 +67,12 @@ class Tyre:
         opts = StaticOptions.create(verbose=verbose, **options)
         return self._static.get_or_build(opts.build_key(), lambda: StaticSolver(self.model, opts))
 
-    def solve_static(self, deflection: float, mu: float | None = None, increments: int | None = None,
+    def solve_static(self, deflection: float | None = None, mu: float | None = None, increments: int | None = None,
                      verbose: int = 0, progress: bool | None = None,
-                     sensitivities: Sequence[str] | str | None = None, method: str = "auto") -> StaticResult:
-        """Static contact equilibrium at road deflection ``deflection`` (m).
+                     sensitivities: Sequence[str] | str | None = None, method: str = "auto",
+                     load: float | None = None) -> StaticResult:
+        """Static contact equilibrium at road deflection ``deflection`` (m), or at the vertical load
+        ``load`` (N; the deflection is found to 1e-8 of the load, ``result.deflection_m``).
 
         ``mu``: friction coefficient (default: the parameter set's); 0 solves one frictionless NLP,
         > 0 follows the quasi-static loading path in ``increments`` steps (default: one per 2.5 mm).
@@ -82,14 +84,21 @@ class Tyre:
         the result by the implicit function theorem (mu = 0, complete model): ``result.sensitivities``
         (:class:`casadi_tyre.identification.Sensitivities`), in JSON as ``sensitivities``.
         """
+        if (deflection is None) == (load is None):
+            raise ParameterError("give the deflection (m) or the vertical load (N), exactly one of them")
         names = None
         if sensitivities is not None:
+            if load is not None:
+                raise ParameterError("sensitivities are derivatives at a fixed deflection: solve at the deflection "
+                                     "that carries the load (result.deflection_m of a load-controlled solve)")
             from .identification.sensitivity import check_model_for_sensitivities, check_parameters
 
             names = check_parameters(sensitivities)
             check_model_for_sensitivities(self.model, self.params.mu if mu is None else float(mu))
         with _progress.reporting(progress):
-            result = self.static_solver(verbose, method=method).solve(deflection, mu, increments)
+            solver = self.static_solver(verbose, method=method)
+            result = (solver.solve(deflection, mu, increments) if load is None
+                      else solver.solve_load(load, mu, increments))
         if names is not None:
             from .identification.sensitivity import static_sensitivities
 
@@ -163,14 +172,15 @@ def _cached_tyre(params: Parameters, sidewall: str, modes, road, keep_breathing:
                                                  static_correction=static_correction))
 
 
-def solve_static(deflection: float, params: Parameters | str | Path = DEFAULT_SET, sidewall: str = "linear",
+def solve_static(deflection: float | None = None, params: Parameters | str | Path = DEFAULT_SET, sidewall: str = "linear",
                  modes: ModeSelection = "complete", mu: float | None = None, increments: int | None = None,
                  road: Road | None = None, verbose: int = 0, progress: bool | None = None,
                  sensitivities: Sequence[str] | str | None = None, method: str = "auto", keep_breathing: bool = True,
-                 static_correction: bool = False) -> StaticResult:
-    """One-call static solve; the tyre model (and its NLPs) is cached between calls."""
+                 static_correction: bool = False, load: float | None = None) -> StaticResult:
+    """One-call static solve at ``deflection`` (m) or ``load`` (N); the tyre model (and its NLPs) is cached
+    between calls."""
     if not isinstance(params, Parameters):
         params = load_parameters(params)
     key_modes = tuple(tuple(m) for m in modes) if isinstance(modes, (list, tuple)) else modes
     tyre = _cached_tyre(params, sidewall, key_modes, road, keep_breathing, static_correction)
-    return tyre.solve_static(deflection, mu, increments, verbose, progress, sensitivities, method)
+    return tyre.solve_static(deflection, mu, increments, verbose, progress, sensitivities, method, load)

@@ -44,6 +44,7 @@ from ..model.rolling import (centrifugal_load, centrifugal_matrix, d_theta, damp
                              rotation_column)
 from ..model.tyre import TyreModel
 from ..ring import sample_shapes
+from .load_control import check_load, find_deflection
 from .static import StaticSolver
 
 #: largest accepted speed (m/s): 100 m/s = 360 km/h, the belt spins at ~330 rad/s
@@ -207,45 +208,26 @@ class SteadyRollingSolver:
         log F_z(log d), started from the static (mu = 0) load-deflection curve, to ``rtol``; result as
         :meth:`solve`, with ``solver["deflection_iterations"]`` (rolling solves)."""
         model = self.model
-        try:
-            F = float(load)
-        except (TypeError, ValueError):
-            F = math.nan
-        if not math.isfinite(F) or F <= 0:
-            raise ParameterError(f"load = {load!r} N is out of range; valid range is F_z > 0 N")
+        F = check_load(load)
         self.check_speed(speed)
-        d_max = model.max_deflection
 
-        def log_secant(d, F_d, d_prev=None, F_prev=None):
-            """Next deflection for F_z ~ d^gamma: gamma from the last two points (1.3 to start)."""
-            gamma = 1.3
-            if d_prev is not None and d_prev != d and F_prev > 0 and F_d > 0:
-                gamma = min(max(math.log(F_d / F_prev) / math.log(d / d_prev), 0.5), 3.0)
-            return min(d * (F / F_d) ** (1 / gamma), d_max)
+        def static(d):
+            r = self._static.solve(d, mu=0.0)
+            return r.vertical_load_N, r
 
-        # the static (mu = 0) load-deflection curve gives the start (cheap NLP solves); rolling then corrects it
-        d, prev = min(0.02, d_max), (None, None)
-        for _ in range(20):
-            F_d = self._static.solve(d, mu=0.0).vertical_load_N
-            if abs(F_d - F) <= 1e-3 * F:
-                break
-            if d >= d_max and F_d < F:
-                top = self.solve(d_max, speed, slip, torque, mu).vertical_load_N
-                if top < F:
-                    raise ParameterError(f"load = {F:g} N is out of range; valid range is (0, {top:.6g}] N (the load "
-                                         f"at the largest deflection, {model.max_deflection_text} m)")
-                break
-            d, prev = log_secant(d, F_d, *prev), (d, F_d)
-        prev = (None, None)
-        for k in range(1, 21):
+        def rolling(d):
             r = self.solve(d, speed, slip, torque, mu)
-            F_d = r.vertical_load_N
-            if abs(F_d - F) <= rtol * F:
-                r.solver["deflection_iterations"] = k
-                return r
-            d, prev = log_secant(d, F_d, *prev), (d, F_d)
-        raise SolverError(f"no deflection found for load = {F:g} N in 20 rolling solves (last d = {d:.6g} m)",
-                          status="LoadNotFound", iterations=20, case=f"load = {F:g} N")
+            return r.vertical_load_N, r
+
+        # the static (mu = 0) load-deflection curve gives the start (cheap solves); rolling then corrects it
+        try:
+            d, _, _ = find_deflection(static, F, 0.02, model.max_deflection, 1e-3, model.max_deflection_text)
+        except ParameterError:  # beyond the static range: rolling at the largest deflection decides
+            d = model.max_deflection
+        d, r, k = find_deflection(rolling, F, d, model.max_deflection, rtol, model.max_deflection_text,
+                                  "rolling solves")
+        r.solver["deflection_iterations"] = k
+        return r
 
     def _par(self, V, omega_z, torque, d, mu, eps=EPS_SEQUENCE[0]) -> np.ndarray:
         return np.array([V, omega_z, torque, self.model.road_level(d), eps, mu], dtype=float)

@@ -46,6 +46,7 @@ from ..model.tyre import TyreModel
 from ..results import SolverStats, StaticResult
 from .blas import single_threaded_blas
 from .gram import TrigGram
+from .load_control import check_load, find_deflection
 from .options import StaticOptions
 from .residual import remainder_force, string_remainder, string_window
 
@@ -421,6 +422,28 @@ class StaticSolver:
         """Static equilibrium at road deflection ``deflection`` (m); see the module docstring."""
         with single_threaded_blas():
             return self._solve(deflection, mu, increments)
+
+    def solve_load(self, load: float, mu: float | None = None, increments: int | None = None,
+                   rtol: float = 1e-8) -> StaticResult:
+        """Static equilibrium at the vertical load ``load`` (N): the deflection is found by a secant on
+        log F_z(log d) (:mod:`.load_control`) to ``rtol``, on the frictionless curve first; with friction the
+        load path to each trial deflection is then solved. ``result.solver.extra["deflection_solves"]``."""
+        F = check_load(load)
+        model, mu = self.model, self.model.params.mu if mu is None else mu
+
+        def solve(m):
+            def evaluate(d):
+                r = self.solve(d, m, increments)
+                return r.vertical_load_N, r
+            return evaluate
+
+        text = model.max_deflection_text
+        d, result, k = find_deflection(solve(0.0), F, 0.02, model.max_deflection, rtol if mu == 0 else 1e-3, text)
+        if mu != 0:
+            d, result, k2 = find_deflection(solve(mu), F, d, model.max_deflection, rtol, text, "frictional path solves")
+            k += k2
+        result.solver.extra["deflection_solves"] = k
+        return result
 
     def _solve(self, deflection: float, mu: float | None, increments: int | None) -> StaticResult:
         model = self.model
