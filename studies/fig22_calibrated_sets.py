@@ -47,7 +47,7 @@ def main():
             rms = float(np.sqrt(np.mean((F / points.vertical_load_N - 1) ** 2)))
             ax_curve.plot(1e3 * points.deflection_m, 1e-3 * F, "-", label=f"{sidewall}, rms {rms:.1%}")
             rows += [(name, sidewall, "curve", P0, d, f, g) for d, f, g in zip(points.deflection_m, F, points.vertical_load_N)]
-            tol = 0.025 if points.deflection_m.size > 8 and sidewall == src.recommended else 0.06
+            tol = 0.025 if points.deflection_m.size > 8 else 0.06  # measured: truck 1.6 %, 1.5 %; passenger 4.9 %, 5.2 %
             check(rms < tol, f"{name}, {sidewall}: rms load residual on the fit data {rms:.2%} < {tol:.1%}")
             # stiffness at the source's pressures: secant at the source's nominal point
             k_model = np.array([Tyre(name, sidewall=sidewall, overrides={"P": float(P)})

@@ -43,8 +43,8 @@ def test_truck_curve_at_its_nominal_load():
     rows, _ = calibration(SETS["truck_335_65r22_5"][1])
     point = next(r for r in rows if r["kind"] == "curve" and float(r["deflection_m"]) == 0.040)
     target = float(point["vertical_load_N"])
-    # measured: string -1.4 %, linear -0.2 % (the fit's rms residuals are 1.7 % and 1.5 %)
-    for sidewall, tol in (("string", 0.02), ("linear", 0.01)):
+    # measured: string -0.7 %, linear -0.2 % (the fits' rms residuals are 1.6 % and 1.5 %)
+    for sidewall, tol in (("string", 0.015), ("linear", 0.005)):
         load = Tyre("truck_335_65r22_5", sidewall=sidewall).solve_static(0.040, mu=0.0).vertical_load_N
         assert load == pytest.approx(target, rel=tol), sidewall
 
@@ -56,5 +56,5 @@ def test_passenger_secant_stiffness():
     F0, kz = float(rows[0]["vertical_load_N"]), float(rows[0]["vertical_stiffness_N_per_m"])
     loads = [Tyre("passenger_185_80r14", sidewall=sw).solve_static(F0 / kz, mu=0.0).vertical_load_N
              for sw in ("string", "linear")]
-    # measured: string +1.0 %, linear +1.2 % (rms over the sampled line: 4.9 %, 5.2 %)
+    # measured: string +1.3 %, linear +1.2 % (rms over the sampled line: 4.9 %, 5.2 %)
     np.testing.assert_allclose(loads, F0, rtol=0.02)
