@@ -349,7 +349,7 @@ def cmd_params(args: argparse.Namespace) -> None:
     if args.list:
         sets = [{"name": n, "description": _set_description(n)} for n in available_sets()]
         text = "\n".join(["Shipped parameter sets (use with --params NAME or base = \"NAME\"):"]
-                         + [f"  {s['name']:<14} {s['description']}" for s in sets])
+                         + [f"  {s['name']:<{max(len(t['name']) for t in sets)}}  {s['description']}" for s in sets])
         _emit(args, {"sets": sets}, text)
         return
     params = _parameters(args)

@@ -18,8 +18,20 @@ if TYPE_CHECKING:  # pragma: no cover
     from .parameters import Parameters
 
 
+class _Pressures:
+    """Pressures of per-element forces (force_x_N, force_y_N) over the element's contact area."""
+
+    @property
+    def pressure_vertical_Pa(self) -> np.ndarray:
+        return self.force_y_N / self.element_area_m2
+
+    @property
+    def pressure_horizontal_Pa(self) -> np.ndarray:
+        return self.force_x_N / self.element_area_m2
+
+
 @dataclass
-class ContactDistribution:
+class ContactDistribution(_Pressures):
     """Per tread element of the solver's window, sorted by the contact point x (SI units)."""
 
     node: np.ndarray  # node index
@@ -32,14 +44,6 @@ class ContactDistribution:
     state: np.ndarray  # "free" | "stick" | "slip"
     slip_m: np.ndarray  # X_c movement in the last load increment
     element_area_m2: float
-
-    @property
-    def pressure_vertical_Pa(self) -> np.ndarray:
-        return self.force_y_N / self.element_area_m2
-
-    @property
-    def pressure_horizontal_Pa(self) -> np.ndarray:
-        return self.force_x_N / self.element_area_m2
 
     def in_contact_only(self) -> dict[str, list]:
         m = self.in_contact
@@ -493,7 +497,7 @@ class TransientResult:
 
 
 @dataclass
-class RollingResult:
+class RollingResult(_Pressures):
     """Steady rolling on a flat track (docs/MODEL.md 9.4): forces, the contact along the window (sorted
     front to rear), the slip ratio, the effective rolling radius and the power balance (SI units)."""
 
@@ -542,14 +546,6 @@ class RollingResult:
     def contact_length_m(self) -> float:
         x = self.x_m[self.in_contact]
         return float(x.max() - x.min()) if x.size else 0.0
-
-    @property
-    def pressure_vertical_Pa(self) -> np.ndarray:
-        return self.force_y_N / self.element_area_m2
-
-    @property
-    def pressure_horizontal_Pa(self) -> np.ndarray:
-        return self.force_x_N / self.element_area_m2
 
     @classmethod
     def build(cls, model: "TyreModel", grid, eta, fields, deflection, speed, spin, R_e, slip, mu, D_theta,

@@ -59,7 +59,9 @@ def test_params_list(capsys):
     code, out, _ = run(capsys, "params", "--list")
     assert code == 0 and "tsotras2009" in out and "Tsotras & Mavros (2009)" in out
     code, out, _ = run(capsys, "params", "--list", "--json")
-    assert {s["name"] for s in json.loads(out)["sets"]} == {"tsotras2009"}
+    sets = json.loads(out)["sets"]
+    assert {s["name"] for s in sets} == {"tsotras2009", "truck_335_65r22_5", "passenger_185_80r14"}
+    assert any("335/65R22.5" in s.get("description", "") for s in sets), sets
 
 
 def test_params_errors(capsys, tmp_path):

@@ -38,12 +38,13 @@ def test_assembled_jacobian_matches_finite_differences():
     A = A.toarray()
     fd = np.zeros_like(A)
     for k in range(x.size):
-        h = 1e-7 * (1e3 if k == x.size - 1 else 1.0)
+        h = 1e-9 * (1e3 if k == x.size - 1 else 1.0)
         e = np.zeros(x.size)
         e[k] = h
         fd[:, k] = (system.residual(x + e, par) - system.residual(x - e, par)) / (2 * h)
-    # measured: largest error 0.37 (of entries up to 4.8e7), at a smoothed kink of the Coulomb function
-    assert np.abs(A - fd).max() < 2e-8 * np.abs(A).max()
+    # measured: largest error 0.026 of entries up to 1.1e8 (2.5e-10), round-off of the differences; with
+    # h = 1e-7 m it was 41 (4e-7): the truncation error h^2 f''' is large where an element sits near a smoothed kink
+    assert np.abs(A - fd).max() < 2e-9 * np.abs(A).max()
 
 
 def test_slow_free_rolling_is_the_static_solution(tyre):
