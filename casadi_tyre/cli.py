@@ -16,6 +16,7 @@ from typing import Any, Callable, Sequence
 
 from .errors import CasadiTyreError, ParameterError
 from .parameters import DEFAULT_SET, RELATIONS, SCHEMA, Parameters, available_sets, load_parameters, parse_assignment
+from .model.kinematics import KINEMATICS
 from .ring import SIDEWALLS, ModalBasis
 
 PROG = "casadi-tyre"
@@ -188,14 +189,15 @@ def cmd_static(args: argparse.Namespace) -> None:
         from .identification.sensitivity import check_model_for_sensitivities, check_parameters
 
         names = check_parameters(args.sensitivities)
-    tyre = Tyre(_parameters(args), args.sidewall, _modes(args))
+    tyre = Tyre(_parameters(args), args.sidewall, _modes(args), kinematics=args.kinematics)
     if names is not None:
         check_model_for_sensitivities(tyre.model, tyre.params.mu if args.mu is None else args.mu)
     result = tyre.solve_static(args.deflection, mu=args.mu, increments=args.increments, verbose=args.verbose,
                                progress=_progress(args), sensitivities=names)
     s = result.solver
     lines = [
-        f"Static contact: {args.sidewall} sidewall, d = {1e3 * result.deflection_m:.2f} mm, mu = {result.mu:g}, "
+        f"Static contact: {args.sidewall} sidewall, {result.kinematics} kinematics, "
+        f"d = {1e3 * result.deflection_m:.2f} mm, mu = {result.mu:g}, "
         f"modes: {result.modes} ({tyre.model.basis.n_modes} basis modes), parameter set {tyre.params.source}",
         f"  inflation growth u_r0     {1e3 * result.inflation.u_r0:10.4f} mm",
         f"  vertical load F_z         {result.vertical_load_N:10.1f} N",
@@ -395,6 +397,9 @@ def build_parser() -> argparse.ArgumentParser:
                    "(format by suffix, default .png)")
     p.add_argument("--verbose", type=int, default=0, choices=(0, 1, 2),
                    help="0 silent (default), 1 fixed-point iterations (on stderr), 2 IPOPT's output too (on stdout)")
+    p.add_argument("--kinematics", choices=KINEMATICS, default="linear",
+                   help="belt kinematics: linear (MODEL.md, default) or nonlinear (geometrically exact strains, "
+                        "follower pressure, exact tread normal; docs/MODEL.md section 9)")
     p.add_argument("--sensitivities", metavar="P,k_r,...", default=None,
                    help="exact derivatives of the results (load, pressures, belt, wheel force) with respect to these "
                         "parameters (schema names and 'deflection'; mu = 0 and the complete model only)")

@@ -91,6 +91,7 @@ class StaticResult:
     solver: SolverStats | None = None
     #: exact derivatives (identification.Sensitivities) when solve_static(..., sensitivities=[...]) asked
     sensitivities: Any = field(default=None, repr=False)
+    kinematics: str = "linear"  # belt kinematics: "linear" (MODEL.md) or "nonlinear" (geometrically exact)
 
     @property
     def vertical_load_N(self) -> float:
@@ -133,6 +134,7 @@ class StaticResult:
             eta=eta, theta_rad=model.theta, u_r_m=u[0], u_theta_m=u[1], contact=distribution,
             wheel_force_N=model.wheel_force(eta), participation=model.basis.participation(eta),
             breathing_participation_m=float(eta[j]) if j is not None else 0.0, solver=solver,
+            kinematics=getattr(model, "kinematics", "linear"),
         )
 
     def to_dict(self) -> dict[str, Any]:
@@ -140,6 +142,7 @@ class StaticResult:
             "deflection_m": self.deflection_m,
             "mu": self.mu,
             "sidewall": self.sidewall,
+            "kinematics": self.kinematics,
             "modes": self.modes,
             "road": self.road,
             "vertical_load_N": self.vertical_load_N,
@@ -205,7 +208,8 @@ class StaticResult:
 
     def _dataset_attrs(self) -> dict[str, Any]:
         attrs = {"title": "casadi_tyre static contact equilibrium", "casadi_tyre_version": _version(),
-                 "sidewall": self.sidewall, "modes": self.modes, "road": self.road, "mu": float(self.mu),
+                 "sidewall": self.sidewall, "kinematics": self.kinematics, "modes": self.modes, "road": self.road,
+                 "mu": float(self.mu),
                  "deflection_m": float(self.deflection_m)}
         if self.params.source:
             attrs["parameter_source"] = str(self.params.source)

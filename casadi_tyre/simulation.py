@@ -16,6 +16,7 @@ from pathlib import Path
 from typing import Any, Mapping, Sequence
 
 from . import progress as _progress
+from .errors import ParameterError
 from .lru import LRUDict, freeze
 from .model import Road, TyreModel
 from .parameters import DEFAULT_SET, Parameters, load_parameters
@@ -36,16 +37,18 @@ class Tyre:
 
     ``params``: a :class:`Parameters`, a shipped set name or a TOML path; ``overrides`` replace values.
     ``modes``: "complete", a cut-off frequency in Hz, or a list of (n, group) pairs.
+    ``kinematics``: "linear" (MODEL.md, the default) or "nonlinear" (geometrically exact belt strains,
+    follower pressure and tread normal; docs/MODEL.md section 9; static solves only).
     """
 
     def __init__(self, params: Parameters | str | Path = DEFAULT_SET, sidewall: str = "linear",
                  modes: ModeSelection = "complete", road: Road | None = None,
-                 overrides: Mapping[str, Any] | None = None):
+                 overrides: Mapping[str, Any] | None = None, kinematics: str = "linear"):
         if not isinstance(params, Parameters):
             params = load_parameters(params)
         if overrides:
             params = params.with_overrides(overrides)
-        self.model = TyreModel(params, sidewall, modes, road)
+        self.model = TyreModel(params, sidewall, modes, road, kinematics)
         self._static: LRUDict = LRUDict(SOLVER_CACHE_SIZE)
         self._transient: LRUDict = LRUDict(SOLVER_CACHE_SIZE)
 
@@ -73,6 +76,9 @@ class Tyre:
         (:class:`casadi_tyre.identification.Sensitivities`), in JSON as ``sensitivities``.
         """
         names = None
+        if sensitivities is not None and self.model.exact:
+            raise ParameterError("sensitivities are available with kinematics='linear' only; "
+                                 "valid kinematics for sensitivities: ('linear',)")
         if sensitivities is not None:
             from .identification.sensitivity import check_model_for_sensitivities, check_parameters
 
@@ -111,17 +117,18 @@ class Tyre:
 _TYRES = LRUDict(TYRE_CACHE_SIZE)
 
 
-def _cached_tyre(params: Parameters, sidewall: str, modes, road) -> Tyre:
-    return _TYRES.get_or_build((params, sidewall, freeze(modes), road), lambda: Tyre(params, sidewall, modes, road))
+def _cached_tyre(params: Parameters, sidewall: str, modes, road, kinematics: str = "linear") -> Tyre:
+    return _TYRES.get_or_build((params, sidewall, freeze(modes), road, kinematics),
+                               lambda: Tyre(params, sidewall, modes, road, kinematics=kinematics))
 
 
 def solve_static(deflection: float, params: Parameters | str | Path = DEFAULT_SET, sidewall: str = "linear",
                  modes: ModeSelection = "complete", mu: float | None = None, increments: int | None = None,
                  road: Road | None = None, verbose: int = 0, progress: bool | None = None,
-                 sensitivities: Sequence[str] | str | None = None) -> StaticResult:
+                 sensitivities: Sequence[str] | str | None = None, kinematics: str = "linear") -> StaticResult:
     """One-call static solve; the tyre model (and its NLPs) is cached between calls."""
     if not isinstance(params, Parameters):
         params = load_parameters(params)
     key_modes = tuple(tuple(m) for m in modes) if isinstance(modes, (list, tuple)) else modes
-    tyre = _cached_tyre(params, sidewall, key_modes, road)
+    tyre = _cached_tyre(params, sidewall, key_modes, road, kinematics)
     return tyre.solve_static(deflection, mu, increments, verbose, progress, sensitivities)

@@ -18,6 +18,7 @@ from ..parameters import Parameters
 from ..ring import ModalBasis, ModeSelection, check_sidewall
 from .belt import inflation_load, node_operator
 from .dynamics import tread_is_undamped
+from .kinematics import EXACT_STATIC_ONLY, FieldBasis, check_kinematics, exact_belt_node, exact_tread_element, inflated_growth
 from .road import Road
 from .sidewall import string_node
 from .symbols import parameter_vector
@@ -53,9 +54,11 @@ class TyreModel:
     """Everything a solver needs about one tyre: basis, kernels, inflation, road and node geometry."""
 
     def __init__(self, params: Parameters, sidewall: str = "linear", modes: ModeSelection = "complete",
-                 road: Road | None = None):
+                 road: Road | None = None, kinematics: str = "linear"):
         self.params = params
         self.sidewall = check_sidewall(sidewall)
+        #: "linear" (MODEL.md) or "nonlinear": geometrically exact belt strains (model/kinematics.py)
+        self.kinematics = check_kinematics(kinematics)
         self.modes = modes
         self.basis = ModalBasis(params, sidewall, modes)
         if self.basis.radial_problem:
@@ -72,10 +75,31 @@ class TyreModel:
     @cached_property
     def structure(self) -> tuple:
         """What built functions depend on besides the runtime parameter values: node count, sidewall,
-        the basis columns (n, group, orientation), the road and whether the tread is undamped.
-        Functions keyed by it serve every parameter set of the same structure."""
+        the basis columns (n, group, orientation), the road, whether the tread is undamped and the
+        belt kinematics. Functions keyed by it serve every parameter set of the same structure."""
         columns = tuple((mode.n, mode.group, orientation) for mode, orientation in self.basis.columns)
-        return (self.params.n_nodes, self.sidewall, columns, self.road.key, tread_is_undamped(self.params))
+        return (self.params.n_nodes, self.sidewall, columns, self.road.key, tread_is_undamped(self.params),
+                self.kinematics)
+
+    @property
+    def exact(self) -> bool:
+        """True for geometrically exact belt kinematics."""
+        return self.kinematics == "nonlinear"
+
+    @cached_property
+    def fields(self) -> FieldBasis:
+        """The node fields of the exact belt energy per unit modal amplitude (model/kinematics.py)."""
+        return FieldBasis.of(self.basis)
+
+    @cached_property
+    def exact_belt(self) -> ca.Function:
+        """Per-node kernel of the exact belt potential (model/kinematics.py)."""
+        return exact_belt_node(self.params.n_nodes, self.sidewall)
+
+    @cached_property
+    def exact_tread(self) -> ca.Function:
+        """The tread kernel on the exact normal e_r(theta + psi), static (model/kinematics.py)."""
+        return exact_tread_element(self.tread, self.params.n_nodes)
 
     @property
     def theta(self) -> np.ndarray:
@@ -134,7 +158,12 @@ class TyreModel:
         return node_operator(self.basis, nodes)
 
     def node_states(self, eta: np.ndarray, nodes: np.ndarray | None = None) -> np.ndarray:
-        """[u_r, u_theta, beta] (3 x n) at ``nodes`` (all if None) for modal amplitudes eta."""
+        """[u_r, u_theta, beta] (3 x n) at ``nodes`` (all if None) for modal amplitudes eta; with exact
+        kinematics the third row is the exact tread angle psi = atan2(beta, 1 + eps) (rad), the state
+        the tread kernel reads. Not for rates (the exact angle is not linear in eta)."""
+        if self.exact:
+            f = self.fields.fields(eta, nodes)
+            return np.array([f[0], f[1], np.arctan2(f[3], 1.0 + f[2])])
         b = self.basis
         z = np.array([b.phi_r @ eta, b.phi_t @ eta, b.phi_beta @ eta])
         return z if nodes is None else z[:, np.asarray(nodes)]
@@ -203,6 +232,8 @@ class TyreModel:
         basis, p = self.basis, self.params
         eta = np.zeros(basis.n_modes)
         j = basis.breathing_column
+        if self.exact:
+            return self._inflate_exact(eta, j)
         if self.sidewall == "linear":
             if j is not None:
                 eta[j] = self.inflation_load[j] / basis.stiffness[j]
@@ -226,6 +257,19 @@ class TyreModel:
         out = self.string(ca.DM([u0, 0.0]), self.p)
         return InflatedState(eta, u0, float(out[2]) / p.l_string, float(out[3]), float(out[4]))
 
+    def _inflate_exact(self, eta: np.ndarray, j: int | None) -> InflatedState:
+        """Inflated state of the exact belt: uniform growth u0 (KINEMATICS.md 2(ii)) in the breathing
+        mode (phi_r = 1); without the breathing mode the reference circle is kept, as for linear kinematics."""
+        p = self.params
+        Qr = lambda u: float(self.string(ca.DM([u, 0.0]), self.p)[1][0])  # noqa: E731
+        if j is not None:
+            eta[j] = inflated_growth(p, self.sidewall, Qr if self.string is not None else None)
+        u0 = float(eta[j]) if j is not None else 0.0
+        if self.string is None:
+            return InflatedState(eta, u0)
+        out = self.string(ca.DM([u0, 0.0]), self.p)
+        return InflatedState(eta, u0, float(out[2]) / p.l_string, float(out[3]), float(out[4]))
+
     # --- tread ----------------------------------------------------------------------------------
     def evaluate_tread(self, eta: np.ndarray, nodes: np.ndarray, contact: np.ndarray,
                        eta_dot: np.ndarray | None = None, contact_dot: np.ndarray | None = None) -> dict:
@@ -236,6 +280,8 @@ class TyreModel:
             k = self.tread
             return {name: np.zeros((k.size1_out(i), 0)) for i, name in enumerate(k.name_out())}
         z = self.node_states(eta, nodes)
+        if self.exact and eta_dot is not None:
+            raise ParameterError(EXACT_STATIC_ONLY)
         zdot = np.zeros_like(z) if eta_dot is None else self.node_states(eta_dot, nodes)
         cdot = np.zeros((2, n)) if contact_dot is None else contact_dot
         out = self.mapped(self.tread, n)(self.theta[nodes][None, :], z, zdot, contact, cdot, self.p)

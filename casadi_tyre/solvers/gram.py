@@ -76,9 +76,11 @@ class TrigGram:
     def of(cls, basis: ModalBasis, pairs: list[tuple[int, int]]) -> "TrigGram":
         return cls(np.array([m.n for m, _ in basis.columns]), basis.theta, pairs)
 
-    def values(self, basis: ModalBasis) -> np.ndarray:
-        """Nonzeros (CasADi order) of the assembly matrix of ``basis`` (whose columns have this structure)."""
-        _, alpha, gamma = harmonic_coefficients(basis)
+    def values(self, basis: ModalBasis, coefficients: tuple[np.ndarray, np.ndarray] | None = None) -> np.ndarray:
+        """Nonzeros (CasADi order) of the assembly matrix of ``basis`` (whose columns have this structure).
+        ``coefficients``: (alpha, gamma) of other node fields than FIELDS (e.g. the exact-kinematics
+        fields, model/kinematics.py); the pairs index into their rows."""
+        _, alpha, gamma = harmonic_coefficients(basis) if coefficients is None else (None, *coefficients)
         rows, cols, sd = self._rows, self._cols, self._sign
         values = []
         for f, g in self.pairs:

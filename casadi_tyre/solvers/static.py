@@ -44,6 +44,7 @@ from ..model.belt import node_displacements, ring_potential
 from ..model.symbols import N_P
 from ..model.tyre import TyreModel
 from ..results import SolverStats, StaticResult
+from . import exact
 from .blas import single_threaded_blas
 from .gram import TrigGram
 from .options import StaticOptions
@@ -129,7 +130,8 @@ class _Window:
         self.z0 = self.T @ model.inflated.eta
         tips = model.free_tips(model.inflated.eta, self.nodes)
         self.c_ref = tips  # contact-point variables are offsets from the inflated free tips
-        self.condensed = condense and model.string is None
+        # exact kinematics: nonlinear everywhere on the belt, so every modal coordinate is kept
+        self.condensed = condense and model.string is None and not model.exact
         if self.condensed:
             k = model.stiffness
             if np.any(k <= 0):
@@ -170,6 +172,8 @@ class _Window:
         parts = [model.p, self.c_ref.ravel(order="F")]
         if self.condensed:
             parts += [self.z0, self.V.ravel(order="F"), self.lam]
+        elif model.exact:
+            parts += exact.window_data(model, self.nodes) + [gram_values]
         else:
             b = model.basis
             parts += [self.T.ravel(order="F"), model.stiffness, model.inflation_load, gram_values]
@@ -198,6 +202,8 @@ class StaticSolver:
     @cached_property
     def _gram_values(self) -> np.ndarray | None:
         """The parameter-dependent values of the Gram assembly (all-mode NLPs only)."""
+        if self.model.exact:
+            return exact.gram_values(self.model)
         if self.options.condense and self.model.string is None:
             return None  # the condensed NLP needs no Gram matrix
         return _gram(self.model.basis).values(self.model.basis)
@@ -222,6 +228,10 @@ class StaticSolver:
         if w.condensed:
             names += ["z0", "V", "lam"]
             sizes += [3 * n, 3 * n * w.n_belt, w.n_belt]
+        elif model.exact:
+            more, more_sizes = exact.data_layout(model, n)
+            names += more
+            sizes += more_sizes
         else:
             names += ["T", "stiffness", "inflation", "gram"]
             sizes += [3 * n * m, m, m, _gram(model.basis).assembly_sparsity.nnz()]
@@ -236,7 +246,9 @@ class StaticSolver:
         for name, rows in (("V", 3 * n), ("T", 3 * n), ("phi_r", N), ("phi_t", N)):
             if name in parts:
                 parts[name] = ca.reshape(parts[name], rows, -1)
-        if "gram" in parts:
+        if model.exact:
+            exact.reshape_data(model, parts, n)
+        elif "gram" in parts:
             parts["gram"] = ca.MX(_gram(model.basis).assembly_sparsity, parts["gram"])
         return parts
 
@@ -251,7 +263,10 @@ class StaticSolver:
         dc = ca.MX.sym("dc", 2 * n)  # contact-point offsets from the inflated free tips [dX; dY]
         c = d["c_ref"] + ca.reshape(dc, n, 2).T
         theta_w = ca.DM(model.theta[w.nodes]).T
-        if w.condensed:
+        if model.exact:
+            z = None
+            energy = exact.energy(model, d, belt, c, theta_w, n)
+        elif w.condensed:
             z = ca.reshape(d["z0"] + ca.mtimes(d["V"], belt), n, 3).T
             energy = 0.5 * ca.sumsqr(belt / ca.sqrt(d["lam"]))
         else:
@@ -259,7 +274,9 @@ class StaticSolver:
             energy = ring_potential(belt, d["stiffness"], d["inflation"])
             if model.string is not None:
                 energy += ca.sum2(model.mapped(model.string, N)(self._all_nodes_u(d, belt), d["p"])[0])
-        energy += ca.sum2(model.mapped(model.tread, n)(theta_w, z, ca.DM.zeros(3, n), c, ca.DM.zeros(2, n), d["p"])[2])
+        if not model.exact:
+            energy += ca.sum2(model.mapped(model.tread, n)(theta_w, z, ca.DM.zeros(3, n), c, ca.DM.zeros(2, n),
+                                                           d["p"])[2])
         x, g, p = [belt, dc], [], []
         if not model.road.is_flat:
             g.append(c[1, :].T - model.road.height(c[0, :].T, 0.0))
@@ -285,7 +302,7 @@ class StaticSolver:
                       "print_level": 5 if self.options.verbose >= 2 else 0,
                       "tol": self.options.tol, "max_iter": self.options.max_iter, **self.options.ipopt},
         }
-        return ca.nlpsol(f"static_{model.sidewall}_{w.half}_{int(friction)}{'_warm' * warm}{'_fallback' * fallback}",
+        return ca.nlpsol(f"static_{model.sidewall}{'_exact' * model.exact}_{w.half}_{int(friction)}{'_warm' * warm}{'_fallback' * fallback}",
                          "ipopt",
                          {"x": x, "f": energy, "g": g, "p": p}, opts)
 
@@ -297,6 +314,10 @@ class StaticSolver:
         (string, via :class:`TrigGram`)."""
         model, n = self.model, w.n
         N = model.params.n_nodes
+        if model.exact:
+            H_bb, H_bX, H_bY, h_XX, h_XY, h_YY = exact.hessian(model, d, belt, c, ca.DM(model.theta[w.nodes]).T,
+                                                               lam_f, n, w.nodes)
+            return self._assemble(w, H_bb, H_bX, H_bY, h_XX, h_XY, h_YY, c, lam_g, n_x)
         He = lam_f * self._element_hessians(n)(ca.DM(model.theta[w.nodes]).T, z, c, d["p"])  # 5 x 5n
         h = {(a, b): He[a, b::5] for a in range(5) for b in range(5)}  # 1 x n rows
         if w.condensed:
@@ -315,12 +336,18 @@ class StaticSolver:
             T = [d["T"][f * n:(f + 1) * n, :] for f in range(3)]
         H_bX = sum(ca.mtimes(T[f].T, ca.diag(h[(f, 3)])) for f in range(3))
         H_bY = sum(ca.mtimes(T[f].T, ca.diag(h[(f, 4)])) for f in range(3))
-        H_XX = ca.diag(h[(3, 3)])
+        return self._assemble(w, H_bb, H_bX, H_bY, h[(3, 3)], h[(3, 4)], h[(4, 4)], c, lam_g, n_x)
+
+    def _assemble(self, w, H_bb, H_bX, H_bY, h_XX, h_XY, h_YY, c, lam_g, n_x) -> ca.MX:
+        """Upper triangle of the Lagrangian Hessian from its belt/contact-point blocks (h_*: 1 x n
+        diagonals) and the road curvature."""
+        model, n = self.model, w.n
+        H_XX = ca.diag(h_XX)
         if not model.road.is_flat:
             H_XX -= ca.diag(lam_g[:n] * model.road.curvature(c[0, :].T))
         top = ca.horzcat(H_bb, H_bX, H_bY)
-        mid = ca.horzcat(ca.MX(n, w.n_belt), H_XX, ca.diag(h[(3, 4)]))
-        bot = ca.horzcat(ca.MX(n, w.n_belt + n), ca.diag(h[(4, 4)]))
+        mid = ca.horzcat(ca.MX(n, w.n_belt), H_XX, ca.diag(h_XY))
+        bot = ca.horzcat(ca.MX(n, w.n_belt + n), ca.diag(h_YY))
         H = ca.vertcat(top, mid, bot)
         extra = n_x - H.size1()
         if extra:
@@ -659,6 +686,8 @@ class _State:
     def _window_states(self, belt) -> np.ndarray:
         """Node states z (3 x n) of the window as the NLP sees them."""
         w = self.window
+        if self.model.exact:  # [u_r, u_theta, psi]: the exact tread angle
+            return self.model.node_states(belt, w.nodes)
         return (w.z0 + w.V @ belt).reshape(3, -1) if w.condensed else (w.T @ belt).reshape(3, -1)
 
     def _tread(self, belt, contact):

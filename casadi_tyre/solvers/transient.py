@@ -33,6 +33,7 @@ from ..errors import ModelDomainError, ParameterError, SolverError
 from ..lru import LRUDict, freeze
 from ..model.belt import (kinetic_energy, modal_acceleration, modal_force, node_displacements, ring_potential,
                           string_modal_force)
+from ..model.kinematics import EXACT_STATIC_ONLY
 from ..model.dynamics import EVENT_TYPES, FREE, ElementDynamics, StateLayout, transition_counts, tread_is_undamped
 from ..model.scenario import Scenario, ramp
 from ..model.symbols import N_P, ParameterView
@@ -229,6 +230,8 @@ class TransientSolver:
 
     def __init__(self, model: TyreModel, options: TransientOptions | None = None):
         self.model = model
+        if getattr(model, "exact", False):
+            raise ParameterError(EXACT_STATIC_ONLY)
         self.options = options if options is not None else TransientOptions()
         if not isinstance(self.options, TransientOptions):
             raise ParameterError(f"options must be TransientOptions, got {type(self.options).__name__}")
