@@ -146,6 +146,19 @@ def hessian(model: TyreModel, d: dict, eta, c, theta_w, lam_f, n: int, nodes: np
     return H_ee, H_eX, H_eY, Ht[X, X::NT], Ht[X, Y::NT], Ht[Y, Y::NT]
 
 
+def inextensible_u_theta(u_r: np.ndarray) -> np.ndarray:
+    """The tangential field (m) with u_theta' = -u_r at the nodes (zero membrane strain to first order)
+    for a radial field u_r (m) on equally spaced nodes: spectrally, u_theta_k = -u_r_k / (i k); the
+    uniform part of u_r (k = 0) cannot be inextensible and is left alone."""
+    n = len(u_r)
+    k = np.fft.fftfreq(n, 1.0 / n)
+    spec = np.fft.fft(u_r)
+    out = np.zeros_like(spec)
+    nz = k != 0
+    out[nz] = -spec[nz] / (1j * k[nz])
+    return np.real(np.fft.ifft(out))
+
+
 def belt_energy_terms(model: TyreModel, eta: np.ndarray) -> dict[str, float]:
     """Numeric belt potential terms (J) summed over the nodes at modal amplitudes ``eta`` (and, for
     the string sidewall, ``string``): for results and tests."""

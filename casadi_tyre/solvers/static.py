@@ -714,7 +714,10 @@ class _State:
         tips = model.free_tips(model.inflated.eta)
         road = np.asarray(model.road.height(ca.DM(tips[0]), level)).ravel()
         push = np.maximum(road - tips[1], 0.0) / np.maximum(np.cos(model.theta), 0.2)
-        eta = model.inflated.eta + model.basis.project(-push, 0.0 * push)
+        # exact kinematics: the push is made inextensible (u_theta' = -u_r), as the belt responds; a
+        # purely radial push compresses the hoop, and the exact Hessian there is indefinite
+        tangential = exact.inextensible_u_theta(-push) if model.exact else 0.0 * push
+        eta = model.inflated.eta + model.basis.project(-push, tangential)
         if not window.condensed:
             belt = eta
         else:
