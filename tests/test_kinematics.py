@@ -288,3 +288,34 @@ def test_small_displacement_limit(params):
     rel = [nl.solve(d, mu=0.0).vertical_load_N / lin.solve(d, mu=0.0).vertical_load_N - 1 for d in (2.5e-4, 5e-4)]
     assert -2e-3 < rel[0] < 0
     assert 1.8 < rel[1] / rel[0] < 2.2
+
+
+def test_cli_static_kinematics(capsys):
+    """--kinematics is recorded in the JSON; an unknown value is a usage error naming the choices;
+    linear kinematics stay the default."""
+    import json
+
+    from casadi_tyre.cli import main
+
+    args = ["static", "--deflection", "0.01", "--mu", "0", "--set", f"n_nodes={N_NODES}", "--json"]
+    assert main(args + ["--kinematics", "nonlinear"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert out["kinematics"] == "nonlinear" and out["vertical_load_N"] > 0
+    assert main(args) == 0
+    assert json.loads(capsys.readouterr().out)["kinematics"] == "linear"
+    with pytest.raises(SystemExit):
+        main(args + ["--kinematics", "exact"])
+    assert "choose from 'linear', 'nonlinear'" in capsys.readouterr().err
+
+
+def test_sensitivities_refuse_nonlinear_kinematics(params):
+    from casadi_tyre.simulation import Tyre
+
+    with pytest.raises(ParameterError, match="kinematics='linear' only"):
+        Tyre(params, kinematics="nonlinear").solve_static(0.01, mu=0.0, sensitivities=["k_r"])
+
+
+def test_structure_keys_built_nlps_by_kinematics(params):
+    """Built NLPs are keyed by the model structure, which includes the kinematics."""
+    a, b = TyreModel(params), TyreModel(params, kinematics="nonlinear")
+    assert a.structure != b.structure and a.structure[-1] == "linear"
