@@ -18,7 +18,8 @@ from ..parameters import Parameters
 from ..ring import ModalBasis, ModeSelection, check_sidewall
 from .belt import inflation_load, node_operator
 from .dynamics import tread_is_undamped
-from .kinematics import EXACT_STATIC_ONLY, FieldBasis, check_kinematics, exact_belt_node, exact_tread_element, inflated_growth
+from .kinematics import (EXACT_STATIC_ONLY, FieldBasis, check_kinematics, exact_belt_node, exact_tread_element,
+                         inflated_growth)
 from .road import Road
 from .sidewall import string_node
 from .symbols import parameter_vector

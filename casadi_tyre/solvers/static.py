@@ -302,8 +302,9 @@ class StaticSolver:
                       "print_level": 5 if self.options.verbose >= 2 else 0,
                       "tol": self.options.tol, "max_iter": self.options.max_iter, **self.options.ipopt},
         }
-        return ca.nlpsol(f"static_{model.sidewall}{'_exact' * model.exact}_{w.half}_{int(friction)}{'_warm' * warm}{'_fallback' * fallback}",
-                         "ipopt",
+        name = (f"static_{model.sidewall}{'_exact' * model.exact}_{w.half}_{int(friction)}{'_warm' * warm}"
+                f"{'_fallback' * fallback}")
+        return ca.nlpsol(name, "ipopt",
                          {"x": x, "f": energy, "g": g, "p": p}, opts)
 
     def _hessian(self, w, d, belt, z, c, lam_f, lam_g, n_x) -> ca.MX:
