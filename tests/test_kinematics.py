@@ -319,3 +319,10 @@ def test_structure_keys_built_nlps_by_kinematics(params):
     """Built NLPs are keyed by the model structure, which includes the kinematics."""
     a, b = TyreModel(params), TyreModel(params, kinematics="nonlinear")
     assert a.structure != b.structure and a.structure[-1] == "linear"
+
+
+def test_truncated_basis_is_refused_with_exact_kinematics(params):
+    """A reduced model locks the exact membrane (measured +22 % load at 20 mm, 1000 Hz): refused."""
+    with pytest.raises(ParameterError, match="kinematics='nonlinear' needs the complete model"):
+        TyreModel(params, modes=1000.0, kinematics="nonlinear")
+    assert TyreModel(params, modes=1e9, kinematics="nonlinear").basis.n_modes == 4 * (N_NODES // 4) + 2  # every mode kept

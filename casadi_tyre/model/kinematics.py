@@ -34,6 +34,13 @@ from ..ring import ModalBasis
 from .symbols import symbolic
 
 KINEMATICS: tuple[str, ...] = ("linear", "nonlinear")
+#: Exact kinematics with a truncated basis: the kept modes cannot follow the belt inextensibly (the
+#: second-order tangential motion u_theta' = -u_r - R beta^2/2 needs the cut modes), so the exact membrane
+#: locks. Measured (100 nodes, 20 mm, mu = 0): f_cut = 1000 Hz gives +22 % load against the complete
+#: model with exact kinematics (+0.1 % with linear kinematics).
+EXACT_COMPLETE_ONLY = ("kinematics='nonlinear' needs the complete model (modes='complete'): a truncated basis "
+                       "locks the exact membrane (+22 % load at 20 mm with f_cut = 1000 Hz); valid combinations: "
+                       "kinematics='linear' with any modes, kinematics='nonlinear' with modes='complete'")
 #: The error of every solver that does not implement exact kinematics (the transient ones).
 EXACT_STATIC_ONLY = ("kinematics='nonlinear' is available for static solves only; valid kinematics for "
                      "transient runs: ('linear',)")
@@ -185,5 +192,5 @@ def inflated_growth(params, sidewall: str, string_radial_force=None) -> float:
     return 0.5 * (lo + hi)
 
 
-__all__ = ["KINEMATICS", "EXACT_STATIC_ONLY", "FIELDS", "TERMS", "FieldBasis", "check_kinematics", "exact_belt_node",
+__all__ = ["KINEMATICS", "EXACT_COMPLETE_ONLY", "EXACT_STATIC_ONLY", "FIELDS", "TERMS", "FieldBasis", "check_kinematics", "exact_belt_node",
            "exact_tread_element", "inflated_growth", "stretch", "tangent_rotation"]

@@ -18,7 +18,7 @@ from ..parameters import Parameters
 from ..ring import ModalBasis, ModeSelection, check_sidewall
 from .belt import inflation_load, node_operator
 from .dynamics import tread_is_undamped
-from .kinematics import (EXACT_STATIC_ONLY, FieldBasis, check_kinematics, exact_belt_node, exact_tread_element,
+from .kinematics import (EXACT_COMPLETE_ONLY, EXACT_STATIC_ONLY, FieldBasis, check_kinematics, exact_belt_node, exact_tread_element,
                          inflated_growth)
 from .road import Road
 from .sidewall import string_node
@@ -64,6 +64,8 @@ class TyreModel:
         self.basis = ModalBasis(params, sidewall, modes)
         if self.basis.radial_problem:
             raise ParameterError(self.basis.radial_problem)
+        if self.exact and len(self.basis.modes) < len(self.basis.all_modes):
+            raise ParameterError(EXACT_COMPLETE_ONLY)
         self.road = road or Road()
         self._maps: LRUDict = LRUDict(MAP_CACHE_SIZE)
         #: the parameter values as the kernels' runtime input p (model/symbols.py)
