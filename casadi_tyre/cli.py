@@ -16,6 +16,7 @@ from typing import Any, Callable, Sequence
 
 from .errors import CasadiTyreError, ParameterError
 from .parameters import DEFAULT_SET, RELATIONS, SCHEMA, Parameters, available_sets, load_parameters, parse_assignment
+from .model.kinematics import KINEMATICS
 from .ring import SIDEWALLS, ModalBasis
 
 PROG = "casadi-tyre"
@@ -179,7 +180,7 @@ def _tyre(args: argparse.Namespace):
     from .simulation import Tyre
 
     return Tyre(_parameters(args), args.sidewall, _modes(args), keep_breathing=not args.no_breathing,
-                static_correction=args.static_correction)
+                static_correction=args.static_correction, kinematics=getattr(args, "kinematics", "linear"))
 
 
 def _finish(args: argparse.Namespace, result, plot: str, csv_what: str, lines: list[str]) -> None:
@@ -211,7 +212,8 @@ def cmd_static(args: argparse.Namespace) -> None:
     s = result.solver
     found = "" if args.load is None else f" (found for F_z = {args.load:g} N in {s.extra['deflection_solves']} solves)"
     lines = [
-        f"Static contact: {args.sidewall} sidewall, d = {1e3 * result.deflection_m:.2f} mm{found}, mu = {result.mu:g}, "
+        f"Static contact: {args.sidewall} sidewall, {result.kinematics} kinematics, "
+        f"d = {1e3 * result.deflection_m:.2f} mm{found}, mu = {result.mu:g}, "
         f"modes: {result.modes} ({tyre.model.basis.n_modes} basis modes), parameter set {tyre.params.source}",
         f"  inflation growth u_r0     {1e3 * result.inflation.u_r0:10.4f} mm",
         f"  vertical load F_z         {result.vertical_load_N:10.1f} N",
@@ -446,6 +448,9 @@ def build_parser() -> argparse.ArgumentParser:
                    "(format by suffix, default .png)")
     p.add_argument("--verbose", type=int, default=0, choices=(0, 1, 2),
                    help="0 silent (default), 1 fixed-point iterations (on stderr), 2 IPOPT's output too (on stdout)")
+    p.add_argument("--kinematics", choices=KINEMATICS, default="linear",
+                   help="belt kinematics: linear (MODEL.md, default) or nonlinear (geometrically exact strains, "
+                        "follower pressure, exact tread normal; docs/MODEL.md section 10)")
     p.add_argument("--sensitivities", metavar="P,k_r,...", default=None,
                    help="exact derivatives of the results (load, pressures, belt, wheel force) with respect to these "
                         "parameters (schema names and 'deflection'; mu = 0 and the complete model only)")

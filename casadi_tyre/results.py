@@ -102,6 +102,7 @@ class StaticResult:
     sensitivities: Any = field(default=None, repr=False)
     keep_breathing: bool = True  # a cut-off selection kept the breathing mode
     static_correction: bool = False  # the cut modes respond quasi-statically (docs/MODEL.md 2.3)
+    kinematics: str = "linear"  # belt kinematics: "linear" (MODEL.md) or "nonlinear" (geometrically exact)
 
     @property
     def vertical_load_N(self) -> float:
@@ -172,6 +173,7 @@ class StaticResult:
             breathing_participation_m=float(amplitudes[j]) if j is not None else 0.0, solver=solver,
             keep_breathing=model.keep_breathing,
             static_correction=model.static_correction,
+            kinematics=model.kinematics,
         )
 
     def to_dict(self) -> dict[str, Any]:
@@ -179,6 +181,7 @@ class StaticResult:
             "deflection_m": self.deflection_m,
             "mu": self.mu,
             "sidewall": self.sidewall,
+            "kinematics": self.kinematics,
             "modes": self.modes,
             "road": self.road,
             "vertical_load_N": self.vertical_load_N,
@@ -248,8 +251,9 @@ class StaticResult:
 
     def _dataset_attrs(self) -> dict[str, Any]:
         attrs = {"title": "casadi_tyre static contact equilibrium", "casadi_tyre_version": _version(),
-                 "sidewall": self.sidewall, "modes": self.modes, "road": self.road, "mu": float(self.mu),
-                 "deflection_m": float(self.deflection_m), "static_correction": int(self.static_correction)}
+                 "sidewall": self.sidewall, "kinematics": self.kinematics, "modes": self.modes, "road": self.road,
+                 "mu": float(self.mu), "deflection_m": float(self.deflection_m),
+                 "static_correction": int(self.static_correction)}
         if self.params.source:
             attrs["parameter_source"] = str(self.params.source)
         attrs.update({f"param_{k}": v for k, v in self.params.to_dict().items()})

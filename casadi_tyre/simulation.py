@@ -42,17 +42,19 @@ class Tyre:
     flexibility on the contact window, docs/MODEL.md 2.3): static solves, and transients with the
     linear sidewall (the stepper); an error on the
     complete model (nothing is cut).
+    ``kinematics``: "linear" (MODEL.md, the default) or "nonlinear" (geometrically exact belt strains,
+    follower pressure and tread normal; docs/MODEL.md section 10; static solves only).
     """
 
     def __init__(self, params: Parameters | str | Path = DEFAULT_SET, sidewall: str = "linear",
                  modes: ModeSelection = "complete", road: Road | None = None,
                  overrides: Mapping[str, Any] | None = None, keep_breathing: bool = True,
-                 static_correction: bool = False):
+                 static_correction: bool = False, kinematics: str = "linear"):
         if not isinstance(params, Parameters):
             params = load_parameters(params)
         if overrides:
             params = params.with_overrides(overrides)
-        self.model = TyreModel(params, sidewall, modes, road, keep_breathing, static_correction)
+        self.model = TyreModel(params, sidewall, modes, road, keep_breathing, static_correction, kinematics)
         self._static: LRUDict = LRUDict(SOLVER_CACHE_SIZE)
         self._transient: LRUDict = LRUDict(SOLVER_CACHE_SIZE)
         self._rolling: LRUDict = LRUDict(SOLVER_CACHE_SIZE)
@@ -87,6 +89,9 @@ class Tyre:
         if (deflection is None) == (load is None):
             raise ParameterError("give the deflection (m) or the vertical load (N), exactly one of them")
         names = None
+        if sensitivities is not None and self.model.exact:
+            raise ParameterError("sensitivities are available with kinematics='linear' only; "
+                                 "valid kinematics for sensitivities: ('linear',)")
         if sensitivities is not None:
             if load is not None:
                 raise ParameterError("sensitivities are derivatives at a fixed deflection: solve at the deflection "
@@ -166,21 +171,21 @@ _TYRES = LRUDict(TYRE_CACHE_SIZE)
 
 
 def _cached_tyre(params: Parameters, sidewall: str, modes, road, keep_breathing: bool = True,
-                 static_correction: bool = False) -> Tyre:
-    key = (params, sidewall, freeze(modes), road, bool(keep_breathing), bool(static_correction))
+                 static_correction: bool = False, kinematics: str = "linear") -> Tyre:
+    key = (params, sidewall, freeze(modes), road, bool(keep_breathing), bool(static_correction), kinematics)
     return _TYRES.get_or_build(key, lambda: Tyre(params, sidewall, modes, road, keep_breathing=keep_breathing,
-                                                 static_correction=static_correction))
+                                                 static_correction=static_correction, kinematics=kinematics))
 
 
 def solve_static(deflection: float | None = None, params: Parameters | str | Path = DEFAULT_SET, sidewall: str = "linear",
                  modes: ModeSelection = "complete", mu: float | None = None, increments: int | None = None,
                  road: Road | None = None, verbose: int = 0, progress: bool | None = None,
                  sensitivities: Sequence[str] | str | None = None, method: str = "auto", keep_breathing: bool = True,
-                 static_correction: bool = False, load: float | None = None) -> StaticResult:
+                 static_correction: bool = False, load: float | None = None, kinematics: str = "linear") -> StaticResult:
     """One-call static solve at ``deflection`` (m) or ``load`` (N); the tyre model (and its NLPs) is cached
     between calls."""
     if not isinstance(params, Parameters):
         params = load_parameters(params)
     key_modes = tuple(tuple(m) for m in modes) if isinstance(modes, (list, tuple)) else modes
-    tyre = _cached_tyre(params, sidewall, key_modes, road, keep_breathing, static_correction)
+    tyre = _cached_tyre(params, sidewall, key_modes, road, keep_breathing, static_correction, kinematics)
     return tyre.solve_static(deflection, mu, increments, verbose, progress, sensitivities, method, load)

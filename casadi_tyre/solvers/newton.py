@@ -81,6 +81,8 @@ def unsupported(model: TyreModel, mu: float) -> str:
     """Why the Newton solver does not apply to this load case ("" if it does)."""
     if mu != 0:
         return f"mu = {mu:g} > 0 (friction is path-dependent: the frictional path uses IPOPT)"
+    if model.exact:
+        return "exact (nonlinear) belt kinematics: the ring is no longer quadratic (IPOPT NLP)"
     if model.static_correction:
         return "the static correction (residual flexibility of the cut modes) is built into the IPOPT NLP only"
     if not model.road.is_flat:
@@ -419,7 +421,6 @@ class NewtonSolver:
         return eta, w.nodes, contact, force, gap, in_contact, stats
 
     def _newton(self, w: _Window, level: float):
-        model = self.model
         eta = self._start(level)
         pt = self._point(w, eta, level, True)
         scale = self._scale(w, pt)

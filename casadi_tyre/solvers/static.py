@@ -44,6 +44,7 @@ from ..model.belt import node_displacements, ring_potential
 from ..model.symbols import N_P
 from ..model.tyre import TyreModel
 from ..results import SolverStats, StaticResult
+from . import exact
 from .blas import single_threaded_blas
 from .gram import TrigGram
 from .load_control import check_load, find_deflection
@@ -134,7 +135,8 @@ class _Window:
         self.z0 = self.T @ model.inflated.eta + self.z_offset
         tips = model.free_tips(model.inflated.eta, self.nodes)
         self.c_ref = tips  # contact-point variables are offsets from the inflated free tips
-        self.condensed = condense and model.string is None
+        # exact kinematics: nonlinear everywhere on the belt, so every modal coordinate is kept
+        self.condensed = condense and model.string is None and not model.exact
         self.n_residual = 0  # belt variables of the residual flexibility (string sidewall with the correction)
         if self.condensed:
             k = model.stiffness
@@ -192,6 +194,8 @@ class _Window:
         parts = [model.p, self.c_ref.ravel(order="F")]
         if self.condensed:
             parts += [self.z0, self.V.ravel(order="F"), self.lam]
+        elif model.exact:
+            parts += exact.window_data(model, self.nodes) + [gram_values]
         else:
             b = model.basis
             parts += [self.T.ravel(order="F"), model.stiffness, model.inflation_load, gram_values]
@@ -226,6 +230,8 @@ class StaticSolver:
     @cached_property
     def _gram_values(self) -> np.ndarray | None:
         """The parameter-dependent values of the Gram assembly (all-mode NLPs only)."""
+        if self.model.exact:
+            return exact.gram_values(self.model)
         if self.options.condense and self.model.string is None:
             return None  # the condensed NLP needs no Gram matrix
         return _gram(self.model.basis).values(self.model.basis)
@@ -250,6 +256,10 @@ class StaticSolver:
         if w.condensed:
             names += ["z0", "V", "lam"]
             sizes += [3 * n, 3 * n * w.n_belt, w.n_belt]
+        elif model.exact:
+            more, more_sizes = exact.data_layout(model, n)
+            names += more
+            sizes += more_sizes
         else:
             names += ["T", "stiffness", "inflation", "gram"]
             sizes += [3 * n * m, m, m, _gram(model.basis).assembly_sparsity.nnz()]
@@ -271,7 +281,9 @@ class StaticSolver:
                            ("s_ref", 7)):
             if name in parts:
                 parts[name] = ca.reshape(parts[name], rows, -1)
-        if "gram" in parts:
+        if model.exact:
+            exact.reshape_data(model, parts, n)
+        elif "gram" in parts:
             parts["gram"] = ca.MX(_gram(model.basis).assembly_sparsity, parts["gram"])
         return parts
 
@@ -286,7 +298,10 @@ class StaticSolver:
         dc = ca.MX.sym("dc", 2 * n)  # contact-point offsets from the inflated free tips [dX; dY]
         c = d["c_ref"] + ca.reshape(dc, n, 2).T
         theta_w = ca.DM(model.theta[w.nodes]).T
-        if w.condensed:
+        if model.exact:
+            z = None
+            energy = exact.energy(model, d, belt, c, theta_w, n)
+        elif w.condensed:
             z = ca.reshape(d["z0"] + ca.mtimes(d["V"], belt), n, 3).T
             energy = 0.5 * ca.sumsqr(belt / ca.sqrt(d["lam"]))
         else:
@@ -303,7 +318,9 @@ class StaticSolver:
                 energy += ca.sum2(model.mapped(model.string, N)(u_all, d["p"])[0])
                 if w.n_residual:
                     energy += string_remainder(self.model, w, d, belt)
-        energy += ca.sum2(model.mapped(model.tread, n)(theta_w, z, ca.DM.zeros(3, n), c, ca.DM.zeros(2, n), d["p"])[2])
+        if not model.exact:
+            energy += ca.sum2(model.mapped(model.tread, n)(theta_w, z, ca.DM.zeros(3, n), c, ca.DM.zeros(2, n),
+                                                           d["p"])[2])
         x, g, p = [belt, dc], [], []
         if not model.road.is_flat:
             g.append(c[1, :].T - model.road.height(c[0, :].T, 0.0))
@@ -329,8 +346,9 @@ class StaticSolver:
                       "print_level": 5 if self.options.verbose >= 2 else 0,
                       "tol": self.options.tol, "max_iter": self.options.max_iter, **self.options.ipopt},
         }
-        return ca.nlpsol(f"static_{model.sidewall}_{w.half}_{int(friction)}{'_warm' * warm}{'_fallback' * fallback}",
-                         "ipopt",
+        name = (f"static_{model.sidewall}{'_exact' * model.exact}_{w.half}_{int(friction)}{'_warm' * warm}"
+                f"{'_fallback' * fallback}")
+        return ca.nlpsol(name, "ipopt",
                          {"x": x, "f": energy, "g": g, "p": p}, opts)
 
     def _hessian(self, w, d, belt, z, c, lam_f, lam_g, n_x) -> ca.MX:
@@ -341,6 +359,10 @@ class StaticSolver:
         (string, via :class:`TrigGram`)."""
         model, n = self.model, w.n
         N = model.params.n_nodes
+        if model.exact:
+            H_bb, H_bX, H_bY, h_XX, h_XY, h_YY = exact.hessian(model, d, belt, c, ca.DM(model.theta[w.nodes]).T,
+                                                               lam_f, n, w.nodes)
+            return self._assemble(w, H_bb, H_bX, H_bY, h_XX, h_XY, h_YY, c, lam_g, n_x)
         He = lam_f * self._element_hessians(n)(ca.DM(model.theta[w.nodes]).T, z, c, d["p"])  # 5 x 5n
         h = {(a, b): He[a, b::5] for a in range(5) for b in range(5)}  # 1 x n rows
         if w.condensed:
@@ -381,12 +403,18 @@ class StaticSolver:
                 T = [ca.horzcat(T[f], Vr[f]) for f in range(3)]
         H_bX = sum(ca.mtimes(T[f].T, ca.diag(h[(f, 3)])) for f in range(3))
         H_bY = sum(ca.mtimes(T[f].T, ca.diag(h[(f, 4)])) for f in range(3))
-        H_XX = ca.diag(h[(3, 3)])
+        return self._assemble(w, H_bb, H_bX, H_bY, h[(3, 3)], h[(3, 4)], h[(4, 4)], c, lam_g, n_x)
+
+    def _assemble(self, w, H_bb, H_bX, H_bY, h_XX, h_XY, h_YY, c, lam_g, n_x) -> ca.MX:
+        """Upper triangle of the Lagrangian Hessian from its belt/contact-point blocks (h_*: 1 x n
+        diagonals) and the road curvature."""
+        model, n = self.model, w.n
+        H_XX = ca.diag(h_XX)
         if not model.road.is_flat:
             H_XX -= ca.diag(lam_g[:n] * model.road.curvature(c[0, :].T))
         top = ca.horzcat(H_bb, H_bX, H_bY)
-        mid = ca.horzcat(ca.MX(n, w.n_belt), H_XX, ca.diag(h[(3, 4)]))
-        bot = ca.horzcat(ca.MX(n, w.n_belt + n), ca.diag(h[(4, 4)]))
+        mid = ca.horzcat(ca.MX(n, w.n_belt), H_XX, ca.diag(h_XY))
+        bot = ca.horzcat(ca.MX(n, w.n_belt + n), ca.diag(h_YY))
         H = ca.vertcat(top, mid, bot)
         extra = n_x - H.size1()
         if extra:
@@ -802,6 +830,8 @@ class _State:
 
     def _window_states(self, belt) -> np.ndarray:
         """Node states z (3 x n) of the window as the NLP sees them."""
+        if self.model.exact:  # [u_r, u_theta, psi]: the exact tread angle
+            return self.model.node_states(belt, self.window.nodes)
         return self.window.states(belt)
 
     def _tread(self, belt, contact):
@@ -828,7 +858,10 @@ class _State:
         tips = model.free_tips(model.inflated.eta)
         road = np.asarray(model.road.height(ca.DM(tips[0]), level)).ravel()
         push = np.maximum(road - tips[1], 0.0) / np.maximum(np.cos(model.theta), 0.2)
-        eta = model.inflated.eta + model.basis.project(-push, 0.0 * push)
+        # exact kinematics: the push is made inextensible (u_theta' = -u_r), as the belt responds; a
+        # purely radial push compresses the hoop, and the exact Hessian there is indefinite
+        tangential = exact.inextensible_u_theta(-push) if model.exact else 0.0 * push
+        eta = model.inflated.eta + model.basis.project(-push, tangential)
         if not window.condensed:
             belt = np.r_[eta, np.zeros(window.n_residual)]
         else:
