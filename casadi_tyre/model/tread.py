@@ -10,6 +10,10 @@ import casadi as ca
 
 from .symbols import symbolic
 
+#: An element is in static contact when its gap to the road is below this (m); shared by the static
+#: solvers (IPOPT NLP and the structured Newton solver), so that both classify the same contact set.
+CONTACT_GAP = 1e-9
+
 
 def unit_radial(angle):
     """Outward radial unit vector e_r at ``angle`` from the downward vertical."""

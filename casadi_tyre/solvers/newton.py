@@ -50,6 +50,7 @@ from ..errors import SolverError
 from ..lru import LRUDict
 from ..model.belt import ring_potential
 from ..model.symbols import N_P
+from ..model.tread import CONTACT_GAP
 from ..model.tyre import TyreModel
 from ..results import SolverStats, StaticResult
 from .gram import TrigMap
@@ -70,8 +71,6 @@ ARMIJO = 1e-4
 MIN_STEP = 1e-10
 #: Relative size of the potential energy's round-off: smaller predicted decreases are not measurable.
 ENERGY_ROUNDOFF = 1e-11
-#: An element is in contact when its gap to the road is below this (m), as in static.py.
-CONTACT_GAP = 1e-9
 STATUS = "Newton_Converged"
 
 _KERNELS = LRUDict(16)

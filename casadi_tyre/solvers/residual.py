@@ -4,7 +4,7 @@ The residual flexibility G_r is exact for strings linearised about the inflated 
 nonlinear remainder R = S - S_lin (S_lin: their second-order expansion there) acts on the kept field
 everywhere and, at the window nodes, on the residual displacement y as well: the NLP adds
 sum_window [R(u_k + y) - R(u_k)], whose y-gradient (the remainder force) the residual flexibility then
-carries besides the tread forces. The window data are a static NLP window's (``_Window`` of
+carries besides the tread forces. The window data are a static NLP window's (``Window`` of ``solvers/window.py``, built by
 ``solvers/static.py``): ``T``, ``z_offset``, ``V_r`` and the strings' reference ``s_ref``
 (:meth:`StaticCorrection.string_reference`).
 """

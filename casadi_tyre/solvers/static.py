@@ -42,6 +42,7 @@ from ..errors import ParameterError, SolverError
 from ..lru import LRUDict, freeze
 from ..model.belt import node_displacements, ring_potential
 from ..model.symbols import N_P
+from ..model.tread import CONTACT_GAP
 from ..model.tyre import TyreModel
 from ..results import SolverStats, StaticResult
 from . import exact
@@ -50,6 +51,7 @@ from .gram import TrigGram
 from .load_control import check_load, find_deflection
 from .options import StaticOptions
 from .residual import remainder_force, string_remainder, string_window
+from .window import PathState, Window
 
 __all__ = ["StaticOptions", "StaticSolver", "default_increments"]
 #: windows and kernels kept per solver
@@ -104,10 +106,6 @@ def _gram(basis) -> TrigGram:
 #: to the same load within 3e-11. A change of R in the 12th digit made the default converge too: the
 #: default start/barrier pair is fast but not robust everywhere.
 IPOPT_FALLBACK = {"mu_strategy": "adaptive"}
-#: Eigenvalues of the window flexibility kept by the condensation, relative to the largest.
-CONDENSATION_TOL = 1e-13
-#: An element is in contact when its gap to the road is below this (m).
-CONTACT_GAP = 1e-9
 #: An element in contact sticks when it moved less than this in the last increment (m).
 STICK_SLIP = 1e-10
 #: Convergence of the interpolated touch-down points (m): 1e-8 m moves a tread force by ~1e-3 N, far
@@ -118,95 +116,6 @@ TOUCH_DOWN_TOL = 1e-8
 NO_CONTACT_TOL = 1e-12
 #: Solver status of a load case without contact (the inflated state, e.g. d = 0).
 NO_CONTACT = "no contact"
-
-
-class _Window:
-    """Candidate contact nodes -h..h around theta = 0 and the belt parametrisation over them."""
-
-    def __init__(self, model: TyreModel, half: int, condense: bool = True, gram_values: np.ndarray | None = None):
-        n = model.params.n_nodes
-        self.half = half
-        self.nodes = np.arange(-half, half + 1) % n
-        self.n = len(self.nodes)
-        self.T = model.node_operator(self.nodes)  # z = T eta, stacked (u_r; u_theta; beta)
-        #: static correction on this window (docs/MODEL.md 2.3): z = T eta + z_cut + G_r f_w, or None
-        self.correction = model.correction.window(self.nodes) if model.correction is not None else None
-        self.z_offset = self.correction.z_cut if self.correction is not None else np.zeros(3 * self.n)
-        self.z0 = self.T @ model.inflated.eta + self.z_offset
-        tips = model.free_tips(model.inflated.eta, self.nodes)
-        self.c_ref = tips  # contact-point variables are offsets from the inflated free tips
-        # exact kinematics: nonlinear everywhere on the belt, so every modal coordinate is kept
-        self.condensed = condense and model.string is None and not model.exact
-        self.n_residual = 0  # belt variables of the residual flexibility (string sidewall with the correction)
-        if self.condensed:
-            k = model.stiffness
-            if np.any(k <= 0):
-                j = int(np.flatnonzero(k <= 0)[0])
-                mode, _ = model.basis.columns[j]
-                raise ParameterError(
-                    f"static equilibrium with the linear sidewall needs every kept mode to have positive "
-                    f"stiffness; mode (n={mode.n}, {mode.group}) has zero frequency (raise k_r or k_theta above 0)"
-                )
-            scale = np.concatenate([np.ones(2 * self.n), np.full(self.n, model.params.R)])
-            Ts = self.T * scale[:, None]
-            G = Ts @ (Ts.T / k[:, None])
-            if self.correction is not None:  # complete flexibility = kept + residual
-                G = G + self.correction.G_r * scale[:, None] * scale[None, :]
-            self.lam, self.V = _eigen(G, scale)  # z = z0 + V a
-            self.n_belt = len(self.lam)
-        else:
-            self.n_belt = model.basis.n_modes
-            if self.correction is not None:  # belt = [eta; a], residual window states V_r a
-                scale = np.concatenate([np.ones(2 * self.n), np.full(self.n, model.params.R)])
-                self.lam_r, self.V_r = _eigen(self.correction.G_r * scale[:, None] * scale[None, :], scale)
-                self.n_residual = len(self.lam_r)
-                self.n_belt += self.n_residual
-        self.data = self._data(model, gram_values)
-        # The NLP's parameter input as a DM, kept: converting a large numpy array to a DM costs ~0.2 us
-        # per entry (0.43 s for the 2.4 million entries of the complete string NLP) and ca.vertcat of
-        # DMs 0.34 s (measured), per NLP call otherwise. The frictional NLPs take their friction weights
-        # in the first n entries, written in place per call (:meth:`nlp_parameters`).
-        self._p: dict[bool, ca.DM] = {}
-
-    def states(self, belt: np.ndarray) -> np.ndarray:
-        """Window node states z (3 x n) for the NLP's belt variables (numeric)."""
-        if self.condensed:
-            return (self.z0 + self.V @ belt).reshape(3, -1)
-        m = len(belt) - self.n_residual
-        z = self.T @ belt[:m] + self.z_offset
-        if self.n_residual:
-            z = z + self.V_r @ belt[m:]
-        return z.reshape(3, -1)
-
-    def nlp_parameters(self, weights: np.ndarray | None) -> ca.DM:
-        """The parameter input of this window's NLP: [friction weights (frictional NLP); data]."""
-        friction = weights is not None
-        if friction not in self._p:
-            self._p[friction] = ca.DM(np.concatenate([np.zeros(self.n), self.data]) if friction else self.data)
-        p = self._p[friction]
-        if friction:
-            p[0:self.n] = weights
-        return p
-
-    def _data(self, model: TyreModel, gram_values: np.ndarray | None) -> np.ndarray:
-        """The numeric inputs of this window's NLP (its ``p`` after the friction weights): parameters,
-        contact-point reference and the belt parametrisation, in :meth:`StaticSolver.split_data` order."""
-        parts = [model.p, self.c_ref.ravel(order="F")]
-        if self.condensed:
-            parts += [self.z0, self.V.ravel(order="F"), self.lam]
-        elif model.exact:
-            parts += exact.window_data(model, self.nodes) + [gram_values]
-        else:
-            b = model.basis
-            parts += [self.T.ravel(order="F"), model.stiffness, model.inflation_load, gram_values]
-            if model.string is not None:
-                parts += [b.phi_r.ravel(order="F"), b.phi_t.ravel(order="F")]
-            if self.correction is not None:
-                parts += [self.z_offset, model.static_offset[:2].ravel(order="F"), self.V_r.ravel(order="F"),
-                          self.lam_r]
-                if model.string is not None:
-                    parts.append(model.correction.string_reference(self.nodes).ravel(order="F"))
-        return np.concatenate(parts)
 
 
 class StaticSolver:
@@ -222,9 +131,9 @@ class StaticSolver:
         self._newton = None  # the structured Newton solver (solvers/newton.py), built on first use
 
     # --- building ----------------------------------------------------------------------------
-    def window(self, half: int) -> _Window:
+    def window(self, half: int) -> Window:
         if half not in self._windows:
-            self._windows[half] = _Window(self.model, half, self.options.condense, self._gram_values)
+            self._windows[half] = Window(self.model, half, self.options.condense, self._gram_values)
         return self._windows[half]
 
     @cached_property
@@ -248,8 +157,8 @@ class StaticSolver:
                o.verbose >= 2, freeze(o.ipopt))
         return _NLPS.get_or_build(key, lambda: self._build(w, friction, warm, fallback))
 
-    def split_data(self, w: _Window, data):
-        """Named parts of a window's NLP data (symbolic or numeric), as :meth:`_Window._data` packs them."""
+    def split_data(self, w: Window, data):
+        """Named parts of a window's NLP data (symbolic or numeric), as :meth:`Window._data` packs them."""
         model, n = self.model, w.n
         N, m = model.params.n_nodes, model.basis.n_modes
         names, sizes = ["p", "c_ref"], [N_P, 2 * n]
@@ -287,7 +196,7 @@ class StaticSolver:
             parts["gram"] = ca.MX(_gram(model.basis).assembly_sparsity, parts["gram"])
         return parts
 
-    def _build(self, w: _Window, friction: bool, warm: bool, fallback: bool = False) -> ca.Function:
+    def _build(self, w: Window, friction: bool, warm: bool, fallback: bool = False) -> ca.Function:
         """The NLP of one window, with its exact Hessian assembled from per-element kernels; every
         number that depends on the parameters is a runtime input (``p`` = [friction weights; data])."""
         model, n = self.model, w.n
@@ -563,7 +472,7 @@ class StaticSolver:
                                   np.zeros(n, bool), np.full(n, "free"), np.zeros(n), d, mu, solver,
                                   complete_eta=self._complete_eta(self.window(half), eta, np.zeros(3 * n)))
 
-    def _complete_eta(self, w: _Window, eta: np.ndarray, Q: np.ndarray, belt: np.ndarray | None = None
+    def _complete_eta(self, w: Window, eta: np.ndarray, Q: np.ndarray, belt: np.ndarray | None = None
                       ) -> np.ndarray | None:
         """With the static correction: the state in the complete basis (kept amplitudes and the cut
         modes' quasi-static response to the window's generalised forces Q, with the string sidewall
@@ -575,7 +484,7 @@ class StaticSolver:
             Q[:2] += remainder_force(self.model, w, belt)
         return self.model.correction.complete_eta(eta, Q.ravel(), w.correction)
 
-    def _window_too_small(self, state: "_State") -> str:
+    def _window_too_small(self, state: PathState) -> str:
         w = state.window
         edge = np.r_[0:2, w.n - 2:w.n]
         if np.any(state.in_contact[edge]):
@@ -593,19 +502,19 @@ class StaticSolver:
             return "a tread tip outside the window penetrates the road"
         return ""
 
-    def _path(self, half: int, d: float, mu: float, increments: int, stats: "_Stats") -> "_State":
+    def _path(self, half: int, d: float, mu: float, increments: int, stats: "_Stats") -> PathState:
         model = self.model
         w = self.window(half)
         if mu == 0:
-            return self._solve_nlp(w, _State.geometric_guess(model, w, d), d, None, stats)
-        state = before = _State.inflated(model, w)
+            return self._solve_nlp(w, PathState.geometric_guess(model, w, d), d, None, stats)
+        state = before = PathState.inflated(model, w)
         shown = progress.bar(increments, f"static path ({model.sidewall}, +-{half} nodes)", "increments")
         for k in range(1, increments + 1):
             d_k = d * k / increments
             if k == 1:
-                guess = _State.geometric_guess(model, w, d_k, state.contact[0])
+                guess = PathState.geometric_guess(model, w, d_k, state.contact[0])
             else:  # secant predictor from the last two increments, warm-started with the last multipliers
-                guess = _State(model, w, 2 * state.belt - before.belt, 2 * state.contact - before.contact, d_k)
+                guess = PathState(model, w, 2 * state.belt - before.belt, 2 * state.contact - before.contact, d_k)
                 guess.lam_x, guess.lam_g = state.lam_x, state.lam_g
             before, state = state, self._increment(w, state, guess, d_k, mu, stats,
                                                    f"d = {d_k:.6g} m, increment {k}/{increments}")
@@ -613,7 +522,7 @@ class StaticSolver:
         shown.close()
         return state
 
-    def _increment(self, w, previous, guess, d_k, mu, stats, case) -> "_State":
+    def _increment(self, w, previous, guess, d_k, mu, stats, case) -> PathState:
         """One load increment: Tresca fixed point on the friction bounds w_i = mu F_n,i (Anderson-
         accelerated) and on the stick reference X_ref of the elements that touch down in it.
 
@@ -625,7 +534,7 @@ class StaticSolver:
         level = self.model.road_level(d_k)
         x_prev = previous.contact[0]
 
-        def targets(st: "_State") -> tuple[np.ndarray, np.ndarray]:
+        def targets(st: PathState) -> tuple[np.ndarray, np.ndarray]:
             """Friction bounds and stick references that the state ``st`` implies."""
             new = st.in_contact & ~previous.in_contact
             tip_gap = st.tip[1] - np.asarray(self.model.road.height(ca.DM(st.tip[0]), level)).ravel()
@@ -669,7 +578,7 @@ class StaticSolver:
             status="FixedPointNotConverged", iterations=opts.max_fixed_point, case=case,
         )
 
-    def _solve_nlp(self, w, state, d, friction, stats, case=None) -> "_State":
+    def _solve_nlp(self, w, state, d, friction, stats, case=None) -> PathState:
         model = self.model
         case = case or f"d = {d:.6g} m"
         warm = friction is not None and state.lam_x is not None
@@ -708,7 +617,7 @@ class StaticSolver:
         stats.add(st)
         if not st["success"] and not self._stalled_at_solution(st) and "mu_strategy" not in self.options.ipopt:
             if model.sidewall == "string":  # out of the model's domain is an answer, not a solver failure
-                model.check_string_domain(_State.from_solution(model, w, np.asarray(sol["x"]).ravel(), d).eta,
+                model.check_string_domain(PathState.from_solution(model, w, np.asarray(sol["x"]).ravel(), d).eta,
                                           where=f"at {case}")
             first = st["return_status"]
             solver = self.nlp(w.half, friction is not None, warm, fallback=True)
@@ -722,14 +631,14 @@ class StaticSolver:
             stats.status = f"{st['return_status']} (at an acceptable KKT point)"
         elif not st["success"]:
             if model.sidewall == "string":
-                trial_eta = _State.from_solution(model, w, np.asarray(sol["x"]).ravel(), d).eta
+                trial_eta = PathState.from_solution(model, w, np.asarray(sol["x"]).ravel(), d).eta
                 model.check_string_domain(trial_eta, where=f"at {case}")
             raise SolverError(
                 f"IPOPT did not converge at {case}: status {st['return_status']} after {st['iter_count']} iterations"
                 + (" (also with the adaptive barrier)" if stats.fallbacks else ""),
                 status=st["return_status"], iterations=st["iter_count"], case=case,
             )
-        out = _State.from_solution(model, w, np.asarray(sol["x"]).ravel(), d)
+        out = PathState.from_solution(model, w, np.asarray(sol["x"]).ravel(), d)
         out.lam_x, out.lam_g = np.asarray(sol["lam_x"]).ravel(), np.asarray(sol["lam_g"]).ravel()
         if model.sidewall == "string":
             model.check_string_domain(out.eta, where=f"at {case}")
@@ -756,14 +665,6 @@ class StaticSolver:
             return False
         return (inf_du <= opts["acceptable_dual_inf_tol"] and inf_pr <= opts["acceptable_constr_viol_tol"]
                 and barrier <= opts["acceptable_compl_inf_tol"])
-
-
-def _eigen(G: np.ndarray, scale: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Eigen-pairs of a scaled flexibility G (beta rows scaled by R) above CONDENSATION_TOL of the largest:
-    eigenvalues and the unscaled shapes V, so that the flexibility is V diag(lam) V^T."""
-    lam, V = np.linalg.eigh(G)
-    keep = lam > CONDENSATION_TOL * lam.max()
-    return lam[keep], V[:, keep] / scale[:, None]
 
 
 def default_increments(deflection: float) -> int:
@@ -797,89 +698,3 @@ class _Stats:
         self.status = st["return_status"]
         self.iterations += int(st["iter_count"])
         self.nlp_solves += 1
-
-
-class _State:
-    """One solved (or initial) configuration on a window: belt coordinates, contact points, forces."""
-
-    def __init__(self, model, window, belt, contact, deflection):
-        self.model, self.window, self.belt, self.deflection = model, window, belt, deflection
-        level = model.road_level(deflection)
-        gap = contact[1] - np.asarray(model.road.height(ca.DM(contact[0]), level)).ravel()
-        self.in_contact = gap < CONTACT_GAP
-        if not self.in_contact.all():
-            # out of contact an element carries no force (MODEL.md 4): its contact point is its free tip
-            # (the interior-point solution leaves it ~1e-9 m away, with a ~1e-5 N barrier force)
-            contact = contact.copy()
-            free = ~self.in_contact
-            contact[:, free] = self._free_tips(belt)[:, free]
-        self.contact = contact
-        self.eta = self._modal(belt)
-        # the tread at the window states the NLP saw (with the static correction they hold the residual part)
-        out = dict(zip(model.tread.name_out(), (np.asarray(v) for v in self._tread(belt, contact))))
-        self.force, self.Q, self.tip = out["F"], out["Q"], out["tip"]
-        self.road_y = np.asarray(model.road.height(ca.DM(contact[0]), level)).ravel()
-        self.gap = contact[1] - self.road_y
-        slope = np.asarray(model.road.slope(ca.DM(contact[0]))).ravel()
-        norm = self.arc_factor = np.sqrt(1.0 + slope**2)
-        # components along the road normal (-h', 1) and tangent (1, h'); flat road: F_y and F_x
-        self.normal_force = np.where(self.in_contact, (self.force[1] - slope * self.force[0]) / norm, 0.0)
-        self.tangential_force = np.where(self.in_contact, (self.force[0] + slope * self.force[1]) / norm, 0.0)
-        self.slip = np.zeros(window.n)
-        self.lam_x = self.lam_g = None  # multipliers of the NLP solution that produced this state
-
-    def _window_states(self, belt) -> np.ndarray:
-        """Node states z (3 x n) of the window as the NLP sees them."""
-        if self.model.exact:  # [u_r, u_theta, psi]: the exact tread angle
-            return self.model.node_states(belt, self.window.nodes)
-        return self.window.states(belt)
-
-    def _tread(self, belt, contact):
-        w, model = self.window, self.model
-        return model.mapped(model.tread, w.n)(model.theta[w.nodes][None, :], self._window_states(belt),
-                                              np.zeros((3, w.n)), contact, np.zeros((2, w.n)), model.p)
-
-    def _free_tips(self, belt) -> np.ndarray:
-        return np.asarray(self._tread(belt, np.zeros((2, self.window.n)))[3])
-
-    def _modal(self, belt):
-        model, w = self.model, self.window
-        if not w.condensed:
-            return belt[:model.basis.n_modes]
-        # exact reconstruction from the condensed solution: K eta = f_inflation + T^T Q(z, c)
-        Q = np.asarray(self._tread(belt, self.contact)[1])
-        return model.inflated.eta + w.T.T @ Q.ravel() / model.stiffness
-
-    @classmethod
-    def geometric_guess(cls, model, window, deflection, x_contact=None):
-        """Start point: belt pushed radially so that the inflated tips which would penetrate the
-        road sit on it (the geometric intersection), projected onto the kept modes."""
-        level = model.road_level(deflection)
-        tips = model.free_tips(model.inflated.eta)
-        road = np.asarray(model.road.height(ca.DM(tips[0]), level)).ravel()
-        push = np.maximum(road - tips[1], 0.0) / np.maximum(np.cos(model.theta), 0.2)
-        # exact kinematics: the push is made inextensible (u_theta' = -u_r), as the belt responds; a
-        # purely radial push compresses the hoop, and the exact Hessian there is indefinite
-        tangential = exact.inextensible_u_theta(-push) if model.exact else 0.0 * push
-        eta = model.inflated.eta + model.basis.project(-push, tangential)
-        if not window.condensed:
-            belt = np.r_[eta, np.zeros(window.n_residual)]
-        else:
-            scale = np.concatenate([np.ones(2 * window.n), np.full(window.n, model.params.R)])
-            dz = window.T @ eta + window.z_offset - window.z0
-            belt = np.linalg.lstsq(window.V * scale[:, None], dz * scale, rcond=None)[0]
-        tips_w = model.free_tips(eta, window.nodes)
-        x = tips_w[0] if x_contact is None else x_contact
-        y = np.maximum(tips_w[1], np.asarray(model.road.height(ca.DM(x), level)).ravel())
-        return cls(model, window, belt, np.array([x, y]), deflection)
-
-    @classmethod
-    def inflated(cls, model, window):
-        belt = np.zeros(window.n_belt) if window.condensed else np.r_[model.inflated.eta, np.zeros(window.n_residual)]
-        return cls(model, window, belt, window.c_ref.copy(), 0.0)
-
-    @classmethod
-    def from_solution(cls, model, window, x, deflection):
-        nb, n = window.n_belt, window.n
-        contact = window.c_ref + x[nb:nb + 2 * n].reshape(2, n)
-        return cls(model, window, x[:nb], contact, deflection)
