@@ -31,6 +31,7 @@ from typing import Iterable, Sequence
 import casadi as ca
 import numpy as np
 
+from ..buffers import NumpyCall
 from ..errors import ParameterError
 from ..lru import LRUDict
 from ..model.symbols import CONTINUOUS, N_P, symbolic
@@ -215,12 +216,14 @@ def _kernels(model):
     key = (model.params.n_nodes, model.sidewall)
 
     def build():
-        k = {"ring": _ring_kernel(model.params.n_nodes, model.sidewall), "tread": _tread_kernel(model),
-             "inflation": _inflation_kernel(model), "maps": LRUDict(16)}
+        # numpy in and out through buffers (a DM -> numpy conversion of the dense ring Hessian alone cost
+        # a third of the sensitivity time)
+        k = {"ring": NumpyCall(_ring_kernel(model.params.n_nodes, model.sidewall)), "tread": _tread_kernel(model),
+             "inflation": NumpyCall(_inflation_kernel(model)), "maps": LRUDict(16)}
         Pr, Pt, Pw = harmonic_shapes(model.theta, model.params.n_max)
         k.update(Pr=Pr, Pt=Pt, Pw=Pw)
         if model.string is not None:
-            k["string"] = _string_kernel(model).map(model.params.n_nodes)
+            k["string"] = NumpyCall(_string_kernel(model).map(model.params.n_nodes))
         return k
     return _KERNELS.get_or_build(key, build)
 
@@ -293,7 +296,7 @@ def _sensitivities(model, result, parameters: Sequence[str]) -> Sensitivities:
     # tread elements in contact
     tread = None
     if na:
-        fmap = ker["maps"].get_or_build(na, lambda: ker["tread"].map(na))
+        fmap = ker["maps"].get_or_build(na, lambda: NumpyCall(ker["tread"].map(na)))
         Tz = [Pr[nodes], Pt[nodes], Pw[nodes]]  # each na x nq
         zt = np.vstack([T @ q for T in Tz])
         out = [np.asarray(x, dtype=float) for x in fmap(theta[nodes][None, :], zt, c.x_m[act][None, :],

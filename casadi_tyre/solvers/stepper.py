@@ -27,6 +27,7 @@ import casadi as ca
 import numpy as np
 
 from .. import progress
+from ..buffers import Buffered
 from ..codegen import compile_functions
 from ..errors import SolverError
 from ..lru import LRUDict
@@ -117,29 +118,6 @@ def _kernels(hybrid, compile: bool):
     return compile_functions(f"stepper_{model.sidewall}", functions, compile)
 
 
-class _Buffered:
-    """A Function called through preallocated numpy buffers (``Function.buffer``: no DM conversion);
-    accumulates its call time."""
-
-    def __init__(self, fn: ca.Function):
-        self.fn = fn
-        self.buffer, self._trigger = fn.buffer()
-        self.args = [np.zeros(fn.nnz_in(i)) for i in range(fn.n_in())]
-        self.res = [np.zeros(fn.nnz_out(i)) for i in range(fn.n_out())]
-        for i, a in enumerate(self.args):
-            self.buffer.set_arg(i, memoryview(a))
-        for i, r in enumerate(self.res):
-            self.buffer.set_res(i, memoryview(r))
-        self.time = 0.0
-        self.calls = 0
-
-    def __call__(self):
-        t0 = time.perf_counter()
-        self._trigger()
-        self.time += time.perf_counter() - t0
-        self.calls += 1
-
-
 class _Contact:
     """What the Newton iteration needs of one contact set at one step length: the rows of the contact
     elements, the window responses to their forces and the chord iteration's inverse Newton matrix."""
@@ -179,8 +157,8 @@ class Stepper:
         self.owns_build = built  # its first run reports the compile (later runs and other tyres: 0)
         fns = list(self.compiled.functions.values())
         self.transition = fns[1]
-        self.kernel = _Buffered(fns[0])
-        self.string = _Buffered(fns[2]) if model.string is not None else None
+        self.kernel = Buffered(fns[0])
+        self.string = Buffered(fns[2]) if model.string is not None else None
         self.p = model.p
         self.levels: dict[int, _Level] = {}
         self.theta = model.theta[hybrid.nodes][None, :]
