@@ -110,3 +110,33 @@ def test_no_contact_gives_inflation_derivatives():
     assert r.sensitivities["vertical_load_N"]["P"] == 0.0
     # linear: u_r0 = P b R^2 / (K + k_r R^2) -> d u_r0 / dP = u_r0 / P
     assert r.sensitivities["u_r0_m"]["P"] == pytest.approx(r.inflation.u_r0 / OVER["P"], rel=1e-12)
+
+
+def test_woodbury_solve_equals_the_dense_solve():
+    """The linear sidewall's IFT system solved by elimination + Woodbury (_solve_linear) against
+    numpy's dense solve of the assembled matrix, on random data of the same structure: 2 x 2 SPD ring
+    blocks, element Hessians of rank 3 in [z; X_c] plus a positive X_c entry (measured: 1e-13)."""
+    from casadi_tyre.identification.sensitivity import _solve_linear
+
+    rng = np.random.default_rng(3)
+    nq, na, k = 42, 5, 7
+    A = np.zeros((nq, nq))
+    for i in range(0, nq, 2):
+        m = rng.normal(size=(2, 2))
+        A[i:i + 2, i:i + 2] = m @ m.T + 0.5 * np.eye(2)
+    Tz = [rng.normal(size=(na, nq)) for _ in range(3)]
+    Hv = np.zeros((na, 4, 4))
+    for e in range(na):
+        g = rng.normal(size=(4, 3))
+        Hv[e] = g @ g.T + np.diag([0, 0, 0, 1.0])
+    H = np.zeros((nq + na, nq + na))
+    H[:nq, :nq] = A
+    for f in range(3):
+        for h in range(3):
+            H[:nq, :nq] += (Tz[f].T * Hv[:, f, h]) @ Tz[h]
+        H[:nq, nq:] += Tz[f].T * Hv[:, f, 3]
+        H[nq:, :nq] += (Tz[f].T * Hv[:, 3, f]).T
+    H[nq:, nq:] = np.diag(Hv[:, 3, 3])
+    B = rng.normal(size=(nq + na, k))
+    X = _solve_linear(A, Tz, Hv, B)
+    np.testing.assert_allclose(X, np.linalg.solve(H, B), rtol=0, atol=1e-10 * np.abs(X).max())

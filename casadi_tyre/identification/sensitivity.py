@@ -25,6 +25,7 @@ these unknowns; its Jacobian is the reduced KKT matrix at the active set.
 from __future__ import annotations
 
 import math
+import weakref
 from dataclasses import dataclass, field
 from typing import Iterable, Sequence
 
@@ -136,18 +137,23 @@ def harmonic_shapes(theta: np.ndarray, n_max: int) -> tuple[np.ndarray, np.ndarr
     return Pr, Pt, Pw
 
 
-def modal_to_harmonic(basis) -> np.ndarray:
-    """Matrix S with q = S eta for the complete basis (columns: basis columns)."""
-    index = {key: k for k, key in enumerate(harmonic_layout(basis.params.n_max))}
-    S = np.zeros((len(index), basis.n_modes))
-    for j, (mode, orient) in enumerate(basis.columns):
-        if mode.n == 0:
-            S[index[(0, "a", "cos")], j] += mode.A
-            S[index[(0, "b", "cos")], j] += mode.B
-        else:
-            S[index[(mode.n, "a", orient)], j] = mode.A
-            S[index[(mode.n, "b", orient)], j] = mode.B
-    return S
+_HARMONIC_ROWS: "weakref.WeakKeyDictionary" = weakref.WeakKeyDictionary()
+
+
+def modal_to_harmonic(basis, eta: np.ndarray) -> np.ndarray:
+    """The harmonic coordinates q of the modal amplitudes eta of the complete basis (q = S eta, S sparse:
+    each column has the mode's A and B in its harmonic's two rows; the rows are kept per basis)."""
+    if basis not in _HARMONIC_ROWS:
+        index = {key: k for k, key in enumerate(harmonic_layout(basis.params.n_max))}
+        rows, weights = [], []
+        for mode, orient in basis.columns:
+            o = "cos" if mode.n == 0 else orient
+            rows.append((index[(mode.n, "a", o)], index[(mode.n, "b", o)]))
+            weights.append((mode.A, mode.B))
+        _HARMONIC_ROWS[basis] = (np.array(rows).T, np.array(weights).T, len(index))
+    rows, weights, n = _HARMONIC_ROWS[basis]
+    eta = np.asarray(eta, dtype=float)
+    return np.bincount(rows[0], weights[0] * eta, n) + np.bincount(rows[1], weights[1] * eta, n)
 
 
 def _ring_kernel(n_nodes: int, sidewall: str):
@@ -228,6 +234,48 @@ def _kernels(model):
     return _KERNELS.get_or_build(key, build)
 
 
+def _solve_linear(H_ring: np.ndarray, Tz: list, Hv: np.ndarray | None, B: np.ndarray) -> np.ndarray:
+    """X with H X = B for the linear sidewall's IFT matrix H = [[A + sum Tz_f^T Hv_fh Tz_h, W], [W^T, D]]
+    (A the ring's 2 x 2 block-diagonal Hessian, Hv the active elements' 4 x 4 Hessians in [z; X_c],
+    W = sum Tz_f^T Hv_f3, D = diag Hv_33): X_c is eliminated element by element, then the reduced matrix
+    A + U C U^T (U = [Tz_0^T Tz_1^T Tz_2^T], C the elements' Schur complements, rank 2 each) by the
+    Woodbury form A^-1 - A^-1 U C (I + U^T A^-1 U C)^-1 U^T A^-1, which needs no C^-1."""
+    nq = H_ring.shape[0]
+    a, b, d = H_ring[0::2, 0::2].diagonal(), H_ring[0::2, 1::2].diagonal(), H_ring[1::2, 1::2].diagonal()
+    det = a * d - b * b
+    if np.any(det <= 0) or np.any(a <= 0):
+        raise np.linalg.LinAlgError("ring Hessian not positive definite")
+
+    def A_inv(X):  # X: nq x k
+        x0, x1 = X[0::2], X[1::2]
+        out = np.empty_like(X)
+        out[0::2] = (d[:, None] * x0 - b[:, None] * x1) / det[:, None]
+        out[1::2] = (a[:, None] * x1 - b[:, None] * x0) / det[:, None]
+        return out
+
+    if Hv is None:
+        return A_inv(B)
+    na = Hv.shape[0]
+    Dc = Hv[:, 3, 3]
+    if np.any(Dc <= 0):
+        raise np.linalg.LinAlgError("contact-point Hessian not positive")
+    w = Hv[:, :3, 3] / Dc[:, None]  # na x 3
+    Bq, Bc = B[:nq], B[nq:]
+    rhs = Bq - sum(Tz[f].T @ (w[:, f, None] * Bc) for f in range(3))
+    U = np.hstack([Tz[f].T for f in range(3)])  # nq x 3na
+    C = np.zeros((3 * na, 3 * na))
+    idx = np.arange(na)
+    for f in range(3):
+        for h in range(3):
+            C[f * na + idx, h * na + idx] = Hv[:, f, h] - Hv[:, f, 3] * Hv[:, 3, h] / Dc
+    AiU = A_inv(U)
+    Air = A_inv(rhs)
+    cap = np.eye(3 * na) + U.T @ AiU @ C
+    dq = Air - AiU @ (C @ np.linalg.solve(cap, U.T @ Air))
+    dc = (Bc - sum(Hv[:, 3, f, None] * (Tz[f] @ dq) for f in range(3))) / Dc[:, None]
+    return np.vstack([dq, dc])
+
+
 def check_model_for_sensitivities(model, mu: float) -> None:
     """Raise ParameterError (before any solve) if sensitivities of ``model`` at ``mu`` are undefined."""
     if mu != 0:
@@ -257,7 +305,7 @@ def _sensitivities(model, result, parameters: Sequence[str]) -> Sensitivities:
     Pr, Pt, Pw = ker["Pr"], ker["Pt"], ker["Pw"]
     p = model.p
     nq = Pr.shape[1]
-    q = modal_to_harmonic(model.basis) @ result.eta
+    q = modal_to_harmonic(model.basis, result.eta)
     c = result.contact
     act = np.flatnonzero(c.in_contact)  # indices into the result's (x-sorted) element arrays
     nodes = c.node[act].astype(int)
@@ -276,10 +324,15 @@ def _sensitivities(model, result, parameters: Sequence[str]) -> Sensitivities:
 
     # ring
     g_ring, H_ring, B_ring = (np.asarray(x, dtype=float) for x in ker["ring"](q, p))
-    H = np.zeros((nq + na, nq + na))
+    # linear sidewall: the ring Hessian is 2 x 2 block-diagonal in the harmonic coordinates and the tread
+    # a low-rank update on the contact elements, so the IFT system is solved by Woodbury (_solve_linear);
+    # the string's Hessian couples every harmonic: dense assembly and solve
+    dense = model.string is not None
+    H = np.zeros((nq + na, nq + na)) if dense else None
     B = np.zeros((nq + na, ncol))
     res = np.zeros(nq + na)
-    H[:nq, :nq] = H_ring
+    if dense:
+        H[:nq, :nq] = H_ring
     B[:nq, :N_P] = B_ring
     res[:nq] = g_ring.ravel()
     u_r, u_t = Pr @ q, Pt @ q
@@ -309,11 +362,13 @@ def _sensitivities(model, result, parameters: Sequence[str]) -> Sensitivities:
         tread = (Tz, F, JFv, JFp)
         for f in range(3):
             res[:nq] += Tz[f].T @ g[f]
-            for h in range(3):
-                H[:nq, :nq] += (Tz[f].T * Hv[:, f, h]) @ Tz[h]
-            H[:nq, nq:] += Tz[f].T * Hv[:, f, 3]
-            H[nq:, :nq] += (Tz[f].T * Hv[:, 3, f]).T
-        H[nq:, nq:] = np.diag(Hv[:, 3, 3])
+            if dense:
+                for h in range(3):
+                    H[:nq, :nq] += (Tz[f].T * Hv[:, f, h]) @ Tz[h]
+                H[:nq, nq:] += Tz[f].T * Hv[:, f, 3]
+                H[nq:, :nq] += (Tz[f].T * Hv[:, 3, f]).T
+        if dense:
+            H[nq:, nq:] = np.diag(Hv[:, 3, 3])
         res[nq:] = g[3]
         # mixed: direct p dependence plus the road level yc(p, d)
         Bfull = Bv[:, :, :N_P]
@@ -324,7 +379,7 @@ def _sensitivities(model, result, parameters: Sequence[str]) -> Sensitivities:
         B[nq:, :N_P] += Bfull[:, 3, :]
         B[nq:, :] += np.outer(Byc[:, 3], dlevel)
     try:
-        dX = -np.linalg.solve(H, B)
+        dX = -np.linalg.solve(H, B) if dense else -_solve_linear(H_ring, tread[0] if na else [], Hv if na else None, B)
     except np.linalg.LinAlgError:
         raise ParameterError("the reduced KKT matrix of this solution is singular: the equilibrium is not "
                              "isolated (e.g. a zero-stiffness mode); sensitivities are undefined") from None
