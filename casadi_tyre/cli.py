@@ -308,12 +308,24 @@ def cmd_transient(args: argparse.Namespace) -> None:
 def cmd_rolling(args: argparse.Namespace) -> None:
     from .simulation import Tyre
 
-    if not args.steady:
-        raise ParameterError("transient rolling is not implemented yet; add --steady (the steady state solved directly)")
     tyre = Tyre(_parameters(args), args.sidewall, _modes(args))
+    extra = {} if args.steady else {"duration": args.duration, "cleat": args.cleat}
+    if args.steady and (args.duration is not None or args.cleat is not None):
+        raise ParameterError("--duration and --cleat belong to transient rolling; drop --steady")
     r = tyre.run_rolling(args.deflection, args.speed, slip=args.slip, torque=args.torque, mu=args.mu,
-                         load=args.load, refine=args.refine)
+                         load=args.load, steady=args.steady, refine=args.refine, **extra)
     s, pw = r.solver, r.power_W
+    if not args.steady:
+        h = r.history
+        lines = [f"Transient rolling: d = {1e3 * r.deflection_m:.2f} mm, V = {r.speed_m_s:g} m/s, slip K = "
+                 f"{r.slip_ratio:g}{', cleat %g x %g m' % tuple(args.cleat) if args.cleat else ''}, "
+                 f"{h['t_s'][-1]:.4g} s, {s['steps']} steps: {s['status']}",
+                 f"  at the end: F_z {r.vertical_load_N:.1f} N, F_x {r.longitudinal_force_N:.2f} N, "
+                 f"M {r.wheel_torque_Nm:.2f} N*m",
+                 f"  F_z range [{h['vertical_load_N'].min():.1f}, {h['vertical_load_N'].max():.1f}] N, F_x range "
+                 f"[{h['longitudinal_force_N'].min():.1f}, {h['longitudinal_force_N'].max():.1f}] N",
+                 f"  solver: {s['method']}, {s['iterations']} iterations, {s['time_s']:.2f} s"]
+        return _emit(args, r.to_dict(), "\n".join(lines))
     how = f"slip K = {r.slip_ratio:g}" if args.slip is not None else (
         f"torque {args.torque:g} N*m" if args.torque is not None else "free rolling")
     lines = [
@@ -503,7 +515,10 @@ def build_parser() -> argparse.ArgumentParser:
     drive.add_argument("--slip", type=float, default=None, metavar="K",
                        help="slip ratio K = (Omega R_e - V)/V, valid range (-1, 1]; K > 0 drives")
     drive.add_argument("--torque", type=float, default=None, metavar="M", help="drive torque in N*m (spin direction)")
-    p.add_argument("--steady", action="store_true", help="solve the steady state directly (required for now)")
+    p.add_argument("--steady", action="store_true", help="solve the steady state directly (default: march in time)")
+    p.add_argument("--duration", type=float, default=None, metavar="T", help="transient: simulated time in s")
+    p.add_argument("--cleat", type=float, nargs=2, default=None, metavar=("H", "L"),
+                   help="transient: a rounded cleat of height H and length L (m) on the road")
     p.add_argument("--mu", type=float, default=None, help="friction coefficient, valid range (0, 5] (default: the set's)")
     p.add_argument("--refine", type=int, default=4, metavar="N",
                    help="tread points per node spacing, valid range [1, 64] (default 4)")

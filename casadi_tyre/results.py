@@ -520,6 +520,8 @@ class RollingResult:
     rim_torque_Nm: float = 0.0  # the linear belt's rim-side value 2 pi R^2 k_theta eta_rotation
     power_W: dict = field(default_factory=dict)
     solver: dict = field(default_factory=dict)
+    history: dict | None = field(default=None, repr=False)  # transient: arrays per step (t_s, forces, ...)
+    snapshots: list = field(default_factory=list, repr=False)  # transient: contact fields at requested times
 
     @property
     def in_contact(self) -> np.ndarray:
@@ -598,4 +600,7 @@ class RollingResult:
                         "pressure_horizontal_Pa": self.pressure_horizontal_Pa[m].tolist(),
                         "state": self.state[m].tolist()},
             "power_W": dict(self.power_W), "solver": dict(self.solver), "parameters": self.params.to_dict(),
+            **({} if self.history is None else
+               {"history": {k: np.asarray(v).tolist() for k, v in self.history.items()},
+                "snapshots": list(self.snapshots)}),
         }

@@ -129,24 +129,59 @@ class Tyre:
                                  "max_iter, verbose") from None
         return self._rolling.get_or_build(opts, lambda: SteadyRollingSolver(self.model, opts))
 
+    def transient_rolling_solver(self, **options: Any):
+        """The (cached) transient rolling solver for
+        :class:`~casadi_tyre.solvers.rolling_transient.TransientRollingOptions` ``options``."""
+        from .solvers.rolling_transient import TransientRollingOptions, TransientRollingSolver
+
+        try:
+            opts = TransientRollingOptions(**options)
+        except TypeError as exc:
+            raise ParameterError(f"unknown transient rolling option: {exc}; valid options are refine, "
+                                 "window_margin, ramp_time, ramp_start, settle_tol, tol, max_iter, verbose") from None
+        steady = self.rolling_solver(refine=opts.refine, window_margin=opts.window_margin)
+        return self._rolling.get_or_build(("transient", opts),
+                                          lambda: TransientRollingSolver(self.model, opts, steady=steady))
+
     def run_rolling(self, deflection: float | None = None, speed: float | None = None, slip: float | None = None,
                     torque: float | None = None, steady: bool = True, mu: float | None = None,
-                    load: float | None = None, **options: Any) -> RollingResult:
+                    load: float | None = None, duration: float | None = None,
+                    cleat: tuple[float, float] | None = None, cleat_at: float | None = None,
+                    snapshot_times: Sequence[float] = (), start: str | None = None, **options: Any) -> RollingResult:
         """Rolling on a flat track at axle deflection ``deflection`` (m), or at the vertical load ``load`` (N,
         the deflection found by root finding), and road speed ``speed`` (m/s, > 0).
 
         Give the slip ratio ``slip`` K = (Omega R_e - V)/V in (-1, 1] (K > 0 driving), or the drive torque
         ``torque`` (N*m, positive in the spin direction); neither gives free rolling (zero torque), whose
         spin defines R_e = V / Omega. ``steady=True`` solves the periodic steady state directly (docs/MODEL.md
-        9.4); transient rolling is not implemented yet. ``options``: RollingOptions (e.g. ``refine=8``).
+        9.4); ``options``: RollingOptions (e.g. ``refine=8``).
+
+        ``steady=False`` marches in time (docs/MODEL.md 9.5) for ``duration`` s at the imposed spin
+        Omega = V (1 + K) / R_e (K = 0 without ``slip``; an imposed torque is not available in the transient),
+        at a deflection (not a load), on the flat road or over a rounded ``cleat`` = (height, length) (m)
+        that reaches the contact centre after ``cleat_at`` m of road travel, from the static solution with a
+        speed ramp (``start="static"``, flat-road default) or the steady state (``start="steady"``, cleat
+        default); ``options``:
+        TransientRollingOptions. The result has ``history`` (t_s, vertical_load_N, longitudinal_force_N,
+        wheel_torque_Nm, axle forces, ...) and ``solver["status"]`` "settled" / "not settled" (flat road; a
+        NotSettledWarning is issued for the latter).
         Raises :class:`ParameterError` for bad input and :class:`SolverError` if Newton does not converge.
         """
-        if not steady:
-            raise ParameterError("steady=False (transient rolling) is not implemented yet; use steady=True")
         if speed is None:
             raise ParameterError("speed (m/s) is required; valid range is (0, 100] m/s")
         if (deflection is None) == (load is None):
             raise ParameterError("give the deflection (m) or the vertical load (N), exactly one of them")
+        if not steady:
+            if load is not None:
+                raise ParameterError("transient rolling runs at a deflection; give deflection (m), not load")
+            if torque is not None:
+                raise ParameterError("transient rolling runs at an imposed spin; give slip (or nothing: K = 0), "
+                                     "an imposed torque is available with steady=True only")
+            return self.transient_rolling_solver(**options).run(deflection, speed, slip=slip, duration=duration,
+                                                                mu=mu, cleat=cleat, cleat_at=cleat_at,
+                                                                snapshot_times=snapshot_times, start=start)
+        if duration is not None or cleat is not None:
+            raise ParameterError("duration and cleat belong to transient rolling; use steady=False")
         solver = self.rolling_solver(**options)
         if load is not None:
             return solver.solve_load(load, speed, slip=slip, torque=torque, mu=mu)

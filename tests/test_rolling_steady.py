@@ -142,7 +142,8 @@ def test_result_dict_fields(free):
 @pytest.mark.parametrize("kwargs, names", [
     ({"speed": 0.0}, "speed"), ({"speed": -1.0}, "speed"), ({"speed": 1e3}, "speed"), ({"speed": float("nan")}, "speed"),
     ({"slip": 1.5}, "slip"), ({"slip": -1.0}, "slip"), ({"mu": 0.0}, "mu"), ({"slip": 0.1, "torque": 1.0}, "not both"),
-    ({"deflection": 0.0}, "deflection"), ({"deflection": 0.2}, "deflection"), ({"steady": False}, "steady"),
+    ({"deflection": 0.0}, "deflection"), ({"deflection": 0.2}, "deflection"), ({"steady": False, "torque": 10.0}, "torque"),
+    ({"duration": 1.0}, "steady=False"),
     ({"refine": 0}, "refine"), ({"bogus": 1}, "option"), ({"torque": 5000.0}, "torque = 5000 N.m is out of range"), ({"torque": "x"}, "torque"), ({"speed": None}, "speed"),
 ])
 def test_bad_input_names_the_input_and_its_range(tyre, kwargs, names):
@@ -174,8 +175,8 @@ def test_cli_rolling_bad_input(args, word):
     assert out.returncode == 2 and word in out.stderr.strip().splitlines()[-1]  # one-line error (after argparse's usage)
 
 
-def test_cli_rolling_needs_steady():
-    out = _cli("--deflection", "0.02", "--speed", "10")
+def test_cli_rolling_transient_options_need_no_steady():
+    out = _cli("--deflection", "0.02", "--speed", "10", "--steady", "--duration", "1")
     assert out.returncode == 2 and "--steady" in out.stderr
 
 

@@ -1,0 +1,431 @@
+"""Transient rolling on a flat track or a road profile h(X - V t) (docs/MODEL.md 9.5, ROLLING.md 2, 3, 6).
+
+Fixed-frame belt, material tread elements on a conveyor of slots:
+
+- belt: M eta'' + (Omega_z G_1 + C) eta' + (K + Omega_z C D_theta - (1 - alpha) m Omega^2 L) eta
+  = f_inflation + Omega^2 f_Omega - Omega_z' f_Euler + T^T Q(eta, eta', delta), the modal operators of
+  model/rolling.py (f_Euler = m R int Phi_theta ds: the rim's angular acceleration);
+- tread: the window slots theta_j (front to rear, spacing dtheta_w) of the steady solver's grid. The time
+  step is scheduled on the rotation angle, dt_n = dtheta_w / |Omega_z|: in one step every element moves
+  one slot rearwards (the conveyor shift), a relaxed element enters the front slot and the rear one
+  leaves. The element now in slot j was in slot j - 1, so its objective (co-rotational) rate is
+  D delta/Dt = (delta_j^{n+1} - delta_{j-1}^n) / dt (implicit Euler along its own path; the element axes
+  rotate with the belt, so the difference of the components in own axes is the objective rate). The tip
+  velocity is the analytic Dp/Dt of the kernel of model/rolling.py with the belt's time rate included:
+  the steady kernel takes dz = dz/dtheta and forms Omega_z dz, so passing dz + z'/Omega_z gives
+  Dz/Dt = z' + Omega_z dz/dtheta exactly (one copy of the physics);
+- contact on the road y = level + h(xi), xi = q_x + s(t) the road-material coordinate of the tip
+  (s = int V dt the road travel): with the road normal nu = (-h', 1)/N and tangent tau = (1, h')/N,
+  N = sqrt(1 + h'^2), and the tip velocity relative to the road v = Dq/Dt + V e_x,
+  min(F.nu, k_e g) = 0 (g = (q_y - level - h)/N) and F.tau = clip(F.tau - r v.tau, -mu F.nu, mu F.nu):
+  stick is v.tau = 0 (the tip stays at its road point, d xi/dt = 0), slip F.tau = -mu F.nu sign(v.tau).
+- belt time integration: implicit (backward) Euler, eta' = (eta^{n+1} - eta^n)/dt, eta'' likewise.
+
+Each step is one semismooth Newton solve of [belt; contact; Coulomb] in [eta; delta_n; delta_t] (the
+complementarity functions smoothed by eps = 1e-9 N, warm start from the last step), so contact and
+stick/slip transitions are captured inside the step ("event capturing", the time-stepping form of the
+complementarity problem): the element states (free/stick/slip) are recorded per step and the number of
+transitions is counted; [decision] their instants are not located below one step (one slot passage),
+which is also the steady solver's resolution of the stick/slip boundary.
+
+With a constant Omega_z the settled transient is the steady problem of solvers/rolling.py (the implicit
+step with delta^{n+1} = delta^n and eta' = 0 is its upwind discretisation), which the tests check.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+import warnings
+from dataclasses import dataclass
+
+import casadi as ca
+import numpy as np
+import scipy.sparse as sps
+import scipy.sparse.linalg as spla
+
+from ..errors import ParameterError, SolverError
+from ..model.rolling import centrifugal_load, centrifugal_matrix, d_theta, damping_matrix, gyroscopic_matrix
+from ..model.rolling import rim_force, rim_torque
+from ..model.tyre import TyreModel
+from .rolling import CONTACT_GAP, SLIP_SPEED, RollingOptions, SteadyRollingSolver, _Grid, _smax, _smin
+
+#: complementarity smoothing of the time steps (N)
+EPS = 1e-9
+
+
+class NotSettledWarning(UserWarning):
+    """A transient rolling run whose axle forces still change over its last window transit."""
+
+
+@dataclass(frozen=True)
+class TransientRollingOptions:
+    """Options of the transient rolling solver."""
+
+    refine: int = 4  # window slots per node spacing (the step is one slot passage)
+    window_margin: float = 1.6  # window half width / geometric contact half width
+    ramp_time: float = 0.02  # s, speed ramp from ramp_start V to V (smoothstep)
+    ramp_start: float = 0.2  # V(0) / V
+    settle_tol: float = 1e-4  # settled: F_x, F_z vary by less than this x F_z over the last window transit
+    tol: float = 1e-6  # N, Newton residual per step
+    max_iter: int = 30  # Newton iterations per step
+    verbose: int = 0
+
+    def __post_init__(self):
+        RollingOptions(refine=self.refine, window_margin=self.window_margin)  # same ranges
+        if not (0 <= self.ramp_time <= 10):
+            raise ParameterError(f"ramp_time = {self.ramp_time!r} s is out of range; valid range is [0, 10] s")
+        if not (0 < self.ramp_start <= 1):
+            raise ParameterError(f"ramp_start = {self.ramp_start!r} is out of range; valid range is (0, 1]")
+        if not (0 < self.settle_tol < 1):
+            raise ParameterError(f"settle_tol = {self.settle_tol!r} is out of range; valid range is (0, 1)")
+
+
+def cleat_profile(height: float, length: float, position: float, edge: float = 5e-3,
+                  max_height: float | None = None) -> ca.Function:
+    """A rounded rectangular cleat h(xi) (m) on the road-material coordinate xi (m): height ``height``,
+    length ``length`` (at half height) centred at ``position``, edges rounded over ~``edge`` (tanh steps,
+    h = H/2 [tanh((xi - a)/w) - tanh((xi - b)/w)], w = edge / 2; the rectangle as edge -> 0).
+    ``max_height``: the tyre's deflection range (a taller cleat: ParameterError)."""
+    H, L, w = float(height), float(length), float(edge)
+    if not math.isfinite(H) or H <= 0 or (max_height is not None and H > max_height):
+        top = "inf" if max_height is None else f"{max_height:.6g}"
+        raise ParameterError(f"cleat height = {height!r} m is out of range; valid range is (0, {top}] m (the "
+                             "tyre's deflection range)")
+    if not math.isfinite(L) or L <= 0:
+        raise ParameterError(f"cleat length = {length!r} m is out of range; valid range is L > 0 m")
+    if not math.isfinite(w) or w <= 0 or w > L:
+        raise ParameterError(f"cleat edge = {edge!r} m is out of range; valid range is (0, {L:g}] m (the length)")
+    xi = ca.SX.sym("xi")
+    a, b, half = position - L / 2, position + L / 2, w / 2
+    h = 0.5 * H * (ca.tanh((xi - a) / half) - ca.tanh((xi - b) / half))
+    return ca.Function("cleat", [xi], [h])
+
+
+class TransientRollingSolver:
+    """Time marching of rolling at imposed spin (the slip ratio from the steady free-rolling R_e)."""
+
+    def __init__(self, model: TyreModel, options: TransientRollingOptions | None = None,
+                 steady: SteadyRollingSolver | None = None):
+        self.model = model
+        self.options = options or TransientRollingOptions()
+        o = self.options
+        self.steady = steady or SteadyRollingSolver(model, RollingOptions(refine=o.refine,
+                                                                         window_margin=o.window_margin))
+        b = model.basis
+        p = model.params
+        self._D = d_theta(b)
+        self._C = damping_matrix(b)
+        self._CD = self._C @ self._D
+        self._G1 = gyroscopic_matrix(b)
+        self._L = centrifugal_matrix(b) if p.alpha < 1 else None
+        self._f_omega = centrifugal_load(b, 1.0)
+        self._f_euler = p.m * p.R * p.ds * b.phi_t.sum(0)
+        self._locals: dict = {}
+
+    # --- building ---------------------------------------------------------------------------------------
+    def _local(self, half: int, profile: ca.Function | None):
+        key = (half, None if profile is None else profile.serialize())
+        if key not in self._locals:
+            self._locals[key] = self._build(half, profile)
+        return self._locals[key]
+
+    def _build(self, half, profile):
+        model, p = self.model, self.model.params
+        g = _Grid(model, half, self.options.refine)
+        area = p.b * p.ds / self.options.refine
+        k_e, k_t = p.k_tread_r * area, p.k_tread_t * area
+        theta, z, dz = ca.SX.sym("theta"), ca.SX.sym("z", 3), ca.SX.sym("dz", 3)
+        d, dp, om = ca.SX.sym("delta", 2), ca.SX.sym("delta_up", 2), ca.SX.sym("omega_z")
+        s, pp = ca.SX.sym("s", 5), ca.SX.sym("p", model.p.size)  # s = [V, level, eps, mu, road travel]
+        V, level, eps, mu, travel = s[0], s[1], s[2], s[3], s[4]
+        dt = g.dtheta / -om
+        rate = (d - dp) / dt
+        F, Q, q, q_rate, power, E = self.steady.kernel(theta, z, dz, d, rate, om, pp)
+        xi = q[0] + travel
+        if profile is None:
+            h, dh = 0 * xi, 0 * xi
+        else:
+            X = ca.SX.sym("X")
+            slope = ca.Function("slope", [X], [ca.gradient(profile(X), X)])
+            h, dh = profile(xi), slope(xi)
+        N = ca.sqrt(1 + dh**2)
+        nu, tau = ca.vertcat(-dh, 1) / N, ca.vertcat(1, dh) / N
+        v = q_rate + ca.vertcat(V, 0)
+        F_nu, F_tau, v_tau = ca.dot(F, nu), ca.dot(F, tau), ca.dot(v, tau)
+        gap = (q[1] - level - h) / N
+        normal = _smin(F_nu, k_e * gap, eps)
+        friction = F_tau - _smax(-mu * F_nu, _smin(mu * F_nu, F_tau - k_t * dt * v_tau, eps), eps)
+        out = ca.vertcat(normal, friction, Q, q[0] * F[1] - q[1] * F[0])
+        inputs = ca.vertcat(z, dz, d)
+        args = [theta, z, dz, d, dp, om, s, pp]
+        local = ca.Function("rolling_step_local", args, [out, ca.densify(ca.jacobian(out, inputs))])
+        fields = ca.Function("rolling_step_fields", args, [F, q, q_rate, power, E, rate, v_tau, gap])
+        return g, local.map(g.J), fields.map(g.J)
+
+    # --- running ----------------------------------------------------------------------------------------
+    def minimum_duration(self, half: int, speed: float, R_e: float, slip: float) -> float:
+        """Shortest accepted duration (s): the ramp plus three passages of material through the window
+        (one to exchange every element that was there at the start, two to settle)."""
+        g_theta = 2 * half * 2 * math.pi / self.model.params.n_nodes
+        omega = speed * (1 + slip) / R_e
+        return self.options.ramp_time + 3 * g_theta / omega
+
+    def run(self, deflection: float, speed: float, slip: float | None = 0.0, duration: float | None = None,
+            mu: float | None = None, cleat: tuple[float, float] | None = None, cleat_at: float | None = None,
+            snapshot_times=(), start: str | None = None):
+        """Transient rolling at axle deflection ``deflection`` (m), road speed ``speed`` (m/s) and imposed
+        spin Omega = V (1 + K) / R_e (K = ``slip``, R_e from steady free rolling at the same deflection and
+        speed), for ``duration`` s, on the flat road or over a rounded cleat ``cleat`` = (height, length) (m)
+        whose centre reaches the contact centre when the road has travelled ``cleat_at`` m (default: the
+        travel at the minimum duration plus the window's half length, so the flat-road run has settled
+        before the cleat enters the window). ``duration`` None: 4 x the minimum duration (flat road), or
+        until the cleat has passed and the window's length more (cleat). Starts from the static (mu = 0)
+        solution with the speed ramped up (``start="static"``, the default on the flat road), or from the
+        steady flat-road solution at the same spin, at full speed (``start="steady"``, the default over a
+        cleat: the run begins settled, and the cleat default position is then just ahead of the window's
+        front). ``snapshot_times``: times (s) at which the contact fields are
+        stored in ``snapshots``. Returns a RollingResult with ``history`` (arrays per step)."""
+        from ..results import RollingResult
+
+        model, o = self.model, self.options
+        d = model.check_deflection(deflection)
+        V = self.steady.check_speed(speed)
+        K = self.steady.check_slip(0.0 if slip is None else slip)
+        mu = model.params.mu if mu is None else float(mu)
+        if d == 0:
+            raise ParameterError("deflection = 0 m: the tyre only touches the road; valid range for rolling is "
+                                 f"(0, {model.max_deflection_text}] m")
+        start_all = time.perf_counter()
+        free = self.steady.solve(d, V, mu=mu)  # R_e (and the window size it needed)
+        R_e, half = free.effective_rolling_radius_m, int(free.solver["window_half_nodes"])
+        profile = None
+        start = ("static" if cleat is None else "steady") if start is None else start
+        if start not in ("static", "steady"):
+            raise ParameterError(f"start = {start!r} is not valid; choose 'static' or 'steady'")
+        if cleat is not None:
+            if len(cleat) != 2:
+                raise ParameterError(f"cleat = {cleat!r}: give (height, length) in m")
+            H = float(cleat[0])
+            if math.isfinite(H) and 0 < H < model.max_deflection - d:
+                reach = model.window_half_width(d + H, 1.3)  # first touch ~ sqrt(2 R_t (d + H)) ahead
+                half = min(max(half, reach), (model.params.n_nodes - 1) // 2)
+        window_length = 2 * half * 2 * math.pi * model.params.R / model.params.n_nodes
+        t_min = self.minimum_duration(half, V, R_e, K)
+        if cleat is not None:
+            lead = window_length / 2 + float(cleat[1])
+            at = (lead if start == "steady" else V * t_min + lead) if cleat_at is None else float(cleat_at)
+            profile = cleat_profile(cleat[0], cleat[1], at, edge=float(cleat[1]) / 2,
+                                    max_height=model.max_deflection - d)
+            if duration is None:
+                duration = o.ramp_time / 2 + (at + window_length / 2 + float(cleat[1])) / V
+            t_min = 1e-3  # over a profile the run need not settle: any duration that takes a few steps
+        if duration is None:
+            duration = 4 * t_min
+        try:
+            T = float(duration)
+        except (TypeError, ValueError):
+            T = math.nan
+        if not math.isfinite(T) or T < t_min or T > 100.0:
+            raise ParameterError(f"duration = {duration!r} s is out of range; valid range is [{t_min:.4g}, 100] s "
+                                 + ("(the speed ramp plus three passages of the tread through the window: "
+                                    "shorter runs cannot settle)" if profile is None else ""))
+        t_start = time.perf_counter()
+        g, local, fields_fn = self._local(half, profile)
+        m, J = model.basis.n_modes, g.J
+        if start == "static":
+            x0, ramp = self.steady._initial_guess(half, d, V), self._ramp
+        else:
+            st = {"iterations": 0, "stages": 0}
+            x0, _ = self.steady._free_rolling(half, d, V, mu, st)
+            if K != 0:
+                x0, _ = self.steady._imposed_spin(half, x0, d, V, mu, R_e, K, st)
+            ramp = lambda t: 1.0  # noqa: E731
+        eta, delta = x0[:m].copy(), np.vstack([x0[m:m + J], x0[m + J:m + 2 * J]])
+        vel = np.zeros(m)
+        level = model.road_level(d)
+        spin_of = lambda t: V * (1 + K) / R_e * ramp(t)  # noqa: E731
+        t, travel, om_prev = 0.0, 0.0, -spin_of(0.0)
+        hist = {k: [] for k in ("t_s", "vertical_load_N", "longitudinal_force_N", "wheel_torque_Nm",
+                                "axle_vertical_N", "axle_longitudinal_N", "rim_torque_Nm", "speed_m_s",
+                                "spin_rad_s", "road_travel_m", "n_contact", "n_slip", "transitions")}
+        state_prev = None
+        snaps, pending = [], sorted(float(s) for s in snapshot_times)
+        stats = {"steps": 0, "iterations": 0, "factorisations": 0}
+        while t < T - 1e-12:
+            om = -spin_of(t)
+            dt = g.dtheta / -om
+            Vn = V * ramp(t + dt)
+            travel += Vn * dt
+            om_dot = (om - om_prev) / dt if stats["steps"] else 0.0
+            up = np.hstack([np.zeros((2, 1)), delta[:, :-1]])  # conveyor: slot j receives slot j - 1
+            s = np.array([Vn, level, EPS, mu, travel])
+            eta_new, delta_new = self._step(g, local, eta, vel, delta, up, om, om_dot, dt, s, stats, t)
+            vel = (eta_new - eta) / dt
+            eta, delta, om_prev = eta_new, delta_new, om
+            t += dt
+            stats["steps"] += 1
+            fl = self._fields(fields_fn, g, eta, vel, delta, up, om, s)
+            F, q = fl[0], fl[1]
+            contact = fl[7].ravel() < CONTACT_GAP
+            if contact[0] or contact[-1]:
+                raise SolverError(f"transient rolling: an end slot of the window is in contact at t = {t:.6g} s "
+                                  "(the window is too small; raise window_margin)", status="WindowTooSmall",
+                                  case=f"t = {t:.6g} s")
+            state = np.where(~contact, 0, np.where(np.abs(fl[6].ravel()) > SLIP_SPEED, 2, 1))
+            changes = 0 if state_prev is None else int(np.sum(state[1:] != state_prev[:-1]))
+            state_prev = state
+            rim = rim_force(model.basis, eta)
+            for k, v in (("t_s", t), ("vertical_load_N", F[1].sum()), ("longitudinal_force_N", F[0].sum()),
+                         ("wheel_torque_Nm", float(np.sum(q[0] * F[1] - q[1] * F[0]))),
+                         ("axle_vertical_N", rim[1]), ("axle_longitudinal_N", rim[0]),
+                         ("rim_torque_Nm", -rim_torque(model.basis, eta)), ("speed_m_s", Vn),
+                         ("spin_rad_s", -om), ("road_travel_m", travel), ("n_contact", int(contact.sum())), ("n_slip", int((state == 2).sum())),
+                         ("transitions", changes)):
+                hist[k].append(float(v))
+            while pending and t >= pending[0]:
+                snaps.append({"t_s": t, "x_m": q[0].tolist(), "pressure_vertical_Pa": (F[1] / self._area).tolist(),
+                              "pressure_horizontal_Pa": (F[0] / self._area).tolist(),
+                              "state": [("free", "stick", "slip")[i] for i in state]})
+                pending.pop(0)
+        elapsed = time.perf_counter() - t_start
+        hist = {k: np.asarray(v) for k, v in hist.items()}
+        settled, variation = self._settled(hist, g, half, -om)
+        status = "settled" if settled else "not settled"
+        if profile is not None:
+            status = f"road profile ({status} at the end)"
+        if not settled and profile is None:
+            warnings.warn(f"transient rolling has not settled by t = {T:.4g} s: the axle forces still vary by "
+                          f"{variation:.3g} x F_z over the last window transit (tolerance {o.settle_tol:g}); "
+                          "run longer", NotSettledWarning, stacklevel=2)
+        fields = self._fields(fields_fn, g, eta, vel, delta, np.hstack([np.zeros((2, 1)), delta[:, :-1]]), om, s)
+        solver = {"method": "implicit Euler, conveyor step = one slot passage, semismooth Newton per step",
+                  "status": status, "time_s": elapsed, "total_time_s": time.perf_counter() - start_all,
+                  "steps": stats["steps"], "iterations": stats["iterations"],
+                  "settle_variation": variation, "minimum_duration_s": t_min, "duration_s": t,
+                  "window_points": J, "window_half_nodes": half, "refine": o.refine, "start": start,
+                  "transitions": int(hist["transitions"].sum())}
+        if cleat is not None:
+            solver.update(cleat_height_m=float(cleat[0]), cleat_length_m=float(cleat[1]), cleat_at_m=at)
+        r = RollingResult.build(model, g, eta, fields, d, V, float(-om), R_e, K, mu, self._D, solver, o.refine,
+                                free_rolling=False, contact_gap=CONTACT_GAP, slip_speed=SLIP_SPEED)
+        r.history = hist
+        r.snapshots = snaps
+        return r
+
+    @property
+    def _area(self) -> float:
+        p = self.model.params
+        return p.b * p.ds / self.options.refine
+
+    def _ramp(self, t: float) -> float:
+        o = self.options
+        if o.ramp_time <= 0 or t >= o.ramp_time:
+            return 1.0
+        x = t / o.ramp_time
+        return o.ramp_start + (1 - o.ramp_start) * x * x * (3 - 2 * x)
+
+    def _settled(self, hist, g, half, omega) -> tuple[bool, float]:
+        """Largest variation of F_x and F_z over the last window transit, relative to F_z."""
+        t = hist["t_s"]
+        transit = 2 * half * 2 * math.pi / self.model.params.n_nodes / omega
+        last = t >= t[-1] - transit
+        Fz = abs(hist["vertical_load_N"][-1]) or 1.0
+        var = max(np.ptp(hist["vertical_load_N"][last]), np.ptp(hist["longitudinal_force_N"][last])) / Fz
+        return bool(var <= self.options.settle_tol), float(var)
+
+    def _args(self, g, eta, vel, delta, up, om, s):
+        J = g.J
+        z = (g.Tz @ eta).reshape(3, J)
+        dz = ((g.Tdz @ eta) + (g.Tz @ vel) / om).reshape(3, J)  # Omega_z dz = Omega_z z_theta + z_t
+        return (g.theta[None, :], z, dz, delta, up, np.full((1, J), om), s, self.model.p)
+
+    def _fields(self, fields_fn, g, eta, vel, delta, up, om, s):
+        return [np.asarray(a) for a in fields_fn(*self._args(g, eta, vel, delta, up, om, s))]
+
+    def _step(self, g, local, eta_n, vel_n, delta0, up, om, om_dot, dt, s, stats, t):
+        """One implicit step: Newton on [belt; normal; Coulomb] in [eta; delta_n; delta_t]."""
+        model, o = self.model, self.options
+        b = model.basis
+        m, J = b.n_modes, g.J
+        Mass = b.mass
+        A = np.diag(b.stiffness) + om * self._CD
+        if self._L is not None:
+            A = A - (1 - model.params.alpha) * om**2 * self._L
+        Gc = om * self._G1 + self._C
+        load = model.inflation_load + om**2 * self._f_omega - om_dot * self._f_euler
+        Tz3, Tdz3 = g.Tz.reshape(3, J, m), g.Tdz.reshape(3, J, m)
+        Dz3 = Tdz3 + Tz3 / (dt * om)  # d(dz_eff)/d eta
+        belt_static = (Mass / dt**2)[:, None] * np.eye(m) + Gc / dt + A
+        j = np.arange(J)
+
+        def residual(eta, delta, s, jacobian):
+            vel = (eta - eta_n) / dt
+            out, jl = local(*self._args(g, eta, vel, delta, up, om, s))
+            out = np.asarray(out)
+            acc = (vel - vel_n) / dt
+            belt = Mass * acc + Gc @ vel + A @ eta - load - g.Tz.T @ out[2:5].ravel()
+            r = np.concatenate([belt, out[0], out[1]])
+            if not jacobian:
+                return r
+            jl = np.asarray(jl).reshape(6, J, 8)
+            d_eta = sum(jl[:, :, c, None] * Tz3[c] + jl[:, :, 3 + c, None] * Dz3[c] for c in range(3))
+            d_own = jl[:, :, 6:8]
+            belt_eta = belt_static - g.Tz.T @ d_eta[2:5].reshape(3 * J, m)
+            belt_delta = -sum(Tz3[c].T[:, None, :] * d_own[2 + c].T[None] for c in range(3)).reshape(m, 2 * J)
+            rows, cols, vals = [], [], []
+            for a in range(2):
+                for c in range(2):
+                    rows.append(a * J + j)
+                    cols.append(c * J + j)
+                    vals.append(d_own[a, :, c])
+            tread_delta = sps.coo_matrix((np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))),
+                                         shape=(2 * J, 2 * J))
+            return r, sps.bmat([[belt_eta, belt_delta], [d_eta[0:2].reshape(2 * J, m), tread_delta]], format="csc")
+
+        def newton(eta, delta, s, tol, max_iter=o.max_iter):
+            for it in range(max_iter + 1):
+                r, Jac = residual(eta, delta, s, True)
+                norm = float(np.abs(r).max())
+                if o.verbose > 1:
+                    print(f"  t = {t:.6f} s, eps {s[2]:g}, iteration {it}, residual {norm:.3e} N")
+                if norm <= tol:
+                    return eta, delta, True
+                if it == max_iter:
+                    break
+                try:
+                    dx = spla.splu(Jac).solve(-r)
+                except RuntimeError:
+                    break
+                stats["iterations"] += 1
+                r2, step = float(r @ r), 1.0
+                while step > 1e-6:  # backtracking on |r|^2
+                    e_t, d_t = eta + step * dx[:m], delta + step * dx[m:].reshape(2, J)
+                    rt = residual(e_t, d_t, s, False)
+                    if np.all(np.isfinite(rt)) and float(rt @ rt) <= (1 - 1e-4 * step) * r2:
+                        eta, delta = e_t, d_t
+                        break
+                    step *= 0.5
+                else:
+                    break
+            return eta, delta, False
+
+        start = (eta_n + dt * vel_n, delta0.copy())
+        eta, delta, ok = newton(*start, s, o.tol)
+        if ok:
+            return eta, delta
+        # fallback: continuation in the complementarity smoothing from the same start (as the steady solver)
+        eta, delta = start
+        s = s.copy()
+        for eps in (10.0, 1.0, 1e-1, 1e-2, 1e-3, 1e-4, 1e-6, EPS):
+            s[2] = eps
+            eta, delta, ok = newton(eta, delta, s, o.tol if eps == EPS else max(o.tol, 1e-3 * eps), 4 * o.max_iter)
+            if not ok:
+                raise SolverError(f"transient rolling: a step did not converge at t = {t:.6g} s (smoothing "
+                                  f"eps = {eps:g} N, {4 * o.max_iter} Newton iterations)", status="MaxIterations",
+                                  iterations=stats["iterations"], case=f"t = {t:.6g} s")
+        stats["fallbacks"] = stats.get("fallbacks", 0) + 1
+        return eta, delta
+
+
+__all__ = ["TransientRollingOptions", "TransientRollingSolver", "NotSettledWarning", "cleat_profile"]

@@ -1,0 +1,128 @@
+"""Transient rolling (solvers/rolling_transient.py) against the steady solver and physical facts (issue 11).
+
+The steady solver (solvers/rolling.py) is an independent algorithm: one Newton solve of the periodic state
+with the spin unknown (free rolling), against time marching from the static solution with the speed
+ramped up at the imposed spin V / R_e. Model: tsotras2009, modes up to 600 Hz (32 basis columns), 400 nodes,
+refine 2 (177 window slots), d = 20 mm, V = 10 m/s; measured agreement in the comments.
+"""
+
+import json
+import subprocess
+import sys
+import warnings
+
+import numpy as np
+import pytest
+
+from casadi_tyre import ParameterError, Tyre
+from casadi_tyre.solvers.rolling_transient import NotSettledWarning
+
+D, V, REFINE = 0.02, 10.0, 2
+
+
+@pytest.fixture(scope="module")
+def tyre():
+    return Tyre("tsotras2009", modes=600.0)
+
+
+@pytest.fixture(scope="module")
+def settled(tyre):
+    return tyre.run_rolling(D, V, steady=False, duration=0.5, refine=REFINE)
+
+
+@pytest.fixture(scope="module")
+def steady(tyre):
+    return tyre.run_rolling(D, V, refine=REFINE)
+
+
+def test_settled_transient_matches_the_steady_solution(settled, steady):
+    """Measured at t = 0.5 s (2056 steps from the static start): F_z 8778.1638 vs 8778.1638 N (1e-9),
+    F_x -127.2715 vs -127.2693 N (1.8e-5), drive torque -7e-4 N m; pressure within 8e-8 and shear within
+    2.4e-6 of their peaks; every window point in the same state (free/stick/slip)."""
+    assert settled.solver["status"] == "settled"
+    assert settled.vertical_load_N == pytest.approx(steady.vertical_load_N, rel=5e-3)
+    assert settled.longitudinal_force_N == pytest.approx(steady.longitudinal_force_N, rel=5e-3)
+    # the imposed spin V / R_e reproduces free rolling: the drive torque relaxes to ~0 (of F_z R ~ 2.8 kN m)
+    assert abs(settled.wheel_torque_Nm) < 1e-3 * steady.vertical_load_N * steady.params.R
+    assert settled.x_m.shape == steady.x_m.shape
+    for a, b in ((settled.pressure_vertical_Pa, steady.pressure_vertical_Pa),
+                 (settled.pressure_horizontal_Pa, steady.pressure_horizontal_Pa)):
+        assert np.max(np.abs(a - b)) <= 0.02 * np.max(np.abs(b))
+    assert (settled.state == steady.state).mean() > 0.95  # same contact patch and stick/slip zones
+
+
+def test_history_starts_at_the_static_load_and_reports_axle_forces(tyre, settled):
+    """Starts from the static (mu = 0) solution: the first F_z 8708.65 N against the static 8708.69 N
+    (5e-6: the first step rolls at 0.2 V); the rim (axle) force balances the contact force once settled
+    (measured 8736.3 vs 8778.2 N, 0.5 % apart: the 600 Hz basis's truncation of the belt's force balance)."""
+    h = settled.history
+    static = tyre.solve_static(D, mu=0.0).vertical_load_N
+    assert h["vertical_load_N"][0] == pytest.approx(static, rel=1e-4)
+    assert h["axle_vertical_N"][-1] == pytest.approx(h["vertical_load_N"][-1], rel=1e-2)
+    assert np.all(np.diff(h["t_s"]) > 0) and h["t_s"][-1] == pytest.approx(0.5, abs=1e-3)
+    assert h["speed_m_s"][-1] == V and h["spin_rad_s"][-1] == pytest.approx(V / settled.effective_rolling_radius_m)
+    assert h["transitions"].sum() > 0  # touch-down / lift-off / stick-slip transitions happened
+    d = settled.to_dict()
+    assert {"t_s", "vertical_load_N", "longitudinal_force_N", "wheel_torque_Nm"} <= set(d["history"])
+    assert len(d["history"]["t_s"]) == settled.solver["steps"]
+    json.dumps(d)
+
+
+def test_a_run_that_has_not_settled_says_so(tyre):
+    with pytest.warns(NotSettledWarning, match="not settled"):
+        r = tyre.run_rolling(D, V, steady=False, duration=0.16, refine=REFINE)
+    assert r.solver["status"] == "not settled" and r.solver["settle_variation"] > 1e-4
+
+
+@pytest.mark.parametrize("kwargs, names", [
+    ({"duration": 0.01}, r"duration = 0.01 s is out of range; valid range is \[0.14"),
+    ({"cleat": (0.5, 0.02)}, "cleat height"), ({"cleat": (0.01, 0.0)}, "cleat length"),
+    ({"cleat": (-0.01, 0.02)}, "cleat height"), ({"torque": 10.0}, "torque"), ({"slip": 2.0}, "slip"),
+    ({"speed": 0.0}, "speed"), ({"ramp_time": -1.0}, "ramp_time"), ({"bogus": 1}, "option"),
+])
+def test_bad_input_names_the_input_and_its_range(tyre, kwargs, names):
+    args = {"deflection": D, "speed": V, "steady": False, "refine": REFINE, **kwargs}
+    with pytest.raises(ParameterError, match=names):
+        tyre.run_rolling(**args)
+
+
+def test_cleat_enveloping_at_low_speed(tyre):
+    """10 mm x 20 mm cleat at 2 m/s (quasi-static: the passage takes ~ 0.1 s, the n = 1 periods 11 ms),
+    started from the steady flat-road state. Measured (s = cleat centre behind the contact centre): F_z
+    first 1 % above the flat-road load at s = -0.120 m (first touch sqrt(2 R_t (d + h)) = 0.14 m ahead; the
+    flat-road contact half length is 0.11 m), peak +18.7 % at s = -0.058 m; F_x relative to the flat road
+    -0.93 % of F_z at s = -0.091 m, then +3.9 % at s = +0.098 m."""
+    r = tyre.run_rolling(D, 2.0, steady=False, cleat=(0.01, 0.02), refine=REFINE)
+    h = r.history
+    s = h["road_travel_m"] - r.solver["cleat_at_m"]
+    base = s < -0.2
+    Fz0, Fx0 = h["vertical_load_N"][base][-1], h["longitudinal_force_N"][base][-1]
+    assert h["vertical_load_N"][0] == pytest.approx(Fz0, rel=1e-3)  # the steady start stays put until the cleat
+    dFz, dFx = h["vertical_load_N"] - Fz0, h["longitudinal_force_N"] - Fx0
+    assert dFz.max() > 0.1 * Fz0  # a real bump
+    first = s[np.argmax(dFz > 0.01 * Fz0)]
+    assert first < -0.08  # F_z is up by 1 % while the cleat is still well ahead of the contact centre
+    w = (s > -0.2) & (s < 0.3)
+    k_min, k_max = np.argmin(np.where(w, dFx, np.inf)), np.argmax(np.where(w, dFx, -np.inf))
+    assert dFx[k_min] < -0.005 * Fz0 and dFx[k_max] > 0.02 * Fz0
+    assert s[k_min] < 0 < s[k_max]  # backward in the front half, forward in the rear half
+    assert "road profile" in r.solver["status"] and r.solver["start"] == "steady"
+
+
+def test_cli_transient_json():
+    out = subprocess.run([sys.executable, "-m", "casadi_tyre", "rolling", "--deflection", "0.02", "--speed", "10",
+                          "--f-cut", "600", "--refine", "2", "--duration", "0.16", "--json"],
+                         capture_output=True, text=True, timeout=300)
+    assert out.returncode == 0, out.stderr
+    d = json.loads(out.stdout)
+    assert d["solver"]["status"] == "not settled" and "not settled" in out.stderr
+    assert len(d["history"]["t_s"]) == len(d["history"]["vertical_load_N"]) == d["solver"]["steps"]
+    bad = subprocess.run([sys.executable, "-m", "casadi_tyre", "rolling", "--deflection", "0.02", "--speed", "10",
+                          "--f-cut", "600", "--cleat", "0.01", "-0.02"], capture_output=True, text=True, timeout=300)
+    assert bad.returncode == 2 and "cleat length" in bad.stderr.strip().splitlines()[-1]
+
+
+def test_warning_free_when_settled(tyre, settled):
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", NotSettledWarning)
+        assert settled.solver["settle_variation"] <= 1e-4
