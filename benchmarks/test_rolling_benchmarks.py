@@ -38,3 +38,55 @@ def test_steady_slip_1000hz(benchmark):
     _solve(tyre, slip=0.05)
     result = benchmark.pedantic(_solve, args=(tyre,), kwargs={"slip": 0.05}, rounds=3, iterations=1)
     _record(benchmark, result)
+
+
+def _fresh_steady(tyre, **options):
+    solver = tyre.rolling_solver(**options)
+    solver._free.clear()
+    return solver.solve(0.02, 10.0)
+
+
+def test_steady_direct_vs_settling_the_transient(benchmark):
+    """Issue 11 target: steady rolling solved directly >= 20x faster than settling the rolling transient, same
+    model (1000 Hz, refine 2, d = 20 mm, V = 10 m/s, free-rolling spin). The transient starts from the static
+    solution with the 20 ms speed ramp and runs 0.5 s (settled: its forces vary by < 1e-4 F_z over the last
+    window transit). Both timed after their functions are built; the ratio is in extra_info."""
+    import time
+
+    tyre = Tyre(modes=1000.0)
+    _fresh_steady(tyre, refine=2)  # build
+    t0 = time.perf_counter()
+    steady = _fresh_steady(tyre, refine=2)
+    t_steady = time.perf_counter() - t0
+    solver = tyre.transient_rolling_solver(refine=2)
+    solver.run(0.02, 10.0, duration=0.15)  # build (ParameterError-free minimum is ~0.146 s)
+
+    def settle():
+        return solver.run(0.02, 10.0, duration=0.5)
+
+    r = benchmark.pedantic(settle, rounds=1, iterations=1)
+    t_transient = r.solver["time_s"]
+    benchmark.extra_info.update(steady_time_s=t_steady, transient_time_s=t_transient, ratio=t_transient / t_steady,
+                                transient_steps=r.solver["steps"], status=r.solver["status"],
+                                dFz_rel=r.vertical_load_N / steady.vertical_load_N - 1,
+                                dFx_rel=r.longitudinal_force_N / steady.longitudinal_force_N - 1)
+    assert r.solver["status"] == "settled"
+    assert t_transient >= 20 * t_steady
+
+
+@pytest.mark.parametrize("modes, limit", [(1000.0, 10.0), ("complete", 60.0)])
+def test_cleat_at_10_m_s_over_1_m(benchmark, modes, limit):
+    """Issue 11 target: a cleat (10 mm x 20 mm) at 10 m/s over 1 m of road: 1 kHz model <= 10 s, complete
+    <= 60 s (refine 2, d = 20 mm, free-rolling spin, started from the steady flat-road state; the built
+    step functions are kept, the time is the marching only: solver["time_s"])."""
+    tyre = Tyre(modes=modes)
+    solver = tyre.transient_rolling_solver(refine=2)
+
+    def run():
+        return solver.run(0.02, 10.0, cleat=(0.01, 0.02), duration=0.1)
+
+    run()  # build
+    r = benchmark.pedantic(run, rounds=1, iterations=1)
+    benchmark.extra_info.update(time_s=r.solver["time_s"], steps=r.solver["steps"],
+                                peak_vertical_load_N=float(r.history["vertical_load_N"].max()))
+    assert r.solver["time_s"] <= limit

@@ -126,3 +126,18 @@ def test_warning_free_when_settled(tyre, settled):
     with warnings.catch_warnings():
         warnings.simplefilter("error", NotSettledWarning)
         assert settled.solver["settle_variation"] <= 1e-4
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("slip", [0.05, -0.05])
+def test_settled_transient_matches_the_steady_solution_in_slip(tyre, slip):
+    """Imposed slip (a stick zone at the front, sliding at the rear): the settled transient against the steady
+    solver at the same spin. Measured at t = 0.5 s: see docs/MODEL.md 9.5."""
+    st = tyre.run_rolling(D, V, slip=slip, refine=REFINE)
+    r = tyre.run_rolling(D, V, slip=slip, steady=False, duration=0.5, refine=REFINE)
+    assert r.solver["status"] == "settled"
+    assert r.vertical_load_N == pytest.approx(st.vertical_load_N, rel=5e-3)
+    assert r.longitudinal_force_N == pytest.approx(st.longitudinal_force_N, rel=5e-3)
+    for a, b in ((r.pressure_vertical_Pa, st.pressure_vertical_Pa), (r.pressure_horizontal_Pa, st.pressure_horizontal_Pa)):
+        assert np.max(np.abs(a - b)) <= 0.02 * np.max(np.abs(b))
+    assert (r.state == "slip").any() and (r.state == "stick").any()

@@ -48,6 +48,7 @@ from ..errors import ParameterError, SolverError
 from ..model.rolling import centrifugal_load, centrifugal_matrix, d_theta, damping_matrix, gyroscopic_matrix
 from ..model.rolling import rim_force, rim_torque
 from ..model.tyre import TyreModel
+from .blas import single_threaded_blas
 from .rolling import CONTACT_GAP, SLIP_SPEED, RollingOptions, SteadyRollingSolver, _Grid, _smax, _smin
 
 #: complementarity smoothing of the time steps (N)
@@ -186,6 +187,10 @@ class TransientRollingSolver:
         cleat: the run begins settled, and the cleat default position is then just ahead of the window's
         front). ``snapshot_times``: times (s) at which the contact fields are
         stored in ``snapshots``. Returns a RollingResult with ``history`` (arrays per step)."""
+        with single_threaded_blas():  # small dense algebra: BLAS threads only contend
+            return self._run(deflection, speed, slip, duration, mu, cleat, cleat_at, snapshot_times, start)
+
+    def _run(self, deflection, speed, slip, duration, mu, cleat, cleat_at, snapshot_times, start):
         from ..results import RollingResult
 
         model, o = self.model, self.options
@@ -304,7 +309,7 @@ class TransientRollingSolver:
                   "steps": stats["steps"], "iterations": stats["iterations"],
                   "settle_variation": variation, "minimum_duration_s": t_min, "duration_s": t,
                   "window_points": J, "window_half_nodes": half, "refine": o.refine, "start": start,
-                  "transitions": int(hist["transitions"].sum())}
+                  "transitions": int(hist["transitions"].sum()), "smoothing_fallbacks": stats.get("fallbacks", 0)}
         if cleat is not None:
             solver.update(cleat_height_m=float(cleat[0]), cleat_length_m=float(cleat[1]), cleat_at_m=at)
         r = RollingResult.build(model, g, eta, fields, d, V, float(-om), R_e, K, mu, self._D, solver, o.refine,
