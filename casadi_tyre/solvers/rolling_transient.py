@@ -21,7 +21,7 @@ Fixed-frame belt, material tread elements on a conveyor of slots:
   stick is v.tau = 0 (the tip stays at its road point, d xi/dt = 0), slip F.tau = -mu F.nu sign(v.tau).
 - belt time integration: implicit (backward) Euler, eta' = (eta^{n+1} - eta^n)/dt, eta'' likewise.
 
-Each step is one semismooth Newton solve of [belt; contact; Coulomb] in [eta; delta_n; delta_t] (the
+Each step is one semismooth (chord) Newton solve of [belt; contact; Coulomb] in [eta; delta_n; delta_t] (the
 complementarity functions smoothed by eps = 1e-9 N, warm start from the last step), so contact and
 stick/slip transitions are captured inside the step ("event capturing", the time-stepping form of the
 complementarity problem): the element states (free/stick/slip) are recorded per step and the number of
@@ -123,6 +123,7 @@ class TransientRollingSolver:
         self._f_omega = centrifugal_load(b, 1.0)
         self._f_euler = p.m * p.R * p.ds * b.phi_t.sum(0)
         self._locals: dict = {}
+        self._lu = None
 
     # --- building ---------------------------------------------------------------------------------------
     def _local(self, half: int, profile: ca.Function | None):
@@ -161,8 +162,9 @@ class TransientRollingSolver:
         inputs = ca.vertcat(z, dz, d)
         args = [theta, z, dz, d, dp, om, s, pp]
         local = ca.Function("rolling_step_local", args, [out, ca.densify(ca.jacobian(out, inputs))])
+        local_r = ca.Function("rolling_step_residual", args, [out])
         fields = ca.Function("rolling_step_fields", args, [F, q, q_rate, power, E, rate, v_tau, gap])
-        return g, local.map(g.J), fields.map(g.J)
+        return g, (local.map(g.J), local_r.map(g.J)), fields.map(g.J)
 
     # --- running ----------------------------------------------------------------------------------------
     def minimum_duration(self, half: int, speed: float, R_e: float, slip: float) -> float:
@@ -237,6 +239,7 @@ class TransientRollingSolver:
                                     "shorter runs cannot settle)" if profile is None else ""))
         t_start = time.perf_counter()
         g, local, fields_fn = self._local(half, profile)
+        self._lu = None  # the chord Newton's factorised Jacobian (kept across steps)
         m, J = model.basis.n_modes, g.J
         if start == "static":
             x0, ramp = self.steady._initial_guess(half, d, V), self._ramp
@@ -309,7 +312,8 @@ class TransientRollingSolver:
                   "steps": stats["steps"], "iterations": stats["iterations"],
                   "settle_variation": variation, "minimum_duration_s": t_min, "duration_s": t,
                   "window_points": J, "window_half_nodes": half, "refine": o.refine, "start": start,
-                  "transitions": int(hist["transitions"].sum()), "smoothing_fallbacks": stats.get("fallbacks", 0)}
+                  "transitions": int(hist["transitions"].sum()), "smoothing_fallbacks": stats.get("fallbacks", 0),
+                  "chord_iterations": stats.get("chord", 0)}
         if cleat is not None:
             solver.update(cleat_height_m=float(cleat[0]), cleat_length_m=float(cleat[1]), cleat_at_m=at)
         r = RollingResult.build(model, g, eta, fields, d, V, float(-om), R_e, K, mu, self._D, solver, o.refine,
@@ -366,7 +370,11 @@ class TransientRollingSolver:
 
         def residual(eta, delta, s, jacobian):
             vel = (eta - eta_n) / dt
-            out, jl = local(*self._args(g, eta, vel, delta, up, om, s))
+            args = self._args(g, eta, vel, delta, up, om, s)
+            if jacobian:
+                out, jl = local[0](*args)
+            else:
+                out = local[1](*args)
             out = np.asarray(out)
             acc = (vel - vel_n) / dt
             belt = Mass * acc + Gc @ vel + A @ eta - load - g.Tz.T @ out[2:5].ravel()
@@ -389,8 +397,10 @@ class TransientRollingSolver:
             return r, sps.bmat([[belt_eta, belt_delta], [d_eta[0:2].reshape(2 * J, m), tread_delta]], format="csc")
 
         def newton(eta, delta, s, tol, max_iter=o.max_iter):
+            """Chord Newton: the last factorised Jacobian (kept across steps) while it reduces the residual
+            by half per iteration, else a fresh Jacobian with a backtracking line search on |r|^2."""
+            r = residual(eta, delta, s, False)
             for it in range(max_iter + 1):
-                r, Jac = residual(eta, delta, s, True)
                 norm = float(np.abs(r).max())
                 if o.verbose > 1:
                     print(f"  t = {t:.6f} s, eps {s[2]:g}, iteration {it}, residual {norm:.3e} N")
@@ -398,17 +408,28 @@ class TransientRollingSolver:
                     return eta, delta, True
                 if it == max_iter:
                     break
+                if self._lu is not None:
+                    dx = self._lu.solve(-r)
+                    e_t, d_t = eta + dx[:m], delta + dx[m:].reshape(2, J)
+                    rt = residual(e_t, d_t, s, False)
+                    if np.all(np.isfinite(rt)) and float(np.abs(rt).max()) <= 0.5 * norm:
+                        eta, delta, r = e_t, d_t, rt
+                        stats["chord"] = stats.get("chord", 0) + 1
+                        continue
+                r, Jac = residual(eta, delta, s, True)
                 try:
-                    dx = spla.splu(Jac).solve(-r)
+                    self._lu = spla.splu(Jac)
                 except RuntimeError:
+                    self._lu = None
                     break
+                dx = self._lu.solve(-r)
                 stats["iterations"] += 1
                 r2, step = float(r @ r), 1.0
                 while step > 1e-6:  # backtracking on |r|^2
                     e_t, d_t = eta + step * dx[:m], delta + step * dx[m:].reshape(2, J)
                     rt = residual(e_t, d_t, s, False)
                     if np.all(np.isfinite(rt)) and float(rt @ rt) <= (1 - 1e-4 * step) * r2:
-                        eta, delta = e_t, d_t
+                        eta, delta, r = e_t, d_t, rt
                         break
                     step *= 0.5
                 else:
