@@ -3,7 +3,7 @@
 Transient rolling (docs/MODEL.md 9.5): 1000 Hz model, refine 2, d = 20 mm, free-rolling spin (K = 0 from
 the steady R_e), started from the steady flat-road state; a rounded cleat 10 mm high and 20 mm long. The
 time axis is the cleat centre's position behind the contact centre, s = V t - X_0 (m), so the three speeds
-share it. Forces are the road's on the tyre (contact sums) and at the axle (the sidewall's, rim side).
+share it (from 0.25 m ahead to 0.5 m behind, to show the decaying oscillations). Forces are the road's on the tyre (contact sums) and at the axle (the sidewall's, rim side).
 """
 
 import numpy as np
@@ -14,6 +14,7 @@ from _common import Checks, plt, save, write_csv
 
 D, CLEAT = 0.020, (0.010, 0.020)
 SPEEDS = (5.0, 10.0, 20.0)
+AHEAD, BEHIND = 0.25, 0.5  # m of road before the cleat centre reaches the contact centre, and after
 
 
 def main():
@@ -22,7 +23,7 @@ def main():
     fig, (ax1, ax2) = plt.subplots(2, 1, figsize=(7, 6.5), sharex=True)
     rows = []
     for V, colour in zip(SPEEDS, ("C0", "C2", "C3")):
-        r = tyre.run_rolling(D, V, steady=False, cleat=CLEAT, refine=2)
+        r = tyre.run_rolling(D, V, steady=False, cleat=CLEAT, cleat_at=AHEAD, duration=(AHEAD + BEHIND) / V, refine=2)
         h = r.history
         s = h["road_travel_m"] - r.solver["cleat_at_m"]
         base = s < -0.2
