@@ -44,8 +44,9 @@ def test_every_figure_group_has_a_study():
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("name", ["rolling_fx_slip", "rolling_contact", "rolling_resistance_speed"])
+@pytest.mark.parametrize("name", ["rolling_fx_slip", "rolling_contact", "rolling_resistance_speed", "rolling_cleat"])
 def test_rolling_study(name, tmp_path):
-    # 20-70 s each on a shared core (issue 11): F_x(K) with the brush model, the contact while rolling, F_r(V)
+    # 20-70 s each on a shared core (issue 11): F_x(K) with the brush model, the contact while rolling, F_r(V),
+    # the cleat run-over (transient)
     sys.modules.pop(name, None)
     run(name, tmp_path)
