@@ -132,7 +132,9 @@ def test_warning_free_when_settled(tyre, settled):
 @pytest.mark.parametrize("slip", [0.05, -0.05])
 def test_settled_transient_matches_the_steady_solution_in_slip(tyre, slip):
     """Imposed slip (a stick zone at the front, sliding at the rear): the settled transient against the steady
-    solver at the same spin. Measured at t = 0.5 s: see docs/MODEL.md 9.5."""
+    solver at the same spin. Measured at t = 0.5 s: K = 0.05 F_z 8793.88 N, F_x 7905.69 N (9e-11, 5e-9), pressure
+    and shear within 6e-9 of peak, 34 sliding / 18 sticking slots; K = -0.05 F_z 8747.52 N, F_x -7313.08 N
+    (9e-12, 1e-11), within 3e-10 of peak, 35 / 15 slots; the same state at every slot."""
     st = tyre.run_rolling(D, V, slip=slip, refine=REFINE)
     r = tyre.run_rolling(D, V, slip=slip, steady=False, duration=0.5, refine=REFINE)
     assert r.solver["status"] == "settled"
