@@ -91,8 +91,8 @@ def cleat_profile(height: float, length: float, position: float, edge: float = 5
     H, L, w = float(height), float(length), float(edge)
     if not math.isfinite(H) or H <= 0 or (max_height is not None and H > max_height):
         top = "inf" if max_height is None else f"{max_height:.6g}"
-        raise ParameterError(f"cleat height = {height!r} m is out of range; valid range is (0, {top}] m (the "
-                             "tyre's deflection range)")
+        raise ParameterError(f"cleat height = {height!r} m is out of range; valid range is (0, {top}] m (what is left "
+                             "of the tyre's deflection range above the axle deflection)")
     if not math.isfinite(L) or L <= 0:
         raise ParameterError(f"cleat length = {length!r} m is out of range; valid range is L > 0 m")
     if not math.isfinite(w) or w <= 0 or w > L:
@@ -203,6 +203,11 @@ class TransientRollingSolver:
         if d == 0:
             raise ParameterError("deflection = 0 m: the tyre only touches the road; valid range for rolling is "
                                  f"(0, {model.max_deflection_text}] m")
+        if cleat is not None:  # bad cleats fail before any solve
+            if len(cleat) != 2:
+                raise ParameterError(f"cleat = {cleat!r}: give (height, length) in m")
+            cleat_profile(cleat[0], cleat[1], 0.0, edge=abs(float(cleat[1])) / 2 or 1.0,
+                          max_height=model.max_deflection - d)
         start_all = time.perf_counter()
         free = self.steady.solve(d, V, mu=mu)  # R_e (and the window size it needed)
         R_e, half = free.effective_rolling_radius_m, int(free.solver["window_half_nodes"])
@@ -211,8 +216,6 @@ class TransientRollingSolver:
         if start not in ("static", "steady"):
             raise ParameterError(f"start = {start!r} is not valid; choose 'static' or 'steady'")
         if cleat is not None:
-            if len(cleat) != 2:
-                raise ParameterError(f"cleat = {cleat!r}: give (height, length) in m")
             H = float(cleat[0])
             if math.isfinite(H) and 0 < H < model.max_deflection - d:
                 reach = model.window_half_width(d + H, 1.3)  # first touch ~ sqrt(2 R_t (d + H)) ahead
@@ -307,7 +310,7 @@ class TransientRollingSolver:
                           f"{variation:.3g} x F_z over the last window transit (tolerance {o.settle_tol:g}); "
                           "run longer", NotSettledWarning, stacklevel=2)
         fields = self._fields(fields_fn, g, eta, vel, delta, np.hstack([np.zeros((2, 1)), delta[:, :-1]]), om, s)
-        solver = {"method": "implicit Euler, conveyor step = one slot passage, semismooth Newton per step",
+        solver = {"method": "implicit Euler, conveyor step = one slot passage, semismooth chord Newton per step",
                   "status": status, "time_s": elapsed, "total_time_s": time.perf_counter() - start_all,
                   "steps": stats["steps"], "iterations": stats["iterations"],
                   "settle_variation": variation, "minimum_duration_s": t_min, "duration_s": t,
