@@ -17,7 +17,7 @@ import pytest
 from casadi_tyre import CasadiTyreError, Tyre, load_parameters
 
 hypothesis = pytest.importorskip("hypothesis")
-from hypothesis import HealthCheck, assume, given, note, settings, strategies as st  # noqa: E402
+from hypothesis import HealthCheck, given, note, settings, strategies as st  # noqa: E402
 
 DEFAULT = load_parameters()
 #: (name, lowest factor, highest factor) of the multiplicative perturbations of the default set

@@ -5,7 +5,7 @@ import math
 import numpy as np
 import pytest
 
-from casadi_tyre import ModalBasis, ModelDomainError, ParameterError, Road, SolverError, Tyre, load_parameters
+from casadi_tyre import ModelDomainError, ParameterError, Road, SolverError, Tyre, load_parameters
 from casadi_tyre.model import TyreModel
 from casadi_tyre.solvers.static import StaticOptions, StaticSolver
 

@@ -17,7 +17,6 @@ import xarray as xr
 import casadi_tyre
 from casadi_tyre import ParameterError, Tyre
 from casadi_tyre.sweeps import latin_hypercube, load_spec, sweep
-from casadi_tyre.sweeps.cases import PROFILES, SCALARS, TEXTS
 
 ROOT = Path(__file__).resolve().parents[1]
 SMALL = {"n_nodes": 100, "modes": 600.0}
@@ -333,7 +332,7 @@ def test_cli_errors_are_one_line(tmp_path):
 
 def test_cli_summary_text(tmp_path):
     path = tmp_path / "spec.toml"
-    path.write_text(f'[fixed]\nn_nodes = 100\nmodes = 600.0\nmu = 0.0\n[sweep]\ndeflection = [0.01, 0.02]\n')
+    path.write_text('[fixed]\nn_nodes = 100\nmodes = 600.0\nmu = 0.0\n[sweep]\ndeflection = [0.01, 0.02]\n')
     run = cli("sweep", str(path), "--out", str(tmp_path / "r.nc"), "--workers", "0")
     assert run.returncode == 0, run.stderr
     assert "2 cases (deflection 2)" in run.stdout and "solved 2" in run.stdout and "results written to" in run.stdout

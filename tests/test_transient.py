@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from casadi_tyre import ModelDomainError, ParameterError, Scenario, Tyre
-from casadi_tyre.model.dynamics import FREE, SLIP_BWD, SLIP_FWD, STICK, ElementDynamics, tread_is_undamped
+from casadi_tyre.model.dynamics import FREE, STICK, ElementDynamics, tread_is_undamped
 from casadi_tyre.model.symbols import parameter_vector
 
 brentq = pytest.importorskip("scipy.optimize").brentq
