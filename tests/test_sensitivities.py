@@ -115,7 +115,7 @@ def test_no_contact_gives_inflation_derivatives():
 def test_woodbury_solve_equals_the_dense_solve():
     """The linear sidewall's IFT system solved by elimination + Woodbury (_solve_linear) against
     numpy's dense solve of the assembled matrix, on random data of the same structure: 2 x 2 SPD ring
-    blocks, element Hessians of rank 3 in [z; X_c] plus a positive X_c entry (measured: 1e-13)."""
+    blocks, element Hessians of rank 3 in [z; X_c] plus a positive X_c entry (measured: 1.1e-13)."""
     from casadi_tyre.identification.sensitivity import _solve_linear
 
     rng = np.random.default_rng(3)
@@ -139,4 +139,4 @@ def test_woodbury_solve_equals_the_dense_solve():
     H[nq:, nq:] = np.diag(Hv[:, 3, 3])
     B = rng.normal(size=(nq + na, k))
     X = _solve_linear(A, Tz, Hv, B)
-    np.testing.assert_allclose(X, np.linalg.solve(H, B), rtol=0, atol=1e-10 * np.abs(X).max())
+    np.testing.assert_allclose(X, np.linalg.solve(H, B), rtol=0, atol=1e-12 * np.abs(X).max())
