@@ -13,14 +13,14 @@ PARAMS = load_parameters().with_overrides(n_nodes=120)
 
 @pytest.mark.parametrize("mu, d", [(0.0, 0.004), (0.0, 0.031), (1.0, 0.02)])
 def test_round_trip(mu, d):
-    """Solve at d, then ask for that load: the search (a different algorithm than the direct solve) must
-    return d. Frictionless: to 1e-8 of the load (the search tolerance) -> d to ~1e-8; with friction each
-    trial deflection is its own loading path (default increments), load to 1e-8 as well."""
+    """Solve at d, then ask for that load: the search must return d. It stops at 1e-8 of the load (that
+    assertion is its criterion); the deflection is the check: F ~ d^1.1-1.4, so d within 1e-8 (measured
+    9e-14, 1.8e-9 and 3e-13 for the three cases; with friction each trial deflection is its own path)."""
     tyre = Tyre(PARAMS)
     direct = tyre.solve_static(d, mu=mu)
     found = tyre.solve_static(load=direct.vertical_load_N, mu=mu)
     assert found.vertical_load_N == pytest.approx(direct.vertical_load_N, rel=1e-8)
-    assert found.deflection_m == pytest.approx(d, rel=1e-7)
+    assert found.deflection_m == pytest.approx(d, rel=1e-8)
     assert 1 <= found.solver.extra["deflection_solves"] <= 12
 
 
