@@ -30,6 +30,7 @@ rolling solve comes first (cached per deflection and speed).
 from __future__ import annotations
 
 import math
+import sys
 import time
 from dataclasses import dataclass
 
@@ -319,7 +320,7 @@ class SteadyRollingSolver:
                 r, A = system.residual(x, par, jacobian=True)
                 norm = float(np.abs(r).max())
                 if opts.verbose:
-                    print(f"  {case}: eps {eps:g} N, iteration {it}, residual {norm:.3e} N")
+                    print(f"  {case}: eps {eps:g} N, iteration {it}, residual {norm:.3e} N", file=sys.stderr)
                 if norm <= tol:
                     break
                 if it == opts.max_iter:

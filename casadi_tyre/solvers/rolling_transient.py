@@ -35,6 +35,7 @@ step with delta^{n+1} = delta^n and eta' = 0 is its upwind discretisation), whic
 from __future__ import annotations
 
 import math
+import sys
 import time
 import warnings
 from dataclasses import dataclass
@@ -406,7 +407,7 @@ class TransientRollingSolver:
             for it in range(max_iter + 1):
                 norm = float(np.abs(r).max())
                 if o.verbose > 1:
-                    print(f"  t = {t:.6f} s, eps {s[2]:g}, iteration {it}, residual {norm:.3e} N")
+                    print(f"  t = {t:.6f} s, eps {s[2]:g}, iteration {it}, residual {norm:.3e} N", file=sys.stderr)
                 if norm <= tol:
                     return eta, delta, True
                 if it == max_iter:
