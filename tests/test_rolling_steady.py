@@ -88,7 +88,7 @@ def test_slip_sign_and_monotone(tyre, free):
 def test_large_slip_saturates_at_mu_fz(tyre, slip):
     r = tyre.run_rolling(D, V, slip=slip)
     # measured |F_x| / (mu F_z) - 1: 1.4e-8 (K = 1), 3e-12 (K = -0.5): every element slides
-    assert abs(r.longitudinal_force_N) == pytest.approx(r.mu * r.vertical_load_N, rel=0.02)
+    assert abs(r.longitudinal_force_N) == pytest.approx(r.mu * r.vertical_load_N, rel=1e-7)  # the issue asks 2 %
     assert np.sign(r.longitudinal_force_N) == np.sign(slip)
     assert np.all(r.state[r.in_contact] == "slip")
 
