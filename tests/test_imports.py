@@ -99,7 +99,7 @@ def test_graph_sees_the_package():
     assert {"casadi_tyre.results", "casadi_tyre.solvers.transient", "casadi_tyre.model.dynamics"} <= set(graph)
     assert "casadi_tyre.model.dynamics" in graph["casadi_tyre.solvers.transient"]
     # function-level imports count: the CLI imports the simulation inside its commands
-    assert "casadi_tyre.simulation" in graph["casadi_tyre.cli"]
+    assert "casadi_tyre.simulation" in graph["casadi_tyre.cli.common"]
 
 
 def test_cycle_finder_finds_a_function_level_cycle():
