@@ -65,13 +65,14 @@ def small_grid():
     (lambda s: s["sweep"].update(mu=[]), ["mu", "empty"]),
     (lambda s: s.update(analysis="statik"), ["'statik'", "unknown", "'static'"]),
     (lambda s: s.update(analysis="transient"), ["'transient'", "not yet available", "'static'"]),
-    (lambda s: s["sweep"].update(load=[1000.0]), ["load", "not yet available", "deflection"]),
+    (lambda s: s["sweep"].update(load=[1000.0]), ["exactly one of deflection", "load", "both are given"]),
+    (lambda s: (s["sweep"].pop("deflection"), s["sweep"].update(load=[1000.0, -5.0])), ["load[1]", "-5", "F_z > 0"]),
     (lambda s: s["sweep"].update(sidewall=["linear", "strings"]), ["'strings'", "did you mean 'string'"]),
     (lambda s: (s["fixed"].pop("modes"), s["sweep"].update(modes=["complete", -5.0])), ["modes", "-5.0", "cut-off"]),
     (lambda s: s["fixed"].update(P=2e5), ["'P'", "both fixed and swept"]),
     (lambda s: s["fixed"].update(options={"max_itr": 5}), ["max_itr", "did you mean 'max_iter'"]),
     (lambda s: s["sweep"].update(R_w=[0.5]), ["R_w", "smaller than the belt radius"]),
-    (lambda s: s["sweep"].pop("deflection"), ["deflection", "must be given"]),
+    (lambda s: s["sweep"].pop("deflection"), ["exactly one of deflection", "neither is given"]),
     (lambda s: s["sweep"].update(P={"start": 1.0, "stop": 2.0}), ["range", "num"]),
     (lambda s: s.update(base="tsotras2008"), ["unknown parameter set", "did you mean 'tsotras2009'"]),
     (lambda s: s["sweep"].update(lhs={"samples": 4, "E": [2e8, 1e8]}), ["lhs", "E", "below"]),
@@ -104,6 +105,25 @@ def test_spec_file_ranges_and_base_relative_to_spec(tmp_path):
     assert case["base"] == "tsotras2009"
     assert case["overrides"] == {**soft.to_dict(), "P": spec.dims[0].values[1], "k_theta": spec.dims[1].values[2]}
     assert case["overrides"]["k_r"] == 1.2e6
+
+
+def test_load_controlled_sweep_hits_its_loads_and_round_trips(tmp_path):
+    """Load control: each case's vertical load is the requested one (the search stops within rtol 1e-8;
+    measured 2e-13 .. 1.3e-12 on these cases, asserted to 1e-11), and a deflection-controlled solve at the
+    recorded deflection_m gives that load back (the record's deflection is the one solved; the search itself
+    is tested in test_load_control.py); deflection_m grows with the load."""
+    spec = {"base": "tsotras2009", "analysis": "static", "fixed": {**SMALL, "mu": 0.0},
+            "sweep": {"load": [1500.0, 3000.0], "sidewall": ["linear", "string"]}}
+    ds = sweep(spec, tmp_path / "r.nc", workers=0)
+    assert ds.vertical_load_N.dims == ("load", "sidewall") and ds["load"].attrs["units"] == "N"
+    assert (ds.status.values == "solved").all()
+    np.testing.assert_allclose(ds.vertical_load_N.values, ds["load"].values[:, None] * np.ones((1, 2)), rtol=1e-11)
+    assert (np.diff(ds.deflection_m.values, axis=0) > 0).all()
+    for side in ("linear", "string"):
+        tyre = Tyre("tsotras2009", side, 600.0, overrides={"n_nodes": 100})
+        for F in (1500.0, 3000.0):
+            d = float(ds.deflection_m.sel(load=F, sidewall=side))
+            assert tyre.solve_static(d, mu=0.0).vertical_load_N == pytest.approx(F, rel=1e-11)
 
 
 def test_latin_hypercube_has_one_sample_per_stratum():

@@ -22,7 +22,7 @@ _TYRES = LRUDict(TYRE_CACHE_SIZE)
 
 #: scalar outputs: name -> (dtype, fill value of a failed case)
 SCALARS = {
-    "vertical_load_N": ("f8", np.nan), "horizontal_force_N": ("f8", np.nan),
+    "deflection_m": ("f8", np.nan), "vertical_load_N": ("f8", np.nan), "horizontal_force_N": ("f8", np.nan),
     "contact_length_m": ("f8", np.nan), "peak_pressure_vertical_Pa": ("f8", np.nan),
     "peak_pressure_horizontal_Pa": ("f8", np.nan), "wheel_force_x_N": ("f8", np.nan),
     "wheel_force_y_N": ("f8", np.nan), "u_r0_m": ("f8", np.nan), "elements_in_contact": ("i4", -1),
@@ -69,7 +69,10 @@ def solve_case(case: dict[str, Any], grid: np.ndarray) -> dict[str, Any]:
     try:
         tyre = _tyre(case)
         solver = tyre.static_solver(**case["options"])
-        result = solver.solve(case["deflection"], case["mu"], case["increments"])
+        if case.get("load") is not None:  # load control: the deflection is found
+            result = solver.solve_load(case["load"], case["mu"], case["increments"])
+        else:
+            result = solver.solve(case["deflection"], case["mu"], case["increments"])
     except (ParameterError, ModelDomainError) as exc:
         rec.update(status=REJECTED, solver_status="not run", error=f"{type(exc).__name__}: {_one_line(exc)}")
         return rec
@@ -84,7 +87,7 @@ def solve_case(case: dict[str, Any], grid: np.ndarray) -> dict[str, Any]:
     m = c.in_contact
     rec.update(
         status=SOLVED, solver_status=s.status, solver_method=(s.method or "ipopt") if s.nlp_solves else "none (no contact)",
-        vertical_load_N=result.vertical_load_N, horizontal_force_N=result.horizontal_force_N,
+        deflection_m=result.deflection_m, vertical_load_N=result.vertical_load_N, horizontal_force_N=result.horizontal_force_N,
         contact_length_m=result.contact_length_m, peak_pressure_vertical_Pa=result.peak_pressure_vertical_Pa,
         peak_pressure_horizontal_Pa=result.peak_pressure_horizontal_Pa,
         wheel_force_x_N=float(result.wheel_force_N[0]), wheel_force_y_N=float(result.wheel_force_N[1]),

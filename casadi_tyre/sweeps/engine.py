@@ -31,7 +31,7 @@ from .spec import LHS, SweepSpec, load_spec
 IN_FLIGHT_PER_WORKER = 2
 #: cases per chunk at most (a chunk is one task and one part file)
 MAX_CHUNK = 8
-UNITS = {"deflection": "m", "mu": "1", "sidewall": "", "modes": "Hz or complete"}
+UNITS = {"deflection": "m", "load": "N", "mu": "1", "sidewall": "", "modes": "Hz or complete"}
 INSTALL_HINT = 'pip install "casadi_tyre[sweep]" (from a checkout: pip install ".[sweep]")'
 
 
@@ -193,6 +193,7 @@ def assemble(spec: SweepSpec, parts: Iterator[Mapping[str, np.ndarray]], summary
 
 
 LONG = {
+    "deflection_m": "road deflection of the case (found by load control where the load is given)",
     "vertical_load_N": "vertical load (sum of the vertical contact forces)",
     "horizontal_force_N": "horizontal force (sum of the horizontal contact forces)",
     "contact_length_m": "contact length (extent of the elements in contact)",

@@ -9,7 +9,7 @@ and the swept dimensions; validated whole before any case runs.
     increments = 4                # load increments of the frictional path
     [fixed.options]               # optional: static solver options (StaticOptions), e.g. max_iter = 50
     [sweep]                       # dimensions, in the order written
-    deflection = [0.01, 0.03]                      # a list
+    deflection = [0.01, 0.03]                      # a list (or load = [2000.0, 4000.0] in N: load control)
     P = {start = 2.0e5, stop = 2.4e5, num = 3}     # a range: num values from start to stop (inclusive)
     k_r = {start = 1e5, stop = 1e7, num = 3, log = true}   # ... spaced logarithmically
     sidewall = ["linear", "string"]
@@ -18,10 +18,11 @@ and the swept dimensions; validated whole before any case runs.
     seed = 1
     E = [1.0e8, 2.0e8]            # [low, high] of each sampled quantity
 
-Dimension names: any parameter of the schema (``n_nodes`` in lists only), ``deflection`` (m), ``mu``,
-``sidewall`` ("linear" | "string"), ``modes`` ("complete" or a cut-off in Hz). ``deflection`` must be
-given, in [fixed] or swept; its valid range depends on the tyre, so it is checked per case and an
-out-of-range case is recorded as rejected.
+Dimension names: any parameter of the schema (``n_nodes`` in lists only), ``deflection`` (m), ``load``
+(N), ``mu``, ``sidewall`` ("linear" | "string"), ``modes`` ("complete" or a cut-off in Hz). Exactly one
+of ``deflection`` and ``load`` must be given, in [fixed] or swept: a load case finds its deflection
+(``StaticSolver.solve_load``) and records it as ``deflection_m``. Their valid ranges depend on the tyre,
+so they are checked per case and an out-of-range case is recorded as rejected.
 """
 
 from __future__ import annotations
@@ -52,7 +53,7 @@ ANALYSES = ("static",)
 #: analyses named by the issue that do not exist for sweeps yet
 PLANNED_ANALYSES = ("transient", "rolling")
 #: non-parameter dimensions
-CASE_KEYS = ("deflection", "mu", "sidewall", "modes")
+CASE_KEYS = ("deflection", "load", "mu", "sidewall", "modes")
 #: what [fixed] may hold besides the dimensions
 FIXED_ONLY = ("increments", "options")
 #: dimensions whose change changes the model structure (built NLPs): they vary slowest in the run order
@@ -111,10 +112,12 @@ def check_value(name: str, value: Any, where: str) -> Any:
                                  "[1, 1000]")
         return value
     if name == "load":
-        raise ParameterError(f"{where}: 'load' (load control) is not yet available for sweeps; sweep "
-                             "'deflection' (m) instead")
+        F = _number(f"{where}: load", value)
+        if F <= 0:
+            raise ParameterError(f"{where}: load = {F:g} N is out of range; valid range is F_z > 0 N")
+        return F
     valid = [*CASE_KEYS, *SCHEMA]
-    raise ParameterError(f"{where}: unknown name {name!r}{_did_you_mean(name, [*valid, 'load'])}; valid names "
+    raise ParameterError(f"{where}: unknown name {name!r}{_did_you_mean(name, valid)}; valid names "
                          f"are {', '.join(valid)}")
 
 
@@ -216,7 +219,7 @@ class SweepSpec:
         return {"flat": int(np.ravel_multi_index(index, self.shape)) if self.dims else 0,
                 "base": base, "analysis": self.analysis, "overrides": overrides,
                 "sidewall": values.get("sidewall", "linear"), "modes": values.get("modes", "complete"),
-                "deflection": values["deflection"], "mu": values.get("mu"),
+                "deflection": values.get("deflection"), "load": values.get("load"), "mu": values.get("mu"),
                 "increments": values.get("increments"), "options": options}
 
     def run_order(self) -> Iterator[tuple[int, ...]]:
@@ -300,7 +303,6 @@ def load_spec(spec: str | Path | Mapping[str, Any] | SweepSpec) -> SweepSpec:
             raise ParameterError(f"{where}: {name!r} cannot be swept; give it in [fixed]")
         if name in fixed:
             raise ParameterError(f"{where}: {name!r} is both fixed and swept; give it in one place")
-        check_value(name, None, where) if name == "load" else None
         if name not in SCHEMA and name not in CASE_KEYS:
             check_value(name, 0.0, where)  # raises: unknown name
         if isinstance(given, dict):
@@ -321,8 +323,11 @@ def load_spec(spec: str | Path | Mapping[str, Any] | SweepSpec) -> SweepSpec:
     if "lhs" in sweep_table:
         dims.append(_lhs(sweep_table["lhs"], fixed, [d.name for d in dims], f"sweep spec {source} [sweep.lhs]"))
     swept = {q for d in dims for q in (dict(d.columns) if d.columns else {d.name: 0})}
-    if "deflection" not in fixed and "deflection" not in swept:
-        raise ParameterError(f"sweep spec {source}: deflection (m) must be given, in [fixed] or in [sweep]")
+    given = [q for q in ("deflection", "load") if q in fixed or q in swept]
+    if len(given) != 1:
+        what = "both are given" if given else "neither is given"
+        raise ParameterError(f"sweep spec {source}: give exactly one of deflection (m) and load (N, load "
+                             f"control), in [fixed] or in [sweep]; {what}")
 
     shape = [len(d) for d in dims]
     n_cases = math.prod(shape)
@@ -413,6 +418,7 @@ def _grid(table: Any, params, fixed: dict, dims: list[Dimension], source: str) -
                                                                         else (d.values if d.name == q else ()))]
         return max(vals) if vals else None
     R = largest("R") or params.R
-    d = largest("deflection") or 0.0
+    # load control: the deflection is found per case; the grid spans the largest valid deflection
+    d = largest("deflection") or (max(0.5 * (R - params.R_w), 0.0) if largest("load") else 0.0)
     half = max(0.01, math.ceil(100 * 1.25 * math.sqrt(2 * R * d)) / 100)
     return [float(x) for x in np.linspace(-half, half, DEFAULT_GRID_POINTS)]
