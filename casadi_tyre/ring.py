@@ -177,20 +177,24 @@ def sample_shapes(modes: Sequence[Mode], theta: np.ndarray) -> Shapes:
     orientations of every n >= 1 mode: "cos" (u_r = A cos n theta, u_theta = B sin n theta) and "sin"
     (u_r = A sin n theta, u_theta = -B cos n theta); n = 0: one uniform column."""
     theta = np.asarray(theta, dtype=float)
-    columns: list[tuple[Mode, str]] = []
-    fields: list[tuple] = []  # (u_r, u_theta, u_r', u_theta', u_r'') per column
-    for mode in modes:
-        n, A, B = mode.n, mode.A, mode.B
-        c, s = np.cos(n * theta), np.sin(n * theta)
-        z = 0.0 * c
-        if n == 0:  # breathing (A = 1) or rotation (B = 1): uniform fields
-            columns.append((mode, "cos"))
-            fields.append((A * c, B * c, z, z, z))
-        else:
-            columns += [(mode, "cos"), (mode, "sin")]
-            fields.append((A * c, B * s, -A * n * s, B * n * c, -A * n * n * c))
-            fields.append((A * s, -B * c, A * n * c, B * n * s, -A * n * n * s))
-    arrays = [np.array([f[k] for f in fields]).T for k in range(5)]
+    columns: list[tuple[Mode, str]] = [(m, o) for m in modes for o in (("cos",) if m.n == 0 else ("cos", "sin"))]
+    n = np.array([m.n for m, _ in columns], dtype=float)
+    A = np.array([m.A for m, _ in columns], dtype=float)
+    B = np.array([m.B for m, _ in columns], dtype=float)
+    sin = np.array([o == "sin" for _, o in columns])
+    nt = np.outer(theta, n)
+    c, s = np.cos(nt), np.sin(nt)
+    # "cos": u_r = A cos, u_theta = B sin; "sin": u_r = A sin, u_theta = -B cos (n theta)
+    first, second = np.where(sin, s, c), np.where(sin, -c, s)
+    r, t = A * first, B * second
+    dr = np.where(sin, A * n * c, -A * n * s)
+    dt = np.where(sin, B * n * s, B * n * c)
+    ddr = -A * n * n * first
+    uniform = n == 0  # breathing (A = 1) or rotation (B = 1): uniform fields
+    t[:, uniform] = B[uniform] * c[:, uniform]
+    for a in (dr, dt, ddr):
+        a[:, uniform] = 0.0
+    arrays = [r, t, dr, dt, ddr]
     return Shapes(columns, *arrays)
 
 
@@ -251,6 +255,23 @@ class ModalBasis:
     def phi_beta(self) -> np.ndarray:
         """Rotation of the belt normal per unit eta, beta = (u_theta - du_r/dtheta) / R, rad/m."""
         return (self.phi_t - self.dphi_r) / self.params.R
+
+    @cached_property
+    def harmonics(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(n_j, alpha, gamma): every column's fields u_r, u_theta, beta (rows of the 3 x n_modes alpha
+        and gamma) are alpha cos(n_j theta) + gamma sin(n_j theta), read off the mode's A, B (the
+        orientations of :func:`sample_shapes`; beta = (u_theta - du_r/dtheta) / R)."""
+        n = np.array([m.n for m, _ in self.columns], dtype=int)
+        A = np.array([m.A for m, _ in self.columns], dtype=float)
+        B = np.array([m.B for m, _ in self.columns], dtype=float)
+        sin = np.array([o == "sin" for _, o in self.columns])
+        uniform = n == 0
+        R = self.params.R
+        alpha = np.array([np.where(sin, 0.0, A), np.where(sin, -B, np.where(uniform, B, 0.0)),
+                          np.where(sin, -(B + n * A) / R, np.where(uniform, B / R, 0.0))])
+        gamma = np.array([np.where(sin, A, 0.0), np.where(sin | uniform, 0.0, B),
+                          np.where(sin | uniform, 0.0, (B + n * A) / R)])
+        return n, alpha, gamma
 
     @cached_property
     def breathing_column(self) -> int | None:

@@ -23,17 +23,9 @@ FIELDS = ("u_r", "u_theta", "beta")
 
 
 def harmonic_coefficients(basis: ModalBasis) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """(n_j, alpha (3 x n_modes), gamma (3 x n_modes)) of the fields u_r, u_theta, beta per column."""
-    th = basis.theta
-    n = np.array([m.n for m, _ in basis.columns])
-    shapes = np.array([basis.phi_r, basis.phi_t, basis.phi_beta])  # 3 x nodes x modes
-    # projections sum_i phi cos(n theta_i), sum_i phi sin(n theta_i) by a real FFT of each column
-    F = np.fft.rfft(shapes, axis=1)[:, n, np.arange(len(n))] if n.size else np.zeros((3, 0), complex)
-    c, s = np.cos(np.outer(th, n)), np.sin(np.outer(th, n))
-    cc, ss = (c**2).sum(0), (s**2).sum(0)
-    alpha = F.real / cc
-    gamma = np.where(ss > 0, -F.imag / np.where(ss > 0, ss, 1.0), 0.0)
-    return n, alpha, gamma
+    """(n_j, alpha (3 x n_modes), gamma (3 x n_modes)) of the fields u_r, u_theta, beta per column
+    (:attr:`ModalBasis.harmonics`, read off the mode shapes' amplitudes)."""
+    return basis.harmonics
 
 
 class TrigGram:
