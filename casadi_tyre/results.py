@@ -163,13 +163,16 @@ class StaticResult:
         if complete_eta is not None:
             shape, amplitudes = model.correction.complete, complete_eta
         u = shape.node_states(amplitudes)
+        wheel = shape.wheel_force(amplitudes)
+        if complete_eta is not None and model.string is not None:  # the corrected strings' own reaction
+            wheel = model.correction.wheel_force(eta, complete_eta, nodes)
         j = shape.basis.breathing_column
         return cls(
             params=model.params, sidewall=model.sidewall,
             modes=_describe_modes(model.modes, model.keep_breathing),
             road=model.road.name, deflection_m=deflection, mu=mu, inflation=model.inflated,
             eta=eta, theta_rad=model.theta, u_r_m=u[0], u_theta_m=u[1], contact=distribution,
-            wheel_force_N=shape.wheel_force(amplitudes), participation=shape.basis.participation(amplitudes),
+            wheel_force_N=wheel, participation=shape.basis.participation(amplitudes),
             breathing_participation_m=float(amplitudes[j]) if j is not None else 0.0, solver=solver,
             keep_breathing=model.keep_breathing,
             static_correction=model.static_correction,

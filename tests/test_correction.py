@@ -196,6 +196,25 @@ def test_corrected_string_model_approaches_the_complete_model(string_100):
     assert errors[0] < 0.2 * errors[1]  # first order in the deflection: measured ratio 0.14 (d ratio 0.15)
 
 
+@pytest.mark.parametrize("modes", [200.0, 1000.0])
+def test_corrected_string_model_balances_the_wheel_force(string_100, modes):
+    """The wheel force of a corrected string model is the derivative of its own sidewall energy under a
+    rigid translation of the belt (StaticCorrection.wheel_force): the summed contact forces must equal it
+    wherever the corrected equilibrium is stationary. Measured at 100 nodes: |balance| <= 7e-14 of the load
+    (200 Hz and 1 kHz, mu 0 and 1, 10-50 mm); 400 nodes, 200 Hz: 9e-14 .. 1.1e-12. The strings' field-wise
+    reaction on the reconstructed belt (nonlinear outside the window too) differs by 6e-6 .. 1 %."""
+    p, _ = string_100
+    tyre = Tyre(p, sidewall="string", modes=modes, static_correction=True)
+    for deflection, mu in ((0.01, 0.0), (0.03, 0.0), (0.05, 0.0), (0.03, 1.0)):
+        r = tyre.solve_static(deflection, mu=mu, increments=4)
+        assert abs(r.force_balance_N[1]) <= 2e-13 * r.vertical_load_N
+        assert abs(r.force_balance_N[0]) <= 2e-13 * r.vertical_load_N
+        complete = tyre.model.correction.complete
+        field_wise = complete.wheel_force(complete.basis.project(r.u_r_m, r.u_theta_m))
+        # the same force up to the strings' nonlinearity outside the window: measured <= 1.03 % (200 Hz, 50 mm)
+        assert abs(field_wise[1] / r.wheel_force_N[1] - 1) <= 0.02
+
+
 # --- static correction in transients (linear sidewall, stepper) -----------------------------------------
 
 def test_corrected_transient_follows_the_complete_model():

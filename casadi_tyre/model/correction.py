@@ -111,6 +111,42 @@ class StaticCorrection:
         H = self.string_tangent[:, :, nodes]
         return np.vstack([u0, g0, H[0, 0], H[0, 1], H[1, 1]])
 
+    def wheel_force(self, eta_kept: np.ndarray, eta_complete: np.ndarray, nodes: np.ndarray) -> np.ndarray:
+        """Force (N, [X, Y]) that a corrected string-sidewall model passes to the wheel: the derivative of
+        its sidewall energy with respect to a rigid translation of the belt (docs/MODEL.md 2.3).
+
+        The corrected model's strings are S_lin(u) + R(u) at the window ``nodes`` (u: the belt field of
+        ``eta_complete``) and S_lin(u) + R(u_k) elsewhere (u_k: the kept field of ``eta_kept``, with the cut
+        modes' inflated offset; S_lin: the expansion about the inflated state, R = S - S_lin). A
+        translation t moves u by t and u_k by t - w, w = (Phi_c - Phi_k A) c_c its cut part seen from the
+        kept coordinates. The sum of the contact forces equals this force wherever the corrected
+        equilibrium is stationary, which the field-wise sidewall reaction of the reconstructed belt does
+        not (it evaluates the strings nonlinearly at u outside the window too)."""
+        full, b, p = self.complete, self.complete.basis, self.complete.params
+        N = p.n_nodes
+        string = full.mapped(full.string, N)
+        u = full.node_states(eta_complete)[:2]
+        u_k = self.reduced.node_states(eta_kept)[:2]
+        ref = self.string_reference(np.arange(N))
+
+        def grad_lin(v):  # d S_lin / du at v
+            d = v - ref[0:2]
+            return ref[2:4] + np.array([ref[4] * d[0] + ref[5] * d[1], ref[5] * d[0] + ref[6] * d[1]])
+
+        outside = np.ones(N, dtype=bool)
+        outside[np.asarray(nodes, dtype=int) % N] = False
+        grad = -np.asarray(string(u, full.p)[1])  # d S / du at u
+        grad[:, outside] = grad_lin(u)[:, outside]
+        grad_R_k = -np.asarray(string(u_k, full.p)[1]) - grad_lin(u_k)
+        th = full.theta
+        force = []
+        for t in (np.array([np.sin(th), np.cos(th)]), np.array([-np.cos(th), np.sin(th)])):  # X, Y
+            c_cut = b.project(t[0], t[1])[self.cut]
+            w = np.array([(phi[:, self.cut] - phi[:, self.kept] @ self.A) @ c_cut for phi in (b.phi_r, b.phi_t)])
+            dE = (grad * t).sum() + (grad_R_k * (t - w))[:, outside].sum() + p.k_theta * p.ds * (u[1] * t[1]).sum()
+            force.append(dE)
+        return np.array(force)
+
     def complete_eta(self, eta_kept: np.ndarray, Q: np.ndarray, window: WindowCorrection) -> np.ndarray:
         """The corrected state in the complete basis from the kept amplitudes and the window's generalised
         forces Q (3n, stacked as the node operator): eta_k - A xi and eta_c,inflated + xi, xi = S^-1 W^T Q."""
