@@ -412,16 +412,21 @@ def test_zero_stiffness_mode_is_rejected(params):
 
 
 def test_failed_nlp_is_retried_with_the_adaptive_barrier():
-    """Reproduction (found by the sweep work): 100 nodes, 600 Hz modes, d = 2 mm, mu = 0: IPOPT's
-    monotone barrier stops at its iteration limit; the solver tries the same NLP once more with the
-    adaptive barrier, says so in the status, and gets what a solve with the adaptive barrier alone gets."""
+    """A failed NLP is solved once more with the adaptive barrier, the status says so, and the answer is
+    what a solve with the adaptive barrier alone gets. The failure is made deterministic: started at
+    barrier mu_init = 1, the monotone barrier needs 18 iterations here (measured), so max_iter = 15 stops it;
+    the adaptive one needs 12. (The sweep work's original reproduction, 600 Hz at 2 mm stalling at 500
+    iterations, was an accident of round-off: it converges to the acceptable level since the harmonic
+    coefficients are read off the mode amplitudes.)"""
     params = load_parameters().with_overrides(n_nodes=100)
-    # strict cut-off (breathing, 610 Hz, left out): the selection of the original reproduction
-    result = Tyre(params, modes=600.0, keep_breathing=False).solve_static(0.002, mu=0.0, method="ipopt")
+    tyre = Tyre(params, modes=600.0, keep_breathing=False)
+    options = dict(max_iter=15, ipopt={"mu_init": 1.0}, method="ipopt")
+    result = tyre.static_solver(**options).solve(0.002, mu=0.0)
     assert result.solver.status == "Solve_Succeeded (adaptive barrier after Maximum_Iterations_Exceeded)"
     assert result.solver.nlp_solves == 2
-    direct = Tyre(params, modes=600.0, keep_breathing=False).static_solver(
-        ipopt={"mu_strategy": "adaptive"}, method="ipopt").solve(0.002, mu=0.0)
+    assert tyre.static_solver(**{**options, "max_iter": 30}).solve(0.002, mu=0.0).solver.iterations > 15
+    direct = tyre.static_solver(ipopt={"mu_strategy": "adaptive", "mu_init": 1.0}, max_iter=15,
+                                method="ipopt").solve(0.002, mu=0.0)
     assert direct.solver.nlp_solves == 1
     assert result.vertical_load_N == pytest.approx(direct.vertical_load_N, rel=1e-12)
 
