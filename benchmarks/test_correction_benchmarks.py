@@ -1,0 +1,42 @@
+"""Static correction (issue 10): cost of the corrected 200 Hz model against the complete model.
+
+Target: the corrected 200 Hz transient within 0.3 % load and 3 % of the peak pressure of the complete
+model at <= 1/3 of its cost. Both run the exponential event stepper at its default step (1e-4 s): the
+corrected model's cut modes answer inside the implicit window step, so it cannot take the integrator
+path, and each step's cost is the window's (contact Newton iteration, window operators), which the two
+models share. ``extra_info`` records the final load and the steps, so the ratio and the accuracy come
+from one run. Run: pytest benchmarks/test_correction_benchmarks.py --benchmark-json=correction.json
+"""
+
+import pytest
+
+from casadi_tyre import Tyre
+
+CASE = dict(ramp_time=0.05, hold_time=0.15, mu=1.0, progress=False)
+
+
+@pytest.fixture(scope="module")
+def models():
+    return {"complete": Tyre(), "corrected 200 Hz": Tyre(modes=200.0, static_correction=True),
+            "plain 200 Hz": Tyre(modes=200.0)}
+
+
+@pytest.mark.parametrize("name", ["complete", "corrected 200 Hz", "plain 200 Hz"])
+def test_transient_complete_vs_corrected(benchmark, models, name):
+    tyre = models[name]
+    method = "stepper" if name != "plain 200 Hz" else "auto"
+    tyre.run_transient(0.03, method=method, **CASE)
+    r = benchmark.pedantic(tyre.run_transient, args=(0.03,), kwargs={"method": method, **CASE}, rounds=3, iterations=1)
+    benchmark.extra_info.update(model=name, method=r.solver.extra["method"], steps=r.solver.extra["steps"],
+                                vertical_load_N=r.final.vertical_load_N,
+                                peak_pressure_vertical_Pa=r.final.peak_pressure_vertical_Pa)
+
+
+@pytest.mark.parametrize("name", ["complete", "corrected 200 Hz"])
+@pytest.mark.parametrize("sidewall", ["linear", "string"])
+def test_static_complete_vs_corrected(benchmark, name, sidewall):
+    tyre = Tyre(sidewall=sidewall) if name == "complete" else Tyre(sidewall=sidewall, modes=200.0, static_correction=True)
+    tyre.solve_static(0.03, mu=0.0)
+    r = benchmark.pedantic(tyre.solve_static, args=(0.03,), kwargs={"mu": 0.0}, rounds=5, iterations=1)
+    benchmark.extra_info.update(model=name, method=r.solver.method, vertical_load_N=r.vertical_load_N,
+                                force_balance_relative=r.force_balance_relative)
