@@ -292,7 +292,7 @@ def cmd_transient(args: argparse.Namespace) -> None:
     s, f = result.solver, result.final
     ev = result.events
     lines = [
-        f"Transient: {args.sidewall} sidewall, d = {1e3 * args.deflection:.2f} mm, ramp {args.ramp_time:g} s, "
+        f"Transient: {args.sidewall} sidewall, {f.kinematics} kinematics, d = {1e3 * args.deflection:.2f} mm, ramp {args.ramp_time:g} s, "
         f"hold {args.hold_time:g} s, mu = {result.mu:g}, modes: {f.modes} ({tyre.model.basis.n_modes} basis modes)",
         f"  final vertical load       {f.vertical_load_N:10.1f} N",
         f"  contact length            {1e3 * f.contact_length_m:10.2f} mm ({int(f.contact.in_contact.sum())} elements)",
@@ -505,6 +505,9 @@ def build_parser() -> argparse.ArgumentParser:
                    help="CasADi integrator with events, the exponential event stepper (auto: by stiffness), "
                         "or the time-stepped numpy reference (the paper's algorithm) (default auto)")
     p.add_argument("--no-compile", action="store_true", help="run on CasADi's virtual machine (no C compiler)")
+    p.add_argument("--kinematics", choices=KINEMATICS, default="linear",
+                   help="belt kinematics: linear (default) or nonlinear (geometrically exact; complete model, "
+                        "--solver integrator or auto; docs/MODEL.md section 10)")
     _add_correction(p)
     p.add_argument("--csv", metavar="FILE", help="write the load and participation history as CSV")
     p.add_argument("--plot", metavar="FILE", help="plot load, participation history and final pressures "

@@ -43,7 +43,8 @@ class Tyre:
     linear sidewall (the stepper); an error on the
     complete model (nothing is cut).
     ``kinematics``: "linear" (MODEL.md, the default) or "nonlinear" (geometrically exact belt strains,
-    follower pressure and tread normal; docs/MODEL.md section 10; static solves only).
+    follower pressure and tread normal; docs/MODEL.md section 10): complete model; static solves and
+    transients on the CasADi integrator (``method='integrator'`` or ``'auto'``); not rolling.
     """
 
     def __init__(self, params: Parameters | str | Path = DEFAULT_SET, sidewall: str = "linear",

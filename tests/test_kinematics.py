@@ -35,12 +35,16 @@ def test_unknown_kinematics_is_a_parameter_error(params):
         TyreModel(params, kinematics="exact")
 
 
-def test_transient_refuses_nonlinear_kinematics(params):
+def test_rolling_refuses_nonlinear_kinematics(params):
+    """Rolling (steady and transient) is linear-kinematics only: a clear error, not the linear ring with the
+    exact tread angle (transients with exact kinematics: tests/test_exact_transient.py)."""
     from casadi_tyre.simulation import Tyre
 
     tyre = Tyre(params, kinematics="nonlinear")
-    with pytest.raises(ParameterError, match="kinematics='nonlinear' is available for static solves only"):
-        tyre.run_transient(0.01)
+    with pytest.raises(ParameterError, match=r"valid kinematics here: \('linear',\)"):
+        tyre.run_rolling(0.01, speed=10.0)
+    with pytest.raises(ParameterError, match=r"valid kinematics here: \('linear',\)"):
+        tyre.run_rolling(0.01, speed=10.0, steady=False)
 
 
 def test_field_derivatives_match_spectral_derivatives(exact_linear):

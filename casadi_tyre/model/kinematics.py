@@ -41,9 +41,10 @@ KINEMATICS: tuple[str, ...] = ("linear", "nonlinear")
 EXACT_COMPLETE_ONLY = ("kinematics='nonlinear' needs the complete model (modes='complete'): a truncated basis "
                        "locks the exact membrane (+22 % load at 20 mm with f_cut = 1000 Hz); valid combinations: "
                        "kinematics='linear' with any modes, kinematics='nonlinear' with modes='complete'")
-#: The error of every solver that does not implement exact kinematics (the transient ones).
-EXACT_STATIC_ONLY = ("kinematics='nonlinear' is available for static solves only; valid kinematics for "
-                     "transient runs: ('linear',)")
+#: The error of the solvers that do not implement exact kinematics (rolling; the transient stepper and
+#: time-stepped reference say so in solvers/exact_transient.py).
+EXACT_STATIC_ONLY = ("kinematics='nonlinear' is available for static solves and the transient integrator "
+                     "(method 'integrator') only; valid kinematics here: ('linear',)")
 
 #: The node fields of the exact belt energy, in order: u_r, u_theta (m); eps, beta (-); eps', beta' (-).
 FIELDS: tuple[str, ...] = ("u_r", "u_theta", "eps", "beta", "eps_p", "beta_p")

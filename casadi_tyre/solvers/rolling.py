@@ -41,6 +41,7 @@ import scipy.sparse.linalg as spla
 
 from ..errors import ParameterError, SolverError
 from ..lru import LRUDict
+from ..model.kinematics import EXACT_STATIC_ONLY
 from ..model.rolling import (centrifugal_load, centrifugal_matrix, d_theta, damping_matrix, rolling_tread_element,
                              rotation_column)
 from ..model.tyre import TyreModel
@@ -98,6 +99,8 @@ class SteadyRollingSolver:
             raise ParameterError("steady rolling is implemented for the linear sidewall; use sidewall='linear'")
         if rotation_column(model.basis) is None:
             raise ParameterError("steady rolling needs the rotation mode (n = 0) in the mode selection")
+        if model.exact:  # its ring operators and tread rates are those of the linear kinematics
+            raise ParameterError(EXACT_STATIC_ONLY)
         self.model = model
         self.options = options or RollingOptions()
         self.kernel = rolling_tread_element(model.params.n_nodes * self.options.refine, model.tread)

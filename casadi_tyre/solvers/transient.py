@@ -33,12 +33,12 @@ from ..errors import ModelDomainError, ParameterError, SolverError
 from ..lru import LRUDict, freeze
 from ..model.belt import (kinetic_energy, modal_acceleration, modal_force, node_displacements, ring_potential,
                           string_modal_force)
-from ..model.kinematics import EXACT_STATIC_ONLY
 from ..model.dynamics import EVENT_TYPES, FREE, ElementDynamics, StateLayout, transition_counts, tread_is_undamped
 from ..model.scenario import Scenario, ramp
 from ..model.symbols import N_P, ParameterView
 from ..model.tyre import TyreModel
 from ..results import SolverStats, TransientResult
+from . import exact_transient
 from .blas import single_threaded_blas
 from .options import PLUGINS, TransientOptions
 
@@ -96,8 +96,12 @@ class HybridFunctions:
         m = self.m = model.basis.n_modes
         self.n_nodes = N
         self.string = model.string is not None
+        #: exact belt kinematics (solvers/exact_transient.py): T is the window's tread-field operator
+        #: (4n x m) and the basis data the node-field operator at every node (6N x m)
+        self.exact = model.exact
         self.elements = ElementDynamics(N, model.road, tread_is_undamped(model.params))
-        self.n_par = len(RUN_INPUTS) + N_P + (3 * n + 3 + (2 * N if self.string else 0)) * m
+        self.sizes = self._parameter_sizes(model)
+        self.n_par = sum(self.sizes)
         L = self.layout = StateLayout(m, n)
         self.n_x = L.size  # the last state is time: the DAE is autonomous
 
@@ -110,13 +114,19 @@ class HybridFunctions:
         level, level_rate = self._road_level(t, run)
 
         out = self._rates(eta, eta_dot, X, dn, dt_, mode, level, level_rate, run[0], p)
-        Q = ca.vec(out["Q"].T)  # [Q_r (n); Q_theta (n); Q_beta (n)] matches the rows of T
-        force = modal_force(T, Q, inflation)
-        if self.string:
-            u_all = node_displacements(phi_r, phi_t, eta)
-            string_out = model.string.map(N)(u_all, p)
-            force += string_modal_force(phi_r, phi_t, string_out[1])
-        accel = modal_acceleration(force, eta, eta_dot, mass, stiffness, ParameterView(p, N).beta)
+        damping = ParameterView(p, N).beta
+        if self.exact:  # the exact belt's nonlinear modal force; phi_r holds the node-field operator
+            force, belt_energy = exact_transient.belt(model, phi_r, eta, p)
+            force += exact_transient.tread_modal_force(T, out["Q"], self._window_states(eta, eta_dot)[2])
+            accel = exact_transient.modal_acceleration(force, eta_dot, mass, stiffness, damping)
+        else:
+            Q = ca.vec(out["Q"].T)  # [Q_r (n); Q_theta (n); Q_beta (n)] matches the rows of T
+            force = modal_force(T, Q, inflation)
+            if self.string:
+                u_all = node_displacements(phi_r, phi_t, eta)
+                string_out = model.string.map(N)(u_all, p)
+                force += string_modal_force(phi_r, phi_t, string_out[1])
+            accel = modal_acceleration(force, eta, eta_dot, mass, stiffness, damping)
         ode = ca.vertcat(eta_dot, accel, out["Xdot"].T, out["dfree_dot"][0, :].T, out["dfree_dot"][1, :].T,
                          ca.MX.zeros(n + len(EVENT_TYPES)), 1)
         zero = ca.vec(out["ind"].T)
@@ -140,10 +150,13 @@ class HybridFunctions:
                           x[L.events] + transition_counts(mode.T, new_mode), t)
         self.transition = ca.Function("transition", [idx, tau, x, ca.MX(0, 1), par, ca.MX(0, 1)],
                                       [post, ca.MX(0, 1)], ca.event_in(), ca.event_out())
-        energy = (kinetic_energy(eta_dot, mass) + ring_potential(eta, stiffness, inflation)
-                  + ca.sum2(out["E"]))
-        if self.string:
-            energy += ca.sum2(string_out[0])
+        if self.exact:  # belt (membrane, bending, foundation, string) minus the follower pressure's work
+            energy = kinetic_energy(eta_dot, mass) + belt_energy + ca.sum2(out["E"])
+        else:
+            energy = (kinetic_energy(eta_dot, mass) + ring_potential(eta, stiffness, inflation)
+                      + ca.sum2(out["E"]))
+            if self.string:
+                energy += ca.sum2(string_out[0])
         self.energy = ca.Function("energy", [x, par], [energy])
 
     # --- layout --------------------------------------------------------------------------------
@@ -151,20 +164,33 @@ class HybridFunctions:
         """(eta, eta_dot, X, delta_n, delta_t, mode) of a state (see :class:`StateLayout`)."""
         return self.layout.split(x)
 
+    def _parameter_sizes(self, model: TyreModel) -> list[int]:
+        m, n, N = self.m, self.n, self.n_nodes
+        if self.exact:
+            Tw, Phi = exact_transient.parameter_sizes(model, n)
+            return [len(RUN_INPUTS), N_P, Tw, m, m, m, Phi]
+        return [len(RUN_INPUTS), N_P, 3 * n * m, m, m, m] + ([N * m, N * m] if self.string else [])
+
     def split_parameters(self, par):
         """(run inputs, p, T, masses, stiffnesses, inflation load, phi_r, phi_t) of ``par`` (the last
-        two None without the string sidewall)."""
-        m, n, N, r = self.m, self.n, self.n_nodes, len(RUN_INPUTS)
-        sizes = [r, N_P, 3 * n * m, m, m, m] + ([N * m, N * m] if self.string else [])
-        parts = ca.vertsplit(par, np.cumsum([0] + sizes).tolist())
+        two None without the string sidewall). Exact kinematics: T is the window's tread-field operator
+        (4n x m), phi_r the node-field operator at every node (6N x m), phi_t None."""
+        m, N = self.m, self.n_nodes
+        parts = ca.vertsplit(par, np.cumsum([0] + self.sizes).tolist())
         run, p, T, mass, stiffness, inflation = parts[:6]
+        T = ca.reshape(T, self.sizes[2] // m, m)
+        if self.exact:
+            return (run, p, T, mass, stiffness, inflation, ca.reshape(parts[6], self.sizes[6] // m, m), None)
         shapes = [ca.reshape(v, N, m) for v in parts[6:]] if self.string else [None, None]
-        return (run, p, ca.reshape(T, 3 * n, m), mass, stiffness, inflation, *shapes)
+        return (run, p, T, mass, stiffness, inflation, *shapes)
 
     def parameters(self, model: TyreModel, scenario: Scenario, mu: float) -> np.ndarray:
         """The runtime parameter vector ``par`` of ``model`` for a load case and friction coefficient."""
         b = model.basis
         run = [mu, scenario.deflection, scenario.ramp_time, scenario.ramp_start, model.road_level(0.0)]
+        if self.exact:
+            Tw, Phi = exact_transient.parameter_values(model, self.nodes)
+            return np.concatenate([run, model.p, Tw, b.mass, b.stiffness, model.inflation_load, Phi])
         parts = [run, model.p, model.node_operator(self.nodes).ravel(order="F"), b.mass, b.stiffness,
                  model.inflation_load]
         if self.string:
@@ -175,9 +201,16 @@ class HybridFunctions:
         d, rate = ramp(t, run[1], run[2], run[3])
         return run[4] + d, rate
 
+    def _window_states(self, eta, eta_dot):
+        """The tread states z = [u_r, u_theta, tread angle] and zdot (3 x n) of the window (exact
+        kinematics: the angle psi, and dpsi/d(eps, beta) as a third output; linear: beta, and None)."""
+        if self.exact:
+            return exact_transient.window_states(self._T, eta, eta_dot, self.n)
+        return (ca.reshape(ca.mtimes(self._T, eta), self.n, 3).T, ca.reshape(ca.mtimes(self._T, eta_dot), self.n, 3).T,
+                None)
+
     def _element_args(self, eta, eta_dot, X, dn, dt_, mode, level, level_rate, mu, p):
-        z = ca.reshape(ca.mtimes(self._T, eta), self.n, 3).T
-        zdot = ca.reshape(ca.mtimes(self._T, eta_dot), self.n, 3).T
+        z, zdot, _ = self._window_states(eta, eta_dot)
         return (self._theta, z, zdot, X.T, ca.vertcat(dn.T, dt_.T), mode.T, level, level_rate, mu, p)
 
     def _rates(self, *args):
@@ -230,13 +263,15 @@ class TransientSolver:
 
     def __init__(self, model: TyreModel, options: TransientOptions | None = None):
         self.model = model
-        if getattr(model, "exact", False):
-            raise ParameterError(EXACT_STATIC_ONLY)
         self.options = options if options is not None else TransientOptions()
         if not isinstance(self.options, TransientOptions):
             raise ParameterError(f"options must be TransientOptions, got {type(self.options).__name__}")
         stiff = fastest_modal_rate(model) > ERK_MAX_RATE
         self.method = ("stepper" if stiff else "integrator") if self.options.method == "auto" else self.options.method
+        if model.exact:  # the nonlinear belt needs the integrator (solvers/exact_transient.py says why)
+            if self.options.method not in exact_transient.EXACT_METHODS:
+                raise ParameterError(exact_transient.EXACT_TRANSIENT_METHOD.format(method=self.options.method))
+            self.method = "integrator"
         if model.correction is not None:
             # the quasi-static cut modes make the window coupling implicit: the stepper solves it (its
             # Newton iteration in window coordinates takes the residual flexibility, docs/MODEL.md 2.3)
