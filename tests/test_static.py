@@ -194,7 +194,7 @@ def string_pull(p, L):
     return 2 * p["P"] * ds * ls * math.sin(w) / (math.pi - 2 * w)
 
 
-def small_displacement_contact(p, sidewall, deflection):
+def small_displacement_contact(p, sidewall, deflection, kinematics="linear"):
     """Frictionless contact of the ring with a thin tread, written from MODEL.md alone in numpy/scipy
     (no casadi_tyre code: not its modal basis, eigen-solver, inflation or kernels).
 
@@ -211,12 +211,21 @@ def small_displacement_contact(p, sidewall, deflection):
     J_i z_i, J_i = (-cos th, sin th, l_tread sin th); the tread deforms by f (cos^2 phi / K_r + sin^2 phi / K_t)
     with phi = th + beta the rotated belt normal (a fixed point on beta: this rotation is first order in the
     tread compliance); the linear complementarity problem is solved by an active-set iteration.
+    ``kinematics="nonlinear"`` (linear sidewall): the stiffness is the exact energy's second variation about
+    its own inflated circle (the shared KINEMATICS.md 2(ii), written here): u0/R = N/(K + k_r R^2 - N),
+    rho0 = R + u0, hoop force T0 = K u0/R, and per harmonic
+    D/(R rho0)^2 [n^4 n^3; n^3 n^2] + K/R^2 [1 n; n n^2] + T0/(R rho0) [n^2 n; n 1] - P b/R [1 n; n 1] + diag(k_r, k_theta).
     Returns (f per node (N), u_r0 (m))."""
     R, b, l, n_nodes = p["R"], p["b"], p["l_tread"], p["n_nodes"]
     D, K, N = p["E"] * b * p["d"] ** 3 / 12, p["E"] * b * p["d"], p["P"] * b * R
     ds = 2 * math.pi * R / n_nodes
     k_r, k_t = p["k_r"], p["k_theta"]
-    if sidewall == "linear":
+    exact = kinematics == "nonlinear"
+    if exact:
+        assert sidewall == "linear"
+        u0 = R * N / (K + k_r * R**2 - N)
+        rho0, T0, Pb = R + u0, K * u0 / R, p["P"] * b
+    elif sidewall == "linear":
         u0 = p["P"] * b / (K / R**2 + k_r)
     else:
         brentq = pytest.importorskip("scipy.optimize").brentq
@@ -233,6 +242,10 @@ def small_displacement_contact(p, sidewall, deflection):
         off = D * n**3 / R**4 + K * n / R**2 + N * n / R**2
         Kn = np.array([[D * n**4 / R**4 + K / R**2 + N * n**2 / R**2 + k_r, off],
                        [off, D * n**2 / R**4 + K * n**2 / R**2 + N * n**2 / R**2 + k_t]])
+        if exact:
+            Kn = (D / (R * rho0) ** 2 * np.array([[n**4, n**3], [n**3, n**2]]) + K / R**2 * np.array([[1, n], [n, n**2]])
+                  + T0 / (R * rho0) * np.array([[n**2, n], [n, 1]]) - Pb / R * np.array([[1, n], [n, 1]])
+                  + np.diag([k_r, k_t]))
         c, s = np.cos(n * th), np.sin(n * th)
         patterns = [(1 + 0 * th, 1 + 0 * th, 0 * th, 1 / R + 0 * th, 2 * math.pi * R)] if n == 0 else \
             [(c, s, n * s / R, s / R, math.pi * R), (s, -c, -n * c / R, -c / R, math.pi * R)]
@@ -322,6 +335,34 @@ def test_string_sidewall_tends_to_its_linearisation_at_small_deflection(thin_tre
         assert np.abs(ours - f).max() <= 1.25 * force_err * f.max()
     # first order in d: doubling the deflection doubles the linearisation error
     assert 1.9 <= errors[1] / errors[0] <= 2.5 and 1.9 <= errors[2] / errors[1] <= 2.5
+
+
+# Exact kinematics (docs/MODEL.md 10) against the same reference built on the exact energy's inflated
+# second variation (100 nodes, linear sidewall). The linearisation is the d -> 0 limit: measured load error
+# -0.0731 %, -0.1448 %, -0.2841 % at 0.25, 0.5, 1 mm (max node-force error the same: few nodes touch), first
+# order in d. The cubic terms are as large as the quadratic ones already at 1 mm: the contact edge rotates
+# the belt by beta ~ sqrt(2 d / R) = 0.08, and beta^2/2 = 3e-3 is the inflated hoop strain u0/R = 2e-3.
+# (Against MODEL.md's K_n instead, the d -> 0 difference stays -0.88 %: the O(u0/R) terms of KINEMATICS.md.)
+EXACT_CASES = [(0.00025, -7.31e-4), (0.0005, -1.448e-3), (0.001, -2.841e-3)]
+
+
+def test_exact_kinematics_tend_to_their_linearisation_at_small_deflection(thin_tread):
+    thin = thin_tread.with_overrides(n_nodes=100)
+    raw = {k: thin[k] for k in RAW}
+    tyre = Tyre(thin, kinematics="nonlinear")
+    errors = []
+    for deflection, load_err in EXACT_CASES:
+        f, u0 = small_displacement_contact(raw, "linear", deflection, kinematics="nonlinear")
+        result = tyre.solve_static(deflection, mu=0.0)
+        assert result.inflation.u_r0 == pytest.approx(u0, rel=1e-14)  # measured 0 (closed form both sides)
+        ours = np.zeros_like(f)
+        ours[result.contact.node] = result.contact.force_y_N
+        assert set(np.flatnonzero(ours > 1e-6 * f.max())) == set(np.flatnonzero(f > 0))
+        errors.append(result.vertical_load_N / f.sum() - 1)
+        assert errors[-1] == pytest.approx(load_err, rel=0.02)  # the measured values, to 2 %
+        assert np.abs(ours - f).max() <= 1.02 * abs(load_err) * f.max()
+    # first order in d (measured ratios 1.98, 1.96)
+    assert 1.9 <= errors[1] / errors[0] <= 2.05 and 1.9 <= errors[2] / errors[1] <= 2.05
 
 
 # --- inflation ---------------------------------------------------------------------------------------
