@@ -207,3 +207,17 @@ def test_cli_transient_kinematics(capsys):
           "--json"])
     out = json.loads(capsys.readouterr().out)
     assert out["kinematics"] == "nonlinear" and out["vertical_load_N"] > 0
+
+
+def test_settled_exact_transient_equals_exact_static():
+    """MODEL.md 5: the settled transient and the static equilibrium are the same state. 32 nodes, 10 mm,
+    mu = 0, default damping: final load 4001.4 N against 3999.8 N static (+3.9e-4), peak pressure +3.9e-4;
+    the run's own settling measure (max |F_z - F_z(end)| over the last 10 % of the hold) is 7.3e-4, so the
+    difference is the unfinished settling: asserted below that measure and below 1e-3."""
+    tyre = Tyre(load_parameters().with_overrides(n_nodes=N_NODES), kinematics="nonlinear")
+    static = tyre.solve_static(0.01, mu=0.0)
+    run = tyre.run_transient(0.01, ramp_time=0.02, hold_time=0.08, mu=0.0, method="integrator", compile=False)
+    assert run.solver.extra["method"] == "integrator" and run.final.kinematics == "nonlinear"
+    err = abs(run.final.vertical_load_N / static.vertical_load_N - 1)
+    assert err <= min(run.settling["value"], 1e-3)
+    assert run.final.peak_pressure_vertical_Pa == pytest.approx(static.peak_pressure_vertical_Pa, rel=1e-3)
