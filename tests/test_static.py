@@ -93,28 +93,56 @@ def test_symmetric_load_case_gives_symmetric_pressures(linear, mu):
 
 
 # --- the paper's shapes (MODEL.md 8) -----------------------------------------------------------------
+# in both kinematics (docs/MODEL.md 10); the exact ones are slow (every modal coordinate in the NLP)
 
-def test_linear_sidewall_parabolic_at_10mm_flat_topped_at_50mm(linear):
-    x, p, _ = in_contact_profile(linear.solve_static(0.01, mu=0.0))
+KINEMATICS = ["linear", pytest.param("nonlinear", marks=pytest.mark.slow)]
+_EXACT = {}
+
+
+def tyre_for(sidewall, kinematics, linear, string):
+    if kinematics == "linear":
+        return linear if sidewall == "linear" else string
+    if sidewall not in _EXACT:
+        _EXACT[sidewall] = Tyre(sidewall=sidewall, kinematics=kinematics)
+    return _EXACT[sidewall]
+
+
+# centre-half flatness min p / max p over |x| <= L/4 at 50 mm: measured 0.988 (linear kinematics),
+# 0.907 (exact: the exact belt's top is less flat; its load is 12.7 % lower at 50 mm). At 10 mm p(+-L/4)/max p
+# is 0.835 (linear) and 0.839 (exact).
+FLAT_TOP = {"linear": 0.95, "nonlinear": 0.90}
+
+
+@pytest.mark.parametrize("kinematics", KINEMATICS)
+def test_linear_sidewall_parabolic_at_10mm_flat_topped_at_50mm(linear, string, kinematics):
+    tyre = tyre_for("linear", kinematics, linear, string)
+    x, p, _ = in_contact_profile(tyre.solve_static(0.01, mu=0.0))
     L = x.max() - x.min()
     assert np.all(np.interp([-L / 4, L / 4], x, p) < 0.90 * p.max())
-    x, p, _ = in_contact_profile(linear.solve_static(0.05, mu=0.0))
+    x, p, _ = in_contact_profile(tyre.solve_static(0.05, mu=0.0))
     L = x.max() - x.min()
-    assert p[np.abs(x) <= L / 4].min() >= 0.95 * p.max()
+    assert p[np.abs(x) <= L / 4].min() >= FLAT_TOP[kinematics] * p.max()
 
 
-def test_string_sidewall_central_dip_deepens(string):
+@pytest.mark.parametrize("kinematics", KINEMATICS)
+def test_string_sidewall_central_dip_deepens(linear, string, kinematics):
+    """Exact kinematics: a much deeper dip (measured 0.671, 0.652, 0.604 of the peak at 30/40/50 mm): the
+    string belt's hoop force is 0.30 N there (docs/MODEL.md 10)."""
+    tyre = tyre_for("string", kinematics, linear, string)
     dips = []
     for d in (0.03, 0.04, 0.05):
-        x, p, _ = in_contact_profile(string.solve_static(d, mu=0.0))
+        x, p, _ = in_contact_profile(tyre.solve_static(d, mu=0.0))
         dips.append(np.interp(0.0, x, p) / p.max())
     assert dips[-1] <= 0.95
     assert dips[0] > dips[1] > dips[2]
 
 
-def test_string_softer_than_linear(linear, string):
+@pytest.mark.parametrize("kinematics", KINEMATICS)
+def test_string_softer_than_linear(linear, string, kinematics):
+    """Measured string / linear sidewall load at 20-50 mm: 0.82-0.77 (linear kinematics), 0.59-0.49 (exact)."""
     for d in (0.02, 0.03, 0.04, 0.05):
-        assert string.solve_static(d, mu=0.0).vertical_load_N < linear.solve_static(d, mu=0.0).vertical_load_N
+        soft = tyre_for("string", kinematics, linear, string).solve_static(d, mu=0.0).vertical_load_N
+        assert soft < tyre_for("linear", kinematics, linear, string).solve_static(d, mu=0.0).vertical_load_N
 
 
 def test_tread_shear_points_to_the_contact_centre(linear):
