@@ -282,6 +282,32 @@ def test_frictional_path_with_exact_kinematics(params):
     assert r.peak_pressure_horizontal_Pa > 0
 
 
+@pytest.mark.parametrize("mu", [0.0, 0.1, 1.0])
+def test_complementarity_with_exact_kinematics(params, mu):
+    """tests/test_static.py's complementarity checks, with exact kinematics (complete model, 30 mm): no
+    penetration, no tensile force, Coulomb's cone, 0 <= gap _|_ F_y >= 0, stick elements did not move in
+    the last increment, at mu = 0.1 the edges slip on the cone against their sliding direction."""
+    r = StaticSolver(TyreModel(params, "linear", kinematics="nonlinear")).solve(0.03, mu=mu)
+    c = r.contact
+    peak = c.force_y_N.max()
+    assert c.gap_m.min() >= -1e-9
+    assert c.force_y_N.min() >= -1e-9 * peak
+    assert np.all(np.abs(c.force_x_N) <= mu * c.force_y_N + 1e-9 * peak)
+    free = ~c.in_contact
+    assert np.abs(c.force_y_N[free]).max() <= 1e-6 and np.abs(c.force_x_N[free]).max() <= 1e-6
+    assert np.abs(c.gap_m * c.force_y_N).max() <= 1e-9
+    if mu == 0:
+        assert np.abs(c.force_x_N).max() <= 1e-9 * peak
+        return
+    stick, slip = c.state == "stick", c.state == "slip"
+    assert stick.sum() + slip.sum() == c.in_contact.sum() and stick.sum() > 0
+    assert np.abs(c.slip_m[stick]).max() <= 1e-10
+    if mu == 0.1:
+        assert slip.sum() >= 2
+        assert np.allclose(np.abs(c.force_x_N[slip]), mu * c.force_y_N[slip], rtol=1e-9, atol=1e-9 * peak)
+        assert np.all(np.sign(c.slip_m[slip]) == -np.sign(c.force_x_N[slip]))
+
+
 def test_small_displacement_limit(params):
     """Without inflation (P = 0) both kinematics have the same quadratic energy at the reference
     circle, so the relative load difference vanishes like O(d): measured -0.156 % at 0.25 mm and
