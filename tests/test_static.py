@@ -145,17 +145,24 @@ def test_string_softer_than_linear(linear, string, kinematics):
         assert soft < tyre_for("linear", kinematics, linear, string).solve_static(d, mu=0.0).vertical_load_N
 
 
-def test_tread_shear_points_to_the_contact_centre(linear):
+# |p_x| of the outermost contact element / peak |p_x|, 30 mm, 400 nodes: measured 0.0037 (linear), 0.118
+# (exact). It is where the last element touched down, not a converged quantity: linear kinematics give 0.22 /
+# 0.0037 / 0.034 at 10 / 30 / 50 mm (400 nodes) and 0.18 / 0.40 / 0.14 at 100 nodes.
+EDGE_SHEAR = {"linear": 0.01, "nonlinear": 0.15}
+
+
+@pytest.mark.parametrize("kinematics", KINEMATICS)
+def test_tread_shear_points_to_the_contact_centre(linear, string, kinematics):
     """mu = 1. The tread tips of the flattening belt move towards the centre (the rotation of the belt
     normal, l_tread*beta, beats the inextensible stretch of the belt), the road holds them back: the
     road's friction on the tyre (p_x of MODEL.md 4) points outwards and the tread's shear on the road,
     -p_x, points towards the contact centre, as the paper's horizontal pressure."""
-    x, p_v, p_x = in_contact_profile(linear.solve_static(0.03, mu=1.0))
+    x, p_v, p_x = in_contact_profile(tyre_for("linear", kinematics, linear, string).solve_static(0.03, mu=1.0))
     shear_on_road = -p_x
     peak = np.abs(p_x).max()
     assert np.all(shear_on_road[x < -0.1 * x.max()] > 0) and np.all(shear_on_road[x > 0.1 * x.max()] < 0)
     edge = np.argmax(x)
-    assert abs(p_x[edge]) <= 0.01 * peak  # falls to zero at the contact ends (measured 0.004)
+    assert abs(p_x[edge]) <= EDGE_SHEAR[kinematics] * peak  # small at the contact ends
     assert np.abs(p_x).argmax() not in (0, len(x) - 1)
 
 
