@@ -171,14 +171,17 @@ def _states(solver, half, scenario):
 
 
 @pytest.mark.slow
-def test_undamped_frictionless_exact_drop_conserves_energy(elastic, exact_tyre):
+@pytest.mark.parametrize("sidewall", ["linear", "string"])
+def test_undamped_frictionless_exact_drop_conserves_energy(elastic, sidewall):
     """Issue 10: a belt dropped at 3 m/s onto the road (undamped belt and tread, mu = 0, 32-node complete
     model, rosenbrock at 1e-11) bounces (peak load 3.8 kN, |beta| to 0.07); the total energy (kinetic +
     exact belt and sidewall potential - follower-pressure work + tread) stays constant: measured 1.5e-11
-    of the kinetic energy, asserted 1e-10 (the issue's target: 1e-6).
+    (linear sidewall) and 7.5e-12 (string) of the kinetic energy, asserted 1e-10 (the issue's target: 1e-6).
 
     The test detects a wrong force: the linear-kinematics trajectory (the linear modal force) evaluated
-    in the exact energy varies by 2.1e-2 of the kinetic energy (asserted > 1e-3)."""
+    in the exact energy varies by 2.1e-2 (linear sidewall) and 4.8e-2 (string) of the kinetic energy
+    (asserted > 1e-3)."""
+    exact_tyre = Tyre(elastic, sidewall=sidewall, kinematics="nonlinear")
     solver, run, K0 = _drop(exact_tyre, 3.0, 1e-11)
     assert run.final.kinematics == "nonlinear" and run.to_dict()["kinematics"] == "nonlinear"
     assert run.events["touch_down"] >= 3 and run.events["lift_off"] >= 3
@@ -186,7 +189,7 @@ def test_undamped_frictionless_exact_drop_conserves_energy(elastic, exact_tyre):
     E = run.energy_J
     assert np.abs(E - E[0]).max() <= 1e-10 * K0
     # the linear force in the exact energy
-    linear = Tyre(elastic)
+    linear = Tyre(elastic, sidewall=sidewall)
     lin_solver, lin_run, _ = _drop(linear, 3.0, 1e-11)
     assert lin_run.window_nodes.tolist() == run.window_nodes.tolist()
     assert np.abs(lin_run.energy_J - lin_run.energy_J[0]).max() <= 1e-10 * K0  # its own energy is conserved
