@@ -174,7 +174,7 @@ def _states(solver, half, scenario):
 @pytest.mark.parametrize("sidewall", ["linear", "string"])
 def test_undamped_frictionless_exact_drop_conserves_energy(elastic, sidewall):
     """Issue 10: a belt dropped at 3 m/s onto the road (undamped belt and tread, mu = 0, 32-node complete
-    model, rosenbrock at 1e-11) bounces (peak load 3.8 kN, |beta| to 0.07); the total energy (kinetic +
+    model, rosenbrock at 1e-11) bounces (peak load 3.8 kN, |beta| to 0.052, u_r to -5.1 mm); the total energy (kinetic +
     exact belt and sidewall potential - follower-pressure work + tread) stays constant: measured 1.5e-11
     (linear sidewall) and 7.5e-12 (string) of the kinetic energy, asserted 1e-10 (the issue's target: 1e-6).
 

@@ -308,6 +308,24 @@ def test_complementarity_with_exact_kinematics(params, mu):
         assert np.all(np.sign(c.slip_m[slip]) == -np.sign(c.force_x_N[slip]))
 
 
+def test_friction_path_converges_with_increments_exact(params):
+    """tests/test_static.py's increment-convergence check with exact kinematics (complete 100-node model,
+    30 mm, mu = 1): p_x against a 4x finer path, measured 7.9 % (6 increments) and 1.9 % (default, 12;
+    linear kinematics: 6.2 % and 2.5 %), asserted 3 % as there; the load to 4.4e-6 (asserted 1e-5)."""
+    tyre = TyreModel(params, "linear", kinematics="nonlinear")
+    solver = StaticSolver(tyre)
+
+    def horizontal(result):
+        return dict(zip(result.contact.node, result.contact.pressure_horizontal_Pa))
+    coarse = solver.solve(0.03, mu=1.0, increments=6)
+    default = solver.solve(0.03, mu=1.0)
+    fine = solver.solve(0.03, mu=1.0, increments=4 * default.solver.increments)
+    ref, peak = horizontal(fine), fine.peak_pressure_horizontal_Pa
+    err = [max(abs(v - ref[k]) for k, v in horizontal(r).items() if k in ref) / peak for r in (coarse, default)]
+    assert err[1] < err[0] and err[1] <= 0.03
+    assert abs(default.vertical_load_N / fine.vertical_load_N - 1) <= 1e-5
+
+
 def test_small_displacement_limit(params):
     """Without inflation (P = 0) both kinematics have the same quadratic energy at the reference
     circle, so the relative load difference vanishes like O(d): measured -0.156 % at 0.25 mm and
