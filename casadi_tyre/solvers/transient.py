@@ -268,7 +268,7 @@ class TransientSolver:
             raise ParameterError(f"options must be TransientOptions, got {type(self.options).__name__}")
         stiff = fastest_modal_rate(model) > ERK_MAX_RATE
         self.method = ("stepper" if stiff else "integrator") if self.options.method == "auto" else self.options.method
-        if model.exact:  # the nonlinear belt needs the integrator (solvers/exact_transient.py says why)
+        if getattr(model, "exact", False):  # the nonlinear belt needs the integrator (exact_transient.py says why)
             if self.options.method not in exact_transient.EXACT_METHODS:
                 raise ParameterError(exact_transient.EXACT_TRANSIENT_METHOD.format(method=self.options.method))
             self.method = "integrator"
