@@ -29,3 +29,17 @@ def test_static_mu0_warm_by_kinematics(benchmark, tyres, kinematics):
     result = benchmark.pedantic(tyres[kinematics].solve_static, args=(0.03,), kwargs={"mu": 0.0}, rounds=3,
                                 iterations=1)
     _record(benchmark, result)
+
+
+@pytest.mark.parametrize("kinematics", ["linear", "nonlinear"])
+def test_transient_integrator_by_kinematics(benchmark, kinematics):
+    """The integrator path (virtual machine) on a 100-node complete model: 10 mm ramp in 10 ms, 10 ms hold,
+    mu = 0. Measured (load 3.4-3.7): exact 32.1 s, linear 11.3 s (linear on the stepper: 0.5 s); the exact
+    kinematics are integrator-only (docs/MODEL.md section 10)."""
+    from casadi_tyre import load_parameters
+
+    tyre = Tyre(load_parameters().with_overrides(n_nodes=100), kinematics=kinematics)
+    run = benchmark.pedantic(tyre.run_transient, args=(0.01,), kwargs={
+        "ramp_time": 0.01, "hold_time": 0.01, "mu": 0.0, "method": "integrator", "compile": False},
+        rounds=1, iterations=1)
+    benchmark.extra_info.update(vertical_load_N=run.final.vertical_load_N, kinematics=run.final.kinematics)
