@@ -460,6 +460,11 @@ class TransientResult:
             ds.attrs["method"] = str(self.solver.extra.get("method", ""))
         return _label(ds)
 
+    @property
+    def kinematics(self) -> str:
+        """Belt kinematics of the run ("linear" or "nonlinear"), as its final state records it."""
+        return self.final.kinematics
+
     def participation(self, n: int, group: str) -> np.ndarray:
         """History of one (n, group) participation (m)."""
         return self.participation_m[self.participation_labels.index((n, group))]

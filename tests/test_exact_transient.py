@@ -9,7 +9,6 @@ from __future__ import annotations
 
 import json
 
-import casadi as ca
 import numpy as np
 import pytest
 
@@ -91,8 +90,8 @@ def test_belt_force_is_minus_gradient_of_independent_energy(exact_tyre):
     x[h.layout.eta], x[h.layout.eta_dot], x[h.layout.mode] = eta, 0.0, FREE
     force = _modal_force(h, x, par)
     step = 1e-7
-    grad = np.array([(independent_energy(model, eta + step * e) - independent_energy(model, eta - step * e)) / (2 * step)
-                     for e in np.eye(len(eta))])
+    grad = np.array([(independent_energy(model, eta + step * e) - independent_energy(model, eta - step * e))
+                     / (2 * step) for e in np.eye(len(eta))])
     beta = np.abs(model.fields.fields(eta)[3]).max()
     assert beta > 0.2  # a large rotation: the nonlinear terms matter
     assert np.max(np.abs(force + grad)) < 2e-9 * np.max(np.abs(grad))
@@ -220,7 +219,8 @@ def test_settled_exact_transient_equals_exact_static():
     tyre = Tyre(load_parameters().with_overrides(n_nodes=N_NODES), kinematics="nonlinear")
     static = tyre.solve_static(0.01, mu=0.0)
     run = tyre.run_transient(0.01, ramp_time=0.02, hold_time=0.08, mu=0.0, method="integrator", compile=False)
-    assert run.solver.extra["method"] == "integrator" and run.final.kinematics == "nonlinear"
+    assert run.solver.extra["method"] == "integrator" and run.kinematics == "nonlinear"
+    assert run.to_xarray().attrs["kinematics"] == "nonlinear"
     err = abs(run.final.vertical_load_N / static.vertical_load_N - 1)
     assert err <= min(run.settling["value"], 1e-3)
     assert run.final.peak_pressure_vertical_Pa == pytest.approx(static.peak_pressure_vertical_Pa, rel=1e-3)

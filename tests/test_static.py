@@ -249,7 +249,8 @@ def small_displacement_contact(p, sidewall, deflection, kinematics="linear"):
     ``kinematics="nonlinear"`` (linear sidewall): the stiffness is the exact energy's second variation about
     its own inflated circle (the shared KINEMATICS.md 2(ii), written here): u0/R = N/(K + k_r R^2 - N),
     rho0 = R + u0, hoop force T0 = K u0/R, and per harmonic
-    D/(R rho0)^2 [n^4 n^3; n^3 n^2] + K/R^2 [1 n; n n^2] + T0/(R rho0) [n^2 n; n 1] - P b/R [1 n; n 1] + diag(k_r, k_theta).
+    D/(R rho0)^2 [n^4 n^3; n^3 n^2] + K/R^2 [1 n; n n^2] + T0/(R rho0) [n^2 n; n 1] - P b/R [1 n; n 1]
+    + diag(k_r, k_theta).
     Returns (f per node (N), u_r0 (m))."""
     R, b, l, n_nodes = p["R"], p["b"], p["l_tread"], p["n_nodes"]
     D, K, N = p["E"] * b * p["d"] ** 3 / 12, p["E"] * b * p["d"], p["P"] * b * R
@@ -278,7 +279,8 @@ def small_displacement_contact(p, sidewall, deflection, kinematics="linear"):
         Kn = np.array([[D * n**4 / R**4 + K / R**2 + N * n**2 / R**2 + k_r, off],
                        [off, D * n**2 / R**4 + K * n**2 / R**2 + N * n**2 / R**2 + k_t]])
         if exact:
-            Kn = (D / (R * rho0) ** 2 * np.array([[n**4, n**3], [n**3, n**2]]) + K / R**2 * np.array([[1, n], [n, n**2]])
+            Kn = (D / (R * rho0) ** 2 * np.array([[n**4, n**3], [n**3, n**2]])
+                  + K / R**2 * np.array([[1, n], [n, n**2]])
                   + T0 / (R * rho0) * np.array([[n**2, n], [n, 1]]) - Pb / R * np.array([[1, n], [n, 1]])
                   + np.diag([k_r, k_t]))
         c, s = np.cos(n * th), np.sin(n * th)
