@@ -212,15 +212,17 @@ def test_cli_transient_kinematics(capsys):
 
 
 def test_settled_exact_transient_equals_exact_static():
-    """MODEL.md 5: the settled transient and the static equilibrium are the same state. 32 nodes, 10 mm,
-    mu = 0, default damping: final load 4001.4 N against 3999.8 N static (+3.9e-4), peak pressure +3.9e-4;
-    the run's own settling measure (max |F_z - F_z(end)| over the last 10 % of the hold) is 7.3e-4, so the
-    difference is the unfinished settling: asserted below that measure and below 1e-3."""
+    """MODEL.md 5: the settled transient and the static equilibrium are the same state. 32 nodes, 20 mm
+    (3 elements in contact), mu = 0, default damping: final load 8567.05 N against 8564.94 N static
+    (+2.5e-4), peak pressure -7.8e-6; the run's own settling measure (max |F_z - F_z(end)| over the last
+    10 % of the hold) is 5.4e-4, so the load difference is the unfinished settling: asserted below that
+    measure and below 1e-3; the pressure to 1e-4."""
     tyre = Tyre(load_parameters().with_overrides(n_nodes=N_NODES), kinematics="nonlinear")
-    static = tyre.solve_static(0.01, mu=0.0)
-    run = tyre.run_transient(0.01, ramp_time=0.02, hold_time=0.08, mu=0.0, method="integrator", compile=False)
+    static = tyre.solve_static(0.02, mu=0.0)
+    assert static.contact.in_contact.sum() == 3
+    run = tyre.run_transient(0.02, ramp_time=0.02, hold_time=0.08, mu=0.0, method="integrator", compile=False)
     assert run.solver.extra["method"] == "integrator" and run.kinematics == "nonlinear"
     assert run.to_xarray().attrs["kinematics"] == "nonlinear"
     err = abs(run.final.vertical_load_N / static.vertical_load_N - 1)
     assert err <= min(run.settling["value"], 1e-3)
-    assert run.final.peak_pressure_vertical_Pa == pytest.approx(static.peak_pressure_vertical_Pa, rel=1e-3)
+    assert run.final.peak_pressure_vertical_Pa == pytest.approx(static.peak_pressure_vertical_Pa, rel=1e-4)
