@@ -35,12 +35,16 @@ def test_unknown_kinematics_is_a_parameter_error(params):
         TyreModel(params, kinematics="exact")
 
 
-def test_transient_refuses_nonlinear_kinematics(params):
+def test_rolling_refuses_nonlinear_kinematics(params):
+    """Rolling (steady and transient) is linear-kinematics only: a clear error, not the linear ring with the
+    exact tread angle (transients with exact kinematics: tests/test_exact_transient.py)."""
     from casadi_tyre.simulation import Tyre
 
     tyre = Tyre(params, kinematics="nonlinear")
-    with pytest.raises(ParameterError, match="kinematics='nonlinear' is available for static solves only"):
-        tyre.run_transient(0.01)
+    with pytest.raises(ParameterError, match=r"valid kinematics here: \('linear',\)"):
+        tyre.run_rolling(0.01, speed=10.0)
+    with pytest.raises(ParameterError, match=r"valid kinematics here: \('linear',\)"):
+        tyre.run_rolling(0.01, speed=10.0, steady=False)
 
 
 def test_field_derivatives_match_spectral_derivatives(exact_linear):
@@ -276,6 +280,50 @@ def test_frictional_path_with_exact_kinematics(params):
     assert np.all(np.abs(c.force_x_N[on]) <= c.force_y_N[on] * (1 + 1e-8) + 1e-8)
     assert abs(r.wheel_force_N[1] - r.vertical_load_N) < 1e-9 * r.vertical_load_N
     assert r.peak_pressure_horizontal_Pa > 0
+
+
+@pytest.mark.parametrize("mu", [0.0, 0.1, 1.0])
+def test_complementarity_with_exact_kinematics(params, mu):
+    """tests/test_static.py's complementarity checks, with exact kinematics (complete model, 30 mm): no
+    penetration, no tensile force, Coulomb's cone, 0 <= gap _|_ F_y >= 0, stick elements did not move in
+    the last increment, at mu = 0.1 the edges slip on the cone against their sliding direction."""
+    r = StaticSolver(TyreModel(params, "linear", kinematics="nonlinear")).solve(0.03, mu=mu)
+    c = r.contact
+    peak = c.force_y_N.max()
+    assert c.gap_m.min() >= -1e-9
+    assert c.force_y_N.min() >= -1e-9 * peak
+    assert np.all(np.abs(c.force_x_N) <= mu * c.force_y_N + 1e-9 * peak)
+    free = ~c.in_contact
+    assert np.abs(c.force_y_N[free]).max() <= 1e-6 and np.abs(c.force_x_N[free]).max() <= 1e-6
+    assert np.abs(c.gap_m * c.force_y_N).max() <= 1e-9
+    if mu == 0:
+        assert np.abs(c.force_x_N).max() <= 1e-9 * peak
+        return
+    stick, slip = c.state == "stick", c.state == "slip"
+    assert stick.sum() + slip.sum() == c.in_contact.sum() and stick.sum() > 0
+    assert np.abs(c.slip_m[stick]).max() <= 1e-10
+    if mu == 0.1:
+        assert slip.sum() >= 2
+        assert np.allclose(np.abs(c.force_x_N[slip]), mu * c.force_y_N[slip], rtol=1e-9, atol=1e-9 * peak)
+        assert np.all(np.sign(c.slip_m[slip]) == -np.sign(c.force_x_N[slip]))
+
+
+def test_friction_path_converges_with_increments_exact(params):
+    """tests/test_static.py's increment-convergence check with exact kinematics (complete 100-node model,
+    30 mm, mu = 1): p_x against a 4x finer path, measured 7.9 % (6 increments) and 1.9 % (default, 12;
+    linear kinematics: 6.2 % and 2.5 %), asserted 3 % as there; the load to 4.4e-6 (asserted 1e-5)."""
+    tyre = TyreModel(params, "linear", kinematics="nonlinear")
+    solver = StaticSolver(tyre)
+
+    def horizontal(result):
+        return dict(zip(result.contact.node, result.contact.pressure_horizontal_Pa))
+    coarse = solver.solve(0.03, mu=1.0, increments=6)
+    default = solver.solve(0.03, mu=1.0)
+    fine = solver.solve(0.03, mu=1.0, increments=4 * default.solver.increments)
+    ref, peak = horizontal(fine), fine.peak_pressure_horizontal_Pa
+    err = [max(abs(v - ref[k]) for k, v in horizontal(r).items() if k in ref) / peak for r in (coarse, default)]
+    assert err[1] < err[0] and err[1] <= 0.03
+    assert abs(default.vertical_load_N / fine.vertical_load_N - 1) <= 1e-5
 
 
 def test_small_displacement_limit(params):

@@ -93,41 +93,76 @@ def test_symmetric_load_case_gives_symmetric_pressures(linear, mu):
 
 
 # --- the paper's shapes (MODEL.md 8) -----------------------------------------------------------------
+# in both kinematics (docs/MODEL.md 10); the exact ones are slow (every modal coordinate in the NLP)
 
-def test_linear_sidewall_parabolic_at_10mm_flat_topped_at_50mm(linear):
-    x, p, _ = in_contact_profile(linear.solve_static(0.01, mu=0.0))
+KINEMATICS = ["linear", pytest.param("nonlinear", marks=pytest.mark.slow)]
+_EXACT = {}
+
+
+def tyre_for(sidewall, kinematics, linear, string):
+    if kinematics == "linear":
+        return linear if sidewall == "linear" else string
+    if sidewall not in _EXACT:
+        _EXACT[sidewall] = Tyre(sidewall=sidewall, kinematics=kinematics)
+    return _EXACT[sidewall]
+
+
+# centre-half flatness min p / max p over |x| <= L/4 at 50 mm: measured 0.988 (linear kinematics),
+# 0.907 (exact: the exact belt's top is less flat; its load is 12.7 % lower at 50 mm). At 10 mm p(+-L/4)/max p
+# is 0.835 (linear) and 0.839 (exact).
+FLAT_TOP = {"linear": 0.95, "nonlinear": 0.90}
+
+
+@pytest.mark.parametrize("kinematics", KINEMATICS)
+def test_linear_sidewall_parabolic_at_10mm_flat_topped_at_50mm(linear, string, kinematics):
+    tyre = tyre_for("linear", kinematics, linear, string)
+    x, p, _ = in_contact_profile(tyre.solve_static(0.01, mu=0.0))
     L = x.max() - x.min()
     assert np.all(np.interp([-L / 4, L / 4], x, p) < 0.90 * p.max())
-    x, p, _ = in_contact_profile(linear.solve_static(0.05, mu=0.0))
+    x, p, _ = in_contact_profile(tyre.solve_static(0.05, mu=0.0))
     L = x.max() - x.min()
-    assert p[np.abs(x) <= L / 4].min() >= 0.95 * p.max()
+    assert p[np.abs(x) <= L / 4].min() >= FLAT_TOP[kinematics] * p.max()
 
 
-def test_string_sidewall_central_dip_deepens(string):
+@pytest.mark.parametrize("kinematics", KINEMATICS)
+def test_string_sidewall_central_dip_deepens(linear, string, kinematics):
+    """Exact kinematics: a much deeper dip (measured 0.671, 0.652, 0.604 of the peak at 30/40/50 mm): the
+    string belt's hoop force is 0.30 N there (docs/MODEL.md 10)."""
+    tyre = tyre_for("string", kinematics, linear, string)
     dips = []
     for d in (0.03, 0.04, 0.05):
-        x, p, _ = in_contact_profile(string.solve_static(d, mu=0.0))
+        x, p, _ = in_contact_profile(tyre.solve_static(d, mu=0.0))
         dips.append(np.interp(0.0, x, p) / p.max())
     assert dips[-1] <= 0.95
     assert dips[0] > dips[1] > dips[2]
 
 
-def test_string_softer_than_linear(linear, string):
+@pytest.mark.parametrize("kinematics", KINEMATICS)
+def test_string_softer_than_linear(linear, string, kinematics):
+    """Measured string / linear sidewall load at 20-50 mm: 0.82-0.77 (linear kinematics), 0.59-0.49 (exact)."""
     for d in (0.02, 0.03, 0.04, 0.05):
-        assert string.solve_static(d, mu=0.0).vertical_load_N < linear.solve_static(d, mu=0.0).vertical_load_N
+        soft = tyre_for("string", kinematics, linear, string).solve_static(d, mu=0.0).vertical_load_N
+        assert soft < tyre_for("linear", kinematics, linear, string).solve_static(d, mu=0.0).vertical_load_N
 
 
-def test_tread_shear_points_to_the_contact_centre(linear):
+# |p_x| of the outermost contact element / peak |p_x|, 30 mm, 400 nodes: measured 0.0037 (linear), 0.118
+# (exact). It is where the last element touched down, not a converged quantity: linear kinematics give 0.22 /
+# 0.0037 / 0.034 at 10 / 30 / 50 mm (400 nodes) and 0.18 / 0.40 / 0.14 at 100 nodes.
+EDGE_SHEAR = {"linear": 0.01, "nonlinear": 0.15}
+
+
+@pytest.mark.parametrize("kinematics", KINEMATICS)
+def test_tread_shear_points_to_the_contact_centre(linear, string, kinematics):
     """mu = 1. The tread tips of the flattening belt move towards the centre (the rotation of the belt
     normal, l_tread*beta, beats the inextensible stretch of the belt), the road holds them back: the
     road's friction on the tyre (p_x of MODEL.md 4) points outwards and the tread's shear on the road,
     -p_x, points towards the contact centre, as the paper's horizontal pressure."""
-    x, p_v, p_x = in_contact_profile(linear.solve_static(0.03, mu=1.0))
+    x, p_v, p_x = in_contact_profile(tyre_for("linear", kinematics, linear, string).solve_static(0.03, mu=1.0))
     shear_on_road = -p_x
     peak = np.abs(p_x).max()
     assert np.all(shear_on_road[x < -0.1 * x.max()] > 0) and np.all(shear_on_road[x > 0.1 * x.max()] < 0)
     edge = np.argmax(x)
-    assert abs(p_x[edge]) <= 0.01 * peak  # falls to zero at the contact ends (measured 0.004)
+    assert abs(p_x[edge]) <= EDGE_SHEAR[kinematics] * peak  # small at the contact ends
     assert np.abs(p_x).argmax() not in (0, len(x) - 1)
 
 
@@ -194,7 +229,7 @@ def string_pull(p, L):
     return 2 * p["P"] * ds * ls * math.sin(w) / (math.pi - 2 * w)
 
 
-def small_displacement_contact(p, sidewall, deflection):
+def small_displacement_contact(p, sidewall, deflection, kinematics="linear"):
     """Frictionless contact of the ring with a thin tread, written from MODEL.md alone in numpy/scipy
     (no casadi_tyre code: not its modal basis, eigen-solver, inflation or kernels).
 
@@ -211,12 +246,22 @@ def small_displacement_contact(p, sidewall, deflection):
     J_i z_i, J_i = (-cos th, sin th, l_tread sin th); the tread deforms by f (cos^2 phi / K_r + sin^2 phi / K_t)
     with phi = th + beta the rotated belt normal (a fixed point on beta: this rotation is first order in the
     tread compliance); the linear complementarity problem is solved by an active-set iteration.
+    ``kinematics="nonlinear"`` (linear sidewall): the stiffness is the exact energy's second variation about
+    its own inflated circle (the shared KINEMATICS.md 2(ii), written here): u0/R = N/(K + k_r R^2 - N),
+    rho0 = R + u0, hoop force T0 = K u0/R, and per harmonic
+    D/(R rho0)^2 [n^4 n^3; n^3 n^2] + K/R^2 [1 n; n n^2] + T0/(R rho0) [n^2 n; n 1] - P b/R [1 n; n 1]
+    + diag(k_r, k_theta).
     Returns (f per node (N), u_r0 (m))."""
     R, b, l, n_nodes = p["R"], p["b"], p["l_tread"], p["n_nodes"]
     D, K, N = p["E"] * b * p["d"] ** 3 / 12, p["E"] * b * p["d"], p["P"] * b * R
     ds = 2 * math.pi * R / n_nodes
     k_r, k_t = p["k_r"], p["k_theta"]
-    if sidewall == "linear":
+    exact = kinematics == "nonlinear"
+    if exact:
+        assert sidewall == "linear"
+        u0 = R * N / (K + k_r * R**2 - N)
+        rho0, T0, Pb = R + u0, K * u0 / R, p["P"] * b
+    elif sidewall == "linear":
         u0 = p["P"] * b / (K / R**2 + k_r)
     else:
         brentq = pytest.importorskip("scipy.optimize").brentq
@@ -233,6 +278,11 @@ def small_displacement_contact(p, sidewall, deflection):
         off = D * n**3 / R**4 + K * n / R**2 + N * n / R**2
         Kn = np.array([[D * n**4 / R**4 + K / R**2 + N * n**2 / R**2 + k_r, off],
                        [off, D * n**2 / R**4 + K * n**2 / R**2 + N * n**2 / R**2 + k_t]])
+        if exact:
+            Kn = (D / (R * rho0) ** 2 * np.array([[n**4, n**3], [n**3, n**2]])
+                  + K / R**2 * np.array([[1, n], [n, n**2]])
+                  + T0 / (R * rho0) * np.array([[n**2, n], [n, 1]]) - Pb / R * np.array([[1, n], [n, 1]])
+                  + np.diag([k_r, k_t]))
         c, s = np.cos(n * th), np.sin(n * th)
         patterns = [(1 + 0 * th, 1 + 0 * th, 0 * th, 1 / R + 0 * th, 2 * math.pi * R)] if n == 0 else \
             [(c, s, n * s / R, s / R, math.pi * R), (s, -c, -n * c / R, -c / R, math.pi * R)]
@@ -322,6 +372,34 @@ def test_string_sidewall_tends_to_its_linearisation_at_small_deflection(thin_tre
         assert np.abs(ours - f).max() <= 1.25 * force_err * f.max()
     # first order in d: doubling the deflection doubles the linearisation error
     assert 1.9 <= errors[1] / errors[0] <= 2.5 and 1.9 <= errors[2] / errors[1] <= 2.5
+
+
+# Exact kinematics (docs/MODEL.md 10) against the same reference built on the exact energy's inflated
+# second variation (100 nodes, linear sidewall). The linearisation is the d -> 0 limit: measured load error
+# -0.0731 %, -0.1448 %, -0.2841 % at 0.25, 0.5, 1 mm (max node-force error the same: few nodes touch), first
+# order in d. The cubic terms are as large as the quadratic ones already at 1 mm: the contact edge rotates
+# the belt by beta ~ sqrt(2 d / R) = 0.08, and beta^2/2 = 3e-3 is the inflated hoop strain u0/R = 2e-3.
+# (Against MODEL.md's K_n instead, the d -> 0 difference stays -0.88 %: the O(u0/R) terms of KINEMATICS.md.)
+EXACT_CASES = [(0.00025, -7.31e-4), (0.0005, -1.448e-3), (0.001, -2.841e-3)]
+
+
+def test_exact_kinematics_tend_to_their_linearisation_at_small_deflection(thin_tread):
+    thin = thin_tread.with_overrides(n_nodes=100)
+    raw = {k: thin[k] for k in RAW}
+    tyre = Tyre(thin, kinematics="nonlinear")
+    errors = []
+    for deflection, load_err in EXACT_CASES:
+        f, u0 = small_displacement_contact(raw, "linear", deflection, kinematics="nonlinear")
+        result = tyre.solve_static(deflection, mu=0.0)
+        assert result.inflation.u_r0 == pytest.approx(u0, rel=1e-14)  # measured 0 (closed form both sides)
+        ours = np.zeros_like(f)
+        ours[result.contact.node] = result.contact.force_y_N
+        assert set(np.flatnonzero(ours > 1e-6 * f.max())) == set(np.flatnonzero(f > 0))
+        errors.append(result.vertical_load_N / f.sum() - 1)
+        assert errors[-1] == pytest.approx(load_err, rel=0.02)  # the measured values, to 2 %
+        assert np.abs(ours - f).max() <= 1.02 * abs(load_err) * f.max()
+    # first order in d (measured ratios 1.98, 1.96)
+    assert 1.9 <= errors[1] / errors[0] <= 2.05 and 1.9 <= errors[2] / errors[1] <= 2.05
 
 
 # --- inflation ---------------------------------------------------------------------------------------
