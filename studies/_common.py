@@ -14,7 +14,9 @@ import matplotlib.pyplot as plt  # noqa: E402,F401
 OUTPUT = Path(os.environ.get("CASADI_TYRE_STUDIES_OUTPUT", Path(__file__).parent / "output"))
 #: the paper's deflections (MODEL.md 8)
 DEFLECTIONS = (0.010, 0.020, 0.030, 0.040, 0.050)
-CUT_OFFS = (100.0, 200.0, 400.0, 1000.0, 2000.0)
+#: reduced models of the studies: 130 and 180 Hz are the paper's (Figs. 18-21); 180 Hz keeps the modes of 200 Hz
+#: (radial n = 6 is at 200.5 Hz); every cut-off keeps the breathing mode (MODEL.md 2.1)
+CUT_OFFS = (100.0, 130.0, 180.0, 400.0, 1000.0, 2000.0)
 
 
 class Checks:

@@ -53,6 +53,22 @@ def main():
     check(all(np.nanmax(np.abs(dev[k])) < 1e-3 for k in fine),
           "from 1 kHz up the load is within 0.1 % (its sign then changes with d: see README)")
     check(np.all(loads["complete-linear"] > loads["complete"]), "the linear sidewall carries more load than the string")
+    # Rayleigh-Ritz: the frictionless equilibrium minimises the potential energy; a reduced basis minimises it
+    # over a subspace (the same inflated state: breathing is kept), so its energy at every deflection,
+    # E(d) = integral of the load over d, is at least that of a larger basis. Trapezoid rule from d = 0;
+    # checked for the nested paper models, whose margins (1.6-15 % of the energy) are far above the rule's error.
+    dd = np.concatenate([[0.0], d])
+
+    def energy(F):
+        F = np.concatenate([[0.0], F])
+        return np.cumsum(np.concatenate([[0.0], 0.5 * (F[1:] + F[:-1]) * np.diff(dd)]))[1:]
+
+    chain = (100.0, 130.0, 180.0, "complete")
+    E = {k: energy(loads[k]) for k in chain}
+    check(all(np.all(E[a] > E[b]) for a, b in zip(chain, chain[1:])),
+          "Rayleigh-Ritz: the energy integral of the load is ordered 100 > 130 > 180 Hz > complete at every "
+          "deflection (180 Hz over complete: " + ", ".join(f"{100 * (a / b - 1):+.2f} %" for a, b in
+                                                          zip(E[180.0], E["complete"])) + ")")
     print("  load deviation (%) at 10..50 mm:")
     for f, row in zip(CUT_OFFS, dev):
         print(f"    {f:6.0f} Hz: " + ", ".join("  -  " if np.isnan(v) else f"{100 * v:.4f}" for v in row))

@@ -39,7 +39,7 @@ def test_study(name, tmp_path):
 
 def test_every_figure_group_has_a_study():
     groups = {"fig01", "fig06", "fig09", "fig11", "fig12", "fig13", "fig16", "fig17", "fig18", "fig20", "fig22"}
-    new = {"fig_static_correction"}  # studies beyond the paper's figures (issue 10)
+    new = {"fig_static_correction", "fig_px_tread_depth"}  # studies beyond the paper's figures (issue 10)
     assert groups == {n[:5] for n in NAMES if n not in new} and new <= set(NAMES)
 
 
