@@ -1,8 +1,17 @@
-"""Figs. 9-10: participation factors per (n, group), and normalised, linear sidewall, d = 10-50 mm."""
+"""Figs. 9-10: participation factors per (n, group), and normalised, linear sidewall, d = 10-50 mm.
+
+Where the radial maximum lies depends on how a mode is normalised. The library's modes have unit norm
+(A^2 + B^2 = 1, MODEL.md 2.2), so a participation is the amplitude of the displacement vector; the n = 1
+radial mode (the belt's translation, mixed by k_r != k_theta) has only |A| = 0.70 of it radially, against
+0.89 for n = 2. Normalised to a unit *radial* amplitude (A = 1, i.e. participation = |A| eta, the mode's
+u_r amplitude) the maximum moves. The independent reference for that normalisation is the Fourier
+amplitude of the belt's radial deformation itself, sqrt(a_n^2 + b_n^2) with a_n = (2/N) sum (u_r - u_r0)
+cos(n theta) over the nodes (no basis used), which adds both branches of each n.
+"""
 
 import numpy as np
 
-from casadi_tyre import Tyre
+from casadi_tyre import Tyre, load_parameters, ring_modes
 
 from _common import DEFLECTIONS, Checks, plt, save, write_csv
 
@@ -10,7 +19,9 @@ from _common import DEFLECTIONS, Checks, plt, save, write_csv
 def main():
     tyre = Tyre(sidewall="linear")
     check = Checks("Figs. 9-10")
-    fig9, (ar, at) = plt.subplots(1, 2, figsize=(10, 4))
+    fig9, (ar, at, aa) = plt.subplots(1, 3, figsize=(15, 4))
+    A = {m.n: abs(m.A) for m in ring_modes(load_parameters()) if m.group == "radial"}
+    radial_rows, radial_max, fourier_max, fourier_gap = [], [], [], []
     fig10, (br, bt) = plt.subplots(1, 2, figsize=(10, 4))
     rows, breadth = [], []
     inflation = tyre.model.inflated.u_r0
@@ -28,6 +39,20 @@ def main():
         br.plot(n_r, rad / rad.max(), ".-", ms=3, label=label)
         bt.plot(n_t, tan / tan.max(), ".-", ms=3, label=label)
         rows += [(d, n, g, a) for (n, g), a in part.items()]
+        # the radial amplitude of each radial mode, and the Fourier amplitude of u_r (both branches, no basis)
+        u = r.u_r_m - r.inflation.u_r0
+        k = np.arange(1, 11)
+        fourier = np.hypot(*(2 / u.size * np.array([np.cos(np.outer(k, r.theta_rad)) @ u,
+                                                   np.sin(np.outer(k, r.theta_rad)) @ u])))
+        amp = np.array([A[n] * part[(n, "radial")] for n in k])
+        aa.plot(k, 1e3 * amp, "o-", ms=4, label=f"|A| eta, {label}")
+        aa.plot(k, 1e3 * fourier, "k+", ms=7)
+        radial_max.append(int(k[np.argmax(amp)]))
+        fourier_max.append(int(k[np.argmax(fourier)]))
+        fourier_gap.append(float(np.abs(amp - fourier).max() / fourier.max()))
+        radial_rows += [(d, n, part[(n, "radial")], A[n], a, f) for n, a, f in zip(k, amp, fourier)]
+        check(np.argmax(rad) == 0, f"{label}: unit-norm modes: the radial maximum is at n = 1 "
+                                   f"({1e3 * rad[0]:.2f} mm, n = 2: {1e3 * rad[1]:.2f} mm)")
         check(rad.max() > tan.max(), f"{label}: the radial group dominates ({1e3 * rad.max():.2f} vs "
                                      f"{1e3 * tan.max():.3f} mm)")
         check(rad[n_r == 40][0] < 0.05 * rad.max() and np.mean(rad[20:40]) < np.mean(rad[1:10]),
@@ -37,10 +62,22 @@ def main():
     write_csv("fig09-10_participation.csv", ["deflection_m", "n", "group", "amplitude_m"], rows)
     for ax, title in ((ar, "radial group"), (at, "tangential group (breathing: load part)")):
         ax.set(xlabel="harmonic n", ylabel="participation (mm)", title=f"Fig. 9: {title}")
+    write_csv("fig09_radial_amplitude.csv", ["deflection_m", "n", "eta_unit_norm_m", "abs_A", "radial_amplitude_m",
+                                              "fourier_u_r_m"], radial_rows)
+    aa.set(xlabel="harmonic n", ylabel="radial amplitude (mm)",
+           title="Fig. 9: radial group, unit radial amplitude (+: Fourier of u_r)")
     for ax, title in ((br, "radial group"), (bt, "tangential group")):
         ax.set(xlabel="harmonic n", ylabel="participation / max", title=f"Fig. 10: normalised, {title}")
     save(fig9, "fig09_participation.png")
     save(fig10, "fig10_participation_normalised.png")
+    check(max(fourier_gap) < 0.02,  # measured 0.94-1.00 %: the extensional branch of each n, which the Fourier amplitude adds
+          "the radial amplitudes |A| eta of the radial modes equal the Fourier amplitudes of u_r (n = 1..10) to "
+          + ", ".join(f"{100 * g:.2f} %" for g in fourier_gap) + " of the largest")
+    # 40 mm sits within 0.13 % (Fourier) / 0.98 % (|A| eta) of the switch: only the ends and one switch are checked
+    check(radial_max[0] == fourier_max[0] == 2 and radial_max[-1] == fourier_max[-1] == 1
+          and all(a >= b for a, b in zip(radial_max, radial_max[1:])) and all(a >= b for a, b in zip(fourier_max, fourier_max[1:])),
+          "unit radial amplitude: the radial maximum switches with deflection, n = " + ", ".join(map(str, radial_max))
+          + " at 10-50 mm (the Fourier amplitude of u_r: n = " + ", ".join(map(str, fourier_max)) + ")")
     check(breadth[0] > breadth[-1], "lower deflection involves a broader range of modes: mean normalised radial "
                                     "participation over n = 10..40 is " + ", ".join(f"{b:.3f}" for b in breadth))
     return check.report()
