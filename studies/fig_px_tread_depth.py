@@ -34,6 +34,7 @@ from _common import Checks, in_contact, plt, save, write_csv
 
 L_TREAD = (0.0005, 0.001, 0.0015, 0.002, 0.0025, 0.003, 0.004, 0.005, 0.0075, 0.010, 0.015, 0.020)
 DEFLECTION = 0.03
+EXACT_L_TREAD = (0.0005, 0.001, 0.002, 0.003)  # with --exact: about 1-2.5 min per frictional solve
 
 
 def measure(tyre: Tyre, l_tread: float) -> dict:
@@ -89,7 +90,7 @@ def main(exact: bool = False):
     results = {"linear": [measure(Tyre(sidewall="linear", overrides={"l_tread": lt}), lt) for lt in L_TREAD]}
     if exact:
         results["nonlinear"] = [measure(Tyre(sidewall="linear", overrides={"l_tread": lt}, kinematics="nonlinear"), lt)
-                                for lt in (0.001, 0.002, 0.003)]
+                                for lt in EXACT_L_TREAD]
     keys = ("l_tread_m", "load_N", "half_length_m", "front_resultant_N", "peak_outward_Pa", "peak_inward_Pa",
             "edge_outward_Pa", "x_change_m", "x_change_predicted_m", "l_star_predicted_m")
     write_csv("fig_px_tread_depth.csv", ["kinematics", *keys],
@@ -153,6 +154,20 @@ def main(exact: bool = False):
     check(all(a < b for a, b in zip(moving, moving[1:])) and np.isnan(xs[L_TREAD.index(0.010)][0]),
           "the sign change moves outwards with l_tread and leaves the contact by l_tread = 10 mm "
           "(the default: outwards over the whole front, the paper's 'inwards' on the road)")
+    if exact:
+        ex = results["nonlinear"]
+        le = np.array([r["l_tread_m"] for r in ex])
+        fe = np.array([r["front_resultant_N"] for r in ex])
+        slope_e, offset_e = np.polyfit(le, fe, 1)
+        print(f"  exact kinematics: slope {1e-3 * slope_e:.1f} N/mm, offset {offset_e:.1f} N, "
+              f"l* = {-1e3 * offset_e / slope_e:.3f} mm")
+        check(abs(slope_e / slope - 1) < 0.05,  # measured 1.8 %
+              f"exact kinematics keep the tread-rotation slope ({1e-3 * slope_e:.1f} against {1e-3 * slope:.1f} N/mm): "
+              "the normal's rotation is the same to O(beta^3)")
+        check(-offset_e < 0.5 * -offset,
+              f"and carry a much smaller flattening term ({offset_e:.1f} against {offset:.1f} N): most of the linear "
+              "model's inward shear is the spurious (1/2) beta^2 stretch of its belt; the crossing moves from "
+              f"{1e3 * l_star:.2f} to {-1e3 * offset_e / slope_e:.2f} mm")
     return check.report()
 
 
