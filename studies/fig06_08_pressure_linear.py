@@ -50,7 +50,8 @@ def main():
         max(centre_shear) <= 0.1,
         "horizontal pressure negligible over the central quarter |x| <= L/8 (<= 0.1 of its peak)",
         "measured " + ", ".join(f"{v:.2f}" for v in centre_shear) + " of the peak at 10-50 mm: the shear rises "
-        "linearly from the centre (l_tread = 10 mm; see issue 10 on p_x against l_tread)")
+        "linearly from the centre: the tread rotation l_tread * theta, which with l_tread = 10 mm points the shear "
+        "on the tyre outwards over the whole front (fig_px_tread_depth.py)")
     check(max(end_shear) <= 0.25 and max(end_shear[2:]) <= 0.05,
           "horizontal pressure falls towards zero at the contact ends: outermost element / peak = "
           + ", ".join(f"{v:.3f}" for v in end_shear))

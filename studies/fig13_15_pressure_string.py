@@ -50,7 +50,7 @@ def main():
            for ls, t in softer.items()}
     ratios, loads = {ls: [] for ls in L_STRINGS}, {ls: [] for ls in L_STRINGS}
     for d in DEFLECTIONS:
-        rs, rl = string.solve_static(d, mu=1.0), linear.solve_static(d, mu=1.0)
+        rs = string.solve_static(d, mu=1.0)
         x, pv, _ = in_contact(rs)
         L = x.max() - x.min()
         label = f"d = {1e3 * d:.0f} mm"

@@ -45,7 +45,7 @@ def measure(tyre: Tyre, l_tread: float) -> dict:
     front = x > 0.25 * p.R * 2 * np.pi / p.n_nodes  # the front half, without the centre element (p_x = 0 there)
     outward = ph * np.sign(x)  # road on tyre, positive = away from the contact centre
     c = r.contact
-    nodes = c.node[c.in_contact][np.argsort(c.x_m[c.in_contact])]  # in the order of x (in_contact sorts by x)
+    nodes = c.node[c.in_contact]  # in the order of x, as in_contact's arrays
     theta = np.abs(np.angle(np.exp(1j * r.theta_rad[nodes])))
     # the model's sign change along the front half: first element (from the centre) whose shear points inwards
     xf, of = x[front], outward[front]
@@ -59,15 +59,13 @@ def measure(tyre: Tyre, l_tread: float) -> dict:
         x_change = xf[k - 1] + (xf[k] - xf[k - 1]) * of[k - 1] / (of[k - 1] - of[k])
     th = theta[front]
     theta_0 = _theta_zero(p.R, l_tread)
-    predicted = (p.R + l_tread) * np.sin(th) - p.R * th
     return {"l_tread_m": l_tread, "load_N": r.vertical_load_N, "half_length_m": 0.5 * r.contact_length_m,
             "front_resultant_N": float(ph[front].sum() * area),
             "peak_outward_Pa": float(outward.max()), "peak_inward_Pa": float(-outward.min()),
             "edge_outward_Pa": float(0.5 * (outward[0] + outward[-1])),
             "x_change_m": x_change, "x_change_predicted_m": p.R * theta_0,
             "l_star_predicted_m": float(p.R * (th.sum() / np.sin(th).sum() - 1)),
-            "slope_rigid_N_per_m": float(p.k_tread_t * area * np.sin(th).sum()),
-            "predicted_front_m": float(predicted.sum()), "x": x, "outward": outward}
+            "slope_rigid_N_per_m": float(p.k_tread_t * area * np.sin(th).sum()), "x": x, "outward": outward}
 
 
 def _theta_zero(R: float, l: float) -> float:
@@ -115,11 +113,11 @@ def main(exact: bool = False):
     l_pred = float(np.mean([row["l_star_predicted_m"] for row in lin]))
     b.axvline(1e3 * l_pred, color="C3", ls=":", label=f"closed form l* = R(sum theta / sum sin theta - 1) = {1e3 * l_pred:.2f} mm")
     b.axhline(0, color="0.6", lw=0.8)
-    b.set(xscale="log", xlabel="l_tread (mm)", ylabel="sum of F_x over the front half (N, + outwards)",
+    b.set(xlabel="l_tread (mm)", ylabel="sum of F_x over the front half (N, + outwards)",
           title="sign and size of the shear on the tyre")
     save(fig, "fig_px_tread_depth.png")
 
-    print(f"  front resultant (N) at l_tread (mm) " + ", ".join(f"{1e3 * l:g}: {f:.1f}" for l, f in zip(ls, front)))
+    print("  front resultant (N) at l_tread (mm) " + ", ".join(f"{1e3 * l:g}: {f:.1f}" for l, f in zip(ls, front)))
     print(f"  zero crossing l* = {1e3 * l_star:.3f} mm (model), {1e3 * l_pred:.3f} mm (closed form)")
     for row in lin:
         print(f"    l = {1e3 * row['l_tread_m']:5.1f} mm: sign change at x = {1e3 * row['x_change_m']:6.1f} mm "

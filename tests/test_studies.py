@@ -50,3 +50,23 @@ def test_rolling_study(name, tmp_path):
     # the cleat run-over (transient)
     sys.modules.pop(name, None)
     run(name, tmp_path)
+
+
+def test_fig14_closed_form_string_stiffness():
+    """The Fig. 14 study's closed-form string stiffness (its own bisection on MODEL.md 3's chord equation)
+    against a central difference of the library's string kernel (half opening angle, Newton in the graph):
+    two codes for the same formula, at the three string lengths of the study."""
+    import numpy as np
+
+    from casadi_tyre import Tyre
+
+    fig = importlib.import_module("fig13_15_pressure_string")
+    for l_string in fig.L_STRINGS:
+        tyre = Tyre(sidewall="string", overrides={"l_string": l_string})
+        p, model = tyre.params, tyre.model
+        u0 = model.inflated.u_r0
+        h = 1e-7
+        force = [float(model.string([u0 + s, 0.0], model.p)[4]) for s in (h, -h)]
+        kernel = (force[0] - force[1]) / (2 * h) / (2 * np.pi * p.R / p.n_nodes)
+        closed = fig.string_stiffness(p, l_string, p.R + u0 - p.R_w)
+        assert abs(closed / kernel - 1) < 3e-9  # measured 3e-11 to 4e-10 (h = 1e-7: the differences' round-off)
