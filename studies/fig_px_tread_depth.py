@@ -159,7 +159,7 @@ def main(exact: bool = False):
         slope_e, offset_e = np.polyfit(le, fe, 1)
         print(f"  exact kinematics: slope {1e-3 * slope_e:.1f} N/mm, offset {offset_e:.1f} N, "
               f"l* = {-1e3 * offset_e / slope_e:.3f} mm")
-        check(abs(slope_e / slope - 1) < 0.05,  # measured 1.8 %
+        check(abs(slope_e / slope - 1) < 0.05,  # measured 1.3 %
               f"exact kinematics keep the tread-rotation slope ({1e-3 * slope_e:.1f} against {1e-3 * slope:.1f} N/mm): "
               "the normal's rotation is the same to O(beta^3)")
         check(-offset_e < 0.5 * -offset,

@@ -7,6 +7,12 @@ vertical load, contact length, peak vertical pressure, peak |horizontal pressure
 pressure of the outermost contact elements (the contact edge: the mean |p_x| of the first and last
 element in contact). Also the frictionless load. Writes ``output/kinematics_table.csv`` and prints a
 Markdown table. Not one of the figure studies (``fig*``): it is not run by ``python -m studies``.
+
+    python studies/kinematics_table.py --check            # only the check below (4 frictionless solves, ~1 min)
+
+Check (also run by the full table): the frictionless loads of the linear sidewall at 30 and 50 mm equal the
+independent solution of KINEMATICS.md section 4 (its own energy, Newton with an active set, a vertical
+Winkler tread), for both kinematics.
 """
 
 from __future__ import annotations
@@ -17,10 +23,13 @@ import time
 
 import numpy as np
 
-from _common import OUTPUT
+from _common import OUTPUT, Checks
 from casadi_tyre import Tyre
 
 DEFLECTIONS = (0.010, 0.030, 0.050)
+#: KINEMATICS.md section 4, 400 nodes, frictionless (N): (deflection, kinematics) -> F_z
+REFERENCE_LOADS = {(0.030, "linear"): 14_724.0, (0.030, "nonlinear"): 13_287.0,
+                   (0.050, "linear"): 29_470.0, (0.050, "nonlinear"): 25_714.0}
 COLUMNS = ("sidewall", "n_nodes", "deflection_mm", "kinematics", "load_mu0_N", "load_N", "contact_length_mm",
            "peak_p_y_kPa", "peak_abs_p_x_kPa", "edge_abs_p_x_kPa", "time_s")
 
@@ -37,6 +46,26 @@ def measure(tyre: Tyre, d: float) -> dict:
             "peak_abs_p_x_kPa": 1e-3 * r.peak_pressure_horizontal_Pa,
             "edge_abs_p_x_kPa": 1e-3 * 0.5 * (abs(px[on[0]]) + abs(px[on[-1]])),
             "time_s": time.perf_counter() - start}
+
+
+def check_reference(loads: dict) -> list:
+    """loads: (deflection, kinematics) -> frictionless F_z of the 400-node linear-sidewall model."""
+    check = Checks("kinematics")
+    for key, ref in REFERENCE_LOADS.items():
+        err = loads[key] / ref - 1
+        check(abs(err) < 5e-4,  # docs/MODEL.md 10: within 0.02 %; KINEMATICS.md's own 600-node change is 0.021 %
+              f"{key[1]} kinematics, {1e3 * key[0]:.0f} mm: F_z = {loads[key]:.1f} N against KINEMATICS.md 4's "
+              f"{ref:.0f} N ({100 * err:+.3f} %)")
+    return check.report()
+
+
+def main_check() -> list:
+    loads = {}
+    for k in ("linear", "nonlinear"):
+        tyre = Tyre(sidewall="linear", kinematics=k)
+        for d in (0.030, 0.050):
+            loads[d, k] = tyre.solve_static(d, mu=0.0).vertical_load_N
+    return check_reference(loads)
 
 
 def main(nodes=(400,)) -> list[dict]:
@@ -64,8 +93,14 @@ def main(nodes=(400,)) -> list[dict]:
             a, b = lin[key], nl[key]
             print(f"| {lin['sidewall']} | {lin['n_nodes']} | {lin['deflection_mm']:g} | {key} | {a:.4g} | {b:.4g} | "
                   f"{100 * (b / a - 1):+.1f} % |")
+    if 400 in nodes:
+        check_reference({(round(r["deflection_mm"] / 1e3, 6), r["kinematics"]): r["load_mu0_N"] for r in rows
+                         if r["sidewall"] == "linear" and r["n_nodes"] == 400 and r["deflection_mm"] != 10.0})
     return rows
 
 
 if __name__ == "__main__":
-    main(tuple(int(a) for a in sys.argv[1:]) or (400,))
+    if "--check" in sys.argv[1:]:
+        main_check()
+    else:
+        main(tuple(int(a) for a in sys.argv[1:]) or (400,))
