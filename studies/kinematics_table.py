@@ -53,7 +53,7 @@ def check_reference(loads: dict) -> list:
     check = Checks("kinematics")
     for key, ref in REFERENCE_LOADS.items():
         err = loads[key] / ref - 1
-        check(abs(err) < 5e-4,  # docs/MODEL.md 10: within 0.02 %; KINEMATICS.md's own 600-node change is 0.021 %
+        check(abs(err) < 5e-4,  # measured 0.002-0.013 % (KINEMATICS.md 4: its own 600-node change is 0.021 %)
               f"{key[1]} kinematics, {1e3 * key[0]:.0f} mm: F_z = {loads[key]:.1f} N against KINEMATICS.md 4's "
               f"{ref:.0f} N ({100 * err:+.3f} %)")
     return check.report()

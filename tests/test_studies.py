@@ -70,3 +70,11 @@ def test_fig14_closed_form_string_stiffness():
         kernel = (force[0] - force[1]) / (2 * h) / (2 * np.pi * p.R / p.n_nodes)
         closed = fig.string_stiffness(p, l_string, p.R + u0 - p.R_w)
         assert abs(closed / kernel - 1) < 3e-9  # measured 3e-11 to 4e-10 (h = 1e-7: the differences' round-off)
+
+
+@pytest.mark.slow
+def test_kinematics_table_reference_loads():
+    # 34 s: the frictionless loads of both kinematics at 30 / 50 mm against KINEMATICS.md 4's own solver
+    sys.modules.pop("kinematics_table", None)
+    checks = importlib.import_module("kinematics_table").main_check()
+    assert len(checks) == 4 and all(ok for ok, _ in checks)
