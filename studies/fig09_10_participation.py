@@ -45,8 +45,8 @@ def main():
         fourier = np.hypot(*(2 / u.size * np.array([np.cos(np.outer(k, r.theta_rad)) @ u,
                                                    np.sin(np.outer(k, r.theta_rad)) @ u])))
         amp = np.array([A[n] * part[(n, "radial")] for n in k])
-        aa.plot(k, 1e3 * amp, "o-", ms=4, label=f"|A| eta, {label}")
-        aa.plot(k, 1e3 * fourier, "k+", ms=7)
+        aa.plot(k, amp / amp[0], "o-", ms=4, label=f"|A| eta, {label}")
+        aa.plot(k, fourier / fourier[0], "k+", ms=7)
         radial_max.append(int(k[np.argmax(amp)]))
         fourier_max.append(int(k[np.argmax(fourier)]))
         fourier_gap.append(float(np.abs(amp - fourier).max() / fourier.max()))
@@ -64,8 +64,9 @@ def main():
         ax.set(xlabel="harmonic n", ylabel="participation (mm)", title=f"Fig. 9: {title}")
     write_csv("fig09_radial_amplitude.csv", ["deflection_m", "n", "eta_unit_norm_m", "abs_A", "radial_amplitude_m",
                                               "fourier_u_r_m"], radial_rows)
-    aa.set(xlabel="harmonic n", ylabel="radial amplitude (mm)",
-           title="Fig. 9: radial group, unit radial amplitude (+: Fourier of u_r)")
+    aa.axhline(1.0, color="0.6", lw=0.8)
+    aa.set(xlabel="harmonic n", ylabel="radial amplitude / its n = 1 value",
+           title="Fig. 9: unit radial amplitude (+: Fourier of u_r)")
     for ax, title in ((br, "radial group"), (bt, "tangential group")):
         ax.set(xlabel="harmonic n", ylabel="participation / max", title=f"Fig. 10: normalised, {title}")
     save(fig9, "fig09_participation.png")
