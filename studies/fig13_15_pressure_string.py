@@ -87,7 +87,7 @@ def main():
               + ", ".join(f"{q:.4f} ({f:.3f})" for q, f in zip(ratios[ls], loads[ls])))
     check(abs(k_s[0.123] / k_r - 1) < 0.02,  # measured 0.93 %
           f"the default l_string = 0.123 m matches k_r at inflation: k_s = {k_s[0.123] / k_r:.4f} k_r (closed form)")
-    check(max(abs(q - 1) for q in ratios[0.123]) < 0.03,  # measured 1.1 % at most
+    check(max(abs(q - 1) for q in ratios[0.123]) < 0.03,  # measured 1.2 % at most
           "with the matched string the belts differ little: rms deformation string / linear = "
           + ", ".join(f"{q:.3f}" for q in ratios[0.123]))
     stiff = [k_s[ls] for ls in L_STRINGS]
@@ -95,7 +95,7 @@ def main():
           and all(all(a < b for a, b in zip(ratios[x], ratios[y])) for x, y in zip(L_STRINGS, L_STRINGS[1:])),
           "a longer string is softer (closed form k_s / k_r = " + ", ".join(f"{v / k_r:.2f}" for v in stiff)
           + ") and its belt deforms more at every deflection")
-    check(min(ratios[0.14]) > 1.03,  # measured 4.0-7.5 %
+    check(min(ratios[0.14]) > 1.03,  # measured 4.0-11.2 %
           "the paper's effect: with l_string = 0.14 m (k_s = 0.41 k_r) the string belt deforms more than the linear "
           "one at every deflection, by " + ", ".join(f"{100 * (q - 1):.1f} %" for q in ratios[0.14]))
     ax13.set(xlabel="X (mm)", ylabel="vertical pressure (kPa)", title="Fig. 13: vertical pressure, string sidewall, mu = 1")
