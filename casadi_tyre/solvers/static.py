@@ -129,6 +129,7 @@ class StaticSolver:
         self._windows: LRUDict = LRUDict(CACHE_SIZE)
         self._kernels: LRUDict = LRUDict(CACHE_SIZE)
         self._newton = None  # the structured Newton solver (solvers/newton.py), built on first use
+        self._friction_path = None  # the exact friction path (solvers/friction_path.py), built on first use
 
     # --- building ----------------------------------------------------------------------------
     def window(self, half: int) -> Window:
@@ -355,10 +356,16 @@ class StaticSolver:
         return self._kernels[key]
 
     # --- solving -------------------------------------------------------------------------------
-    def solve(self, deflection: float, mu: float | None = None, increments: int | None = None) -> StaticResult:
-        """Static equilibrium at road deflection ``deflection`` (m); see the module docstring."""
+    def solve(self, deflection: float, mu: float | None = None, increments: int | None = None,
+              breakpoints=None) -> StaticResult:
+        """Static equilibrium at road deflection ``deflection`` (m); see the module docstring.
+
+        With friction (mu > 0), ``increments=None`` and ``method`` "auto" or "newton" follow the exact
+        event-driven path (:mod:`.friction_path`) where it applies; ``increments=k`` takes k uniform
+        IPOPT increments. ``breakpoints`` (internal, for comparisons): the IPOPT path's increments end
+        at these deflections (m, sorted, in (0, deflection]; ``deflection`` is appended if missing)."""
         with single_threaded_blas():
-            return self._solve(deflection, mu, increments)
+            return self._solve(deflection, mu, increments, breakpoints)
 
     def solve_load(self, load: float, mu: float | None = None, increments: int | None = None,
                    rtol: float = 1e-8) -> StaticResult:
@@ -382,12 +389,16 @@ class StaticSolver:
         result.solver.extra["deflection_solves"] = k
         return result
 
-    def _solve(self, deflection: float, mu: float | None, increments: int | None) -> StaticResult:
+    def _solve(self, deflection: float, mu: float | None, increments: int | None, breakpoints=None) -> StaticResult:
         model = self.model
         d = model.check_deflection(deflection)
         mu = model.params.mu if mu is None else float(mu)
         if not math.isfinite(mu) or mu < 0 or mu > 5:
             raise ParameterError(f"mu = {mu!r} is out of range; valid range is [0, 5]")
+        uniform = increments is not None or breakpoints is not None
+        if breakpoints is not None:
+            breakpoints = _check_breakpoints(breakpoints, d)
+            increments = len(breakpoints)
         if increments is None:
             increments = 1 if mu == 0 else default_increments(d)
         if int(increments) != increments or increments < 1 or increments > 1000:
@@ -398,7 +409,16 @@ class StaticSolver:
         if self._no_contact(d):
             return self._inflated_result(half, d, mu, start)
         fallback = ""
-        if self._use_newton(mu):
+        if mu > 0 and not uniform and self._use_path(mu):
+            try:
+                return self._path_result(half, d, mu, start)
+            except SolverError as exc:
+                if self.options.method == "newton":
+                    raise
+                fallback = f" (IPOPT after the friction path failed: {exc.status})"
+                if self.options.verbose:
+                    print(f"  friction path failed ({exc}); solving with IPOPT", file=sys.stderr)
+        elif mu == 0 and self._use_newton(mu):
             try:
                 return self._newton_result(half, d, mu, start)
             except SolverError as exc:
@@ -409,7 +429,7 @@ class StaticSolver:
                     print(f"  Newton failed ({exc}); solving with IPOPT", file=sys.stderr)
         while True:
             stats = _Stats()
-            state = self._path(half, d, mu, increments, stats)
+            state = self._path(half, d, mu, increments, stats, breakpoints)
             grow = self._window_too_small(state)
             if not grow:
                 break
@@ -440,12 +460,36 @@ class StaticSolver:
             raise ParameterError(f"method = 'newton' does not apply: {why}; use method = 'ipopt' or 'auto'")
         return not why
 
-    def _newton_result(self, half: int, d: float, mu: float, start: float) -> StaticResult:
+    def _use_path(self, mu: float) -> bool:
+        """Whether a frictional solve follows the exact event-driven path (:mod:`.friction_path`):
+        ``method="newton"`` where it applies (else a ParameterError naming why), ``"auto"`` where it applies."""
+        if self.options.method == "ipopt":
+            return False
+        from .friction_path import unsupported
+
+        why = unsupported(self.model, mu)
+        if why and self.options.method == "newton":
+            raise ParameterError(f"method = 'newton' (the exact friction path) does not apply: {why}; "
+                                 "use method = 'ipopt' or 'auto'")
+        return not why
+
+    def _path_result(self, half: int, d: float, mu: float, start: float) -> StaticResult:
+        if self._friction_path is None:
+            from .friction_path import FrictionPath
+
+            self._newton_solver()
+            self._friction_path = FrictionPath(self._newton)
+        return self._friction_path.result(d, mu, half, start)
+
+    def _newton_solver(self):
         if self._newton is None:
             from .newton import NewtonSolver
 
             self._newton = NewtonSolver(self.model, self.options.window_margin, self.options.verbose)
-        return self._newton.result(d, mu, half, start)
+        return self._newton
+
+    def _newton_result(self, half: int, d: float, mu: float, start: float) -> StaticResult:
+        return self._newton_solver().result(d, mu, half, start)
 
     def _no_contact(self, d: float) -> bool:
         """True when no free tread tip of the inflated tyre reaches below the road at deflection d
@@ -502,7 +546,7 @@ class StaticSolver:
             return "a tread tip outside the window penetrates the road"
         return ""
 
-    def _path(self, half: int, d: float, mu: float, increments: int, stats: "_Stats") -> PathState:
+    def _path(self, half: int, d: float, mu: float, increments: int, stats: "_Stats", breakpoints=None) -> PathState:
         model = self.model
         w = self.window(half)
         if mu == 0:
@@ -510,7 +554,7 @@ class StaticSolver:
         state = before = PathState.inflated(model, w)
         shown = progress.bar(increments, f"static path ({model.sidewall}, +-{half} nodes)", "increments")
         for k in range(1, increments + 1):
-            d_k = d * k / increments
+            d_k = d * k / increments if breakpoints is None else breakpoints[k - 1]
             if k == 1:
                 guess = PathState.geometric_guess(model, w, d_k, state.contact[0])
             else:  # secant predictor from the last two increments, warm-started with the last multipliers
@@ -665,6 +709,26 @@ class StaticSolver:
             return False
         return (inf_du <= opts["acceptable_dual_inf_tol"] and inf_pr <= opts["acceptable_constr_viol_tol"]
                 and barrier <= opts["acceptable_compl_inf_tol"])
+
+
+def _check_breakpoints(breakpoints, d: float) -> list[float]:
+    """Validated IPOPT path breakpoints: finite, increasing, in (0, d]; d appended when missing."""
+    try:
+        b = [float(x) for x in breakpoints]
+    except (TypeError, ValueError):
+        raise ParameterError(f"breakpoints = {breakpoints!r} is invalid; valid values are increasing "
+                             f"deflections (m) in (0, {d:g}]") from None
+    b = [x for x in b if x > 0]
+    if not all(math.isfinite(x) for x in b) or any(y <= x for x, y in zip(b, b[1:])) or (b and b[-1] > d * (1 + 1e-12)):
+        raise ParameterError(f"breakpoints = {breakpoints!r} is out of range; valid values are increasing "
+                             f"deflections (m) in (0, {d:g}]")
+    if not b or b[-1] < d * (1 - 1e-12):
+        b.append(d)
+    else:
+        b[-1] = d
+    if len(b) > 1000:
+        raise ParameterError(f"{len(b)} breakpoints is out of range; valid range is at most 1000")
+    return b
 
 
 def default_increments(deflection: float) -> int:

@@ -1,0 +1,565 @@
+"""Exact quasi-static friction path of the static problem with Coulomb friction (issue 9, item 2).
+
+Coulomb friction is path dependent: the equilibrium at a deflection d depends on how the road got
+there. The quasi-static path (MODEL.md 6) is followed in d with breakpoints at its *events* instead of
+uniform increments. Between two events every tread element keeps its state, and the equilibrium is a
+smooth function of d given by one system of equations in the modal amplitudes eta:
+
+- free element (tip above the road): no force;
+- stick: the contact point is anchored, c_i = (X_a,i, level(d)), X_a,i fixed;
+- slip in a fixed direction sigma_i: c_i = (X_i, level(d)) with F_x,i = -sigma_i mu F_y,i, an equation
+  for X_i that is linear for a fixed belt (the tread force is linear in c), so X_i(z_i) is eliminated
+  in closed form inside the element kernel (non-symmetric Jacobian: Newton on equations, not an energy).
+
+Residual R(eta; d) = K eta - f_inflation - sum_i T_i^T Q_i(z_i, d) - Q_string (modal), Jacobian
+J = K + Phi^T H_s Phi + T_A^T H_A T_A with the element blocks H_i = -dQ_i/dz_i (3 x 3). The linear
+solves reuse the structure of :mod:`.newton`: FFT maps, the block-diagonal ring (+ inflated string)
+matrix P and Woodbury on the contact elements, G = T_w P^-1 T_w^T built once per window; exact for the
+linear sidewall, the preconditioner of GMRES for the string (whose tangent differs from P).
+
+Events (the element's event function crosses zero; located in d by Newton/secant on the event function
+with the path tangent dEta/dd = -J^-1 dR/dd, and Illinois when a step overshoots):
+- touch-down (free -> stick): gap_i = tip_y,i - level; the anchor is the free tip's x there; an element
+  whose friction demand at touch-down exceeds the cone (mu dF_y/dd < |dF_x/dd|) slips from the start;
+- stick -> slip: mu F_y,i - |F_x,i|; sigma_i = -sign(F_x,i);
+- slip -> stick: the slip rate sigma_i dX_i/dd (implicit function theorem) reaches 0; re-anchored there;
+- lift-off (stick or slip -> free): F_y,i.
+Elements whose event function vanishes at the located point switch together (the symmetric pairs).
+
+Between events the corrector is exact whatever the step (the path is smooth there); the steps only find
+the events. After the path the Coulomb/KKT conditions are checked with the original tread kernel
+(:func:`check`); an answer that fails is never returned (:class:`SolverError`, ``method="auto"`` then
+solves the uniform IPOPT path).
+
+Scope as :mod:`.newton`: flat road, linear kinematics, no static correction (:func:`unsupported`).
+"""
+
+from __future__ import annotations
+
+import math
+import time
+
+import casadi as ca
+import numpy as np
+
+from ..codegen import compile_functions
+from ..errors import SolverError
+from ..lru import LRUDict
+from ..model.symbols import N_P
+from ..model.tyre import TyreModel
+from ..results import SolverStats, StaticResult
+from .newton import STATUS as NEWTON_STATUS, NewtonSolver, _Call, compiled_kernels
+from . import newton
+
+FREE, STICK, SLIP = 0, 1, 2
+#: Corrector converged when the largest modal residual is below this fraction of the force scale
+#: (as the frictionless Newton solver, :data:`newton.GRADIENT_RTOL`).
+RESIDUAL_RTOL = 1e-11
+MAX_CORRECTOR = 30
+#: GMRES (string sidewall) relative residual of each linear solve and its iteration limit.
+GMRES_RTOL = 1e-13
+GMRES_MAX = 80
+#: Event tolerances: gap (m), forces relative to the largest element force, slip rate (dX/dd, -).
+GAP_TOL = 1e-13
+FORCE_RTOL = 1e-11
+RATE_TOL = 1e-11
+#: Largest path step as a fraction of the target deflection (events are predicted from the tangent;
+#: the bound only keeps a slip-rate sign change, predicted by secant, from hiding inside a step).
+MAX_STEP_FRACTION = 0.125
+MAX_STEPS = 20000
+MAX_LOCATE = 60
+#: Accepted residuals of the returned point (relative to the force scale / peak normal force).
+KKT_RTOL = 1e-9
+STATUS = "Path_Converged"
+
+_KERNELS = LRUDict(8)
+
+
+def unsupported(model: TyreModel, mu: float) -> str:
+    """Why the exact friction path does not apply ("" if it does)."""
+    if mu <= 0:
+        return "mu = 0 (frictionless: the Newton solver)"
+    why = newton.unsupported(model, 0.0)
+    return why
+
+
+def path_kernel(model: TyreModel) -> ca.Function:
+    """Element kernel on the flat road for the path: inputs theta, z (3), X, level, mode (0 free,
+    1 stick, 2 slip), sm = sigma * mu, p. Outputs the generalised force Q (3) on the node and its
+    derivatives in z (3 x 3) and level (3), the force F (2) with dF/dz (2 x 3) and dF/dlevel (2), the
+    contact point x X_c with dX_c/dz (1 x 3) and dX_c/dlevel, the free tip (2) and the gap tip_y - level
+    with its z-derivative (1 x 3). Stick: X_c = X; slip: X_c solves F_x + sm F_y = 0 (linear in X_c,
+    one exact Newton step from X); free: F = Q = 0, X_c = tip x."""
+
+    def build() -> ca.Function:
+        tread = model.tread
+        theta, z, X, level, mode, sm = (ca.SX.sym(n, k) for n, k in
+                                        (("theta", 1), ("z", 3), ("X", 1), ("level", 1), ("mode", 1), ("sm", 1)))
+        p = ca.SX.sym("p", N_P)
+        z3, z2 = ca.SX.zeros(3), ca.SX.zeros(2)
+        tip = tread(theta, z, z3, z2, z2, p)[3]
+        F_at = tread(theta, z, z3, ca.vertcat(X, level), z2, p)[0]
+        r = F_at[0] + sm * F_at[1]
+        dr = ca.jacobian(r, X)
+        X_slip = X - r / dr
+        Xc = ca.if_else(mode == SLIP, X_slip, ca.if_else(mode == STICK, X, tip[0]))
+        out = tread(theta, z, z3, ca.vertcat(Xc, level), z2, p)
+        on = mode > 0
+        Q = ca.if_else(on, out[1], z3)
+        F = ca.if_else(on, out[0], z2)
+        gap = tip[1] - level
+        outs = [Q, ca.jacobian(Q, z), ca.jacobian(Q, level), F, ca.jacobian(F, z), ca.jacobian(F, level),
+                Xc, ca.jacobian(Xc, z), ca.jacobian(Xc, level), tip, gap, ca.jacobian(gap, z)]
+        names = ["Q", "dQdz", "dQdl", "F", "dFdz", "dFdl", "Xc", "dXdz", "dXdl", "tip", "gap", "dgdz"]
+        return ca.Function("path_contact", [theta, z, X, level, mode, sm, p], [ca.densify(o) for o in outs],
+                           ["theta", "z", "X", "level", "mode", "sm", "p"], names)
+
+    return _KERNELS.get_or_build(("path", model.params.n_nodes), build)
+
+
+def compiled_path_kernel(model: TyreModel) -> ca.Function:
+    """:func:`path_kernel` compiled (cached on disk by :mod:`casadi_tyre.codegen`)."""
+    return _KERNELS.get_or_build(("compiled", model.params.n_nodes), lambda: compile_functions(
+        f"friction_path_{model.params.n_nodes}", [path_kernel(model)]).functions["path_contact"])
+
+
+class _Win:
+    """Window of the path: nodes, the element kernel mapped over them and the flexibility
+    G = T_w P^-1 T_w^T of the window node states (node-major, 3n x 3n)."""
+
+    def __init__(self, solver: NewtonSolver, half: int):
+        model = solver.model
+        base = solver.window(half)
+        self.half, self.nodes, self.n, self.theta, self.outside = half, base.nodes, base.n, base.theta, base.outside
+        self.base = base
+        T = model.node_operator(self.nodes)  # rows f * n + a
+        G = (T @ solver.blocks.solve(T.T)).reshape(3, self.n, 3, self.n)
+        self.G = G.transpose(1, 0, 3, 2).reshape(3 * self.n, 3 * self.n)  # [(a, f), (b, g)]
+        self.kernel = _Call(compiled_path_kernel(model), self.n, (False, False, False, True, False, False, True))
+
+
+class _Point:
+    """A converged (or trial) point of the path: d, eta, the element outputs and the residual."""
+
+    __slots__ = ("d", "eta", "fields", "el", "R", "h_string", "tangent", "dz", "rate_F", "rate_X", "rate_gap")
+
+
+class FrictionPath:
+    """Exact quasi-static path solver with Coulomb friction on the flat road (one model)."""
+
+    def __init__(self, newton_solver: NewtonSolver):
+        self.ns = newton_solver
+        self.model = newton_solver.model
+        self.map = newton_solver.map
+        self._windows: LRUDict = LRUDict(8)
+
+    def window(self, half: int) -> _Win:
+        return self._windows.get_or_build(half, lambda: _Win(self.ns, half))
+
+    # --- evaluation ----------------------------------------------------------------------------------
+    def _eval(self, w: _Win, eta, d, mode, X, sm, jac: bool = True) -> _Point:
+        model = self.model
+        pt = _Point()
+        pt.d, pt.eta = d, eta
+        f = self.map.fields(eta)
+        pt.fields = f
+        out = w.kernel(w.theta, f[:, w.nodes], X, model.road_level(d), mode, sm, model.p)
+        pt.el = dict(zip(("Q", "dQdz", "dQdl", "F", "dFdz", "dFdl", "Xc", "dXdz", "dXdl", "tip", "gap", "dgdz"), out))
+        W = np.zeros_like(f)
+        W[:, w.nodes] = -pt.el["Q"]
+        pt.h_string = None
+        if self.ns.string is not None:
+            s = self.ns.string(f[:2], model.p)
+            W[:2] += s[1]
+            pt.h_string = s[2]
+        pt.R = model.stiffness * eta - model.inflation_load + self.map.adjoint(W)
+        return pt
+
+    def _scale(self, w: _Win, pt: _Point) -> float:
+        W = np.zeros_like(pt.fields)
+        W[:, w.nodes] = pt.el["Q"]
+        return max(float(np.abs(self.model.inflation_load).max()), float(np.abs(self.map.adjoint(W)).max()), 1e-30)
+
+    def _solver(self, w: _Win, pt: _Point, mode):
+        """A solver x = J^-1 b at ``pt`` (Woodbury; GMRES preconditioned by it with the string)."""
+        A = np.flatnonzero(mode > 0)
+        na, n = len(A), w.n
+        nodes = w.nodes[A]
+        blocks = self.ns.blocks
+        if na:
+            H = -pt.el["dQdz"].reshape(3, n, 3)[:, A, :].transpose(1, 0, 2)  # (na, 3, 3), H = -dQ/dz
+            ie = (3 * A[:, None] + np.arange(3)).ravel()
+            GAA = w.G[np.ix_(ie, ie)]
+            GAA = GAA.reshape(na, 3, na, 3)
+            S = np.einsum("afbg,bgl->afbl", GAA, H).reshape(3 * na, 3 * na)
+            S[np.diag_indices(3 * na)] += 1.0
+            lu = _lu(S)
+
+        def precondition(v):
+            x = blocks.solve(v)
+            if na:
+                y = self.map.fields(x)[:, nodes].T.ravel()  # node-major (a, f)
+                s = _lu_solve(lu, y).reshape(na, 3)
+                s = (H @ s[:, :, None])[:, :, 0]
+                Wn = np.zeros((3, self.map.n_nodes))
+                Wn[:, nodes] = s.T
+                x = x - blocks.solve(self.map.adjoint(Wn))
+            return x
+
+        if pt.h_string is None:
+            return precondition, 0
+        hs = pt.h_string
+        K = self.model.stiffness
+        He = -pt.el["dQdz"].reshape(3, n, 3).transpose(1, 0, 2)  # (n, 3, 3), zero for free elements
+
+        def matvec(v):
+            f = self.map.fields(v)
+            Wn = np.zeros_like(f)
+            Wn[0] = hs[0] * f[0] + hs[1] * f[1]
+            Wn[1] = hs[1] * f[0] + hs[2] * f[1]
+            Wn[:, w.nodes] += np.einsum("afg,ga->fa", He, f[:, w.nodes])
+            return K * v + self.map.adjoint(Wn)
+
+        count = [0]
+
+        def solve(b):
+            x, k = _gmres(matvec, precondition, b, GMRES_RTOL)
+            count[0] += k
+            return x
+
+        return solve, count
+
+    # --- one equilibrium on a fixed set ------------------------------------------------------------------
+    def _correct(self, w, eta, d, mode, X, sm, stats) -> _Point:
+        pt = self._eval(w, eta, d, mode, X, sm)
+        scale = self._scale(w, pt)
+        res = float(np.abs(pt.R).max()) / scale
+        for it in range(1, MAX_CORRECTOR + 1):
+            if res <= RESIDUAL_RTOL:
+                stats["corrector_iterations"] += it - 1
+                return pt
+            solve, count = self._solver(w, pt, mode)
+            step = -solve(pt.R)
+            if count:
+                stats["gmres_iterations"] += count[0]
+            alpha = 1.0
+            while True:
+                trial = self._eval(w, pt.eta + alpha * step, d, mode, X, sm)
+                r_new = float(np.abs(trial.R).max()) / max(scale, self._scale(w, trial))
+                if r_new < res or alpha < 1e-3 or r_new <= RESIDUAL_RTOL:
+                    break
+                alpha *= 0.5
+            pt, res = trial, r_new
+            scale = max(scale, self._scale(w, pt))
+        raise SolverError(f"friction path: corrector did not converge at d = {d:.6g} m in {MAX_CORRECTOR} "
+                          f"iterations (residual {res:.2e})", status="CorrectorNotConverged",
+                          iterations=MAX_CORRECTOR, case=f"d = {d:.6g} m")
+
+    def _tangent(self, w, pt, mode, stats) -> None:
+        """Path tangent deta/dd = J^-1 T^T dQ/dlevel and the element rates along it."""
+        solve, count = self._solver(w, pt, mode)
+        Wn = np.zeros_like(pt.fields)
+        Wn[:, w.nodes] = pt.el["dQdl"]
+        t = solve(self.map.adjoint(Wn))
+        if count:
+            stats["gmres_iterations"] += count[0]
+        pt.tangent = t
+        dz = self.map.fields(t)[:, w.nodes]  # (3, n)
+        n = w.n
+        pt.dz = dz
+        dFdz = pt.el["dFdz"].reshape(2, n, 3)
+        pt.rate_F = np.einsum("fag,ga->fa", dFdz, dz) + pt.el["dFdl"]
+        pt.rate_X = np.einsum("ag,ga->a", pt.el["dXdz"].reshape(n, 3), dz) + pt.el["dXdl"].ravel()
+        pt.rate_gap = np.einsum("ag,ga->a", pt.el["dgdz"].reshape(n, 3), dz) - 1.0
+
+    # --- events --------------------------------------------------------------------------------------
+    def _events(self, pt, mode, sigma, mu, fscale):
+        """Per element: (value, rate, tolerance, kind) of the event function that can end its state,
+        the smallest (most urgent) per element. Kinds: 1 touch-down, 2 stick->slip, 3 slip->stick,
+        4 lift-off, 0 none."""
+        n = len(mode)
+        F, rF = pt.el["F"], pt.rate_F
+        g = np.full(n, np.inf)
+        gr = np.zeros(n)
+        tol = np.ones(n)
+        kind = np.zeros(n, int)
+        free, stick, slip = mode == FREE, mode == STICK, mode == SLIP
+        g[free], gr[free], tol[free], kind[free] = pt.el["gap"].ravel()[free], pt.rate_gap[free], GAP_TOL, 1
+        s0 = np.sign(F[0])
+        cone = mu * F[1] - np.abs(F[0])
+        cone_rate = mu * rF[1] - np.where(s0 != 0, s0, np.sign(rF[0])) * rF[0]
+        g[stick], gr[stick], tol[stick], kind[stick] = cone[stick], cone_rate[stick], FORCE_RTOL * fscale, 2
+        rate = sigma * pt.rate_X
+        g[slip], gr[slip], tol[slip], kind[slip] = rate[slip], np.nan, RATE_TOL, 3
+        lift = (mode > 0) & (F[1] / (FORCE_RTOL * fscale) < g / tol)
+        g[lift], gr[lift], tol[lift], kind[lift] = F[1][lift], rF[1][lift], FORCE_RTOL * fscale, 4
+        return g, gr, tol, kind
+
+    # --- the path ----------------------------------------------------------------------------------
+    def solve(self, deflection: float, mu: float, half: int, breakpoints_only: bool = False):
+        """The path from first touch (d = 0) to ``deflection``. Returns a dict of the final state and
+        the event list; grows the window (restarting the path) when the contact reaches its edges."""
+        model = self.model
+        start = time.perf_counter()
+        while True:
+            w = self.window(half)
+            out = self._path(w, deflection, mu)
+            why = self._too_small(w, out)
+            if not why:
+                break
+            if half >= (model.params.n_nodes - 1) // 2:
+                raise SolverError("contact reaches round the whole belt; deflection too large for the model",
+                                  status="WindowTooSmall", case=f"d = {deflection} m")
+            half = min(int(math.ceil(1.5 * half / 4)) * 4, (model.params.n_nodes - 1) // 2)
+        out["window"] = w
+        out["time_s"] = time.perf_counter() - start
+        return out
+
+    def result(self, deflection: float, mu: float, half: int, start: float) -> StaticResult:
+        """:meth:`solve` checked (:meth:`check`) and returned as a :class:`StaticResult`; ``start`` is the
+        perf_counter time at which the caller began. ``solver.extra``: events by type, path steps,
+        corrector iterations and the event breakpoints (m), the IPOPT path's comparison points."""
+        model = self.model
+        out = self.solve(deflection, mu, half)
+        w, pt, mode = out["window"], out["point"], out["mode"]
+        level = model.road_level(pt.d)
+        in_contact = mode > 0
+        tip = pt.el["tip"]
+        contact = np.where(in_contact, np.vstack([pt.el["Xc"].ravel(), np.full(w.n, level)]), tip)
+        kkt = self.check(w, pt.eta, contact, in_contact, mode, out["sigma"], mu, level)
+        bad = {k: v for k, v in kkt.items() if not v <= KKT_RTOL}
+        st = out["stats"]
+        if bad:
+            raise SolverError(f"friction path fails its KKT/Coulomb check at d = {deflection:.6g} m: "
+                              + ", ".join(f"{k} = {v:.2e}" for k, v in bad.items()) + f" (limit {KKT_RTOL:g})",
+                              status="KKTCheckFailed", iterations=st["corrector_iterations"],
+                              case=f"d = {deflection:.6g} m")
+        force = self._force
+        gap = np.where(in_contact, 0.0, tip[1] - level)
+        states = np.where(mode == FREE, "free", np.where(mode == STICK, "stick", "slip"))
+        events = sum(st[k] for k in ("touch_down", "stick_slip", "slip_stick", "lift_off"))
+        extra = {**st, "events": events, "breakpoints_m": list(out["breakpoints"]),
+                 **{f"kkt_{k}": v for k, v in kkt.items()}}
+        solver = SolverStats(STATUS, st["corrector_iterations"], time.perf_counter() - start, nlp_solves=0,
+                             fixed_point_iterations=0, increments=len(out["breakpoints"]), extra=extra,
+                             method="newton-path")
+        return StaticResult.build(model, pt.eta, w.nodes, contact, force, gap, in_contact, states, out["slip"],
+                                  deflection, mu, solver)
+
+    def check(self, w: _Win, eta, contact, in_contact, mode, sigma, mu, level) -> dict[str, float]:
+        """KKT and Coulomb residuals of a path end point from the original kernels (``tread_element``,
+        ``string_node``): modal stationarity (relative to the force scale), penetration of free tips and
+        contact points off the road (m), negative normal force, the cone max(|F_x| - mu F_y) and the slip
+        law |F_x + sigma mu F_y| of slipping elements with sigma opposite to F_x (relative to the peak
+        normal force)."""
+        model = self.model
+        f = self.map.fields(eta)
+        out = self.ns.window(w.half).tread(w.theta, f[:, w.nodes], np.zeros((3, w.n)), contact,
+                                            np.zeros((2, w.n)), model.p)
+        F, Q, tip = out[0], out[1], out[3]
+        F = np.where(in_contact, F, 0.0)
+        self._force = F
+        Wn = np.zeros_like(f)
+        Wn[:, w.nodes] = np.where(in_contact, Q, 0.0)
+        if self.ns.string is not None:
+            Qs = self.ns.string_node(f[:2], model.p)[1]
+            if not np.all(np.isfinite(Qs)):
+                model.check_string_domain(eta, where="at the friction path's end")
+            Wn[:2] += Qs
+        modal = self.map.adjoint(Wn)
+        residual = model.stiffness * eta - model.inflation_load - modal
+        scale = max(float(np.abs(model.inflation_load).max()), float(np.abs(modal).max()))
+        peak = max(float(F[1].max()), 1e-30)
+        slip = mode == SLIP
+        law = np.abs(F[0] + sigma * mu * F[1])[slip]
+        direction = (sigma[slip] * F[0][slip] > 0) | (sigma[slip] == 0)
+        return {"stationarity": float(np.abs(residual).max()) / scale,
+                "feasibility": max(0.0, -float(np.min(np.where(in_contact, 0.0, tip[1] - level))),
+                                   float(np.max(np.abs(np.where(in_contact, contact[1] - level, 0.0))))),
+                "normal_sign": max(0.0, -float(F[1].min())) / peak,
+                "cone": max(0.0, float(np.max(np.abs(F[0]) - mu * F[1]))) / peak,
+                "slip_law": (float(law.max()) / peak if law.size else 0.0) + float(direction.any()),
+                }
+
+    def _too_small(self, w: _Win, out) -> str:
+        edge = np.r_[0:2, w.n - 2:w.n]
+        if np.any(out["touched"][edge]):
+            return "edge"
+        if w.outside.size:
+            model = self.model
+            gap = w.base.contact_outside(model.theta[w.outside], out["point"].fields[:, w.outside],
+                                         model.road_level(out["point"].d), model.p)[5]
+            if np.any(gap < -1e-9):
+                return "outside"
+        return ""
+
+    def _path(self, w: _Win, target: float, mu: float) -> dict:
+        model = self.model
+        n = w.n
+        mode = np.zeros(n, int)
+        X = np.zeros(n)
+        sigma = np.zeros(n)
+        x_start = np.zeros(n)  # contact point x where the current slip phase began
+        touched = np.zeros(n, bool)
+        stats = {"steps": 0, "corrector_iterations": 0, "gmres_iterations": 0, "locate_solves": 0,
+                 "touch_down": 0, "stick_slip": 0, "slip_stick": 0, "lift_off": 0}
+        names = {1: "touch_down", 2: "stick_slip", 3: "slip_stick", 4: "lift_off"}
+        breakpoints: list[float] = []
+        sm = lambda: sigma * mu  # noqa: E731
+        pt = self._correct(w, model.inflated.eta.copy(), 0.0, mode, X, sm(), stats)
+        self._tangent(w, pt, mode, stats)
+        fscale = 1.0  # element force scale (N), updated along the path
+        prev = None  # the last accepted point on the current set (secant rates of slip-rate events)
+        h_max = MAX_STEP_FRACTION * target
+
+        def evaluate(d, base):
+            p = self._correct(w, base.eta + (d - base.d) * base.tangent, d, mode, X, sm(), stats)
+            self._tangent(w, p, mode, stats)
+            return p
+
+        def due(p, prev_p):
+            g, gr, tol, kind = self._events(p, mode, sigma, mu, fscale)
+            if prev_p is not None:
+                gp = self._events(prev_p, mode, sigma, mu, fscale)[0]
+                sec = (g - gp) / max(p.d - prev_p.d, 1e-300)
+                gr = np.where(np.isnan(gr), sec, gr)
+            flagged = (g <= tol) & ((g < -tol) | (gr < 0) | np.isnan(gr))
+            return g, gr, tol, kind, flagged
+
+        def switch(p, flagged, kind):
+            changed = []
+            F = p.el["F"]
+            for i in np.flatnonzero(flagged):
+                k = kind[i]
+                if k == 1:  # touch-down: stick at the free tip's x
+                    mode[i], X[i], touched[i] = STICK, p.el["tip"][0, i], True
+                elif k == 2:  # stick -> slip opposite to the friction force
+                    mode[i], sigma[i], x_start[i] = SLIP, -np.sign(F[0, i]), X[i]
+                elif k == 3:  # slip -> stick at the current point
+                    mode[i], X[i], sigma[i] = STICK, float(p.el["Xc"][0, i]), 0.0
+                elif k == 4:
+                    mode[i], sigma[i] = FREE, 0.0
+                stats[names[int(k)]] += 1
+                changed.append((int(i), int(k)))
+            return changed
+
+        def settle(p, changed):
+            """Re-solve on the new set; elements that touched down where the friction demand exceeds the
+            cone slip from the start (decided by the tangent's force rates, the forces being zero)."""
+            p = evaluate(p.d, p)
+            for _ in range(3):
+                bad = [i for i, k in changed if k == 1 and mode[i] == STICK
+                       and mu * p.rate_F[1, i] - abs(p.rate_F[0, i]) < -FORCE_RTOL * max(abs(p.rate_F[1, i]), 1)]
+                if not bad:
+                    break
+                for i in bad:
+                    mode[i], sigma[i], x_start[i] = SLIP, -np.sign(p.rate_F[0, i]), X[i]
+                    stats["touch_down_slip"] = stats.get("touch_down_slip", 0) + 1
+                p = evaluate(p.d, p)
+            return p
+
+        g, gr, tol, kind, flagged = due(pt, None)
+        if flagged.any():
+            pt = settle(pt, switch(pt, flagged, kind))
+            breakpoints.append(pt.d)
+        while pt.d < target:
+            stats["steps"] += 1
+            if stats["steps"] > MAX_STEPS:
+                raise SolverError(f"friction path: more than {MAX_STEPS} steps", status="PathMaxSteps")
+            fscale = max(fscale, float(np.abs(pt.el["F"]).max()))
+            g, gr, tol, kind, _ = due(pt, prev)
+            approach = (gr < 0) & np.isfinite(g) & (g > tol)
+            d_next = min(target, pt.d + h_max)
+            if approach.any():
+                d_next = min(d_next, pt.d + float(np.min(-g[approach] / gr[approach])))
+            d_next = max(d_next, pt.d + 1e-15)
+            trial = evaluate(d_next, pt)
+            g1, gr1, tol1, kind1, flagged = due(trial, pt)
+            crossed = flagged & (g1 < -tol1)
+            if crossed.any():  # an event inside the step: locate the earliest by Illinois
+                frac = np.where(crossed, g / np.where(g - g1 != 0, g - g1, 1), np.inf)
+                i = int(np.argmin(frac))
+                trial = self._locate(evaluate, i, pt, trial, lambda p: due(p, None), stats)
+                g1, gr1, tol1, kind1, flagged = due(trial, pt)
+            if flagged.any():
+                fscale = max(fscale, float(np.abs(trial.el["F"]).max()))
+                pt = settle(trial, switch(trial, flagged, kind1))
+                breakpoints.append(pt.d)
+                prev = None
+            else:
+                prev, pt = pt, trial
+        in_contact = mode > 0
+        slip = np.where(mode == SLIP, pt.el["Xc"].ravel() - x_start, 0.0)
+        return {"point": pt, "mode": mode.copy(), "sigma": sigma.copy(), "slip": slip, "touched": touched | in_contact,
+                "breakpoints": breakpoints, "stats": stats, "in_contact": in_contact}
+
+    def _locate(self, evaluate, i, a, b, due, stats):
+        """Illinois on element i's event function between a (not yet) and b (past): the point where it
+        vanishes to its tolerance."""
+        ga, gb = due(a)[0][i], due(b)[0][i]
+        side = 0
+        for _ in range(MAX_LOCATE):
+            d = (a.d * gb - b.d * ga) / (gb - ga) if gb != ga else 0.5 * (a.d + b.d)
+            if not a.d < d < b.d:
+                d = 0.5 * (a.d + b.d)
+            p = evaluate(d, a)
+            stats["locate_solves"] += 1
+            g, _, tol, _, flagged = due(p)
+            if abs(g[i]) <= tol[i] or b.d - a.d <= 1e-15:
+                return p if abs(g[i]) <= tol[i] else b
+            if g[i] > 0:
+                a, ga = p, g[i]
+                if side == 1:
+                    gb *= 0.5
+                side = 1
+            else:
+                b, gb = p, g[i]
+                if side == -1:
+                    ga *= 0.5
+                side = -1
+        raise SolverError("friction path: an event could not be located", status="EventNotLocated",
+                          iterations=MAX_LOCATE, case=f"d in [{a.d:.9g}, {b.d:.9g}] m")
+
+
+def _lu(S):
+    import scipy.linalg as sla
+
+    return sla.lu_factor(S, check_finite=False)
+
+
+def _lu_solve(lu, b):
+    import scipy.linalg as sla
+
+    return sla.lu_solve(lu, b, check_finite=False)
+
+
+def _gmres(matvec, precondition, b, rtol):
+    """Right-preconditioned GMRES (no restart) for J x = b; returns (x, iterations)."""
+    beta = float(np.linalg.norm(b))
+    if beta == 0:
+        return np.zeros_like(b), 0
+    m = GMRES_MAX
+    V = np.zeros((m + 1, b.size))
+    Z = np.zeros((m, b.size))
+    Hh = np.zeros((m + 1, m))
+    V[0] = b / beta
+    for k in range(m):
+        Z[k] = precondition(V[k])
+        w = matvec(Z[k])
+        for j in range(k + 1):
+            Hh[j, k] = w @ V[j]
+            w = w - Hh[j, k] * V[j]
+        for j in range(k + 1):  # re-orthogonalise once
+            c = w @ V[j]
+            Hh[j, k] += c
+            w = w - c * V[j]
+        Hh[k + 1, k] = np.linalg.norm(w)
+        e = np.zeros(k + 2)
+        e[0] = beta
+        y, *_ = np.linalg.lstsq(Hh[:k + 2, :k + 1], e, rcond=None)
+        res = float(np.linalg.norm(Hh[:k + 2, :k + 1] @ y - e))
+        if res <= rtol * beta or Hh[k + 1, k] == 0:
+            return Z[:k + 1].T @ y, k + 1
+        V[k + 1] = w / Hh[k + 1, k]
+    raise SolverError(f"GMRES did not converge in {m} iterations (relative residual {res / beta:.2e})",
+                      status="GMRESNotConverged", iterations=m)
