@@ -37,6 +37,7 @@ Scope as :mod:`.newton`: flat road, linear kinematics, no static correction (:fu
 from __future__ import annotations
 
 import math
+import sys
 import time
 
 import casadi as ca
@@ -131,7 +132,7 @@ class _Win:
         model = solver.model
         base = solver.window(half)
         self.half, self.nodes, self.n, self.theta, self.outside = half, base.nodes, base.n, base.theta, base.outside
-        self.base = base
+        self.base, self.n_nodes = base, model.params.n_nodes
         T = model.node_operator(self.nodes)  # rows f * n + a
         G = (T @ solver.blocks.solve(T.T)).reshape(3, self.n, 3, self.n)
         self.G = G.transpose(1, 0, 3, 2).reshape(3 * self.n, 3 * self.n)  # [(a, f), (b, g)]
@@ -147,11 +148,13 @@ class _Point:
 class FrictionPath:
     """Exact quasi-static path solver with Coulomb friction on the flat road (one model)."""
 
-    def __init__(self, newton_solver: NewtonSolver):
-        self.ns = newton_solver
+    def __init__(self, newton_solver: NewtonSolver, verbose: int = 0):
+        self.ns, self.verbose = newton_solver, verbose
         self.model = newton_solver.model
         self.map = newton_solver.map
         self._windows: LRUDict = LRUDict(8)
+        p = self.model.params
+        self.k_element = p.k_tread_r * p.b * p.ds  # radial tread stiffness of one element (N/m)
 
     def window(self, half: int) -> _Win:
         return self._windows.get_or_build(half, lambda: _Win(self.ns, half))
@@ -288,11 +291,12 @@ class FrictionPath:
         s0 = np.sign(F[0])
         cone = mu * F[1] - np.abs(F[0])
         cone_rate = mu * rF[1] - np.where(s0 != 0, s0, np.sign(rF[0])) * rF[0]
-        g[stick], gr[stick], tol[stick], kind[stick] = cone[stick], cone_rate[stick], FORCE_RTOL * fscale, 2
+        ftol = FORCE_RTOL * fscale + 10 * self.k_element * GAP_TOL  # a tip GAP_TOL off the road: k GAP_TOL
+        g[stick], gr[stick], tol[stick], kind[stick] = cone[stick], cone_rate[stick], ftol, 2
         rate = sigma * pt.rate_X
         g[slip], gr[slip], tol[slip], kind[slip] = rate[slip], np.nan, RATE_TOL, 3
-        lift = (mode > 0) & (F[1] / (FORCE_RTOL * fscale) < g / tol)
-        g[lift], gr[lift], tol[lift], kind[lift] = F[1][lift], rF[1][lift], FORCE_RTOL * fscale, 4
+        lift = (mode > 0) & (F[1] / ftol < g / tol)
+        g[lift], gr[lift], tol[lift], kind[lift] = F[1][lift], rF[1][lift], ftol, 4
         return g, gr, tol, kind
 
     # --- the path ----------------------------------------------------------------------------------
@@ -428,39 +432,50 @@ class FrictionPath:
 
         def switch(p, flagged, kind):
             changed = []
+            g_now, _, tol_now, _ = self._events(p, mode, sigma, mu, fscale)
+            ftol = FORCE_RTOL * fscale + self.k_element * GAP_TOL
             F = p.el["F"]
             for i in np.flatnonzero(flagged):
                 k = kind[i]
                 if k == 1:  # touch-down: stick at the free tip's x
                     mode[i], X[i], touched[i] = STICK, p.el["tip"][0, i], True
-                elif k == 2:  # stick -> slip opposite to the friction force
-                    mode[i], sigma[i], x_start[i] = SLIP, -np.sign(F[0, i]), X[i]
+                elif k == 2:  # stick -> slip opposite to the friction force (its rate's sign at touch-down)
+                    s0 = np.sign(F[0, i]) if abs(F[0, i]) > ftol else np.sign(p.rate_F[0, i])
+                    mode[i], sigma[i], x_start[i] = SLIP, -s0, X[i]
                 elif k == 3:  # slip -> stick at the current point
                     mode[i], X[i], sigma[i] = STICK, float(p.el["Xc"][0, i]), 0.0
                 elif k == 4:
                     mode[i], sigma[i] = FREE, 0.0
                 stats[names[int(k)]] += 1
                 changed.append((int(i), int(k)))
+                if self.verbose:
+                    print(f"  path event at d = {p.d:.9g} m: element {int(w.nodes[i]) - (w.n_nodes if w.nodes[i] > w.half else 0)} "
+                          f"{names[int(k)]}, g = {g_now[i]:.3e}, F = ({F[0, i]:.4g}, {F[1, i]:.4g}) N", file=sys.stderr)
             return changed
 
-        def settle(p, changed):
-            """Re-solve on the new set; elements that touched down where the friction demand exceeds the
-            cone slip from the start (decided by the tangent's force rates, the forces being zero)."""
-            p = evaluate(p.d, p)
-            for _ in range(3):
-                bad = [i for i, k in changed if k == 1 and mode[i] == STICK
-                       and mu * p.rate_F[1, i] - abs(p.rate_F[0, i]) < -FORCE_RTOL * max(abs(p.rate_F[1, i]), 1)]
-                if not bad:
-                    break
-                for i in bad:
-                    mode[i], sigma[i], x_start[i] = SLIP, -np.sign(p.rate_F[0, i]), X[i]
-                    stats["touch_down_slip"] = stats.get("touch_down_slip", 0) + 1
+        def settle(p, flagged, kind):
+            """Switch the flagged elements and re-solve on the new set at the same d, then switch the
+            elements whose events the new set makes due there (a cascade: e.g. a slipping element whose
+            slip rate turns negative when its neighbour touches down sticks at that d; a touched-down
+            element whose friction demand exceeds the cone slips from the start)."""
+            counts = np.zeros(n, int)
+            for _ in range(4 * n + 4):
+                switch(p, flagged, kind)
+                counts += flagged
+                if counts.max() > 6:
+                    i = int(np.argmax(counts))
+                    raise SolverError(f"friction path: no consistent state of element {int(w.nodes[i])} at "
+                                      f"d = {p.d:.9g} m (its event switches back and forth)",
+                                      status="InconsistentEvent", case=f"d = {p.d:.9g} m")
                 p = evaluate(p.d, p)
-            return p
+                _, _, _, kind, flagged = due(p, None)
+                if not flagged.any():
+                    return p
+            raise SolverError("friction path: event cascade did not end", status="InconsistentEvent")
 
         g, gr, tol, kind, flagged = due(pt, None)
         if flagged.any():
-            pt = settle(pt, switch(pt, flagged, kind))
+            pt = settle(pt, flagged, kind)
             breakpoints.append(pt.d)
         while pt.d < target:
             stats["steps"] += 1
@@ -483,7 +498,7 @@ class FrictionPath:
                 g1, gr1, tol1, kind1, flagged = due(trial, pt)
             if flagged.any():
                 fscale = max(fscale, float(np.abs(trial.el["F"]).max()))
-                pt = settle(trial, switch(trial, flagged, kind1))
+                pt = settle(trial, flagged, kind1)
                 breakpoints.append(pt.d)
                 prev = None
             else:
@@ -497,6 +512,8 @@ class FrictionPath:
         """Illinois on element i's event function between a (not yet) and b (past): the point where it
         vanishes to its tolerance."""
         ga, gb = due(a)[0][i], due(b)[0][i]
+        if ga <= due(a)[2][i]:
+            return a
         side = 0
         for _ in range(MAX_LOCATE):
             d = (a.d * gb - b.d * ga) / (gb - ga) if gb != ga else 0.5 * (a.d + b.d)
