@@ -226,6 +226,9 @@ def cmd_static(args: argparse.Namespace) -> None:
         f"{result.force_balance_N[1]:+.3g} N{', static correction' if result.static_correction else ''})",
         f"  solver: {'Newton' if s.method == 'newton' else 'IPOPT'} {s.status}, {s.iterations} iterations in "
         f"{s.nlp_solves} NLP solve(s), {s.increments} increment(s), {s.time_s:.3f} s" if s.nlp_solves else
+        f"  solver: exact friction path {s.status}, {s.extra.get('events', 0)} events at "
+        f"{s.increments} breakpoint(s), {s.extra.get('steps', 0)} steps, {s.iterations} Newton iterations, "
+        f"{s.time_s:.3f} s" if s.method == "newton-path" else
         f"  solver: none needed ({s.status}: no tread tip reaches the road, the inflated state is the "
         f"equilibrium), {s.time_s:.3f} s",
     ]
@@ -450,11 +453,13 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--mu", type=float, default=None, help=helps["mu"])
     _add_modes(p, helps)
     p.add_argument("--increments", type=int, default=None, metavar="K",
-                   help="load increments of the frictional path, valid range [1, 1000] "
-                        "(default: one per 2.5 mm of deflection, 12 at 30 mm; 1 when mu = 0)")
+                   help="uniform IPOPT load increments of the frictional path, valid range [1, 1000] "
+                        "(default: the exact event-driven path where it applies, flat road and linear "
+                        "kinematics without the static correction; else one per 2.5 mm, 12 at 30 mm)")
     p.add_argument("--method", choices=("auto", "newton", "ipopt"), default="auto",
-                   help="static solver: newton (structured semismooth Newton; mu = 0 on a flat road only), ipopt "
-                        "(the NLP), auto (default: Newton where it applies, IPOPT elsewhere and if Newton fails)")
+                   help="static solver: newton (structured semismooth Newton at mu = 0, the exact friction path "
+                        "at mu > 0; flat road only), ipopt (the NLP), auto (default: Newton where it applies, "
+                        "IPOPT elsewhere and if Newton fails)")
     p.add_argument("--csv", metavar="FILE", help="write the contact pressure distribution as CSV")
     p.add_argument("--plot", metavar="FILE", help="plot pressures and the deformed belt "
                    "(format by suffix, default .png)")

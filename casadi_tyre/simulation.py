@@ -76,12 +76,16 @@ class Tyre:
         """Static contact equilibrium at road deflection ``deflection`` (m), or at the vertical load
         ``load`` (N; the deflection is found to 1e-8 of the load, ``result.deflection_m``).
 
-        ``mu``: friction coefficient (default: the parameter set's); 0 solves one frictionless NLP,
-        > 0 follows the quasi-static loading path in ``increments`` steps (default: one per 2.5 mm).
+        ``mu``: friction coefficient (default: the parameter set's); 0 solves one frictionless problem,
+        > 0 follows the quasi-static loading path: by default the exact event-driven path (breakpoints at
+        every touch-down, stick/slip change and lift-off; solvers/friction_path.py) where it applies (flat
+        road, linear kinematics, no static correction), else, or with ``increments=k``, k uniform IPOPT
+        increments (default one per 2.5 mm).
         Raises :class:`SolverError` (with status and iterations) if IPOPT does not converge.
         ``progress=True`` shows a progress bar of the load path on stderr.
-        ``method``: "auto" (default: the structured Newton solver where it applies, mu = 0 on a flat
-        road, else or if it fails IPOPT), "newton" or "ipopt"; ``result.solver.method`` says which ran.
+        ``method``: "auto" (default: the structured Newton solver where it applies, a flat road: mu = 0
+        "newton", mu > 0 the exact path "newton-path"; else or if it fails IPOPT), "newton" or "ipopt";
+        ``result.solver.method`` says which ran.
         ``sensitivities``: parameter names (schema names and ``"deflection"``) for exact derivatives of
         the result by the implicit function theorem (mu = 0, complete model): ``result.sensitivities``
         (:class:`casadi_tyre.identification.Sensitivities`), in JSON as ``sensitivities``.

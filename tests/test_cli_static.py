@@ -36,8 +36,9 @@ def test_static_json_csv_plot(tmp_path, capsys):
     assert contact["x_m"] == sorted(contact["x_m"]) and min(contact["pressure_vertical_Pa"]) >= 0
     assert len(data["belt"]["theta_rad"]) == len(data["belt"]["u_r_m"]) == 400
     assert {"n", "group", "amplitude_m"} == set(data["participation"][0])
-    assert data["solver"]["status"] == "Solve_Succeeded" and data["solver"]["iterations"] > 0
-    assert data["solver"]["increments"] == 12  # mu = 1 from the parameter set: one increment per 2.5 mm
+    # mu = 1 from the parameter set: the exact friction path, its breakpoints at the events
+    assert data["solver"]["status"] == "Path_Converged" and data["solver"]["method"] == "newton-path"
+    assert data["solver"]["events"] >= data["solver"]["increments"] > 1 and data["solver"]["iterations"] > 0
     assert sum(contact["pressure_vertical_Pa"]) * 0.152 * 2 * 3.141592653589793 * 0.3 / 400 == pytest.approx(
         data["vertical_load_N"], rel=1e-6)
     rows = list(csv.DictReader(csv_path.open()))

@@ -16,10 +16,10 @@ def no_delay(monkeypatch):
 
 
 def test_library_is_silent_unless_asked(capsys, tyre):
-    tyre.solve_static(0.01, mu=1.0)
+    tyre.solve_static(0.01, mu=1.0, increments=4)
     tyre.run_transient(0.01, ramp_time=0.02, hold_time=0.0, mu=1.0, compile=False)
     assert capsys.readouterr() == ("", "")
-    static = tyre.solve_static(0.01, mu=1.0, progress=True)
+    static = tyre.solve_static(0.01, mu=1.0, increments=4, progress=True)  # the uniform IPOPT path's bar
     out, err = capsys.readouterr()
     assert out == "" and "static path (linear" in err and "4/4 increments" in err
     assert static.solver.increments == 4

@@ -47,9 +47,9 @@ def test_contact_forces_balance_the_wheel_force(sidewall, mu, linear, string):
     contact = np.array([result.horizontal_force_N, result.vertical_load_N])
     # measured 1.4e-12 (linear), 2.5e-13 (string): the modal equilibrium holds the resultant to round-off
     assert np.abs(result.wheel_force_N - contact).max() <= 5e-12 * result.vertical_load_N
-    # mu = 0 on the flat road goes to the structured Newton solver (method "auto"), mu = 1 to IPOPT
+    # mu = 0 on the flat road goes to the structured Newton solver (method "auto"), mu = 1 to the exact path
     assert (result.solver.method, result.solver.status) == (("newton", "Newton_Converged") if mu == 0 else
-                                                           ("ipopt", "Solve_Succeeded"))
+                                                           ("newton-path", "Path_Converged"))
 
 
 @pytest.mark.parametrize("mu", [0.0, 0.1, 1.0])
@@ -159,8 +159,8 @@ def test_condensation_is_exact(linear_1k):
     # mu = 1: both stop the friction fixed point at its tolerance (touch-down points to 1e-8 m).
     # measured: forces 8.3e-13 / 1.8e-7 of the peak, eta 6.1e-14 / 2.1e-9 of its largest (mu = 0 / 1)
     for mu, tol_f, tol_eta in ((0.0, 3e-12, 3e-13), (1.0, 5e-7, 6e-9)):
-        a = linear_1k.static_solver().solve(0.03, mu=mu)
-        b = linear_1k.static_solver(condense=False).solve(0.03, mu=mu)
+        a = linear_1k.static_solver(method="ipopt").solve(0.03, mu=mu)
+        b = linear_1k.static_solver(method="ipopt", condense=False).solve(0.03, mu=mu)
         assert np.abs(a.contact.force_y_N - b.contact.force_y_N).max() <= tol_f * a.contact.force_y_N.max()
         assert np.abs(a.eta - b.eta).max() <= tol_eta * np.abs(a.eta).max()
 
@@ -170,7 +170,7 @@ def test_friction_path_converges_with_increments(linear_1k):
     def horizontal(result):
         return dict(zip(result.contact.node, result.contact.pressure_horizontal_Pa))
     coarse = linear_1k.solve_static(0.03, mu=1.0, increments=6)
-    default = linear_1k.solve_static(0.03, mu=1.0)
+    default = linear_1k.solve_static(0.03, mu=1.0, increments=12)  # the uniform IPOPT default at 30 mm
     fine = linear_1k.solve_static(0.03, mu=1.0, increments=4 * default.solver.increments)
     ref, peak = horizontal(fine), fine.peak_pressure_horizontal_Pa
     err = [max(abs(v - ref[k]) for k, v in horizontal(r).items() if k in ref) / peak for r in (coarse, default)]

@@ -60,6 +60,16 @@ MAX_CORRECTOR = 30
 #: GMRES (string sidewall) relative residual of each linear solve and its iteration limit.
 GMRES_RTOL = 1e-13
 GMRES_MAX = 80
+#: Relative residual of the tangent's linear solve (string sidewall; the linear one is solved exactly).
+#: The tangent predicts the next event and gives the slip rates; an event is located on its function's
+#: values, so this only moves a slip -> stick point, where the slip rate vanishes (second order).
+TANGENT_RTOL = 1e-10
+#: GMRES iterations beyond which the reused preconditioner is refactorised at the current point.
+REBUILD_ITERATIONS = 6
+#: String sidewall: harmonic orders whose Galerkin block of the string tangent's deviation (outside the
+#: window) enters the preconditioner (measured at 30 mm, complete model: GMRES iterations of the path
+#: 691 without it, 617 with orders <= 4, 548 with orders <= 8).
+LOW_ORDER = 8
 #: Event tolerances: gap (m), forces relative to the largest element force, slip rate (dX/dd, -).
 GAP_TOL = 1e-13
 FORCE_RTOL = 1e-11
@@ -136,13 +146,20 @@ class _Win:
         T = model.node_operator(self.nodes)  # rows f * n + a
         G = (T @ solver.blocks.solve(T.T)).reshape(3, self.n, 3, self.n)
         self.G = G.transpose(1, 0, 3, 2).reshape(3 * self.n, 3 * self.n)  # [(a, f), (b, g)]
+        if solver.model.string is not None:  # window states of the low harmonics (string preconditioner)
+            L = np.flatnonzero(np.array([m.n for m, _ in model.basis.columns]) <= LOW_ORDER)
+            self.TL = T[:, L].reshape(3, self.n, len(L)).transpose(1, 0, 2).reshape(3 * self.n, len(L))
+            inside = np.zeros(model.params.n_nodes, bool)
+            inside[self.nodes] = True
+            self.outside_mask = (~inside).astype(float)
         self.kernel = _Call(compiled_path_kernel(model), self.n, (False, False, False, True, False, False, True))
 
 
 class _Point:
     """A converged (or trial) point of the path: d, eta, the element outputs and the residual."""
 
-    __slots__ = ("d", "eta", "fields", "el", "R", "h_string", "tangent", "dz", "rate_F", "rate_X", "rate_gap")
+    __slots__ = ("d", "eta", "fields", "el", "R", "h_string", "tangent", "dz", "rate_F", "rate_X", "rate_gap",
+                 "pre", "pre_exact", "version", "events")
 
 
 class FrictionPath:
@@ -155,6 +172,17 @@ class FrictionPath:
         self._windows: LRUDict = LRUDict(8)
         p = self.model.params
         self.k_element = p.k_tread_r * p.b * p.ds  # radial tread stiffness of one element (N/m)
+        self.h0 = None  # the uniform (inflated) string tangent [rr, rt, tt] that P holds
+        if self.ns.string is not None:
+            u0 = np.array([[self.model.inflated.u_r0], [0.0]])
+            self.h0 = np.asarray(self.ns.kernels["string_tangent"](u0, self.model.p)[2]).ravel()
+            b = self.model.basis
+            self.low = L = np.flatnonzero(np.array([m.n for m, _ in b.columns]) <= LOW_ORDER)
+            self.low_phi_r, self.low_phi_t = b.phi_r[:, L], b.phi_t[:, L]
+            E = np.zeros((b.n_modes, len(L)))
+            E[L, np.arange(len(L))] = 1.0
+            self.low_Pinv = self.ns.blocks.solve(E)[L]  # P is block diagonal per order: L is closed
+            self.low_P = np.linalg.inv(self.low_Pinv)
 
     def window(self, half: int) -> _Win:
         return self._windows.get_or_build(half, lambda: _Win(self.ns, half))
@@ -183,17 +211,50 @@ class FrictionPath:
         W[:, w.nodes] = pt.el["Q"]
         return max(float(np.abs(self.model.inflation_load).max()), float(np.abs(self.map.adjoint(W)).max()), 1e-30)
 
-    def _solver(self, w: _Win, pt: _Point, mode):
-        """A solver x = J^-1 b at ``pt`` (Woodbury; GMRES preconditioned by it with the string)."""
-        A = np.flatnonzero(mode > 0)
-        na, n = len(A), w.n
+    def _preconditioner(self, w: _Win, pt: _Point, mode):
+        """M^-1 for M = P + T_A^T H_A T_A at ``pt`` (Woodbury on the contact elements, H = -dQ/dz): the
+        exact J^-1 for the linear sidewall at ``pt``; factorised once and reused along the path while the
+        element set is unchanged (then the preconditioner of GMRES on the exact J)."""
+        n = w.n
+        H = -pt.el["dQdz"].reshape(3, n, 3).transpose(1, 0, 2)  # (n, 3, 3)
+        if pt.h_string is None:
+            A = np.flatnonzero(mode > 0)
+            H = H[A]
+        else:  # the string tangent's deviation from P's uniform one on the whole window joins the update
+            A = np.arange(n)
+            dh_all = pt.h_string - self.h0[:, None]
+            dh = dh_all[:, w.nodes]
+            H = H.copy()
+            H[:, 0, 0] += dh[0]
+            H[:, 0, 1] += dh[1]
+            H[:, 1, 0] += dh[1]
+            H[:, 1, 1] += dh[2]
+        na = len(A)
         nodes = w.nodes[A]
         blocks = self.ns.blocks
+        G = w.G
+        if pt.h_string is not None:
+            # outside the window: the deviation's Galerkin block on the low harmonics (orders <= LOW_ORDER,
+            # where the belt's global motion puts it) replaces P's block there
+            L, pr, pt_ = self.low, self.low_phi_r, self.low_phi_t
+            o = dh_all * w.outside_mask
+            C = (pr.T @ (o[0][:, None] * pr) + pr.T @ (o[1][:, None] * pt_) + pt_.T @ (o[1][:, None] * pr)
+                 + pt_.T @ (o[2][:, None] * pt_))
+            Dinv = np.linalg.inv(self.low_P + C) - self.low_Pinv
+            G = G + w.TL @ Dinv @ w.TL.T
+            base_solve = blocks.solve
+
+            class _B:
+                @staticmethod
+                def solve(x):
+                    y = base_solve(x)
+                    y[L] += Dinv @ x[L]
+                    return y
+
+            blocks = _B
         if na:
-            H = -pt.el["dQdz"].reshape(3, n, 3)[:, A, :].transpose(1, 0, 2)  # (na, 3, 3), H = -dQ/dz
             ie = (3 * A[:, None] + np.arange(3)).ravel()
-            GAA = w.G[np.ix_(ie, ie)]
-            GAA = GAA.reshape(na, 3, na, 3)
+            GAA = G[np.ix_(ie, ie)].reshape(na, 3, na, 3)
             S = np.einsum("afbg,bgl->afbl", GAA, H).reshape(3 * na, 3 * na)
             S[np.diag_indices(3 * na)] += 1.0
             lu = _lu(S)
@@ -209,42 +270,57 @@ class FrictionPath:
                 x = x - blocks.solve(self.map.adjoint(Wn))
             return x
 
-        if pt.h_string is None:
-            return precondition, 0
-        hs = pt.h_string
-        K = self.model.stiffness
+        return precondition
+
+    def _matvec(self, w: _Win, pt: _Point):
+        """v -> J v at ``pt`` (ring, string tangent at every node, element blocks on the window)."""
+        n, K, hs = w.n, self.model.stiffness, pt.h_string
         He = -pt.el["dQdz"].reshape(3, n, 3).transpose(1, 0, 2)  # (n, 3, 3), zero for free elements
 
         def matvec(v):
             f = self.map.fields(v)
             Wn = np.zeros_like(f)
-            Wn[0] = hs[0] * f[0] + hs[1] * f[1]
-            Wn[1] = hs[1] * f[0] + hs[2] * f[1]
+            if hs is not None:
+                Wn[0] = hs[0] * f[0] + hs[1] * f[1]
+                Wn[1] = hs[1] * f[0] + hs[2] * f[1]
             Wn[:, w.nodes] += np.einsum("afg,ga->fa", He, f[:, w.nodes])
             return K * v + self.map.adjoint(Wn)
 
-        count = [0]
+        return matvec
 
-        def solve(b):
-            x, k = _gmres(matvec, precondition, b, GMRES_RTOL)
-            count[0] += k
-            return x
-
-        return solve, count
+    def _solve_linear(self, w, pt, mode, b, rtol, stats):
+        """x = J(pt)^-1 b: directly when ``pt.pre`` is the exact inverse (linear sidewall, built at pt),
+        else GMRES on the exact J preconditioned by ``pt.pre`` (rebuilt at pt when that takes more than
+        :data:`REBUILD_ITERATIONS` iterations)."""
+        if pt.pre is None:
+            pt.pre, pt.pre_exact = self._preconditioner(w, pt, mode), pt.h_string is None
+            stats["factorisations"] += 1
+        if pt.pre_exact:
+            return pt.pre(b)
+        x, k = _gmres(self._matvec(w, pt), pt.pre, b, rtol)
+        stats["gmres_iterations"] += k
+        if k > REBUILD_ITERATIONS and pt.h_string is None or k > 2 * REBUILD_ITERATIONS:
+            pt.pre, pt.pre_exact = None, False
+            pt.pre = self._preconditioner(w, pt, mode)
+            pt.pre_exact = pt.h_string is None
+            stats["factorisations"] += 1
+        return x
 
     # --- one equilibrium on a fixed set ------------------------------------------------------------------
-    def _correct(self, w, eta, d, mode, X, sm, stats) -> _Point:
+    def _correct(self, w, eta, d, mode, X, sm, stats, pre=None) -> _Point:
+        """Newton on R(eta; d) = 0 for the current set from ``eta``; ``pre``: a preconditioner of a
+        nearby point on the same set (the last point's), reused for GMRES on the exact Jacobian."""
         pt = self._eval(w, eta, d, mode, X, sm)
+        pt.pre, pt.pre_exact = pre, False
         scale = self._scale(w, pt)
         res = float(np.abs(pt.R).max()) / scale
         for it in range(1, MAX_CORRECTOR + 1):
             if res <= RESIDUAL_RTOL:
                 stats["corrector_iterations"] += it - 1
                 return pt
-            solve, count = self._solver(w, pt, mode)
-            step = -solve(pt.R)
-            if count:
-                stats["gmres_iterations"] += count[0]
+            # inexact Newton: the linear residual only as small as the next iterate needs
+            rtol = min(1e-2, max(GMRES_RTOL, 0.1 * RESIDUAL_RTOL / res))
+            step = -self._solve_linear(w, pt, mode, pt.R, rtol, stats)
             alpha = 1.0
             while True:
                 trial = self._eval(w, pt.eta + alpha * step, d, mode, X, sm)
@@ -252,6 +328,7 @@ class FrictionPath:
                 if r_new < res or alpha < 1e-3 or r_new <= RESIDUAL_RTOL:
                     break
                 alpha *= 0.5
+            trial.pre, trial.pre_exact = (pt.pre if pt.h_string is not None else None), False
             pt, res = trial, r_new
             scale = max(scale, self._scale(w, pt))
         raise SolverError(f"friction path: corrector did not converge at d = {d:.6g} m in {MAX_CORRECTOR} "
@@ -260,12 +337,9 @@ class FrictionPath:
 
     def _tangent(self, w, pt, mode, stats) -> None:
         """Path tangent deta/dd = J^-1 T^T dQ/dlevel and the element rates along it."""
-        solve, count = self._solver(w, pt, mode)
         Wn = np.zeros_like(pt.fields)
         Wn[:, w.nodes] = pt.el["dQdl"]
-        t = solve(self.map.adjoint(Wn))
-        if count:
-            stats["gmres_iterations"] += count[0]
+        t = self._solve_linear(w, pt, mode, self.map.adjoint(Wn), TANGENT_RTOL, stats)
         pt.tangent = t
         dz = self.map.fields(t)[:, w.nodes]  # (3, n)
         n = w.n
@@ -277,6 +351,15 @@ class FrictionPath:
 
     # --- events --------------------------------------------------------------------------------------
     def _events(self, pt, mode, sigma, mu, fscale):
+        key = (getattr(pt, "version", None), fscale)
+        cached = getattr(pt, "events", None)
+        if cached is not None and cached[0] == key and key[0] is not None:
+            return cached[1]
+        out = self._event_values(pt, mode, sigma, mu, fscale)
+        pt.events = (key, out)
+        return out
+
+    def _event_values(self, pt, mode, sigma, mu, fscale):
         """Per element: (value, rate, tolerance, kind) of the event function that can end its state,
         the smallest (most urgent) per element. Kinds: 1 touch-down, 2 stick->slip, 3 slip->stick,
         4 lift-off, 0 none."""
@@ -405,20 +488,26 @@ class FrictionPath:
         sigma = np.zeros(n)
         x_start = np.zeros(n)  # contact point x where the current slip phase began
         touched = np.zeros(n, bool)
-        stats = {"steps": 0, "corrector_iterations": 0, "gmres_iterations": 0, "locate_solves": 0,
+        version = [0]  # of the element set: bumped at every switch
+        stats = {"steps": 0, "factorisations": 0, "corrector_iterations": 0, "gmres_iterations": 0, "locate_solves": 0,
                  "touch_down": 0, "stick_slip": 0, "slip_stick": 0, "lift_off": 0}
         names = {1: "touch_down", 2: "stick_slip", 3: "slip_stick", 4: "lift_off"}
         breakpoints: list[float] = []
         sm = lambda: sigma * mu  # noqa: E731
         pt = self._correct(w, model.inflated.eta.copy(), 0.0, mode, X, sm(), stats)
         self._tangent(w, pt, mode, stats)
+        pt.version = 0
         fscale = 1.0  # element force scale (N), updated along the path
         prev = None  # the last accepted point on the current set (secant rates of slip-rate events)
         h_max = MAX_STEP_FRACTION * target
 
         def evaluate(d, base):
-            p = self._correct(w, base.eta + (d - base.d) * base.tangent, d, mode, X, sm(), stats)
+            # the string reuses the last point's preconditioner for GMRES; the linear sidewall's exact
+            # Woodbury inverse is cheaper to refactorise at each point than to iterate on (measured)
+            pre = base.pre if base.version == version[0] and base.h_string is not None else None
+            p = self._correct(w, base.eta + (d - base.d) * base.tangent, d, mode, X, sm(), stats, pre)
             self._tangent(w, p, mode, stats)
+            p.version = version[0]
             return p
 
         def due(p, prev_p):
@@ -447,6 +536,7 @@ class FrictionPath:
                 elif k == 4:
                     mode[i], sigma[i] = FREE, 0.0
                 stats[names[int(k)]] += 1
+                version[0] += 1
                 changed.append((int(i), int(k)))
                 if self.verbose:
                     print(f"  path event at d = {p.d:.9g} m: element {int(w.nodes[i]) - (w.n_nodes if w.nodes[i] > w.half else 0)} "

@@ -478,7 +478,7 @@ class StaticSolver:
             from .friction_path import FrictionPath
 
             self._newton_solver()
-            self._friction_path = FrictionPath(self._newton)
+            self._friction_path = FrictionPath(self._newton, self.options.verbose)
         return self._friction_path.result(d, mu, half, start)
 
     def _newton_solver(self):
