@@ -122,10 +122,61 @@ def test_static_newton_scaling(benchmark, sidewall, n_nodes):
 
 
 def test_static_linear_mu1_default_increments(benchmark, complete_linear):
-    """Target: <= 1 s with the default increments (12 at 30 mm)."""
-    result = benchmark.pedantic(complete_linear.solve_static, args=(0.03,), kwargs={"mu": 1.0}, rounds=3,
-                                iterations=1)
+    """IPOPT, the uniform path with the former default increments (12 at 30 mm). Target: <= 1 s."""
+    result = benchmark.pedantic(complete_linear.solve_static, args=(0.03,), kwargs={"mu": 1.0, "increments": 12},
+                                rounds=3, iterations=1)
     _record(benchmark, result)
+
+
+# --- the exact friction path (issue 9, item 2) ----------------------------------------------------------
+
+def _record_path(benchmark, result):
+    _record(benchmark, result)
+    ex = result.solver.extra
+    benchmark.extra_info.update({k: ex[k] for k in ("events", "steps", "factorisations", "corrector_iterations",
+                                                    "gmres_iterations", "touch_down", "stick_slip", "slip_stick")})
+
+
+@pytest.mark.parametrize("sidewall", ["linear", "string"])
+def test_static_path_mu1(benchmark, sidewall, complete_linear, complete_string):
+    """The exact event-driven path, mu = 1 (what ``auto`` takes). Targets (issue 9): <= 5x the
+    frictionless Newton solve; string <= 0.5 s."""
+    tyre = complete_linear if sidewall == "linear" else complete_string
+    tyre.solve_static(0.03, mu=1.0)
+    result = benchmark.pedantic(tyre.solve_static, args=(0.03,), kwargs={"mu": 1.0}, rounds=5, iterations=1)
+    assert result.solver.method == "newton-path"
+    _record_path(benchmark, result)
+
+
+@pytest.mark.parametrize("sidewall", ["linear", "string"])
+def test_static_path_over_frictionless(benchmark, sidewall, complete_linear, complete_string):
+    """Ratio of the exact path (mu = 1) to the frictionless Newton solve, alternating (10 pairs) so that
+    the shared machine's load affects both alike; medians and their ratio in extra_info. The p_x error
+    of the uniform IPOPT path (12 increments) against the exact one is recorded beside it."""
+    import time
+
+    import numpy as np
+
+    tyre = complete_linear if sidewall == "linear" else complete_string
+    times = {"path": [], "newton": []}
+
+    def pair():
+        for name, mu in (("path", 1.0), ("newton", 0.0)):
+            start = time.perf_counter()
+            tyre.solve_static(0.03, mu=mu)
+            times[name].append(time.perf_counter() - start)
+
+    benchmark.pedantic(pair, rounds=10, iterations=1)
+    path, newton = (sorted(times[k])[len(times[k]) // 2] for k in ("path", "newton"))
+    exact = tyre.solve_static(0.03, mu=1.0)
+    start = time.perf_counter()
+    uniform = tyre.solve_static(0.03, mu=1.0, increments=12)
+    ipopt12 = time.perf_counter() - start
+    a, b = (np.argsort(r.contact.node) for r in (exact, uniform))
+    px = exact.contact.force_x_N[a]
+    error = float(np.abs(px - uniform.contact.force_x_N[b]).max() / np.abs(px).max())
+    benchmark.extra_info.update(path_median_s=path, newton_median_s=newton, ratio=path / newton,
+                                ipopt12_s=ipopt12, ipopt12_over_path=ipopt12 / path, ipopt12_px_error=error)
 
 
 # --- parameters as runtime inputs (issue 15): a new parameter set reuses the built NLPs -------------------

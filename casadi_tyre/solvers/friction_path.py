@@ -378,7 +378,9 @@ class FrictionPath:
         g[stick], gr[stick], tol[stick], kind[stick] = cone[stick], cone_rate[stick], ftol, 2
         rate = sigma * pt.rate_X
         g[slip], gr[slip], tol[slip], kind[slip] = rate[slip], np.nan, RATE_TOL, 3
-        lift = (mode > 0) & (F[1] / ftol < g / tol)
+        # lift-off: slipping elements only; a sticking one whose F_y falls to 0 reaches the cone first
+        # (mu F_y - |F_x| <= mu F_y), so its event is stick -> slip
+        lift = slip & (F[1] / ftol < g / tol)
         g[lift], gr[lift], tol[lift], kind[lift] = F[1][lift], rF[1][lift], ftol, 4
         return g, gr, tol, kind
 
@@ -580,12 +582,18 @@ class FrictionPath:
             d_next = max(d_next, pt.d + 1e-15)
             trial = evaluate(d_next, pt)
             g1, gr1, tol1, kind1, flagged = due(trial, pt)
+            if self.verbose >= 2:
+                j = int(np.argmin(np.where(approach, -g / np.where(gr < 0, gr, -1), np.inf))) if approach.any() else -1
+                print(f"  path step {pt.d:.12g} -> {d_next:.12g} m: next element {j} kind {kind[j]} g {g[j]:.3e} "
+                      f"-> {g1[j]:.3e} (tol {tol[j]:.1e}), rate {gr[j]:.3e}", file=sys.stderr)
             crossed = flagged & (g1 < -tol1)
             if crossed.any():  # an event inside the step: locate the earliest by Illinois
                 frac = np.where(crossed, g / np.where(g - g1 != 0, g - g1, 1), np.inf)
                 i = int(np.argmin(frac))
-                trial = self._locate(evaluate, i, pt, trial, lambda p: due(p, None), stats)
+                trial, forced = self._locate(evaluate, i, pt, trial, lambda p: due(p, None), stats)
                 g1, gr1, tol1, kind1, flagged = due(trial, pt)
+                if forced >= 0:
+                    flagged[forced] = True
             if flagged.any():
                 fscale = max(fscale, float(np.abs(trial.el["F"]).max()))
                 pt = settle(trial, flagged, kind1)
@@ -599,11 +607,42 @@ class FrictionPath:
                 "breakpoints": breakpoints, "stats": stats, "in_contact": in_contact}
 
     def _locate(self, evaluate, i, a, b, due, stats):
-        """Illinois on element i's event function between a (not yet) and b (past): the point where it
-        vanishes to its tolerance."""
-        ga, gb = due(a)[0][i], due(b)[0][i]
-        if ga <= due(a)[2][i]:
-            return a
+        """The first event in (a, b] that b shows crossed, starting with element i: Illinois on its event
+        function (a: not yet, b: past) to its tolerance; then again on any other element that is past its
+        event there. Returns (point, forced): ``forced`` is an element to switch there although its event
+        function is not past its tolerance (an event that follows a start on its zero, e.g. a cone
+        function starting at 0 at touch-down, closer than the resolution of d)."""
+        forced = -1
+        while True:
+            p, forced_i = self._locate_one(evaluate, i, a, b, due, stats)
+            g, _, tol, _, flagged = due(p)
+            others = flagged & (g < -tol)
+            others[i] = False
+            if forced_i >= 0:
+                forced = forced_i
+            if not others.any():
+                return p, forced
+            ga = due(a)[0]
+            frac = np.where(others, (ga - tol) / np.where(ga - g != 0, ga - g, 1), np.inf)
+            i, b, forced = int(np.argmin(frac)), p, -1
+
+    def _locate_one(self, evaluate, i, a, b, due, stats):
+        g_of = lambda p: due(p)[0][i]  # noqa: E731
+        tol = due(a)[2][i]
+        ga, gb = g_of(a), g_of(b)
+        # a on the event's zero (moving away from it): bisect until the function is clearly positive
+        for _ in range(MAX_LOCATE):
+            if ga > tol:
+                break
+            if b.d - a.d <= 1e-14:
+                return b, i
+            p = evaluate(0.5 * (a.d + b.d), a)
+            stats["locate_solves"] += 1
+            gp = g_of(p)
+            if gp > tol:
+                a, ga = p, gp
+            else:
+                b, gb = p, gp
         side = 0
         for _ in range(MAX_LOCATE):
             d = (a.d * gb - b.d * ga) / (gb - ga) if gb != ga else 0.5 * (a.d + b.d)
@@ -611,16 +650,18 @@ class FrictionPath:
                 d = 0.5 * (a.d + b.d)
             p = evaluate(d, a)
             stats["locate_solves"] += 1
-            g, _, tol, _, flagged = due(p)
-            if abs(g[i]) <= tol[i] or b.d - a.d <= 1e-15:
-                return p if abs(g[i]) <= tol[i] else b
-            if g[i] > 0:
-                a, ga = p, g[i]
+            gp = g_of(p)
+            if abs(gp) <= tol:
+                return p, -1
+            if b.d - a.d <= 1e-15:
+                return b, -1
+            if gp > 0:
+                a, ga = p, gp
                 if side == 1:
                     gb *= 0.5
                 side = 1
             else:
-                b, gb = p, g[i]
+                b, gb = p, gp
                 if side == -1:
                     ga *= 0.5
                 side = -1
