@@ -81,8 +81,9 @@ def test_slip_events_match_ipopt_at_breakpoints():
     ex = a.solver.extra
     assert ex["stick_slip"] > 0 and ex["slip_stick"] > 0 and ex["touch_down"] > 0
     diff = _difference(a, _at_breakpoints(tyre, a, 0.1))
-    # measured (complete model): load 2.0e-10, p_y 5.4e-9, p_x 3.4e-8 of the peak, identical states
-    assert diff["states"] == 0 and diff["load"] <= 2e-9 and diff["p_y"] <= 5e-8 and diff["p_x"] <= 3e-7
+    # measured (1 kHz): load 1.7e-10, p_y 4.3e-9, p_x 2.2e-8 of the peak, identical states (22 stick -> slip,
+    # 14 slip -> stick, 39 touch-downs); complete model: 2.0e-10, 5.4e-9, 3.4e-8
+    assert diff["states"] == 0 and diff["load"] <= 2e-9 and diff["p_y"] <= 4e-8 and diff["p_x"] <= 2e-7
 
 
 # --- uniform increments converge to the exact path --------------------------------------------------------
@@ -98,9 +99,9 @@ def test_uniform_increments_converge_to_the_exact_path():
     tyre = _tyre("linear", 1000.0)
     path = tyre.solve_static(D, mu=1.0)
     errors = [_px_error(path, tyre.solve_static(D, mu=1.0, increments=k)) for k in (12, 50)]
-    # measured (1 kHz): see the slow test for the complete model
-    assert errors[1] < errors[0] / 4  # second order in the increment: (50 / 12)^2 = 17
-    assert errors[0] <= 0.05
+    # measured (1 kHz): 2.53 % (12), 0.34 % (50) of the peak |p_x|: 7.5x for 4.2x the increments
+    assert errors[1] < errors[0] / 4
+    assert errors[0] <= 0.05 and errors[1] <= 0.006
 
 
 @slow
@@ -108,8 +109,10 @@ def test_uniform_increments_converge_to_the_exact_path_complete():
     tyre = _tyre("linear", "complete")
     path = tyre.solve_static(D, mu=1.0)
     errors = [_px_error(path, tyre.solve_static(D, mu=1.0, increments=k)) for k in (12, 50, 200, 400)]
+    # measured: 2.71 %, 0.41 %, 0.118 %, 0.033 % of the peak |p_x| (12, 50, 200, 400 increments; load
+    # 7.4e-6, 2.5e-6, 4.8e-7, 2.3e-7; IPOPT 2.8 s, 5.1 s, 10.9 s, 23.2 s at load average 4.6)
     assert all(b < a for a, b in zip(errors, errors[1:]))
-    assert errors[-1] <= 2e-3  # the 0.2 % of peak at the finest
+    assert errors[0] <= 0.03 and errors[-1] <= 1e-3  # the 0.2 % of peak at the finest
 
 
 # --- limits, symmetry, Coulomb's law, balance -----------------------------------------------------------
@@ -121,7 +124,7 @@ def test_large_mu_sticks_everywhere_and_does_not_depend_on_mu():
     for r in (a, b):
         assert r.solver.extra["stick_slip"] == 0 and set(r.contact.state[r.contact.in_contact]) == {"stick"}
     diff = _difference(a, b)
-    assert diff["load"] <= 1e-13 and diff["p_x"] <= 1e-12  # identical path: round-off (measured 0)
+    assert diff["load"] <= 1e-15 and diff["p_x"] <= 1e-15  # the same path (measured 0: bit-identical)
 
 
 def test_small_mu_tends_to_the_frictionless_solution():
@@ -130,8 +133,9 @@ def test_small_mu_tends_to_the_frictionless_solution():
     tyre = _tyre("linear", 1000.0)
     ref = tyre.solve_static(D, mu=0.0)
     d1, d2 = (_difference(tyre.solve_static(D, mu=m), ref) for m in (1e-2, 1e-3))
-    assert d2["p_y"] < d1["p_y"] / 5 and d2["p_x"] < d1["p_x"] / 5  # O(mu): ratio ~10
-    assert d2["p_x"] <= 1.1e-3  # |p_x| <= mu p_y
+    # measured: p_y 2.37e-3 -> 2.34e-4 (10.1x), p_x 1.0e-2 -> 1.0e-3 (10.0x) of the peak, load 1.0e-4 -> 1.2e-5
+    assert d2["p_y"] < d1["p_y"] / 5 and d2["p_x"] < d1["p_x"] / 5
+    assert d2["p_x"] <= 1.0e-3 * (1 + 1e-9)  # |p_x| <= mu p_y (the frictionless p_x is 0)
 
 
 @pytest.mark.parametrize("mu", [0.1, 1.0])
@@ -146,19 +150,20 @@ def test_symmetric_and_coulomb(mu):
     pairs = [(by[k], by[-k]) for k in by if k > 0 and -k in by]
     assert len(pairs) >= 25
     i, j = np.array(pairs).T
-    # p_y even, p_x odd about the contact centre over the whole window (measured 2e-12 of the peak)
-    assert np.abs(c.force_y_N[i] - c.force_y_N[j]).max() <= 1e-10 * peak
-    assert np.abs(c.force_x_N[i] + c.force_x_N[j]).max() <= 1e-10 * peak
+    # p_y even, p_x odd about the contact centre over the whole window (36 pairs; measured 7.3e-14 / 6.7e-15
+    # of the peak)
+    assert np.abs(c.force_y_N[i] - c.force_y_N[j]).max() <= 7e-13 * peak
+    assert np.abs(c.force_x_N[i] + c.force_x_N[j]).max() <= 7e-14 * peak
     assert np.array_equal(c.state[i], c.state[j])
     assert np.abs(c.force_x_N[i]).max() > 1e-3 * peak  # not a trivially zero p_x
     # Coulomb: inside the cone, slipping elements on it with the force opposing the slip; no penetration
     inside = c.in_contact
-    assert np.all(np.abs(c.force_x_N) <= mu * c.force_y_N + 1e-12 * peak)
+    assert np.all(np.abs(c.force_x_N) <= mu * c.force_y_N + 1e-14 * peak)  # measured 7.5e-16
     assert np.all(c.force_y_N[inside] > 0) and np.all(c.force_y_N[~inside] == 0) and np.all(c.gap_m >= 0)
     slip = c.state == "slip"
     if mu == 0.1:
         assert slip.sum() >= 2
-    assert np.allclose(np.abs(c.force_x_N[slip]), mu * c.force_y_N[slip], rtol=0, atol=1e-12 * peak)
+    assert np.allclose(np.abs(c.force_x_N[slip]), mu * c.force_y_N[slip], rtol=0, atol=1e-14 * peak)
     assert np.all(np.sign(c.slip_m[slip]) == -np.sign(c.force_x_N[slip]))
     assert np.all(c.slip_m[c.state == "stick"] == 0)
 
@@ -166,8 +171,8 @@ def test_symmetric_and_coulomb(mu):
 @pytest.mark.parametrize("sidewall", ["linear", "string"])
 def test_force_balance(sidewall):
     r = _tyre(sidewall, "complete").solve_static(D, mu=1.0)
-    # complete model: the contact forces balance the wheel force (measured 1e-13 .. 1e-12 of the load)
-    assert np.abs(r.force_balance_N).max() <= 1e-11 * r.vertical_load_N
+    # complete model: the contact forces balance the wheel force (measured 3.1e-13 linear, 6.3e-14 string)
+    assert np.abs(r.force_balance_N).max() <= 3e-12 * r.vertical_load_N
     assert r.solver.method == "newton-path" and r.solver.extra["kkt_stationarity"] <= 1e-9
 
 
