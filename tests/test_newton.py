@@ -229,4 +229,7 @@ def test_cli_method(capsys):
     assert info.value.code == 2
     assert "invalid choice: 'fast'" in capsys.readouterr().err
     code = main(["static", "--deflection", "0.02", "--f-cut", "1000", "--mu", "1", "--method", "newton"])
-    assert code == 2 and "does not apply: mu = 1 > 0" in capsys.readouterr().err
+    assert code in (0, None) and "exact friction path Path_Converged" in capsys.readouterr().out  # mu > 0
+    code = main(["static", "--deflection", "0.02", "--f-cut", "1000", "--mu", "1", "--method", "newton",
+                 "--static-correction"])
+    assert code == 2 and "does not apply: the static correction" in capsys.readouterr().err
