@@ -28,7 +28,7 @@ Elements whose event function vanishes at the located point switch together (the
 
 Between events the corrector is exact whatever the step (the path is smooth there); the steps only find
 the events. After the path the Coulomb/KKT conditions are checked with the original tread kernel
-(:func:`check`); an answer that fails is never returned (:class:`SolverError`, ``method="auto"`` then
+(:func:`.friction_kernels.kkt_residuals`); an answer that fails is never returned (:class:`SolverError`, ``method="auto"`` then
 solves the uniform IPOPT path).
 
 Scope as :mod:`.newton`: flat road, linear kinematics, no static correction (:func:`unsupported`).
@@ -40,26 +40,21 @@ import math
 import sys
 import time
 
-import casadi as ca
 import numpy as np
 
-from ..codegen import compile_functions
 from ..errors import SolverError
 from ..lru import LRUDict
-from ..model.symbols import N_P
 from ..model.tyre import TyreModel
 from ..results import SolverStats, StaticResult
-from .newton import STATUS as NEWTON_STATUS, NewtonSolver, _Call, compiled_kernels
 from . import newton
-
-FREE, STICK, SLIP = 0, 1, 2
+from .friction_kernels import FREE, SLIP, STICK, compiled_path_kernel, gmres, kkt_residuals, lu, lu_solve
+from .newton import NewtonSolver, _Call
 #: Corrector converged when the largest modal residual is below this fraction of the force scale
 #: (as the frictionless Newton solver, :data:`newton.GRADIENT_RTOL`).
 RESIDUAL_RTOL = 1e-11
 MAX_CORRECTOR = 30
 #: GMRES (string sidewall) relative residual of each linear solve and its iteration limit.
 GMRES_RTOL = 1e-13
-GMRES_MAX = 80
 #: Relative residual of the tangent's linear solve (string sidewall; the linear one is solved exactly).
 #: The tangent predicts the next event and gives the slip rates; an event is located on its function's
 #: values, so this only moves a slip -> stick point, where the slip rate vanishes (second order).
@@ -83,7 +78,6 @@ MAX_LOCATE = 60
 KKT_RTOL = 1e-9
 STATUS = "Path_Converged"
 
-_KERNELS = LRUDict(8)
 
 
 def unsupported(model: TyreModel, mu: float) -> str:
@@ -92,46 +86,6 @@ def unsupported(model: TyreModel, mu: float) -> str:
         return "mu = 0 (frictionless: the Newton solver)"
     why = newton.unsupported(model, 0.0)
     return why
-
-
-def path_kernel(model: TyreModel) -> ca.Function:
-    """Element kernel on the flat road for the path: inputs theta, z (3), X, level, mode (0 free,
-    1 stick, 2 slip), sm = sigma * mu, p. Outputs the generalised force Q (3) on the node and its
-    derivatives in z (3 x 3) and level (3), the force F (2) with dF/dz (2 x 3) and dF/dlevel (2), the
-    contact point x X_c with dX_c/dz (1 x 3) and dX_c/dlevel, the free tip (2) and the gap tip_y - level
-    with its z-derivative (1 x 3). Stick: X_c = X; slip: X_c solves F_x + sm F_y = 0 (linear in X_c,
-    one exact Newton step from X); free: F = Q = 0, X_c = tip x."""
-
-    def build() -> ca.Function:
-        tread = model.tread
-        theta, z, X, level, mode, sm = (ca.SX.sym(n, k) for n, k in
-                                        (("theta", 1), ("z", 3), ("X", 1), ("level", 1), ("mode", 1), ("sm", 1)))
-        p = ca.SX.sym("p", N_P)
-        z3, z2 = ca.SX.zeros(3), ca.SX.zeros(2)
-        tip = tread(theta, z, z3, z2, z2, p)[3]
-        F_at = tread(theta, z, z3, ca.vertcat(X, level), z2, p)[0]
-        r = F_at[0] + sm * F_at[1]
-        dr = ca.jacobian(r, X)
-        X_slip = X - r / dr
-        Xc = ca.if_else(mode == SLIP, X_slip, ca.if_else(mode == STICK, X, tip[0]))
-        out = tread(theta, z, z3, ca.vertcat(Xc, level), z2, p)
-        on = mode > 0
-        Q = ca.if_else(on, out[1], z3)
-        F = ca.if_else(on, out[0], z2)
-        gap = tip[1] - level
-        outs = [Q, ca.jacobian(Q, z), ca.jacobian(Q, level), F, ca.jacobian(F, z), ca.jacobian(F, level),
-                Xc, ca.jacobian(Xc, z), ca.jacobian(Xc, level), tip, gap, ca.jacobian(gap, z)]
-        names = ["Q", "dQdz", "dQdl", "F", "dFdz", "dFdl", "Xc", "dXdz", "dXdl", "tip", "gap", "dgdz"]
-        return ca.Function("path_contact", [theta, z, X, level, mode, sm, p], [ca.densify(o) for o in outs],
-                           ["theta", "z", "X", "level", "mode", "sm", "p"], names)
-
-    return _KERNELS.get_or_build(("path", model.params.n_nodes), build)
-
-
-def compiled_path_kernel(model: TyreModel) -> ca.Function:
-    """:func:`path_kernel` compiled (cached on disk by :mod:`casadi_tyre.codegen`)."""
-    return _KERNELS.get_or_build(("compiled", model.params.n_nodes), lambda: compile_functions(
-        f"friction_path_{model.params.n_nodes}", [path_kernel(model)]).functions["path_contact"])
 
 
 class _Win:
@@ -159,7 +113,7 @@ class _Point:
     """A converged (or trial) point of the path: d, eta, the element outputs and the residual."""
 
     __slots__ = ("d", "eta", "fields", "el", "R", "h_string", "tangent", "dz", "rate_F", "rate_X", "rate_gap",
-                 "pre", "pre_exact", "version", "events")
+                 "pre", "pre_exact", "version", "events", "scale")
 
 
 class FrictionPath:
@@ -191,7 +145,7 @@ class FrictionPath:
     def _eval(self, w: _Win, eta, d, mode, X, sm, jac: bool = True) -> _Point:
         model = self.model
         pt = _Point()
-        pt.d, pt.eta = d, eta
+        pt.d, pt.eta, pt.scale = d, eta, None
         f = self.map.fields(eta)
         pt.fields = f
         out = w.kernel(w.theta, f[:, w.nodes], X, model.road_level(d), mode, sm, model.p)
@@ -207,9 +161,13 @@ class FrictionPath:
         return pt
 
     def _scale(self, w: _Win, pt: _Point) -> float:
-        W = np.zeros_like(pt.fields)
-        W[:, w.nodes] = pt.el["Q"]
-        return max(float(np.abs(self.model.inflation_load).max()), float(np.abs(self.map.adjoint(W)).max()), 1e-30)
+        """Force scale of the modal residual: the largest inflation or tread modal force (cached)."""
+        if getattr(pt, "scale", None) is None:
+            W = np.zeros_like(pt.fields)
+            W[:, w.nodes] = pt.el["Q"]
+            pt.scale = max(float(np.abs(self.model.inflation_load).max()), float(np.abs(self.map.adjoint(W)).max()),
+                           1e-30)
+        return pt.scale
 
     def _preconditioner(self, w: _Win, pt: _Point, mode):
         """M^-1 for M = P + T_A^T H_A T_A at ``pt`` (Woodbury on the contact elements, H = -dQ/dz): the
@@ -257,13 +215,13 @@ class FrictionPath:
             GAA = G[np.ix_(ie, ie)].reshape(na, 3, na, 3)
             S = np.einsum("afbg,bgl->afbl", GAA, H).reshape(3 * na, 3 * na)
             S[np.diag_indices(3 * na)] += 1.0
-            lu = _lu(S)
+            factor = lu(S)
 
         def precondition(v):
             x = blocks.solve(v)
             if na:
                 y = self.map.fields(x)[:, nodes].T.ravel()  # node-major (a, f)
-                s = _lu_solve(lu, y).reshape(na, 3)
+                s = lu_solve(factor, y).reshape(na, 3)
                 s = (H @ s[:, :, None])[:, :, 0]
                 Wn = np.zeros((3, self.map.n_nodes))
                 Wn[:, nodes] = s.T
@@ -297,7 +255,7 @@ class FrictionPath:
             stats["factorisations"] += 1
         if pt.pre_exact:
             return pt.pre(b)
-        x, k = _gmres(self._matvec(w, pt), pt.pre, b, rtol)
+        x, k = gmres(self._matvec(w, pt), pt.pre, b, rtol)
         stats["gmres_iterations"] += k
         if k > REBUILD_ITERATIONS and pt.h_string is None or k > 2 * REBUILD_ITERATIONS:
             pt.pre, pt.pre_exact = None, False
@@ -405,7 +363,7 @@ class FrictionPath:
         return out
 
     def result(self, deflection: float, mu: float, half: int, start: float) -> StaticResult:
-        """:meth:`solve` checked (:meth:`check`) and returned as a :class:`StaticResult`; ``start`` is the
+        """:meth:`solve` checked (:func:`.friction_kernels.kkt_residuals`) and returned as a :class:`StaticResult`; ``start`` is the
         perf_counter time at which the caller began. ``solver.extra``: events by type, path steps,
         corrector iterations and the event breakpoints (m), the IPOPT path's comparison points."""
         model = self.model
@@ -415,7 +373,7 @@ class FrictionPath:
         in_contact = mode > 0
         tip = pt.el["tip"]
         contact = np.where(in_contact, np.vstack([pt.el["Xc"].ravel(), np.full(w.n, level)]), tip)
-        kkt = self.check(w, pt.eta, contact, in_contact, mode, out["sigma"], mu, level)
+        kkt, force = kkt_residuals(self.ns, w, pt.eta, contact, in_contact, mode, out["sigma"], mu, level)
         bad = {k: v for k, v in kkt.items() if not v <= KKT_RTOL}
         st = out["stats"]
         if bad:
@@ -423,7 +381,6 @@ class FrictionPath:
                               + ", ".join(f"{k} = {v:.2e}" for k, v in bad.items()) + f" (limit {KKT_RTOL:g})",
                               status="KKTCheckFailed", iterations=st["corrector_iterations"],
                               case=f"d = {deflection:.6g} m")
-        force = self._force
         gap = np.where(in_contact, 0.0, tip[1] - level)
         states = np.where(mode == FREE, "free", np.where(mode == STICK, "stick", "slip"))
         events = sum(st[k] for k in ("touch_down", "stick_slip", "slip_stick", "lift_off"))
@@ -434,41 +391,6 @@ class FrictionPath:
                              method="newton-path")
         return StaticResult.build(model, pt.eta, w.nodes, contact, force, gap, in_contact, states, out["slip"],
                                   deflection, mu, solver)
-
-    def check(self, w: _Win, eta, contact, in_contact, mode, sigma, mu, level) -> dict[str, float]:
-        """KKT and Coulomb residuals of a path end point from the original kernels (``tread_element``,
-        ``string_node``): modal stationarity (relative to the force scale), penetration of free tips and
-        contact points off the road (m), negative normal force, the cone max(|F_x| - mu F_y) and the slip
-        law |F_x + sigma mu F_y| of slipping elements with sigma opposite to F_x (relative to the peak
-        normal force)."""
-        model = self.model
-        f = self.map.fields(eta)
-        out = self.ns.window(w.half).tread(w.theta, f[:, w.nodes], np.zeros((3, w.n)), contact,
-                                            np.zeros((2, w.n)), model.p)
-        F, Q, tip = out[0], out[1], out[3]
-        F = np.where(in_contact, F, 0.0)
-        self._force = F
-        Wn = np.zeros_like(f)
-        Wn[:, w.nodes] = np.where(in_contact, Q, 0.0)
-        if self.ns.string is not None:
-            Qs = self.ns.string_node(f[:2], model.p)[1]
-            if not np.all(np.isfinite(Qs)):
-                model.check_string_domain(eta, where="at the friction path's end")
-            Wn[:2] += Qs
-        modal = self.map.adjoint(Wn)
-        residual = model.stiffness * eta - model.inflation_load - modal
-        scale = max(float(np.abs(model.inflation_load).max()), float(np.abs(modal).max()))
-        peak = max(float(F[1].max()), 1e-30)
-        slip = mode == SLIP
-        law = np.abs(F[0] + sigma * mu * F[1])[slip]
-        direction = (sigma[slip] * F[0][slip] > 0) | (sigma[slip] == 0)
-        return {"stationarity": float(np.abs(residual).max()) / scale,
-                "feasibility": max(0.0, -float(np.min(np.where(in_contact, 0.0, tip[1] - level))),
-                                   float(np.max(np.abs(np.where(in_contact, contact[1] - level, 0.0))))),
-                "normal_sign": max(0.0, -float(F[1].min())) / peak,
-                "cone": max(0.0, float(np.max(np.abs(F[0]) - mu * F[1]))) / peak,
-                "slip_law": (float(law.max()) / peak if law.size else 0.0) + float(direction.any()),
-                }
 
     def _too_small(self, w: _Win, out) -> str:
         edge = np.r_[0:2, w.n - 2:w.n]
@@ -669,45 +591,3 @@ class FrictionPath:
                           iterations=MAX_LOCATE, case=f"d in [{a.d:.9g}, {b.d:.9g}] m")
 
 
-def _lu(S):
-    import scipy.linalg as sla
-
-    return sla.lu_factor(S, check_finite=False)
-
-
-def _lu_solve(lu, b):
-    import scipy.linalg as sla
-
-    return sla.lu_solve(lu, b, check_finite=False)
-
-
-def _gmres(matvec, precondition, b, rtol):
-    """Right-preconditioned GMRES (no restart) for J x = b; returns (x, iterations)."""
-    beta = float(np.linalg.norm(b))
-    if beta == 0:
-        return np.zeros_like(b), 0
-    m = GMRES_MAX
-    V = np.zeros((m + 1, b.size))
-    Z = np.zeros((m, b.size))
-    Hh = np.zeros((m + 1, m))
-    V[0] = b / beta
-    for k in range(m):
-        Z[k] = precondition(V[k])
-        w = matvec(Z[k])
-        for j in range(k + 1):
-            Hh[j, k] = w @ V[j]
-            w = w - Hh[j, k] * V[j]
-        for j in range(k + 1):  # re-orthogonalise once
-            c = w @ V[j]
-            Hh[j, k] += c
-            w = w - c * V[j]
-        Hh[k + 1, k] = np.linalg.norm(w)
-        e = np.zeros(k + 2)
-        e[0] = beta
-        y, *_ = np.linalg.lstsq(Hh[:k + 2, :k + 1], e, rcond=None)
-        res = float(np.linalg.norm(Hh[:k + 2, :k + 1] @ y - e))
-        if res <= rtol * beta or Hh[k + 1, k] == 0:
-            return Z[:k + 1].T @ y, k + 1
-        V[k + 1] = w / Hh[k + 1, k]
-    raise SolverError(f"GMRES did not converge in {m} iterations (relative residual {res / beta:.2e})",
-                      status="GMRESNotConverged", iterations=m)

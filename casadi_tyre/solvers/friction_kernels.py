@@ -1,0 +1,142 @@
+"""Element kernel and linear algebra of the exact friction path (:mod:`.friction_path`).
+
+:func:`path_kernel`: one tread element on the flat road in a given state (free, stick, slip) with its
+derivatives, from the model's ``tread_element`` kernel (one copy of the physics); :func:`gmres`: the
+right-preconditioned GMRES used with the string sidewall; LU helpers.
+"""
+
+from __future__ import annotations
+
+import casadi as ca
+import numpy as np
+
+from ..codegen import compile_functions
+from ..errors import SolverError
+from ..lru import LRUDict
+from ..model.symbols import N_P
+from ..model.tyre import TyreModel
+
+FREE, STICK, SLIP = 0, 1, 2
+#: GMRES iteration limit (string sidewall).
+GMRES_MAX = 80
+
+_KERNELS = LRUDict(8)
+
+
+def path_kernel(model: TyreModel) -> ca.Function:
+    """Element kernel on the flat road for the path: inputs theta, z (3), X, level, mode (0 free,
+    1 stick, 2 slip), sm = sigma * mu, p. Outputs the generalised force Q (3) on the node and its
+    derivatives in z (3 x 3) and level (3), the force F (2) with dF/dz (2 x 3) and dF/dlevel (2), the
+    contact point x X_c with dX_c/dz (1 x 3) and dX_c/dlevel, the free tip (2) and the gap tip_y - level
+    with its z-derivative (1 x 3). Stick: X_c = X; slip: X_c solves F_x + sm F_y = 0 (linear in X_c,
+    one exact Newton step from X); free: F = Q = 0, X_c = tip x."""
+
+    def build() -> ca.Function:
+        tread = model.tread
+        theta, z, X, level, mode, sm = (ca.SX.sym(n, k) for n, k in
+                                        (("theta", 1), ("z", 3), ("X", 1), ("level", 1), ("mode", 1), ("sm", 1)))
+        p = ca.SX.sym("p", N_P)
+        z3, z2 = ca.SX.zeros(3), ca.SX.zeros(2)
+        tip = tread(theta, z, z3, z2, z2, p)[3]
+        F_at = tread(theta, z, z3, ca.vertcat(X, level), z2, p)[0]
+        r = F_at[0] + sm * F_at[1]
+        dr = ca.jacobian(r, X)
+        X_slip = X - r / dr
+        Xc = ca.if_else(mode == SLIP, X_slip, ca.if_else(mode == STICK, X, tip[0]))
+        out = tread(theta, z, z3, ca.vertcat(Xc, level), z2, p)
+        on = mode > 0
+        Q = ca.if_else(on, out[1], z3)
+        F = ca.if_else(on, out[0], z2)
+        gap = tip[1] - level
+        outs = [Q, ca.jacobian(Q, z), ca.jacobian(Q, level), F, ca.jacobian(F, z), ca.jacobian(F, level),
+                Xc, ca.jacobian(Xc, z), ca.jacobian(Xc, level), tip, gap, ca.jacobian(gap, z)]
+        names = ["Q", "dQdz", "dQdl", "F", "dFdz", "dFdl", "Xc", "dXdz", "dXdl", "tip", "gap", "dgdz"]
+        return ca.Function("path_contact", [theta, z, X, level, mode, sm, p], [ca.densify(o) for o in outs],
+                           ["theta", "z", "X", "level", "mode", "sm", "p"], names)
+
+    return _KERNELS.get_or_build(("path", model.params.n_nodes), build)
+
+
+def compiled_path_kernel(model: TyreModel) -> ca.Function:
+    """:func:`path_kernel` compiled (cached on disk by :mod:`casadi_tyre.codegen`)."""
+    return _KERNELS.get_or_build(("compiled", model.params.n_nodes), lambda: compile_functions(
+        f"friction_path_{model.params.n_nodes}", [path_kernel(model)]).functions["path_contact"])
+
+
+def lu(S):
+    import scipy.linalg as sla
+
+    return sla.lu_factor(S, check_finite=False)
+
+
+def lu_solve(lu, b):
+    import scipy.linalg as sla
+
+    return sla.lu_solve(lu, b, check_finite=False)
+
+
+def gmres(matvec, precondition, b, rtol):
+    """Right-preconditioned GMRES (no restart) for J x = b; returns (x, iterations)."""
+    beta = float(np.linalg.norm(b))
+    if beta == 0:
+        return np.zeros_like(b), 0
+    m = GMRES_MAX
+    V = np.zeros((m + 1, b.size))
+    Z = np.zeros((m, b.size))
+    Hh = np.zeros((m + 1, m))
+    V[0] = b / beta
+    for k in range(m):
+        Z[k] = precondition(V[k])
+        w = matvec(Z[k])
+        for j in range(k + 1):
+            Hh[j, k] = w @ V[j]
+            w = w - Hh[j, k] * V[j]
+        for j in range(k + 1):  # re-orthogonalise once
+            c = w @ V[j]
+            Hh[j, k] += c
+            w = w - c * V[j]
+        Hh[k + 1, k] = np.linalg.norm(w)
+        e = np.zeros(k + 2)
+        e[0] = beta
+        y, *_ = np.linalg.lstsq(Hh[:k + 2, :k + 1], e, rcond=None)
+        res = float(np.linalg.norm(Hh[:k + 2, :k + 1] @ y - e))
+        if res <= rtol * beta or Hh[k + 1, k] == 0:
+            return Z[:k + 1].T @ y, k + 1
+        V[k + 1] = w / Hh[k + 1, k]
+    raise SolverError(f"GMRES did not converge in {m} iterations (relative residual {res / beta:.2e})",
+                      status="GMRESNotConverged", iterations=m)
+
+
+def kkt_residuals(ns, w, eta, contact, in_contact, mode, sigma, mu, level) -> tuple[dict[str, float], np.ndarray]:
+    """KKT and Coulomb residuals of a path end point from the original kernels (``tread_element``,
+    ``string_node``): modal stationarity (relative to the force scale), penetration of free tips and
+    contact points off the road (m), negative normal force, the cone max(|F_x| - mu F_y) and the slip
+    law |F_x + sigma mu F_y| of slipping elements with sigma opposite to F_x (relative to the peak
+    normal force). Also returns the forces F (2 x n, zero off contact) from the original kernel."""
+    model = ns.model
+    f = ns.map.fields(eta)
+    out = ns.window(w.half).tread(w.theta, f[:, w.nodes], np.zeros((3, w.n)), contact,
+                                  np.zeros((2, w.n)), model.p)
+    F, Q, tip = out[0], out[1], out[3]
+    F = np.where(in_contact, F, 0.0)
+    Wn = np.zeros_like(f)
+    Wn[:, w.nodes] = np.where(in_contact, Q, 0.0)
+    if ns.string is not None:
+        Qs = ns.string_node(f[:2], model.p)[1]
+        if not np.all(np.isfinite(Qs)):
+            model.check_string_domain(eta, where="at the friction path's end")
+        Wn[:2] += Qs
+    modal = ns.map.adjoint(Wn)
+    residual = model.stiffness * eta - model.inflation_load - modal
+    scale = max(float(np.abs(model.inflation_load).max()), float(np.abs(modal).max()))
+    peak = max(float(F[1].max()), 1e-30)
+    slip = mode == SLIP
+    law = np.abs(F[0] + sigma * mu * F[1])[slip]
+    direction = (sigma[slip] * F[0][slip] > 0) | (sigma[slip] == 0)
+    return {"stationarity": float(np.abs(residual).max()) / scale,
+            "feasibility": max(0.0, -float(np.min(np.where(in_contact, 0.0, tip[1] - level))),
+                               float(np.max(np.abs(np.where(in_contact, contact[1] - level, 0.0))))),
+            "normal_sign": max(0.0, -float(F[1].min())) / peak,
+            "cone": max(0.0, float(np.max(np.abs(F[0]) - mu * F[1]))) / peak,
+            "slip_law": (float(law.max()) / peak if law.size else 0.0) + float(direction.any()),
+            }, F
