@@ -41,7 +41,8 @@ def _at_breakpoints(tyre, path, mu):
     """IPOPT's incremental path with its increments ending at the exact path's events. Its friction
     fixed point stops at 1e-8 of the largest friction bound (the default 1e-10 is below IPOPT's own
     resolution at an increment that ends on the cone: measured stall at 3e-7 N of ~40 N)."""
-    return tyre.static_solver(method="ipopt", friction_tol=1e-8).solve(D, mu, breakpoints=path.solver.extra["breakpoints_m"])
+    solver = tyre.static_solver(method="ipopt", friction_tol=1e-8)
+    return solver.solve(D, mu, breakpoints=path.solver.extra["breakpoints_m"])
 
 
 # --- the exact path against IPOPT at its breakpoints ----------------------------------------------------

@@ -23,13 +23,13 @@ with the path tangent dEta/dd = -J^-1 dR/dd, and Illinois when a step overshoots
   whose friction demand at touch-down exceeds the cone (mu dF_y/dd < |dF_x/dd|) slips from the start;
 - stick -> slip: mu F_y,i - |F_x,i|; sigma_i = -sign(F_x,i);
 - slip -> stick: the slip rate sigma_i dX_i/dd (implicit function theorem) reaches 0; re-anchored there;
-- lift-off (stick or slip -> free): F_y,i.
+- lift-off (slip -> free): F_y,i (a sticking element whose F_y falls reaches the cone first).
 Elements whose event function vanishes at the located point switch together (the symmetric pairs).
 
 Between events the corrector is exact whatever the step (the path is smooth there); the steps only find
 the events. After the path the Coulomb/KKT conditions are checked with the original tread kernel
-(:func:`.friction_kernels.kkt_residuals`); an answer that fails is never returned (:class:`SolverError`, ``method="auto"`` then
-solves the uniform IPOPT path).
+(:func:`.friction_kernels.kkt_residuals`); an answer that fails is never returned
+(:class:`SolverError`; ``method="auto"`` then solves the uniform IPOPT path).
 
 Scope as :mod:`.newton`: flat road, linear kinematics, no static correction (:func:`unsupported`).
 """
@@ -363,8 +363,9 @@ class FrictionPath:
         return out
 
     def result(self, deflection: float, mu: float, half: int, start: float) -> StaticResult:
-        """:meth:`solve` checked (:func:`.friction_kernels.kkt_residuals`) and returned as a :class:`StaticResult`; ``start`` is the
-        perf_counter time at which the caller began. ``solver.extra``: events by type, path steps,
+        """:meth:`solve` checked (:func:`.friction_kernels.kkt_residuals`) and returned as a
+        :class:`StaticResult`; ``start`` is the perf_counter time at which the caller began.
+        ``solver.extra``: events by type, path steps,
         corrector iterations and the event breakpoints (m), the IPOPT path's comparison points."""
         model = self.model
         out = self.solve(deflection, mu, half)
@@ -463,7 +464,8 @@ class FrictionPath:
                 version[0] += 1
                 changed.append((int(i), int(k)))
                 if self.verbose:
-                    print(f"  path event at d = {p.d:.9g} m: element {int(w.nodes[i]) - (w.n_nodes if w.nodes[i] > w.half else 0)} "
+                    node = int(w.nodes[i]) - (w.n_nodes if w.nodes[i] > w.half else 0)
+                    print(f"  path event at d = {p.d:.9g} m: element {node} "
                           f"{names[int(k)]}, g = {g_now[i]:.3e}, F = ({F[0, i]:.4g}, {F[1, i]:.4g}) N", file=sys.stderr)
             return changed
 
