@@ -153,7 +153,7 @@ def test_row3_cli_static_small_odd_n_nodes(n_nodes, capsys):
     code, out, err = run(capsys, "static", "--deflection", "0.03", "--set", f"n_nodes={n_nodes}", "--json")
     assert code == 0, err
     data = json.loads(out)
-    assert data["vertical_load_N"] > 0 and data["solver"]["status"] == "Solve_Succeeded"
+    assert data["vertical_load_N"] > 0 and data["solver"]["status"] in ("Solve_Succeeded", "Path_Converged")  # mu = 1: the exact path
     wheel = np.array(data["wheel_force_N"])
     assert abs(wheel[1] - data["vertical_load_N"]) <= 1e-6 * data["vertical_load_N"]
 

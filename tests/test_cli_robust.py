@@ -253,7 +253,7 @@ def test_row6_sigint_subprocess(tmp_path, argv, marker):
 
 def test_progress_on_stderr_quiet_and_json_silence_it(capsys, monkeypatch):
     monkeypatch.setattr(progress, "DELAY_S", 0.0)
-    argv = ["static", "--deflection", "0.01", "--f-cut", "1000"]  # mu = 1: 4 load increments
+    argv = ["static", "--deflection", "0.01", "--f-cut", "1000", "--increments", "4"]  # the uniform IPOPT path
     code, out, err = run(capsys, *argv)
     assert code == 0 and "static path (linear" in err and "4/4 increments" in err
     assert "increments [" not in out and "%|" not in out
@@ -332,5 +332,9 @@ def test_warnings_are_one_line(capsys, monkeypatch):
 
 
 def test_verbose_static_keeps_stdout_json(capsys):
-    code, out, err = run(capsys, "static", "--deflection", "0.01", "--f-cut", "1000", "--verbose", "1", "--json")
+    code, out, err = run(capsys, "static", "--deflection", "0.01", "--f-cut", "1000", "--increments", "4",
+                         "--verbose", "1", "--json")
     assert code == 0 and json.loads(out)["solver"]["increments"] == 4 and "fixed point 1" in err
+    # mu = 1 by default: the exact friction path reports its events on stderr
+    code, out, err = run(capsys, "static", "--deflection", "0.01", "--f-cut", "1000", "--verbose", "1", "--json")
+    assert code == 0 and json.loads(out)["solver"]["method"] == "newton-path" and "path event at d" in err

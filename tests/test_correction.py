@@ -131,8 +131,8 @@ def test_corrected_linear_model_is_the_complete_model(complete, deflection, mode
 
 def test_corrected_linear_model_with_friction(complete):
     """The friction path goes through the same window equations: corrected = complete."""
-    ref = complete.solve_static(0.02, mu=1.0)
-    r = Tyre(modes=200.0, static_correction=True).solve_static(0.02, mu=1.0)
+    ref = complete.solve_static(0.02, mu=1.0, increments=8)  # the same uniform IPOPT path on both
+    r = Tyre(modes=200.0, static_correction=True).solve_static(0.02, mu=1.0, increments=8)
     # both stop the friction fixed point at its tolerance; measured 1.0e-9 load, 1.8e-7 of the peak vertical
     # pressure, 1.3e-5 of the peak horizontal pressure (11x smaller than the vertical one)
     assert r.vertical_load_N == pytest.approx(ref.vertical_load_N, rel=1e-8)
