@@ -204,8 +204,6 @@ def test_an_unconverged_point_fails_the_kkt_check(monkeypatch):
 
 def test_newton_where_it_does_not_apply_is_a_clear_error():
     tyre = _tyre("linear", 1000.0)
-    with pytest.raises(ParameterError, match=r"method = 'newton' does not apply: mu = 1 > 0"):
-        tyre.solve_static(0.02, mu=1.0, method="newton")
     import casadi as ca
 
     X = ca.SX.sym("X")
@@ -231,4 +229,7 @@ def test_cli_method(capsys):
     assert info.value.code == 2
     assert "invalid choice: 'fast'" in capsys.readouterr().err
     code = main(["static", "--deflection", "0.02", "--f-cut", "1000", "--mu", "1", "--method", "newton"])
-    assert code == 2 and "does not apply: mu = 1 > 0" in capsys.readouterr().err
+    assert code in (0, None) and "exact friction path Path_Converged" in capsys.readouterr().out  # mu > 0
+    code = main(["static", "--deflection", "0.02", "--f-cut", "1000", "--mu", "1", "--method", "newton",
+                 "--static-correction"])
+    assert code == 2 and "does not apply: the static correction" in capsys.readouterr().err

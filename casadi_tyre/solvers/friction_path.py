@@ -1,0 +1,595 @@
+"""Exact quasi-static friction path of the static problem with Coulomb friction (issue 9, item 2).
+
+Coulomb friction is path dependent: the equilibrium at a deflection d depends on how the road got
+there. The quasi-static path (MODEL.md 6) is followed in d with breakpoints at its *events* instead of
+uniform increments. Between two events every tread element keeps its state, and the equilibrium is a
+smooth function of d given by one system of equations in the modal amplitudes eta:
+
+- free element (tip above the road): no force;
+- stick: the contact point is anchored, c_i = (X_a,i, level(d)), X_a,i fixed;
+- slip in a fixed direction sigma_i: c_i = (X_i, level(d)) with F_x,i = -sigma_i mu F_y,i, an equation
+  for X_i that is linear for a fixed belt (the tread force is linear in c), so X_i(z_i) is eliminated
+  in closed form inside the element kernel (non-symmetric Jacobian: Newton on equations, not an energy).
+
+Residual R(eta; d) = K eta - f_inflation - sum_i T_i^T Q_i(z_i, d) - Q_string (modal), Jacobian
+J = K + Phi^T H_s Phi + T_A^T H_A T_A with the element blocks H_i = -dQ_i/dz_i (3 x 3). The linear
+solves reuse the structure of :mod:`.newton`: FFT maps, the block-diagonal ring (+ inflated string)
+matrix P and Woodbury on the contact elements, G = T_w P^-1 T_w^T built once per window; exact for the
+linear sidewall, the preconditioner of GMRES for the string (whose tangent differs from P).
+
+Events (the element's event function crosses zero; located in d by Newton/secant on the event function
+with the path tangent dEta/dd = -J^-1 dR/dd, and Illinois when a step overshoots):
+- touch-down (free -> stick): gap_i = tip_y,i - level; the anchor is the free tip's x there; an element
+  whose friction demand at touch-down exceeds the cone (mu dF_y/dd < |dF_x/dd|) slips from the start;
+- stick -> slip: mu F_y,i - |F_x,i|; sigma_i = -sign(F_x,i);
+- slip -> stick: the slip rate sigma_i dX_i/dd (implicit function theorem) reaches 0; re-anchored there;
+- lift-off (slip -> free): F_y,i (a sticking element whose F_y falls reaches the cone first).
+Elements whose event function vanishes at the located point switch together (the symmetric pairs).
+
+Between events the corrector is exact whatever the step (the path is smooth there); the steps only find
+the events. After the path the Coulomb/KKT conditions are checked with the original tread kernel
+(:func:`.friction_kernels.kkt_residuals`); an answer that fails is never returned
+(:class:`SolverError`; ``method="auto"`` then solves the uniform IPOPT path).
+
+Scope as :mod:`.newton`: flat road, linear kinematics, no static correction (:func:`unsupported`).
+"""
+
+from __future__ import annotations
+
+import math
+import sys
+import time
+
+import numpy as np
+
+from ..errors import SolverError
+from ..lru import LRUDict
+from ..model.tyre import TyreModel
+from ..results import SolverStats, StaticResult
+from . import newton
+from .friction_kernels import FREE, SLIP, STICK, compiled_path_kernel, gmres, kkt_residuals, lu, lu_solve
+from .newton import NewtonSolver, _Call
+#: Corrector converged when the largest modal residual is below this fraction of the force scale
+#: (as the frictionless Newton solver, :data:`newton.GRADIENT_RTOL`).
+RESIDUAL_RTOL = 1e-11
+MAX_CORRECTOR = 30
+#: GMRES (string sidewall) relative residual of each linear solve and its iteration limit.
+GMRES_RTOL = 1e-13
+#: Relative residual of the tangent's linear solve (string sidewall; the linear one is solved exactly).
+#: The tangent predicts the next event and gives the slip rates; an event is located on its function's
+#: values, so this only moves a slip -> stick point, where the slip rate vanishes (second order).
+TANGENT_RTOL = 1e-10
+#: GMRES iterations beyond which the reused preconditioner is refactorised at the current point.
+REBUILD_ITERATIONS = 6
+#: String sidewall: harmonic orders whose Galerkin block of the string tangent's deviation (outside the
+#: window) enters the preconditioner (measured at 30 mm, complete model: GMRES iterations of the path
+#: 691 without it, 617 with orders <= 4, 548 with orders <= 8).
+LOW_ORDER = 8
+#: Event tolerances: gap (m), forces relative to the largest element force, slip rate (dX/dd, -).
+GAP_TOL = 1e-13
+FORCE_RTOL = 1e-11
+RATE_TOL = 1e-11
+#: Largest path step as a fraction of the target deflection (events are predicted from the tangent;
+#: the bound only keeps a slip-rate sign change, predicted by secant, from hiding inside a step).
+MAX_STEP_FRACTION = 0.125
+MAX_STEPS = 20000
+MAX_LOCATE = 60
+#: Accepted residuals of the returned point (relative to the force scale / peak normal force).
+KKT_RTOL = 1e-9
+STATUS = "Path_Converged"
+
+
+
+def unsupported(model: TyreModel, mu: float) -> str:
+    """Why the exact friction path does not apply ("" if it does)."""
+    if mu <= 0:
+        return "mu = 0 (frictionless: the Newton solver)"
+    why = newton.unsupported(model, 0.0)
+    return why
+
+
+class _Win:
+    """Window of the path: nodes, the element kernel mapped over them and the flexibility
+    G = T_w P^-1 T_w^T of the window node states (node-major, 3n x 3n)."""
+
+    def __init__(self, solver: NewtonSolver, half: int):
+        model = solver.model
+        base = solver.window(half)
+        self.half, self.nodes, self.n, self.theta, self.outside = half, base.nodes, base.n, base.theta, base.outside
+        self.base, self.n_nodes = base, model.params.n_nodes
+        T = model.node_operator(self.nodes)  # rows f * n + a
+        G = (T @ solver.blocks.solve(T.T)).reshape(3, self.n, 3, self.n)
+        self.G = G.transpose(1, 0, 3, 2).reshape(3 * self.n, 3 * self.n)  # [(a, f), (b, g)]
+        if solver.model.string is not None:  # window states of the low harmonics (string preconditioner)
+            L = np.flatnonzero(np.array([m.n for m, _ in model.basis.columns]) <= LOW_ORDER)
+            self.TL = T[:, L].reshape(3, self.n, len(L)).transpose(1, 0, 2).reshape(3 * self.n, len(L))
+            inside = np.zeros(model.params.n_nodes, bool)
+            inside[self.nodes] = True
+            self.outside_mask = (~inside).astype(float)
+        self.kernel = _Call(compiled_path_kernel(model), self.n, (False, False, False, True, False, False, True))
+
+
+class _Point:
+    """A converged (or trial) point of the path: d, eta, the element outputs and the residual."""
+
+    __slots__ = ("d", "eta", "fields", "el", "R", "h_string", "tangent", "dz", "rate_F", "rate_X", "rate_gap",
+                 "pre", "pre_exact", "version", "events", "scale")
+
+
+class FrictionPath:
+    """Exact quasi-static path solver with Coulomb friction on the flat road (one model)."""
+
+    def __init__(self, newton_solver: NewtonSolver, verbose: int = 0):
+        self.ns, self.verbose = newton_solver, verbose
+        self.model = newton_solver.model
+        self.map = newton_solver.map
+        self._windows: LRUDict = LRUDict(8)
+        p = self.model.params
+        self.k_element = p.k_tread_r * p.b * p.ds  # radial tread stiffness of one element (N/m)
+        self.h0 = None  # the uniform (inflated) string tangent [rr, rt, tt] that P holds
+        if self.ns.string is not None:
+            u0 = np.array([[self.model.inflated.u_r0], [0.0]])
+            self.h0 = np.asarray(self.ns.kernels["string_tangent"](u0, self.model.p)[2]).ravel()
+            b = self.model.basis
+            self.low = L = np.flatnonzero(np.array([m.n for m, _ in b.columns]) <= LOW_ORDER)
+            self.low_phi_r, self.low_phi_t = b.phi_r[:, L], b.phi_t[:, L]
+            E = np.zeros((b.n_modes, len(L)))
+            E[L, np.arange(len(L))] = 1.0
+            self.low_Pinv = self.ns.blocks.solve(E)[L]  # P is block diagonal per order: L is closed
+            self.low_P = np.linalg.inv(self.low_Pinv)
+
+    def window(self, half: int) -> _Win:
+        return self._windows.get_or_build(half, lambda: _Win(self.ns, half))
+
+    # --- evaluation ----------------------------------------------------------------------------------
+    def _eval(self, w: _Win, eta, d, mode, X, sm, jac: bool = True) -> _Point:
+        model = self.model
+        pt = _Point()
+        pt.d, pt.eta, pt.scale = d, eta, None
+        f = self.map.fields(eta)
+        pt.fields = f
+        out = w.kernel(w.theta, f[:, w.nodes], X, model.road_level(d), mode, sm, model.p)
+        pt.el = dict(zip(("Q", "dQdz", "dQdl", "F", "dFdz", "dFdl", "Xc", "dXdz", "dXdl", "tip", "gap", "dgdz"), out))
+        W = np.zeros_like(f)
+        W[:, w.nodes] = -pt.el["Q"]
+        pt.h_string = None
+        if self.ns.string is not None:
+            s = self.ns.string(f[:2], model.p)
+            W[:2] += s[1]
+            pt.h_string = s[2]
+        pt.R = model.stiffness * eta - model.inflation_load + self.map.adjoint(W)
+        return pt
+
+    def _scale(self, w: _Win, pt: _Point) -> float:
+        """Force scale of the modal residual: the largest inflation or tread modal force (cached)."""
+        if getattr(pt, "scale", None) is None:
+            W = np.zeros_like(pt.fields)
+            W[:, w.nodes] = pt.el["Q"]
+            pt.scale = max(float(np.abs(self.model.inflation_load).max()), float(np.abs(self.map.adjoint(W)).max()),
+                           1e-30)
+        return pt.scale
+
+    def _preconditioner(self, w: _Win, pt: _Point, mode):
+        """M^-1 for M = P + T_A^T H_A T_A at ``pt`` (Woodbury on the contact elements, H = -dQ/dz): the
+        exact J^-1 for the linear sidewall at ``pt``; factorised once and reused along the path while the
+        element set is unchanged (then the preconditioner of GMRES on the exact J)."""
+        n = w.n
+        H = -pt.el["dQdz"].reshape(3, n, 3).transpose(1, 0, 2)  # (n, 3, 3)
+        if pt.h_string is None:
+            A = np.flatnonzero(mode > 0)
+            H = H[A]
+        else:  # the string tangent's deviation from P's uniform one on the whole window joins the update
+            A = np.arange(n)
+            dh_all = pt.h_string - self.h0[:, None]
+            dh = dh_all[:, w.nodes]
+            H = H.copy()
+            H[:, 0, 0] += dh[0]
+            H[:, 0, 1] += dh[1]
+            H[:, 1, 0] += dh[1]
+            H[:, 1, 1] += dh[2]
+        na = len(A)
+        nodes = w.nodes[A]
+        blocks = self.ns.blocks
+        G = w.G
+        if pt.h_string is not None:
+            # outside the window: the deviation's Galerkin block on the low harmonics (orders <= LOW_ORDER,
+            # where the belt's global motion puts it) replaces P's block there
+            L, pr, pt_ = self.low, self.low_phi_r, self.low_phi_t
+            o = dh_all * w.outside_mask
+            C = (pr.T @ (o[0][:, None] * pr) + pr.T @ (o[1][:, None] * pt_) + pt_.T @ (o[1][:, None] * pr)
+                 + pt_.T @ (o[2][:, None] * pt_))
+            Dinv = np.linalg.inv(self.low_P + C) - self.low_Pinv
+            G = G + w.TL @ Dinv @ w.TL.T
+            base_solve = blocks.solve
+
+            class _B:
+                @staticmethod
+                def solve(x):
+                    y = base_solve(x)
+                    y[L] += Dinv @ x[L]
+                    return y
+
+            blocks = _B
+        if na:
+            ie = (3 * A[:, None] + np.arange(3)).ravel()
+            GAA = G[np.ix_(ie, ie)].reshape(na, 3, na, 3)
+            S = np.einsum("afbg,bgl->afbl", GAA, H).reshape(3 * na, 3 * na)
+            S[np.diag_indices(3 * na)] += 1.0
+            factor = lu(S)
+
+        def precondition(v):
+            x = blocks.solve(v)
+            if na:
+                y = self.map.fields(x)[:, nodes].T.ravel()  # node-major (a, f)
+                s = lu_solve(factor, y).reshape(na, 3)
+                s = (H @ s[:, :, None])[:, :, 0]
+                Wn = np.zeros((3, self.map.n_nodes))
+                Wn[:, nodes] = s.T
+                x = x - blocks.solve(self.map.adjoint(Wn))
+            return x
+
+        return precondition
+
+    def _matvec(self, w: _Win, pt: _Point):
+        """v -> J v at ``pt`` (ring, string tangent at every node, element blocks on the window)."""
+        n, K, hs = w.n, self.model.stiffness, pt.h_string
+        He = -pt.el["dQdz"].reshape(3, n, 3).transpose(1, 0, 2)  # (n, 3, 3), zero for free elements
+
+        def matvec(v):
+            f = self.map.fields(v)
+            Wn = np.zeros_like(f)
+            if hs is not None:
+                Wn[0] = hs[0] * f[0] + hs[1] * f[1]
+                Wn[1] = hs[1] * f[0] + hs[2] * f[1]
+            Wn[:, w.nodes] += np.einsum("afg,ga->fa", He, f[:, w.nodes])
+            return K * v + self.map.adjoint(Wn)
+
+        return matvec
+
+    def _solve_linear(self, w, pt, mode, b, rtol, stats):
+        """x = J(pt)^-1 b: directly when ``pt.pre`` is the exact inverse (linear sidewall, built at pt),
+        else GMRES on the exact J preconditioned by ``pt.pre`` (rebuilt at pt when that takes more than
+        :data:`REBUILD_ITERATIONS` iterations)."""
+        if pt.pre is None:
+            pt.pre, pt.pre_exact = self._preconditioner(w, pt, mode), pt.h_string is None
+            stats["factorisations"] += 1
+        if pt.pre_exact:
+            return pt.pre(b)
+        x, k = gmres(self._matvec(w, pt), pt.pre, b, rtol)
+        stats["gmres_iterations"] += k
+        if k > REBUILD_ITERATIONS and pt.h_string is None or k > 2 * REBUILD_ITERATIONS:
+            pt.pre, pt.pre_exact = None, False
+            pt.pre = self._preconditioner(w, pt, mode)
+            pt.pre_exact = pt.h_string is None
+            stats["factorisations"] += 1
+        return x
+
+    # --- one equilibrium on a fixed set ------------------------------------------------------------------
+    def _correct(self, w, eta, d, mode, X, sm, stats, pre=None) -> _Point:
+        """Newton on R(eta; d) = 0 for the current set from ``eta``; ``pre``: a preconditioner of a
+        nearby point on the same set (the last point's), reused for GMRES on the exact Jacobian."""
+        pt = self._eval(w, eta, d, mode, X, sm)
+        pt.pre, pt.pre_exact = pre, False
+        scale = self._scale(w, pt)
+        res = float(np.abs(pt.R).max()) / scale
+        for it in range(1, MAX_CORRECTOR + 1):
+            if res <= RESIDUAL_RTOL:
+                stats["corrector_iterations"] += it - 1
+                return pt
+            # inexact Newton: the linear residual only as small as the next iterate needs
+            rtol = min(1e-2, max(GMRES_RTOL, 0.1 * RESIDUAL_RTOL / res))
+            step = -self._solve_linear(w, pt, mode, pt.R, rtol, stats)
+            alpha = 1.0
+            while True:
+                trial = self._eval(w, pt.eta + alpha * step, d, mode, X, sm)
+                r_new = float(np.abs(trial.R).max()) / max(scale, self._scale(w, trial))
+                if r_new < res or alpha < 1e-3 or r_new <= RESIDUAL_RTOL:
+                    break
+                alpha *= 0.5
+            trial.pre, trial.pre_exact = (pt.pre if pt.h_string is not None else None), False
+            pt, res = trial, r_new
+            scale = max(scale, self._scale(w, pt))
+        raise SolverError(f"friction path: corrector did not converge at d = {d:.6g} m in {MAX_CORRECTOR} "
+                          f"iterations (residual {res:.2e})", status="CorrectorNotConverged",
+                          iterations=MAX_CORRECTOR, case=f"d = {d:.6g} m")
+
+    def _tangent(self, w, pt, mode, stats) -> None:
+        """Path tangent deta/dd = J^-1 T^T dQ/dlevel and the element rates along it."""
+        Wn = np.zeros_like(pt.fields)
+        Wn[:, w.nodes] = pt.el["dQdl"]
+        t = self._solve_linear(w, pt, mode, self.map.adjoint(Wn), TANGENT_RTOL, stats)
+        pt.tangent = t
+        dz = self.map.fields(t)[:, w.nodes]  # (3, n)
+        n = w.n
+        pt.dz = dz
+        dFdz = pt.el["dFdz"].reshape(2, n, 3)
+        pt.rate_F = np.einsum("fag,ga->fa", dFdz, dz) + pt.el["dFdl"]
+        pt.rate_X = np.einsum("ag,ga->a", pt.el["dXdz"].reshape(n, 3), dz) + pt.el["dXdl"].ravel()
+        pt.rate_gap = np.einsum("ag,ga->a", pt.el["dgdz"].reshape(n, 3), dz) - 1.0
+
+    # --- events --------------------------------------------------------------------------------------
+    def _events(self, pt, mode, sigma, mu, fscale):
+        key = (getattr(pt, "version", None), fscale)
+        cached = getattr(pt, "events", None)
+        if cached is not None and cached[0] == key and key[0] is not None:
+            return cached[1]
+        out = self._event_values(pt, mode, sigma, mu, fscale)
+        pt.events = (key, out)
+        return out
+
+    def _event_values(self, pt, mode, sigma, mu, fscale):
+        """Per element: (value, rate, tolerance, kind) of the event function that can end its state,
+        the smallest (most urgent) per element. Kinds: 1 touch-down, 2 stick->slip, 3 slip->stick,
+        4 lift-off, 0 none."""
+        n = len(mode)
+        F, rF = pt.el["F"], pt.rate_F
+        g = np.full(n, np.inf)
+        gr = np.zeros(n)
+        tol = np.ones(n)
+        kind = np.zeros(n, int)
+        free, stick, slip = mode == FREE, mode == STICK, mode == SLIP
+        g[free], gr[free], tol[free], kind[free] = pt.el["gap"].ravel()[free], pt.rate_gap[free], GAP_TOL, 1
+        s0 = np.sign(F[0])
+        cone = mu * F[1] - np.abs(F[0])
+        cone_rate = mu * rF[1] - np.where(s0 != 0, s0, np.sign(rF[0])) * rF[0]
+        ftol = FORCE_RTOL * fscale + 10 * self.k_element * GAP_TOL  # a tip GAP_TOL off the road: k GAP_TOL
+        g[stick], gr[stick], tol[stick], kind[stick] = cone[stick], cone_rate[stick], ftol, 2
+        rate = sigma * pt.rate_X
+        g[slip], gr[slip], tol[slip], kind[slip] = rate[slip], np.nan, RATE_TOL, 3
+        # lift-off: slipping elements only; a sticking one whose F_y falls to 0 reaches the cone first
+        # (mu F_y - |F_x| <= mu F_y), so its event is stick -> slip
+        lift = slip & (F[1] / ftol < g / tol)
+        g[lift], gr[lift], tol[lift], kind[lift] = F[1][lift], rF[1][lift], ftol, 4
+        return g, gr, tol, kind
+
+    # --- the path ----------------------------------------------------------------------------------
+    def solve(self, deflection: float, mu: float, half: int, breakpoints_only: bool = False):
+        """The path from first touch (d = 0) to ``deflection``. Returns a dict of the final state and
+        the event list; grows the window (restarting the path) when the contact reaches its edges."""
+        model = self.model
+        start = time.perf_counter()
+        while True:
+            w = self.window(half)
+            out = self._path(w, deflection, mu)
+            why = self._too_small(w, out)
+            if not why:
+                break
+            if half >= (model.params.n_nodes - 1) // 2:
+                raise SolverError("contact reaches round the whole belt; deflection too large for the model",
+                                  status="WindowTooSmall", case=f"d = {deflection} m")
+            half = min(int(math.ceil(1.5 * half / 4)) * 4, (model.params.n_nodes - 1) // 2)
+        out["window"] = w
+        out["time_s"] = time.perf_counter() - start
+        return out
+
+    def result(self, deflection: float, mu: float, half: int, start: float) -> StaticResult:
+        """:meth:`solve` checked (:func:`.friction_kernels.kkt_residuals`) and returned as a
+        :class:`StaticResult`; ``start`` is the perf_counter time at which the caller began.
+        ``solver.extra``: events by type, path steps,
+        corrector iterations and the event breakpoints (m), the IPOPT path's comparison points."""
+        model = self.model
+        out = self.solve(deflection, mu, half)
+        w, pt, mode = out["window"], out["point"], out["mode"]
+        level = model.road_level(pt.d)
+        in_contact = mode > 0
+        tip = pt.el["tip"]
+        contact = np.where(in_contact, np.vstack([pt.el["Xc"].ravel(), np.full(w.n, level)]), tip)
+        kkt, force = kkt_residuals(self.ns, w, pt.eta, contact, in_contact, mode, out["sigma"], mu, level)
+        bad = {k: v for k, v in kkt.items() if not v <= KKT_RTOL}
+        st = out["stats"]
+        if bad:
+            raise SolverError(f"friction path fails its KKT/Coulomb check at d = {deflection:.6g} m: "
+                              + ", ".join(f"{k} = {v:.2e}" for k, v in bad.items()) + f" (limit {KKT_RTOL:g})",
+                              status="KKTCheckFailed", iterations=st["corrector_iterations"],
+                              case=f"d = {deflection:.6g} m")
+        gap = np.where(in_contact, 0.0, tip[1] - level)
+        states = np.where(mode == FREE, "free", np.where(mode == STICK, "stick", "slip"))
+        events = sum(st[k] for k in ("touch_down", "stick_slip", "slip_stick", "lift_off"))
+        extra = {**st, "events": events, "breakpoints_m": list(out["breakpoints"]),
+                 **{f"kkt_{k}": v for k, v in kkt.items()}}
+        solver = SolverStats(STATUS, st["corrector_iterations"], time.perf_counter() - start, nlp_solves=0,
+                             fixed_point_iterations=0, increments=len(out["breakpoints"]), extra=extra,
+                             method="newton-path")
+        return StaticResult.build(model, pt.eta, w.nodes, contact, force, gap, in_contact, states, out["slip"],
+                                  deflection, mu, solver)
+
+    def _too_small(self, w: _Win, out) -> str:
+        edge = np.r_[0:2, w.n - 2:w.n]
+        if np.any(out["touched"][edge]):
+            return "edge"
+        if w.outside.size:
+            model = self.model
+            gap = w.base.contact_outside(model.theta[w.outside], out["point"].fields[:, w.outside],
+                                         model.road_level(out["point"].d), model.p)[5]
+            if np.any(gap < -1e-9):
+                return "outside"
+        return ""
+
+    def _path(self, w: _Win, target: float, mu: float) -> dict:
+        model = self.model
+        n = w.n
+        mode = np.zeros(n, int)
+        X = np.zeros(n)
+        sigma = np.zeros(n)
+        x_start = np.zeros(n)  # contact point x where the current slip phase began
+        touched = np.zeros(n, bool)
+        version = [0]  # of the element set: bumped at every switch
+        stats = {"steps": 0, "factorisations": 0, "corrector_iterations": 0, "gmres_iterations": 0, "locate_solves": 0,
+                 "touch_down": 0, "stick_slip": 0, "slip_stick": 0, "lift_off": 0}
+        names = {1: "touch_down", 2: "stick_slip", 3: "slip_stick", 4: "lift_off"}
+        breakpoints: list[float] = []
+        sm = lambda: sigma * mu  # noqa: E731
+        pt = self._correct(w, model.inflated.eta.copy(), 0.0, mode, X, sm(), stats)
+        self._tangent(w, pt, mode, stats)
+        pt.version = 0
+        fscale = 1.0  # element force scale (N), updated along the path
+        prev = None  # the last accepted point on the current set (secant rates of slip-rate events)
+        h_max = MAX_STEP_FRACTION * target
+
+        def evaluate(d, base):
+            # the string reuses the last point's preconditioner for GMRES; the linear sidewall's exact
+            # Woodbury inverse is cheaper to refactorise at each point than to iterate on (measured)
+            pre = base.pre if base.version == version[0] and base.h_string is not None else None
+            p = self._correct(w, base.eta + (d - base.d) * base.tangent, d, mode, X, sm(), stats, pre)
+            self._tangent(w, p, mode, stats)
+            p.version = version[0]
+            return p
+
+        def due(p, prev_p):
+            g, gr, tol, kind = self._events(p, mode, sigma, mu, fscale)
+            if prev_p is not None:
+                gp = self._events(prev_p, mode, sigma, mu, fscale)[0]
+                sec = (g - gp) / max(p.d - prev_p.d, 1e-300)
+                gr = np.where(np.isnan(gr), sec, gr)
+            flagged = (g <= tol) & ((g < -tol) | (gr < 0) | np.isnan(gr))
+            return g, gr, tol, kind, flagged
+
+        def switch(p, flagged, kind):
+            changed = []
+            g_now, _, tol_now, _ = self._events(p, mode, sigma, mu, fscale)
+            ftol = FORCE_RTOL * fscale + self.k_element * GAP_TOL
+            F = p.el["F"]
+            for i in np.flatnonzero(flagged):
+                k = kind[i]
+                if k == 1:  # touch-down: stick at the free tip's x
+                    mode[i], X[i], touched[i] = STICK, p.el["tip"][0, i], True
+                elif k == 2:  # stick -> slip opposite to the friction force (its rate's sign at touch-down)
+                    s0 = np.sign(F[0, i]) if abs(F[0, i]) > ftol else np.sign(p.rate_F[0, i])
+                    mode[i], sigma[i], x_start[i] = SLIP, -s0, X[i]
+                elif k == 3:  # slip -> stick at the current point
+                    mode[i], X[i], sigma[i] = STICK, float(p.el["Xc"][0, i]), 0.0
+                elif k == 4:
+                    mode[i], sigma[i] = FREE, 0.0
+                stats[names[int(k)]] += 1
+                version[0] += 1
+                changed.append((int(i), int(k)))
+                if self.verbose:
+                    node = int(w.nodes[i]) - (w.n_nodes if w.nodes[i] > w.half else 0)
+                    print(f"  path event at d = {p.d:.9g} m: element {node} "
+                          f"{names[int(k)]}, g = {g_now[i]:.3e}, F = ({F[0, i]:.4g}, {F[1, i]:.4g}) N", file=sys.stderr)
+            return changed
+
+        def settle(p, flagged, kind):
+            """Switch the flagged elements and re-solve on the new set at the same d, then switch the
+            elements whose events the new set makes due there (a cascade: e.g. a slipping element whose
+            slip rate turns negative when its neighbour touches down sticks at that d; a touched-down
+            element whose friction demand exceeds the cone slips from the start)."""
+            counts = np.zeros(n, int)
+            for _ in range(4 * n + 4):
+                switch(p, flagged, kind)
+                counts += flagged
+                if counts.max() > 6:
+                    i = int(np.argmax(counts))
+                    raise SolverError(f"friction path: no consistent state of element {int(w.nodes[i])} at "
+                                      f"d = {p.d:.9g} m (its event switches back and forth)",
+                                      status="InconsistentEvent", case=f"d = {p.d:.9g} m")
+                p = evaluate(p.d, p)
+                _, _, _, kind, flagged = due(p, None)
+                if not flagged.any():
+                    return p
+            raise SolverError("friction path: event cascade did not end", status="InconsistentEvent")
+
+        g, gr, tol, kind, flagged = due(pt, None)
+        if flagged.any():
+            pt = settle(pt, flagged, kind)
+            breakpoints.append(pt.d)
+        while pt.d < target:
+            stats["steps"] += 1
+            if stats["steps"] > MAX_STEPS:
+                raise SolverError(f"friction path: more than {MAX_STEPS} steps", status="PathMaxSteps")
+            fscale = max(fscale, float(np.abs(pt.el["F"]).max()))
+            g, gr, tol, kind, _ = due(pt, prev)
+            approach = (gr < 0) & np.isfinite(g) & (g > tol)
+            d_next = min(target, pt.d + h_max)
+            if approach.any():
+                d_next = min(d_next, pt.d + float(np.min(-g[approach] / gr[approach])))
+            d_next = max(d_next, pt.d + 1e-15)
+            trial = evaluate(d_next, pt)
+            g1, gr1, tol1, kind1, flagged = due(trial, pt)
+            if self.verbose >= 2:
+                j = int(np.argmin(np.where(approach, -g / np.where(gr < 0, gr, -1), np.inf))) if approach.any() else -1
+                print(f"  path step {pt.d:.12g} -> {d_next:.12g} m: next element {j} kind {kind[j]} g {g[j]:.3e} "
+                      f"-> {g1[j]:.3e} (tol {tol[j]:.1e}), rate {gr[j]:.3e}", file=sys.stderr)
+            crossed = flagged & (g1 < -tol1)
+            if crossed.any():  # an event inside the step: locate the earliest by Illinois
+                frac = np.where(crossed, g / np.where(g - g1 != 0, g - g1, 1), np.inf)
+                i = int(np.argmin(frac))
+                trial, forced = self._locate(evaluate, i, pt, trial, lambda p: due(p, None), stats)
+                g1, gr1, tol1, kind1, flagged = due(trial, pt)
+                if forced >= 0:
+                    flagged[forced] = True
+            if flagged.any():
+                fscale = max(fscale, float(np.abs(trial.el["F"]).max()))
+                pt = settle(trial, flagged, kind1)
+                breakpoints.append(pt.d)
+                prev = None
+            else:
+                prev, pt = pt, trial
+        in_contact = mode > 0
+        slip = np.where(mode == SLIP, pt.el["Xc"].ravel() - x_start, 0.0)
+        return {"point": pt, "mode": mode.copy(), "sigma": sigma.copy(), "slip": slip, "touched": touched | in_contact,
+                "breakpoints": breakpoints, "stats": stats, "in_contact": in_contact}
+
+    def _locate(self, evaluate, i, a, b, due, stats):
+        """The first event in (a, b] that b shows crossed, starting with element i: Illinois on its event
+        function (a: not yet, b: past) to its tolerance; then again on any other element that is past its
+        event there. Returns (point, forced): ``forced`` is an element to switch there although its event
+        function is not past its tolerance (an event that follows a start on its zero, e.g. a cone
+        function starting at 0 at touch-down, closer than the resolution of d)."""
+        forced = -1
+        while True:
+            p, forced_i = self._locate_one(evaluate, i, a, b, due, stats)
+            g, _, tol, _, flagged = due(p)
+            others = flagged & (g < -tol)
+            others[i] = False
+            if forced_i >= 0:
+                forced = forced_i
+            if not others.any():
+                return p, forced
+            ga = due(a)[0]
+            frac = np.where(others, (ga - tol) / np.where(ga - g != 0, ga - g, 1), np.inf)
+            i, b, forced = int(np.argmin(frac)), p, -1
+
+    def _locate_one(self, evaluate, i, a, b, due, stats):
+        g_of = lambda p: due(p)[0][i]  # noqa: E731
+        tol = due(a)[2][i]
+        ga, gb = g_of(a), g_of(b)
+        # a on the event's zero (moving away from it): bisect until the function is clearly positive
+        for _ in range(MAX_LOCATE):
+            if ga > tol:
+                break
+            if b.d - a.d <= 1e-14:
+                return b, i
+            p = evaluate(0.5 * (a.d + b.d), a)
+            stats["locate_solves"] += 1
+            gp = g_of(p)
+            if gp > tol:
+                a, ga = p, gp
+            else:
+                b, gb = p, gp
+        side = 0
+        for _ in range(MAX_LOCATE):
+            d = (a.d * gb - b.d * ga) / (gb - ga) if gb != ga else 0.5 * (a.d + b.d)
+            if not a.d < d < b.d:
+                d = 0.5 * (a.d + b.d)
+            p = evaluate(d, a)
+            stats["locate_solves"] += 1
+            gp = g_of(p)
+            if abs(gp) <= tol:
+                return p, -1
+            if b.d - a.d <= 1e-15:
+                return b, -1
+            if gp > 0:
+                a, ga = p, gp
+                if side == 1:
+                    gb *= 0.5
+                side = 1
+            else:
+                b, gb = p, gp
+                if side == -1:
+                    ga *= 0.5
+                side = -1
+        raise SolverError("friction path: an event could not be located", status="EventNotLocated",
+                          iterations=MAX_LOCATE, case=f"d in [{a.d:.9g}, {b.d:.9g}] m")
+
+
