@@ -22,6 +22,22 @@ if TYPE_CHECKING:  # pragma: no cover
 DELAY_S = 0.5
 
 _active: contextvars.ContextVar[bool] = contextvars.ContextVar("casadi_tyre_progress", default=False)
+#: Set by the command line's SIGINT handler. CasADi turns a KeyboardInterrupt raised inside one of its
+#: callbacks (e.g. an IPOPT evaluation) into a warning and goes on; every bar update re-raises it from
+#: Python, so a long loop stops at its next step.
+_interrupt = {"requested": False}
+_bar_class = None
+
+
+def request_interrupt(on: bool = True) -> None:
+    """Ask every running loop to stop at its next progress update (``on=False`` withdraws it)."""
+    _interrupt["requested"] = bool(on)
+
+
+def check_interrupt() -> None:
+    """Raise KeyboardInterrupt if an interrupt was requested."""
+    if _interrupt["requested"]:
+        raise KeyboardInterrupt
 
 
 @contextlib.contextmanager
@@ -45,14 +61,22 @@ def bar(total: float, desc: str, unit: str = "", enabled: bool | None = None) ->
     ``enabled``: True/False force it on/off; None (default) follows :func:`reporting`. A disabled
     bar prints nothing and costs nothing.
     """
-    from tqdm import tqdm
+    global _bar_class
+    if _bar_class is None:
+        from tqdm import tqdm
 
+        class _Bar(tqdm):
+            def update(self, n=1):
+                check_interrupt()
+                return super().update(n)
+
+        _bar_class = _Bar
     on = active() if enabled is None else bool(enabled)
     stream = sys.stderr
     tty = bool(getattr(stream, "isatty", lambda: False)())
     fmt = "{desc}: {percentage:3.0f}%|{bar}| {n_fmt}/{total_fmt}" + (f" {unit}" if unit else "") + \
           " [{elapsed}<{remaining}]"
-    return tqdm(total=total, desc=desc, disable=not on, file=stream, bar_format=fmt, leave=True,
+    return _bar_class(total=total, desc=desc, disable=not on, file=stream, bar_format=fmt, leave=True,
                 delay=DELAY_S, mininterval=0.1 if tty else 1.0, dynamic_ncols=tty, ncols=None if tty else 80)
 
 

@@ -191,6 +191,32 @@ def test_row6_ctrl_c_turned_into_an_error_still_counts(capsys, monkeypatch):
     assert signal.getsignal(signal.SIGINT) is signal.default_int_handler  # restored
 
 
+def test_row6_ctrl_c_swallowed_as_a_warning_stops_at_the_next_step(capsys, monkeypatch, tmp_path):
+    """CasADi may also turn the interrupt into a mere warning inside IPOPT and go on (seen in the
+    subprocess test under load: the path then ran to its end and exited 0). The SIGINT handler's request
+    makes the next progress update raise it again: the 12-increment path stops after its second."""
+    from casadi_tyre.solvers.static import StaticSolver
+
+    original, calls = StaticSolver._increment, []
+
+    def increment(self, *args, **kwargs):
+        calls.append(1)
+        if len(calls) == 2:  # the handler ran, CasADi swallowed its KeyboardInterrupt
+            try:
+                os.kill(os.getpid(), signal.SIGINT)
+                time.sleep(1.0)
+            except KeyboardInterrupt:
+                pass
+        return original(self, *args, **kwargs)
+
+    monkeypatch.setattr(StaticSolver, "_increment", increment)
+    code, out, err = run(capsys, "static", "--deflection", "0.03", "--f-cut", "200", "--increments", "12",
+                         "--csv", tmp_path / "p.csv")
+    assert (code, out, err.splitlines()[-1]) == (130, "", "casadi-tyre: interrupted")
+    assert len(calls) == 2 and list(tmp_path.iterdir()) == []
+    assert not progress._interrupt["requested"]  # withdrawn when the command ends
+
+
 def test_row6_ctrl_c_while_writing_leaves_no_partial_file(capsys, monkeypatch, tmp_path):
     def half_written(result, path):
         Path(path).write_bytes(b"\x89PNG half")

@@ -14,6 +14,7 @@ import traceback
 import warnings
 from typing import Sequence
 
+from .. import progress
 from ..errors import CasadiTyreError
 from . import data, runs, solve
 from .common import PROG, check_outputs, option_helps
@@ -44,15 +45,11 @@ def _one_line(text: str) -> str:
 
 def _show_warning(message, category, filename, lineno, file=None, line=None) -> None:
     """Warnings (no compiler, cache rebuilt, ...) as one line each, like errors."""
-    from .. import progress
-
     progress.close_all()
     print(f"{PROG}: warning: {_one_line(message)}", file=sys.stderr)
 
 
 def _fail(message: str, status: int) -> int:
-    from .. import progress
-
     progress.close_all()  # a bar left open by the failure ends its line first
     print(f"{PROG}: {message}", file=sys.stderr)
     return status
@@ -63,8 +60,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     debug = os.environ.get(DEBUG_ENV, "") not in ("", "0")
     interrupted = []
 
-    def on_sigint(signum, frame):  # remember it: CasADi may turn the KeyboardInterrupt into an error
-        interrupted.append(True)
+    def on_sigint(signum, frame):  # remember it: CasADi may turn the KeyboardInterrupt into an error or
+        interrupted.append(True)  # a warning inside IPOPT; the progress module raises it again
+        progress.request_interrupt()
         signal.default_int_handler(signum, frame)
 
     previous = _install_sigint(on_sigint)
@@ -95,6 +93,7 @@ def main(argv: Sequence[str] | None = None) -> int:
                      + ("" if debug else f"; set {DEBUG_ENV}=1 for the traceback"), EXIT_INTERNAL)
     finally:
         _install_sigint(previous)
+        progress.request_interrupt(False)
     return 0
 
 
