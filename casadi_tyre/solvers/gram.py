@@ -117,9 +117,13 @@ class TrigMap:
     (:func:`harmonic_coefficients`): O(N log N) instead of O(N n_modes) per product.
     """
 
-    def __init__(self, basis: ModalBasis):
+    def __init__(self, basis: ModalBasis, coefficients: tuple[np.ndarray, np.ndarray] | None = None):
+        """``coefficients``: (alpha, gamma) of other node fields than FIELDS (k x n_modes each, e.g. the
+        six exact-kinematics fields of :class:`~casadi_tyre.model.kinematics.FieldBasis`)."""
         self.n_nodes = N = basis.params.n_nodes
         self.orders, self.alpha, self.gamma = harmonic_coefficients(basis)
+        if coefficients is not None:
+            self.alpha, self.gamma = (np.asarray(c, dtype=float) for c in coefficients)
         self.n_freq = N // 2 + 1
         if self.orders.size and 2 * int(self.orders.max()) >= N:
             raise ValueError("TrigMap needs every harmonic order below n_nodes / 2")
@@ -133,16 +137,19 @@ class TrigMap:
         self._coef = (np.vstack([self.alpha, -self.gamma]) * self._scale)[:, self._sort]  # (6, m)
 
     def fields(self, eta: np.ndarray) -> np.ndarray:
-        """Node fields (3 x n_nodes: u_r m, u_theta m, beta rad) of modal amplitudes eta (m)."""
+        """Node fields (3 x n_nodes: u_r m, u_theta m, beta rad; or the rows of ``coefficients``) of
+        modal amplitudes eta (m)."""
+        k = self.alpha.shape[0]
         if self.orders.size == 0:
-            return np.zeros((3, self.n_nodes))
+            return np.zeros((k, self.n_nodes))
         sums = np.add.reduceat(self._coef * np.asarray(eta, dtype=float)[self._sort], self._starts, axis=1)
-        X = np.zeros((3, self.n_freq), dtype=complex)
-        X[:, self._present] = sums[:3] + 1j * sums[3:]
+        X = np.zeros((k, self.n_freq), dtype=complex)
+        X[:, self._present] = sums[:k] + 1j * sums[k:]
         return np.fft.irfft(X, self.n_nodes, axis=1)
 
     def adjoint(self, weights: np.ndarray) -> np.ndarray:
-        """sum_f Phi_f^T weights_f (n_modes) for node weights (3 x n_nodes, or 2 rows: u_r, u_theta)."""
+        """sum_f Phi_f^T weights_f (n_modes) for node weights (3 x n_nodes, or 2 rows: u_r, u_theta; or
+        the first rows of ``coefficients``)."""
         W = np.fft.rfft(np.asarray(weights, dtype=float), axis=1)[:, self.orders]
         k = W.shape[0]
         return (self.alpha[:k] * W.real - self.gamma[:k] * W.imag).sum(axis=0)

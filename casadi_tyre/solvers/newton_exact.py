@@ -1,0 +1,445 @@
+"""Structured Newton solver of the frictionless flat-road static problem with exact belt kinematics.
+
+The problem is the IPOPT NLP of :mod:`casadi_tyre.solvers.exact` (``kinematics="nonlinear"``, complete
+model): minimum over the modal amplitudes eta and the contact points c of
+
+    Pi(eta, c) = sum_{all nodes} E_node(F_i eta) + sum_{window} E_tread(theta_i, F4_i eta, c_i),
+
+E_node the exact belt kernel (``exact_belt_node``, plus the string sidewall's potential), F_i eta the six
+node fields (u_r, u_theta, eps, beta, eps', beta'), linear in eta, and E_tread the tread element on the
+exact normal e_r(theta + psi), psi = atan2(beta, 1 + eps) (``exact_tread_element``).
+
+Reduction, as in :mod:`.newton`: for fixed fields the tread energy is the linear-kinematics element's at
+the node state z = [u_r, u_theta, psi], so its minimum over the contact point on the flat road is
+newton.py's closed form (:func:`newton.contact_kernel`), composed with psi(eps, beta) (gradient and
+Hessian by AD through the composition, i.e. the chain rule through psi). That leaves the unconstrained
+minimisation of a C^1, piecewise C^2 energy of eta alone.
+
+Newton matrix H = sum_i F_i^T H_i F_i (6 x 6 node Hessians) + sum_A F4_i^T h_i F4_i (4 x 4 tread
+Hessians of the active elements). Neither part has newton.py's exact structure any more (the belt is
+nonlinear at every node), so the step is inexact Newton: conjugate gradients on the exact H, with
+products by FFT field maps (:class:`~casadi_tyre.solvers.gram.TrigMap` on the six exact fields),
+preconditioned by
+
+    M = P0 + F4_A^T h_A F4_A,
+
+P0 the exact belt Hessian at the inflated (uniform) state (block diagonal per harmonic order: the
+linear ring of MODEL.md 2.1 to O(u_r0/R), docs/MODEL.md 10) and the exact tread Hessians of the
+active elements by Woodbury on the window flexibility F4_w P0^-1 F4_w^T (built once per window). CG
+stops at negative curvature (truncated Newton: the exact energy is not convex away from the solution,
+the start compresses the hoop). Armijo on Pi; converged when the active set is unchanged and the
+modal residual is below :data:`GRADIENT_RTOL` of the force scale; then the KKT conditions of the NLP
+are checked with the original kernels (``exact_belt_node``, ``string_node``, ``exact_tread_element``,
+``tread_element``) and a failing answer raises :class:`SolverError` (``method="auto"`` -> IPOPT).
+"""
+
+from __future__ import annotations
+
+import math
+import time
+
+import casadi as ca
+import numpy as np
+
+from ..codegen import compile_functions
+from ..errors import SolverError
+from ..lru import LRUDict
+from ..model.kinematics import FIELDS, TREAD_FIELDS, tangent_rotation
+from ..model.symbols import N_P
+from ..model.tread import CONTACT_GAP
+from ..model.tyre import TyreModel
+from ..results import SolverStats, StaticResult
+from . import newton
+from .exact import inextensible_u_theta, node_potential
+from .gram import TrigMap
+from .newton import _Call, _factor, _scatter
+
+NF = len(FIELDS)
+#: Newton iterations before giving up.
+MAX_ITERATIONS = 80
+#: Converged when the largest modal residual is below this fraction of the force scale (see
+#: docs/MODEL.md 10: measured round-off floors).
+GRADIENT_RTOL = 1e-10
+#: Accepted KKT residuals of the returned point (relative to the force scale / peak normal force).
+KKT_RTOL = 1e-9
+CG_RTOL_MAX = 1e-2
+CG_MAX_ITERATIONS = 400
+ARMIJO = 1e-4
+MIN_STEP = 1e-10
+ENERGY_ROUNDOFF = 1e-11
+STATUS = "Newton_Converged"
+METHOD = "newton-exact"
+
+_KERNELS = LRUDict(16)
+
+
+def unsupported(model: TyreModel, mu: float) -> str:
+    """Why this solver does not apply ("" if it does): exact kinematics, mu = 0, flat road, complete
+    model (the only basis exact kinematics accept), no static correction, orders below n_nodes / 2."""
+    if not model.exact:
+        return "linear kinematics (solvers/newton.py)"
+    if mu != 0:
+        return f"mu = {mu:g} > 0 (friction is path-dependent: the frictional path uses IPOPT)"
+    if model.static_correction:
+        return "the static correction is built into the IPOPT NLP only"
+    if not model.road.is_flat:
+        return "the road is not flat (no closed-form contact point on a profile)"
+    orders = [m.n for m, _ in model.basis.columns]
+    if orders and 2 * max(orders) >= model.params.n_nodes:
+        return "a kept harmonic order reaches n_nodes / 2"
+    return ""
+
+
+def _kernels(model: TyreModel) -> dict[str, ca.Function]:
+    """Compiled kernels (per node count and sidewall): node energy/gradient/Hessian, the frictionless
+    exact contact, and for the KKT check the original belt, string and tread kernels' derivatives."""
+
+    def build() -> dict[str, ca.Function]:
+        f, p = ca.SX.sym("f", NF), ca.SX.sym("p", N_P)
+        E = node_potential(model)(f, p)
+        g = ca.gradient(E, f)
+        node = ca.Function("exact_node_newton", [f, p], [E, g, ca.densify(ca.jacobian(g, f))])
+        # contact: newton.py's closed-form frictionless element on the node state z = [u_r, u_theta, psi]
+        theta, f4, level = ca.SX.sym("theta"), ca.SX.sym("f4", TREAD_FIELDS), ca.SX.sym("level")
+        z = ca.vertcat(f4[0], f4[1], tangent_rotation(f4[2], f4[3]))
+        out = newton.contact_kernel(model)(theta, z, level, p)
+        e = out[0]
+        ge = ca.gradient(e, f4)
+        contact = ca.Function("exact_contact_newton", [theta, f4, level, p],
+                              [e, ge, ca.densify(ca.jacobian(ge, f4)), out[3], out[4], out[5]],
+                              ["theta", "f", "level", "p"], ["e", "grad", "H", "F", "c", "gap"])
+        # KKT check: derivatives of the original kernels (no shared code with the reduced energy)
+        Eb = model.exact_belt(f, p)[0]
+        gb = ca.gradient(Eb, f)
+        if model.string is not None:
+            gb[:2] -= model.string(f[:2], p)[1]  # the string's generalised force Q = -dV/du
+        belt = ca.Function("exact_belt_gradient", [f, p], [gb])
+        c = ca.SX.sym("c", 2)
+        Et, zt = model.exact_tread(theta, f4, c, p)
+        tread = ca.Function("exact_tread_gradient", [theta, f4, c, p], [ca.gradient(Et, f4), zt])
+        fns = [node, contact, belt, tread, model.tread]
+        return compile_functions(f"newton_exact_{model.params.n_nodes}_{model.sidewall}", fns).functions
+
+    return _KERNELS.get_or_build(("exact", model.params.n_nodes, model.sidewall), build)
+
+
+class _Blocks:
+    """P0 = sum_i F_i^T H0 F_i for the node-uniform inflated Hessian H0 (6 x 6): block diagonal per
+    harmonic order (discrete orthogonality, orders < N/2), inverted block by block."""
+
+    def __init__(self, model: TyreModel, H0: np.ndarray):
+        orders = np.array([m.n for m, _ in model.basis.columns])
+        starts = np.flatnonzero(np.r_[True, np.diff(orders) != 0])
+        sizes = np.diff(np.r_[starts, len(orders)])
+        width = int(sizes.max())
+        m = len(orders)
+        idx = np.full((len(starts), width), m)
+        for g, (s, k) in enumerate(zip(starts, sizes)):
+            idx[g, :k] = np.arange(s, s + k)
+        self.idx, self.valid = idx, idx < m
+        shapes = np.concatenate([model.fields.shapes, np.zeros(model.fields.shapes.shape[:2] + (1,))], axis=2)
+        S = shapes[:, :, idx]  # fields x nodes x groups x width
+        P = np.einsum("ab,angi,bngj->gij", H0, S, S, optimize=True)
+        pad = ~self.valid
+        P[np.nonzero(pad)[0], np.nonzero(pad)[1], np.nonzero(pad)[1]] = 1.0
+        self.P = P
+        self.inv = np.linalg.inv(P)
+
+    def solve(self, x: np.ndarray) -> np.ndarray:
+        xp = np.concatenate([x, np.zeros((1,) + x.shape[1:])])[self.idx]
+        y = (self.inv @ xp) if x.ndim == 2 else (self.inv @ xp[..., None])[..., 0]
+        out = np.empty_like(x)
+        out[self.idx[self.valid]] = y[self.valid]
+        return out
+
+
+class _Window:
+    """Tread window: nodes, the flexibility F4_w P0^-1 F4_w^T of its tread fields, mapped kernels."""
+
+    def __init__(self, model: TyreModel, half: int, blocks: _Blocks, kernels: dict[str, ca.Function]):
+        N = model.params.n_nodes
+        self.half = half
+        self.nodes = np.arange(-half, half + 1) % N
+        self.n = n = len(self.nodes)
+        T = model.fields.operator(self.nodes, TREAD_FIELDS)  # (4 n) x m, field by field
+        G = (T @ blocks.solve(T.T)).reshape(TREAD_FIELDS, n, TREAD_FIELDS, n)
+        self.G = G.transpose(1, 0, 3, 2).reshape(TREAD_FIELDS * n, TREAD_FIELDS * n)  # node-major
+        self.theta = model.theta[self.nodes]
+        inside = np.zeros(N, bool)
+        inside[self.nodes] = True
+        self.outside = np.flatnonzero(~inside)
+        contact = kernels["exact_contact_newton"]
+        self.contact = _Call(contact, n, (False, False, True, True))
+        self.contact_outside = _Call(contact, self.outside.size, (False, False, True, True)) if self.outside.size else None
+        self.tread_gradient = _Call(kernels["exact_tread_gradient"], n, (False, False, False, True))
+        self.tread = _Call(kernels["tread_element"], n, (False,) * 5 + (True,))
+
+
+class _Point:
+    __slots__ = ("eta", "energy", "grad", "fields", "tread", "node_h", "active")
+
+
+class ExactNewtonSolver:
+    """Inexact (CG) Newton solver of the frictionless flat-road static problem, exact kinematics."""
+
+    def __init__(self, model: TyreModel, window_margin: float = 1.0, verbose: int = 0):
+        why = unsupported(model, 0.0)
+        if why:
+            raise SolverError(f"exact Newton does not apply: {why}", status="Unsupported")
+        self.model, self.margin, self.verbose = model, window_margin, verbose
+        fb = model.fields
+        self.map = TrigMap(model.basis, (fb.alpha, fb.gamma))  # the six exact fields
+        self.map4 = TrigMap(model.basis, (fb.alpha[:TREAD_FIELDS], fb.gamma[:TREAD_FIELDS]))
+        self.kernels = kernels = _kernels(model)
+        N = model.params.n_nodes
+        self.node = _Call(kernels["exact_node_newton"], N, (False, True))
+        self.belt_gradient = _Call(kernels["exact_belt_gradient"], N, (False, True))
+        f0 = self.map.fields(model.inflated.eta)[:, :1]
+        H0 = np.asarray(kernels["exact_node_newton"](f0, model.p)[2])
+        self.blocks = _Blocks(model, H0)
+        self._windows: LRUDict = LRUDict(8)
+        self._tips: np.ndarray | None = None
+        self.cg_history: list[int] = []
+
+    def window(self, half: int) -> _Window:
+        return self._windows.get_or_build(half, lambda: _Window(self.model, half, self.blocks, self.kernels))
+
+    # --- evaluation ------------------------------------------------------------------------------
+    def _point(self, w: _Window, eta: np.ndarray, level: float) -> _Point:
+        model = self.model
+        pt = _Point()
+        pt.eta = eta
+        F = self.map.fields(eta)
+        E, G, H = self.node(F, model.p)
+        energy = float(E.sum())
+        out = w.contact(w.theta, F[:TREAD_FIELDS, w.nodes], level, model.p)
+        energy += float(out[0].sum())
+        G[:TREAD_FIELDS, w.nodes] += out[1]
+        pt.energy = energy if math.isfinite(energy) else math.inf
+        pt.grad = self.map.adjoint(G)
+        pt.fields, pt.tread = F, out
+        pt.node_h = H.reshape(NF, -1, NF)  # [a, node, b]
+        pt.active = out[5].ravel() < 0
+        return pt
+
+    def _direction(self, w: _Window, pt: _Point, scale: float) -> tuple[np.ndarray, int]:
+        A = np.flatnonzero(pt.active)
+        na, nt = len(A), TREAD_FIELDS
+        nodes = w.nodes[A]
+        He = pt.tread[2].reshape(nt, w.n, nt)[:, A, :].transpose(1, 0, 2)  # (na, 4, 4)
+        if na:
+            ie = (nt * A[:, None] + np.arange(nt)).ravel()
+            GAA = w.G[np.ix_(ie, ie)].reshape(nt * na, na, nt).transpose(1, 0, 2)  # [b, q, k]
+            S = (GAA @ He).transpose(1, 0, 2).reshape(nt * na, nt * na)  # (G_AA h)[q, (b, l)]
+            S[np.diag_indices(nt * na)] += 1.0
+            solve_S = _factor(S, once=False)
+
+        def precondition(v: np.ndarray) -> np.ndarray:
+            x = self.blocks.solve(v)
+            if na:
+                y = self.map4.fields(x)[:, nodes].T.ravel()  # node-major (a, f)
+                s = solve_S(y).reshape(na, nt)
+                s = (He @ s[:, :, None])[:, :, 0]
+                W = np.zeros((nt, self.map.n_nodes))
+                W[:, nodes] = s.T
+                x -= self.blocks.solve(self.map4.adjoint(W))
+            return x
+
+        Hn = pt.node_h
+
+        def matvec(v: np.ndarray) -> np.ndarray:
+            f = self.map.fields(v)
+            W = np.einsum("anb,bn->an", Hn, f)
+            W[:nt, nodes] += np.einsum("afg,ga->fa", He, f[:nt, nodes])
+            return self.map.adjoint(W)
+
+        rtol = min(CG_RTOL_MAX, float(np.abs(pt.grad).max()) / scale)
+        return _pcg(matvec, precondition, -pt.grad, rtol)
+
+    # --- solving ---------------------------------------------------------------------------------
+    def result(self, deflection: float, mu: float, half: int, start: float) -> StaticResult:
+        eta, nodes, contact, force, gap, in_contact, solver = self.solve(deflection, mu, half)
+        solver.time_s = time.perf_counter() - start
+        states = np.where(in_contact, "slip", "free")
+        return StaticResult.build(self.model, eta, nodes, contact, force, gap, in_contact, states,
+                                  np.zeros(len(nodes)), deflection, mu, solver)
+
+    def solve(self, deflection: float, mu: float, half: int, eta0: np.ndarray | None = None) -> tuple:
+        """Equilibrium at ``deflection`` (m); ``eta0`` overrides the start (tests). Returns (eta,
+        window nodes, contact, force, gap, in contact, SolverStats)."""
+        if mu != 0:
+            raise SolverError(f"exact Newton needs mu = 0 (got {mu:g})", status="Unsupported")
+        model = self.model
+        start = time.perf_counter()
+        level = model.road_level(deflection)
+        case = f"d = {deflection:.6g} m"
+        while True:
+            w = self.window(half)
+            try:
+                eta, pt, its, cg = self._newton(w, level, eta0)
+            except np.linalg.LinAlgError as exc:
+                raise SolverError(f"exact Newton: singular linear system ({exc})", status="SingularMatrix",
+                                  case=case) from None
+            except SolverError as exc:
+                exc.case = exc.case or case
+                raise
+            if not self._too_small(w, pt, level):
+                break
+            if half >= (model.params.n_nodes - 1) // 2:
+                raise SolverError("contact reaches round the whole belt; deflection too large for the model",
+                                  status="WindowTooSmall", iterations=its, case=case)
+            half = min(int(math.ceil(1.5 * half / 4)) * 4, (model.params.n_nodes - 1) // 2)
+        contact = np.asarray(pt.tread[4])
+        return self.checked(w, eta, contact, level, deflection, its, cg, start)
+
+    def checked(self, w: _Window, eta: np.ndarray, contact: np.ndarray, level: float, deflection: float,
+                its: int, cg: int, start: float) -> tuple:
+        """KKT check of (eta, contact points) with the original kernels; raises SolverError if it fails."""
+        model = self.model
+        gap = contact[1] - level
+        in_contact = gap < CONTACT_GAP
+        F = model.fields.fields(eta)  # dense field operator: independent of the FFT maps
+        kkt, force = self._kkt(w, F, eta, contact, in_contact, gap, level)
+        bad = {k: v for k, v in kkt.items() if not v <= KKT_RTOL}
+        if bad:
+            raise SolverError(f"exact Newton solution fails its KKT check at d = {deflection:.6g} m: "
+                              + ", ".join(f"{k} = {v:.2e}" for k, v in bad.items()) + f" (limit {KKT_RTOL:g})",
+                              status="KKTCheckFailed", iterations=its, case=f"d = {deflection:.6g} m")
+        stats = SolverStats(STATUS, its, time.perf_counter() - start, nlp_solves=1, fixed_point_iterations=0,
+                            increments=1, extra={"cg_iterations": cg, **{f"kkt_{k}": v for k, v in kkt.items()}},
+                            method=METHOD)
+        return eta, w.nodes, contact, force, gap, in_contact, stats
+
+    def _newton(self, w: _Window, level: float, eta0: np.ndarray | None):
+        eta = self._start(level) if eta0 is None else np.asarray(eta0, dtype=float)
+        pt = self._point(w, eta, level)
+        if not math.isfinite(pt.energy):
+            raise SolverError("exact Newton: the start point is outside the model's domain", status="BadStart")
+        scale = self._scale(w, pt)
+        cg_total = 0
+        self.cg_history = []
+        residual = math.inf
+        for it in range(1, MAX_ITERATIONS + 1):
+            step, cg = self._direction(w, pt, scale)
+            cg_total += cg
+            self.cg_history.append(cg)
+            slope = float(pt.grad @ step)
+            if not slope < 0:
+                raise SolverError(f"exact Newton direction is not a descent direction (slope {slope:.3e})",
+                                  status="NotDescent", iterations=it)
+            alpha = 1.0
+            while True:
+                trial = self._point(w, eta + alpha * step, level)
+                if trial.energy <= pt.energy + ARMIJO * alpha * slope:
+                    break
+                if (-alpha * slope <= ENERGY_ROUNDOFF * abs(pt.energy) and math.isfinite(trial.energy)
+                        and np.abs(trial.grad).max() < np.abs(pt.grad).max()):
+                    break
+                alpha *= 0.5
+                if alpha < MIN_STEP:
+                    raise SolverError("exact Newton line search failed", status="LineSearchFailed", iterations=it)
+            same = np.array_equal(trial.active, pt.active)
+            eta, pt = trial.eta, trial
+            scale = max(scale, self._scale(w, pt))
+            residual = float(np.abs(pt.grad).max()) / scale
+            if self.verbose:
+                import sys
+
+                print(f"  newton-exact {it}: step {alpha:g}, |g|/scale {residual:.3e}, {int(pt.active.sum())} "
+                      f"active, cg {cg}", file=sys.stderr)
+            if same and residual <= GRADIENT_RTOL:
+                return eta, pt, it, cg_total
+        raise SolverError(f"exact Newton did not converge in {MAX_ITERATIONS} iterations (|g|/scale {residual:.3e})",
+                          status="NewtonMaxIterations", iterations=MAX_ITERATIONS)
+
+    def _start(self, level: float) -> np.ndarray:
+        """The inflated belt pushed so that the penetrating inflated tips sit on the road, the push made
+        inextensible (u_theta' = -u_r: a purely radial push compresses the hoop), projected on the modes."""
+        model = self.model
+        if self._tips is None:
+            N = model.params.n_nodes
+            every = _Call(self.kernels["exact_contact_newton"], N, (False, False, True, True))
+            f = self.map.fields(model.inflated.eta)[:TREAD_FIELDS]
+            self._tips = every(model.theta, f, 0.0, model.p)[5].ravel()
+        push = np.maximum(level - self._tips, 0.0) / np.maximum(np.cos(model.theta), 0.2)
+        p = model.params
+        W = np.array([-push, inextensible_u_theta(-push)])
+        base = newton_adjoint(model, W)
+        return model.inflated.eta + p.m * p.ds * base / model.basis.mass
+
+    def _scale(self, w: _Window, pt: _Point) -> float:
+        W = np.zeros((TREAD_FIELDS, self.map.n_nodes))
+        W[:, w.nodes] = pt.tread[1]
+        tread = self.map4.adjoint(W)
+        return max(float(np.abs(self.model.inflation_load).max()), float(np.abs(tread).max()), 1e-30)
+
+    def _too_small(self, w: _Window, pt: _Point, level: float) -> str:
+        edge = np.r_[0:2, w.n - 2:w.n]
+        if np.any(pt.active[edge]):
+            return "an edge element of the window is in contact"
+        if w.outside.size:
+            out = w.contact_outside(self.model.theta[w.outside], pt.fields[:TREAD_FIELDS, w.outside], level,
+                                    self.model.p)
+            if np.any(out[5] < -CONTACT_GAP):
+                return "a tread tip outside the window penetrates the road"
+        return ""
+
+    def _kkt(self, w, F, eta, contact, in_contact, gap, level) -> tuple[dict[str, float], np.ndarray]:
+        """KKT residuals of the NLP at (eta, contact points) from the original kernels: stationarity in
+        eta (exact belt + string + exact tread gradients through dense field operators, relative to the
+        force scale), in X (|F_x| / peak F_y), feasibility (penetration, m) and the sign of F_y."""
+        model = self.model
+        n = w.n
+        Gb = self.belt_gradient(F, model.p)[0]
+        if not np.all(np.isfinite(Gb)):
+            model.check_string_domain(eta, where="at the exact Newton solution")
+        f4 = F[:TREAD_FIELDS, w.nodes]
+        gt, z = w.tread_gradient(w.theta, f4, contact, model.p)
+        gt = np.where(in_contact, gt, 0.0)
+        out = w.tread(w.theta, z, np.zeros((3, n)), contact, np.zeros((2, n)), model.p)
+        force = np.where(in_contact, out[0], 0.0)
+        tip = out[3]
+        Gb[:TREAD_FIELDS, w.nodes] += gt
+        ops = model.fields.shapes  # fields x nodes x modes
+        residual = np.einsum("fnm,fn->m", ops, Gb)
+        tread_modal = np.einsum("fnm,fn->m", ops[:TREAD_FIELDS, w.nodes], gt)
+        scale = max(float(np.abs(model.inflation_load).max()), float(np.abs(tread_modal).max()))
+        peak = max(float(force[1].max()), 1e-30)
+        free_gap = np.where(in_contact, 0.0, tip[1] - level)
+        return ({"stationarity": float(np.abs(residual).max()) / scale,
+                 "tangential": float(np.abs(force[0]).max()) / peak,
+                 "feasibility": max(0.0, -float(np.min(gap)), -float(np.min(free_gap))),
+                 "normal_sign": max(0.0, -float(force[1].min())) / peak}, force)
+
+
+def newton_adjoint(model: TyreModel, W: np.ndarray) -> np.ndarray:
+    """Phi_r^T W_0 + Phi_t^T W_1 by the FFT map of the linear node states."""
+    return model.trig_map.adjoint(W)
+
+
+def _pcg(matvec, precondition, b: np.ndarray, rtol: float) -> tuple[np.ndarray, int]:
+    """Preconditioned CG for H x = b, truncated at negative curvature (Steihaug): every iterate is a
+    descent direction when M is positive definite; the first is M^-1 b."""
+    x = np.zeros_like(b)
+    r = b.copy()
+    target = rtol * float(np.linalg.norm(b))
+    z = precondition(r)
+    d = z.copy()
+    rz = float(r @ z)
+    for k in range(1, CG_MAX_ITERATIONS + 1):
+        Hd = matvec(d)
+        curvature = float(d @ Hd)
+        if not curvature > 0:
+            return (x if k > 1 else d), k
+        a = rz / curvature
+        x += a * d
+        r -= a * Hd
+        if float(np.linalg.norm(r)) <= target:
+            return x, k
+        z = precondition(r)
+        rz, rz_old = float(r @ z), rz
+        d = z + (rz / rz_old) * d
+    raise SolverError(f"CG did not converge in {CG_MAX_ITERATIONS} iterations", status="CGNotConverged")
+
+
+__all__ = ["ExactNewtonSolver", "unsupported", "STATUS", "METHOD"]
