@@ -63,6 +63,11 @@ GRADIENT_RTOL = 1e-10
 #: Accepted KKT residuals of the returned point (relative to the force scale / peak normal force).
 KKT_RTOL = 1e-9
 CG_RTOL_MAX = 1e-2
+#: CG tolerance min(CG_RTOL_MAX, (|g| / scale)^FORCING): 1 gives quadratic convergence
+FORCING = 1.0
+#: The preconditioner's factorisation is kept while the active set is unchanged and the last CG
+#: solve took at most this many iterations (chord preconditioner); else refactorised.
+REFACTOR_CG = 8
 CG_MAX_ITERATIONS = 400
 ARMIJO = 1e-4
 MIN_STEP = 1e-10
@@ -196,6 +201,7 @@ class ExactNewtonSolver:
         self.belt_gradient = _Call(kernels["exact_belt_gradient"], N, (False, True))
         f0 = self.map.fields(model.inflated.eta)[:, :1]
         H0 = np.asarray(kernels["exact_node_newton"](f0, model.p)[2])
+        self.H0 = H0
         self.blocks = _Blocks(model, H0)
         self._windows: LRUDict = LRUDict(8)
         self._tips: np.ndarray | None = None
@@ -223,38 +229,51 @@ class ExactNewtonSolver:
         return pt
 
     def _direction(self, w: _Window, pt: _Point, scale: float) -> tuple[np.ndarray, int]:
+        """Newton direction by PCG on the exact H. Preconditioner M = P0 + F4_W^T D F4_W over the
+        window nodes W, D_i = (H_i - H0) on the tread fields (u_r, u_theta, eps, beta) plus the active
+        element's tread Hessian: exact Woodbury with the window flexibility F4_W P0^-1 F4_W^T."""
         A = np.flatnonzero(pt.active)
-        na, nt = len(A), TREAD_FIELDS
-        nodes = w.nodes[A]
-        He = pt.tread[2].reshape(nt, w.n, nt)[:, A, :].transpose(1, 0, 2)  # (na, 4, 4)
-        if na:
-            ie = (nt * A[:, None] + np.arange(nt)).ravel()
-            GAA = w.G[np.ix_(ie, ie)].reshape(nt * na, na, nt).transpose(1, 0, 2)  # [b, q, k]
-            S = (GAA @ He).transpose(1, 0, 2).reshape(nt * na, nt * na)  # (G_AA h)[q, (b, l)]
-            S[np.diag_indices(nt * na)] += 1.0
-            solve_S = _factor(S, once=False)
+        n, nt = w.n, TREAD_FIELDS
+        He = pt.tread[2].reshape(nt, n, nt)[:, A, :].transpose(1, 0, 2)  # (na, 4, 4)
+        Hn = pt.node_h
+        key = pt.active.tobytes()
+        if self._pre is None or self._pre[0] != key or self._last_cg > REFACTOR_CG:
+            B = _near(pt.active, WOODBURY_MARGIN)  # window indices of the Woodbury update
+            nb = len(B)
+            D = Hn[:nt, w.nodes[B], :nt].transpose(1, 0, 2) - self.H0[:nt, :nt]  # (nb, 4, 4)
+            D[np.searchsorted(B, A)] += He
+            ie = (nt * B[:, None] + np.arange(nt)).ravel()
+            GBB = w.G[np.ix_(ie, ie)].reshape(nt * nb, nb, nt).transpose(1, 0, 2)  # [b, q, k]
+            S = (GBB @ D).transpose(1, 0, 2).reshape(nt * nb, nt * nb)
+            S[np.diag_indices(nt * nb)] += 1.0
+            self._pre = (key, D, _factor(S, once=False), w.nodes[B])
+            self.factorisations += 1
+        _, D, solve_S, nodes_B = self._pre
+        nodes_A = w.nodes[A]
 
         def precondition(v: np.ndarray) -> np.ndarray:
             x = self.blocks.solve(v)
-            if na:
-                y = self.map4.fields(x)[:, nodes].T.ravel()  # node-major (a, f)
-                s = solve_S(y).reshape(na, nt)
-                s = (He @ s[:, :, None])[:, :, 0]
-                W = np.zeros((nt, self.map.n_nodes))
-                W[:, nodes] = s.T
-                x -= self.blocks.solve(self.map4.adjoint(W))
+            y = self.map4.fields(x)[:, nodes_B].T.ravel()  # node-major (a, f)
+            t = solve_S(y).reshape(len(nodes_B), nt)
+            t = (D @ t[:, :, None])[:, :, 0]
+            W = np.zeros((nt, self.map.n_nodes))
+            W[:, nodes_B] = t.T
+            x -= self.blocks.solve(self.map4.adjoint(W))
             return x
-
-        Hn = pt.node_h
 
         def matvec(v: np.ndarray) -> np.ndarray:
             f = self.map.fields(v)
             W = np.einsum("anb,bn->an", Hn, f)
-            W[:nt, nodes] += np.einsum("afg,ga->fa", He, f[:nt, nodes])
+            W[:nt, nodes_A] += np.einsum("afg,ga->fa", He, f[:nt, nodes_A])
             return self.map.adjoint(W)
 
-        rtol = min(CG_RTOL_MAX, float(np.abs(pt.grad).max()) / scale)
-        return _pcg(matvec, precondition, -pt.grad, rtol)
+        # inexact Newton: relative CG tolerance ~ the residual (quadratic convergence), but no tighter
+        # than what takes the next residual a decade below GRADIENT_RTOL (the last step)
+        res = float(np.abs(pt.grad).max()) / scale
+        rtol = min(CG_RTOL_MAX, max(res**FORCING, 0.1 * GRADIENT_RTOL / max(res, 1e-300)))
+        step, its = _pcg(matvec, precondition, -pt.grad, rtol)
+        self._last_cg = its
+        return step, its
 
     # --- solving ---------------------------------------------------------------------------------
     def result(self, deflection: float, mu: float, half: int, start: float) -> StaticResult:
@@ -318,6 +337,7 @@ class ExactNewtonSolver:
         scale = self._scale(w, pt)
         cg_total = 0
         self.cg_history = []
+        self._pre, self._last_cg, self.factorisations = None, 0, 0
         residual = math.inf
         for it in range(1, MAX_ITERATIONS + 1):
             step, cg = self._direction(w, pt, scale)
@@ -363,7 +383,12 @@ class ExactNewtonSolver:
             self._tips = every(model.theta, f, 0.0, model.p)[5].ravel()
         push = np.maximum(level - self._tips, 0.0) / np.maximum(np.cos(model.theta), 0.2)
         p = model.params
-        W = np.array([-push, inextensible_u_theta(-push)])
+        u_r = -push
+        u_t = inextensible_u_theta(u_r)
+        for _ in range(START_ORDER):  # second order: u_theta' = -u_r - R beta^2 / 2 (lambda = 1)
+            beta = (u_t - _derivative(u_r)) / p.R
+            u_t = inextensible_u_theta(u_r + 0.5 * p.R * beta**2)
+        W = np.array([u_r, u_t])
         base = newton_adjoint(model, W)
         return model.inflated.eta + p.m * p.ds * base / model.basis.mass
 
@@ -410,6 +435,34 @@ class ExactNewtonSolver:
                  "tangential": float(np.abs(force[0]).max()) / peak,
                  "feasibility": max(0.0, -float(np.min(gap)), -float(np.min(free_gap))),
                  "normal_sign": max(0.0, -float(force[1].min())) / peak}, force)
+
+
+#: Fixed-point passes of the start's second-order inextensibility (0: first order only).
+START_ORDER = 2
+
+
+#: The Woodbury update covers the window nodes within this many nodes of an active element (all of
+#: the window: a large value).
+WOODBURY_MARGIN = 1000
+
+
+def _near(active: np.ndarray, margin: int) -> np.ndarray:
+    """Indices within ``margin`` of a True entry of ``active`` (sorted)."""
+    idx = np.flatnonzero(active)
+    if idx.size == 0:
+        return idx
+    lo, hi = max(0, idx[0] - margin), min(len(active) - 1, idx[-1] + margin)
+    return np.arange(lo, hi + 1)
+
+
+def _derivative(x: np.ndarray) -> np.ndarray:
+    """d/dtheta of a periodic node field (spectral)."""
+    n = len(x)
+    k = np.fft.rfftfreq(n, 1.0 / n)
+    X = np.fft.rfft(x) * 1j * k
+    if n % 2 == 0:
+        X[-1] = 0.0
+    return np.fft.irfft(X, n)
 
 
 def newton_adjoint(model: TyreModel, W: np.ndarray) -> np.ndarray:
