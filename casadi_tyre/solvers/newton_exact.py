@@ -228,7 +228,7 @@ class ExactNewtonSolver:
         pt.active = out[5].ravel() < 0
         return pt
 
-    def _direction(self, w: _Window, pt: _Point, scale: float) -> tuple[np.ndarray, int]:
+    def _direction(self, w: _Window, pt: _Point, scale: float, full: bool = True) -> tuple[np.ndarray, int]:
         """Newton direction by PCG on the exact H. Preconditioner M = P0 + F4_W^T D F4_W over the
         window nodes W, D_i = (H_i - H0) on the tread fields (u_r, u_theta, eps, beta) plus the active
         element's tread Hessian: exact Woodbury with the window flexibility F4_W P0^-1 F4_W^T."""
@@ -236,12 +236,17 @@ class ExactNewtonSolver:
         n, nt = w.n, TREAD_FIELDS
         He = pt.tread[2].reshape(nt, n, nt)[:, A, :].transpose(1, 0, 2)  # (na, 4, 4)
         Hn = pt.node_h
-        key = pt.active.tobytes()
+        key = (pt.active.tobytes(), full)
         if self._pre is None or self._pre[0] != key or self._last_cg > REFACTOR_CG:
-            B = _near(pt.active, WOODBURY_MARGIN)  # window indices of the Woodbury update
+            # full: the window's belt deviation and the active tread; else (fallback when that M is not
+            # positive definite, e.g. far from the solution) the active tread only
+            B = np.arange(w.n) if full else A  # window indices of the Woodbury update
             nb = len(B)
-            D = Hn[:nt, w.nodes[B], :nt].transpose(1, 0, 2) - self.H0[:nt, :nt]  # (nb, 4, 4)
-            D[np.searchsorted(B, A)] += He
+            if full:
+                D = Hn[:nt, w.nodes[B], :nt].transpose(1, 0, 2) - self.H0[:nt, :nt]  # (nb, 4, 4)
+                D[A] += He
+            else:
+                D = He.copy()
             ie = (nt * B[:, None] + np.arange(nt)).ravel()
             GBB = w.G[np.ix_(ie, ie)].reshape(nt * nb, nb, nt).transpose(1, 0, 2)  # [b, q, k]
             S = (GBB @ D).transpose(1, 0, 2).reshape(nt * nb, nt * nb)
@@ -337,13 +342,20 @@ class ExactNewtonSolver:
         scale = self._scale(w, pt)
         cg_total = 0
         self.cg_history = []
-        self._pre, self._last_cg, self.factorisations = None, 0, 0
+        self._pre, self._last_cg, self.factorisations, self.fallbacks = None, 0, 0, 0
         residual = math.inf
         for it in range(1, MAX_ITERATIONS + 1):
             step, cg = self._direction(w, pt, scale)
+            slope = float(pt.grad @ step)
+            if not slope < 0:  # the window's M was not positive definite: the tread-only one
+                self.fallbacks += 1
+                step, cg2 = self._direction(w, pt, scale, full=False)
+                cg, slope = cg + cg2, float(pt.grad @ step)
+                if not slope < 0:  # P0 (inflated tangent, positive definite): preconditioned gradient
+                    step = -self.blocks.solve(pt.grad)
+                    slope = float(pt.grad @ step)
             cg_total += cg
             self.cg_history.append(cg)
-            slope = float(pt.grad @ step)
             if not slope < 0:
                 raise SolverError(f"exact Newton direction is not a descent direction (slope {slope:.3e})",
                                   status="NotDescent", iterations=it)
@@ -441,20 +453,6 @@ class ExactNewtonSolver:
 START_ORDER = 2
 
 
-#: The Woodbury update covers the window nodes within this many nodes of an active element (all of
-#: the window: a large value).
-WOODBURY_MARGIN = 1000
-
-
-def _near(active: np.ndarray, margin: int) -> np.ndarray:
-    """Indices within ``margin`` of a True entry of ``active`` (sorted)."""
-    idx = np.flatnonzero(active)
-    if idx.size == 0:
-        return idx
-    lo, hi = max(0, idx[0] - margin), min(len(active) - 1, idx[-1] + margin)
-    return np.arange(lo, hi + 1)
-
-
 def _derivative(x: np.ndarray) -> np.ndarray:
     """d/dtheta of a periodic node field (spectral)."""
     n = len(x)
@@ -479,6 +477,8 @@ def _pcg(matvec, precondition, b: np.ndarray, rtol: float) -> tuple[np.ndarray, 
     z = precondition(r)
     d = z.copy()
     rz = float(r @ z)
+    if not rz > 0:  # not a positive definite preconditioner: the caller falls back
+        return z, 0
     for k in range(1, CG_MAX_ITERATIONS + 1):
         Hd = matvec(d)
         curvature = float(d @ Hd)
@@ -491,6 +491,8 @@ def _pcg(matvec, precondition, b: np.ndarray, rtol: float) -> tuple[np.ndarray, 
             return x, k
         z = precondition(r)
         rz, rz_old = float(r @ z), rz
+        if not rz > 0:  # the preconditioner is not positive definite here: stop with the iterate
+            return x, k
         d = z + (rz / rz_old) * d
     raise SolverError(f"CG did not converge in {CG_MAX_ITERATIONS} iterations", status="CGNotConverged")
 

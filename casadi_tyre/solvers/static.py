@@ -433,9 +433,9 @@ class StaticSolver:
         where it applies (else a ParameterError naming why), ``"auto"`` where it applies."""
         if self.options.method == "ipopt":
             return False
-        from .newton import unsupported
+        from . import newton, newton_exact  # exact kinematics: solvers/newton_exact.py
 
-        why = unsupported(self.model, mu)
+        why = (newton_exact if self.model.exact else newton).unsupported(self.model, mu)
         if why and self.options.method == "newton":
             raise ParameterError(f"method = 'newton' does not apply: {why}; use method = 'ipopt' or 'auto'")
         return not why
@@ -443,8 +443,10 @@ class StaticSolver:
     def _newton_result(self, half: int, d: float, mu: float, start: float) -> StaticResult:
         if self._newton is None:
             from .newton import NewtonSolver
+            from .newton_exact import ExactNewtonSolver
 
-            self._newton = NewtonSolver(self.model, self.options.window_margin, self.options.verbose)
+            solver = ExactNewtonSolver if self.model.exact else NewtonSolver
+            self._newton = solver(self.model, self.options.window_margin, self.options.verbose)
         return self._newton.result(d, mu, half, start)
 
     def _no_contact(self, d: float) -> bool:
