@@ -167,8 +167,10 @@ class _Window:
         self.nodes = np.arange(-half, half + 1) % N
         self.n = n = len(self.nodes)
         T = model.fields.operator(self.nodes, TREAD_FIELDS)  # (4 n) x m, field by field
-        G = (T @ blocks.solve(T.T)).reshape(TREAD_FIELDS, n, TREAD_FIELDS, n)
-        self.G = G.transpose(1, 0, 3, 2).reshape(TREAD_FIELDS * n, TREAD_FIELDS * n)  # node-major
+        order = np.arange(TREAD_FIELDS * n).reshape(TREAD_FIELDS, n).T.ravel()  # node-major (a, f)
+        #: Z = P0^-1 F4_w^T (m x 4n, node-major columns): the Woodbury products without field maps
+        self.Z = np.ascontiguousarray(blocks.solve(T[order].T))
+        self.G = T[order] @ self.Z  # F4_w P0^-1 F4_w^T, node-major
         self.theta = model.theta[self.nodes]
         inside = np.zeros(N, bool)
         inside[self.nodes] = True
@@ -251,20 +253,17 @@ class ExactNewtonSolver:
             GBB = w.G[np.ix_(ie, ie)].reshape(nt * nb, nb, nt).transpose(1, 0, 2)  # [b, q, k]
             S = (GBB @ D).transpose(1, 0, 2).reshape(nt * nb, nt * nb)
             S[np.diag_indices(nt * nb)] += 1.0
-            self._pre = (key, D, _factor(S, once=False), w.nodes[B])
+            cols = (nt * B[:, None] + np.arange(nt)).ravel()
+            self._pre = (key, D, _factor(S, once=False), np.ascontiguousarray(w.Z[:, cols]))
             self.factorisations += 1
-        _, D, solve_S, nodes_B = self._pre
+        _, D, solve_S, Z = self._pre
         nodes_A = w.nodes[A]
 
         def precondition(v: np.ndarray) -> np.ndarray:
-            x = self.blocks.solve(v)
-            y = self.map4.fields(x)[:, nodes_B].T.ravel()  # node-major (a, f)
-            t = solve_S(y).reshape(len(nodes_B), nt)
+            # M^-1 v = P0^-1 v - Z D (I + G D)^-1 Z^T v  (Z^T v = F4_B P0^-1 v: P0 is symmetric)
+            t = solve_S(Z.T @ v).reshape(-1, nt)
             t = (D @ t[:, :, None])[:, :, 0]
-            W = np.zeros((nt, self.map.n_nodes))
-            W[:, nodes_B] = t.T
-            x -= self.blocks.solve(self.map4.adjoint(W))
-            return x
+            return self.blocks.solve(v) - Z @ t.ravel()
 
         def matvec(v: np.ndarray) -> np.ndarray:
             f = self.map.fields(v)
