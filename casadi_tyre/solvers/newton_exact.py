@@ -250,11 +250,10 @@ class ExactNewtonSolver:
             else:
                 D = He.copy()
             ie = (nt * B[:, None] + np.arange(nt)).ravel()
-            GBB = w.G[np.ix_(ie, ie)].reshape(nt * nb, nb, nt).transpose(1, 0, 2)  # [b, q, k]
-            S = (GBB @ D).transpose(1, 0, 2).reshape(nt * nb, nt * nb)
-            S[np.diag_indices(nt * nb)] += 1.0
-            cols = (nt * B[:, None] + np.arange(nt)).ravel()
-            self._pre = (key, D, _factor(S, once=False), np.ascontiguousarray(w.Z[:, cols]))
+            G, Z = (w.G, w.Z) if full else (w.G[np.ix_(ie, ie)], np.ascontiguousarray(w.Z[:, ie]))
+            S = (G.reshape(nt * nb, nb, nt).transpose(1, 0, 2) @ D).transpose(1, 0, 2).reshape(nt * nb, nt * nb)
+            S[np.diag_indices(nt * nb)] += 1.0  # I + G D: [q, (b, l)] = delta + sum_k G[q, (b, k)] D_b[k, l]
+            self._pre = (key, D, _factor(S, once=False), Z)
             self.factorisations += 1
         _, D, solve_S, Z = self._pre
         nodes_A = w.nodes[A]
