@@ -81,7 +81,7 @@ def unsupported(model: TyreModel, mu: float) -> str:
     if mu != 0:
         return f"mu = {mu:g} > 0 (friction is path-dependent: the frictional path uses IPOPT)"
     if model.exact:
-        return "exact (nonlinear) belt kinematics: the ring is no longer quadratic (IPOPT NLP)"
+        return "exact (nonlinear) belt kinematics: the ring is no longer quadratic (solvers/newton_exact.py)"
     if model.static_correction:
         return "the static correction (residual flexibility of the cut modes) is built into the IPOPT NLP only"
     if not model.road.is_flat:
