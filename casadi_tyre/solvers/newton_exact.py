@@ -384,7 +384,8 @@ class ExactNewtonSolver:
 
     def _start(self, level: float) -> np.ndarray:
         """The inflated belt pushed so that the penetrating inflated tips sit on the road, the push made
-        inextensible (u_theta' = -u_r: a purely radial push compresses the hoop), projected on the modes."""
+        inextensible to second order (u_theta' = -u_r - R beta^2/2: a purely radial push compresses the
+        hoop) with the circumference kept by a uniform growth, projected on the modes."""
         model = self.model
         if self._tips is None:
             N = model.params.n_nodes
@@ -397,6 +398,8 @@ class ExactNewtonSolver:
         u_t = inextensible_u_theta(u_r)
         for _ in range(START_ORDER):  # second order: u_theta' = -u_r - R beta^2 / 2 (lambda = 1)
             beta = (u_t - _derivative(u_r)) / p.R
+            if START_CIRCUMFERENCE:  # the uniform part cannot be inextensible: grow uniformly instead
+                u_r = u_r - START_CIRCUMFERENCE * np.mean(u_r + 0.5 * p.R * beta**2)
             u_t = inextensible_u_theta(u_r + 0.5 * p.R * beta**2)
         W = np.array([u_r, u_t])
         base = newton_adjoint(model, W)
@@ -447,6 +450,11 @@ class ExactNewtonSolver:
                  "normal_sign": max(0.0, -float(force[1].min())) / peak}, force)
 
 
+#: Fraction of the start's circumference change undone by a uniform radial growth: the push's uniform
+#: part cannot be made inextensible, and a compressed hoop makes the exact Hessian indefinite (CG met
+#: negative curvature in the first two iterations). Measured, 400 nodes, 30 / 50 mm, linear sidewall:
+#: 8 / 11 Newton iterations without, 7 / 8 with.
+START_CIRCUMFERENCE = 1.0
 #: Fixed-point passes of the start's second-order inextensibility (0: first order only).
 START_ORDER = 2
 
