@@ -62,7 +62,10 @@ MAX_ITERATIONS = 80
 GRADIENT_RTOL = 1e-10
 #: Accepted KKT residuals of the returned point (relative to the force scale / peak normal force).
 KKT_RTOL = 1e-9
-CG_RTOL_MAX = 1e-2
+#: Loosest relative CG tolerance (far from the solution). Measured, 400 nodes, 30 / 50 mm: 1e-2 took
+#: 31 / 37 (linear sidewall) and 32 / 57 (string) CG iterations, 0.1 took 25 / 36 and 26 / 41, with
+#: the same Newton iterations.
+CG_RTOL_MAX = 0.1
 #: CG tolerance min(CG_RTOL_MAX, (|g| / scale)^FORCING): 1 gives quadratic convergence
 FORCING = 1.0
 #: The preconditioner's factorisation is kept while the active set is unchanged and the last CG
