@@ -3,8 +3,8 @@ NLP on the same static problem (mu = 0, flat road, complete model), the independ
 the shared KINEMATICS.md section 4, and its own KKT check.
 
 Agreement measured on 2026-12-18 (2-core machine, shared), Newton against method="ipopt":
-- 100 nodes, 1/10/30/50 mm: relative load <= 2.9e-11, largest vertical force difference / peak
-  <= 9.3e-11 (both sidewalls; largest at 1 mm, where IPOPT stops at "Solved_To_Acceptable_Level");
+- 100 nodes, 1/10/30/50 mm: relative load <= 4.2e-11 (string, 1 mm, where IPOPT stops at
+  "Solved_To_Acceptable_Level"), largest vertical force difference / peak <= 9.3e-11 (linear, 30 mm);
 - 400 nodes: relative load <= 2.3e-10 (linear) / 3.5e-10 (string), force difference / peak <= 1.3e-9
   / 2.5e-9 (largest at 1 mm / 10 mm; IPOPT ends every 400-node case "Solved_To_Acceptable_Level").
 The limit is IPOPT's accuracy: the Newton points' KKT stationarity is 1e-12 .. 1e-11 of the force scale.
@@ -23,7 +23,7 @@ from casadi_tyre.solvers.blas import single_threaded_blas
 
 DEFLECTIONS = [0.001, 0.01, 0.03, 0.05]
 #: (relative load, force difference / peak): 10x the largest measured (module docstring)
-TOL_100 = (3e-10, 1e-9)
+TOL_100 = (3e-10, 9e-10)
 TOL_400 = (3.5e-9, 2.5e-8)
 
 

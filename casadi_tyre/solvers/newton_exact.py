@@ -52,7 +52,7 @@ from ..results import SolverStats, StaticResult
 from . import newton
 from .exact import inextensible_u_theta, node_potential
 from .gram import TrigMap
-from .newton import _Call, _factor, _scatter
+from .newton import _Call, _factor
 
 NF = len(FIELDS)
 #: Newton iterations before giving up.
@@ -405,8 +405,8 @@ class ExactNewtonSolver:
                 u_r = u_r - START_CIRCUMFERENCE * np.mean(u_r + 0.5 * p.R * beta**2)
             u_t = inextensible_u_theta(u_r + 0.5 * p.R * beta**2)
         W = np.array([u_r, u_t])
-        base = newton_adjoint(model, W)
-        return model.inflated.eta + p.m * p.ds * base / model.basis.mass
+        # mass-weighted projection on the modes (ModalBasis.project) by the FFT map of (u_r, u_theta)
+        return model.inflated.eta + p.m * p.ds * model.trig_map.adjoint(W) / model.basis.mass
 
     def _scale(self, w: _Window, pt: _Point) -> float:
         W = np.zeros((TREAD_FIELDS, self.map.n_nodes))
@@ -470,11 +470,6 @@ def _derivative(x: np.ndarray) -> np.ndarray:
     if n % 2 == 0:
         X[-1] = 0.0
     return np.fft.irfft(X, n)
-
-
-def newton_adjoint(model: TyreModel, W: np.ndarray) -> np.ndarray:
-    """Phi_r^T W_0 + Phi_t^T W_1 by the FFT map of the linear node states."""
-    return model.trig_map.adjoint(W)
 
 
 def _pcg(matvec, precondition, b: np.ndarray, rtol: float) -> tuple[np.ndarray, int]:
