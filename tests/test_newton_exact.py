@@ -7,7 +7,7 @@ Agreement measured on 2026-12-18 (2-core machine, shared), Newton against method
   "Solved_To_Acceptable_Level"), largest vertical force difference / peak <= 9.3e-11 (linear, 30 mm);
 - 400 nodes: relative load <= 2.3e-10 (linear) / 3.5e-10 (string), force difference / peak <= 1.3e-9
   / 2.5e-9 (largest at 1 mm / 10 mm; IPOPT ends every 400-node case "Solved_To_Acceptable_Level").
-The limit is IPOPT's accuracy: the Newton points' KKT stationarity is 1e-12 .. 1e-11 of the force scale.
+The limit is IPOPT's accuracy: the Newton points' KKT stationarity is 7e-13 .. 4.2e-11 of the force scale.
 Tolerances are at most 10x the measured agreement.
 """
 
