@@ -58,6 +58,15 @@ class _Level:
         # state transition, responses to the start- and end-of-step accelerations
         self.Phi, self.G0, self.G1 = foh_propagators(basis, h)
         scale = self.G1 / basis.mass[:, None]  # per unit modal force
+        # the same as contiguous per-mode rows (elementwise products on [eta; eta'] as a 2 x m array)
+        self.P = [np.ascontiguousarray(self.Phi[:, i, j]) for i in range(2) for j in range(2)]  # P00 P01 P10 P11
+        self.G0r = np.ascontiguousarray(self.G0.T)  # (2, m)
+        self.G1r = np.ascontiguousarray(self.G1.T)
+        self.G1m = np.ascontiguousarray(scale.T)  # (2, m): response per unit end-of-step modal force
+        # relaxation of free tread elements over h (exact exponential decay; 1 without damping)
+        p = basis.params
+        self.decay = ((np.exp(-p.k_tread_r / p.c_tread_r * h), np.exp(-p.k_tread_t / p.c_tread_t * h))
+                      if p.c_tread_r > 0 else None)
         self.Bz = (T * scale[:, 0]) @ T.T
         self.Bzdot = (T * scale[:, 1]) @ T.T
         if G_r is not None:
@@ -169,6 +178,15 @@ class Stepper:
             self.string.args[1][:] = args[6]
         L = self.layout
         self.elements = slice(L.X.start, L.mode.stop)  # [X, delta_n, delta_t, mode] of the state
+        # the layout's slices and the constant modal data, read once (the layout computes them per access)
+        self.m = model.basis.n_modes
+        self.sl_X, self.sl_dn, self.sl_dt, self.i_t = L.X, L.delta_n, L.delta_t, L.t
+        self.T = np.ascontiguousarray(hybrid.T)
+        self.inflation_load = np.asarray(model.inflation_load, dtype=float)
+        self.inv_mass = 1.0 / model.basis.mass
+        self.a_inflation = self.inflation_load * self.inv_mass
+        #: flat-road height at zero deflection (the road level is this plus the scenario's ramp)
+        self.road0 = float(model.road_level(0.0))
         self.contacts: OrderedDict = OrderedDict()
         self.run = None
         #: static correction (docs/MODEL.md 2.3): residual flexibility of the window and the cut modes'
@@ -221,7 +239,7 @@ def run_stepper(solver, half: int, scenario, mu: float, run: dict) -> TransientR
     built, st.owns_build = st.owns_build, False
     par = h.parameters(mu)
     st.kernel.args[5][0] = par[0]  # mu
-    st.run = par[:4]  # mu and the load case (deflection, ramp time, ramp start)
+    st.run = tuple(float(v) for v in par[:4])  # mu and the load case (deflection, ramp time, ramp start)
     st.reset_counters()  # and a fresh Newton cache: a run does not depend on the runs before it
     t_run = time.perf_counter()
     state = _State(st, h.initial_state(), par)  # t = 0
@@ -323,9 +341,13 @@ class _State:
 
 def _road(st: Stepper, t: float) -> tuple[float, float]:
     """Flat-road height and its rate at time t."""
-    h = st.h
-    level, rate = h.scenario.deflection_at(t, st.run[1], st.run[2], st.run[3])
-    return float(h.model.road_level(0.0) + level), float(rate)
+    _, D, T, t0 = st.run
+    if not T > 0:  # a step load: the scenario's own (numpy) evaluation
+        level, rate = st.h.scenario.deflection_at(t, D, T, t0)
+        return float(st.road0 + level), float(rate)
+    # the scenario's quintic smoothstep ramp (model.scenario.ramp) in float arithmetic
+    x = min(max((t - t0) / T, 0.0), 1.0)
+    return st.road0 + D * (x**3 * (10 - 15 * x + 6 * x**2)), float(D * (30 * x**2 * (1 - x) ** 2 / T))
 
 
 def _kernel(st: Stepper, zz, x, road):
@@ -408,61 +430,71 @@ def _apply_transition(st: Stepper, state: _State) -> _State:
 def _step(st: Stepper, s: _State, k: int) -> _State:
     """One step of length step / 2^k from state s with the contact modes of s."""
     h = st.h
-    model, b = h.model, h.model.basis
     lv = st.level(k)
     dt = lv.h
     x = s.x
-    L = st.layout
-    eta, eta_dot = x[L.eta], x[L.eta_dot]
+    m = st.m
     ticks = s.ticks + (TICKS >> k)
     t1 = ticks * st.tick
     mode = s.mode
     contact = np.abs(mode - FREE) > 0.5
     cs = st.contact(k, mode, contact, contact & (np.abs(mode - STICK) > 0.5)) if contact.any() else None
     # modal force of the contact forces at the step start (they vanish out of contact)
-    a0 = (model.inflation_load + (cs.T_rows @ s.Q[cs.rows] if cs else 0.0) + s.string) / b.mass
+    force0 = st.inflation_load + s.string
+    if cs is not None:
+        force0 = force0 + cs.T_rows @ s.Q[cs.rows]
+    a0 = force0 * st.inv_mass
     # soft string forces: linear extrapolation from the last two accepted states (explicit, 2nd order)
-    string_next = s.string + (s.string - s.string_prev) * (dt / s.dt_prev) if np.ndim(s.string) else 0.0
-    a1_known = (model.inflation_load + string_next) / b.mass
-    pred = np.einsum("jab,jb->ja", lv.Phi, np.stack([eta, eta_dot], axis=1))
-    pred += lv.G0 * a0[:, None] + lv.G1 * a1_known[:, None]
-    zz_pred = (h.T @ pred).T.ravel()  # [z; zdot] without the end-of-step contact forces
+    if st.string is not None:
+        a1_known = (st.inflation_load + s.string + (s.string - s.string_prev) * (dt / s.dt_prev)) * st.inv_mass
+    else:
+        a1_known = st.a_inflation
+    # [eta; eta'] at the step end without the end-of-step contact forces, as a 2 x m array
+    eta, eta_dot = x[:m], x[m:2 * m]
+    P00, P01, P10, P11 = lv.P
+    pred = np.empty((2, m))
+    np.multiply(P00, eta, out=pred[0])
+    pred[0] += P01 * eta_dot
+    np.multiply(P10, eta, out=pred[1])
+    pred[1] += P11 * eta_dot
+    pred += lv.G0r * a0
+    pred += lv.G1r * a1_known
+    # [z; zdot] of the window (two matrix-vector products: OpenBLAS's 2-column product is 2x slower)
+    n3 = 3 * h.n
+    zz_pred = np.empty(2 * n3)
+    np.matmul(st.T, pred[0], out=zz_pred[:n3])
+    np.matmul(st.T, pred[1], out=zz_pred[n3:])
     if st.G_r is not None:  # the cut modes: inflated states and their lag without the end-of-step force
-        n3 = 3 * h.n
         tau, E, c0, c1 = lv.lag
         base = E * s.residual[0] + c0 * s.residual[3]
         zz_pred[:n3] += st.z_cut + base
         zz_pred[n3:] -= base / tau if tau > 0 else s.residual[0] / dt
-    X0 = x[L.X]
+    sX, sdn, sdt = st.sl_X, st.sl_dn, st.sl_dt
+    X0 = x[sX]
     x_new = x.copy()
-    x_new[L.t] = t1
+    x_new[st.i_t] = t1
     # relaxation of free elements: exact exponential decay
-    p = model.params
-    if p.c_tread_r > 0:
-        d_n, d_t = x[L.delta_n], x[L.delta_t]
-        x_new[L.delta_n] = np.where(contact, d_n, d_n * np.exp(-p.k_tread_r / p.c_tread_r * dt))
-        x_new[L.delta_t] = np.where(contact, d_t, d_t * np.exp(-p.k_tread_t / p.c_tread_t * dt))
+    if lv.decay is not None:
+        x_new[sdn] = np.where(contact, x[sdn], x[sdn] * lv.decay[0])
+        x_new[sdt] = np.where(contact, x[sdt], x[sdt] * lv.decay[1])
     road = _road(st, t1)
     kernel = None
     residual = None
     if cs is not None:
         kernel, Qrows, X = _newton(st, s, cs, lv, zz_pred, x_new, X0, road, t1)
-        dQ = cs.T_rows @ Qrows
+        # the end-of-step contact forces' response: [eta; eta'] += G1 / M * (T_rows Q)
+        pred += lv.G1m * (cs.T_rows @ Qrows)
         if st.G_r is not None:
             target = cs.G_rows @ Qrows
             z_res = base + c1 * target
             rate = (target - z_res) / tau if tau > 0 else (z_res - s.residual[0]) / dt
             residual = (z_res, rate, 0.5 * float(Qrows @ z_res[cs.rows]), target)
+        x_new[sX] = np.where(contact, X, X0)
     else:
-        X = X0
-        dQ = 0.0
         if st.G_r is not None:
             rate = -base / tau if tau > 0 else (base - s.residual[0]) / dt
             residual = (base, rate, 0.0, np.zeros(3 * h.n))
-    a1 = a1_known + dQ / b.mass
-    new_modal = pred + lv.G1 * (a1 - a1_known)[:, None]
-    x_new[L.eta], x_new[L.eta_dot] = new_modal[:, 0], new_modal[:, 1]
-    x_new[L.X] = np.where(contact, X, X0)
+    x_new[:2 * m] = pred.ravel()
     return _State(st, x_new, s.par, ticks, s.string, dt, kernel, Q_prev=s.Q, residual=residual)
 
 
