@@ -517,37 +517,58 @@ def _newton(st: Stepper, s: _State, cs: _Contact, lv: _Level, zz_pred, x_new, X0
 
 
 def _newton_from(st: Stepper, s: _State, cs: _Contact, lv: _Level, zz_pred, x_new, X0, road, Qc):
-    """The Newton (chord) iteration of :func:`_newton` from the start forces Qc; None if it fails."""
-    L = st.layout
+    """The Newton (chord) iteration of :func:`_newton` from the start forces Qc; None if it fails.
+    Works in the kernel's buffers (inputs written in place, outputs read without copies); the outputs
+    are copied once, at the solution."""
     dt = lv.h
     rows, sl = cs.rows, cs.sl
+    nr, ns = len(rows), len(sl)
+    k = st.kernel
+    args, res = k.args, k.res
     X = X0.copy()
-    X[sl] = X0[sl] + dt * s.Xdot[sl]
+    Xdot0 = s.Xdot[sl]
+    X[sl] = X0[sl] + dt * Xdot0
+    X_base = X0[sl] + 0.5 * dt * Xdot0  # the trapezoidal rule's known part
+    x_new[st.sl_X] = X
+    # kernel inputs: the element states of x_new (their tips X updated in place), the road
+    zz, elements = args[1], args[2]
+    elements[:] = x_new[st.elements]
+    tips = elements[:st.h.n]
+    args[3][0], args[4][0] = road
+    Qk, Xdotk = res[0], res[1]
+    r = np.empty(nr + ns)
     inverse = cs.inverse
     previous = None  # residual norm of the last iteration
     for _ in range(MAX_NEWTON):
-        zz = zz_pred + cs.B @ Qc
-        x_new[L.X] = X
-        out = _kernel(st, zz, x_new, road)
-        Q, Xdot, J = out[0], out[1], out[3]
-        rQ = Qc - Q[rows]
-        rX = X[sl] - X0[sl] - 0.5 * dt * (s.Xdot[sl] + Xdot[sl])
+        np.matmul(cs.B, Qc, out=zz)
+        zz += zz_pred
+        k()
+        Q = Qk[rows]
+        np.subtract(Qc, Q, out=r[:nr])
         # converged: forces to 1e-11 relative or 1e-9 N (round-off level), tip positions to 1e-13 m
         # (the same test as the full Newton iteration before); `norm` is the residual in those units
-        norm = np.abs(rQ).max() / (1e-11 * np.abs(Q[rows]).max() + 1e-9)
-        if sl.size:
+        norm = np.abs(r[:nr]).max() / (1e-11 * np.abs(Q).max() + 1e-9)
+        if ns:
+            rX = r[nr:]
+            np.subtract(X[sl], X_base, out=rX)
+            rX -= 0.5 * dt * Xdotk[sl]
             norm = max(norm, np.abs(rX).max() / 1e-13)
         if norm <= 1.0:
-            return (zz, *out), Qc, X
+            x_new[st.sl_X] = X
+            out = (zz.copy(), Qk.copy(), Xdotk.copy(), res[2].copy(), res[3], res[4].copy(), res[5].copy(),
+                   res[6].copy(), road[0])
+            return out, Qc, X
         st.newton_iterations += 1
         if inverse is None or CONTRACTION <= 0 or (previous is not None and norm > CONTRACTION * previous):
-            inverse = cs.inverse = np.linalg.inv(_newton_matrix(J, cs, lv, st.h.n, dt))
+            inverse = cs.inverse = np.linalg.inv(_newton_matrix(res[3], cs, lv, st.h.n, dt))
             st.factorisations += 1
         previous = norm
-        delta = inverse @ -np.concatenate([rQ, rX])
-        Qc = Qc + delta[:len(rows)]
-        X[sl] += delta[len(rows):]
-        if not np.all(np.isfinite(Qc)):
+        delta = inverse @ r
+        Qc = Qc - delta[:nr]
+        if ns:
+            X[sl] -= delta[nr:]
+            tips[sl] = X[sl]
+        if not np.isfinite(Qc).all():
             return None
     return None
 
