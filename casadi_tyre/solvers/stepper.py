@@ -45,6 +45,9 @@ MAX_NEWTON = 30
 #: the chord iteration takes a fresh Jacobian when the residual falls by less than this factor per iteration
 #: (<= 0: a fresh Jacobian at every iteration, the full Newton iteration)
 CONTRACTION = 0.1
+#: a new (step level, contact set) starts its chord iteration on the inverse of the same contact set at
+#: the nearest level already factorised (False: always a fresh one)
+BORROW = True
 #: Newton matrices (their inverses) and contact-set slices kept per stepper
 NEWTON_CACHE = 16
 
@@ -219,6 +222,14 @@ class Stepper:
         entry = self.contacts.get(key)
         if entry is None:
             entry = self.contacts[key] = _Contact(self.level(k), self.h.T, contact, slip, self.h.n, self.G_r)
+            if BORROW:
+                # the chord iteration starts on the inverse of the same contact set at the nearest step
+                # level (an event's bisection visits ten levels with one set); the contraction test
+                # replaces it by this level's own when it contracts slowly
+                near = [(abs(j - k), e) for (j, m), e in self.contacts.items()
+                        if m == key[1] and j != k and e.inverse is not None]
+                if near:
+                    entry.inverse = min(near, key=lambda v: v[0])[1].inverse
             if len(self.contacts) > NEWTON_CACHE:
                 self.contacts.popitem(last=False)
         else:
