@@ -336,6 +336,9 @@ class _State:
             zz = np.concatenate([h.T @ eta + st.z_cut + z_res, h.T @ eta_dot + zdot_res])
             kernel = (zz, *_kernel(st, zz, x, _road(st, self.t)))
         # (J, a view of the kernel's buffer, is not kept)
+        #: modal force of the contact forces, set by the step that ends here (its contact set is this
+        #: state's; None: computed from Q when needed)
+        self.modal_contact = None
         self.zz, self.Q, self.Xdot, self.ind, _, self.c, self.F, self.E, self.level = kernel
         self.Q_prev = self.Q if Q_prev is None else Q_prev  # forces of the state before (the predictor)
         self.string, self.string_energy = _string_force(st, eta, self.t)
@@ -453,7 +456,7 @@ def _step(st: Stepper, s: _State, k: int) -> _State:
     # modal force of the contact forces at the step start (they vanish out of contact)
     force0 = st.inflation_load + s.string
     if cs is not None:
-        force0 = force0 + cs.T_rows @ s.Q[cs.rows]
+        force0 = force0 + (s.modal_contact if s.modal_contact is not None else cs.T_rows @ s.Q[cs.rows])
     a0 = force0 * st.inv_mass
     # soft string forces: linear extrapolation from the last two accepted states (explicit, 2nd order)
     if st.string is not None:
@@ -494,7 +497,8 @@ def _step(st: Stepper, s: _State, k: int) -> _State:
     if cs is not None:
         kernel, Qrows, X = _newton(st, s, cs, lv, zz_pred, x_new, X0, road, t1)
         # the end-of-step contact forces' response: [eta; eta'] += G1 / M * (T_rows Q)
-        pred += lv.G1m * (cs.T_rows @ Qrows)
+        modal_contact = cs.T_rows @ Qrows
+        pred += lv.G1m * modal_contact
         if st.G_r is not None:
             target = cs.G_rows @ Qrows
             z_res = base + c1 * target
@@ -506,7 +510,10 @@ def _step(st: Stepper, s: _State, k: int) -> _State:
             rate = -base / tau if tau > 0 else (base - s.residual[0]) / dt
             residual = (base, rate, 0.0, np.zeros(3 * h.n))
     x_new[:2 * m] = pred.ravel()
-    return _State(st, x_new, s.par, ticks, s.string, dt, kernel, Q_prev=s.Q, residual=residual)
+    new = _State(st, x_new, s.par, ticks, s.string, dt, kernel, Q_prev=s.Q, residual=residual)
+    if cs is not None:
+        new.modal_contact = modal_contact
+    return new
 
 
 def _newton(st: Stepper, s: _State, cs: _Contact, lv: _Level, zz_pred, x_new, X0, road, t1):
