@@ -70,6 +70,8 @@ class _Level:
         p = basis.params
         self.decay = ((np.exp(-p.k_tread_r / p.c_tread_r * h), np.exp(-p.k_tread_t / p.c_tread_t * h))
                       if p.c_tread_r > 0 else None)
+        n = T.shape[0] // 3
+        self.relax_free = np.repeat(self.decay, n) if self.decay is not None else None
         self.Bz = (T * scale[:, 0]) @ T.T
         self.Bzdot = (T * scale[:, 1]) @ T.T
         if G_r is not None:
@@ -86,6 +88,7 @@ class _Level:
                 self.lag = (0.0, 0.0, 0.0, 1.0)
                 self.Bzdot = self.Bzdot + G_r / h
             self.Bz = self.Bz + self.lag[3] * G_r
+        self.B = np.vstack([self.Bz, self.Bzdot])  # [z; zdot] per unit window force
 
 
 #: Compiled stepper kernels by (model structure, window half width, compiled or not): parameters are
@@ -140,10 +143,13 @@ class _Contact:
         self.sl = np.flatnonzero(slip)
         nc = len(self.idx)
         self.rows = np.concatenate([f * n + self.idx for f in range(3)])
-        Bz, Bzd = lv.Bz[:, self.rows], lv.Bzdot[:, self.rows]
-        self.B = np.vstack([Bz, Bzd])  # [z; zdot] of the window per unit contact force
-        self.Bz_cc = Bz[self.rows].reshape(3, nc, 3, nc)
-        self.Bzd_cc = Bzd[self.rows].reshape(3, nc, 3, nc)
+        self.B = lv.B[:, self.rows]  # [z; zdot] of the window per unit contact force
+        cc = np.ix_(self.rows, self.rows)
+        self.Bz_cc = lv.Bz[cc].reshape(3, nc, 3, nc)
+        self.Bzd_cc = lv.Bzdot[cc].reshape(3, nc, 3, nc)
+        # relaxation factors of [delta_n, delta_t] over the step: 1 in contact, the free decay out of it
+        self.relax = (np.concatenate([np.where(contact, 1.0, lv.decay[0]), np.where(contact, 1.0, lv.decay[1])])
+                      if lv.decay is not None else None)
         pos = np.full(n, -1)
         pos[self.idx] = np.arange(nc)
         self.sp = pos[self.sl]  # positions of the slip elements among the contact elements
@@ -184,6 +190,8 @@ class Stepper:
         # the layout's slices and the constant modal data, read once (the layout computes them per access)
         self.m = model.basis.n_modes
         self.sl_X, self.sl_dn, self.sl_dt, self.i_t = L.X, L.delta_n, L.delta_t, L.t
+        assert L.delta_t.start == L.delta_n.stop
+        self.sl_delta = slice(L.delta_n.start, L.delta_t.stop)  # [delta_n, delta_t]
         self.T = np.ascontiguousarray(hybrid.T)
         self.inflation_load = np.asarray(model.inflation_load, dtype=float)
         self.inv_mass = 1.0 / model.basis.mass
@@ -483,14 +491,12 @@ def _step(st: Stepper, s: _State, k: int) -> _State:
         base = E * s.residual[0] + c0 * s.residual[3]
         zz_pred[:n3] += st.z_cut + base
         zz_pred[n3:] -= base / tau if tau > 0 else s.residual[0] / dt
-    sX, sdn, sdt = st.sl_X, st.sl_dn, st.sl_dt
-    X0 = x[sX]
+    X0 = x[st.sl_X]
     x_new = x.copy()
     x_new[st.i_t] = t1
     # relaxation of free elements: exact exponential decay
     if lv.decay is not None:
-        x_new[sdn] = np.where(contact, x[sdn], x[sdn] * lv.decay[0])
-        x_new[sdt] = np.where(contact, x[sdt], x[sdt] * lv.decay[1])
+        x_new[st.sl_delta] *= cs.relax if cs is not None else lv.relax_free
     road = _road(st, t1)
     kernel = None
     residual = None
@@ -504,7 +510,6 @@ def _step(st: Stepper, s: _State, k: int) -> _State:
             z_res = base + c1 * target
             rate = (target - z_res) / tau if tau > 0 else (z_res - s.residual[0]) / dt
             residual = (z_res, rate, 0.5 * float(Qrows @ z_res[cs.rows]), target)
-        x_new[sX] = np.where(contact, X, X0)
     else:
         if st.G_r is not None:
             rate = -base / tau if tau > 0 else (base - s.residual[0]) / dt
