@@ -15,6 +15,10 @@ that keeps the inverse Newton matrix while the step length and the contact and s
 and takes a fresh Jacobian when it contracts slowly (the convergence test is unchanged, so the
 accepted steps satisfy the same tolerances); the outputs of the history (contact points, forces, tread
 energy) come from the kernel evaluations at the output states, not from a second pass over them.
+Per step the modal propagation runs on contiguous 2 x m arrays and the window projection is two
+matrix-vector products (OpenBLAS's two-column product is 2x slower); the Newton iteration works in the
+kernel's buffers; a new step level of a contact set (an event's bisection) starts on the inverse of the
+nearest level with that set (docs/BENCHMARKS.md, "Leaner steps").
 """
 
 from __future__ import annotations
