@@ -15,6 +15,10 @@ that keeps the inverse Newton matrix while the step length and the contact and s
 and takes a fresh Jacobian when it contracts slowly (the convergence test is unchanged, so the
 accepted steps satisfy the same tolerances); the outputs of the history (contact points, forces, tread
 energy) come from the kernel evaluations at the output states, not from a second pass over them.
+Per step the modal propagation runs on contiguous 2 x m arrays and the window projection is two
+matrix-vector products (OpenBLAS's two-column product is 2x slower); the Newton iteration works in the
+kernel's buffers; a new step level of a contact set (an event's bisection) starts on the inverse of the
+nearest level with that set (docs/BENCHMARKS.md, "Leaner steps").
 """
 
 from __future__ import annotations
@@ -45,6 +49,9 @@ MAX_NEWTON = 30
 #: the chord iteration takes a fresh Jacobian when the residual falls by less than this factor per iteration
 #: (<= 0: a fresh Jacobian at every iteration, the full Newton iteration)
 CONTRACTION = 0.1
+#: a new (step level, contact set) starts its chord iteration on the inverse of the same contact set at
+#: the nearest level already factorised (False: always a fresh one)
+BORROW = True
 #: Newton matrices (their inverses) and contact-set slices kept per stepper
 NEWTON_CACHE = 16
 
@@ -58,6 +65,17 @@ class _Level:
         # state transition, responses to the start- and end-of-step accelerations
         self.Phi, self.G0, self.G1 = foh_propagators(basis, h)
         scale = self.G1 / basis.mass[:, None]  # per unit modal force
+        # the same as contiguous per-mode rows (elementwise products on [eta; eta'] as a 2 x m array)
+        self.P = [np.ascontiguousarray(self.Phi[:, i, j]) for i in range(2) for j in range(2)]  # P00 P01 P10 P11
+        self.G0r = np.ascontiguousarray(self.G0.T)  # (2, m)
+        self.G1r = np.ascontiguousarray(self.G1.T)
+        self.G1m = np.ascontiguousarray(scale.T)  # (2, m): response per unit end-of-step modal force
+        # relaxation of free tread elements over h (exact exponential decay; 1 without damping)
+        p = basis.params
+        self.decay = ((np.exp(-p.k_tread_r / p.c_tread_r * h), np.exp(-p.k_tread_t / p.c_tread_t * h))
+                      if p.c_tread_r > 0 else None)
+        n = T.shape[0] // 3
+        self.relax_free = np.repeat(self.decay, n) if self.decay is not None else None
         self.Bz = (T * scale[:, 0]) @ T.T
         self.Bzdot = (T * scale[:, 1]) @ T.T
         if G_r is not None:
@@ -74,6 +92,7 @@ class _Level:
                 self.lag = (0.0, 0.0, 0.0, 1.0)
                 self.Bzdot = self.Bzdot + G_r / h
             self.Bz = self.Bz + self.lag[3] * G_r
+        self.B = np.vstack([self.Bz, self.Bzdot])  # [z; zdot] per unit window force
 
 
 #: Compiled stepper kernels by (model structure, window half width, compiled or not): parameters are
@@ -128,10 +147,13 @@ class _Contact:
         self.sl = np.flatnonzero(slip)
         nc = len(self.idx)
         self.rows = np.concatenate([f * n + self.idx for f in range(3)])
-        Bz, Bzd = lv.Bz[:, self.rows], lv.Bzdot[:, self.rows]
-        self.B = np.vstack([Bz, Bzd])  # [z; zdot] of the window per unit contact force
-        self.Bz_cc = Bz[self.rows].reshape(3, nc, 3, nc)
-        self.Bzd_cc = Bzd[self.rows].reshape(3, nc, 3, nc)
+        self.B = lv.B[:, self.rows]  # [z; zdot] of the window per unit contact force
+        cc = np.ix_(self.rows, self.rows)
+        self.Bz_cc = lv.Bz[cc].reshape(3, nc, 3, nc)
+        self.Bzd_cc = lv.Bzdot[cc].reshape(3, nc, 3, nc)
+        # relaxation factors of [delta_n, delta_t] over the step: 1 in contact, the free decay out of it
+        self.relax = (np.concatenate([np.where(contact, 1.0, lv.decay[0]), np.where(contact, 1.0, lv.decay[1])])
+                      if lv.decay is not None else None)
         pos = np.full(n, -1)
         pos[self.idx] = np.arange(nc)
         self.sp = pos[self.sl]  # positions of the slip elements among the contact elements
@@ -169,6 +191,17 @@ class Stepper:
             self.string.args[1][:] = args[6]
         L = self.layout
         self.elements = slice(L.X.start, L.mode.stop)  # [X, delta_n, delta_t, mode] of the state
+        # the layout's slices and the constant modal data, read once (the layout computes them per access)
+        self.m = model.basis.n_modes
+        self.sl_X, self.sl_dn, self.sl_dt, self.i_t = L.X, L.delta_n, L.delta_t, L.t
+        assert L.delta_t.start == L.delta_n.stop
+        self.sl_delta = slice(L.delta_n.start, L.delta_t.stop)  # [delta_n, delta_t]
+        self.T = np.ascontiguousarray(hybrid.T)
+        self.inflation_load = np.asarray(model.inflation_load, dtype=float)
+        self.inv_mass = 1.0 / model.basis.mass
+        self.a_inflation = self.inflation_load * self.inv_mass
+        #: flat-road height at zero deflection (the road level is this plus the scenario's ramp)
+        self.road0 = float(model.road_level(0.0))
         self.contacts: OrderedDict = OrderedDict()
         self.run = None
         #: static correction (docs/MODEL.md 2.3): residual flexibility of the window and the cut modes'
@@ -201,6 +234,14 @@ class Stepper:
         entry = self.contacts.get(key)
         if entry is None:
             entry = self.contacts[key] = _Contact(self.level(k), self.h.T, contact, slip, self.h.n, self.G_r)
+            if BORROW:
+                # the chord iteration starts on the inverse of the same contact set at the nearest step
+                # level (an event's bisection visits ten levels with one set); the contraction test
+                # replaces it by this level's own when it contracts slowly
+                near = [(abs(j - k), e) for (j, m), e in self.contacts.items()
+                        if m == key[1] and j != k and e.inverse is not None]
+                if near:
+                    entry.inverse = min(near, key=lambda v: v[0])[1].inverse
             if len(self.contacts) > NEWTON_CACHE:
                 self.contacts.popitem(last=False)
         else:
@@ -221,7 +262,7 @@ def run_stepper(solver, half: int, scenario, mu: float, run: dict) -> TransientR
     built, st.owns_build = st.owns_build, False
     par = h.parameters(mu)
     st.kernel.args[5][0] = par[0]  # mu
-    st.run = par[:4]  # mu and the load case (deflection, ramp time, ramp start)
+    st.run = tuple(float(v) for v in par[:4])  # mu and the load case (deflection, ramp time, ramp start)
     st.reset_counters()  # and a fresh Newton cache: a run does not depend on the runs before it
     t_run = time.perf_counter()
     state = _State(st, h.initial_state(), par)  # t = 0
@@ -307,6 +348,9 @@ class _State:
             zz = np.concatenate([h.T @ eta + st.z_cut + z_res, h.T @ eta_dot + zdot_res])
             kernel = (zz, *_kernel(st, zz, x, _road(st, self.t)))
         # (J, a view of the kernel's buffer, is not kept)
+        #: modal force of the contact forces, set by the step that ends here (its contact set is this
+        #: state's; None: computed from Q when needed)
+        self.modal_contact = None
         self.zz, self.Q, self.Xdot, self.ind, _, self.c, self.F, self.E, self.level = kernel
         self.Q_prev = self.Q if Q_prev is None else Q_prev  # forces of the state before (the predictor)
         self.string, self.string_energy = _string_force(st, eta, self.t)
@@ -323,9 +367,13 @@ class _State:
 
 def _road(st: Stepper, t: float) -> tuple[float, float]:
     """Flat-road height and its rate at time t."""
-    h = st.h
-    level, rate = h.scenario.deflection_at(t, st.run[1], st.run[2], st.run[3])
-    return float(h.model.road_level(0.0) + level), float(rate)
+    _, D, T, t0 = st.run
+    if not T > 0:  # a step load: the scenario's own (numpy) evaluation
+        level, rate = st.h.scenario.deflection_at(t, D, T, t0)
+        return float(st.road0 + level), float(rate)
+    # the scenario's quintic smoothstep ramp (model.scenario.ramp) in float arithmetic
+    x = min(max((t - t0) / T, 0.0), 1.0)
+    return st.road0 + D * (x**3 * (10 - 15 * x + 6 * x**2)), float(D * (30 * x**2 * (1 - x) ** 2 / T))
 
 
 def _kernel(st: Stepper, zz, x, road):
@@ -408,62 +456,73 @@ def _apply_transition(st: Stepper, state: _State) -> _State:
 def _step(st: Stepper, s: _State, k: int) -> _State:
     """One step of length step / 2^k from state s with the contact modes of s."""
     h = st.h
-    model, b = h.model, h.model.basis
     lv = st.level(k)
     dt = lv.h
     x = s.x
-    L = st.layout
-    eta, eta_dot = x[L.eta], x[L.eta_dot]
+    m = st.m
     ticks = s.ticks + (TICKS >> k)
     t1 = ticks * st.tick
     mode = s.mode
     contact = np.abs(mode - FREE) > 0.5
     cs = st.contact(k, mode, contact, contact & (np.abs(mode - STICK) > 0.5)) if contact.any() else None
     # modal force of the contact forces at the step start (they vanish out of contact)
-    a0 = (model.inflation_load + (cs.T_rows @ s.Q[cs.rows] if cs else 0.0) + s.string) / b.mass
+    force0 = st.inflation_load + s.string
+    if cs is not None:
+        force0 = force0 + (s.modal_contact if s.modal_contact is not None else cs.T_rows @ s.Q[cs.rows])
+    a0 = force0 * st.inv_mass
     # soft string forces: linear extrapolation from the last two accepted states (explicit, 2nd order)
-    string_next = s.string + (s.string - s.string_prev) * (dt / s.dt_prev) if np.ndim(s.string) else 0.0
-    a1_known = (model.inflation_load + string_next) / b.mass
-    pred = np.einsum("jab,jb->ja", lv.Phi, np.stack([eta, eta_dot], axis=1))
-    pred += lv.G0 * a0[:, None] + lv.G1 * a1_known[:, None]
-    zz_pred = (h.T @ pred).T.ravel()  # [z; zdot] without the end-of-step contact forces
+    if st.string is not None:
+        a1_known = (st.inflation_load + s.string + (s.string - s.string_prev) * (dt / s.dt_prev)) * st.inv_mass
+    else:
+        a1_known = st.a_inflation
+    # [eta; eta'] at the step end without the end-of-step contact forces, as a 2 x m array
+    eta, eta_dot = x[:m], x[m:2 * m]
+    P00, P01, P10, P11 = lv.P
+    pred = np.empty((2, m))
+    np.multiply(P00, eta, out=pred[0])
+    pred[0] += P01 * eta_dot
+    np.multiply(P10, eta, out=pred[1])
+    pred[1] += P11 * eta_dot
+    pred += lv.G0r * a0
+    pred += lv.G1r * a1_known
+    # [z; zdot] of the window (two matrix-vector products: OpenBLAS's 2-column product is 2x slower)
+    n3 = 3 * h.n
+    zz_pred = np.empty(2 * n3)
+    np.matmul(st.T, pred[0], out=zz_pred[:n3])
+    np.matmul(st.T, pred[1], out=zz_pred[n3:])
     if st.G_r is not None:  # the cut modes: inflated states and their lag without the end-of-step force
-        n3 = 3 * h.n
         tau, E, c0, c1 = lv.lag
         base = E * s.residual[0] + c0 * s.residual[3]
         zz_pred[:n3] += st.z_cut + base
         zz_pred[n3:] -= base / tau if tau > 0 else s.residual[0] / dt
-    X0 = x[L.X]
+    X0 = x[st.sl_X]
     x_new = x.copy()
-    x_new[L.t] = t1
+    x_new[st.i_t] = t1
     # relaxation of free elements: exact exponential decay
-    p = model.params
-    if p.c_tread_r > 0:
-        d_n, d_t = x[L.delta_n], x[L.delta_t]
-        x_new[L.delta_n] = np.where(contact, d_n, d_n * np.exp(-p.k_tread_r / p.c_tread_r * dt))
-        x_new[L.delta_t] = np.where(contact, d_t, d_t * np.exp(-p.k_tread_t / p.c_tread_t * dt))
+    if lv.decay is not None:
+        x_new[st.sl_delta] *= cs.relax if cs is not None else lv.relax_free
     road = _road(st, t1)
     kernel = None
     residual = None
     if cs is not None:
         kernel, Qrows, X = _newton(st, s, cs, lv, zz_pred, x_new, X0, road, t1)
-        dQ = cs.T_rows @ Qrows
+        # the end-of-step contact forces' response: [eta; eta'] += G1 / M * (T_rows Q)
+        modal_contact = cs.T_rows @ Qrows
+        pred += lv.G1m * modal_contact
         if st.G_r is not None:
             target = cs.G_rows @ Qrows
             z_res = base + c1 * target
             rate = (target - z_res) / tau if tau > 0 else (z_res - s.residual[0]) / dt
             residual = (z_res, rate, 0.5 * float(Qrows @ z_res[cs.rows]), target)
     else:
-        X = X0
-        dQ = 0.0
         if st.G_r is not None:
             rate = -base / tau if tau > 0 else (base - s.residual[0]) / dt
             residual = (base, rate, 0.0, np.zeros(3 * h.n))
-    a1 = a1_known + dQ / b.mass
-    new_modal = pred + lv.G1 * (a1 - a1_known)[:, None]
-    x_new[L.eta], x_new[L.eta_dot] = new_modal[:, 0], new_modal[:, 1]
-    x_new[L.X] = np.where(contact, X, X0)
-    return _State(st, x_new, s.par, ticks, s.string, dt, kernel, Q_prev=s.Q, residual=residual)
+    x_new[:2 * m] = pred.ravel()
+    new = _State(st, x_new, s.par, ticks, s.string, dt, kernel, Q_prev=s.Q, residual=residual)
+    if cs is not None:
+        new.modal_contact = modal_contact
+    return new
 
 
 def _newton(st: Stepper, s: _State, cs: _Contact, lv: _Level, zz_pred, x_new, X0, road, t1):
@@ -485,37 +544,58 @@ def _newton(st: Stepper, s: _State, cs: _Contact, lv: _Level, zz_pred, x_new, X0
 
 
 def _newton_from(st: Stepper, s: _State, cs: _Contact, lv: _Level, zz_pred, x_new, X0, road, Qc):
-    """The Newton (chord) iteration of :func:`_newton` from the start forces Qc; None if it fails."""
-    L = st.layout
+    """The Newton (chord) iteration of :func:`_newton` from the start forces Qc; None if it fails.
+    Works in the kernel's buffers (inputs written in place, outputs read without copies); the outputs
+    are copied once, at the solution."""
     dt = lv.h
     rows, sl = cs.rows, cs.sl
+    nr, ns = len(rows), len(sl)
+    k = st.kernel
+    args, res = k.args, k.res
     X = X0.copy()
-    X[sl] = X0[sl] + dt * s.Xdot[sl]
+    Xdot0 = s.Xdot[sl]
+    X[sl] = X0[sl] + dt * Xdot0
+    X_base = X0[sl] + 0.5 * dt * Xdot0  # the trapezoidal rule's known part
+    x_new[st.sl_X] = X
+    # kernel inputs: the element states of x_new (their tips X updated in place), the road
+    zz, elements = args[1], args[2]
+    elements[:] = x_new[st.elements]
+    tips = elements[:st.h.n]
+    args[3][0], args[4][0] = road
+    Qk, Xdotk = res[0], res[1]
+    r = np.empty(nr + ns)
     inverse = cs.inverse
     previous = None  # residual norm of the last iteration
     for _ in range(MAX_NEWTON):
-        zz = zz_pred + cs.B @ Qc
-        x_new[L.X] = X
-        out = _kernel(st, zz, x_new, road)
-        Q, Xdot, J = out[0], out[1], out[3]
-        rQ = Qc - Q[rows]
-        rX = X[sl] - X0[sl] - 0.5 * dt * (s.Xdot[sl] + Xdot[sl])
+        np.matmul(cs.B, Qc, out=zz)
+        zz += zz_pred
+        k()
+        Q = Qk[rows]
+        np.subtract(Qc, Q, out=r[:nr])
         # converged: forces to 1e-11 relative or 1e-9 N (round-off level), tip positions to 1e-13 m
         # (the same test as the full Newton iteration before); `norm` is the residual in those units
-        norm = np.abs(rQ).max() / (1e-11 * np.abs(Q[rows]).max() + 1e-9)
-        if sl.size:
+        norm = np.abs(r[:nr]).max() / (1e-11 * np.abs(Q).max() + 1e-9)
+        if ns:
+            rX = r[nr:]
+            np.subtract(X[sl], X_base, out=rX)
+            rX -= 0.5 * dt * Xdotk[sl]
             norm = max(norm, np.abs(rX).max() / 1e-13)
         if norm <= 1.0:
-            return (zz, *out), Qc, X
+            x_new[st.sl_X] = X
+            out = (zz.copy(), Qk.copy(), Xdotk.copy(), res[2].copy(), res[3], res[4].copy(), res[5].copy(),
+                   res[6].copy(), road[0])
+            return out, Qc, X
         st.newton_iterations += 1
         if inverse is None or CONTRACTION <= 0 or (previous is not None and norm > CONTRACTION * previous):
-            inverse = cs.inverse = np.linalg.inv(_newton_matrix(J, cs, lv, st.h.n, dt))
+            inverse = cs.inverse = np.linalg.inv(_newton_matrix(res[3], cs, lv, st.h.n, dt))
             st.factorisations += 1
         previous = norm
-        delta = inverse @ -np.concatenate([rQ, rX])
-        Qc = Qc + delta[:len(rows)]
-        X[sl] += delta[len(rows):]
-        if not np.all(np.isfinite(Qc)):
+        delta = inverse @ r
+        Qc = Qc - delta[:nr]
+        if ns:
+            X[sl] -= delta[nr:]
+            tips[sl] = X[sl]
+        if not np.isfinite(Qc).all():
             return None
     return None
 
