@@ -184,7 +184,8 @@ def test_auto_picks_it_and_falls_back(tyres, monkeypatch):
 
 def test_where_it_does_not_apply(tyres):
     tyre = tyres["linear", 100]
-    with pytest.raises(ParameterError, match="mu = 0.5"):
+    # mu > 0 belongs to the exact friction path, which has linear kinematics only: the error says both
+    with pytest.raises(ParameterError, match=r"exact friction path\) does not apply: exact \(nonlinear\)"):
         tyre.solve_static(0.01, mu=0.5, method="newton")
     assert newton_exact.unsupported(_tyre_linear_kinematics(), 0.0)
     assert tyre.solve_static(0.01, mu=0.5, increments=1).solver.method == "ipopt"
