@@ -95,6 +95,9 @@ SCHEMA: dict[str, Spec] = {
         Spec("c_tread_t", "N*s/m^3", "tangential tread damping per unit contact area", 0.0, 1e11),
         Spec("mu", "-", "Coulomb friction coefficient tread/road", 0.0, 5.0),
         Spec("alpha", "-", "share of the centrifugal load of a spinning belt carried by hoop tension", 0.0, 1.0),
+        Spec("I_wheel", "kg*m^2", "rotational inertia of the rim, hub and all that spins rigidly with the rim "
+             "(not the belt, whose inertia is in the ring model; transient rolling under a drive torque)", 0.0, 1e4,
+             low_open=True),
         Spec("n_nodes", "-", "number of belt nodes (= tread elements)", 8, 4096, integer=True),
     ]
 }

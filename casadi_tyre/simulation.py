@@ -140,7 +140,7 @@ class Tyre:
             opts = RollingOptions(**options)
         except TypeError as exc:
             raise ParameterError(f"unknown rolling option: {exc}; valid options are refine, window_margin, tol, "
-                                 "max_iter, verbose") from None
+                                 "max_iter, verbose, scheme") from None
         return self._rolling.get_or_build(opts, lambda: SteadyRollingSolver(self.model, opts))
 
     def transient_rolling_solver(self, **options: Any):
@@ -152,8 +152,8 @@ class Tyre:
             opts = TransientRollingOptions(**options)
         except TypeError as exc:
             raise ParameterError(f"unknown transient rolling option: {exc}; valid options are refine, "
-                                 "window_margin, ramp_time, ramp_start, settle_tol, tol, max_iter, verbose") from None
-        steady = self.rolling_solver(refine=opts.refine, window_margin=opts.window_margin)
+                                 "window_margin, ramp_time, ramp_start, settle_tol, tol, max_iter, verbose, scheme") from None
+        steady = self.rolling_solver(refine=opts.refine, window_margin=opts.window_margin, scheme=opts.scheme)
         return self._rolling.get_or_build(("transient", opts),
                                           lambda: TransientRollingSolver(self.model, opts, steady=steady))
 

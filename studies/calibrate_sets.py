@@ -63,7 +63,9 @@ SOURCES = {
                    "for the pressure check): MF-Tyre 5.0 / PAC2002 export of 10-JUN-2010, test device CALSPAN",
         dimensions={"b": (0.335, "[DIMENSION] WIDTH (section width taken as the belt width)"),
                     "R_w": (0.2858, "[DIMENSION] RIM_RADIUS"),
-                    "P": (4.14e5, "[GOODYEAR] INFLATION_PRESSURE = 4.14 bar (the 60 psi file)")},
+                    "P": (4.14e5, "[GOODYEAR] INFLATION_PRESSURE = 4.14 bar (the 60 psi file)"),
+                    "I_wheel": (3.5, "rim + hub + brake drum about the axle (estimate: 22.5-inch steel rim ~38 kg, "
+                                     "radius of gyration ~0.24 m, 2.2; hub and drum ~1.3)")},
         unloaded_radius=(0.4987, "[DIMENSION] UNLOADED_RADIUS"),
         fits={"string": ["l_string", "k_tread_r"], "linear": ["k_r"]},
         why="normalised at the fit pressure, the string sidewall predicts the other files' stiffness at 2.7-6.5 bar "
@@ -80,7 +82,9 @@ SOURCES = {
                    "190000 Pa and test speed 16.7 m/s from its header comments; manufacturer not named)",
         dimensions={"b": (0.185, "[DIMENSION] WIDTH (section width taken as the belt width)"),
                     "R_w": (0.1778, "[DIMENSION] RIM_RADIUS"),
-                    "P": (1.9e5, "header comment 'Infl. pressure (Pa) 190000'")},
+                    "P": (1.9e5, "header comment 'Infl. pressure (Pa) 190000'"),
+                    "I_wheel": (0.25, "rim + hub + brake disc about the axle (estimate: 14-inch steel rim ~7.5 kg, "
+                                      "radius of gyration ~0.14 m, 0.15; hub and disc ~0.1)")},
         unloaded_radius=(0.376, "[DIMENSION] UNLOADED_RADIUS"),
         fits={"string": ["l_string"], "linear": ["k_r"]},
         why="the source has one pressure only, so the pressure prediction cannot be checked on this tyre; "

@@ -27,8 +27,9 @@ def free(tyre):
     return tyre.run_rolling(D, V)
 
 
-def test_assembled_jacobian_matches_finite_differences():
-    solver = SteadyRollingSolver(Tyre("tsotras2009", modes=600.0).model, RollingOptions(refine=1))
+@pytest.mark.parametrize("scheme", ["euler", "bdf2"])
+def test_assembled_jacobian_matches_finite_differences(scheme):
+    solver = SteadyRollingSolver(Tyre("tsotras2009", modes=600.0).model, RollingOptions(refine=1, scheme=scheme))
     half = 40
     system = solver._function(half, True)
     x = solver._initial_guess(half, D, V)

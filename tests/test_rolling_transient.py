@@ -32,7 +32,9 @@ def settled(tyre):
 
 @pytest.fixture(scope="module")
 def steady(tyre):
-    return tyre.run_rolling(D, V, refine=REFINE)
+    # the steady problem with the transient's transport scheme (BDF2 = second-order upwinding): the settled
+    # transient is exactly its discrete problem
+    return tyre.run_rolling(D, V, refine=REFINE, scheme="bdf2")
 
 
 def test_settled_transient_matches_the_steady_solution(settled, steady):
@@ -135,7 +137,7 @@ def test_settled_transient_matches_the_steady_solution_in_slip(tyre, slip):
     solver at the same spin. Measured at t = 0.5 s: K = 0.05 F_z 8793.88 N, F_x 7905.69 N (9e-11, 5e-9), pressure
     and shear within 6e-9 of peak, 34 sliding / 18 sticking slots; K = -0.05 F_z 8747.52 N, F_x -7313.08 N
     (9e-12, 1e-11), within 3e-10 of peak, 35 / 15 slots; the same state at every slot."""
-    st = tyre.run_rolling(D, V, slip=slip, refine=REFINE)
+    st = tyre.run_rolling(D, V, slip=slip, refine=REFINE, scheme="bdf2")
     r = tyre.run_rolling(D, V, slip=slip, steady=False, duration=0.5, refine=REFINE)
     assert r.solver["status"] == "settled"
     assert r.vertical_load_N == pytest.approx(st.vertical_load_N, rel=5e-3)

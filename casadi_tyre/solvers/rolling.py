@@ -67,12 +67,26 @@ class RollingOptions:
     tol: float = 1e-6  # N, largest residual (force) at the end
     max_iter: int = 40  # Newton iterations per smoothing stage
     verbose: int = 0
+    scheme: str = "euler"  # transport: "euler" (first-order upwind) or "bdf2" (second-order upwind)
 
     def __post_init__(self):
+        check_scheme(self.scheme)
         if int(self.refine) != self.refine or not 1 <= self.refine <= 64:
             raise ParameterError(f"refine = {self.refine!r} is out of range; valid range is integers [1, 64]")
         if not 1.0 <= self.window_margin <= 5.0:
             raise ParameterError(f"window_margin = {self.window_margin!r} is out of range; valid range is [1, 5]")
+
+
+#: upwind (backward-difference) weights of the material rate along a characteristic, D delta/Dt =
+#: (c0 delta_j + c1 delta_{j-1} + c2 delta_{j-2}) / dt: first order (implicit Euler) and second order (BDF2)
+SCHEMES = {"euler": (1.0, -1.0, 0.0), "bdf2": (1.5, -2.0, 0.5)}
+
+
+def check_scheme(scheme: str) -> str:
+    if scheme not in SCHEMES:
+        raise ParameterError(f"scheme = {scheme!r} is not valid; choose one of {', '.join(map(repr, SCHEMES))} "
+                             "(first- or second-order backward differences along the material paths)")
+    return scheme
 
 
 class _Grid:
@@ -384,8 +398,8 @@ class _System:
     level, eps, mu]. The drive torque is the moment of the road forces about the axle,
     sum (q_x F_y - q_y F_x), the steady-state torque balance of the whole tyre (docs/MODEL.md 9.4)."""
 
-    #: local inputs: z (3), dz (3), delta (2), delta upstream (2), Omega_z (1)
-    N_LOCAL = 11
+    #: local inputs: z (3), dz (3), delta (2), delta upstream (2), delta two upstream (2), Omega_z (1)
+    N_LOCAL = 13
 
     def __init__(self, solver: "SteadyRollingSolver", g: _Grid, free: bool):
         model, p = solver.model, solver.model.params
@@ -401,16 +415,18 @@ class _System:
 
         theta, z, dz = ca.SX.sym("theta"), ca.SX.sym("z", 3), ca.SX.sym("dz", 3)
         d, dp, om = ca.SX.sym("delta", 2), ca.SX.sym("delta_up", 2), ca.SX.sym("omega_z")
+        dpp = ca.SX.sym("delta_up2", 2)
         s, pp = ca.SX.sym("s", 4), ca.SX.sym("p", model.p.size)  # s = [V, level, eps, mu]
         V, level, eps, mu = s[0], s[1], s[2], s[3]
-        rate = (d - dp) * (-om / g.dtheta)  # upwind along the characteristic (Omega_z < 0)
+        c0, c1, c2 = SCHEMES[solver.options.scheme]
+        rate = (c0 * d + c1 * dp + c2 * dpp) * (-om / g.dtheta)  # upwind along the characteristic (Omega_z < 0)
         F, Q, q, q_rate, power, E = solver.kernel(theta, z, dz, d, rate, om, pp)
         slip = q_rate[0] + V
         normal = _smin(F[1], k_e * (q[1] - level), eps)
         friction = F[0] - _smax(-mu * F[1], _smin(mu * F[1], F[0] - (r_f / -om) * slip, eps), eps)
         out = ca.vertcat(normal, friction, Q, q[0] * F[1] - q[1] * F[0])
-        inputs = ca.vertcat(z, dz, d, dp, om)
-        args = [theta, z, dz, d, dp, om, s, pp]
+        inputs = ca.vertcat(z, dz, d, dp, dpp, om)
+        args = [theta, z, dz, d, dp, dpp, om, s, pp]
         local = ca.Function("rolling_local", args, [out, ca.densify(ca.jacobian(out, inputs))])
         fields = ca.Function("rolling_fields", args, [F, q, q_rate, power, E, rate, slip, q[1] - level])
         self.local, self.fields_fn = local.map(g.J), fields.map(g.J)
@@ -424,8 +440,9 @@ class _System:
         z = (self.grid.Tz @ eta).reshape(3, J)
         dz = (self.grid.Tdz @ eta).reshape(3, J)
         up = np.hstack([np.zeros((2, 1)), delta[:, :-1]])  # inflow: elements arrive relaxed
+        up2 = np.hstack([np.zeros((2, 2)), delta[:, :-2]])
         s = np.array([par[0], par[3], par[4], par[5]])
-        args = (self.grid.theta[None, :], z, dz, delta, up, np.full((1, J), om), s, self.p)
+        args = (self.grid.theta[None, :], z, dz, delta, up, up2, np.full((1, J), om), s, self.p)
         return eta, om, args
 
     def fields(self, x, par) -> list[np.ndarray]:
@@ -453,35 +470,37 @@ class _System:
             return res
         jl = np.asarray(jl).reshape(6, J, self.N_LOCAL)
         d_eta = sum(jl[:, :, c, None] * self.Tz3[c] + jl[:, :, 3 + c, None] * self.Tdz3[c] for c in range(3))
-        # d out_j / d delta_k: own state (k = j) and, through the upstream rate, element j + 1 (k = j)
-        d_own, d_up = jl[:, :, 6:8], jl[:, :, 8:10]
+        # d out_j / d delta_k: own state (k = j) and, through the upstream rate, elements j + 1 and j + 2
+        d_own, d_up, d_up2 = jl[:, :, 6:8], jl[:, :, 8:10], jl[:, :, 10:12]
         d_delta = d_own.copy()  # of sums over elements (the torque row)
         d_delta[:, :-1] += d_up[:, 1:]
+        d_delta[:, :-2] += d_up2[:, 2:]
         T = self.Tz3
         belt_eta = A - self.grid.Tz.T @ d_eta[2:5].reshape(3 * J, m)
         belt_delta = -sum(T[c].T[:, None, :] * d_own[2 + c].T[None] for c in range(3))  # m x 2 x J
         belt_delta[:, :, :-1] -= sum(T[c, 1:].T[:, None, :] * d_up[2 + c, 1:].T[None] for c in range(3))
+        belt_delta[:, :, :-2] -= sum(T[c, 2:].T[:, None, :] * d_up2[2 + c, 2:].T[None] for c in range(3))
         belt_delta = belt_delta.reshape(m, 2 * J)
         rows, cols, vals = [], [], []
         j = np.arange(J)
         for a in range(2):
             for b in range(2):
-                rows += [a * J + j, a * J + j[1:]]
-                cols += [b * J + j, b * J + j[1:] - 1]
-                vals += [d_own[a, :, b], d_up[a, 1:, b]]
+                rows += [a * J + j, a * J + j[1:], a * J + j[2:]]
+                cols += [b * J + j, b * J + j[1:] - 1, b * J + j[2:] - 2]
+                vals += [d_own[a, :, b], d_up[a, 1:, b], d_up2[a, 2:, b]]
         tread_delta = sps.coo_matrix((np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))),
                                      shape=(2 * J, 2 * J))
         tread_eta = d_eta[0:2].reshape(2 * J, m)
         blocks = [[belt_eta, belt_delta], [tread_eta, tread_delta]]
         if self.free:
-            belt_om = self.CD @ eta - 2 * om * self.f_omega - np.einsum("cjm,cj->m", T, jl[2:5, :, 10])
+            belt_om = self.CD @ eta - 2 * om * self.f_omega - np.einsum("cjm,cj->m", T, jl[2:5, :, 12])
             if self.L is not None:
                 belt_om -= 2 * (1 - self.alpha) * om * self.L @ eta
             blocks[0].append(belt_om[:, None])
-            blocks[1].append(jl[0:2, :, 10].reshape(2 * J, 1))
+            blocks[1].append(jl[0:2, :, 12].reshape(2 * J, 1))
             blocks.append([d_eta[5].sum(0)[None, :] / self.R, d_delta[5].T.reshape(1, 2 * J) / self.R,
-                           np.array([[jl[5, :, 10].sum() / self.R]])])
+                           np.array([[jl[5, :, 12].sum() / self.R]])])
         return res, sps.bmat(blocks, format="csc")
 
 
-__all__ = ["RollingOptions", "SteadyRollingSolver", "MAX_SPEED"]
+__all__ = ["RollingOptions", "SteadyRollingSolver", "MAX_SPEED", "SCHEMES", "check_scheme"]

@@ -50,7 +50,7 @@ from ..model.rolling import centrifugal_load, centrifugal_matrix, d_theta, dampi
 from ..model.rolling import rim_force, rim_torque
 from ..model.tyre import TyreModel
 from .blas import single_threaded_blas
-from .rolling import CONTACT_GAP, SLIP_SPEED, RollingOptions, SteadyRollingSolver, _Grid, _smax, _smin
+from .rolling import CONTACT_GAP, SLIP_SPEED, RollingOptions, SteadyRollingSolver, _Grid, _smax, _smin, check_scheme
 
 #: complementarity smoothing of the time steps (N)
 EPS = 1e-9
@@ -72,9 +72,11 @@ class TransientRollingOptions:
     tol: float = 1e-6  # N, Newton residual per step
     max_iter: int = 30  # Newton iterations per step
     verbose: int = 0
+    scheme: str = "bdf2"  # time integration: "bdf2" (second order, A-stable) or "euler" (implicit Euler)
 
     def __post_init__(self):
         RollingOptions(refine=self.refine, window_margin=self.window_margin)  # same ranges
+        check_scheme(self.scheme)
         if not (0 <= self.ramp_time <= 10):
             raise ParameterError(f"ramp_time = {self.ramp_time!r} s is out of range; valid range is [0, 10] s")
         if not (0 < self.ramp_start <= 1):
@@ -112,8 +114,11 @@ class TransientRollingSolver:
         self.model = model
         self.options = options or TransientRollingOptions()
         o = self.options
-        self.steady = steady or SteadyRollingSolver(model, RollingOptions(refine=o.refine,
-                                                                         window_margin=o.window_margin))
+        self.steady = steady or SteadyRollingSolver(model, RollingOptions(refine=o.refine, window_margin=o.window_margin,
+                                                                         scheme=o.scheme))
+        if self.steady.options.scheme != o.scheme:
+            raise ParameterError(f"the steady solver's scheme {self.steady.options.scheme!r} differs from the "
+                                 f"transient's {o.scheme!r}: the settled transient must be the steady discrete problem")
         b = model.basis
         p = model.params
         self._D = d_theta(b)
@@ -140,10 +145,12 @@ class TransientRollingSolver:
         k_e, k_t = p.k_tread_r * area, p.k_tread_t * area
         theta, z, dz = ca.SX.sym("theta"), ca.SX.sym("z", 3), ca.SX.sym("dz", 3)
         d, dp, om = ca.SX.sym("delta", 2), ca.SX.sym("delta_up", 2), ca.SX.sym("omega_z")
-        s, pp = ca.SX.sym("s", 5), ca.SX.sym("p", model.p.size)  # s = [V, level, eps, mu, road travel]
+        dpp = ca.SX.sym("delta_up2", 2)
+        # s = [V, level, eps, mu, road travel, a0, a1, a2, dt]: the backward-difference weights of the step
+        s, pp = ca.SX.sym("s", 9), ca.SX.sym("p", model.p.size)
         V, level, eps, mu, travel = s[0], s[1], s[2], s[3], s[4]
-        dt = g.dtheta / -om
-        rate = (d - dp) / dt
+        dt = s[8]
+        rate = (s[5] * d + s[6] * dp + s[7] * dpp) / dt  # along the element's own path (slots j-2, j-1, j)
         F, Q, q, q_rate, power, E = self.steady.kernel(theta, z, dz, d, rate, om, pp)
         xi = q[0] + travel
         if profile is None:
@@ -161,7 +168,7 @@ class TransientRollingSolver:
         friction = F_tau - _smax(-mu * F_nu, _smin(mu * F_nu, F_tau - k_t * dt * v_tau, eps), eps)
         out = ca.vertcat(normal, friction, Q, q[0] * F[1] - q[1] * F[0])
         inputs = ca.vertcat(z, dz, d)
-        args = [theta, z, dz, d, dp, om, s, pp]
+        args = [theta, z, dz, d, dp, dpp, om, s, pp]
         local = ca.Function("rolling_step_local", args, [out, ca.densify(ca.jacobian(out, inputs))])
         local_r = ca.Function("rolling_step_residual", args, [out])
         fields = ca.Function("rolling_step_fields", args, [F, q, q_rate, power, E, rate, v_tau, gap])
@@ -255,29 +262,33 @@ class TransientRollingSolver:
             ramp = lambda t: 1.0  # noqa: E731
         eta, delta = x0[:m].copy(), np.vstack([x0[m:m + J], x0[m + J:m + 2 * J]])
         vel = np.zeros(m)
+        prev = None  # (eta, vel, delta, om, dt) one step back: the BDF2 history
         level = model.road_level(d)
         spin_of = lambda t: V * (1 + K) / R_e * ramp(t)  # noqa: E731
-        t, travel, om_prev = 0.0, 0.0, -spin_of(0.0)
+        t, travel, om_n = 0.0, 0.0, -spin_of(0.0)
         hist = {k: [] for k in ("t_s", "vertical_load_N", "longitudinal_force_N", "wheel_torque_Nm",
                                 "axle_vertical_N", "axle_longitudinal_N", "rim_torque_Nm", "speed_m_s",
                                 "spin_rad_s", "road_travel_m", "n_contact", "n_slip", "transitions")}
         state_prev = None
         snaps, pending = [], sorted(float(s) for s in snapshot_times)
         stats = {"steps": 0, "iterations": 0, "factorisations": 0}
+        bdf2 = o.scheme == "bdf2"
         while t < T - 1e-12:
-            om = -spin_of(t)
-            dt = g.dtheta / -om
+            dt, om = self._schedule(g.dtheta, t, spin_of)
+            a = bdf_weights(dt, prev[4] if (bdf2 and prev is not None) else None)
+            om_dot = (a[0] * om + a[1] * om_n + (a[2] * prev[3] if a[2] else 0.0)) / dt if stats["steps"] else 0.0
+            travel += 0.5 * V * (ramp(t) + ramp(t + dt)) * dt
             Vn = V * ramp(t + dt)
-            travel += Vn * dt
-            om_dot = (om - om_prev) / dt if stats["steps"] else 0.0
             up = np.hstack([np.zeros((2, 1)), delta[:, :-1]])  # conveyor: slot j receives slot j - 1
-            s = np.array([Vn, level, EPS, mu, travel])
-            eta_new, delta_new = self._step(g, local, eta, vel, delta, up, om, om_dot, dt, s, stats, t)
-            vel = (eta_new - eta) / dt
-            eta, delta, om_prev = eta_new, delta_new, om
+            up2 = (np.hstack([np.zeros((2, 2)), prev[2][:, :-2]]) if a[2] else np.zeros_like(delta))
+            hist_eta = (eta, vel, None if not a[2] else prev[0], None if not a[2] else prev[1])
+            s = np.array([Vn, level, EPS, mu, travel, *a, dt])
+            eta_new, delta_new, vel_new = self._step(g, local, hist_eta, delta, up, up2, om, om_dot, s, stats, t)
+            prev = (eta, vel, delta, om_n, dt)
+            eta, vel, delta, om_n = eta_new, vel_new, delta_new, om
             t += dt
             stats["steps"] += 1
-            fl = self._fields(fields_fn, g, eta, vel, delta, up, om, s)
+            fl = self._fields(fields_fn, g, eta, vel, delta, up, up2, om, s)
             F, q = fl[0], fl[1]
             contact = fl[7].ravel() < CONTACT_GAP
             if contact[0] or contact[-1]:
@@ -310,8 +321,10 @@ class TransientRollingSolver:
             warnings.warn(f"transient rolling has not settled by t = {T:.4g} s: the axle forces still vary by "
                           f"{variation:.3g} x F_z over the last window transit (tolerance {o.settle_tol:g}); "
                           "run longer", NotSettledWarning, stacklevel=2)
-        fields = self._fields(fields_fn, g, eta, vel, delta, np.hstack([np.zeros((2, 1)), delta[:, :-1]]), om, s)
-        solver = {"method": "implicit Euler, conveyor step = one slot passage, semismooth chord Newton per step",
+        fields = [np.asarray(f) for f in fl]  # the last step's fields
+        method = "BDF2 (variable step)" if bdf2 else "implicit Euler"
+        solver = {"method": f"{method}, conveyor step = one slot passage, semismooth chord Newton per step",
+                  "scheme": o.scheme,
                   "status": status, "time_s": elapsed, "total_time_s": time.perf_counter() - start_all,
                   "steps": stats["steps"], "iterations": stats["iterations"],
                   "settle_variation": variation, "minimum_duration_s": t_min, "duration_s": t,
@@ -347,40 +360,56 @@ class TransientRollingSolver:
         var = max(np.ptp(hist["vertical_load_N"][last]), np.ptp(hist["longitudinal_force_N"][last])) / Fz
         return bool(var <= self.options.settle_tol), float(var)
 
-    def _args(self, g, eta, vel, delta, up, om, s):
+    def _schedule(self, dtheta, t, spin_of):
+        """Step dt and spin Omega_z at its end such that the rotation over the step is one slot,
+        dt (Omega(t) + Omega(t + dt)) / 2 = dtheta (trapezoidal in the angle; fixed point, exact at constant spin)."""
+        w0 = spin_of(t)
+        dt = dtheta / w0
+        for _ in range(3):
+            dt = 2 * dtheta / (w0 + spin_of(t + dt))
+        return dt, -spin_of(t + dt)
+
+    def _args(self, g, eta, vel, delta, up, up2, om, s):
         J = g.J
         z = (g.Tz @ eta).reshape(3, J)
         dz = ((g.Tdz @ eta) + (g.Tz @ vel) / om).reshape(3, J)  # Omega_z dz = Omega_z z_theta + z_t
-        return (g.theta[None, :], z, dz, delta, up, np.full((1, J), om), s, self.model.p)
+        return (g.theta[None, :], z, dz, delta, up, up2, np.full((1, J), om), s, self.model.p)
 
-    def _fields(self, fields_fn, g, eta, vel, delta, up, om, s):
-        return [np.asarray(a) for a in fields_fn(*self._args(g, eta, vel, delta, up, om, s))]
+    def _fields(self, fields_fn, g, eta, vel, delta, up, up2, om, s):
+        return [np.asarray(a) for a in fields_fn(*self._args(g, eta, vel, delta, up, up2, om, s))]
 
-    def _step(self, g, local, eta_n, vel_n, delta0, up, om, om_dot, dt, s, stats, t):
-        """One implicit step: Newton on [belt; normal; Coulomb] in [eta; delta_n; delta_t]."""
+    def _step(self, g, local, hist_eta, delta0, up, up2, om, om_dot, s, stats, t):
+        """One implicit step: Newton on [belt; normal; Coulomb] in [eta; delta_n; delta_t]. ``hist_eta`` =
+        (eta^n, eta'^n, eta^{n-1}, eta'^{n-1}) (the last two None for a one-step weight set); the weights
+        a = s[5:8] give eta' = (a0 eta + a1 eta^n + a2 eta^{n-1}) / dt and eta'' likewise from eta'.
+        Returns eta, delta and eta' at the end of the step."""
         model, o = self.model, self.options
         b = model.basis
         m, J = b.n_modes, g.J
         Mass = b.mass
+        a0, a1, a2, dt = s[5], s[6], s[7], s[8]
+        eta_n, vel_n, eta_m, vel_m = hist_eta
+        eta_hist = a1 * eta_n + (a2 * eta_m if a2 else 0.0)
+        vel_hist = a1 * vel_n + (a2 * vel_m if a2 else 0.0)
         A = np.diag(b.stiffness) + om * self._CD
         if self._L is not None:
             A = A - (1 - model.params.alpha) * om**2 * self._L
         Gc = om * self._G1 + self._C
         load = model.inflation_load + om**2 * self._f_omega - om_dot * self._f_euler
         Tz3, Tdz3 = g.Tz.reshape(3, J, m), g.Tdz.reshape(3, J, m)
-        Dz3 = Tdz3 + Tz3 / (dt * om)  # d(dz_eff)/d eta
-        belt_static = (Mass / dt**2)[:, None] * np.eye(m) + Gc / dt + A
+        Dz3 = Tdz3 + Tz3 * (a0 / (dt * om))  # d(dz_eff)/d eta
+        belt_static = (Mass * a0**2 / dt**2)[:, None] * np.eye(m) + Gc * (a0 / dt) + A
         j = np.arange(J)
 
         def residual(eta, delta, s, jacobian):
-            vel = (eta - eta_n) / dt
-            args = self._args(g, eta, vel, delta, up, om, s)
+            vel = (a0 * eta + eta_hist) / dt
+            args = self._args(g, eta, vel, delta, up, up2, om, s)
             if jacobian:
                 out, jl = local[0](*args)
             else:
                 out = local[1](*args)
             out = np.asarray(out)
-            acc = (vel - vel_n) / dt
+            acc = (a0 * vel + vel_hist) / dt
             belt = Mass * acc + Gc @ vel + A @ eta - load - g.Tz.T @ out[2:5].ravel()
             r = np.concatenate([belt, out[0], out[1]])
             if not jacobian:
@@ -443,7 +472,7 @@ class TransientRollingSolver:
         start = (eta_n + dt * vel_n, delta0.copy())
         eta, delta, ok = newton(*start, s, o.tol)
         if ok:
-            return eta, delta
+            return eta, delta, (a0 * eta + eta_hist) / dt
         # fallback: continuation in the complementarity smoothing from the same start (as the steady solver)
         eta, delta = start
         s = s.copy()
@@ -455,7 +484,17 @@ class TransientRollingSolver:
                                   f"eps = {eps:g} N, {4 * o.max_iter} Newton iterations)", status="MaxIterations",
                                   iterations=stats["iterations"], case=f"t = {t:.6g} s")
         stats["fallbacks"] = stats.get("fallbacks", 0) + 1
-        return eta, delta
+        return eta, delta, (a0 * eta + eta_hist) / dt
 
 
-__all__ = ["TransientRollingOptions", "TransientRollingSolver", "NotSettledWarning", "cleat_profile"]
+def bdf_weights(dt: float, dt_prev: float | None) -> tuple[float, float, float]:
+    """Backward-difference weights (a0, a1, a2) of y'(t_{n+1}) ~ (a0 y_{n+1} + a1 y_n + a2 y_{n-1}) / dt for the
+    step dt after a step dt_prev: variable-step BDF2, exact for quadratics; implicit Euler (1, -1, 0) when
+    dt_prev is None (the first step, or scheme "euler")."""
+    if dt_prev is None:
+        return 1.0, -1.0, 0.0
+    w = dt / dt_prev
+    return (1 + 2 * w) / (1 + w), -(1 + w), w * w / (1 + w)
+
+
+__all__ = ["bdf_weights", "TransientRollingOptions", "TransientRollingSolver", "NotSettledWarning", "cleat_profile"]
