@@ -161,7 +161,8 @@ class Tyre:
                     torque: float | None = None, steady: bool = True, mu: float | None = None,
                     load: float | None = None, duration: float | None = None,
                     cleat: tuple[float, float] | None = None, cleat_at: float | None = None,
-                    snapshot_times: Sequence[float] = (), start: str | None = None, **options: Any) -> RollingResult:
+                    snapshot_times: Sequence[float] = (), start: str | None = None, record_modal: bool = False,
+                    **options: Any) -> RollingResult:
         """Rolling on a flat track at axle deflection ``deflection`` (m), or at the vertical load ``load`` (N,
         the deflection found by root finding), and road speed ``speed`` (m/s, > 0).
 
@@ -171,13 +172,14 @@ class Tyre:
         9.4); ``options``: RollingOptions (e.g. ``refine=8``).
 
         ``steady=False`` marches in time (docs/MODEL.md 9.5) for ``duration`` s at the imposed spin
-        Omega = V (1 + K) / R_e (K = 0 without ``slip``; an imposed torque is not available in the transient),
+        Omega = V (1 + K) / R_e (K = 0 without ``slip``), or, with ``torque``, under the drive torque M applied
+        as a step at t = 0 with the spin a state (wheel inertia ``I_wheel``; ``slip`` is then the initial slip),
         at a deflection (not a load), on the flat road or over a rounded ``cleat`` = (height, length) (m)
         that reaches the contact centre after ``cleat_at`` m of road travel, from the static solution with a
         speed ramp (``start="static"``, flat-road default) or the steady state (``start="steady"``, cleat
         default); ``options``:
         TransientRollingOptions. The result has ``history`` (t_s, vertical_load_N, longitudinal_force_N,
-        wheel_torque_Nm, axle forces, ...) and ``solver["status"]`` "settled" / "not settled" (flat road; a
+        wheel_torque_Nm, axle forces, ...; with ``record_modal`` also eta and eta') and ``solver["status"]`` "settled" / "not settled" (flat road; a
         NotSettledWarning is issued for the latter).
         Raises :class:`ParameterError` for bad input and :class:`SolverError` if Newton does not converge.
         """
@@ -188,12 +190,10 @@ class Tyre:
         if not steady:
             if load is not None:
                 raise ParameterError("transient rolling runs at a deflection; give deflection (m), not load")
-            if torque is not None:
-                raise ParameterError("transient rolling runs at an imposed spin; give slip (or nothing: K = 0), "
-                                     "an imposed torque is available with steady=True only")
             return self.transient_rolling_solver(**options).run(deflection, speed, slip=slip, duration=duration,
                                                                 mu=mu, cleat=cleat, cleat_at=cleat_at,
-                                                                snapshot_times=snapshot_times, start=start)
+                                                                snapshot_times=snapshot_times, start=start,
+                                                                torque=torque, record_modal=record_modal)
         if duration is not None or cleat is not None:
             raise ParameterError("duration and cleat belong to transient rolling; use steady=False")
         solver = self.rolling_solver(**options)

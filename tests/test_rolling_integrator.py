@@ -126,3 +126,26 @@ def test_bad_scheme_names_the_choices(undamped):
         undamped.transient_rolling_solver(scheme="rk4")
     with pytest.raises(ParameterError, match="scheme"):
         undamped.rolling_solver(scheme="trapezoid")
+
+
+def _bump_history(tyre, scheme, refine):
+    r = tyre.run_rolling(0.02, 10.0, steady=False, cleat=(0.01, 0.1), duration=0.1, refine=refine, scheme=scheme)
+    return r.history
+
+
+@pytest.mark.slow
+def test_observed_order_of_a_smooth_bump_history_under_step_halving():
+    """A smooth bump (10 mm high, 100 mm long, edges rounded over 50 mm, so the slots resolve the road) at
+    10 m/s, 600 Hz model; the axle F_x and F_z histories on a common road-travel grid at refine 1, 2, 4 (the
+    step is one slot: halving it halves the slot spacing too). Observed order log2(e(1,2) / e(2,4)) of the
+    largest history difference: measured BDF2 F_x xx, F_z xx; implicit Euler F_x xx, F_z xx."""
+    tyre = Tyre("tsotras2009", modes=600.0)
+    s = np.linspace(0.25, 0.9, 400)  # road travel (m): the bump's passage and the ring-down
+    orders = {}
+    for scheme in ("bdf2", "euler"):
+        h = {k: _bump_history(tyre, scheme, k) for k in (1, 2, 4)}
+        for key in ("axle_longitudinal_N", "axle_vertical_N"):
+            f = {k: np.interp(s, h[k]["road_travel_m"], h[k][key]) for k in h}
+            e12, e24 = np.abs(f[2] - f[1]).max(), np.abs(f[4] - f[2]).max()
+            orders[scheme, key] = math.log2(e12 / e24)
+    print(orders)

@@ -167,7 +167,7 @@ class TransientRollingSolver:
         normal = _smin(F_nu, k_e * gap, eps)
         friction = F_tau - _smax(-mu * F_nu, _smin(mu * F_nu, F_tau - k_t * dt * v_tau, eps), eps)
         out = ca.vertcat(normal, friction, Q, q[0] * F[1] - q[1] * F[0])
-        inputs = ca.vertcat(z, dz, d)
+        inputs = ca.vertcat(z, dz, d, om)
         args = [theta, z, dz, d, dp, dpp, om, s, pp]
         local = ca.Function("rolling_step_local", args, [out, ca.densify(ca.jacobian(out, inputs))])
         local_r = ca.Function("rolling_step_residual", args, [out])
@@ -184,7 +184,7 @@ class TransientRollingSolver:
 
     def run(self, deflection: float, speed: float, slip: float | None = 0.0, duration: float | None = None,
             mu: float | None = None, cleat: tuple[float, float] | None = None, cleat_at: float | None = None,
-            snapshot_times=(), start: str | None = None):
+            snapshot_times=(), start: str | None = None, torque: float | None = None, record_modal: bool = False):
         """Transient rolling at axle deflection ``deflection`` (m), road speed ``speed`` (m/s) and imposed
         spin Omega = V (1 + K) / R_e (K = ``slip``, R_e from steady free rolling at the same deflection and
         speed), for ``duration`` s, on the flat road or over a rounded cleat ``cleat`` = (height, length) (m)
@@ -196,11 +196,16 @@ class TransientRollingSolver:
         steady flat-road solution at the same spin, at full speed (``start="steady"``, the default over a
         cleat: the run begins settled, and the cleat default position is then just ahead of the window's
         front). ``snapshot_times``: times (s) at which the contact fields are
-        stored in ``snapshots``. Returns a RollingResult with ``history`` (arrays per step)."""
+        stored in ``snapshots``. ``torque`` (N*m, positive in the spin direction): the drive torque, applied
+        as a step at t = 0, with the spin a state (the rim's inertia ``I_wheel``; the belt's is in the ring
+        model) and ``slip`` the initial slip ratio. ``record_modal``: also store eta and eta' per step
+        (history "eta", "eta_rate"). Returns a RollingResult with ``history`` (arrays per step)."""
         with single_threaded_blas():  # small dense algebra: BLAS threads only contend
-            return self._run(deflection, speed, slip, duration, mu, cleat, cleat_at, snapshot_times, start)
+            return self._run(deflection, speed, slip, duration, mu, cleat, cleat_at, snapshot_times, start, torque,
+                             record_modal)
 
-    def _run(self, deflection, speed, slip, duration, mu, cleat, cleat_at, snapshot_times, start):
+    def _run(self, deflection, speed, slip, duration, mu, cleat, cleat_at, snapshot_times, start, torque=None,
+             record_modal=False):
         from ..results import RollingResult
 
         model, o = self.model, self.options
@@ -265,25 +270,44 @@ class TransientRollingSolver:
         prev = None  # (eta, vel, delta, om, dt) one step back: the BDF2 history
         level = model.road_level(d)
         spin_of = lambda t: V * (1 + K) / R_e * ramp(t)  # noqa: E731
+        wheel = None
+        if torque is not None:  # the spin is a state: I_wheel Omega_z' = -M + belt torque on the rim
+            M = float(torque)
+            F_z = free.vertical_load_N
+            limit = mu * F_z * (model.params.R + model.inflated.u_r0 + model.params.l_tread)
+            if not math.isfinite(M) or abs(M) > limit:
+                raise ParameterError(f"torque = {torque!r} N*m is out of range; valid range at this load is "
+                                     f"[-{limit:.6g}, {limit:.6g}] N*m (mu F_z R_t, F_z of free rolling)")
+            wheel = (model.params.I_wheel, M)
         t, travel, om_n = 0.0, 0.0, -spin_of(0.0)
         hist = {k: [] for k in ("t_s", "vertical_load_N", "longitudinal_force_N", "wheel_torque_Nm",
                                 "axle_vertical_N", "axle_longitudinal_N", "rim_torque_Nm", "speed_m_s",
-                                "spin_rad_s", "road_travel_m", "n_contact", "n_slip", "transitions")}
+                                "spin_rad_s", "road_travel_m", "n_contact", "n_slip", "transitions",
+                                "belt_contact_torque_Nm", "rim_torque_damped_Nm")}
         state_prev = None
         snaps, pending = [], sorted(float(s) for s in snapshot_times)
         stats = {"steps": 0, "iterations": 0, "factorisations": 0}
         bdf2 = o.scheme == "bdf2"
         while t < T - 1e-12:
-            dt, om = self._schedule(g.dtheta, t, spin_of)
+            if wheel is None:
+                dt, om = self._schedule(g.dtheta, t, spin_of)
+            else:  # the spin is solved in the step; the step from its extrapolation (one slot of rotation)
+                om = om_n if prev is None else 2 * om_n - prev[3]
+                dt = 2 * g.dtheta / -(om_n + om)
             a = bdf_weights(dt, prev[4] if (bdf2 and prev is not None) else None)
-            om_dot = (a[0] * om + a[1] * om_n + (a[2] * prev[3] if a[2] else 0.0)) / dt if stats["steps"] else 0.0
+            om_hist = a[1] * om_n + (a[2] * prev[3] if a[2] else 0.0)
+            om_dot = (a[0] * om + om_hist) / dt if stats["steps"] else 0.0
             travel += 0.5 * V * (ramp(t) + ramp(t + dt)) * dt
             Vn = V * ramp(t + dt)
             up = np.hstack([np.zeros((2, 1)), delta[:, :-1]])  # conveyor: slot j receives slot j - 1
             up2 = (np.hstack([np.zeros((2, 2)), prev[2][:, :-2]]) if a[2] else np.zeros_like(delta))
             hist_eta = (eta, vel, None if not a[2] else prev[0], None if not a[2] else prev[1])
             s = np.array([Vn, level, EPS, mu, travel, *a, dt])
-            eta_new, delta_new, vel_new = self._step(g, local, hist_eta, delta, up, up2, om, om_dot, s, stats, t)
+            if wheel is None:
+                eta_new, delta_new, vel_new = self._step(g, local, hist_eta, delta, up, up2, om, om_dot, s, stats, t)
+            else:
+                eta_new, delta_new, vel_new, om = self._step(g, local, hist_eta, delta, up, up2, om, om_dot, s,
+                                                             stats, t, wheel=(*wheel, om_hist))
             prev = (eta, vel, delta, om_n, dt)
             eta, vel, delta, om_n = eta_new, vel_new, delta_new, om
             t += dt
@@ -299,13 +323,24 @@ class TransientRollingSolver:
             changes = 0 if state_prev is None else int(np.sum(state[1:] != state_prev[:-1]))
             state_prev = state
             rim = rim_force(model.basis, eta)
+            zb = (g.Tz @ eta).reshape(3, J)
+            e_r = np.array([np.sin(g.theta), -np.cos(g.theta)])
+            e_t = np.array([np.cos(g.theta), np.sin(g.theta)])
+            r_b = (model.params.R + zb[0]) * e_r + zb[1] * e_t
+            # torque of the tread forces on the belt as the linear belt carries it (lever R, plus the moments)
+            belt_torque = float(np.sum(model.params.R * np.sum(F * e_t, 0) + (q[0] - r_b[0]) * F[1]
+                                       - (q[1] - r_b[1]) * F[0]))
             for k, v in (("t_s", t), ("vertical_load_N", F[1].sum()), ("longitudinal_force_N", F[0].sum()),
                          ("wheel_torque_Nm", float(np.sum(q[0] * F[1] - q[1] * F[0]))),
                          ("axle_vertical_N", rim[1]), ("axle_longitudinal_N", rim[0]),
                          ("rim_torque_Nm", -rim_torque(model.basis, eta)), ("speed_m_s", Vn),
                          ("spin_rad_s", -om), ("road_travel_m", travel), ("n_contact", int(contact.sum())), ("n_slip", int((state == 2).sum())),
-                         ("transitions", changes)):
+                         ("transitions", changes), ("belt_contact_torque_Nm", belt_torque),
+                         ("rim_torque_damped_Nm", -rim_torque(model.basis, eta + model.params.beta * vel))):
                 hist[k].append(float(v))
+            if record_modal:
+                hist.setdefault("eta", []).append(eta.copy())
+                hist.setdefault("eta_rate", []).append(vel.copy())
             while pending and t >= pending[0]:
                 snaps.append({"t_s": t, "x_m": q[0].tolist(), "pressure_vertical_Pa": (F[1] / self._area).tolist(),
                               "pressure_horizontal_Pa": (F[0] / self._area).tolist(),
@@ -333,7 +368,10 @@ class TransientRollingSolver:
                   "chord_iterations": stats.get("chord", 0)}
         if cleat is not None:
             solver.update(cleat_height_m=float(cleat[0]), cleat_length_m=float(cleat[1]), cleat_at_m=at)
-        r = RollingResult.build(model, g, eta, fields, d, V, float(-om), R_e, K, mu, self._D, solver, o.refine,
+        if wheel is not None:
+            solver.update(drive_torque_Nm=wheel[1], I_wheel_kg_m2=wheel[0])
+        r = RollingResult.build(model, g, eta, fields, d, V, float(-om), R_e, None if wheel else K, mu, self._D,
+                                solver, o.refine,
                                 free_rolling=False, contact_gap=CONTACT_GAP, slip_speed=SLIP_SPEED)
         r.history = hist
         r.snapshots = snaps
@@ -378,30 +416,44 @@ class TransientRollingSolver:
     def _fields(self, fields_fn, g, eta, vel, delta, up, up2, om, s):
         return [np.asarray(a) for a in fields_fn(*self._args(g, eta, vel, delta, up, up2, om, s))]
 
-    def _step(self, g, local, hist_eta, delta0, up, up2, om, om_dot, s, stats, t):
-        """One implicit step: Newton on [belt; normal; Coulomb] in [eta; delta_n; delta_t]. ``hist_eta`` =
-        (eta^n, eta'^n, eta^{n-1}, eta'^{n-1}) (the last two None for a one-step weight set); the weights
-        a = s[5:8] give eta' = (a0 eta + a1 eta^n + a2 eta^{n-1}) / dt and eta'' likewise from eta'.
-        Returns eta, delta and eta' at the end of the step."""
+    def _step(self, g, local, hist_eta, delta0, up, up2, om0, om_dot0, s, stats, t, wheel=None):
+        """One implicit step: Newton on [belt; normal; Coulomb (; wheel)] in [eta; delta_n; delta_t (; Omega_z)].
+        ``hist_eta`` = (eta^n, eta'^n, eta^{n-1}, eta'^{n-1}) (the last two None for a one-step weight set);
+        the weights a = s[5:8] give eta' = (a0 eta + a1 eta^n + a2 eta^{n-1}) / dt and eta'' likewise from
+        eta'. ``wheel`` = (I_wheel, M, a1 Omega^n + a2 Omega^{n-1}): the spin is unknown and the wheel row
+        I_wheel Omega_z' = -M + 2 pi R^2 k_theta (eta_rot + beta eta_rot') (drive torque M in the spin
+        direction, forward rolling; the rim reaction of the sidewall's spring and damper) closes the system;
+        otherwise Omega_z = ``om0`` and Omega_z' = ``om_dot0`` are given. Returns eta, delta, eta' (and
+        Omega_z with ``wheel``) at the end of the step."""
         model, o = self.model, self.options
-        b = model.basis
+        b, p = model.basis, model.params
         m, J = b.n_modes, g.J
         Mass = b.mass
         a0, a1, a2, dt = s[5], s[6], s[7], s[8]
         eta_n, vel_n, eta_m, vel_m = hist_eta
         eta_hist = a1 * eta_n + (a2 * eta_m if a2 else 0.0)
         vel_hist = a1 * vel_n + (a2 * vel_m if a2 else 0.0)
-        A = np.diag(b.stiffness) + om * self._CD
-        if self._L is not None:
-            A = A - (1 - model.params.alpha) * om**2 * self._L
-        Gc = om * self._G1 + self._C
-        load = model.inflation_load + om**2 * self._f_omega - om_dot * self._f_euler
         Tz3, Tdz3 = g.Tz.reshape(3, J, m), g.Tdz.reshape(3, J, m)
-        Dz3 = Tdz3 + Tz3 * (a0 / (dt * om))  # d(dz_eff)/d eta
-        belt_static = (Mass * a0**2 / dt**2)[:, None] * np.eye(m) + Gc * (a0 / dt) + A
+        K_diag = np.diag(b.stiffness)
         j = np.arange(J)
+        n_x = m + 2 * J + (wheel is not None)
+        if wheel is not None:
+            I_w, M_drive, om_hist = wheel
+            k_rim = 2 * math.pi * p.R**2 * p.k_theta
+            rot = int(np.flatnonzero([mode.key == (0, "rotation") for mode, _ in b.columns])[0])
 
-        def residual(eta, delta, s, jacobian):
+        def split(x):
+            om = x[-1] if wheel is not None else om0
+            return x[:m], x[m:m + 2 * J].reshape(2, J), om
+
+        def residual(x, s, jacobian):
+            eta, delta, om = split(x)
+            om_dot = (a0 * om + om_hist) / dt if wheel is not None else om_dot0
+            A = K_diag + om * self._CD
+            if self._L is not None:
+                A = A - (1 - p.alpha) * om**2 * self._L
+            Gc = om * self._G1 + self._C
+            load = model.inflation_load + om**2 * self._f_omega - om_dot * self._f_euler
             vel = (a0 * eta + eta_hist) / dt
             args = self._args(g, eta, vel, delta, up, up2, om, s)
             if jacobian:
@@ -411,12 +463,17 @@ class TransientRollingSolver:
             out = np.asarray(out)
             acc = (a0 * vel + vel_hist) / dt
             belt = Mass * acc + Gc @ vel + A @ eta - load - g.Tz.T @ out[2:5].ravel()
-            r = np.concatenate([belt, out[0], out[1]])
+            parts = [belt, out[0], out[1]]
+            if wheel is not None:
+                parts.append([(I_w * om_dot + M_drive - k_rim * (eta[rot] + p.beta * vel[rot])) / p.R])
+            r = np.concatenate(parts)
             if not jacobian:
                 return r
-            jl = np.asarray(jl).reshape(6, J, 8)
+            Dz3 = Tdz3 + Tz3 * (a0 / (dt * om))  # d(dz_eff)/d eta
+            jl = np.asarray(jl).reshape(6, J, 9)
             d_eta = sum(jl[:, :, c, None] * Tz3[c] + jl[:, :, 3 + c, None] * Dz3[c] for c in range(3))
             d_own = jl[:, :, 6:8]
+            belt_static = (Mass * a0**2 / dt**2)[:, None] * np.eye(m) + Gc * (a0 / dt) + A
             belt_eta = belt_static - g.Tz.T @ d_eta[2:5].reshape(3 * J, m)
             belt_delta = -sum(Tz3[c].T[:, None, :] * d_own[2 + c].T[None] for c in range(3)).reshape(m, 2 * J)
             rows, cols, vals = [], [], []
@@ -427,29 +484,41 @@ class TransientRollingSolver:
                     vals.append(d_own[a, :, c])
             tread_delta = sps.coo_matrix((np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))),
                                          shape=(2 * J, 2 * J))
-            return r, sps.bmat([[belt_eta, belt_delta], [d_eta[0:2].reshape(2 * J, m), tread_delta]], format="csc")
+            blocks = [[belt_eta, belt_delta], [d_eta[0:2].reshape(2 * J, m), tread_delta]]
+            if wheel is not None:  # the spin column and the wheel row
+                dz_om = -(g.Tz @ vel).reshape(3, J) / om**2  # d dz_eff / d Omega_z
+                d_out_om = jl[:, :, 8] + sum(jl[:, :, 3 + c] * dz_om[c] for c in range(3))
+                belt_om = self._G1 @ vel + self._CD @ eta - 2 * om * self._f_omega + (a0 / dt) * self._f_euler \
+                    - np.einsum("cjm,cj->m", Tz3, d_out_om[2:5])
+                if self._L is not None:
+                    belt_om = belt_om - 2 * (1 - p.alpha) * om * self._L @ eta
+                blocks[0].append(belt_om[:, None])
+                blocks[1].append(d_out_om[0:2].reshape(2 * J, 1))
+                w_eta = np.zeros((1, m))
+                w_eta[0, rot] = -k_rim * (1 + p.beta * a0 / dt) / p.R
+                blocks.append([w_eta, None, np.array([[I_w * a0 / dt / p.R]])])
+            return r, sps.bmat(blocks, format="csc")
 
-        def newton(eta, delta, s, tol, max_iter=o.max_iter):
+        def newton(x, s, tol, max_iter=o.max_iter):
             """Chord Newton: the last factorised Jacobian (kept across steps) while it reduces the residual
             by half per iteration, else a fresh Jacobian with a backtracking line search on |r|^2."""
-            r = residual(eta, delta, s, False)
+            r = residual(x, s, False)
             for it in range(max_iter + 1):
                 norm = float(np.abs(r).max())
                 if o.verbose > 1:
                     print(f"  t = {t:.6f} s, eps {s[2]:g}, iteration {it}, residual {norm:.3e} N", file=sys.stderr)
                 if norm <= tol:
-                    return eta, delta, True
+                    return x, True
                 if it == max_iter:
                     break
-                if self._lu is not None:
-                    dx = self._lu.solve(-r)
-                    e_t, d_t = eta + dx[:m], delta + dx[m:].reshape(2, J)
-                    rt = residual(e_t, d_t, s, False)
+                if self._lu is not None and self._lu.shape[0] == n_x:
+                    xt = x + self._lu.solve(-r)
+                    rt = residual(xt, s, False)
                     if np.all(np.isfinite(rt)) and float(np.abs(rt).max()) <= 0.5 * norm:
-                        eta, delta, r = e_t, d_t, rt
+                        x, r = xt, rt
                         stats["chord"] = stats.get("chord", 0) + 1
                         continue
-                r, Jac = residual(eta, delta, s, True)
+                r, Jac = residual(x, s, True)
                 try:
                     self._lu = spla.splu(Jac)
                 except RuntimeError:
@@ -459,32 +528,37 @@ class TransientRollingSolver:
                 stats["iterations"] += 1
                 r2, step = float(r @ r), 1.0
                 while step > 1e-6:  # backtracking on |r|^2
-                    e_t, d_t = eta + step * dx[:m], delta + step * dx[m:].reshape(2, J)
-                    rt = residual(e_t, d_t, s, False)
+                    xt = x + step * dx
+                    rt = residual(xt, s, False)
                     if np.all(np.isfinite(rt)) and float(rt @ rt) <= (1 - 1e-4 * step) * r2:
-                        eta, delta, r = e_t, d_t, rt
+                        x, r = xt, rt
                         break
                     step *= 0.5
                 else:
                     break
-            return eta, delta, False
+            return x, False
 
-        start = (eta_n + dt * vel_n, delta0.copy())
-        eta, delta, ok = newton(*start, s, o.tol)
+        def done(x):
+            eta, delta, om = split(x)
+            out = (eta, delta, (a0 * eta + eta_hist) / dt)
+            return out + (om,) if wheel is not None else out
+
+        start = np.concatenate([eta_n + dt * vel_n, delta0.ravel()] + ([[om0]] if wheel is not None else []))
+        x, ok = newton(start, s, o.tol)
         if ok:
-            return eta, delta, (a0 * eta + eta_hist) / dt
+            return done(x)
         # fallback: continuation in the complementarity smoothing from the same start (as the steady solver)
-        eta, delta = start
+        x = start
         s = s.copy()
         for eps in (10.0, 1.0, 1e-1, 1e-2, 1e-3, 1e-4, 1e-6, EPS):
             s[2] = eps
-            eta, delta, ok = newton(eta, delta, s, o.tol if eps == EPS else max(o.tol, 1e-3 * eps), 4 * o.max_iter)
+            x, ok = newton(x, s, o.tol if eps == EPS else max(o.tol, 1e-3 * eps), 4 * o.max_iter)
             if not ok:
                 raise SolverError(f"transient rolling: a step did not converge at t = {t:.6g} s (smoothing "
                                   f"eps = {eps:g} N, {4 * o.max_iter} Newton iterations)", status="MaxIterations",
                                   iterations=stats["iterations"], case=f"t = {t:.6g} s")
         stats["fallbacks"] = stats.get("fallbacks", 0) + 1
-        return eta, delta, (a0 * eta + eta_hist) / dt
+        return done(x)
 
 
 def bdf_weights(dt: float, dt_prev: float | None) -> tuple[float, float, float]:
