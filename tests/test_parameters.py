@@ -11,6 +11,7 @@ MODEL_MD_SECTION_7 = {
     "R": 0.30, "b": 0.152, "d": 3.1e-3, "E": 10.4e9, "rho": 8100, "P": 2.2e5, "k_r": 1.712e6,
     "k_theta": 0.625e6, "beta": 1.0e-4, "R_w": 0.19, "l_string": 0.123, "l_tread": 0.010,
     "k_tread_r": 4.2e8, "c_tread_r": 1.05e6, "k_tread_t": 1.4e8, "c_tread_t": 3.5e5, "mu": 1.0, "alpha": 1.0,
+    "I_wheel": 0.3,
     "n_nodes": 400,
 }
 

@@ -138,14 +138,17 @@ def test_observed_order_of_a_smooth_bump_history_under_step_halving():
     """A smooth bump (10 mm high, 100 mm long, edges rounded over 50 mm, so the slots resolve the road) at
     10 m/s, 600 Hz model; the axle F_x and F_z histories on a common road-travel grid at refine 1, 2, 4 (the
     step is one slot: halving it halves the slot spacing too). Observed order log2(e(1,2) / e(2,4)) of the
-    largest history difference: measured BDF2 F_x xx, F_z xx; implicit Euler F_x xx, F_z xx."""
+    largest history difference, measured: BDF2 F_z 1.71, F_x 0.74; implicit Euler F_z -0.02 (not yet in its
+    asymptotic range), F_x 0.61. BDF2's F_x stays near first order: the remaining first-order error is not
+    the integrator's but the contact edges' (touch-down and lift-off resolved to one slot; docs/MODEL.md 9.5)."""
     tyre = Tyre("tsotras2009", modes=600.0)
     s = np.linspace(0.25, 0.9, 400)  # road travel (m): the bump's passage and the ring-down
-    orders = {}
-    for scheme in ("bdf2", "euler"):
-        h = {k: _bump_history(tyre, scheme, k) for k in (1, 2, 4)}
-        for key in ("axle_longitudinal_N", "axle_vertical_N"):
-            f = {k: np.interp(s, h[k]["road_travel_m"], h[k][key]) for k in h}
-            e12, e24 = np.abs(f[2] - f[1]).max(), np.abs(f[4] - f[2]).max()
-            orders[scheme, key] = math.log2(e12 / e24)
-    print(orders)
+    h = {k: _bump_history(tyre, "bdf2", k) for k in (1, 2, 4)}
+    orders, errors = {}, {}
+    for key in ("axle_longitudinal_N", "axle_vertical_N"):
+        f = {k: np.interp(s, h[k]["road_travel_m"], h[k][key]) for k in h}
+        errors[key] = (np.abs(f[2] - f[1]).max(), np.abs(f[4] - f[2]).max())
+        orders[key] = math.log2(errors[key][0] / errors[key][1])
+    print("smooth bump, BDF2: largest history differences (refine 1-2, 2-4) and orders", errors, orders)
+    assert orders["axle_vertical_N"] > 1.4  # measured 1.71
+    assert orders["axle_longitudinal_N"] > 0.5  # measured 0.74
