@@ -144,7 +144,7 @@ def test_result_dict_fields(free):
 @pytest.mark.parametrize("kwargs, names", [
     ({"speed": 0.0}, "speed"), ({"speed": -1.0}, "speed"), ({"speed": 1e3}, "speed"), ({"speed": float("nan")}, "speed"),
     ({"slip": 1.5}, "slip"), ({"slip": -1.0}, "slip"), ({"mu": 0.0}, "mu"), ({"slip": 0.1, "torque": 1.0}, "not both"),
-    ({"deflection": 0.0}, "deflection"), ({"deflection": 0.2}, "deflection"), ({"steady": False, "torque": 10.0}, "torque"),
+    ({"deflection": 0.0}, "deflection"), ({"deflection": 0.2}, "deflection"), ({"steady": False, "torque": 1e9}, "torque = 1e\\+09 N.m is out of range"),
     ({"duration": 1.0}, "steady=False"),
     ({"refine": 0}, "refine"), ({"bogus": 1}, "option"), ({"torque": 5000.0}, "torque = 5000 N.m is out of range"), ({"torque": "x"}, "torque"), ({"speed": None}, "speed"),
 ])

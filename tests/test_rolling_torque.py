@@ -106,7 +106,8 @@ def test_zero_torque_settles_to_free_rolling(tyre):
     h = r.history
     free = _steady(tyre)
     assert r.solver["status"] == "settled"
-    assert h["spin_rad_s"][0] > 1.009 * free.spin_rad_s  # it starts at K = 0.01
+    # a real transient: the spin swings by +-4 % (measured 29.56 .. 34.11 rad/s) before it settles
+    assert h["spin_rad_s"].max() > 1.02 * free.spin_rad_s and h["spin_rad_s"].min() < 0.98 * free.spin_rad_s
     assert abs(h["rim_torque_damped_Nm"][-1]) < 0.02  # measured 0.0023 N*m
     assert h["spin_rad_s"][-1] == pytest.approx(free.spin_rad_s, rel=1e-4)  # measured 3.2e-5 (see above)
     st = _steady(tyre, torque=float(h["wheel_torque_Nm"][-1]))

@@ -54,12 +54,12 @@ def test_settled_transient_matches_the_steady_solution(settled, steady):
 
 
 def test_history_starts_at_the_static_load_and_reports_axle_forces(tyre, settled):
-    """Starts from the static (mu = 0) solution: the first F_z 8708.65 N against the static 8708.69 N
-    (5e-6: the first step rolls at 0.2 V); the rim (axle) force balances the contact force once settled
+    """Starts from the static (mu = 0) solution: the first F_z 8709.71 N against the static 8708.69 N
+    (1.2e-4: the first step rolls at 0.2 V, at the spin of the step's end; 5e-6 with the spin of its start); the rim (axle) force balances the contact force once settled
     (measured 8736.3 vs 8778.2 N, 0.5 % apart: the 600 Hz basis's truncation of the belt's force balance)."""
     h = settled.history
     static = tyre.solve_static(D, mu=0.0).vertical_load_N
-    assert h["vertical_load_N"][0] == pytest.approx(static, rel=1e-4)
+    assert h["vertical_load_N"][0] == pytest.approx(static, rel=5e-4)  # measured 1.2e-4
     assert h["axle_vertical_N"][-1] == pytest.approx(h["vertical_load_N"][-1], rel=1e-2)
     assert np.all(np.diff(h["t_s"]) > 0) and h["t_s"][-1] == pytest.approx(0.5, abs=1e-3)
     assert h["speed_m_s"][-1] == V and h["spin_rad_s"][-1] == pytest.approx(V / settled.effective_rolling_radius_m)
@@ -79,7 +79,7 @@ def test_a_run_that_has_not_settled_says_so(tyre):
 @pytest.mark.parametrize("kwargs, names", [
     ({"duration": 0.01}, r"duration = 0.01 s is out of range; valid range is \[0.14"),
     ({"cleat": (0.5, 0.02)}, "cleat height"), ({"cleat": (0.01, 0.0)}, "cleat length"),
-    ({"cleat": (-0.01, 0.02)}, "cleat height"), ({"torque": 10.0}, "torque"), ({"slip": 2.0}, "slip"),
+    ({"cleat": (-0.01, 0.02)}, "cleat height"), ({"torque": 1e9}, "torque = 1e\\+09 N.m is out of range"), ({"slip": 2.0}, "slip"),
     ({"speed": 0.0}, "speed"), ({"ramp_time": -1.0}, "ramp_time"), ({"bogus": 1}, "option"),
 ])
 def test_bad_input_names_the_input_and_its_range(tyre, kwargs, names):

@@ -272,11 +272,14 @@ class TransientRollingSolver:
         spin_of = lambda t: V * (1 + K) / R_e * ramp(t)  # noqa: E731
         wheel = None
         if torque is not None:  # the spin is a state: I_wheel Omega_z' = -M + belt torque on the rim
-            M = float(torque)
+            try:
+                M = float(torque)
+            except (TypeError, ValueError):
+                M = math.nan
             F_z = free.vertical_load_N
             limit = mu * F_z * (model.params.R + model.inflated.u_r0 + model.params.l_tread)
             if not math.isfinite(M) or abs(M) > limit:
-                raise ParameterError(f"torque = {torque!r} N*m is out of range; valid range at this load is "
+                raise ParameterError(f"torque = {M:g} N*m is out of range; valid range at this load is "
                                      f"[-{limit:.6g}, {limit:.6g}] N*m (mu F_z R_t, F_z of free rolling)")
             wheel = (model.params.I_wheel, M)
         t, travel, om_n = 0.0, 0.0, -spin_of(0.0)
