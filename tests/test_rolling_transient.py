@@ -38,9 +38,11 @@ def steady(tyre):
 
 
 def test_settled_transient_matches_the_steady_solution(settled, steady):
-    """Measured at t = 0.5 s (2056 steps from the static start): F_z 8778.1638 vs 8778.1638 N (1e-9),
-    F_x -127.2715 vs -127.2693 N (1.8e-5), drive torque -7e-4 N m; pressure within 8e-8 and shear within
-    2.4e-6 of their peaks; every window point in the same state (free/stick/slip)."""
+    """Measured at t = 0.5 s (2056 BDF2 steps from the static start, against the steady solver with the same
+    second-order transport): F_z 8775.4392 vs 8775.4398 N (6.5e-8), F_x -132.3154 vs -132.2965 N (1.4e-4),
+    drive torque -6.2e-3 N m; pressure within 1.2e-5 and shear within 7.8e-5 of their peaks; every window
+    point in the same state (free/stick/slip). (Implicit Euler: 1e-9, 1.8e-5, 8e-8, 2.4e-6: BDF2 rings down
+    more slowly, its settle variation is 2.6e-5 F_z at the end.)"""
     assert settled.solver["status"] == "settled"
     assert settled.vertical_load_N == pytest.approx(steady.vertical_load_N, rel=5e-3)
     assert settled.longitudinal_force_N == pytest.approx(steady.longitudinal_force_N, rel=5e-3)
@@ -56,7 +58,7 @@ def test_settled_transient_matches_the_steady_solution(settled, steady):
 def test_history_starts_at_the_static_load_and_reports_axle_forces(tyre, settled):
     """Starts from the static (mu = 0) solution: the first F_z 8709.71 N against the static 8708.69 N
     (1.2e-4: the first step rolls at 0.2 V, at the spin of the step's end; 5e-6 with the spin of its start); the rim (axle) force balances the contact force once settled
-    (measured 8736.3 vs 8778.2 N, 0.5 % apart: the 600 Hz basis's truncation of the belt's force balance)."""
+    (measured 8733.6 vs 8775.4 N, 0.5 % apart: the 600 Hz basis's truncation of the belt's force balance)."""
     h = settled.history
     static = tyre.solve_static(D, mu=0.0).vertical_load_N
     assert h["vertical_load_N"][0] == pytest.approx(static, rel=5e-4)  # measured 1.2e-4
