@@ -449,14 +449,17 @@ class TransientRollingSolver:
             om = x[-1] if wheel is not None else om0
             return x[:m], x[m:m + 2 * J].reshape(2, J), om
 
-        def residual(x, s, jacobian):
-            eta, delta, om = split(x)
-            om_dot = (a0 * om + om_hist) / dt if wheel is not None else om_dot0
+        def operators(om, om_dot):
             A = K_diag + om * self._CD
             if self._L is not None:
                 A = A - (1 - p.alpha) * om**2 * self._L
-            Gc = om * self._G1 + self._C
-            load = model.inflation_load + om**2 * self._f_omega - om_dot * self._f_euler
+            return A, om * self._G1 + self._C, model.inflation_load + om**2 * self._f_omega - om_dot * self._f_euler
+
+        fixed = None if wheel is not None else operators(om0, om_dot0)  # the spin is given: build them once
+
+        def residual(x, s, jacobian):
+            eta, delta, om = split(x)
+            A, Gc, load = fixed or operators(om, (a0 * om + om_hist) / dt)
             vel = (a0 * eta + eta_hist) / dt
             args = self._args(g, eta, vel, delta, up, up2, om, s)
             if jacobian:
