@@ -459,7 +459,8 @@ class TransientRollingSolver:
 
         def residual(x, s, jacobian):
             eta, delta, om = split(x)
-            A, Gc, load = fixed or operators(om, (a0 * om + om_hist) / dt)
+            om_dot = (a0 * om + om_hist) / dt if wheel is not None else om_dot0
+            A, Gc, load = fixed or operators(om, om_dot)
             vel = (a0 * eta + eta_hist) / dt
             args = self._args(g, eta, vel, delta, up, up2, om, s)
             if jacobian:
