@@ -9,7 +9,7 @@ Fixed-frame belt, material tread elements on a conveyor of slots:
   step is scheduled on the rotation angle, dt_n = dtheta_w / |Omega_z|: in one step every element moves
   one slot rearwards (the conveyor shift), a relaxed element enters the front slot and the rear one
   leaves. The element now in slot j was in slot j - 1, so its objective (co-rotational) rate is
-  D delta/Dt = (delta_j^{n+1} - delta_{j-1}^n) / dt (implicit Euler along its own path; the element axes
+  D delta/Dt = (delta_j^{n+1} - delta_{j-1}^n) / dt (implicit Euler along its own path, BDF2 below; the element axes
   rotate with the belt, so the difference of the components in own axes is the objective rate). The tip
   velocity is the analytic Dp/Dt of the kernel of model/rolling.py with the belt's time rate included:
   the steady kernel takes dz = dz/dtheta and forms Omega_z dz, so passing dz + z'/Omega_z gives
@@ -19,7 +19,11 @@ Fixed-frame belt, material tread elements on a conveyor of slots:
   N = sqrt(1 + h'^2), and the tip velocity relative to the road v = Dq/Dt + V e_x,
   min(F.nu, k_e g) = 0 (g = (q_y - level - h)/N) and F.tau = clip(F.tau - r v.tau, -mu F.nu, mu F.nu):
   stick is v.tau = 0 (the tip stays at its road point, d xi/dt = 0), slip F.tau = -mu F.nu sign(v.tau).
-- belt time integration: implicit (backward) Euler, eta' = (eta^{n+1} - eta^n)/dt, eta'' likewise.
+- time integration (``scheme``): variable-step BDF2 (default; second order, L-stable), eta' =
+  (a0 eta^{n+1} + a1 eta^n + a2 eta^{n-1})/dt, eta'' likewise from eta', and the tread's rate along its own
+  path (slots j, j-1, j-2) with the same weights (:func:`bdf_weights`); or implicit Euler (a = 1, -1, 0);
+- drive torque (``torque``): the spin is an unknown of each step with the wheel row
+  I_wheel Omega_z' = -M + 2 pi R^2 k_theta (eta_rot + beta eta_rot') (docs/MODEL.md 9.5).
 
 Each step is one semismooth (chord) Newton solve of [belt; contact; Coulomb] in [eta; delta_n; delta_t] (the
 complementarity functions smoothed by eps = 1e-9 N, warm start from the last step), so contact and
