@@ -27,8 +27,9 @@ def free(tyre):
     return tyre.run_rolling(D, V)
 
 
-def test_assembled_jacobian_matches_finite_differences():
-    solver = SteadyRollingSolver(Tyre("tsotras2009", modes=600.0).model, RollingOptions(refine=1))
+@pytest.mark.parametrize("scheme", ["euler", "bdf2"])
+def test_assembled_jacobian_matches_finite_differences(scheme):
+    solver = SteadyRollingSolver(Tyre("tsotras2009", modes=600.0).model, RollingOptions(refine=1, scheme=scheme))
     half = 40
     system = solver._function(half, True)
     x = solver._initial_guess(half, D, V)
@@ -143,7 +144,7 @@ def test_result_dict_fields(free):
 @pytest.mark.parametrize("kwargs, names", [
     ({"speed": 0.0}, "speed"), ({"speed": -1.0}, "speed"), ({"speed": 1e3}, "speed"), ({"speed": float("nan")}, "speed"),
     ({"slip": 1.5}, "slip"), ({"slip": -1.0}, "slip"), ({"mu": 0.0}, "mu"), ({"slip": 0.1, "torque": 1.0}, "not both"),
-    ({"deflection": 0.0}, "deflection"), ({"deflection": 0.2}, "deflection"), ({"steady": False, "torque": 10.0}, "torque"),
+    ({"deflection": 0.0}, "deflection"), ({"deflection": 0.2}, "deflection"), ({"steady": False, "torque": 1e9}, "torque = 1e\\+09 N.m is out of range"),
     ({"duration": 1.0}, "steady=False"),
     ({"refine": 0}, "refine"), ({"bogus": 1}, "option"), ({"torque": 5000.0}, "torque = 5000 N.m is out of range"), ({"torque": "x"}, "torque"), ({"speed": None}, "speed"),
 ])

@@ -32,13 +32,17 @@ def settled(tyre):
 
 @pytest.fixture(scope="module")
 def steady(tyre):
-    return tyre.run_rolling(D, V, refine=REFINE)
+    # the steady problem with the transient's transport scheme (BDF2 = second-order upwinding): the settled
+    # transient is exactly its discrete problem
+    return tyre.run_rolling(D, V, refine=REFINE, scheme="bdf2")
 
 
 def test_settled_transient_matches_the_steady_solution(settled, steady):
-    """Measured at t = 0.5 s (2056 steps from the static start): F_z 8778.1638 vs 8778.1638 N (1e-9),
-    F_x -127.2715 vs -127.2693 N (1.8e-5), drive torque -7e-4 N m; pressure within 8e-8 and shear within
-    2.4e-6 of their peaks; every window point in the same state (free/stick/slip)."""
+    """Measured at t = 0.5 s (2056 BDF2 steps from the static start, against the steady solver with the same
+    second-order transport): F_z 8775.4392 vs 8775.4398 N (6.5e-8), F_x -132.3154 vs -132.2965 N (1.4e-4),
+    drive torque -6.2e-3 N m; pressure within 1.2e-5 and shear within 7.8e-5 of their peaks; every window
+    point in the same state (free/stick/slip). (Implicit Euler: 1e-9, 1.8e-5, 8e-8, 2.4e-6: BDF2 rings down
+    more slowly, its settle variation is 2.6e-5 F_z at the end.)"""
     assert settled.solver["status"] == "settled"
     assert settled.vertical_load_N == pytest.approx(steady.vertical_load_N, rel=5e-3)
     assert settled.longitudinal_force_N == pytest.approx(steady.longitudinal_force_N, rel=5e-3)
@@ -52,12 +56,12 @@ def test_settled_transient_matches_the_steady_solution(settled, steady):
 
 
 def test_history_starts_at_the_static_load_and_reports_axle_forces(tyre, settled):
-    """Starts from the static (mu = 0) solution: the first F_z 8708.65 N against the static 8708.69 N
-    (5e-6: the first step rolls at 0.2 V); the rim (axle) force balances the contact force once settled
-    (measured 8736.3 vs 8778.2 N, 0.5 % apart: the 600 Hz basis's truncation of the belt's force balance)."""
+    """Starts from the static (mu = 0) solution: the first F_z 8709.71 N against the static 8708.69 N
+    (1.2e-4: the first step rolls at 0.2 V, at the spin of the step's end; 5e-6 with the spin of its start); the rim (axle) force balances the contact force once settled
+    (measured 8733.6 vs 8775.4 N, 0.5 % apart: the 600 Hz basis's truncation of the belt's force balance)."""
     h = settled.history
     static = tyre.solve_static(D, mu=0.0).vertical_load_N
-    assert h["vertical_load_N"][0] == pytest.approx(static, rel=1e-4)
+    assert h["vertical_load_N"][0] == pytest.approx(static, rel=5e-4)  # measured 1.2e-4
     assert h["axle_vertical_N"][-1] == pytest.approx(h["vertical_load_N"][-1], rel=1e-2)
     assert np.all(np.diff(h["t_s"]) > 0) and h["t_s"][-1] == pytest.approx(0.5, abs=1e-3)
     assert h["speed_m_s"][-1] == V and h["spin_rad_s"][-1] == pytest.approx(V / settled.effective_rolling_radius_m)
@@ -77,7 +81,7 @@ def test_a_run_that_has_not_settled_says_so(tyre):
 @pytest.mark.parametrize("kwargs, names", [
     ({"duration": 0.01}, r"duration = 0.01 s is out of range; valid range is \[0.14"),
     ({"cleat": (0.5, 0.02)}, "cleat height"), ({"cleat": (0.01, 0.0)}, "cleat length"),
-    ({"cleat": (-0.01, 0.02)}, "cleat height"), ({"torque": 10.0}, "torque"), ({"slip": 2.0}, "slip"),
+    ({"cleat": (-0.01, 0.02)}, "cleat height"), ({"torque": 1e9}, "torque = 1e\\+09 N.m is out of range"), ({"slip": 2.0}, "slip"),
     ({"speed": 0.0}, "speed"), ({"ramp_time": -1.0}, "ramp_time"), ({"bogus": 1}, "option"),
 ])
 def test_bad_input_names_the_input_and_its_range(tyre, kwargs, names):
@@ -135,7 +139,7 @@ def test_settled_transient_matches_the_steady_solution_in_slip(tyre, slip):
     solver at the same spin. Measured at t = 0.5 s: K = 0.05 F_z 8793.88 N, F_x 7905.69 N (9e-11, 5e-9), pressure
     and shear within 6e-9 of peak, 34 sliding / 18 sticking slots; K = -0.05 F_z 8747.52 N, F_x -7313.08 N
     (9e-12, 1e-11), within 3e-10 of peak, 35 / 15 slots; the same state at every slot."""
-    st = tyre.run_rolling(D, V, slip=slip, refine=REFINE)
+    st = tyre.run_rolling(D, V, slip=slip, refine=REFINE, scheme="bdf2")
     r = tyre.run_rolling(D, V, slip=slip, steady=False, duration=0.5, refine=REFINE)
     assert r.solver["status"] == "settled"
     assert r.vertical_load_N == pytest.approx(st.vertical_load_N, rel=5e-3)
