@@ -53,12 +53,23 @@ from .newton import NewtonSolver, _Call
 #: (as the frictionless Newton solver, :data:`newton.GRADIENT_RTOL`).
 RESIDUAL_RTOL = 1e-11
 MAX_CORRECTOR = 30
+#: Condensed path (linear sidewall): the displacement scale of the window residual has this floor (m)
+#: (converged when |z - z0 - G Q(z)| <= RESIDUAL_RTOL * max(|z - z0|, Z_FLOOR)).
+Z_FLOOR = 1e-4
+#: ... and its end point is polished by at most this many Newton iterations (to round-off).
+POLISH = 3
+#: ... and Newton on the bordered system that lands a step on its predicted event: iteration limit.
+MAX_BORDERED = 8
 #: GMRES (string sidewall) relative residual of each linear solve and its iteration limit.
 GMRES_RTOL = 1e-13
 #: Relative residual of the tangent's linear solve (string sidewall; the linear one is solved exactly).
 #: The tangent predicts the next event and gives the slip rates; an event is located on its function's
 #: values, so this only moves a slip -> stick point, where the slip rate vanishes (second order).
 TANGENT_RTOL = 1e-10
+#: Condensed path: iterative-refinement sweeps with a set's factor before it is refactorised at the
+#: current point, and the least contraction per sweep accepted.
+MAX_REFINE = 6
+REFINE_CONTRACTION = 0.05
 #: GMRES iterations beyond which the reused preconditioner is refactorised at the current point.
 REBUILD_ITERATIONS = 6
 #: String sidewall: harmonic orders whose Galerkin block of the string tangent's deviation (outside the
@@ -100,6 +111,10 @@ class _Win:
         T = model.node_operator(self.nodes)  # rows f * n + a
         G = (T @ solver.blocks.solve(T.T)).reshape(3, self.n, 3, self.n)
         self.G = G.transpose(1, 0, 3, 2).reshape(3 * self.n, 3 * self.n)  # [(a, f), (b, g)]
+        self.T = T
+        # belt states of the window without contact (the inflated ring), node-major: the condensed
+        # path's origin z0 = T_w P^-1 f_inflation (P = K for the linear sidewall)
+        self.z0 = (T @ solver.blocks.solve(model.inflation_load)).reshape(3, self.n).T.ravel()
         if solver.model.string is not None:  # window states of the low harmonics (string preconditioner)
             L = np.flatnonzero(np.array([m.n for m, _ in model.basis.columns]) <= LOW_ORDER)
             self.TL = T[:, L].reshape(3, self.n, len(L)).transpose(1, 0, 2).reshape(3 * self.n, len(L))
@@ -127,6 +142,9 @@ class FrictionPath:
         p = self.model.params
         self.k_element = p.k_tread_r * p.b * p.ds  # radial tread stiffness of one element (N/m)
         self.h0 = None  # the uniform (inflated) string tangent [rr, rt, tt] that P holds
+        #: linear sidewall: the path works in the 3n window states z (belt response z = z0 + G Q(z));
+        #: eta is reconstructed once at the end (:meth:`_modal`)
+        self.condensed = self.ns.string is None
         if self.ns.string is not None:
             u0 = np.array([[self.model.inflated.u_r0], [0.0]])
             self.h0 = np.asarray(self.ns.kernels["string_tangent"](u0, self.model.p)[2]).ravel()
@@ -143,6 +161,39 @@ class FrictionPath:
 
     # --- evaluation ----------------------------------------------------------------------------------
     def _eval(self, w: _Win, eta, d, mode, X, sm, jac: bool = True) -> _Point:
+        if self.condensed:
+            return self._eval_window(w, eta, d, mode, X, sm)
+        return self._eval_modal(w, eta, d, mode, X, sm)
+
+    def _eval_window(self, w: _Win, z, d, mode, X, sm) -> _Point:
+        """Linear sidewall, condensed: ``z`` the window states (node-major, 3n); residual
+        R = z - z0 - G Q(z) (m), zero at an equilibrium of the ring loaded by the tread forces."""
+        pt = _Point()
+        pt.d, pt.eta, pt.scale, pt.fields, pt.h_string = d, z, None, None, None
+        out = w.kernel(w.theta, z.reshape(w.n, 3).T, X, self.model.road_level(d), mode, sm, self.model.p)
+        pt.el = dict(zip(("Q", "dQdz", "dQdl", "F", "dFdz", "dFdl", "Xc", "dXdz", "dXdl", "tip", "gap", "dgdz"), out))
+        pt.R = z - w.z0 - w.G @ pt.el["Q"].T.ravel()
+        return pt
+
+    def _modal(self, w: _Win, pt: _Point, mode, X, sm) -> _Point:
+        """The modal point of a converged condensed one: eta = K^-1 (f_inflation + T_w^T Q(z)), after
+        Newton on the window to round-off (the corrector stops at RESIDUAL_RTOL; the result's force
+        balance compares the tread forces at T_w eta with the ring's, so z and T_w eta must agree)."""
+        stats = {"factorisations": 0, "refinements": 0}
+        res = float(np.abs(pt.R).max())
+        for _ in range(POLISH):
+            trial = self._eval_window(w, pt.eta - self._solve_window(w, pt, mode, pt.R, 1e-15, stats), pt.d, mode, X,
+                                      sm)
+            r_new = float(np.abs(trial.R).max())
+            if not r_new < 0.5 * res:
+                break
+            trial.pre, pt, res = pt.pre, trial, r_new
+        eta = self.ns.blocks.solve(self.model.inflation_load + w.T.T @ pt.el["Q"].ravel())
+        out = self._eval_modal(w, eta, pt.d, mode, X, sm)
+        out.version, out.tangent = getattr(pt, "version", None), None
+        return out
+
+    def _eval_modal(self, w: _Win, eta, d, mode, X, sm) -> _Point:
         model = self.model
         pt = _Point()
         pt.d, pt.eta, pt.scale = d, eta, None
@@ -161,7 +212,11 @@ class FrictionPath:
         return pt
 
     def _scale(self, w: _Win, pt: _Point) -> float:
-        """Force scale of the modal residual: the largest inflation or tread modal force (cached)."""
+        """Force scale of the modal residual: the largest inflation or tread modal force (cached).
+        Condensed (the residual is a displacement, m): the largest belt displacement of the window by
+        the tread forces, |z - z0|, at least :data:`Z_FLOOR`."""
+        if getattr(pt, "scale", None) is None and self.condensed:
+            pt.scale = max(float(np.abs(pt.eta - w.z0).max()), Z_FLOOR)
         if getattr(pt, "scale", None) is None:
             W = np.zeros_like(pt.fields)
             W[:, w.nodes] = pt.el["Q"]
@@ -246,7 +301,68 @@ class FrictionPath:
 
         return matvec
 
+    def _window_factor(self, w: _Win, pt: _Point, mode, stats):
+        """Inverse of (I + G H) on the window (condensed linear sidewall) at ``pt``, dense 3n x 3n:
+        I - G_:A H_A S^-1 E_A^T with S = I + G_AA H_A (3|A|, Woodbury). One per element set:
+        the blocks H_A change little along a segment (the tread's geometry), so the linear solves at
+        later points of the set refine iteratively on their own exact (I + G H) (:meth:`_solve_window`).
+        """
+        n = w.n
+        A = np.flatnonzero(mode > 0)
+        H = -pt.el["dQdz"].reshape(3, n, 3).transpose(1, 0, 2)[A]  # (na, 3, 3)
+        na = len(A)
+        ie = (3 * A[:, None] + np.arange(3)).ravel()
+        GA = w.G[:, ie]
+        M = np.eye(3 * n)
+        if na:  # S[(a, f), (b, l)] = sum_g G[(a, f), (b, g)] H[b, g, l]
+            S = np.matmul(GA[ie].reshape(3 * na, na, 3).transpose(1, 0, 2), H).transpose(1, 0, 2)
+            S = S.reshape(3 * na, 3 * na)
+            S[np.diag_indices(3 * na)] += 1.0
+            # the whole inverse (I + G H)^-1 = I - G_:A H_A S^-1 E_A^T, dense 3n x 3n: one product a solve
+            GH = np.matmul(GA.reshape(3 * n, na, 3).transpose(1, 0, 2), H).transpose(1, 0, 2).reshape(3 * n, 3 * na)
+            M[:, ie] -= GH @ np.linalg.inv(S)
+        stats["factorisations"] += 1
+        return (A, ie, H, GA, M)
+
+    def _solve_window(self, w, pt, mode, b, rtol, stats):
+        """x = (I + G H(pt))^-1 b by iterative refinement with the set's factor (refactorised at ``pt``
+        when it contracts by less than :data:`REFINE_CONTRACTION` per sweep)."""
+        n = w.n
+        A = np.flatnonzero(mode > 0)
+        if not A.size:
+            return b.copy()
+        H = -pt.el["dQdz"].reshape(3, n, 3).transpose(1, 0, 2)[A]
+        pre = pt.pre
+        if pre is None or not np.array_equal(pre[0], A):
+            pre = pt.pre = self._window_factor(w, pt, mode, stats)
+        fresh = pre[2] is H or np.array_equal(pre[2], H)
+        _, ie, Hf, GA, M = pre
+        apply = M.__matmul__
+
+        x = apply(b)
+        if fresh:
+            return x
+        bn = float(np.abs(b).max())
+        last = np.inf
+        for _ in range(MAX_REFINE):
+            r = b - x - GA @ (H @ x[ie].reshape(len(A), 3, 1)).ravel()
+            rn = float(np.abs(r).max())
+            stats["refinements"] += 1
+            if rn <= rtol * bn:
+                return x
+            if rn > REFINE_CONTRACTION * last:
+                break
+            last = rn
+            x = x + apply(r)
+        pt.pre = self._window_factor(w, pt, mode, stats)
+        return self._solve_window(w, pt, mode, b, rtol, stats)
+
     def _solve_linear(self, w, pt, mode, b, rtol, stats):
+        if self.condensed:
+            return self._solve_window(w, pt, mode, b, rtol, stats)
+        return self._solve_modal(w, pt, mode, b, rtol, stats)
+
+    def _solve_modal(self, w, pt, mode, b, rtol, stats):
         """x = J(pt)^-1 b: directly when ``pt.pre`` is the exact inverse (linear sidewall, built at pt),
         else GMRES on the exact J preconditioned by ``pt.pre`` (rebuilt at pt when that takes more than
         :data:`REBUILD_ITERATIONS` iterations)."""
@@ -286,7 +402,7 @@ class FrictionPath:
                 if r_new < res or alpha < 1e-3 or r_new <= RESIDUAL_RTOL:
                     break
                 alpha *= 0.5
-            trial.pre, trial.pre_exact = (pt.pre if pt.h_string is not None else None), False
+            trial.pre, trial.pre_exact = (pt.pre if pt.h_string is not None or self.condensed else None), False
             pt, res = trial, r_new
             scale = max(scale, self._scale(w, pt))
         raise SolverError(f"friction path: corrector did not converge at d = {d:.6g} m in {MAX_CORRECTOR} "
@@ -295,17 +411,64 @@ class FrictionPath:
 
     def _tangent(self, w, pt, mode, stats) -> None:
         """Path tangent deta/dd = J^-1 T^T dQ/dlevel and the element rates along it."""
-        Wn = np.zeros_like(pt.fields)
-        Wn[:, w.nodes] = pt.el["dQdl"]
-        t = self._solve_linear(w, pt, mode, self.map.adjoint(Wn), TANGENT_RTOL, stats)
-        pt.tangent = t
-        dz = self.map.fields(t)[:, w.nodes]  # (3, n)
         n = w.n
+        if self.condensed:  # dz/dd = (I + G H)^-1 G dQ/dlevel on the window
+            t = self._solve_linear(w, pt, mode, w.G @ pt.el["dQdl"].T.ravel(), TANGENT_RTOL, stats)
+            pt.tangent = t
+            dz = t.reshape(n, 3).T
+        else:
+            Wn = np.zeros_like(pt.fields)
+            Wn[:, w.nodes] = pt.el["dQdl"]
+            t = self._solve_linear(w, pt, mode, self.map.adjoint(Wn), TANGENT_RTOL, stats)
+            pt.tangent = t
+            dz = self.map.fields(t)[:, w.nodes]  # (3, n)
         pt.dz = dz
         dFdz = pt.el["dFdz"].reshape(2, n, 3)
         pt.rate_F = np.einsum("fag,ga->fa", dFdz, dz) + pt.el["dFdl"]
         pt.rate_X = np.einsum("ag,ga->a", pt.el["dXdz"].reshape(n, 3), dz) + pt.el["dXdl"].ravel()
         pt.rate_gap = np.einsum("ag,ga->a", pt.el["dgdz"].reshape(n, 3), dz) - 1.0
+
+    def _to_event(self, w, base, j, kind, d, d_cap, mode, X, sigma, mu, sm, fscale, version, stats):
+        """Condensed path: the equilibrium on the current set at which element j's event function
+        (kind 1 gap, 2 cone, 4 normal force) vanishes, by Newton on the bordered system
+        [R(z, d) = 0, g_j(z, d) = 0] from the tangent predictor at ``d``: per iteration one element
+        evaluation and two solves with one matrix (the Newton correction a at fixed d and the path
+        tangent t), then dd = -(g_j + g_j,z a) / (g_j,z t + g_j,d) (the event rate along the tangent).
+        Converged to the corrector's residual and the event's tolerance (the point is an equilibrium
+        as :meth:`_correct` returns it, with its tangent); None if it leaves (base.d, d_cap] or does not
+        converge in :data:`MAX_BORDERED` iterations (the caller then steps as usual)."""
+        n = w.n
+        z = base.eta + (d - base.d) * base.tangent
+        pre = base.pre if base.version == version else None
+        for it in range(MAX_BORDERED):
+            p = self._eval_window(w, z, d, mode, X, sm)
+            p.pre, p.pre_exact, p.version = pre, False, version
+            self._tangent(w, p, mode, stats)
+            g, gr, tol, kinds = self._events(p, mode, sigma, mu, fscale)
+            if kinds[j] != kind or not gr[j] < 0:
+                return None
+            res = float(np.abs(p.R).max()) / self._scale(w, p)
+            if res <= RESIDUAL_RTOL and abs(g[j]) <= tol[j]:
+                stats["corrector_iterations"] += it
+                stats["bordered"] += 1
+                return p
+            a = -self._solve_window(w, p, mode, p.R, 1e-2 * RESIDUAL_RTOL, stats)
+            aj = a[3 * j:3 * j + 3]
+            if kind == 1:
+                ga = float(p.el["dgdz"].reshape(n, 3)[j] @ aj)
+            else:
+                dF = p.el["dFdz"].reshape(2, n, 3)[:, j] @ aj
+                if kind == 4:
+                    ga = float(dF[1])
+                else:
+                    F = p.el["F"][:, j]
+                    s0 = np.sign(F[0]) if F[0] != 0 else np.sign(p.rate_F[0, j])
+                    ga = float(mu * dF[1] - s0 * dF[0])
+            dd = -(g[j] + ga) / gr[j]
+            z, d, pre = z + a + dd * p.tangent, d + dd, p.pre
+            if not base.d < d <= d_cap:
+                return None
+        return None
 
     # --- events --------------------------------------------------------------------------------------
     def _events(self, pt, mode, sigma, mu, fscale):
@@ -415,11 +578,13 @@ class FrictionPath:
         touched = np.zeros(n, bool)
         version = [0]  # of the element set: bumped at every switch
         stats = {"steps": 0, "factorisations": 0, "corrector_iterations": 0, "gmres_iterations": 0, "locate_solves": 0,
+                 "refinements": 0, "bordered": 0,
                  "touch_down": 0, "stick_slip": 0, "slip_stick": 0, "lift_off": 0}
         names = {1: "touch_down", 2: "stick_slip", 3: "slip_stick", 4: "lift_off"}
         breakpoints: list[float] = []
         sm = lambda: sigma * mu  # noqa: E731
-        pt = self._correct(w, model.inflated.eta.copy(), 0.0, mode, X, sm(), stats)
+        start = w.z0.copy() if self.condensed else model.inflated.eta.copy()
+        pt = self._correct(w, start, 0.0, mode, X, sm(), stats)
         self._tangent(w, pt, mode, stats)
         pt.version = 0
         fscale = 1.0  # element force scale (N), updated along the path
@@ -429,7 +594,7 @@ class FrictionPath:
         def evaluate(d, base):
             # the string reuses the last point's preconditioner for GMRES; the linear sidewall's exact
             # Woodbury inverse is cheaper to refactorise at each point than to iterate on (measured)
-            pre = base.pre if base.version == version[0] and base.h_string is not None else None
+            pre = base.pre if base.version == version[0] and (base.h_string is not None or self.condensed) else None
             p = self._correct(w, base.eta + (d - base.d) * base.tangent, d, mode, X, sm(), stats, pre)
             self._tangent(w, p, mode, stats)
             p.version = version[0]
@@ -500,11 +665,20 @@ class FrictionPath:
             fscale = max(fscale, float(np.abs(pt.el["F"]).max()))
             g, gr, tol, kind, _ = due(pt, prev)
             approach = (gr < 0) & np.isfinite(g) & (g > tol)
-            d_next = min(target, pt.d + h_max)
+            d_cap = min(target, pt.d + h_max)
+            d_next, trial = d_cap, None
             if approach.any():
-                d_next = min(d_next, pt.d + float(np.min(-g[approach] / gr[approach])))
+                ahead = np.where(approach, -g / np.where(approach, gr, -1.0), np.inf)
+                j = int(np.argmin(ahead))
+                d_next = min(d_next, pt.d + float(ahead[j]))
+                if self.condensed and d_next < d_cap and kind[j] in (1, 2, 4):
+                    # the predicted event in this step: Newton on the bordered system (equilibrium and
+                    # the event function of element j) lands on it (None: did not, step as usual)
+                    trial = self._to_event(w, pt, j, int(kind[j]), d_next, d_cap, mode, X, sigma, mu, sm(), fscale,
+                                           version[0], stats)
             d_next = max(d_next, pt.d + 1e-15)
-            trial = evaluate(d_next, pt)
+            if trial is None:
+                trial = evaluate(d_next, pt)
             g1, gr1, tol1, kind1, flagged = due(trial, pt)
             if self.verbose >= 2:
                 j = int(np.argmin(np.where(approach, -g / np.where(gr < 0, gr, -1), np.inf))) if approach.any() else -1
@@ -525,6 +699,8 @@ class FrictionPath:
                 prev = None
             else:
                 prev, pt = pt, trial
+        if self.condensed:
+            pt = self._modal(w, pt, mode, X, sm())
         in_contact = mode > 0
         slip = np.where(mode == SLIP, pt.el["Xc"].ravel() - x_start, 0.0)
         return {"point": pt, "mode": mode.copy(), "sigma": sigma.copy(), "slip": slip, "touched": touched | in_contact,
