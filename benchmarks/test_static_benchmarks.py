@@ -133,8 +133,9 @@ def test_static_linear_mu1_default_increments(benchmark, complete_linear):
 def _record_path(benchmark, result):
     _record(benchmark, result)
     ex = result.solver.extra
-    benchmark.extra_info.update({k: ex[k] for k in ("events", "steps", "factorisations", "corrector_iterations",
-                                                    "gmres_iterations", "touch_down", "stick_slip", "slip_stick")})
+    benchmark.extra_info.update({k: ex.get(k) for k in ("events", "steps", "factorisations", "corrector_iterations",
+                                                        "gmres_iterations", "refinements", "bordered", "touch_down",
+                                                        "stick_slip", "slip_stick")})
 
 
 @pytest.mark.parametrize("sidewall", ["linear", "string"])

@@ -7,8 +7,12 @@ right-preconditioned GMRES used with the string sidewall; LU helpers.
 
 from __future__ import annotations
 
+import math
+
 import casadi as ca
 import numpy as np
+from scipy.linalg import solve_triangular
+from scipy.linalg.lapack import dgetrs as _getrs
 
 from ..codegen import compile_functions
 from ..errors import SolverError
@@ -70,39 +74,49 @@ def lu(S):
 
 
 def lu_solve(lu, b):
-    import scipy.linalg as sla
-
-    return sla.lu_solve(lu, b, check_finite=False)
+    """The solve of :func:`lu`'s factors (LAPACK getrs directly: scipy's wrapper costs more than the
+    solve at these sizes)."""
+    x, info = _getrs(lu[0], lu[1], b)
+    return x
 
 
 def gmres(matvec, precondition, b, rtol):
-    """Right-preconditioned GMRES (no restart) for J x = b; returns (x, iterations)."""
+    """Right-preconditioned GMRES (no restart) for J x = b; returns (x, iterations). The least-squares
+    problem of the Hessenberg matrix is kept triangular by Givens rotations (its residual without a solve)."""
     beta = float(np.linalg.norm(b))
     if beta == 0:
         return np.zeros_like(b), 0
     m = GMRES_MAX
     V = np.zeros((m + 1, b.size))
     Z = np.zeros((m, b.size))
-    Hh = np.zeros((m + 1, m))
+    R = np.zeros((m + 1, m))  # the Hessenberg matrix, rotated to upper triangular
+    cs, sn = np.zeros(m), np.zeros(m)
+    e = np.zeros(m + 1)
+    e[0] = beta
     V[0] = b / beta
+    res = beta
     for k in range(m):
         Z[k] = precondition(V[k])
         w = matvec(Z[k])
-        for j in range(k + 1):
-            Hh[j, k] = w @ V[j]
-            w = w - Hh[j, k] * V[j]
-        for j in range(k + 1):  # re-orthogonalise once
-            c = w @ V[j]
-            Hh[j, k] += c
-            w = w - c * V[j]
-        Hh[k + 1, k] = np.linalg.norm(w)
-        e = np.zeros(k + 2)
-        e[0] = beta
-        y, *_ = np.linalg.lstsq(Hh[:k + 2, :k + 1], e, rcond=None)
-        res = float(np.linalg.norm(Hh[:k + 2, :k + 1] @ y - e))
-        if res <= rtol * beta or Hh[k + 1, k] == 0:
+        h = V[:k + 1] @ w
+        w = w - h @ V[:k + 1]
+        c = V[:k + 1] @ w  # re-orthogonalise once
+        h += c
+        w = w - c @ V[:k + 1]
+        hn = float(np.linalg.norm(w))
+        col = np.append(h, hn)
+        for i in range(k):
+            col[i], col[i + 1] = cs[i] * col[i] + sn[i] * col[i + 1], -sn[i] * col[i] + cs[i] * col[i + 1]
+        r = math.hypot(col[k], col[k + 1])
+        cs[k], sn[k] = (col[k] / r, col[k + 1] / r) if r else (1.0, 0.0)
+        col[k], col[k + 1] = r, 0.0
+        R[:k + 2, k] = col
+        e[k + 1], e[k] = -sn[k] * e[k], cs[k] * e[k]
+        res = abs(e[k + 1])
+        if res <= rtol * beta or hn == 0:
+            y = solve_triangular(R[:k + 1, :k + 1], e[:k + 1], check_finite=False)
             return Z[:k + 1].T @ y, k + 1
-        V[k + 1] = w / Hh[k + 1, k]
+        V[k + 1] = w / hn
     raise SolverError(f"GMRES did not converge in {m} iterations (relative residual {res / beta:.2e})",
                       status="GMRESNotConverged", iterations=m)
 

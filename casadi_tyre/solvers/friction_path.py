@@ -17,6 +17,14 @@ solves reuse the structure of :mod:`.newton`: FFT maps, the block-diagonal ring 
 matrix P and Woodbury on the contact elements, G = T_w P^-1 T_w^T built once per window; exact for the
 linear sidewall, the preconditioner of GMRES for the string (whose tangent differs from P).
 
+Linear sidewall, condensed: the ring is linear, so its window states are z = z0 + G Q(z, d)
+(z0 = T_w K^-1 f_inflation) and the path is followed in the 3n window states alone: residual
+z - z0 - G Q(z), Jacobian I + G H, its inverse dense (3n x 3n, Woodbury on the active elements) once
+per element set with iterative refinement at the other points of the set (H changes little there);
+no FFTs and no modal vectors inside the path, eta = K^-1 (f_inflation + T_w^T Q) once at its end.
+A step whose predicted event lies inside it goes to the event by Newton on the bordered system
+[R = 0, g_i = 0] in (state, d) (:meth:`FrictionPath._to_event`): one step per event.
+
 Events (the element's event function crosses zero; located in d by Newton/secant on the event function
 with the path tangent dEta/dd = -J^-1 dR/dd, and Illinois when a step overshoots):
 - touch-down (free -> stick): gap_i = tip_y,i - level; the anchor is the free tip's x there; an element
@@ -121,6 +129,10 @@ class _Win:
             inside = np.zeros(model.params.n_nodes, bool)
             inside[self.nodes] = True
             self.outside_mask = (~inside).astype(float)
+            # P^-1 T_w^T, node-major columns: the preconditioner's maps between the modes and the window
+            m = T.shape[1]
+            self.B0 = solver.blocks.solve(np.ascontiguousarray(T.T)).reshape(m, 3, self.n).transpose(0, 2, 1).reshape(
+                m, 3 * self.n)
         self.kernel = _Call(compiled_path_kernel(model), self.n, (False, False, False, True, False, False, True))
 
 
@@ -246,6 +258,7 @@ class FrictionPath:
         nodes = w.nodes[A]
         blocks = self.ns.blocks
         G = w.G
+        B = None  # P^-1 T_w^T (string: with the low-harmonic block), node-major columns
         if pt.h_string is not None:
             # outside the window: the deviation's Galerkin block on the low harmonics (orders <= LOW_ORDER,
             # where the belt's global motion puts it) replaces P's block there
@@ -256,6 +269,8 @@ class FrictionPath:
             Dinv = np.linalg.inv(self.low_P + C) - self.low_Pinv
             G = G + w.TL @ Dinv @ w.TL.T
             base_solve = blocks.solve
+            B = w.B0.copy()
+            B[L] += Dinv @ w.TL.T
 
             class _B:
                 @staticmethod
@@ -267,10 +282,19 @@ class FrictionPath:
             blocks = _B
         if na:
             ie = (3 * A[:, None] + np.arange(3)).ravel()
-            GAA = G[np.ix_(ie, ie)].reshape(na, 3, na, 3)
-            S = np.einsum("afbg,bgl->afbl", GAA, H).reshape(3 * na, 3 * na)
+            # S[(a, f), (b, l)] = sum_g G[(a, f), (b, g)] H[b, g, l]
+            S = np.matmul(G[np.ix_(ie, ie)].reshape(3 * na, na, 3).transpose(1, 0, 2), H).transpose(1, 0, 2)
+            S = S.reshape(3 * na, 3 * na)
             S[np.diag_indices(3 * na)] += 1.0
             factor = lu(S)
+        if B is not None and na == w.n:  # the string: every window node, dense maps instead of FFTs
+            BT = np.ascontiguousarray(B.T)
+
+            def precondition(v):
+                s = lu_solve(factor, BT @ v).reshape(na, 3)
+                return blocks.solve(v) - B @ (H @ s[:, :, None]).ravel()
+
+            return precondition
 
         def precondition(v):
             x = blocks.solve(v)
@@ -296,7 +320,7 @@ class FrictionPath:
             if hs is not None:
                 Wn[0] = hs[0] * f[0] + hs[1] * f[1]
                 Wn[1] = hs[1] * f[0] + hs[2] * f[1]
-            Wn[:, w.nodes] += np.einsum("afg,ga->fa", He, f[:, w.nodes])
+            Wn[:, w.nodes] += (He @ f[:, w.nodes].T[:, :, None])[:, :, 0].T
             return K * v + self.map.adjoint(Wn)
 
         return matvec
@@ -429,7 +453,7 @@ class FrictionPath:
         pt.rate_gap = np.einsum("ag,ga->a", pt.el["dgdz"].reshape(n, 3), dz) - 1.0
 
     def _to_event(self, w, base, j, kind, d, d_cap, mode, X, sigma, mu, sm, fscale, version, stats):
-        """Condensed path: the equilibrium on the current set at which element j's event function
+        """The equilibrium on the current set at which element j's event function
         (kind 1 gap, 2 cone, 4 normal force) vanishes, by Newton on the bordered system
         [R(z, d) = 0, g_j(z, d) = 0] from the tangent predictor at ``d``: per iteration one element
         evaluation and two solves with one matrix (the Newton correction a at fixed d and the path
@@ -439,9 +463,9 @@ class FrictionPath:
         converge in :data:`MAX_BORDERED` iterations (the caller then steps as usual)."""
         n = w.n
         z = base.eta + (d - base.d) * base.tangent
-        pre = base.pre if base.version == version else None
+        pre = base.pre if base.version == version and (self.condensed or base.h_string is not None) else None
         for it in range(MAX_BORDERED):
-            p = self._eval_window(w, z, d, mode, X, sm)
+            p = self._eval(w, z, d, mode, X, sm)
             p.pre, p.pre_exact, p.version = pre, False, version
             self._tangent(w, p, mode, stats)
             g, gr, tol, kinds = self._events(p, mode, sigma, mu, fscale)
@@ -452,8 +476,13 @@ class FrictionPath:
                 stats["corrector_iterations"] += it
                 stats["bordered"] += 1
                 return p
-            a = -self._solve_window(w, p, mode, p.R, 1e-2 * RESIDUAL_RTOL, stats)
-            aj = a[3 * j:3 * j + 3]
+            if self.condensed:
+                a = -self._solve_window(w, p, mode, p.R, 1e-2 * RESIDUAL_RTOL, stats)
+                aj = a[3 * j:3 * j + 3]
+            else:  # inexact (GMRES) as the corrector's
+                rtol = min(1e-2, max(GMRES_RTOL, 0.1 * RESIDUAL_RTOL / res))
+                a = -self._solve_linear(w, p, mode, p.R, rtol, stats)
+                aj = self.map.fields(a)[:, w.nodes[j]]
             if kind == 1:
                 ga = float(p.el["dgdz"].reshape(n, 3)[j] @ aj)
             else:
@@ -671,7 +700,7 @@ class FrictionPath:
                 ahead = np.where(approach, -g / np.where(approach, gr, -1.0), np.inf)
                 j = int(np.argmin(ahead))
                 d_next = min(d_next, pt.d + float(ahead[j]))
-                if self.condensed and d_next < d_cap and kind[j] in (1, 2, 4):
+                if d_next < d_cap and kind[j] in (1, 2, 4):
                     # the predicted event in this step: Newton on the bordered system (equilibrium and
                     # the event function of element j) lands on it (None: did not, step as usual)
                     trial = self._to_event(w, pt, j, int(kind[j]), d_next, d_cap, mode, X, sigma, mu, sm(), fscale,
