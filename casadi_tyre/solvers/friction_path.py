@@ -476,11 +476,11 @@ class FrictionPath:
                 stats["corrector_iterations"] += it
                 stats["bordered"] += 1
                 return p
+            rtol = min(1e-2, max(GMRES_RTOL, 0.1 * RESIDUAL_RTOL / res))  # inexact, as the corrector's
             if self.condensed:
-                a = -self._solve_window(w, p, mode, p.R, 1e-2 * RESIDUAL_RTOL, stats)
+                a = -self._solve_window(w, p, mode, p.R, rtol, stats)
                 aj = a[3 * j:3 * j + 3]
-            else:  # inexact (GMRES) as the corrector's
-                rtol = min(1e-2, max(GMRES_RTOL, 0.1 * RESIDUAL_RTOL / res))
+            else:
                 a = -self._solve_linear(w, p, mode, p.R, rtol, stats)
                 aj = self.map.fields(a)[:, w.nodes[j]]
             if kind == 1:
