@@ -86,6 +86,9 @@ def gmres(matvec, precondition, b, rtol):
     beta = float(np.linalg.norm(b))
     if beta == 0:
         return np.zeros_like(b), 0
+    if not math.isfinite(beta):
+        raise SolverError("non-finite residual in the path's linear solve (a string left its domain?)",
+                          status="NonFinite", iterations=0)
     m = GMRES_MAX
     V = np.zeros((m + 1, b.size))
     Z = np.zeros((m, b.size))
