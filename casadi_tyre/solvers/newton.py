@@ -431,19 +431,7 @@ class NewtonSolver:
             if not slope < 0:
                 raise SolverError(f"Newton direction is not a descent direction (slope {slope:.3e})",
                                   status="NotDescent", iterations=it)
-            alpha = 1.0
-            while True:
-                trial = self._point(w, eta + alpha * step, level, True)
-                if trial.energy <= pt.energy + ARMIJO * alpha * slope:
-                    break
-                # near the solution the predicted decrease is below the round-off of Pi (a sum of terms
-                # ~1e2 J): there the residual decides (measured: 9 nodes, string, |g|/scale 1e-9)
-                if (-alpha * slope <= ENERGY_ROUNDOFF * abs(pt.energy) and math.isfinite(trial.energy)
-                        and np.abs(trial.grad).max() < np.abs(pt.grad).max()):
-                    break
-                alpha *= 0.5
-                if alpha < MIN_STEP:
-                    raise SolverError("Newton line search failed", status="LineSearchFailed", iterations=it)
+            alpha, trial = line_search(lambda x: self._point(w, x, level, True), eta, step, pt, slope, it, "Newton")
             same = np.array_equal(trial.active, pt.active)
             eta, pt = trial.eta, trial
             scale = max(scale, self._scale(w, pt))
@@ -510,6 +498,24 @@ class NewtonSolver:
                 "tangential": float(np.abs(force[0]).max()) / peak,
                 "feasibility": max(0.0, -float(np.min(gap)), -float(np.min(free_gap))),
                 "normal_sign": max(0.0, -float(force[1].min())) / peak}
+
+
+def line_search(point, eta: np.ndarray, step: np.ndarray, pt, slope: float, it: int, name: str):
+    """Backtracking Armijo search on the energy along ``step`` from ``pt`` (``point(x)`` evaluates a
+    point with ``energy`` and ``grad``); returns (step length, point). Near the solution the predicted
+    decrease falls below the round-off of the energy (a sum of terms ~1e2 J): there the residual decides
+    (measured: 9 nodes, string, |g|/scale 1e-9)."""
+    alpha = 1.0
+    while True:
+        trial = point(eta + alpha * step)
+        if trial.energy <= pt.energy + ARMIJO * alpha * slope:
+            return alpha, trial
+        if (-alpha * slope <= ENERGY_ROUNDOFF * abs(pt.energy) and math.isfinite(trial.energy)
+                and np.abs(trial.grad).max() < np.abs(pt.grad).max()):
+            return alpha, trial
+        alpha *= 0.5
+        if alpha < MIN_STEP:
+            raise SolverError(f"{name} line search failed", status="LineSearchFailed", iterations=it)
 
 
 def _scatter(values, shape, nodes) -> np.ndarray:

@@ -52,7 +52,7 @@ from ..results import SolverStats, StaticResult
 from . import newton
 from .exact import inextensible_u_theta, node_potential
 from .gram import TrigMap
-from .newton import _Call, _factor
+from .newton import _Call, _factor, line_search
 
 NF = len(FIELDS)
 #: Newton iterations before giving up.
@@ -72,9 +72,6 @@ FORCING = 1.0
 #: solve took at most this many iterations (chord preconditioner); else refactorised.
 REFACTOR_CG = 8
 CG_MAX_ITERATIONS = 400
-ARMIJO = 1e-4
-MIN_STEP = 1e-10
-ENERGY_ROUNDOFF = 1e-11
 STATUS = "Newton_Converged"
 METHOD = "newton-exact"
 
@@ -360,17 +357,7 @@ class ExactNewtonSolver:
             if not slope < 0:
                 raise SolverError(f"exact Newton direction is not a descent direction (slope {slope:.3e})",
                                   status="NotDescent", iterations=it)
-            alpha = 1.0
-            while True:
-                trial = self._point(w, eta + alpha * step, level)
-                if trial.energy <= pt.energy + ARMIJO * alpha * slope:
-                    break
-                if (-alpha * slope <= ENERGY_ROUNDOFF * abs(pt.energy) and math.isfinite(trial.energy)
-                        and np.abs(trial.grad).max() < np.abs(pt.grad).max()):
-                    break
-                alpha *= 0.5
-                if alpha < MIN_STEP:
-                    raise SolverError("exact Newton line search failed", status="LineSearchFailed", iterations=it)
+            alpha, trial = line_search(lambda x: self._point(w, x, level), eta, step, pt, slope, it, "exact Newton")
             same = np.array_equal(trial.active, pt.active)
             eta, pt = trial.eta, trial
             scale = max(scale, self._scale(w, pt))

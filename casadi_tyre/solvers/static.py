@@ -409,24 +409,18 @@ class StaticSolver:
         if self._no_contact(d):
             return self._inflated_result(half, d, mu, start)
         fallback = ""
-        if mu > 0 and not uniform and self._use_path(mu):
+        structured = (("the friction path", self._path_result) if mu > 0 and not uniform and self._use_path(mu)
+                      else ("Newton", self._newton_result) if mu == 0 and self._use_newton(mu) else None)
+        if structured is not None:
+            name, run = structured
             try:
-                return self._path_result(half, d, mu, start)
+                return run(half, d, mu, start)
             except SolverError as exc:
                 if self.options.method == "newton":
                     raise
-                fallback = f" (IPOPT after the friction path failed: {exc.status})"
+                fallback = f" (IPOPT after {name} failed: {exc.status})"
                 if self.options.verbose:
-                    print(f"  friction path failed ({exc}); solving with IPOPT", file=sys.stderr)
-        elif mu == 0 and self._use_newton(mu):
-            try:
-                return self._newton_result(half, d, mu, start)
-            except SolverError as exc:
-                if self.options.method == "newton":
-                    raise
-                fallback = f" (IPOPT after Newton failed: {exc.status})"
-                if self.options.verbose:
-                    print(f"  Newton failed ({exc}); solving with IPOPT", file=sys.stderr)
+                    print(f"  {name} failed ({exc}); solving with IPOPT", file=sys.stderr)
         while True:
             stats = _Stats()
             state = self._path(half, d, mu, increments, stats, breakpoints)
