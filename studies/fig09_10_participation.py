@@ -121,7 +121,9 @@ def main():
           and all(a >= b for a, b in zip(radial_max, radial_max[1:])) and all(a >= b for a, b in zip(fourier_max, fourier_max[1:])),
           "unit radial amplitude: the radial maximum switches with deflection, n = " + ", ".join(map(str, radial_max))
           + " at 10-50 mm (the Fourier amplitude of u_r: n = " + ", ".join(map(str, fourier_max)) + ")")
-    check(max(balance_gap) < 1e-13,  # measured 3e-15 to 1e-14
+    # measured 3e-14 to 1.3e-13 on the exact friction path (3e-15 to 1e-14 on IPOPT's); both stop their
+    # stationarity at 1e-11 of the force scale
+    check(max(balance_gap) < 1e-12,
           "the field's harmonics n = 1..10 equal the closed-form harmonic balance K_n^-1 Q_n / (pi R) of MODEL.md 2.1 "
           "to " + ", ".join(f"{g:.0e}" for g in balance_gap) + " of the largest")
     comp = [np.linalg.inv(ring_matrix(tyre.params, n))[0, 0] for n in (1, 2, 3)]
