@@ -63,9 +63,10 @@ def test_steady_direct_vs_settling_the_transient(benchmark):
     import numpy as np
 
     tyre = Tyre(modes=1000.0)
-    _fresh_steady(tyre, refine=2)  # build
+    # the transient settles to the steady discrete problem of its own scheme (BDF2 transport)
+    _fresh_steady(tyre, refine=2, scheme="bdf2")  # build
     t0 = time.perf_counter()
-    steady = _fresh_steady(tyre, refine=2)
+    steady = _fresh_steady(tyre, refine=2, scheme="bdf2")
     t_steady = time.perf_counter() - t0
     solver = tyre.transient_rolling_solver(refine=2)
     solver.run(0.02, 10.0, duration=0.15)  # build (ParameterError-free minimum is ~0.146 s)
