@@ -97,10 +97,10 @@ def test_numerical_damping_of_an_undamped_free_vibration_is_the_schemes_closed_f
     for refine in (2, 4):
         x, dt = _free_vibration(undamped, scheme, refine, 250 * refine)  # 10 periods
         z, resid = _prony_root(x[30:])  # skip BDF2's start-up (implicit Euler first step, parasitic root)
-        assert resid < 1e-9  # one damped sinusoid (measured <= 2e-11)
+        assert resid < 1e-10  # one damped sinusoid (measured <= 2e-11)
         zc = _scheme_root(scheme, dt, omega)
         assert abs(z - zc) < 2e-6  # measured 3.8e-7 (refine 2), 1.9e-7 (refine 4)
-        assert _zeta(z) == pytest.approx(_zeta(zc), rel=1e-3)  # measured 2e-5
+        assert _zeta(z) == pytest.approx(_zeta(zc), rel=2e-4)  # measured 2e-5
         zetas.append(_zeta(z))
     order = math.log2(zetas[0] / zetas[1])
     if scheme == "euler":

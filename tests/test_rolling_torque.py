@@ -72,9 +72,9 @@ def test_torque_step_settles_to_the_steady_solution_at_that_torque(tyre, torque_
     assert r.solver["status"] == "settled"
     assert h["rim_torque_damped_Nm"][-1] == pytest.approx(300.0, abs=0.01)  # the wheel's balance: rim = M
     st = _steady(tyre, torque=float(h["wheel_torque_Nm"][-1]))
-    assert h["spin_rad_s"][-1] == pytest.approx(st.spin_rad_s, rel=2e-6)  # measured 1.5e-7
-    assert h["longitudinal_force_N"][-1] == pytest.approx(st.longitudinal_force_N, rel=1e-6)  # measured 4.8e-8
-    assert h["vertical_load_N"][-1] == pytest.approx(st.vertical_load_N, rel=1e-6)  # measured 3.2e-8
+    assert h["spin_rad_s"][-1] == pytest.approx(st.spin_rad_s, rel=5e-7)  # measured 1.5e-7
+    assert h["longitudinal_force_N"][-1] == pytest.approx(st.longitudinal_force_N, rel=2e-7)  # measured 4.8e-8
+    assert h["vertical_load_N"][-1] == pytest.approx(st.vertical_load_N, rel=2e-7)  # measured 3.2e-8
     # a driving torque gives a driving slip and force, consistent with M ~ F_x R_l + F_z x_p
     free = _steady(tyre)
     assert st.slip_ratio > 0 and h["longitudinal_force_N"][-1] > 0
@@ -108,10 +108,10 @@ def test_zero_torque_settles_to_free_rolling(tyre):
     assert r.solver["status"] == "settled"
     # a real transient: the spin swings by +-4 % (measured 29.56 .. 34.11 rad/s) before it settles
     assert h["spin_rad_s"].max() > 1.02 * free.spin_rad_s and h["spin_rad_s"].min() < 0.98 * free.spin_rad_s
-    assert abs(h["rim_torque_damped_Nm"][-1]) < 0.02  # measured 0.0023 N*m
+    assert abs(h["rim_torque_damped_Nm"][-1]) < 0.01  # measured 0.0023 N*m
     assert h["spin_rad_s"][-1] == pytest.approx(free.spin_rad_s, rel=1e-4)  # measured 3.2e-5 (see above)
     st = _steady(tyre, torque=float(h["wheel_torque_Nm"][-1]))
-    assert h["spin_rad_s"][-1] == pytest.approx(st.spin_rad_s, rel=5e-6)  # measured 5.0e-7
-    assert h["longitudinal_force_N"][-1] == pytest.approx(st.longitudinal_force_N, rel=1e-5)  # measured 7.7e-7
+    assert h["spin_rad_s"][-1] == pytest.approx(st.spin_rad_s, rel=2e-6)  # measured 5.0e-7
+    assert h["longitudinal_force_N"][-1] == pytest.approx(st.longitudinal_force_N, rel=3e-6)  # measured 7.7e-7
     err, scale = _angular_momentum_error(tyre, r, 0.0)
     assert scale > 1.0 and err < 0.01 * scale  # measured 2.7e-3 of the change
