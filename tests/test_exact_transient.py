@@ -102,7 +102,7 @@ def test_tread_force_goes_through_the_exact_tread_angle(exact_tyre):
     stationary for the energy) the modal force of belt and tread equals minus the central differences
     of the numpy energy with the tips' contact points held: this checks the chain rule through
     psi = atan2(beta, 1 + eps). Measured 1.0e-10, asserted 1e-9 of the largest component; the energy
-    Function equals the numpy energy to 1.5e-15 (asserted 1e-13)."""
+    Function equals the numpy energy to 1.5e-15 (asserted 1e-14)."""
     model = exact_tyre.model
     h, par = _hybrid(exact_tyre, 0.02)
     L = h.layout
@@ -126,7 +126,7 @@ def test_tread_force_goes_through_the_exact_tread_angle(exact_tyre):
     # and the hybrid energy Function is the same energy (up to its constant pi R^2 P b)
     E = float(h.energy(x, par))
     E_ref = independent_energy(model, eta, c, nodes) + model.params.P * model.params.b * np.pi * model.params.R**2
-    assert E == pytest.approx(E_ref, rel=1e-13)
+    assert E == pytest.approx(E_ref, rel=1e-14)
 
 
 def test_inflated_state_is_at_rest(exact_tyre):
