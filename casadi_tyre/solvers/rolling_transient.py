@@ -51,6 +51,7 @@ import scipy.sparse.linalg as spla
 
 from ..errors import ParameterError, SolverError
 from ..model.rolling import centrifugal_load, centrifugal_matrix, d_theta, damping_matrix, gyroscopic_matrix
+from ..codegen import compile_functions
 from ..model.rolling import rim_force, rim_torque
 from ..model.tyre import TyreModel
 from .blas import single_threaded_blas
@@ -176,7 +177,11 @@ class TransientRollingSolver:
         local = ca.Function("rolling_step_local", args, [out, ca.densify(ca.jacobian(out, inputs))])
         local_r = ca.Function("rolling_step_residual", args, [out])
         fields = ca.Function("rolling_step_fields", args, [F, q, q_rate, power, E, rate, v_tau, gap])
-        return g, (local.map(g.J), local_r.map(g.J)), fields.map(g.J)
+        # the step kernels as generated C (compiled once per window and road profile, cached on disk)
+        maps = [f.map(g.J) for f in (local, local_r, fields)]
+        built = compile_functions(f"rolling_step_{g.J}", maps).functions
+        local, local_r, fields = (built[f.name()] for f in maps)
+        return g, (local, local_r), fields
 
     # --- running ----------------------------------------------------------------------------------------
     def minimum_duration(self, half: int, speed: float, R_e: float, slip: float) -> float:
