@@ -138,19 +138,12 @@ def kkt_residuals(ns, w, eta, contact, in_contact, mode, sigma, mu, level) -> tu
     F = np.where(in_contact, F, 0.0)
     Wn = np.zeros_like(f)
     Wn[:, w.nodes] = np.where(in_contact, Q, 0.0)
-    if ns.string is not None:
-        Qs = ns.string_node(f[:2], model.p)[1]
-        if not np.all(np.isfinite(Qs)):
-            model.check_string_domain(eta, where="at the friction path's end")
-        Wn[:2] += Qs
-    modal = ns.map.adjoint(Wn)
-    residual = model.stiffness * eta - model.inflation_load - modal
-    scale = max(float(np.abs(model.inflation_load).max()), float(np.abs(modal).max()))
+    stationarity = ns.stationarity(eta, f, Wn, "at the friction path's end")
     peak = max(float(F[1].max()), 1e-30)
     slip = mode == SLIP
     law = np.abs(F[0] + sigma * mu * F[1])[slip]
     direction = (sigma[slip] * F[0][slip] > 0) | (sigma[slip] == 0)
-    return {"stationarity": float(np.abs(residual).max()) / scale,
+    return {"stationarity": stationarity,
             "feasibility": max(0.0, -float(np.min(np.where(in_contact, 0.0, tip[1] - level))),
                                float(np.max(np.abs(np.where(in_contact, contact[1] - level, 0.0))))),
             "normal_sign": max(0.0, -float(F[1].min())) / peak,

@@ -476,6 +476,21 @@ class NewtonSolver:
                 return "a tread tip outside the window penetrates the road"
         return ""
 
+    def stationarity(self, eta: np.ndarray, fields: np.ndarray, W: np.ndarray, where: str) -> float:
+        """Largest modal residual K eta - f_inflation - Phi^T (W + string forces) over its force scale, from
+        the original kernels; ``W`` (3 x n_nodes) holds the tread's node forces (the string's are added to
+        it). A string outside its domain is a ModelDomainError naming ``where``."""
+        model = self.model
+        if self.string is not None:
+            Qs = self.string_node(fields[:2], model.p)[1]
+            if not np.all(np.isfinite(Qs)):
+                model.check_string_domain(eta, where=where)
+            W[:2] += Qs
+        modal = self.map.adjoint(W)
+        residual = model.stiffness * eta - model.inflation_load - modal
+        scale = max(float(np.abs(model.inflation_load).max()), float(np.abs(modal).max()))
+        return float(np.abs(residual).max()) / scale
+
     def _kkt(self, w, pt, tread, force, in_contact, gap, level) -> dict[str, float]:
         """KKT residuals of the NLP at the returned point, from the original kernels: stationarity in
         eta (relative to the force scale) and in X (|F_x| / peak F_y), feasibility (penetration / 1 m)
@@ -483,18 +498,10 @@ class NewtonSolver:
         model = self.model
         Q = np.where(in_contact, tread["Q"], 0.0)
         W = _scatter(Q, (3, model.params.n_nodes), w.nodes)
-        eta = pt.eta
-        if model.string is not None:
-            Qs = self.string_node(pt.fields[:2], model.p)[1]
-            if not np.all(np.isfinite(Qs)):
-                model.check_string_domain(eta, where="at the Newton solution")
-            W[:2] += Qs
-        modal = self.map.adjoint(W)
-        residual = model.stiffness * eta - model.inflation_load - modal
-        scale = max(float(np.abs(model.inflation_load).max()), float(np.abs(modal).max()))
+        stationarity = self.stationarity(pt.eta, pt.fields, W, "at the Newton solution")
         peak = max(float(force[1].max()), 1e-30)
         free_gap = np.where(in_contact, 0.0, tread["tip"][1] - level)
-        return {"stationarity": float(np.abs(residual).max()) / scale,
+        return {"stationarity": stationarity,
                 "tangential": float(np.abs(force[0]).max()) / peak,
                 "feasibility": max(0.0, -float(np.min(gap)), -float(np.min(free_gap))),
                 "normal_sign": max(0.0, -float(force[1].min())) / peak}
