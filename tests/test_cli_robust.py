@@ -195,9 +195,9 @@ def test_row6_ctrl_c_swallowed_as_a_warning_stops_at_the_next_step(capsys, monke
     """CasADi may also turn the interrupt into a mere warning inside IPOPT and go on (seen in the
     subprocess test under load: the path then ran to its end and exited 0). The SIGINT handler's request
     makes the next progress update raise it again: the 12-increment path stops after its second."""
-    from casadi_tyre.solvers.static import StaticSolver
+    from casadi_tyre.solvers.ipopt_path import IpoptPath
 
-    original, calls = StaticSolver._increment, []
+    original, calls = IpoptPath._increment, []
 
     def increment(self, *args, **kwargs):
         calls.append(1)
@@ -209,7 +209,7 @@ def test_row6_ctrl_c_swallowed_as_a_warning_stops_at_the_next_step(capsys, monke
                 pass
         return original(self, *args, **kwargs)
 
-    monkeypatch.setattr(StaticSolver, "_increment", increment)
+    monkeypatch.setattr(IpoptPath, "_increment", increment)
     code, out, err = run(capsys, "static", "--deflection", "0.03", "--f-cut", "200", "--increments", "12",
                          "--csv", tmp_path / "p.csv")
     assert (code, out, err.splitlines()[-1]) == (130, "", "casadi-tyre: interrupted")

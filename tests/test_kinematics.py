@@ -230,7 +230,7 @@ def test_nlp_energy_and_gradient_against_independent_energy(exact_linear):
     solver = StaticSolver(model)
     w = solver.window(8)
     data = ca.MX.sym("data", w.data.size)
-    d = solver.split_data(w, data)
+    d = solver.nlps.split_data(w, data)
     eta = ca.MX.sym("eta", w.n_belt)
     dc = ca.MX.sym("dc", 2 * w.n)
     c = d["c_ref"] + ca.reshape(dc, w.n, 2).T

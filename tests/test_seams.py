@@ -99,11 +99,11 @@ def test_lru_dict_is_bounded_and_keeps_the_recent():
 
 
 def test_in_process_caches_are_bounded(reduced):
-    from casadi_tyre.solvers import static, stepper, transient
+    from casadi_tyre.solvers import static_nlp, stepper, transient
 
     model = reduced.model
     for cache in (reduced._static, reduced._transient, reduced.static_solver()._windows, model._maps,
-                  reduced.transient_solver()._cache, static._NLPS, static._GRAMS, transient._FUNCTIONS,
+                  reduced.transient_solver()._cache, static_nlp._NLPS, static_nlp._GRAMS, transient._FUNCTIONS,
                   transient._INTEGRATORS, stepper._KERNELS):
         assert isinstance(cache, LRUDict)
 

@@ -241,7 +241,7 @@ class _Problem:
 
     def _solve(self, tyre, d: float, jacobian: bool):
         """One static solve (with its sensitivities). A solve that IPOPT finished only with its
-        adaptive barrier (the static solver's fallback, solvers/static.py) is counted and reported."""
+        adaptive barrier (the static solver's fallback, solvers/ipopt_path.py) is counted and reported."""
         result = tyre.solve_static(d, mu=0.0, sensitivities=self.names if jacobian else None)
         self.retries += "adaptive barrier" in result.solver.status
         return result

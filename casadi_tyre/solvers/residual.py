@@ -5,7 +5,7 @@ nonlinear remainder R = S - S_lin (S_lin: their second-order expansion there) ac
 everywhere and, at the window nodes, on the residual displacement y as well: the NLP adds
 sum_window [R(u_k + y) - R(u_k)], whose y-gradient (the remainder force) the residual flexibility then
 carries besides the tread forces. The window data are a static NLP window's (``Window`` of ``solvers/window.py``, built by
-``solvers/static.py``): ``T``, ``z_offset``, ``V_r`` and the strings' reference ``s_ref``
+``solvers/static_nlp.py``): ``T``, ``z_offset``, ``V_r`` and the strings' reference ``s_ref``
 (:meth:`StaticCorrection.string_reference`).
 """
 

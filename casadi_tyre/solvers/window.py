@@ -91,7 +91,7 @@ class Window:
 
     def _data(self, model: TyreModel, gram_values: np.ndarray | None) -> np.ndarray:
         """The numeric inputs of this window's NLP (its ``p`` after the friction weights): parameters,
-        contact-point reference and the belt parametrisation, in :meth:`StaticSolver.split_data` order."""
+        contact-point reference and the belt parametrisation, in :meth:`.static_nlp.IpoptNLP.split_data` order."""
         parts = [model.p, self.c_ref.ravel(order="F")]
         if self.condensed:
             parts += [self.z0, self.V.ravel(order="F"), self.lam]

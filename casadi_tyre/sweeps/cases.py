@@ -1,7 +1,7 @@
 """Solving sweep cases: what runs on a worker (plain case dicts in, plain arrays out).
 
 Each worker process keeps its own tyres (by parameter set and structure) in :data:`_TYRES`; the static
-NLPs are cached by model structure with the parameters as runtime inputs (solvers/static.py), so a new
+NLPs are cached by model structure with the parameters as runtime inputs (solvers/static_nlp.py), so a new
 parameter value costs a window condensation, not an NLP build.
 """
 
