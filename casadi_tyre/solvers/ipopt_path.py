@@ -185,7 +185,6 @@ class IpoptPath:
             model.check_string_domain(out.eta, where=f"at {case}")
         return out
 
-
     def _stalled_at_solution(self, st: dict) -> bool:
         """IPOPT's "Search_Direction_Becomes_Too_Small" at a point that meets the acceptable KKT
         tolerances is a solution: the step has shrunk to round-off, so the iterate cannot improve, and
