@@ -5,7 +5,15 @@ amplitudes eta, the deformation of each tread element in its own axes (delta_n, 
 of a window grid (front to rear, ``refine`` points per node spacing, finer than the modal node grid)
 and, when the torque is imposed (free rolling: M = 0), the spin Omega_z. The equations:
 
-- belt: (K + Omega_z C D_theta - (1 - alpha) m Omega^2 L) eta = f_inflation + F_Omega + T^T Q(eta, delta);
+- belt: (K + Omega_z C D_theta - (1 - alpha) m Omega^2 L) eta = f_inflation + F_Omega + T^T Q(eta, delta)
+  [+ Phi^T Q_string(Phi eta)]. The string sidewall (model/sidewall.py, the static solvers' kernel) pulls
+  each belt node towards the wheel centre with a force that depends only on the node's displacement
+  (u_r, u_theta) relative to the rim it is tied to. The rim is a rigid body of revolution spinning with the
+  belt, so that relative displacement is exactly the space-fixed field u(theta) of the fixed frame: in
+  steady rolling the string forces are steady in space, the same function of eta as in the static
+  problem. The strings are massless and elastic: no inertia, no damping, hence no material-rate or
+  gyroscopic term (and no power: what material takes in entering a deformed region it returns leaving
+  it). Their pull is central, so they pass no torque to the rim;
 - tread: the material rates are first-order upwind differences along the characteristics,
   D delta/Dt = |Omega_z| (delta_j - delta_{j-1}) / dtheta_w with the inflow condition delta_{-1} = 0 (elements
   arrive relaxed); the tip rate Dq/Dt uses the analytic Dp/Dt of the belt (model/rolling.py), so only
@@ -47,6 +55,7 @@ from ..model.rolling import (centrifugal_load, centrifugal_matrix, d_theta, damp
 from ..model.tyre import TyreModel
 from ..ring import sample_shapes
 from .load_control import check_load, find_deflection
+from .newton import string_kernel
 from .static import StaticSolver
 
 #: largest accepted speed (m/s): 100 m/s = 360 km/h, the belt spins at ~330 rad/s
@@ -109,8 +118,6 @@ class SteadyRollingSolver:
     """Builds (once per window) and solves the steady rolling problem of one :class:`TyreModel`."""
 
     def __init__(self, model: TyreModel, options: RollingOptions | None = None):
-        if model.sidewall != "linear":
-            raise ParameterError("steady rolling is implemented for the linear sidewall; use sidewall='linear'")
         if rotation_column(model.basis) is None:
             raise ParameterError("steady rolling needs the rotation mode (n = 0) in the mode selection")
         if model.exact:  # its ring operators and tread rates are those of the linear kinematics
@@ -211,6 +218,7 @@ class SteadyRollingSolver:
                 raise SolverError(f"steady rolling: {problem} and the window covers the belt", case=f"d = {d} m")
             half = new
         elapsed = time.perf_counter() - start
+        model.check_string_domain(x[:model.basis.n_modes], where="in steady rolling")
         solver = {"method": "semismooth Newton (smoothed min/clip, eps -> 1e-9 N)", "status": "converged",
                   "iterations": stats["iterations"], "time_s": elapsed, "window_points": grid.J,
                   "smoothing_stages": stats["stages"], "refine": self.options.refine, "window_half_nodes": half}
@@ -383,6 +391,32 @@ class SteadyRollingSolver:
         return ""
 
 
+class StringBelt:
+    """The string sidewall's pull on the belt in modal coordinates, for the rolling solvers (steady and
+    transient): the static solvers' node kernel (``newton.string_kernel`` of ``sidewall.string_node``: one
+    copy of the physics) at every belt node, u = (Phi_r eta, Phi_theta eta), projected on the modes.
+
+    In the fixed frame the string at angle theta ties the material there to the rim point it is fixed to;
+    the rim is rigid and axisymmetric and spins with the belt's reference, so the string sees exactly the
+    space-fixed displacement u(theta, t) of the modal field, at any (also varying) spin."""
+
+    def __init__(self, model: TyreModel):
+        self.kernel = model.mapped(string_kernel(model), model.params.n_nodes)
+        self.phi = (model.basis.phi_r, model.basis.phi_t)
+        self.p = model.p
+
+    def __call__(self, eta: np.ndarray, jacobian: bool = False):
+        """(modal force -Phi^T Q_string (N), the belt residual's string term; with ``jacobian`` its
+        tangent Phi^T (-dQ/du) Phi (N/m), else None). NaN outside the string's domain 0 < L < l_string."""
+        Pr, Pt = self.phi
+        _, grad, h = (np.asarray(a) for a in self.kernel(np.vstack([Pr @ eta, Pt @ eta]), self.p))
+        force = Pr.T @ grad[0] + Pt.T @ grad[1]
+        if not jacobian:
+            return force, None
+        rr, rt, tt = h[0][:, None], h[1][:, None], h[2][:, None]
+        return force, Pr.T @ (rr * Pr + rt * Pt) + Pt.T @ (rt * Pr + tt * Pt)
+
+
 def _smin(a, b, eps):
     """Smoothed min(a, b): 1/2 (a + b - sqrt((a - b)^2 + eps^2)); exact for eps = 0."""
     return 0.5 * (a + b - ca.sqrt((a - b) ** 2 + eps**2))
@@ -434,6 +468,7 @@ class _System:
         fields = ca.Function("rolling_fields", args, [F, q, q_rate, power, E, rate, slip, q[1] - level])
         self.local, self.fields_fn = local.map(g.J), fields.map(g.J)
         self.p = model.p
+        self.string = StringBelt(model) if model.string is not None else None
 
     def _split(self, x, par):
         m, J = self.m, self.J
@@ -465,6 +500,9 @@ class _System:
         out = np.asarray(out)
         A = self.belt_operator(om)
         belt = A @ eta - self.f_inflation - om**2 * self.f_omega - self.grid.Tz.T @ out[2:5].ravel()
+        if self.string is not None:
+            f_string, H_string = self.string(eta, jacobian)
+            belt = belt + f_string
         res = [belt, out[0], out[1]]
         if self.free:
             res.append(np.array([(out[5].sum() - par[2]) / self.R]))
@@ -480,6 +518,8 @@ class _System:
         d_delta[:, :-2] += d_up2[:, 2:]
         T = self.Tz3
         belt_eta = A - self.grid.Tz.T @ d_eta[2:5].reshape(3 * J, m)
+        if self.string is not None:
+            belt_eta = belt_eta + H_string
         belt_delta = -sum(T[c].T[:, None, :] * d_own[2 + c].T[None] for c in range(3))  # m x 2 x J
         belt_delta[:, :, :-1] -= sum(T[c, 1:].T[:, None, :] * d_up[2 + c, 1:].T[None] for c in range(3))
         belt_delta[:, :, :-2] -= sum(T[c, 2:].T[:, None, :] * d_up2[2 + c, 2:].T[None] for c in range(3))
@@ -506,4 +546,4 @@ class _System:
         return res, sps.bmat(blocks, format="csc")
 
 
-__all__ = ["RollingOptions", "SteadyRollingSolver", "MAX_SPEED", "SCHEMES", "check_scheme"]
+__all__ = ["RollingOptions", "SteadyRollingSolver", "StringBelt", "MAX_SPEED", "SCHEMES", "check_scheme"]

@@ -55,7 +55,7 @@ from ..codegen import compile_functions
 from ..model.rolling import rim_force, rim_torque
 from ..model.tyre import TyreModel
 from .blas import single_threaded_blas
-from .rolling import CONTACT_GAP, SLIP_SPEED, RollingOptions, SteadyRollingSolver, _Grid, _smax, _smin, check_scheme
+from .rolling import CONTACT_GAP, SLIP_SPEED, RollingOptions, SteadyRollingSolver, StringBelt, _Grid, _smax, _smin, check_scheme
 
 #: complementarity smoothing of the time steps (N)
 EPS = 1e-9
@@ -133,6 +133,7 @@ class TransientRollingSolver:
         self._L = centrifugal_matrix(b) if p.alpha < 1 else None
         self._f_omega = centrifugal_load(b, 1.0)
         self._f_euler = p.m * p.R * p.ds * b.phi_t.sum(0)
+        self._string = StringBelt(model) if model.string is not None else None  # steady in space, as in steady rolling
         self._locals: dict = {}
         self._lu = None
 
@@ -334,7 +335,8 @@ class TransientRollingSolver:
             state = np.where(~contact, 0, np.where(np.abs(fl[6].ravel()) > SLIP_SPEED, 2, 1))
             changes = 0 if state_prev is None else int(np.sum(state[1:] != state_prev[:-1]))
             state_prev = state
-            rim = rim_force(model.basis, eta)
+            # the sidewall's pull on the rim: the linear foundation's n = 1 closed form, or every string
+            rim = rim_force(model.basis, eta) if model.string is None else model.wheel_force(eta)
             zb = (g.Tz @ eta).reshape(3, J)
             e_r = np.array([np.sin(g.theta), -np.cos(g.theta)])
             e_t = np.array([np.cos(g.theta), np.sin(g.theta)])
@@ -479,6 +481,9 @@ class TransientRollingSolver:
             out = np.asarray(out)
             acc = (a0 * vel + vel_hist) / dt
             belt = Mass * acc + Gc @ vel + A @ eta - load - g.Tz.T @ out[2:5].ravel()
+            if self._string is not None:  # the string sidewall's pull (no rate terms: massless, elastic)
+                f_string, H_string = self._string(eta, jacobian)
+                belt = belt + f_string
             parts = [belt, out[0], out[1]]
             if wheel is not None:
                 parts.append([(I_w * om_dot + M_drive - k_rim * (eta[rot] + p.beta * vel[rot])) / p.R])
@@ -490,6 +495,8 @@ class TransientRollingSolver:
             d_eta = sum(jl[:, :, c, None] * Tz3[c] + jl[:, :, 3 + c, None] * Dz3[c] for c in range(3))
             d_own = jl[:, :, 6:8]
             belt_static = (Mass * a0**2 / dt**2)[:, None] * np.eye(m) + Gc * (a0 / dt) + A
+            if self._string is not None:
+                belt_static = belt_static + H_string
             belt_eta = belt_static - g.Tz.T @ d_eta[2:5].reshape(3 * J, m)
             belt_delta = -sum(Tz3[c].T[:, None, :] * d_own[2 + c].T[None] for c in range(3)).reshape(m, 2 * J)
             rows, cols, vals = [], [], []
