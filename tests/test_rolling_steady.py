@@ -211,8 +211,3 @@ def test_a_solve_that_does_not_converge_raises_solver_error():
     with pytest.raises(SolverError, match="did not converge") as info:
         tyre.run_rolling(D, V, max_iter=2)
     assert info.value.status == "MaxIterations" and info.value.iterations > 0
-
-
-def test_string_sidewall_is_rejected_with_the_reason():
-    with pytest.raises(ParameterError, match="linear sidewall"):
-        Tyre("tsotras2009", sidewall="string", modes=600.0).run_rolling(D, V)

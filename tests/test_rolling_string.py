@@ -1,0 +1,95 @@
+"""Rolling with the string (nonlinear) sidewall (solvers/rolling.py ``StringBelt``, issue 11) against
+independent facts: the static NLP with the string (a different solver), the power balance, the strings'
+central pull (no torque, no power), finite differences, and the settled transient (slow).
+
+Model: tsotras2009 with the string sidewall, modes up to 1000 Hz, 400 nodes, d = 20 mm, V = 10 m/s;
+measured agreement in the comments.
+"""
+
+import json
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from casadi_tyre import Tyre
+from casadi_tyre.model.rolling import d_theta
+from casadi_tyre.solvers.rolling import RollingOptions, SteadyRollingSolver, StringBelt
+
+D, V = 0.02, 10.0
+
+
+@pytest.fixture(scope="module")
+def tyre():
+    return Tyre("tsotras2009", sidewall="string", modes=1000.0)
+
+
+@pytest.fixture(scope="module")
+def free(tyre):
+    return tyre.run_rolling(D, V)
+
+
+def test_assembled_jacobian_with_the_string_matches_finite_differences():
+    solver = SteadyRollingSolver(Tyre("tsotras2009", sidewall="string", modes=600.0).model, RollingOptions(refine=1))
+    half = 40
+    system = solver._function(half, True)
+    x = solver._initial_guess(half, D, V)
+    x = x + 1e-5 * np.random.default_rng(0).normal(size=x.size) * np.r_[np.ones(x.size - 1), 1e3]
+    par = solver._par(V, x[-1], 0.0, D, 1.0, eps=1e-2)
+    A = system.residual(x, par, jacobian=True)[1].toarray()
+    fd = np.zeros_like(A)
+    for k in range(x.size):
+        e = np.zeros(x.size)
+        e[k] = h = 1e-9 * (1e3 if k == x.size - 1 else 1.0)
+        fd[:, k] = (system.residual(x + e, par) - system.residual(x - e, par)) / (2 * h)
+    # measured: largest error 0.030 of entries up to 1.06e8 (2.8e-10), round-off of the differences
+    assert np.abs(A - fd).max() < 2e-9 * np.abs(A).max()
+
+
+def test_slow_free_rolling_is_the_static_solution_with_the_string(tyre):
+    # V -> 0, K = 0 against the static NLP with the string sidewall (a different solver, loading by
+    # indentation): measured load +1.11e-4 (V = 0.01 and 0.001 m/s; 1.15e-4 at 0.1), vertical pressure
+    # within 1.04 % of the peak (1.39 % at 0.1 m/s); the linear sidewall's F_z at this deflection is 22 % higher
+    static = tyre.solve_static(D)
+    r = tyre.run_rolling(D, 0.01)
+    assert r.sidewall == "string"
+    assert r.vertical_load_N == pytest.approx(static.vertical_load_N, rel=1e-3)
+    c = static.contact
+    m = c.in_contact
+    p_roll = np.interp(c.x_m[m], r.x_m[::-1], r.pressure_vertical_Pa[::-1])
+    assert np.abs(p_roll - c.pressure_vertical_Pa[m]).max() < 0.02 * c.pressure_vertical_Pa.max()
+
+
+def test_free_rolling_power_balance_with_the_string(tyre, free):
+    # F_r V = dissipation. Measured balance error -8.8, +1.58, -5.2, -1.1 W (1.0, 0.18, 0.57, 0.12 %) at refine
+    # 2, 4, 8, 16 (of 877-912 W; F_r = 87.7 .. 91.2 N). The strings are elastic and pull centrally, so in steady
+    # rolling they do no work: Omega_z (D_theta eta) . f_string measured 1e-14 .. 2e-12 W
+    p = free.power_W
+    assert free.free_rolling and abs(free.wheel_torque_Nm) < 1e-6
+    assert free.rolling_resistance_N > 0
+    assert abs(p["balance_error"]) < 0.01 * p["input"]  # the issue's 1 %
+    force, _ = StringBelt(tyre.model)(free.eta)
+    assert abs(free.spin_rad_s * float(d_theta(tyre.model.basis) @ free.eta @ force)) < 1e-9 * p["input"]
+
+
+def test_the_strings_pass_no_torque(free):
+    # the rim torque is the tangential foundation's alone (the string pull is central); it agrees with the
+    # contact-side torque to the linear belt's lever-arm error: measured 1.23 N*m = 5.7e-4 F_z R at F_z = 7.16 kN
+    assert abs(free.rim_torque_Nm - free.wheel_torque_Nm) < 1.5e-3 * free.vertical_load_N * free.params.R
+
+
+def test_slip_sign_with_the_string(tyre, free):
+    forces = [tyre.run_rolling(D, V, slip=k).longitudinal_force_N for k in (-0.01, 0.01)]
+    # measured: free rolling F_x = -89.8 N
+    assert forces[0] < free.longitudinal_force_N < 0 < forces[1]
+
+
+def test_cli_rolling_with_the_string_sidewall(free):
+    out = subprocess.run([sys.executable, "-m", "casadi_tyre", "rolling", "--sidewall", "string", "--deflection",
+                          str(D), "--speed", str(V), "--steady", "--f-cut", "1000", "--json"],
+                         capture_output=True, text=True, timeout=300)
+    assert out.returncode == 0, out.stderr
+    d = json.loads(out.stdout)
+    assert d["vertical_load_N"] == pytest.approx(free.vertical_load_N, rel=1e-9)
+    assert d["rolling_resistance_N"] == pytest.approx(free.rolling_resistance_N, rel=1e-6)
