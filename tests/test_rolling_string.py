@@ -93,3 +93,25 @@ def test_cli_rolling_with_the_string_sidewall(free):
     d = json.loads(out.stdout)
     assert d["vertical_load_N"] == pytest.approx(free.vertical_load_N, rel=1e-9)
     assert d["rolling_resistance_N"] == pytest.approx(free.rolling_resistance_N, rel=1e-6)
+
+
+@pytest.mark.slow
+def test_settled_transient_matches_the_steady_solution_with_the_string():
+    """Time marching (BDF2, imposed spin V / R_e, 600 Hz model, refine 2) against the steady solver with the same
+    transport. Measured at t = 1.0 s (66 s CPU): F_z 7171.657 vs 7171.562 N (1.3e-5), F_x -96.468 vs -96.471 N
+    (3.6e-5), drive torque 3.1e-3 N*m, pressure within 2.3e-4 and shear within 2.5e-3 of their peaks, every
+    window point in the same state, settle variation 3.5e-5 F_z. (At 0.5 s it has not settled, 5.3e-4: the
+    string tyre has no radial foundation, its vertical mode is lower and rings down more slowly.)"""
+    tyre = Tyre("tsotras2009", sidewall="string", modes=600.0)
+    st = tyre.run_rolling(D, V, refine=2, scheme="bdf2")
+    r = tyre.run_rolling(D, V, steady=False, duration=1.0, refine=2)
+    assert r.solver["status"] == "settled"
+    assert r.vertical_load_N == pytest.approx(st.vertical_load_N, rel=2e-4)
+    assert r.longitudinal_force_N == pytest.approx(st.longitudinal_force_N, rel=5e-4)
+    assert abs(r.wheel_torque_Nm) < 1e-3 * st.vertical_load_N * st.params.R
+    for a, b in ((r.pressure_vertical_Pa, st.pressure_vertical_Pa), (r.pressure_horizontal_Pa, st.pressure_horizontal_Pa)):
+        assert np.max(np.abs(a - b)) <= 0.02 * np.max(np.abs(b))  # the issue's 2 %; measured <= 0.25 %
+    assert (r.state == st.state).mean() > 0.95
+    # the axle force summed over the strings balances the contact force once settled: measured 7178.9 vs
+    # 7171.7 N (1.0e-3: the 600 Hz basis's truncation of the belt's force balance, 0.5 % with the linear sidewall)
+    assert r.history["axle_vertical_N"][-1] == pytest.approx(r.vertical_load_N, rel=3e-3)
