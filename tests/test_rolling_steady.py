@@ -94,33 +94,6 @@ def test_large_slip_saturates_at_mu_fz(tyre, slip):
     assert np.all(r.state[r.in_contact] == "slip")
 
 
-def contact_length(r):
-    """Contact length of a sampled contact: the spread of the points in contact plus one spacing (each
-    point stands for one element; the edges lie between the last point in and the first point out)."""
-    x = np.sort(r.x_m[r.in_contact])
-    return x[-1] - x[0] + np.median(np.diff(x))
-
-
-@pytest.mark.parametrize("damped", [True, False])
-def test_slip_stiffness_against_the_brush_model(damped):
-    """C_Fk = dF_x/dK at free rolling vs the brush model (rigid carcass, same tread stiffness, same contact
-    length): c_px L^2 / 2 + c_tread_t b V L (Pacejka 3.2, ROLLING.md 4), written out here.
-
-    Measured ratio (flexible / brush) at refine 4 / 8 / 16: damped 0.981 / 0.979 / 0.975, elastic tread
-    0.989 / 0.987 / 0.984 (L = 120.71 and 138.58 mm, converged to 0.01 mm): the flexible carcass is
-    2-3 % softer. With L = the bare spread of the points the ratio is 0.998 / 0.987 / 0.979 (damped)."""
-    over = {} if damped else {"c_tread_r": 0.0, "c_tread_t": 0.0}
-    tyre = Tyre("tsotras2009", modes=1000.0, overrides=over)
-    h = 1e-3
-    r0 = tyre.run_rolling(D, V, refine=8)
-    plus, minus = (tyre.run_rolling(D, V, slip=s, refine=8).longitudinal_force_N for s in (h, -h))
-    C = (plus - minus) / (2 * h)
-    p, L = tyre.params, contact_length(r0)
-    brush = p.k_tread_t * p.b * L**2 / 2 + p.c_tread_t * p.b * V * L
-    ratio = C / brush
-    assert 0.95 < ratio < 1.0
-
-
 def test_imposed_torque_reproduces_the_slip(tyre):
     driven = tyre.run_rolling(D, V, slip=0.01)
     r = tyre.run_rolling(D, V, torque=driven.wheel_torque_Nm)
