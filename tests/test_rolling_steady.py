@@ -48,12 +48,16 @@ def test_assembled_jacobian_matches_finite_differences(scheme):
     assert np.abs(A - fd).max() < 2e-9 * np.abs(A).max()
 
 
-def test_slow_free_rolling_is_the_static_solution(tyre):
-    # V -> 0, K = 0 against the static NLP (a different solver, loading by indentation): measured load
-    # -1.3e-4 relative, vertical pressure within 0.85 % of the peak (V = 0.01 m/s)
+@pytest.mark.parametrize("sidewall, load_tol", [("linear", 5e-3), ("string", 1e-3)])
+def test_slow_free_rolling_is_the_static_solution(sidewall, load_tol):
+    # V -> 0, K = 0 against the static NLP with the same sidewall (a different solver, loading by indentation):
+    # measured load -1.3e-4 (linear) / +1.11e-4 (string; 1.15e-4 at V = 0.1 m/s), vertical pressure within
+    # 0.85 % / 1.04 % of the peak (V = 0.01 m/s); the string tyre's F_z at this deflection is 18 % below the linear
+    tyre = Tyre("tsotras2009", sidewall=sidewall, modes=1000.0)
     static = tyre.solve_static(D)
     r = tyre.run_rolling(D, 0.01)
-    assert r.vertical_load_N == pytest.approx(static.vertical_load_N, rel=5e-3)
+    assert r.sidewall == sidewall
+    assert r.vertical_load_N == pytest.approx(static.vertical_load_N, rel=load_tol)
     c = static.contact
     m = c.in_contact
     p_roll = np.interp(c.x_m[m], r.x_m[::-1], r.pressure_vertical_Pa[::-1])

@@ -1,6 +1,7 @@
 """Rolling with the string (nonlinear) sidewall (solvers/rolling.py ``StringBelt``, issue 11) against
-independent facts: the static NLP with the string (a different solver), the power balance, the strings'
-central pull (no torque, no power), finite differences, and the settled transient (slow).
+independent facts: the power balance, the strings' central pull (no torque, no power), finite differences,
+and the settled transient (slow). The V -> 0 limit against the static NLP with the string is in
+test_rolling_steady.py.
 
 Model: tsotras2009 with the string sidewall, modes up to 1000 Hz, 400 nodes, d = 20 mm, V = 10 m/s;
 measured agreement in the comments.
@@ -45,20 +46,6 @@ def test_assembled_jacobian_with_the_string_matches_finite_differences():
         fd[:, k] = (system.residual(x + e, par) - system.residual(x - e, par)) / (2 * h)
     # measured: largest error 0.030 of entries up to 1.06e8 (2.8e-10), round-off of the differences
     assert np.abs(A - fd).max() < 2e-9 * np.abs(A).max()
-
-
-def test_slow_free_rolling_is_the_static_solution_with_the_string(tyre):
-    # V -> 0, K = 0 against the static NLP with the string sidewall (a different solver, loading by
-    # indentation): measured load +1.11e-4 (V = 0.01 and 0.001 m/s; 1.15e-4 at 0.1), vertical pressure
-    # within 1.04 % of the peak (1.39 % at 0.1 m/s); the linear sidewall's F_z at this deflection is 22 % higher
-    static = tyre.solve_static(D)
-    r = tyre.run_rolling(D, 0.01)
-    assert r.sidewall == "string"
-    assert r.vertical_load_N == pytest.approx(static.vertical_load_N, rel=1e-3)
-    c = static.contact
-    m = c.in_contact
-    p_roll = np.interp(c.x_m[m], r.x_m[::-1], r.pressure_vertical_Pa[::-1])
-    assert np.abs(p_roll - c.pressure_vertical_Pa[m]).max() < 0.02 * c.pressure_vertical_Pa.max()
 
 
 def test_free_rolling_power_balance_with_the_string(tyre, free):
