@@ -55,6 +55,11 @@ def main():
         check(err < 0.02, f"d = {1e3 * d:.0f} mm: |F_x| -> mu F_z at |K| >= 0.4 (largest deviation {err:.1e})")
         check(0.8 < slope / C < 1.1, f"d = {1e3 * d:.0f} mm: slip stiffness {slope:.4g} N vs brush {C:.4g} N "
               f"(ratio {slope / C:.3f}, secant over K = +-0.005)")
+        # most of the difference is the element density: the tread stiffness is per unit belt-centreline length,
+        # the stuck tips lie R_e / R further apart on the road (docs/MODEL.md 9.4)
+        density = p.R / free.effective_rolling_radius_m
+        check(abs(slope / C / density - 1) < 0.03, f"d = {1e3 * d:.0f} mm: ratio / (R / R_e = {density:.4f}) = "
+              f"{slope / C / density:.4f} (the rest: carcass in series, rear-edge sliding)")
     ax.axhline(0, color="0.6", lw=0.8)
     ax.set(xlabel="slip ratio K = (Omega R_e - V) / V", ylabel="F_x (kN)",
            title=f"Longitudinal force, steady rolling at V = {SPEED:g} m/s (mu = {p.mu:g})")

@@ -14,7 +14,7 @@ import sys
 import numpy as np
 import pytest
 
-from casadi_tyre import Tyre
+from casadi_tyre import ParameterError, Tyre
 from casadi_tyre.model.rolling import d_theta
 from casadi_tyre.solvers.rolling import RollingOptions, SteadyRollingSolver, StringBelt
 
@@ -80,6 +80,14 @@ def test_cli_rolling_with_the_string_sidewall(free):
     d = json.loads(out.stdout)
     assert d["vertical_load_N"] == pytest.approx(free.vertical_load_N, rel=1e-9)
     assert d["rolling_resistance_N"] == pytest.approx(free.rolling_resistance_N, rel=1e-6)
+
+
+@pytest.mark.parametrize("kwargs, name", [({"speed": -1.0}, "speed"), ({"slip": 2.0}, "slip"),
+                                          ({"deflection": 0.5}, "deflection")])
+def test_bad_input_names_the_input_with_the_string(tyre, kwargs, name):
+    args = {"deflection": D, "speed": V, **kwargs}
+    with pytest.raises(ParameterError, match=name):
+        tyre.run_rolling(args.pop("deflection"), args.pop("speed"), **args)
 
 
 @pytest.mark.slow
