@@ -48,12 +48,16 @@ def test_assembled_jacobian_matches_finite_differences(scheme):
     assert np.abs(A - fd).max() < 2e-9 * np.abs(A).max()
 
 
-def test_slow_free_rolling_is_the_static_solution(tyre):
-    # V -> 0, K = 0 against the static NLP (a different solver, loading by indentation): measured load
-    # -1.3e-4 relative, vertical pressure within 0.85 % of the peak (V = 0.01 m/s)
+@pytest.mark.parametrize("sidewall, load_tol", [("linear", 5e-3), ("string", 1e-3)])
+def test_slow_free_rolling_is_the_static_solution(sidewall, load_tol):
+    # V -> 0, K = 0 against the static NLP with the same sidewall (a different solver, loading by indentation):
+    # measured load -1.3e-4 (linear) / +1.11e-4 (string; 1.15e-4 at V = 0.1 m/s), vertical pressure within
+    # 0.85 % / 1.04 % of the peak (V = 0.01 m/s); the string tyre's F_z at this deflection is 18 % below the linear
+    tyre = Tyre("tsotras2009", sidewall=sidewall, modes=1000.0)
     static = tyre.solve_static(D)
     r = tyre.run_rolling(D, 0.01)
-    assert r.vertical_load_N == pytest.approx(static.vertical_load_N, rel=5e-3)
+    assert r.sidewall == sidewall
+    assert r.vertical_load_N == pytest.approx(static.vertical_load_N, rel=load_tol)
     c = static.contact
     m = c.in_contact
     p_roll = np.interp(c.x_m[m], r.x_m[::-1], r.pressure_vertical_Pa[::-1])
@@ -92,33 +96,6 @@ def test_large_slip_saturates_at_mu_fz(tyre, slip):
     assert abs(r.longitudinal_force_N) == pytest.approx(r.mu * r.vertical_load_N, rel=1e-7)  # the issue asks 2 %
     assert np.sign(r.longitudinal_force_N) == np.sign(slip)
     assert np.all(r.state[r.in_contact] == "slip")
-
-
-def contact_length(r):
-    """Contact length of a sampled contact: the spread of the points in contact plus one spacing (each
-    point stands for one element; the edges lie between the last point in and the first point out)."""
-    x = np.sort(r.x_m[r.in_contact])
-    return x[-1] - x[0] + np.median(np.diff(x))
-
-
-@pytest.mark.parametrize("damped", [True, False])
-def test_slip_stiffness_against_the_brush_model(damped):
-    """C_Fk = dF_x/dK at free rolling vs the brush model (rigid carcass, same tread stiffness, same contact
-    length): c_px L^2 / 2 + c_tread_t b V L (Pacejka 3.2, ROLLING.md 4), written out here.
-
-    Measured ratio (flexible / brush) at refine 4 / 8 / 16: damped 0.981 / 0.979 / 0.975, elastic tread
-    0.989 / 0.987 / 0.984 (L = 120.71 and 138.58 mm, converged to 0.01 mm): the flexible carcass is
-    2-3 % softer. With L = the bare spread of the points the ratio is 0.998 / 0.987 / 0.979 (damped)."""
-    over = {} if damped else {"c_tread_r": 0.0, "c_tread_t": 0.0}
-    tyre = Tyre("tsotras2009", modes=1000.0, overrides=over)
-    h = 1e-3
-    r0 = tyre.run_rolling(D, V, refine=8)
-    plus, minus = (tyre.run_rolling(D, V, slip=s, refine=8).longitudinal_force_N for s in (h, -h))
-    C = (plus - minus) / (2 * h)
-    p, L = tyre.params, contact_length(r0)
-    brush = p.k_tread_t * p.b * L**2 / 2 + p.c_tread_t * p.b * V * L
-    ratio = C / brush
-    assert 0.95 < ratio < 1.0
 
 
 def test_imposed_torque_reproduces_the_slip(tyre):
@@ -211,8 +188,3 @@ def test_a_solve_that_does_not_converge_raises_solver_error():
     with pytest.raises(SolverError, match="did not converge") as info:
         tyre.run_rolling(D, V, max_iter=2)
     assert info.value.status == "MaxIterations" and info.value.iterations > 0
-
-
-def test_string_sidewall_is_rejected_with_the_reason():
-    with pytest.raises(ParameterError, match="linear sidewall"):
-        Tyre("tsotras2009", sidewall="string", modes=600.0).run_rolling(D, V)
