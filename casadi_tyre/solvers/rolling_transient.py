@@ -46,15 +46,15 @@ from dataclasses import dataclass
 
 import casadi as ca
 import numpy as np
-import scipy.sparse as sps
-import scipy.sparse.linalg as spla
 
 from ..errors import ParameterError, SolverError
 from ..model.rolling import centrifugal_load, centrifugal_matrix, d_theta, damping_matrix, gyroscopic_matrix
+from ..buffers import NumpyCall
 from ..codegen import compile_functions
 from ..model.rolling import rim_force, rim_torque
 from ..model.tyre import TyreModel
 from .blas import single_threaded_blas
+from .rolling_linalg import CondensedLU
 from .rolling import CONTACT_GAP, SLIP_SPEED, RollingOptions, SteadyRollingSolver, _Grid, _smax, _smin, check_scheme
 
 #: complementarity smoothing of the time steps (N)
@@ -180,7 +180,8 @@ class TransientRollingSolver:
         # the step kernels as generated C (compiled once per window and road profile, cached on disk)
         maps = [f.map(g.J) for f in (local, local_r, fields)]
         built = compile_functions(f"rolling_step_{g.J}", maps).functions
-        local, local_r, fields = (built[f.name()] for f in maps)
+        # called through preallocated numpy buffers (no DM conversion: 0.45 -> 0.06-0.09 ms per call, 1 kHz)
+        local, local_r, fields = (NumpyCall(built[f.name()]) for f in maps)
         return g, (local, local_r), fields
 
     # --- running ----------------------------------------------------------------------------------------
@@ -447,7 +448,6 @@ class TransientRollingSolver:
         vel_hist = a1 * vel_n + (a2 * vel_m if a2 else 0.0)
         Tz3, Tdz3 = g.Tz.reshape(3, J, m), g.Tdz.reshape(3, J, m)
         K_diag = np.diag(b.stiffness)
-        j = np.arange(J)
         n_x = m + 2 * J + (wheel is not None)
         if wheel is not None:
             I_w, M_drive, om_hist = wheel
@@ -475,8 +475,7 @@ class TransientRollingSolver:
             if jacobian:
                 out, jl = local[0](*args)
             else:
-                out = local[1](*args)
-            out = np.asarray(out)
+                out, = local[1](*args)
             acc = (a0 * vel + vel_hist) / dt
             belt = Mass * acc + Gc @ vel + A @ eta - load - g.Tz.T @ out[2:5].ravel()
             parts = [belt, out[0], out[1]]
@@ -486,34 +485,19 @@ class TransientRollingSolver:
             if not jacobian:
                 return r
             Dz3 = Tdz3 + Tz3 * (a0 / (dt * om))  # d(dz_eff)/d eta
-            jl = np.asarray(jl).reshape(6, J, 9)
-            d_eta = sum(jl[:, :, c, None] * Tz3[c] + jl[:, :, 3 + c, None] * Dz3[c] for c in range(3))
-            d_own = jl[:, :, 6:8]
+            jl = jl.reshape(6, J, 9)
             belt_static = (Mass * a0**2 / dt**2)[:, None] * np.eye(m) + Gc * (a0 / dt) + A
-            belt_eta = belt_static - g.Tz.T @ d_eta[2:5].reshape(3 * J, m)
-            belt_delta = -sum(Tz3[c].T[:, None, :] * d_own[2 + c].T[None] for c in range(3)).reshape(m, 2 * J)
-            rows, cols, vals = [], [], []
-            for a in range(2):
-                for c in range(2):
-                    rows.append(a * J + j)
-                    cols.append(c * J + j)
-                    vals.append(d_own[a, :, c])
-            tread_delta = sps.coo_matrix((np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))),
-                                         shape=(2 * J, 2 * J))
-            blocks = [[belt_eta, belt_delta], [d_eta[0:2].reshape(2 * J, m), tread_delta]]
+            spin = None
             if wheel is not None:  # the spin column and the wheel row
                 dz_om = -(g.Tz @ vel).reshape(3, J) / om**2  # d dz_eff / d Omega_z
                 d_out_om = jl[:, :, 8] + sum(jl[:, :, 3 + c] * dz_om[c] for c in range(3))
-                belt_om = self._G1 @ vel + self._CD @ eta - 2 * om * self._f_omega + (a0 / dt) * self._f_euler \
-                    - np.einsum("cjm,cj->m", Tz3, d_out_om[2:5])
+                belt_om = self._G1 @ vel + self._CD @ eta - 2 * om * self._f_omega + (a0 / dt) * self._f_euler
                 if self._L is not None:
                     belt_om = belt_om - 2 * (1 - p.alpha) * om * self._L @ eta
-                blocks[0].append(belt_om[:, None])
-                blocks[1].append(d_out_om[0:2].reshape(2 * J, 1))
-                w_eta = np.zeros((1, m))
-                w_eta[0, rot] = -k_rim * (1 + p.beta * a0 / dt) / p.R
-                blocks.append([w_eta, None, np.array([[I_w * a0 / dt / p.R]])])
-            return r, sps.bmat(blocks, format="csc")
+                w_eta = np.zeros(m)
+                w_eta[rot] = -k_rim * (1 + p.beta * a0 / dt) / p.R
+                spin = (belt_om, d_out_om, w_eta, I_w * a0 / dt / p.R)
+            return r, CondensedLU(jl, Tz3, Dz3, belt_static, spin)
 
         def newton(x, s, tol, max_iter=o.max_iter):
             """Chord Newton: the last factorised Jacobian (kept across steps) while it reduces the residual
@@ -534,12 +518,12 @@ class TransientRollingSolver:
                         x, r = xt, rt
                         stats["chord"] = stats.get("chord", 0) + 1
                         continue
-                r, Jac = residual(x, s, True)
                 try:
-                    self._lu = spla.splu(Jac)
+                    r, Jac = residual(x, s, True)  # the factorised (condensed) Jacobian
                 except RuntimeError:
                     self._lu = None
                     break
+                self._lu = Jac
                 dx = self._lu.solve(-r)
                 stats["iterations"] += 1
                 r2, step = float(r @ r), 1.0
