@@ -316,11 +316,13 @@ class TransientRollingSolver:
             up2 = (np.hstack([np.zeros((2, 2)), prev[2][:, :-2]]) if a[2] else np.zeros_like(delta))
             hist_eta = (eta, vel, None if not a[2] else prev[0], None if not a[2] else prev[1])
             s = np.array([Vn, level, EPS, mu, travel, *a, dt])
+            guess = self._predict(eta, vel, delta, prev, dt)
             if wheel is None:
-                eta_new, delta_new, vel_new = self._step(g, local, hist_eta, delta, up, up2, om, om_dot, s, stats, t)
+                eta_new, delta_new, vel_new = self._step(g, local, hist_eta, delta, up, up2, om, om_dot, s, stats, t,
+                                                         guess=guess)
             else:
                 eta_new, delta_new, vel_new, om = self._step(g, local, hist_eta, delta, up, up2, om, om_dot, s,
-                                                             stats, t, wheel=(*wheel, om_hist))
+                                                             stats, t, wheel=(*wheel, om_hist), guess=guess)
             prev = (eta, vel, delta, om_n, dt)
             eta, vel, delta, om_n = eta_new, vel_new, delta_new, om
             t += dt
@@ -411,6 +413,17 @@ class TransientRollingSolver:
         var = max(np.ptp(hist["vertical_load_N"][last]), np.ptp(hist["longitudinal_force_N"][last])) / Fz
         return bool(var <= self.options.settle_tol), float(var)
 
+    @staticmethod
+    def _predict(eta, vel, delta, prev, dt):
+        """Newton start of the next step from the two previous ones: eta from the quadratic through
+        eta^{n-1}, eta^n with slope eta'^n at t_n, the slot fields delta linearly extrapolated in time
+        (in steady rolling they stand still in the fixed frame). None on the first step."""
+        if prev is None:
+            return None
+        h = prev[4]
+        curv = (prev[0] - eta + h * vel) / h**2
+        return eta + dt * vel + dt**2 * curv, delta + (dt / h) * (delta - prev[2])
+
     def _schedule(self, dtheta, t, spin_of):
         """Step dt and spin Omega_z at its end such that the rotation over the step is one slot,
         dt (Omega(t) + Omega(t + dt)) / 2 = dtheta (trapezoidal in the angle; fixed point, exact at constant spin)."""
@@ -429,14 +442,15 @@ class TransientRollingSolver:
     def _fields(self, fields_fn, g, eta, vel, delta, up, up2, om, s):
         return [np.asarray(a) for a in fields_fn(*self._args(g, eta, vel, delta, up, up2, om, s))]
 
-    def _step(self, g, local, hist_eta, delta0, up, up2, om0, om_dot0, s, stats, t, wheel=None):
+    def _step(self, g, local, hist_eta, delta0, up, up2, om0, om_dot0, s, stats, t, wheel=None, guess=None):
         """One implicit step: Newton on [belt; normal; Coulomb (; wheel)] in [eta; delta_n; delta_t (; Omega_z)].
         ``hist_eta`` = (eta^n, eta'^n, eta^{n-1}, eta'^{n-1}) (the last two None for a one-step weight set);
         the weights a = s[5:8] give eta' = (a0 eta + a1 eta^n + a2 eta^{n-1}) / dt and eta'' likewise from
         eta'. ``wheel`` = (I_wheel, M, a1 Omega^n + a2 Omega^{n-1}): the spin is unknown and the wheel row
         I_wheel Omega_z' = -M + 2 pi R^2 k_theta (eta_rot + beta eta_rot') (drive torque M in the spin
         direction, forward rolling; the rim reaction of the sidewall's spring and damper) closes the system;
-        otherwise Omega_z = ``om0`` and Omega_z' = ``om_dot0`` are given. Returns eta, delta, eta' (and
+        otherwise Omega_z = ``om0`` and Omega_z' = ``om_dot0`` are given. ``guess``: the Newton start (eta,
+        delta), else (eta^n + dt eta'^n, ``delta0``). Returns eta, delta, eta' (and
         Omega_z with ``wheel``) at the end of the step."""
         model, o = self.model, self.options
         b, p = model.basis, model.params
@@ -543,7 +557,10 @@ class TransientRollingSolver:
             out = (eta, delta, (a0 * eta + eta_hist) / dt)
             return out + (om,) if wheel is not None else out
 
-        start = np.concatenate([eta_n + dt * vel_n, delta0.ravel()] + ([[om0]] if wheel is not None else []))
+        eta0 = eta_n + dt * vel_n if guess is None else guess[0]
+        if guess is not None:
+            delta0 = guess[1]
+        start = np.concatenate([eta0, delta0.ravel()] + ([[om0]] if wheel is not None else []))
         x, ok = newton(start, s, o.tol)
         if ok:
             return done(x)
