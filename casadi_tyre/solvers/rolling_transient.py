@@ -54,7 +54,6 @@ from ..codegen import compile_functions
 from ..model.rolling import rim_force, rim_torque
 from ..model.tyre import TyreModel
 from .blas import single_threaded_blas
-from .rolling_events import EDGE_SHARE, edge_shares, rate_weights, touchdown_fractions
 from .rolling_linalg import CondensedLU
 from .rolling import CONTACT_GAP, SLIP_SPEED, RollingOptions, SteadyRollingSolver, _Grid, _smax, _smin, check_scheme
 
@@ -79,7 +78,6 @@ class TransientRollingOptions:
     max_iter: int = 30  # Newton iterations per step
     verbose: int = 0
     scheme: str = "bdf2"  # time integration: "bdf2" (second order, A-stable) or "euler" (implicit Euler)
-    locate_touchdown: bool = True  # touch-down located inside the step (solvers/rolling_events.py)
 
     def __post_init__(self):
         RollingOptions(refine=self.refine, window_margin=self.window_margin)  # same ranges
@@ -152,13 +150,12 @@ class TransientRollingSolver:
         k_e, k_t = p.k_tread_r * area, p.k_tread_t * area
         theta, z, dz = ca.SX.sym("theta"), ca.SX.sym("z", 3), ca.SX.sym("dz", 3)
         d, dp, om = ca.SX.sym("delta", 2), ca.SX.sym("delta_up", 2), ca.SX.sym("omega_z")
-        dpp, w = ca.SX.sym("delta_up2", 2), ca.SX.sym("w", 3)
+        dpp = ca.SX.sym("delta_up2", 2)
         # s = [V, level, eps, mu, road travel, a0, a1, a2, dt]: the backward-difference weights of the step
-        # (the belt's); w: the element's own rate weights (the same, or a located touch-down's: rolling_events)
         s, pp = ca.SX.sym("s", 9), ca.SX.sym("p", model.p.size)
         V, level, eps, mu, travel = s[0], s[1], s[2], s[3], s[4]
         dt = s[8]
-        rate = (w[0] * d + w[1] * dp + w[2] * dpp) / dt  # along the element's own path (slots j-2, j-1, j)
+        rate = (s[5] * d + s[6] * dp + s[7] * dpp) / dt  # along the element's own path (slots j-2, j-1, j)
         F, Q, q, q_rate, power, E = self.steady.kernel(theta, z, dz, d, rate, om, pp)
         xi = q[0] + travel
         if profile is None:
@@ -176,7 +173,7 @@ class TransientRollingSolver:
         friction = F_tau - _smax(-mu * F_nu, _smin(mu * F_nu, F_tau - k_t * dt * v_tau, eps), eps)
         out = ca.vertcat(normal, friction, Q, q[0] * F[1] - q[1] * F[0])
         inputs = ca.vertcat(z, dz, d, om)
-        args = [theta, z, dz, d, dp, dpp, w, om, s, pp]
+        args = [theta, z, dz, d, dp, dpp, om, s, pp]
         local = ca.Function("rolling_step_local", args, [out, ca.densify(ca.jacobian(out, inputs))])
         local_r = ca.Function("rolling_step_residual", args, [out])
         fields = ca.Function("rolling_step_fields", args, [F, q, q_rate, power, E, rate, v_tau, gap])
@@ -304,10 +301,6 @@ class TransientRollingSolver:
         snaps, pending = [], sorted(float(s) for s in snapshot_times)
         stats = {"steps": 0, "iterations": 0, "factorisations": 0}
         bdf2 = o.scheme == "bdf2"
-        s0 = np.array([V * ramp(0.0), level, EPS, mu, 0.0, 1.0, -1.0, 0.0, g.dtheta / spin_of(0.0)])
-        gap_n = self._fields(fields_fn, g, eta, vel, delta, delta, delta, np.tile([[1.0], [-1.0], [0.0]], (1, J)),
-                             om_n, s0)[7].ravel()  # the elements' gaps at t_n
-        entered = np.zeros(J, bool)  # touched down in the last step, per slot
         while t < T - 1e-12:
             if wheel is None:
                 dt, om = self._schedule(g.dtheta, t, spin_of)
@@ -324,51 +317,19 @@ class TransientRollingSolver:
             hist_eta = (eta, vel, None if not a[2] else prev[0], None if not a[2] else prev[1])
             s = np.array([Vn, level, EPS, mu, travel, *a, dt])
             guess = self._predict(eta, vel, delta, prev, dt)
-            w, share = np.tile(np.asarray(a)[:, None], (1, J)), None
-            if o.locate_touchdown:  # the touch-downs of this step, located on the free tip's gap at the guess
-                eg = eta + dt * vel if guess is None else guess[0]
-                gf = self._fields(fields_fn, g, eg, (a[0] * eg + a[1] * eta + (a[2] * prev[0] if a[2] else 0.0)) / dt,
-                                  up, up, up2, w, om, s)[7].ravel()
-                phi = touchdown_fractions(gap_n, gap_n >= CONTACT_GAP, gf)
-                w = rate_weights(a, phi, entered)
-                if EDGE_SHARE:
-                    share = edge_shares(gf)
-
-            def step(w, guess):
-                if wheel is None:
-                    return self._step(g, local, hist_eta, delta, up, up2, w, om, om_dot, s, stats, t, guess=guess,
-                                      share=share)
-                return self._step(g, local, hist_eta, delta, up, up2, w, om, om_dot, s, stats, t,
-                                  wheel=(*wheel, om_hist), guess=guess, share=share)
-
-            new = step(w, guess)
-            if o.locate_touchdown:  # the elements that did touch down: located again at the solved belt state
-                fl = self._fields(fields_fn, g, new[0], new[2], new[1], up, up2, w, new[3] if wheel else om, s)
-                touched = np.concatenate([[True], gap_n[:-1] >= CONTACT_GAP]) & (fl[7].ravel() < CONTACT_GAP)
-                if np.any(touched != np.isfinite(phi)):
-                    free_gap = self._fields(fields_fn, g, new[0], new[2], up, up, up2, w, new[3] if wheel else om,
-                                            s)[7].ravel()
-                    phi = touchdown_fractions(gap_n, gap_n >= CONTACT_GAP, np.minimum(free_gap, 0.0))
-                    phi[~touched] = np.nan
-                    w = rate_weights(a, phi, entered)
-                    new = step(w, (new[0], new[1]))
-                    stats["event_resolves"] = stats.get("event_resolves", 0) + 1
-                entered = np.isfinite(phi)
-                stats["touchdowns"] = stats.get("touchdowns", 0) + int(entered.sum())
             if wheel is None:
-                eta_new, delta_new, vel_new = new
+                eta_new, delta_new, vel_new = self._step(g, local, hist_eta, delta, up, up2, om, om_dot, s, stats, t,
+                                                         guess=guess)
             else:
-                eta_new, delta_new, vel_new, om = new
+                eta_new, delta_new, vel_new, om = self._step(g, local, hist_eta, delta, up, up2, om, om_dot, s,
+                                                             stats, t, wheel=(*wheel, om_hist), guess=guess)
             prev = (eta, vel, delta, om_n, dt)
             eta, vel, delta, om_n = eta_new, vel_new, delta_new, om
             t += dt
             stats["steps"] += 1
-            fl = self._fields(fields_fn, g, eta, vel, delta, up, up2, w, om, s)
-            if share is not None:
-                fl[0] = fl[0] * share
+            fl = self._fields(fields_fn, g, eta, vel, delta, up, up2, om, s)
             F, q = fl[0], fl[1]
-            gap_n = fl[7].ravel()
-            contact = gap_n < CONTACT_GAP
+            contact = fl[7].ravel() < CONTACT_GAP
             if contact[0] or contact[-1]:
                 raise SolverError(f"transient rolling: an end slot of the window is in contact at t = {t:.6g} s "
                                   "(the window is too small; raise window_margin)", status="WindowTooSmall",
@@ -419,8 +380,7 @@ class TransientRollingSolver:
                   "settle_variation": variation, "minimum_duration_s": t_min, "duration_s": t,
                   "window_points": J, "window_half_nodes": half, "refine": o.refine, "start": start,
                   "transitions": int(hist["transitions"].sum()), "smoothing_fallbacks": stats.get("fallbacks", 0),
-                  "chord_iterations": stats.get("chord", 0), "touchdowns": stats.get("touchdowns", 0),
-                  "touchdown_resolves": stats.get("event_resolves", 0)}
+                  "chord_iterations": stats.get("chord", 0)}
         if cleat is not None:
             solver.update(cleat_height_m=float(cleat[0]), cleat_length_m=float(cleat[1]), cleat_at_m=at)
         if wheel is not None:
@@ -473,20 +433,18 @@ class TransientRollingSolver:
             dt = 2 * dtheta / (w0 + spin_of(t + dt))
         return dt, -spin_of(t + dt)
 
-    def _args(self, g, eta, vel, delta, up, up2, w, om, s):
+    def _args(self, g, eta, vel, delta, up, up2, om, s):
         J = g.J
         z = (g.Tz @ eta).reshape(3, J)
         dz = ((g.Tdz @ eta) + (g.Tz @ vel) / om).reshape(3, J)  # Omega_z dz = Omega_z z_theta + z_t
-        return (g.theta[None, :], z, dz, delta, up, up2, w, np.full((1, J), om), s, self.model.p)
+        return (g.theta[None, :], z, dz, delta, up, up2, np.full((1, J), om), s, self.model.p)
 
-    def _fields(self, fields_fn, g, eta, vel, delta, up, up2, w, om, s):
-        return [np.asarray(a) for a in fields_fn(*self._args(g, eta, vel, delta, up, up2, w, om, s))]
+    def _fields(self, fields_fn, g, eta, vel, delta, up, up2, om, s):
+        return [np.asarray(a) for a in fields_fn(*self._args(g, eta, vel, delta, up, up2, om, s))]
 
-    def _step(self, g, local, hist_eta, delta0, up, up2, w, om0, om_dot0, s, stats, t, wheel=None, guess=None,
-              share=None):
+    def _step(self, g, local, hist_eta, delta0, up, up2, om0, om_dot0, s, stats, t, wheel=None, guess=None):
         """One implicit step: Newton on [belt; normal; Coulomb (; wheel)] in [eta; delta_n; delta_t (; Omega_z)].
         ``hist_eta`` = (eta^n, eta'^n, eta^{n-1}, eta'^{n-1}) (the last two None for a one-step weight set);
-        ``w``: the tread elements' rate weights per slot (3, J);
         the weights a = s[5:8] give eta' = (a0 eta + a1 eta^n + a2 eta^{n-1}) / dt and eta'' likewise from
         eta'. ``wheel`` = (I_wheel, M, a1 Omega^n + a2 Omega^{n-1}): the spin is unknown and the wheel row
         I_wheel Omega_z' = -M + 2 pi R^2 k_theta (eta_rot + beta eta_rot') (drive torque M in the spin
@@ -527,14 +485,12 @@ class TransientRollingSolver:
             om_dot = (a0 * om + om_hist) / dt if wheel is not None else om_dot0
             A, Gc, load = fixed or operators(om, om_dot)
             vel = (a0 * eta + eta_hist) / dt
-            args = self._args(g, eta, vel, delta, up, up2, w, om, s)
+            args = self._args(g, eta, vel, delta, up, up2, om, s)
             if jacobian:
                 out, jl = local[0](*args)
             else:
                 out, = local[1](*args)
             acc = (a0 * vel + vel_hist) / dt
-            if share is not None:  # the leading elements' share of their contact cell (rolling_events)
-                out[2:5] *= share
             belt = Mass * acc + Gc @ vel + A @ eta - load - g.Tz.T @ out[2:5].ravel()
             parts = [belt, out[0], out[1]]
             if wheel is not None:
@@ -544,8 +500,6 @@ class TransientRollingSolver:
                 return r
             Dz3 = Tdz3 + Tz3 * (a0 / (dt * om))  # d(dz_eff)/d eta
             jl = jl.reshape(6, J, 9)
-            if share is not None:
-                jl[2:5] *= share[None, :, None]
             belt_static = (Mass * a0**2 / dt**2)[:, None] * np.eye(m) + Gc * (a0 / dt) + A
             spin = None
             if wheel is not None:  # the spin column and the wheel row
