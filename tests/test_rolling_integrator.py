@@ -128,9 +128,20 @@ def test_bad_scheme_names_the_choices(undamped):
         undamped.rolling_solver(scheme="trapezoid")
 
 
-def _bump_history(tyre, scheme, refine):
-    r = tyre.run_rolling(0.02, 10.0, steady=False, cleat=(0.01, 0.1), duration=0.1, refine=refine, scheme=scheme)
+def _bump_history(tyre, scheme, refine, **kw):
+    r = tyre.run_rolling(0.02, 10.0, steady=False, cleat=(0.01, 0.1), duration=0.1, refine=refine, scheme=scheme,
+                         **kw)
     return r.history
+
+
+def _observed_orders(h):
+    s = np.linspace(0.25, 0.9, 400)  # road travel (m): the bump's passage and the ring-down
+    orders, errors = {}, {}
+    for key in ("axle_longitudinal_N", "axle_vertical_N"):
+        f = {k: np.interp(s, h[k]["road_travel_m"], h[k][key]) for k in h}
+        errors[key] = (np.abs(f[2] - f[1]).max(), np.abs(f[4] - f[2]).max())
+        orders[key] = math.log2(errors[key][0] / errors[key][1])
+    return orders, errors
 
 
 @pytest.mark.slow
@@ -139,16 +150,27 @@ def test_observed_order_of_a_smooth_bump_history_under_step_halving():
     10 m/s, 600 Hz model; the axle F_x and F_z histories on a common road-travel grid at refine 1, 2, 4 (the
     step is one slot: halving it halves the slot spacing too). Observed order log2(e(1,2) / e(2,4)) of the
     largest history difference, measured: BDF2 F_z 1.71, F_x 0.74; implicit Euler F_z -0.02 (not yet in its
-    asymptotic range), F_x 0.61. BDF2's F_x stays near first order: the remaining first-order error is not
-    the integrator's but the contact edges' (touch-down and lift-off resolved to one slot; docs/MODEL.md 9.5)."""
+    asymptotic range), F_x 0.61 (refine 8 added: BDF2 F_z 1.88, F_x 0.87). BDF2's F_x stays near first
+    order: not the integrator's error but the imposed spin's, whose R_e comes from the steady solver at each
+    refinement (first order in R_e, docs/MODEL.md 9.5): with the spin free the same series is second order
+    (next test)."""
     tyre = Tyre("tsotras2009", modes=600.0)
-    s = np.linspace(0.25, 0.9, 400)  # road travel (m): the bump's passage and the ring-down
     h = {k: _bump_history(tyre, "bdf2", k) for k in (1, 2, 4)}
-    orders, errors = {}, {}
-    for key in ("axle_longitudinal_N", "axle_vertical_N"):
-        f = {k: np.interp(s, h[k]["road_travel_m"], h[k][key]) for k in h}
-        errors[key] = (np.abs(f[2] - f[1]).max(), np.abs(f[4] - f[2]).max())
-        orders[key] = math.log2(errors[key][0] / errors[key][1])
+    orders, errors = _observed_orders(h)
     print("smooth bump, BDF2: largest history differences (refine 1-2, 2-4) and orders", errors, orders)
     assert orders["axle_vertical_N"] > 1.4  # measured 1.71
     assert orders["axle_longitudinal_N"] > 0.5  # measured 0.74
+
+
+@pytest.mark.slow
+def test_with_the_spin_free_the_smooth_bump_history_converges_at_second_order():
+    """The same smooth bump with the spin a state (drive torque 0, wheel inertia I_wheel; started from steady
+    free rolling), so no R_e from the steady solver enters the run: observed orders measured F_x 2.13, F_z 1.68
+    (refine 1-2-4; 1.88 and 1.95 over 2-4-8). Touch-down and lift-off are still resolved to one slot: their
+    error does not limit the order of the axle forces."""
+    tyre = Tyre("tsotras2009", modes=600.0)
+    h = {k: _bump_history(tyre, "bdf2", k, torque=0.0) for k in (1, 2, 4)}
+    orders, errors = _observed_orders(h)
+    print("smooth bump, BDF2, free spin: largest history differences and orders", errors, orders)
+    assert orders["axle_longitudinal_N"] > 1.7  # measured 2.13
+    assert orders["axle_vertical_N"] > 1.4  # measured 1.68
