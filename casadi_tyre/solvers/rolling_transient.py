@@ -26,7 +26,8 @@ Fixed-frame belt, material tread elements on a conveyor of slots:
   I_wheel Omega_z' = -M + 2 pi R^2 k_theta (eta_rot + beta eta_rot') (docs/MODEL.md 9.5).
 
 Each step is one semismooth (chord) Newton solve of [belt; contact; Coulomb] in [eta; delta_n; delta_t] (the
-complementarity functions smoothed by eps = 1e-9 N, warm start from the last step), so contact and
+complementarity functions smoothed by eps = 1e-9 N, started from the extrapolation of the two previous
+steps; its Jacobian condensed onto the belt, solvers/rolling_linalg.py), so contact and
 stick/slip transitions are captured inside the step ("event capturing", the time-stepping form of the
 complementarity problem): the element states (free/stick/slip) are recorded per step and the number of
 transitions is counted; [decision] their instants are not located below one step (one slot passage),
