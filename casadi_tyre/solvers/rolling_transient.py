@@ -26,7 +26,8 @@ Fixed-frame belt, material tread elements on a conveyor of slots:
   I_wheel Omega_z' = -M + 2 pi R^2 k_theta (eta_rot + beta eta_rot') (docs/MODEL.md 9.5).
 
 Each step is one semismooth (chord) Newton solve of [belt; contact; Coulomb] in [eta; delta_n; delta_t] (the
-complementarity functions smoothed by eps = 1e-9 N, warm start from the last step), so contact and
+complementarity functions smoothed by eps = 1e-9 N, started from the extrapolation of the two previous
+steps; its Jacobian condensed onto the belt, solvers/rolling_linalg.py), so contact and
 stick/slip transitions are captured inside the step ("event capturing", the time-stepping form of the
 complementarity problem): the element states (free/stick/slip) are recorded per step and the number of
 transitions is counted; [decision] their instants are not located below one step (one slot passage),
@@ -46,16 +47,16 @@ from dataclasses import dataclass
 
 import casadi as ca
 import numpy as np
-import scipy.sparse as sps
-import scipy.sparse.linalg as spla
 
 from ..errors import ParameterError, SolverError
 from ..model.rolling import centrifugal_load, centrifugal_matrix, d_theta, damping_matrix, gyroscopic_matrix
+from ..buffers import NumpyCall
 from ..codegen import compile_functions
 from ..model.rolling import rim_force, rim_torque
 from ..model.tyre import TyreModel
 from .blas import single_threaded_blas
 from .rolling import CONTACT_GAP, SLIP_SPEED, RollingOptions, SteadyRollingSolver, StringBelt, _Grid, _smax, _smin, check_scheme
+from .rolling_linalg import CondensedLU
 
 #: complementarity smoothing of the time steps (N)
 EPS = 1e-9
@@ -181,7 +182,8 @@ class TransientRollingSolver:
         # the step kernels as generated C (compiled once per window and road profile, cached on disk)
         maps = [f.map(g.J) for f in (local, local_r, fields)]
         built = compile_functions(f"rolling_step_{g.J}", maps).functions
-        local, local_r, fields = (built[f.name()] for f in maps)
+        # called through preallocated numpy buffers (no DM conversion: 0.45 -> 0.06-0.09 ms per call, 1 kHz)
+        local, local_r, fields = (NumpyCall(built[f.name()]) for f in maps)
         return g, (local, local_r), fields
 
     # --- running ----------------------------------------------------------------------------------------
@@ -316,11 +318,13 @@ class TransientRollingSolver:
             up2 = (np.hstack([np.zeros((2, 2)), prev[2][:, :-2]]) if a[2] else np.zeros_like(delta))
             hist_eta = (eta, vel, None if not a[2] else prev[0], None if not a[2] else prev[1])
             s = np.array([Vn, level, EPS, mu, travel, *a, dt])
+            guess = self._predict(eta, vel, delta, prev, dt)
             if wheel is None:
-                eta_new, delta_new, vel_new = self._step(g, local, hist_eta, delta, up, up2, om, om_dot, s, stats, t)
+                eta_new, delta_new, vel_new = self._step(g, local, hist_eta, delta, up, up2, om, om_dot, s, stats, t,
+                                                         guess=guess)
             else:
                 eta_new, delta_new, vel_new, om = self._step(g, local, hist_eta, delta, up, up2, om, om_dot, s,
-                                                             stats, t, wheel=(*wheel, om_hist))
+                                                             stats, t, wheel=(*wheel, om_hist), guess=guess)
             prev = (eta, vel, delta, om_n, dt)
             eta, vel, delta, om_n = eta_new, vel_new, delta_new, om
             t += dt
@@ -412,6 +416,17 @@ class TransientRollingSolver:
         var = max(np.ptp(hist["vertical_load_N"][last]), np.ptp(hist["longitudinal_force_N"][last])) / Fz
         return bool(var <= self.options.settle_tol), float(var)
 
+    @staticmethod
+    def _predict(eta, vel, delta, prev, dt):
+        """Newton start of the next step from the two previous ones: eta from the quadratic through
+        eta^{n-1}, eta^n with slope eta'^n at t_n, the slot fields delta linearly extrapolated in time
+        (in steady rolling they stand still in the fixed frame). None on the first step."""
+        if prev is None:
+            return None
+        h = prev[4]
+        curv = (prev[0] - eta + h * vel) / h**2
+        return eta + dt * vel + dt**2 * curv, delta + (dt / h) * (delta - prev[2])
+
     def _schedule(self, dtheta, t, spin_of):
         """Step dt and spin Omega_z at its end such that the rotation over the step is one slot,
         dt (Omega(t) + Omega(t + dt)) / 2 = dtheta (trapezoidal in the angle; fixed point, exact at constant spin)."""
@@ -430,14 +445,15 @@ class TransientRollingSolver:
     def _fields(self, fields_fn, g, eta, vel, delta, up, up2, om, s):
         return [np.asarray(a) for a in fields_fn(*self._args(g, eta, vel, delta, up, up2, om, s))]
 
-    def _step(self, g, local, hist_eta, delta0, up, up2, om0, om_dot0, s, stats, t, wheel=None):
+    def _step(self, g, local, hist_eta, delta0, up, up2, om0, om_dot0, s, stats, t, wheel=None, guess=None):
         """One implicit step: Newton on [belt; normal; Coulomb (; wheel)] in [eta; delta_n; delta_t (; Omega_z)].
         ``hist_eta`` = (eta^n, eta'^n, eta^{n-1}, eta'^{n-1}) (the last two None for a one-step weight set);
         the weights a = s[5:8] give eta' = (a0 eta + a1 eta^n + a2 eta^{n-1}) / dt and eta'' likewise from
         eta'. ``wheel`` = (I_wheel, M, a1 Omega^n + a2 Omega^{n-1}): the spin is unknown and the wheel row
         I_wheel Omega_z' = -M + 2 pi R^2 k_theta (eta_rot + beta eta_rot') (drive torque M in the spin
         direction, forward rolling; the rim reaction of the sidewall's spring and damper) closes the system;
-        otherwise Omega_z = ``om0`` and Omega_z' = ``om_dot0`` are given. Returns eta, delta, eta' (and
+        otherwise Omega_z = ``om0`` and Omega_z' = ``om_dot0`` are given. ``guess``: the Newton start (eta,
+        delta), else (eta^n + dt eta'^n, ``delta0``). Returns eta, delta, eta' (and
         Omega_z with ``wheel``) at the end of the step."""
         model, o = self.model, self.options
         b, p = model.basis, model.params
@@ -449,7 +465,6 @@ class TransientRollingSolver:
         vel_hist = a1 * vel_n + (a2 * vel_m if a2 else 0.0)
         Tz3, Tdz3 = g.Tz.reshape(3, J, m), g.Tdz.reshape(3, J, m)
         K_diag = np.diag(b.stiffness)
-        j = np.arange(J)
         n_x = m + 2 * J + (wheel is not None)
         if wheel is not None:
             I_w, M_drive, om_hist = wheel
@@ -477,8 +492,7 @@ class TransientRollingSolver:
             if jacobian:
                 out, jl = local[0](*args)
             else:
-                out = local[1](*args)
-            out = np.asarray(out)
+                out, = local[1](*args)
             acc = (a0 * vel + vel_hist) / dt
             belt = Mass * acc + Gc @ vel + A @ eta - load - g.Tz.T @ out[2:5].ravel()
             if self._string is not None:  # the string sidewall's pull (no rate terms: massless, elastic)
@@ -491,36 +505,21 @@ class TransientRollingSolver:
             if not jacobian:
                 return r
             Dz3 = Tdz3 + Tz3 * (a0 / (dt * om))  # d(dz_eff)/d eta
-            jl = np.asarray(jl).reshape(6, J, 9)
-            d_eta = sum(jl[:, :, c, None] * Tz3[c] + jl[:, :, 3 + c, None] * Dz3[c] for c in range(3))
-            d_own = jl[:, :, 6:8]
+            jl = jl.reshape(6, J, 9)
             belt_static = (Mass * a0**2 / dt**2)[:, None] * np.eye(m) + Gc * (a0 / dt) + A
             if self._string is not None:
                 belt_static = belt_static + H_string
-            belt_eta = belt_static - g.Tz.T @ d_eta[2:5].reshape(3 * J, m)
-            belt_delta = -sum(Tz3[c].T[:, None, :] * d_own[2 + c].T[None] for c in range(3)).reshape(m, 2 * J)
-            rows, cols, vals = [], [], []
-            for a in range(2):
-                for c in range(2):
-                    rows.append(a * J + j)
-                    cols.append(c * J + j)
-                    vals.append(d_own[a, :, c])
-            tread_delta = sps.coo_matrix((np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))),
-                                         shape=(2 * J, 2 * J))
-            blocks = [[belt_eta, belt_delta], [d_eta[0:2].reshape(2 * J, m), tread_delta]]
+            spin = None
             if wheel is not None:  # the spin column and the wheel row
                 dz_om = -(g.Tz @ vel).reshape(3, J) / om**2  # d dz_eff / d Omega_z
                 d_out_om = jl[:, :, 8] + sum(jl[:, :, 3 + c] * dz_om[c] for c in range(3))
-                belt_om = self._G1 @ vel + self._CD @ eta - 2 * om * self._f_omega + (a0 / dt) * self._f_euler \
-                    - np.einsum("cjm,cj->m", Tz3, d_out_om[2:5])
+                belt_om = self._G1 @ vel + self._CD @ eta - 2 * om * self._f_omega + (a0 / dt) * self._f_euler
                 if self._L is not None:
                     belt_om = belt_om - 2 * (1 - p.alpha) * om * self._L @ eta
-                blocks[0].append(belt_om[:, None])
-                blocks[1].append(d_out_om[0:2].reshape(2 * J, 1))
-                w_eta = np.zeros((1, m))
-                w_eta[0, rot] = -k_rim * (1 + p.beta * a0 / dt) / p.R
-                blocks.append([w_eta, None, np.array([[I_w * a0 / dt / p.R]])])
-            return r, sps.bmat(blocks, format="csc")
+                w_eta = np.zeros(m)
+                w_eta[rot] = -k_rim * (1 + p.beta * a0 / dt) / p.R
+                spin = (belt_om, d_out_om, w_eta, I_w * a0 / dt / p.R)
+            return r, CondensedLU(jl, Tz3, Dz3, belt_static, spin)
 
         def newton(x, s, tol, max_iter=o.max_iter):
             """Chord Newton: the last factorised Jacobian (kept across steps) while it reduces the residual
@@ -541,12 +540,12 @@ class TransientRollingSolver:
                         x, r = xt, rt
                         stats["chord"] = stats.get("chord", 0) + 1
                         continue
-                r, Jac = residual(x, s, True)
                 try:
-                    self._lu = spla.splu(Jac)
+                    r, Jac = residual(x, s, True)  # the factorised (condensed) Jacobian
                 except RuntimeError:
                     self._lu = None
                     break
+                self._lu = Jac
                 dx = self._lu.solve(-r)
                 stats["iterations"] += 1
                 r2, step = float(r @ r), 1.0
@@ -566,7 +565,10 @@ class TransientRollingSolver:
             out = (eta, delta, (a0 * eta + eta_hist) / dt)
             return out + (om,) if wheel is not None else out
 
-        start = np.concatenate([eta_n + dt * vel_n, delta0.ravel()] + ([[om0]] if wheel is not None else []))
+        eta0 = eta_n + dt * vel_n if guess is None else guess[0]
+        if guess is not None:
+            delta0 = guess[1]
+        start = np.concatenate([eta0, delta0.ravel()] + ([[om0]] if wheel is not None else []))
         x, ok = newton(start, s, o.tol)
         if ok:
             return done(x)
