@@ -27,7 +27,9 @@ P0 the exact belt Hessian at the inflated (uniform) state (block diagonal per ha
 linear ring of MODEL.md 2.1 to O(u_r0/R), docs/MODEL.md 10) and the exact tread Hessians of the
 active elements by Woodbury on the window flexibility F4_w P0^-1 F4_w^T (built once per window). CG
 stops at negative curvature (truncated Newton: the exact energy is not convex away from the solution,
-the start compresses the hoop). Armijo on Pi; converged when the active set is unchanged and the
+the start compresses the hoop). Start: the contact problem linearised about inflation (belt energy
+1/2 d^T P0 d) condensed on the window and solved until its active set settles (:meth:`_linearised_start`),
+so that the exact iterations need not move the active set. Armijo on Pi; converged when the active set is unchanged and the
 modal residual is below :data:`GRADIENT_RTOL` of the force scale; then the KKT conditions of the NLP
 are checked with the original kernels (``exact_belt_node``, ``string_node``, ``exact_tread_element``,
 ``tread_element``) and a failing answer raises :class:`SolverError` (``method="auto"`` -> IPOPT).
@@ -151,8 +153,15 @@ class _Blocks:
         self.inv = np.linalg.inv(P)
 
     def solve(self, x: np.ndarray) -> np.ndarray:
+        return self._apply(self.inv, x)
+
+    def product(self, x: np.ndarray) -> np.ndarray:
+        """P0 x."""
+        return self._apply(self.P, x)
+
+    def _apply(self, blocks: np.ndarray, x: np.ndarray) -> np.ndarray:
         xp = np.concatenate([x, np.zeros((1,) + x.shape[1:])])[self.idx]
-        y = (self.inv @ xp) if x.ndim == 2 else (self.inv @ xp[..., None])[..., 0]
+        y = (blocks @ xp) if x.ndim == 2 else (blocks @ xp[..., None])[..., 0]
         out = np.empty_like(x)
         out[self.idx[self.valid]] = y[self.valid]
         return out
@@ -166,7 +175,7 @@ class _Window:
         self.half = half
         self.nodes = np.arange(-half, half + 1) % N
         self.n = n = len(self.nodes)
-        T = model.fields.operator(self.nodes, TREAD_FIELDS)  # (4 n) x m, field by field
+        self.T = T = model.fields.operator(self.nodes, TREAD_FIELDS)  # (4 n) x m, field by field
         order = np.arange(TREAD_FIELDS * n).reshape(TREAD_FIELDS, n).T.ravel()  # node-major (a, f)
         #: Z = P0^-1 F4_w^T (m x 4n, node-major columns): the Woodbury products without field maps
         self.Z = np.ascontiguousarray(blocks.solve(T[order].T))
@@ -333,7 +342,7 @@ class ExactNewtonSolver:
         return eta, w.nodes, contact, force, gap, in_contact, stats
 
     def _newton(self, w: _Window, level: float, eta0: np.ndarray | None):
-        eta = self._start(level) if eta0 is None else np.asarray(eta0, dtype=float)
+        eta = self._linearised_start(w, level) if eta0 is None else np.asarray(eta0, dtype=float)
         pt = self._point(w, eta, level)
         if not math.isfinite(pt.energy):
             raise SolverError("exact Newton: the start point is outside the model's domain", status="BadStart")
@@ -395,6 +404,42 @@ class ExactNewtonSolver:
         # mass-weighted projection on the modes (ModalBasis.project) by the FFT map of (u_r, u_theta)
         return model.inflated.eta + p.m * p.ds * model.trig_map.adjoint(W) / model.basis.mass
 
+    def _linearised_start(self, w: _Window, level: float) -> np.ndarray:
+        """The start: the contact problem of the belt linearised about inflation (belt energy
+        1/2 d^T P0 d, d = eta - eta_inflated, and the exact tread), condensed on the window's tread
+        fields y = F4_w eta: y - y_inflated + G grad_y e(y) = 0, G = F4_w P0^-1 F4_w^T (built once per
+        window), by semismooth Newton from the geometric start :meth:`_start` until its active set
+        settles; then eta = eta_inflated - Z grad_y e. Its contact set is the exact one's to within the
+        linearisation (measured, 400 nodes, 30 mm: the same 39 elements), so the exact Newton iterations
+        from it only resolve the belt's nonlinearity instead of also moving the active set."""
+        model, n, nt = self.model, w.n, TREAD_FIELDS
+        eta_inf = model.inflated.eta
+        geometric = self._start(level)
+        if not START_LINEARISED:
+            return geometric
+        y_inf = (w.T @ eta_inf).reshape(nt, n).T.ravel()  # node-major (a, f), as w.G and w.Z
+        y = (w.T @ geometric).reshape(nt, n).T.ravel()
+        active = None
+        for _ in range(START_LINEARISED):
+            out = w.contact(w.theta, y.reshape(n, nt).T, level, model.p)
+            g = out[1].T.ravel()
+            if not np.all(np.isfinite(g)):
+                return geometric
+            A = np.flatnonzero(out[5].ravel() < 0)
+            if active is not None and np.array_equal(A, active):
+                break
+            active = A
+            D = out[2].reshape(nt, n, nt)[:, A, :].transpose(1, 0, 2)  # (na, 4, 4)
+            ie = (nt * A[:, None] + np.arange(nt)).ravel()
+            r = y - y_inf + w.G @ g
+            GA = w.G[:, ie]
+            na = len(A)
+            S = (GA[ie].reshape(nt * na, na, nt).transpose(1, 0, 2) @ D).transpose(1, 0, 2).reshape(nt * na, nt * na)
+            S[np.diag_indices(nt * na)] += 1.0  # I + G_AA D
+            dA = np.linalg.solve(S, -r[ie]).reshape(na, nt)
+            y = y - r - GA @ (D @ dA[:, :, None])[:, :, 0].ravel()
+        return eta_inf - w.Z @ g
+
     def _scale(self, w: _Window, pt: _Point) -> float:
         W = np.zeros((TREAD_FIELDS, self.map.n_nodes))
         W[:, w.nodes] = pt.tread[1]
@@ -445,6 +490,8 @@ class ExactNewtonSolver:
 #: negative curvature in the first two iterations). Measured, 400 nodes, 30 / 50 mm, linear sidewall:
 #: 8 / 11 Newton iterations without, 7 / 8 with.
 START_CIRCUMFERENCE = 1.0
+#: Newton iterations of the linearised start problem (at most; it stops when its active set settles).
+START_LINEARISED = 8
 #: Fixed-point passes of the start's second-order inextensibility (0: first order only).
 START_ORDER = 2
 
