@@ -40,3 +40,29 @@ def test_static_complete_vs_corrected(benchmark, name, sidewall):
     r = benchmark.pedantic(tyre.solve_static, args=(0.03,), kwargs={"mu": 0.0}, rounds=5, iterations=1)
     benchmark.extra_info.update(model=name, method=r.solver.method, vertical_load_N=r.vertical_load_N,
                                 force_balance_relative=r.force_balance_relative)
+
+
+def test_static_corrected_newton_vs_ipopt_vs_complete(benchmark):
+    """Corrected 200 Hz model on its structured Newton solver (solvers/newton_corrected.py) against IPOPT on
+    the same corrected NLP and the complete model's Newton solver: linear sidewall, 30 mm, mu = 0, warm,
+    CPU time (time.process_time), the three solves alternating (10 rounds); medians in extra_info."""
+    import time
+
+    corrected, complete = Tyre(modes=200.0, static_correction=True), Tyre()
+    cases = {"corrected_newton": (corrected, "newton"), "corrected_ipopt": (corrected, "ipopt"),
+             "complete_newton": (complete, "newton")}
+    for tyre, method in cases.values():
+        tyre.solve_static(0.03, mu=0.0, method=method)
+    times = {k: [] for k in cases}
+
+    def rounds():
+        for name, (tyre, method) in cases.items():
+            start = time.process_time()
+            tyre.solve_static(0.03, mu=0.0, method=method)
+            times[name].append(time.process_time() - start)
+
+    benchmark.pedantic(rounds, rounds=10, iterations=1)
+    med = {k: sorted(v)[len(v) // 2] for k, v in times.items()}
+    benchmark.extra_info.update(**{f"{k}_median_cpu_s": v for k, v in med.items()},
+                                newton_over_ipopt=med["corrected_newton"] / med["corrected_ipopt"],
+                                newton_over_complete=med["corrected_newton"] / med["complete_newton"])

@@ -21,3 +21,17 @@ class SolverError(CasadiTyreError, RuntimeError):
         self.status = status
         self.iterations = iterations
         self.case = case
+
+
+def guarded(call, name: str, case: str):
+    """``call()`` of a structured solver's iterations: a singular linear system (numpy's LinAlgError) becomes
+    a :class:`SolverError` (status "SingularMatrix") naming ``name``, and a SolverError gets ``case``."""
+    import numpy as np
+
+    try:
+        return call()
+    except np.linalg.LinAlgError as exc:
+        raise SolverError(f"{name}: singular linear system ({exc})", status="SingularMatrix", case=case) from None
+    except SolverError as exc:
+        exc.case = exc.case or case
+        raise

@@ -115,18 +115,46 @@ def test_corrected_linear_model_is_the_complete_model(complete, deflection, mode
     ref = complete.solve_static(deflection, mu=0.0)
     tyre = Tyre(modes=modes, keep_breathing=keep_breathing, static_correction=True)
     r = tyre.solve_static(deflection, mu=0.0)
-    # measured <= 3.5e-11 load, <= 1.5e-9 of the peak pressure (10-50 mm; both NLPs stop at IPOPT's
-    # tolerance), belt fields 3e-11 of max |u_r|; required: 1e-8 for load and pressure
-    assert r.vertical_load_N == pytest.approx(ref.vertical_load_N, rel=1e-8)
-    assert pressure_error(r, ref) <= 1e-8
+    # both on their structured Newton solvers (the complete model's modal one, the corrected model's on its
+    # condensed window: other unknowns, other code); IPOPT of the corrected NLP: the next test
+    assert (r.solver.method, ref.solver.method) == ("newton-corrected", "newton")
+    # measured <= 3.5e-13 load, <= 1.6e-12 of the peak pressure (10-50 mm), belt fields 1.0e-13 of
+    # max |u_r| (IPOPT on the corrected NLP: 3.5e-11, 1.5e-9, 3e-11); required by issue 10: 1e-8
+    assert r.vertical_load_N == pytest.approx(ref.vertical_load_N, rel=3e-12)
+    assert pressure_error(r, ref) <= 1e-11
     # the corrected belt is the complete one (kept modes + the cut modes' quasi-static response)
     scale = np.abs(ref.u_r_m).max()
-    assert np.abs(r.u_r_m - ref.u_r_m).max() <= 1e-8 * scale
-    assert np.abs(r.u_theta_m - ref.u_theta_m).max() <= 1e-8 * scale
-    # and it balances the wheel force (measured 3e-15); the uncorrected model does not (-0.49 % at 30 mm)
-    assert r.force_balance_relative <= 1e-8
+    assert np.abs(r.u_r_m - ref.u_r_m).max() <= 1e-12 * scale
+    assert np.abs(r.u_theta_m - ref.u_theta_m).max() <= 1e-12 * scale
+    # and it balances the wheel force (measured <= 2.5e-15); the uncorrected model does not (-0.49 % at 30 mm)
+    assert r.force_balance_relative <= 2e-14
     assert r.inflation.u_r0 == pytest.approx(ref.inflation.u_r0, rel=1e-12)
     assert r.static_correction and r.to_dict()["static_correction"] is True
+
+
+@pytest.mark.parametrize("deflection", [0.01, 0.03, 0.05])
+def test_corrected_newton_solves_the_corrected_nlp(deflection):
+    """The corrected model's structured Newton solver (solvers/newton_corrected.py) against IPOPT on the
+    corrected model's own NLP: the same equations, another algorithm."""
+    tyre = Tyre(modes=200.0, static_correction=True)
+    r = tyre.solve_static(deflection, mu=0.0, method="newton")
+    ref = tyre.solve_static(deflection, mu=0.0, method="ipopt")
+    assert (r.solver.method, ref.solver.method) == ("newton-corrected", "ipopt")
+    assert r.contact.in_contact.tolist() == ref.contact.in_contact.tolist()
+    # measured 5.5e-12 .. 3.7e-11 load, 7.5e-10 .. 1.7e-9 of the peak pressure: IPOPT stops at its tolerance
+    assert r.vertical_load_N == pytest.approx(ref.vertical_load_N, rel=3e-10)
+    assert pressure_error(r, ref) <= 1e-8
+    # its own KKT check with the original tread kernel: measured stationarity <= 2.9e-14, |F_x| / peak <= 1.7e-15
+    assert r.solver.extra["kkt_stationarity"] <= 3e-13 and r.solver.extra["kkt_tangential"] <= 1e-14
+    assert r.solver.extra["kkt_feasibility"] == 0.0 and r.solver.extra["kkt_normal_sign"] == 0.0
+
+
+def test_corrected_newton_scope():
+    """The string sidewall's corrected model and friction stay on IPOPT; method='newton' says why."""
+    string = Tyre(sidewall="string", modes=200.0, static_correction=True)
+    with pytest.raises(ParameterError, match="does not apply: the string sidewall's corrected model"):
+        string.solve_static(0.01, mu=0.0, method="newton")
+    assert Tyre(modes=200.0, static_correction=True).solve_static(0.01, mu=0.5, increments=2).solver.method == "ipopt"
 
 
 def test_corrected_linear_model_with_friction(complete):

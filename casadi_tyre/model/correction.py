@@ -83,9 +83,18 @@ class StaticCorrection:
         self.A = np.linalg.solve(K_kk, K_kc)  # kept response to unit cut amplitudes
         S = K_cc - K_kc.T @ self.A
         self.S = 0.5 * (S + S.T)
+        self._S_cho = None
         eta_inf = complete.inflated.eta
         self.eta_kept_inflated = eta_inf[k].copy()
         self.eta_cut_inflated = eta_inf[c].copy()
+
+    def _solve_S(self, b: np.ndarray) -> np.ndarray:
+        """S^-1 b by the Cholesky factor of S (factorised once: a dense solve per result cost ~8 ms)."""
+        import scipy.linalg as sla
+
+        if self._S_cho is None:
+            self._S_cho = sla.cho_factor(self.S, check_finite=False)
+        return sla.cho_solve(self._S_cho, b, check_finite=False)
 
     @cached_property
     def offset(self) -> np.ndarray:
@@ -97,7 +106,7 @@ class StaticCorrection:
         """Residual flexibility on the window ``nodes`` (z stacked field by field, as the node operator)."""
         T = self.complete.node_operator(nodes)
         W = T[:, self.cut] - T[:, self.kept] @ self.A
-        G_r = W @ np.linalg.solve(self.S, W.T)
+        G_r = W @ self._solve_S(W.T)
         return WindowCorrection(0.5 * (G_r + G_r.T), W, T[:, self.cut] @ self.eta_cut_inflated)
 
     def string_reference(self, nodes: np.ndarray) -> np.ndarray:
@@ -150,7 +159,7 @@ class StaticCorrection:
     def complete_eta(self, eta_kept: np.ndarray, Q: np.ndarray, window: WindowCorrection) -> np.ndarray:
         """The corrected state in the complete basis from the kept amplitudes and the window's generalised
         forces Q (3n, stacked as the node operator): eta_k - A xi and eta_c,inflated + xi, xi = S^-1 W^T Q."""
-        xi = np.linalg.solve(self.S, window.W.T @ np.asarray(Q, dtype=float).ravel())
+        xi = self._solve_S(window.W.T @ np.asarray(Q, dtype=float).ravel())
         eta = np.zeros(self.complete.basis.n_modes)
         eta[self.kept] = np.asarray(eta_kept, dtype=float) - self.A @ xi
         eta[self.cut] = self.eta_cut_inflated + xi

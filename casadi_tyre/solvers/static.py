@@ -447,9 +447,11 @@ class StaticSolver:
         where it applies (else a ParameterError naming why), ``"auto"`` where it applies."""
         if self.options.method == "ipopt":
             return False
-        from . import newton, newton_exact  # exact kinematics: solvers/newton_exact.py
+        from . import newton, newton_corrected, newton_exact  # exact kinematics; the static correction
 
-        why = (newton_exact if self.model.exact else newton).unsupported(self.model, mu)
+        model = self.model
+        why = (newton_exact if model.exact else newton_corrected if model.static_correction else newton).unsupported(
+            model, mu)
         if why and self.options.method == "newton":
             raise ParameterError(f"method = 'newton' does not apply: {why}; use method = 'ipopt' or 'auto'")
         return not why
@@ -476,6 +478,10 @@ class StaticSolver:
         return self._friction_path.result(d, mu, half, start)
 
     def _newton_solver(self):
+        if self._newton is None and self.model.static_correction:
+            from .newton_corrected import CorrectedNewtonSolver
+
+            self._newton = CorrectedNewtonSolver(self)
         if self._newton is None:
             from .newton import NewtonSolver
             from .newton_exact import ExactNewtonSolver

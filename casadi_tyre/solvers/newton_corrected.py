@@ -1,0 +1,248 @@
+"""Structured Newton solver of a reduced model with the static correction (linear sidewall, mu = 0, flat road).
+
+The problem is the corrected model's own IPOPT NLP (:mod:`casadi_tyre.solvers.static` on the condensed
+:class:`~casadi_tyre.solvers.window.Window`, docs/MODEL.md 2.3): the linear ring of the kept modes plus the
+cut modes' residual flexibility, condensed exactly onto the window node states
+
+    z = z0 + V a,   V diag(lam) V^T = T_w K^-1 T_w^T + G_r   (kept + residual flexibility),
+
+z0 the inflated window states (kept modes and the cut modes' inflated offset), with the energy
+
+    Pi(a) = 1/2 sum_j a_j^2 / lam_j + sum_window e_i(z_i),
+
+e_i the frictionless tread element minimised over its contact point on the flat road in closed form
+(:func:`.newton.contact_kernel`, the same reduction as :mod:`.newton`). Pi is C^1 and piecewise C^2;
+semismooth Newton on it with an Armijo search on Pi is the primal-dual active-set method. Newton matrix
+Lambda^-1 + V_A^T H_A V_A: applied exactly by Woodbury on the active elements with the window flexibility
+G = V Lambda V^T (built once per window), a capacitance matrix of 3|A| rows. No modal vectors inside the
+iterations; the kept amplitudes and the complete-basis state follow from the converged window forces by the
+same reconstruction as the IPOPT solution (:class:`~casadi_tyre.solvers.window.PathState`,
+``StaticSolver._complete_eta``).
+
+After convergence the KKT conditions of the condensed NLP are checked with the original tread kernel
+(stationarity in a, in X, feasibility, sign of the normal force); a failing answer raises
+:class:`SolverError` (``method="auto"`` then solves with IPOPT).
+
+Where it applies (:func:`unsupported`): static correction, linear sidewall, linear kinematics, mu = 0, flat
+road. The string sidewall's corrected model (strings nonlinear outside the window, docs/MODEL.md 2.3) stays
+on IPOPT, as does friction.
+"""
+
+from __future__ import annotations
+
+import math
+import sys
+import time
+
+import numpy as np
+
+from ..errors import SolverError, guarded
+from ..lru import LRUDict
+from ..model.tread import CONTACT_GAP
+from ..model.tyre import TyreModel
+from ..results import SolverStats, StaticResult
+from .newton import _Call, compiled_kernels, line_search
+from .window import PathState, Window
+
+#: Newton iterations before giving up.
+MAX_ITERATIONS = 60
+#: Converged when the largest residual of Pi's gradient is below this fraction of the tread force scale
+#: (max |V^T grad e|). Measured round-off floor: ~1e-15..1e-14 (400 nodes, 10-50 mm).
+GRADIENT_RTOL = 1e-11
+#: Accepted KKT residuals of the returned point (relative to the force scale / peak normal force).
+KKT_RTOL = 1e-9
+STATUS = "Newton_Converged"
+METHOD = "newton-corrected"
+
+
+def unsupported(model: TyreModel, mu: float) -> str:
+    """Why this solver does not apply ("" if it does)."""
+    if not model.static_correction:
+        return "no static correction (solvers/newton.py)"
+    if model.exact:
+        return "exact kinematics (complete model only)"
+    if model.string is not None:
+        return "the string sidewall's corrected model (strings nonlinear outside the window) is built into the IPOPT NLP only"
+    if mu != 0:
+        return f"mu = {mu:g} > 0 (the corrected model's friction path is the uniform IPOPT path)"
+    if not model.road.is_flat:
+        return "the road is not flat (no closed-form contact point on a profile)"
+    return ""
+
+
+class _Window:
+    """The condensed window (:class:`Window`, condensed) with its flexibility G = V Lambda V^T and the
+    mapped frictionless contact kernel."""
+
+    def __init__(self, model: TyreModel, half: int, kernel, tread):
+        self.base = base = Window(model, half, condense=True)
+        self.n, self.nodes = base.n, base.nodes
+        self.theta = model.theta[base.nodes]
+        self.lam, self.V, self.z0 = base.lam, base.V, base.z0
+        self.G = (base.V * base.lam) @ base.V.T  # field-major (f * n + a), as T_w
+        scale = np.concatenate([np.ones(2 * base.n), np.full(base.n, model.params.R)])
+        self.project = (base.V * (scale**2)[:, None]).T  # a of a window displacement (V's scaled columns are orthonormal)
+        self.contact = _Call(kernel, base.n, (False, False, True, True))
+        self.tread = _Call(tread, base.n, (False,) * 5 + (True,))
+        inside = np.zeros(model.params.n_nodes, bool)
+        inside[base.nodes] = True
+        self.outside = np.flatnonzero(~inside)
+        self.contact_outside = _Call(kernel, self.outside.size, (False, False, True, True)) if self.outside.size else None
+
+
+class _State(PathState):
+    """The IPOPT path's state of a condensed window (reconstruction of eta, forces, contact flags), with the
+    original tread kernel compiled (:func:`.newton.compiled_kernels`) instead of CasADi's VM."""
+
+    def __init__(self, model, w: _Window, belt, contact, deflection):
+        self._w = w
+        super().__init__(model, w.base, belt, contact, deflection)
+
+    def _tread(self, belt, contact):
+        w = self._w
+        return w.tread(w.theta, self.window.states(belt), np.zeros((3, w.n)), contact, np.zeros((2, w.n)),
+                       self.model.p)
+
+
+class _Point:
+    __slots__ = ("a", "energy", "grad", "tread", "active")
+
+
+class CorrectedNewtonSolver:
+    """Semismooth Newton solver of the corrected reduced model's frictionless flat-road static problem."""
+
+    def __init__(self, static):
+        """``static``: the model's :class:`~casadi_tyre.solvers.static.StaticSolver` (its window checks and
+        the reconstruction of the complete-basis state are the IPOPT path's)."""
+        self.static, self.model = static, static.model
+        why = unsupported(self.model, 0.0)
+        if why:
+            raise SolverError(f"corrected Newton does not apply: {why}", status="Unsupported")
+        self.verbose = static.options.verbose
+        kernels = compiled_kernels(self.model)
+        self.kernel, self.tread = kernels["frictionless_contact"], kernels["tread_element"]
+        self._windows: LRUDict = LRUDict(8)
+
+    def window(self, half: int) -> _Window:
+        return self._windows.get_or_build(half, lambda: _Window(self.model, half, self.kernel, self.tread))
+
+    def _point(self, w: _Window, a: np.ndarray, level: float) -> _Point:
+        pt = _Point()
+        pt.a = a
+        out = w.contact(w.theta, (w.z0 + w.V @ a).reshape(3, w.n), level, self.model.p)
+        e = 0.5 * float(np.sum(a * a / w.lam)) + float(out[0].sum())
+        pt.energy = e if math.isfinite(e) else math.inf
+        pt.grad = a / w.lam + w.V.T @ out[1].ravel()
+        pt.tread, pt.active = out, out[5].ravel() < 0
+        return pt
+
+    def _direction(self, w: _Window, pt: _Point) -> np.ndarray:
+        """-(Lambda^-1 + V_A^T H_A V_A)^-1 g = -(Lambda g - Lambda V_A^T (I + H_A G_AA)^-1 H_A V_A Lambda g)."""
+        Lg = w.lam * pt.grad
+        A = np.flatnonzero(pt.active)
+        na = len(A)
+        if not na:
+            return -Lg
+        n = w.n
+        rows = (np.arange(3)[:, None] * n + A).ravel()  # field-major: f * na + k
+        He = pt.tread[2].reshape(3, n, 3)[:, A, :]  # [f, k, g]
+        H = np.zeros((3, na, 3, na))
+        k = np.arange(na)
+        H[:, k, :, k] = He.transpose(1, 0, 2)
+        H = H.reshape(3 * na, 3 * na)
+        C = H @ w.G[np.ix_(rows, rows)]
+        C[np.diag_indices(3 * na)] += 1.0
+        VA = w.V[rows]
+        return -(Lg - w.lam * (VA.T @ np.linalg.solve(C, H @ (VA @ Lg))))
+
+    def _newton(self, w: _Window, level: float) -> tuple[_Point, int]:
+        gap0 = w.contact(w.theta, w.z0.reshape(3, w.n), level, self.model.p)[5].ravel()
+        push = np.maximum(-gap0, 0.0) / np.maximum(np.cos(w.theta), 0.2)  # the geometric intersection
+        dz = np.concatenate([-push, np.zeros(2 * w.n)])
+        pt = self._point(w, w.project @ dz, level)
+        residual = math.inf
+        for it in range(1, MAX_ITERATIONS + 1):
+            step = self._direction(w, pt)
+            slope = float(pt.grad @ step)
+            if not slope < 0:
+                raise SolverError(f"corrected Newton direction is not a descent direction (slope {slope:.3e})",
+                                  status="NotDescent", iterations=it)
+            alpha, trial = line_search(lambda x: self._point(w, x, level), pt.a, step, pt, slope, it,
+                                       "corrected Newton")
+            same = np.array_equal(trial.active, pt.active)
+            pt = trial
+            scale = max(float(np.abs(w.V.T @ pt.tread[1].ravel()).max()), 1e-30)
+            residual = float(np.abs(pt.grad).max()) / scale
+            if self.verbose:
+                print(f"  newton-corrected {it}: step {alpha:g}, |g|/scale {residual:.3e}, "
+                      f"{int(pt.active.sum())} active", file=sys.stderr)
+            if same and residual <= GRADIENT_RTOL:
+                return pt, it
+        raise SolverError(f"corrected Newton did not converge in {MAX_ITERATIONS} iterations (|g|/scale "
+                          f"{residual:.3e})", status="NewtonMaxIterations", iterations=MAX_ITERATIONS)
+
+    def result(self, deflection: float, mu: float, half: int, start: float) -> StaticResult:
+        """Equilibrium at ``deflection`` (m) as a :class:`StaticResult` (window grown while the contact
+        reaches its edges or a tip outside it penetrates); ``start``: the caller's perf_counter start."""
+        if mu != 0:
+            raise SolverError(f"corrected Newton needs mu = 0 (got {mu:g})", status="Unsupported")
+        model, static = self.model, self.static
+        level = model.road_level(deflection)
+        case = f"d = {deflection:.6g} m"
+        while True:
+            w = self.window(half)
+            pt, its = guarded(lambda: self._newton(w, level), "corrected Newton", case)
+            state = _State(model, w, pt.a, np.asarray(pt.tread[4]), deflection)
+            complete_eta = static._complete_eta(w.base, state.eta, state.Q, state.belt)
+            if not self._too_small(w, state, complete_eta, level):
+                break
+            if half >= (model.params.n_nodes - 1) // 2:
+                raise SolverError("contact reaches round the whole belt; deflection too large for the model",
+                                  status="WindowTooSmall", iterations=its, case=case)
+            half = min(int(math.ceil(1.5 * half / 4)) * 4, (model.params.n_nodes - 1) // 2)
+        kkt = self._kkt(w, state)
+        bad = {k: v for k, v in kkt.items() if not v <= KKT_RTOL}
+        if bad:
+            raise SolverError(f"corrected Newton solution fails its KKT check at {case}: "
+                              + ", ".join(f"{k} = {v:.2e}" for k, v in bad.items()) + f" (limit {KKT_RTOL:g})",
+                              status="KKTCheckFailed", iterations=its, case=case)
+        solver = SolverStats(STATUS, its, time.perf_counter() - start, nlp_solves=1, fixed_point_iterations=0,
+                             increments=1, extra={f"kkt_{k}": v for k, v in kkt.items()}, method=METHOD)
+        states = np.where(state.in_contact, "slip", "free")
+        force = np.where(state.in_contact, state.force, 0.0)
+        return StaticResult.build(model, state.eta, w.nodes, state.contact, force, state.gap, state.in_contact,
+                                  states, np.zeros(w.n), deflection, mu, solver,
+                                  complete_eta=complete_eta)
+
+    def _too_small(self, w: _Window, state: PathState, complete_eta: np.ndarray, level: float) -> str:
+        """Contact at the window's edges, or a free tip outside it below the road: the corrected belt outside
+        the window is the complete basis's state (kept modes and the cut modes' quasi-static response)."""
+        edge = np.r_[0:2, w.n - 2:w.n]
+        if np.any(state.in_contact[edge]):
+            return "an edge element of the window is in contact"
+        if w.outside.size:
+            complete = self.model.correction.complete
+            z = complete.node_states(complete_eta, w.outside)
+            gap = w.contact_outside(self.model.theta[w.outside], z, level, self.model.p)[5]
+            if np.any(gap < -CONTACT_GAP):
+                return "a tread tip outside the window penetrates the road"
+        return ""
+
+    @staticmethod
+    def _kkt(w: _Window, state: PathState) -> dict[str, float]:
+        """KKT residuals of the condensed NLP at the returned point from the original tread kernel (the
+        PathState's forces): stationarity a / lam - V^T Q (relative to max |V^T Q|), |F_x| / peak F_y,
+        feasibility (penetration, m) and the sign of F_y."""
+        inside = state.in_contact
+        Q = np.where(inside, state.Q, 0.0)
+        VQ = w.V.T @ Q.ravel()
+        scale = max(float(np.abs(VQ).max()), 1e-30)
+        force = np.where(inside, state.force, 0.0)
+        peak = max(float(force[1].max()), 1e-30)
+        return {"stationarity": float(np.abs(state.belt / w.lam - VQ).max()) / scale,
+                "tangential": float(np.abs(force[0]).max()) / peak,
+                "feasibility": max(0.0, -float(np.min(state.gap))),
+                "normal_sign": max(0.0, -float(force[1].min())) / peak}
+
+
+__all__ = ["CorrectedNewtonSolver", "unsupported", "STATUS", "METHOD"]
