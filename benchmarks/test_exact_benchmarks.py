@@ -3,7 +3,7 @@ Newton solver (solvers/newton.py): complete model, 400 nodes, 30 mm, mu = 0, war
 Issue 10 target: exact at most 2x the cost of linear in statics.
 
 The two solves alternate (pairs), so that the shared machine's load affects both alike; the ratio
-of their medians (and of their minima) is in extra_info.
+of their medians (and of their minima) of CPU time (time.process_time) is in extra_info.
 
 Run: pytest benchmarks/test_exact_benchmarks.py --benchmark-json=exact.json
 Measured results: docs/BENCHMARKS.md ("Exact kinematics: structured Newton").
@@ -42,9 +42,9 @@ def test_static_newton_exact_over_linear(benchmark, pair_of_tyres):
 
     def pair():
         for name, tyre in tyres.items():
-            start = time.perf_counter()
+            start = time.process_time()
             tyre.solve_static(0.03, mu=0.0, method="newton")
-            times[name].append(time.perf_counter() - start)
+            times[name].append(time.process_time() - start)
 
     benchmark.pedantic(pair, rounds=20, iterations=1)
     lin, ex = (sorted(times[k])[len(times[k]) // 2] for k in ("linear", "nonlinear"))

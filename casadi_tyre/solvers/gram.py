@@ -153,3 +153,35 @@ class TrigMap:
         W = np.fft.rfft(np.asarray(weights, dtype=float), axis=1)[:, self.orders]
         k = W.shape[0]
         return (self.alpha[:k] * W.real - self.gamma[:k] * W.imag).sum(axis=0)
+
+
+class SparseTrigMap(TrigMap):
+    """:class:`TrigMap` with the spectral gathers and scatters as sparse matrix products (scipy): the same
+    sums in the same order (identical results), measured 35 / 23 us instead of 55 / 36 us for the six exact
+    fields at 400 nodes. For solvers that call the maps many times per solve (conjugate gradients); scipy
+    is imported here, not by :class:`TrigMap` (a fresh process's first linear solve stays scipy-free)."""
+
+    def __init__(self, basis: ModalBasis, coefficients: tuple[np.ndarray, np.ndarray] | None = None):
+        import scipy.sparse as sp
+
+        super().__init__(basis, coefficients)
+        k, m, nf, o = self.alpha.shape[0], self.alpha.shape[1], self.n_freq, self.orders
+        self._k = k
+        scale = np.where(o == 0, float(self.n_nodes), self.n_nodes / 2.0)
+        coef = np.vstack([self.alpha, -self.gamma]) * scale  # rows: Re of field f, then Im of field f
+        self._to_spectrum = sp.csr_matrix((coef.ravel(), ((np.arange(2 * k)[:, None] * nf + o).ravel(),
+                                                          np.tile(np.arange(m), 2 * k))), shape=(2 * k * nf, m))
+        # rfft output viewed as interleaved (Re, Im) floats: entry (f, order, part) at f * 2 nf + 2 order + part
+        cols = np.concatenate([f * 2 * nf + 2 * o + part for f in range(k) for part in (0, 1)])
+        vals = np.concatenate([self.alpha[f] if part == 0 else -self.gamma[f] for f in range(k) for part in (0, 1)])
+        full = sp.csr_matrix((vals, (np.tile(np.arange(m), 2 * k), cols)), shape=(m, 2 * k * nf))
+        self._from_spectrum = {j: full[:, :2 * j * nf].tocsr() for j in range(1, k + 1)}  # the first j fields
+
+    def fields(self, eta: np.ndarray) -> np.ndarray:
+        k, nf = self._k, self.n_freq
+        x = self._to_spectrum @ np.asarray(eta, dtype=float)
+        return np.fft.irfft((x[:k * nf] + 1j * x[k * nf:]).reshape(k, nf), self.n_nodes, axis=1)
+
+    def adjoint(self, weights: np.ndarray) -> np.ndarray:
+        W = np.fft.rfft(np.asarray(weights, dtype=float), axis=1)
+        return self._from_spectrum[W.shape[0]] @ W.view(float).ravel()

@@ -44,7 +44,7 @@ import casadi as ca
 import numpy as np
 
 from ..codegen import compile_functions
-from ..errors import SolverError
+from ..errors import SolverError, guarded
 from ..lru import LRUDict
 from ..model.kinematics import FIELDS, TREAD_FIELDS, tangent_rotation
 from ..model.symbols import N_P
@@ -53,7 +53,7 @@ from ..model.tyre import TyreModel
 from ..results import SolverStats, StaticResult
 from . import newton
 from .exact import inextensible_u_theta, node_potential
-from .gram import TrigMap
+from .gram import SparseTrigMap
 from .newton import _Call, _factor, line_search
 
 NF = len(FIELDS)
@@ -204,8 +204,8 @@ class ExactNewtonSolver:
             raise SolverError(f"exact Newton does not apply: {why}", status="Unsupported")
         self.model, self.margin, self.verbose = model, window_margin, verbose
         fb = model.fields
-        self.map = TrigMap(model.basis, (fb.alpha, fb.gamma))  # the six exact fields
-        self.map4 = TrigMap(model.basis, (fb.alpha[:TREAD_FIELDS], fb.gamma[:TREAD_FIELDS]))
+        self.map = SparseTrigMap(model.basis, (fb.alpha, fb.gamma))  # the six exact fields
+        self.map4 = SparseTrigMap(model.basis, (fb.alpha[:TREAD_FIELDS], fb.gamma[:TREAD_FIELDS]))
         self.kernels = kernels = _kernels(model)
         N = model.params.n_nodes
         self.node = _Call(kernels["exact_node_newton"], N, (False, True))
@@ -306,14 +306,7 @@ class ExactNewtonSolver:
         case = f"d = {deflection:.6g} m"
         while True:
             w = self.window(half)
-            try:
-                eta, pt, its, cg = self._newton(w, level, eta0)
-            except np.linalg.LinAlgError as exc:
-                raise SolverError(f"exact Newton: singular linear system ({exc})", status="SingularMatrix",
-                                  case=case) from None
-            except SolverError as exc:
-                exc.case = exc.case or case
-                raise
+            eta, pt, its, cg = guarded(lambda: self._newton(w, level, eta0), "exact Newton", case)
             if not self._too_small(w, pt, level):
                 break
             if half >= (model.params.n_nodes - 1) // 2:
