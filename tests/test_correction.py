@@ -150,11 +150,39 @@ def test_corrected_newton_solves_the_corrected_nlp(deflection):
 
 
 def test_corrected_newton_scope():
-    """The string sidewall's corrected model and friction stay on IPOPT; method='newton' says why."""
+    """The string sidewall's corrected model stays on IPOPT (method='newton' says why), and so does a uniform
+    incremental path (increments given)."""
     string = Tyre(sidewall="string", modes=200.0, static_correction=True)
     with pytest.raises(ParameterError, match="does not apply: the string sidewall's corrected model"):
         string.solve_static(0.01, mu=0.0, method="newton")
     assert Tyre(modes=200.0, static_correction=True).solve_static(0.01, mu=0.5, increments=2).solver.method == "ipopt"
+
+
+@pytest.mark.parametrize("deflection,mu", [(0.02, 1.0), (0.03, 0.3)])
+def test_corrected_friction_path_is_the_complete_models(complete, deflection, mu):
+    """The exact friction path on the corrected window equations (solvers/friction_corrected.py) against the
+    complete model's exact path (another basis: its window flexibility from all modes), and against IPOPT's
+    incremental path of the corrected NLP with its increments ending at the path's events."""
+    tyre = Tyre(modes=200.0, static_correction=True)
+    r = tyre.solve_static(deflection, mu=mu)
+    ref = complete.solve_static(deflection, mu=mu)
+    assert (r.solver.method, ref.solver.method) == ("newton-path", "newton-path")
+    assert r.solver.extra["breakpoints_m"] == pytest.approx(ref.solver.extra["breakpoints_m"], rel=1e-9)
+    assert [s for s in r.contact.state] == [s for s in ref.contact.state]
+    # measured <= 5.6e-14 load, 1.5e-13 of the peak p_y and p_x, belt 2.4e-14 of max |u_r|, balance 2.7e-15
+    assert r.vertical_load_N == pytest.approx(ref.vertical_load_N, rel=5e-13)
+    assert pressure_error(r, ref) <= 1e-12 and pressure_error(r, ref, "pressure_horizontal_Pa") <= 1e-12
+    assert np.abs(r.u_r_m - ref.u_r_m).max() <= 2e-13 * np.abs(ref.u_r_m).max()
+    assert r.force_balance_relative <= 2e-14
+    # its KKT/Coulomb check on the corrected window equations: measured stationarity <= 2.1e-14
+    assert r.solver.extra["kkt_stationarity"] <= 2e-13 and r.solver.extra["kkt_cone"] == 0.0
+    ipopt = tyre.static_solver(method="ipopt", friction_tol=1e-8).solve(deflection, mu,
+                                                                        breakpoints=r.solver.extra["breakpoints_m"])
+    # measured 2.3e-10 .. 5.6e-10 load, 8.6e-9 .. 1.2e-8 of the peak p_y, 2.9e-7 .. 3.8e-7 of the peak p_x
+    # (IPOPT's friction fixed point stops at 1e-8 of the friction bound)
+    assert ipopt.solver.method == "ipopt"
+    assert r.vertical_load_N == pytest.approx(ipopt.vertical_load_N, rel=3e-9)
+    assert pressure_error(r, ipopt) <= 6e-8 and pressure_error(r, ipopt, "pressure_horizontal_Pa") <= 2e-6
 
 
 def test_corrected_linear_model_with_friction(complete):

@@ -231,5 +231,5 @@ def test_cli_method(capsys):
     code = main(["static", "--deflection", "0.02", "--f-cut", "1000", "--mu", "1", "--method", "newton"])
     assert code in (0, None) and "exact friction path Path_Converged" in capsys.readouterr().out  # mu > 0
     code = main(["static", "--deflection", "0.02", "--f-cut", "1000", "--mu", "1", "--method", "newton",
-                 "--static-correction"])
-    assert code == 2 and "does not apply: the static correction" in capsys.readouterr().err
+                 "--static-correction", "--sidewall", "string"])
+    assert code == 2 and "does not apply: the string sidewall's corrected model" in capsys.readouterr().err

@@ -139,14 +139,19 @@ def kkt_residuals(ns, w, eta, contact, in_contact, mode, sigma, mu, level) -> tu
     Wn = np.zeros_like(f)
     Wn[:, w.nodes] = np.where(in_contact, Q, 0.0)
     stationarity = ns.stationarity(eta, f, Wn, "at the friction path's end")
+    return {"stationarity": stationarity, **coulomb_residuals(F, tip, contact, in_contact, mode, sigma, mu, level)}, F
+
+
+def coulomb_residuals(F, tip, contact, in_contact, mode, sigma, mu, level) -> dict[str, float]:
+    """The contact part of :func:`kkt_residuals` for the original kernel's forces F (zero off contact) and
+    free tips: penetration and contact points off the road (m), negative normal force, the cone and the slip
+    law (relative to the peak normal force)."""
     peak = max(float(F[1].max()), 1e-30)
     slip = mode == SLIP
     law = np.abs(F[0] + sigma * mu * F[1])[slip]
     direction = (sigma[slip] * F[0][slip] > 0) | (sigma[slip] == 0)
-    return {"stationarity": stationarity,
-            "feasibility": max(0.0, -float(np.min(np.where(in_contact, 0.0, tip[1] - level))),
+    return {"feasibility": max(0.0, -float(np.min(np.where(in_contact, 0.0, tip[1] - level))),
                                float(np.max(np.abs(np.where(in_contact, contact[1] - level, 0.0))))),
             "normal_sign": max(0.0, -float(F[1].min())) / peak,
             "cone": max(0.0, float(np.max(np.abs(F[0]) - mu * F[1]))) / peak,
-            "slip_law": (float(law.max()) / peak if law.size else 0.0) + float(direction.any()),
-            }, F
+            "slip_law": (float(law.max()) / peak if law.size else 0.0) + float(direction.any())}

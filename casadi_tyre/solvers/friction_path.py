@@ -201,9 +201,14 @@ class FrictionPath:
                 break
             trial.pre, pt, res = pt.pre, trial, r_new
         eta = self.ns.blocks.solve(self.model.inflation_load + w.T.T @ pt.el["Q"].ravel())
-        out = self._eval_modal(w, eta, pt.d, mode, X, sm)
+        out = self._end_point(w, pt, eta, mode, X, sm)
         out.version, out.tangent = getattr(pt, "version", None), None
         return out
+
+    def _end_point(self, w: _Win, pt: _Point, eta, mode, X, sm) -> _Point:
+        """The path's end point from its polished window point ``pt`` and kept amplitudes ``eta``: the modal
+        point at eta (a hook: the statically corrected model keeps the window point, friction_corrected.py)."""
+        return self._eval_modal(w, eta, pt.d, mode, X, sm)
 
     def _eval_modal(self, w: _Win, eta, d, mode, X, sm) -> _Point:
         model = self.model
@@ -566,7 +571,7 @@ class FrictionPath:
         in_contact = mode > 0
         tip = pt.el["tip"]
         contact = np.where(in_contact, np.vstack([pt.el["Xc"].ravel(), np.full(w.n, level)]), tip)
-        kkt, force = kkt_residuals(self.ns, w, pt.eta, contact, in_contact, mode, out["sigma"], mu, level)
+        kkt, force = self._kkt(w, pt, contact, in_contact, mode, out["sigma"], mu, level)
         bad = {k: v for k, v in kkt.items() if not v <= KKT_RTOL}
         st = out["stats"]
         if bad:
@@ -583,7 +588,15 @@ class FrictionPath:
                              fixed_point_iterations=0, increments=len(out["breakpoints"]), extra=extra,
                              method="newton-path")
         return StaticResult.build(model, pt.eta, w.nodes, contact, force, gap, in_contact, states, out["slip"],
-                                  deflection, mu, solver)
+                                  deflection, mu, solver, complete_eta=self._complete_eta(w, pt, contact, in_contact))
+
+    def _kkt(self, w: _Win, pt: _Point, contact, in_contact, mode, sigma, mu, level):
+        """KKT/Coulomb residuals of the end point and its forces (a hook, as :meth:`_end_point`)."""
+        return kkt_residuals(self.ns, w, pt.eta, contact, in_contact, mode, sigma, mu, level)
+
+    def _complete_eta(self, w: _Win, pt: _Point, contact, in_contact):
+        """The state in the complete basis (static correction only, a hook): None."""
+        return None
 
     def _too_small(self, w: _Win, out) -> str:
         edge = np.r_[0:2, w.n - 2:w.n]

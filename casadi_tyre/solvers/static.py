@@ -461,15 +461,21 @@ class StaticSolver:
         ``method="newton"`` where it applies (else a ParameterError naming why), ``"auto"`` where it applies."""
         if self.options.method == "ipopt":
             return False
-        from .friction_path import unsupported
+        from . import friction_corrected, friction_path  # the corrected model's window equations
 
-        why = unsupported(self.model, mu)
+        why = (friction_corrected if self.model.static_correction else friction_path).unsupported(self.model, mu)
         if why and self.options.method == "newton":
             raise ParameterError(f"method = 'newton' (the exact friction path) does not apply: {why}; "
                                  "use method = 'ipopt' or 'auto'")
         return not why
 
     def _path_result(self, half: int, d: float, mu: float, start: float) -> StaticResult:
+        if self._friction_path is None and self.model.static_correction:
+            from .friction_corrected import CorrectedFrictionPath
+            from .newton import NewtonSolver
+
+            ns = NewtonSolver(self.model, self.options.window_margin, self.options.verbose)
+            self._friction_path = CorrectedFrictionPath(ns, self, self.options.verbose)
         if self._friction_path is None:
             from .friction_path import FrictionPath
 
