@@ -24,8 +24,8 @@ After convergence the KKT conditions of the condensed NLP are checked with the o
 :class:`SolverError` (``method="auto"`` then solves with IPOPT).
 
 Where it applies (:func:`unsupported`): static correction, linear sidewall, linear kinematics, mu = 0, flat
-road. The string sidewall's corrected model (strings nonlinear outside the window, docs/MODEL.md 2.3) stays
-on IPOPT, as does friction.
+road. Friction: the exact friction path on the same window equations (:mod:`.friction_corrected`). The
+string sidewall's corrected model (strings nonlinear outside the window, docs/MODEL.md 2.3) stays on IPOPT.
 """
 
 from __future__ import annotations
@@ -64,7 +64,7 @@ def unsupported(model: TyreModel, mu: float) -> str:
     if model.string is not None:
         return "the string sidewall's corrected model (strings nonlinear outside the window) is built into the IPOPT NLP only"
     if mu != 0:
-        return f"mu = {mu:g} > 0 (the corrected model's friction path is the uniform IPOPT path)"
+        return f"mu = {mu:g} > 0 (friction: the exact friction path, solvers/friction_corrected.py)"
     if not model.road.is_flat:
         return "the road is not flat (no closed-form contact point on a profile)"
     return ""
