@@ -57,6 +57,7 @@ from ..results import SolverStats, StaticResult
 from . import newton
 from .friction_kernels import FREE, SLIP, STICK, compiled_path_kernel, gmres, kkt_residuals, lu, lu_solve
 from .newton import NewtonSolver, _Call
+from .window_inverse import WindowInverse
 #: Corrector converged when the largest modal residual is below this fraction of the force scale
 #: (as the frictionless Newton solver, :data:`newton.GRADIENT_RTOL`).
 RESIDUAL_RTOL = 1e-11
@@ -74,10 +75,6 @@ GMRES_RTOL = 1e-13
 #: The tangent predicts the next event and gives the slip rates; an event is located on its function's
 #: values, so this only moves a slip -> stick point, where the slip rate vanishes (second order).
 TANGENT_RTOL = 1e-10
-#: Condensed path: iterative-refinement sweeps with a set's factor before it is refactorised at the
-#: current point, and the least contraction per sweep accepted.
-MAX_REFINE = 6
-REFINE_CONTRACTION = 0.05
 #: GMRES iterations beyond which the reused preconditioner is refactorised at the current point.
 REBUILD_ITERATIONS = 6
 #: String sidewall: harmonic orders whose Galerkin block of the string tangent's deviation (outside the
@@ -134,13 +131,15 @@ class _Win:
             self.B0 = solver.blocks.solve(np.ascontiguousarray(T.T)).reshape(m, 3, self.n).transpose(0, 2, 1).reshape(
                 m, 3 * self.n)
         self.kernel = _Call(compiled_path_kernel(model), self.n, (False, False, False, True, False, False, True))
+        #: linear sidewall: the condensed path's inverse of its active block (reset at each path's start)
+        self.inverse = WindowInverse(self.G) if solver.model.string is None else None
 
 
 class _Point:
     """A converged (or trial) point of the path: d, eta, the element outputs and the residual."""
 
     __slots__ = ("d", "eta", "fields", "el", "R", "h_string", "tangent", "dz", "rate_F", "rate_X", "rate_gap",
-                 "pre", "pre_exact", "version", "events", "scale")
+                 "pre", "pre_exact", "version", "events", "scale", "H")
 
 
 class FrictionPath:
@@ -184,7 +183,9 @@ class FrictionPath:
         pt.d, pt.eta, pt.scale, pt.fields, pt.h_string = d, z, None, None, None
         out = w.kernel(w.theta, z.reshape(w.n, 3).T, X, self.model.road_level(d), mode, sm, self.model.p)
         pt.el = dict(zip(("Q", "dQdz", "dQdl", "F", "dFdz", "dFdl", "Xc", "dXdz", "dXdl", "tip", "gap", "dgdz"), out))
-        pt.R = z - w.z0 - w.G @ pt.el["Q"].T.ravel()
+        pt.H = -pt.el["dQdz"].reshape(3, w.n, 3).transpose(1, 0, 2)
+        # Q vanishes off the active set: G Q = G_:A Q_A (the path's inverse synced to the set)
+        pt.R = z - w.z0 - w.inverse.times_G(mode, pt.H, pt.el["Q"].T.ravel())
         return pt
 
     def _modal(self, w: _Win, pt: _Point, mode, X, sm) -> _Point:
@@ -325,61 +326,10 @@ class FrictionPath:
 
         return matvec
 
-    def _window_factor(self, w: _Win, pt: _Point, mode, stats):
-        """Inverse of (I + G H) on the window (condensed linear sidewall) at ``pt``, dense 3n x 3n:
-        I - G_:A H_A S^-1 E_A^T with S = I + G_AA H_A (3|A|, Woodbury). One per element set:
-        the blocks H_A change little along a segment (the tread's geometry), so the linear solves at
-        later points of the set refine iteratively on their own exact (I + G H) (:meth:`_solve_window`).
-        """
-        n = w.n
-        A = np.flatnonzero(mode > 0)
-        H = -pt.el["dQdz"].reshape(3, n, 3).transpose(1, 0, 2)[A]  # (na, 3, 3)
-        na = len(A)
-        ie = (3 * A[:, None] + np.arange(3)).ravel()
-        GA = w.G[:, ie]
-        M = np.eye(3 * n)
-        if na:  # S[(a, f), (b, l)] = sum_g G[(a, f), (b, g)] H[b, g, l]
-            S = np.matmul(GA[ie].reshape(3 * na, na, 3).transpose(1, 0, 2), H).transpose(1, 0, 2)
-            S = S.reshape(3 * na, 3 * na)
-            S[np.diag_indices(3 * na)] += 1.0
-            # the whole inverse (I + G H)^-1 = I - G_:A H_A S^-1 E_A^T, dense 3n x 3n: one product a solve
-            GH = np.matmul(GA.reshape(3 * n, na, 3).transpose(1, 0, 2), H).transpose(1, 0, 2).reshape(3 * n, 3 * na)
-            M[:, ie] -= GH @ np.linalg.inv(S)
-        stats["factorisations"] += 1
-        return (A, ie, H, GA, M)
-
     def _solve_window(self, w, pt, mode, b, rtol, stats):
-        """x = (I + G H(pt))^-1 b by iterative refinement with the set's factor (refactorised at ``pt``
-        when it contracts by less than :data:`REFINE_CONTRACTION` per sweep)."""
-        n = w.n
-        A = np.flatnonzero(mode > 0)
-        if not A.size:
-            return b.copy()
-        H = -pt.el["dQdz"].reshape(3, n, 3).transpose(1, 0, 2)[A]
-        pre = pt.pre
-        if pre is None or not np.array_equal(pre[0], A):
-            pre = pt.pre = self._window_factor(w, pt, mode, stats)
-        fresh = pre[2] is H or np.array_equal(pre[2], H)
-        _, ie, Hf, GA, M = pre
-        apply = M.__matmul__
-
-        x = apply(b)
-        if fresh:
-            return x
-        bn = float(np.abs(b).max())
-        last = np.inf
-        for _ in range(MAX_REFINE):
-            r = b - x - GA @ (H @ x[ie].reshape(len(A), 3, 1)).ravel()
-            rn = float(np.abs(r).max())
-            stats["refinements"] += 1
-            if rn <= rtol * bn:
-                return x
-            if rn > REFINE_CONTRACTION * last:
-                break
-            last = rn
-            x = x + apply(r)
-        pt.pre = self._window_factor(w, pt, mode, stats)
-        return self._solve_window(w, pt, mode, b, rtol, stats)
+        """x = (I + G H(pt))^-1 b on the window (condensed linear sidewall): the path's inverse of the
+        active block, kept up to date by low-rank updates (:class:`.window_inverse.WindowInverse`)."""
+        return w.inverse.solve(mode, pt.H, b, rtol)
 
     def _solve_linear(self, w, pt, mode, b, rtol, stats):
         if self.condensed:
@@ -437,7 +387,8 @@ class FrictionPath:
         """Path tangent deta/dd = J^-1 T^T dQ/dlevel and the element rates along it."""
         n = w.n
         if self.condensed:  # dz/dd = (I + G H)^-1 G dQ/dlevel on the window
-            t = self._solve_linear(w, pt, mode, w.G @ pt.el["dQdl"].T.ravel(), TANGENT_RTOL, stats)
+            Gq = w.inverse.times_G(mode, pt.H, pt.el["dQdl"].T.ravel())
+            t = self._solve_linear(w, pt, mode, Gq, TANGENT_RTOL, stats)
             pt.tangent = t
             dz = t.reshape(n, 3).T
         else:
@@ -612,6 +563,9 @@ class FrictionPath:
         names = {1: "touch_down", 2: "stick_slip", 3: "slip_stick", 4: "lift_off"}
         breakpoints: list[float] = []
         sm = lambda: sigma * mu  # noqa: E731
+        if self.condensed:
+            w.inverse.reset()
+            w.inverse.stats = dict.fromkeys(w.inverse.stats, 0)
         start = w.z0.copy() if self.condensed else model.inflated.eta.copy()
         pt = self._correct(w, start, 0.0, mode, X, sm(), stats)
         self._tangent(w, pt, mode, stats)
@@ -730,6 +684,8 @@ class FrictionPath:
                 prev, pt = pt, trial
         if self.condensed:
             pt = self._modal(w, pt, mode, X, sm())
+            for k, v in w.inverse.stats.items():
+                stats[k] = stats.get(k, 0) + v
         in_contact = mode > 0
         slip = np.where(mode == SLIP, pt.el["Xc"].ravel() - x_start, 0.0)
         return {"point": pt, "mode": mode.copy(), "sigma": sigma.copy(), "slip": slip, "touched": touched | in_contact,
