@@ -30,10 +30,10 @@ _KERNELS = LRUDict(8)
 def path_kernel(model: TyreModel) -> ca.Function:
     """Element kernel on the flat road for the path: inputs theta, z (3), X, level, mode (0 free,
     1 stick, 2 slip), sm = sigma * mu, p. Outputs the generalised force Q (3) on the node and its
-    derivatives in z (3 x 3) and level (3), the force F (2) with dF/dz (2 x 3) and dF/dlevel (2), the
-    contact point x X_c with dX_c/dz (1 x 3) and dX_c/dlevel, the free tip (2) and the gap tip_y - level
-    with its z-derivative (1 x 3). Stick: X_c = X; slip: X_c solves F_x + sm F_y = 0 (linear in X_c,
-    one exact Newton step from X); free: F = Q = 0, X_c = tip x."""
+    derivatives in z (3 x 3) and level (3); Y = (F (2), X_c, gap) with dY/dz (4 x 3) and dY/dlevel (4):
+    the force F, the contact point x X_c and the gap tip_y - level; the free tip (2). Stick: X_c = X;
+    slip: X_c solves F_x + sm F_y = 0 (linear in X_c, one exact Newton step from X); free: F = Q = 0,
+    X_c = tip x. :func:`outputs` names the rows of Y."""
 
     def build() -> ca.Function:
         tread = model.tread
@@ -52,13 +52,52 @@ def path_kernel(model: TyreModel) -> ca.Function:
         Q = ca.if_else(on, out[1], z3)
         F = ca.if_else(on, out[0], z2)
         gap = tip[1] - level
-        outs = [Q, ca.jacobian(Q, z), ca.jacobian(Q, level), F, ca.jacobian(F, z), ca.jacobian(F, level),
-                Xc, ca.jacobian(Xc, z), ca.jacobian(Xc, level), tip, gap, ca.jacobian(gap, z)]
-        names = ["Q", "dQdz", "dQdl", "F", "dFdz", "dFdl", "Xc", "dXdz", "dXdl", "tip", "gap", "dgdz"]
+        Y = ca.vertcat(F, Xc, gap)  # the element quantities whose rates the path's events use
+        outs = [Q, ca.jacobian(Q, z), ca.jacobian(Q, level), Y, ca.jacobian(Y, z), ca.jacobian(Y, level), tip]
         return ca.Function("path_contact", [theta, z, X, level, mode, sm, p], [ca.densify(o) for o in outs],
-                           ["theta", "z", "X", "level", "mode", "sm", "p"], names)
+                           ["theta", "z", "X", "level", "mode", "sm", "p"], list(OUTPUTS))
 
     return _KERNELS.get_or_build(("path", model.params.n_nodes), build)
+
+
+#: Outputs of :func:`path_kernel`.
+OUTPUTS = ("Q", "dQdz", "dQdl", "Y", "dYdz", "dYdl", "tip")
+
+
+def outputs(out: list[np.ndarray]) -> dict[str, np.ndarray]:
+    """The element outputs of one call of the mapped :func:`path_kernel` by name, with the rows of Y
+    and its derivatives as F, dFdz, dFdl, Xc, dXdz, dXdl, gap, dgdz (views)."""
+    el = dict(zip(OUTPUTS, out))
+    Y, dY, dYl = el["Y"], el["dYdz"], el["dYdl"]
+    el.update(F=Y[0:2], dFdz=dY[0:2], dFdl=dYl[0:2], Xc=Y[2:3], dXdz=dY[2:3], dXdl=dYl[2:3], gap=Y[3:4],
+              dgdz=dY[3:4])
+    return el
+
+
+class PathCall:
+    """The path kernel mapped over ``n`` elements (``shared`` inputs not repeated), called through numpy
+    buffers (``Function.buffer``: no DM conversion) with all outputs in one buffer: one copy a call,
+    the outputs views of it, (rows, n * cols) (as :class:`.newton._Call`, which copies each)."""
+
+    def __init__(self, kernel: ca.Function, n: int, shared: tuple[bool, ...]):
+        fn = kernel.map(n, list(shared), [False] * kernel.n_out())
+        self.buffer, self._trigger = fn.buffer()
+        self.args = [np.zeros(fn.nnz_in(i)) for i in range(fn.n_in())]
+        sizes = [fn.nnz_out(i) for i in range(fn.n_out())]
+        self.out = np.zeros(sum(sizes))
+        self.slices = [slice(a, a + k) for a, k in zip(np.cumsum([0] + sizes[:-1]), sizes)]
+        for i, a in enumerate(self.args):
+            self.buffer.set_arg(i, memoryview(a))
+        for i, sl in enumerate(self.slices):
+            self.buffer.set_res(i, memoryview(self.out[sl]))
+        self.shapes = [fn.size_out(i) for i in range(fn.n_out())]
+
+    def __call__(self, *inputs) -> list[np.ndarray]:
+        for buf, x in zip(self.args, inputs):
+            buf[:] = np.ravel(x, order="F")
+        self._trigger()
+        o = self.out.copy()
+        return [o[sl].reshape(shape, order="F") for sl, shape in zip(self.slices, self.shapes)]
 
 
 def compiled_path_kernel(model: TyreModel) -> ca.Function:

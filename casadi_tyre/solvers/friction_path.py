@@ -55,8 +55,9 @@ from ..lru import LRUDict
 from ..model.tyre import TyreModel
 from ..results import SolverStats, StaticResult
 from . import newton
-from .friction_kernels import FREE, SLIP, STICK, compiled_path_kernel, gmres, kkt_residuals, lu, lu_solve
-from .newton import NewtonSolver, _Call
+from .friction_kernels import (FREE, SLIP, STICK, PathCall, compiled_path_kernel, gmres, kkt_residuals, lu, lu_solve,
+                               outputs)
+from .newton import NewtonSolver
 from .window_inverse import WindowInverse
 #: Corrector converged when the largest modal residual is below this fraction of the force scale
 #: (as the frictionless Newton solver, :data:`newton.GRADIENT_RTOL`).
@@ -75,6 +76,11 @@ GMRES_RTOL = 1e-13
 #: The tangent predicts the next event and gives the slip rates; an event is located on its function's
 #: values, so this only moves a slip -> stick point, where the slip rate vanishes (second order).
 TANGENT_RTOL = 1e-10
+#: ... and of the condensed (linear sidewall) tangent while no element slips: then no event function
+#: depends on the tangent (gap, cone, normal force are functions of the state), which only predicts
+#: the next event and gives the bordered Newton's d-derivative (an inexact one: linear convergence
+#: at this rate) and the signs of the rates at a located event.
+TANGENT_RTOL_NO_SLIP = 1e-6
 #: GMRES iterations beyond which the reused preconditioner is refactorised at the current point.
 REBUILD_ITERATIONS = 6
 #: String sidewall: harmonic orders whose Galerkin block of the string tangent's deviation (outside the
@@ -93,6 +99,8 @@ MAX_LOCATE = 60
 #: Accepted residuals of the returned point (relative to the force scale / peak normal force).
 KKT_RTOL = 1e-9
 STATUS = "Path_Converged"
+#: Event kind by element state (FREE, STICK, SLIP): 1 touch-down, 2 stick -> slip, 3 slip -> stick.
+_KINDS = np.array([1, 2, 3])
 
 
 
@@ -130,7 +138,7 @@ class _Win:
             m = T.shape[1]
             self.B0 = solver.blocks.solve(np.ascontiguousarray(T.T)).reshape(m, 3, self.n).transpose(0, 2, 1).reshape(
                 m, 3 * self.n)
-        self.kernel = _Call(compiled_path_kernel(model), self.n, (False, False, False, True, False, False, True))
+        self.kernel = PathCall(compiled_path_kernel(model), self.n, (False, False, False, True, False, False, True))
         #: linear sidewall: the condensed path's inverse of its active block (reset at each path's start)
         self.inverse = WindowInverse(self.G) if solver.model.string is None else None
 
@@ -139,7 +147,7 @@ class _Point:
     """A converged (or trial) point of the path: d, eta, the element outputs and the residual."""
 
     __slots__ = ("d", "eta", "fields", "el", "R", "h_string", "tangent", "dz", "rate_F", "rate_X", "rate_gap",
-                 "pre", "pre_exact", "version", "events", "scale", "H")
+                 "pre", "pre_exact", "version", "events", "scale", "H", "GdQdl")
 
 
 class FrictionPath:
@@ -182,10 +190,12 @@ class FrictionPath:
         pt = _Point()
         pt.d, pt.eta, pt.scale, pt.fields, pt.h_string = d, z, None, None, None
         out = w.kernel(w.theta, z.reshape(w.n, 3).T, X, self.model.road_level(d), mode, sm, self.model.p)
-        pt.el = dict(zip(("Q", "dQdz", "dQdl", "F", "dFdz", "dFdl", "Xc", "dXdz", "dXdl", "tip", "gap", "dgdz"), out))
+        pt.el = outputs(out)
         pt.H = -pt.el["dQdz"].reshape(3, w.n, 3).transpose(1, 0, 2)
-        # Q vanishes off the active set: G Q = G_:A Q_A (the path's inverse synced to the set)
-        pt.R = z - w.z0 - w.inverse.times_G(mode, pt.H, pt.el["Q"].T.ravel())
+        # Q and dQ/dlevel vanish off the active set: G Q = G_:A Q_A (the path's inverse synced to the
+        # set); G dQ/dlevel is the tangent's right-hand side (:meth:`_tangent`)
+        GQ, pt.GdQdl = w.inverse.times_G(mode, pt.H, pt.el["Q"].T.ravel(), pt.el["dQdl"].T.ravel())
+        pt.R = z - w.z0 - GQ
         return pt
 
     def _modal(self, w: _Win, pt: _Point, mode, X, sm) -> _Point:
@@ -213,7 +223,7 @@ class FrictionPath:
         f = self.map.fields(eta)
         pt.fields = f
         out = w.kernel(w.theta, f[:, w.nodes], X, model.road_level(d), mode, sm, model.p)
-        pt.el = dict(zip(("Q", "dQdz", "dQdl", "F", "dFdz", "dFdl", "Xc", "dXdz", "dXdl", "tip", "gap", "dgdz"), out))
+        pt.el = outputs(out)
         W = np.zeros_like(f)
         W[:, w.nodes] = -pt.el["Q"]
         pt.h_string = None
@@ -387,8 +397,8 @@ class FrictionPath:
         """Path tangent deta/dd = J^-1 T^T dQ/dlevel and the element rates along it."""
         n = w.n
         if self.condensed:  # dz/dd = (I + G H)^-1 G dQ/dlevel on the window
-            Gq = w.inverse.times_G(mode, pt.H, pt.el["dQdl"].T.ravel())
-            t = self._solve_linear(w, pt, mode, Gq, TANGENT_RTOL, stats)
+            rtol = TANGENT_RTOL if (mode == SLIP).any() else TANGENT_RTOL_NO_SLIP
+            t = w.inverse.solve(mode, pt.H, pt.GdQdl, rtol)
             pt.tangent = t
             dz = t.reshape(n, 3).T
         else:
@@ -398,10 +408,9 @@ class FrictionPath:
             pt.tangent = t
             dz = self.map.fields(t)[:, w.nodes]  # (3, n)
         pt.dz = dz
-        dFdz = pt.el["dFdz"].reshape(2, n, 3)
-        pt.rate_F = np.einsum("fag,ga->fa", dFdz, dz) + pt.el["dFdl"]
-        pt.rate_X = np.einsum("ag,ga->a", pt.el["dXdz"].reshape(n, 3), dz) + pt.el["dXdl"].ravel()
-        pt.rate_gap = np.einsum("ag,ga->a", pt.el["dgdz"].reshape(n, 3), dz) - 1.0
+        # rates of Y = (F, X_c, gap) along the tangent: dY/dz dz + dY/dlevel (dgap/dlevel = -1)
+        rates = (pt.el["dYdz"].reshape(4, n, 3) * dz.T).sum(axis=2) + pt.el["dYdl"]
+        pt.rate_F, pt.rate_X, pt.rate_gap = rates[0:2], rates[2], rates[3]
 
     def _to_event(self, w, base, j, kind, d, d_cap, mode, X, sigma, mu, sm, fscale, version, stats):
         """The equilibrium on the current set at which element j's event function
@@ -464,25 +473,23 @@ class FrictionPath:
         """Per element: (value, rate, tolerance, kind) of the event function that can end its state,
         the smallest (most urgent) per element. Kinds: 1 touch-down, 2 stick->slip, 3 slip->stick,
         4 lift-off, 0 none."""
-        n = len(mode)
         F, rF = pt.el["F"], pt.rate_F
-        g = np.full(n, np.inf)
-        gr = np.zeros(n)
-        tol = np.ones(n)
-        kind = np.zeros(n, int)
-        free, stick, slip = mode == FREE, mode == STICK, mode == SLIP
-        g[free], gr[free], tol[free], kind[free] = pt.el["gap"].ravel()[free], pt.rate_gap[free], GAP_TOL, 1
         s0 = np.sign(F[0])
         cone = mu * F[1] - np.abs(F[0])
         cone_rate = mu * rF[1] - np.where(s0 != 0, s0, np.sign(rF[0])) * rF[0]
         ftol = FORCE_RTOL * fscale + 10 * self.k_element * GAP_TOL  # a tip GAP_TOL off the road: k GAP_TOL
-        g[stick], gr[stick], tol[stick], kind[stick] = cone[stick], cone_rate[stick], ftol, 2
         rate = sigma * pt.rate_X
-        g[slip], gr[slip], tol[slip], kind[slip] = rate[slip], np.nan, RATE_TOL, 3
+        # by state (FREE, STICK, SLIP = 0, 1, 2): gap, cone and slip rate (its rate by secant: nan)
+        g = np.choose(mode, (pt.el["gap"].ravel(), cone, rate))
+        gr = np.choose(mode, (pt.rate_gap, cone_rate, np.full(len(mode), np.nan)))
+        tol = np.array([GAP_TOL, ftol, RATE_TOL])[mode]
+        kind = _KINDS[mode]
         # lift-off: slipping elements only; a sticking one whose F_y falls to 0 reaches the cone first
         # (mu F_y - |F_x| <= mu F_y), so its event is stick -> slip
-        lift = slip & (F[1] / ftol < g / tol)
-        g[lift], gr[lift], tol[lift], kind[lift] = F[1][lift], rF[1][lift], ftol, 4
+        lift = (mode == SLIP) & (F[1] / ftol < rate / RATE_TOL)
+        if lift.any():
+            g, gr = np.where(lift, F[1], g), np.where(lift, rF[1], gr)
+            tol, kind = np.where(lift, ftol, tol), np.where(lift, 4, kind)
         return g, gr, tol, kind
 
     # --- the path ----------------------------------------------------------------------------------

@@ -66,6 +66,7 @@ class WindowInverse:
         self.mode = np.zeros(0, int)
         self.H = np.zeros((0, 3, 3))
         self._key = None
+        self._point = (None, None, None, None)  # the blocks H of the last point solved and G_AA H
         self._set(0)
 
     def _set(self, k: int) -> None:
@@ -162,10 +163,12 @@ class WindowInverse:
         if new.size:
             self.add(new, mode[new], H_all[new])
 
-    def times_G(self, mode: np.ndarray, H_all: np.ndarray, q: np.ndarray) -> np.ndarray:
-        """G q for q (3n, node-major) zero off the contact set of ``mode`` (synced first): G_:A q_A."""
+    def times_G(self, mode: np.ndarray, H_all: np.ndarray, *qs: np.ndarray) -> list[np.ndarray]:
+        """G q for each q (3n, node-major) zero off the contact set of ``mode`` (synced first): G_:A q_A
+        (one matrix-vector product each: OpenBLAS's gemm with two columns takes twice as long as two
+        gemv at these sizes, measured)."""
         self.sync(mode, H_all)
-        return self.GA @ q[self.ie]
+        return [self.GA @ q[self.ie] for q in qs]
 
     # --- solving -------------------------------------------------------------------------------------
     def solve(self, mode: np.ndarray, H_all: np.ndarray, b: np.ndarray, rtol: float) -> np.ndarray:
@@ -175,16 +178,18 @@ class WindowInverse:
         self.sync(mode, H_all)
         if not self.A.size:
             return b.copy()
-        H = H_all[self.A]
+        if self._point[0] is not H_all or self._point[1] != self._key:  # a new point: its G_AA H_A, dense
+            H = H_all[self.A]
+            self._point = (H_all, self._key, H, _times_blocks(self.GAA, H))
+        H, GH = self._point[2], self._point[3]
         bA = b[self.ie]
         xA = self.Sinv @ bA
-        GAA = self.GAA
-        bn = float(np.abs(bA).max())
+        limit = rtol * float(np.abs(bA).max())
         last, sweeps, refreshed = np.inf, 0, 0
         while True:
-            r = bA - xA - GAA @ (H @ xA.reshape(-1, 3, 1)).ravel()
+            r = bA - xA - GH @ xA
             rn = float(np.abs(r).max())
-            if rn <= rtol * bn:
+            if rn <= limit:
                 break
             sweeps += 1
             if sweeps > MAX_REFINE or rn > REFINE_CONTRACTION * last:
@@ -192,7 +197,6 @@ class WindowInverse:
                 if self._refresh(H, whole=refreshed > 2):  # rebuilt at H: exact, no refinement
                     xA = self.Sinv @ bA
                     break
-                GAA = self.GAA
                 last, sweeps = np.inf, 0
             self.stats["refinements"] += 1
             last = rn
