@@ -79,8 +79,10 @@ TANGENT_RTOL = 1e-10
 #: ... and of the condensed (linear sidewall) tangent while no element slips: then no event function
 #: depends on the tangent (gap, cone, normal force are functions of the state), which only predicts
 #: the next event and gives the bordered Newton's d-derivative (an inexact one: linear convergence
-#: at this rate) and the signs of the rates at a located event.
-TANGENT_RTOL_NO_SLIP = 1e-6
+#: at this rate) and the signs of the rates at a located event. Measured (complete model, 30 mm, mu = 1):
+#: 1e-6 doubles the bordered iterations at 1600 nodes (82 -> 154), 1e-8 adds 8 and saves 18 % of the
+#: refinement sweeps.
+TANGENT_RTOL_NO_SLIP = 1e-8
 #: GMRES iterations beyond which the reused preconditioner is refactorised at the current point.
 REBUILD_ITERATIONS = 6
 #: String sidewall: harmonic orders whose Galerkin block of the string tangent's deviation (outside the
