@@ -149,7 +149,7 @@ class _Point:
     """A converged (or trial) point of the path: d, eta, the element outputs and the residual."""
 
     __slots__ = ("d", "eta", "fields", "el", "R", "h_string", "tangent", "dz", "rate_F", "rate_X", "rate_gap",
-                 "pre", "pre_exact", "version", "events", "scale", "H", "GdQdl")
+                 "pre", "pre_exact", "version", "events", "scale", "H")
 
 
 class FrictionPath:
@@ -194,10 +194,8 @@ class FrictionPath:
         out = w.kernel(w.theta, z.reshape(w.n, 3).T, X, self.model.road_level(d), mode, sm, self.model.p)
         pt.el = outputs(out)
         pt.H = -pt.el["dQdz"].reshape(3, w.n, 3).transpose(1, 0, 2)
-        # Q and dQ/dlevel vanish off the active set: G Q = G_:A Q_A (the path's inverse synced to the
-        # set); G dQ/dlevel is the tangent's right-hand side (:meth:`_tangent`)
-        GQ, pt.GdQdl = w.inverse.times_G(mode, pt.H, pt.el["Q"].T.ravel(), pt.el["dQdl"].T.ravel())
-        pt.R = z - w.z0 - GQ
+        # Q vanishes off the active set: G Q = G_:A Q_A (the path's inverse synced to the set)
+        pt.R = z - w.z0 - w.inverse.times_G(mode, pt.H, pt.el["Q"].T.ravel())
         return pt
 
     def _modal(self, w: _Win, pt: _Point, mode, X, sm) -> _Point:
@@ -400,7 +398,7 @@ class FrictionPath:
         n = w.n
         if self.condensed:  # dz/dd = (I + G H)^-1 G dQ/dlevel on the window
             rtol = TANGENT_RTOL if (mode == SLIP).any() else TANGENT_RTOL_NO_SLIP
-            t = w.inverse.solve(mode, pt.H, pt.GdQdl, rtol)
+            t = w.inverse.solve_G(mode, pt.H, pt.el["dQdl"].T.ravel(), rtol)
             pt.tangent = t
             dz = t.reshape(n, 3).T
         else:

@@ -66,7 +66,7 @@ class WindowInverse:
         self.mode = np.zeros(0, int)
         self.H = np.zeros((0, 3, 3))
         self._key = None
-        self._point = (None, None, None, None)  # the blocks H of the last point solved and G_AA H
+        self._point = (None, None, None)  # the blocks of the last point solved: (H_all, set key, H_A)
         self._set(0)
 
     def _set(self, k: int) -> None:
@@ -163,45 +163,59 @@ class WindowInverse:
         if new.size:
             self.add(new, mode[new], H_all[new])
 
-    def times_G(self, mode: np.ndarray, H_all: np.ndarray, *qs: np.ndarray) -> list[np.ndarray]:
-        """G q for each q (3n, node-major) zero off the contact set of ``mode`` (synced first): G_:A q_A
-        (one matrix-vector product each: OpenBLAS's gemm with two columns takes twice as long as two
-        gemv at these sizes, measured)."""
+    def times_G(self, mode: np.ndarray, H_all: np.ndarray, q: np.ndarray) -> np.ndarray:
+        """G q for q (3n, node-major) zero off the contact set of ``mode`` (synced first): G_:A q_A."""
         self.sync(mode, H_all)
-        return [self.GA @ q[self.ie] for q in qs]
+        return self.GA @ q[self.ie]
 
     # --- solving -------------------------------------------------------------------------------------
     def solve(self, mode: np.ndarray, H_all: np.ndarray, b: np.ndarray, rtol: float) -> np.ndarray:
         """x = (I + G H)^-1 b for the contact set of ``mode`` with the current blocks ``H_all``
         (n, 3, 3): S^-1 on the set, refined on the exact S(H) to ``rtol`` (max norm, relative to b),
-        then the explicit rows."""
+        then the explicit rows x = b - G_:A H_A x_A."""
         self.sync(mode, H_all)
         if not self.A.size:
             return b.copy()
-        if self._point[0] is not H_all or self._point[1] != self._key:  # a new point: its G_AA H_A, dense
-            H = H_all[self.A]
-            self._point = (H_all, self._key, H, _times_blocks(self.GAA, H))
-        H, GH = self._point[2], self._point[3]
-        bA = b[self.ie]
+        H = self._blocks(H_all)
+        xA = self._solve_active(H, b[self.ie], rtol)
+        return b - self.GA @ (H @ xA.reshape(-1, 3, 1)).ravel()
+
+    def solve_G(self, mode: np.ndarray, H_all: np.ndarray, q: np.ndarray, rtol: float) -> np.ndarray:
+        """x = (I + G H)^-1 G q for q (3n) zero off the contact set (the path tangent's system):
+        x_A = S^-1 G_AA q_A, x = G_:A (q_A - H_A x_A) (one product with G_:A)."""
+        self.sync(mode, H_all)
+        if not self.A.size:
+            return np.zeros(self.N)
+        H = self._blocks(H_all)
+        qA = q[self.ie]
+        xA = self._solve_active(H, self.GAA @ qA, rtol)
+        return self.GA @ (qA - (H @ xA.reshape(-1, 3, 1)).ravel())
+
+    def _blocks(self, H_all: np.ndarray) -> np.ndarray:
+        """H_A in the inverse's order (cached for the point whose blocks are ``H_all``)."""
+        if self._point[0] is not H_all or self._point[1] != self._key:
+            self._point = (H_all, self._key, H_all[self.A])
+        return self._point[2]
+
+    def _solve_active(self, H: np.ndarray, bA: np.ndarray, rtol: float) -> np.ndarray:
+        """S(H) x_A = b_A: S^-1 refined on the exact S(H) (the drifted blocks updated when it stalls)."""
         xA = self.Sinv @ bA
         limit = rtol * float(np.abs(bA).max())
         last, sweeps, refreshed = np.inf, 0, 0
         while True:
-            r = bA - xA - GH @ xA
+            r = bA - xA - self.GAA @ (H @ xA.reshape(-1, 3, 1)).ravel()
             rn = float(np.abs(r).max())
             if rn <= limit:
-                break
+                return xA
             sweeps += 1
             if sweeps > MAX_REFINE or rn > REFINE_CONTRACTION * last:
                 refreshed += 1
                 if self._refresh(H, whole=refreshed > 2):  # rebuilt at H: exact, no refinement
-                    xA = self.Sinv @ bA
-                    break
+                    return self.Sinv @ bA
                 last, sweeps = np.inf, 0
             self.stats["refinements"] += 1
             last = rn
             xA = xA + self.Sinv @ r
-        return b - self.GA @ (H @ xA.reshape(-1, 3, 1)).ravel()
 
     def _refresh(self, H: np.ndarray, whole: bool = False) -> bool:
         """The refinement stalls: update the blocks that drifted most from H_f, or rebuild the inverse
