@@ -191,7 +191,7 @@ class FrictionPath:
         R = z - z0 - G Q(z) (m), zero at an equilibrium of the ring loaded by the tread forces."""
         pt = _Point()
         pt.d, pt.eta, pt.scale, pt.fields, pt.h_string = d, z, None, None, None
-        out = w.kernel(w.theta, z.reshape(w.n, 3).T, X, self.model.road_level(d), mode, sm, self.model.p)
+        out = w.kernel(w.theta, z.reshape(w.n, 3).T, X, self._level0 + d, mode, sm, self._p)
         pt.el = outputs(out)
         pt.H = -pt.el["dQdz"].reshape(3, w.n, 3).transpose(1, 0, 2)
         # Q vanishes off the active set: G Q = G_:A Q_A (the path's inverse synced to the set)
@@ -570,6 +570,7 @@ class FrictionPath:
         names = {1: "touch_down", 2: "stick_slip", 3: "slip_stick", 4: "lift_off"}
         breakpoints: list[float] = []
         sm = lambda: sigma * mu  # noqa: E731
+        self._level0, self._p = model.road_level(0.0), model.p  # road level(d) = level(0) + d (flat road)
         if self.condensed:
             w.inverse.reset()
             w.inverse.stats = dict.fromkeys(w.inverse.stats, 0)

@@ -92,7 +92,8 @@ class WindowInverse:
         ieJ = _ie(J)
         k, m = len(self.ie), len(ieJ)
         GJ = self.G[:, ieJ]
-        B = _times_blocks(GJ[self.ie], HJ)  # G_AJ H_J
+        GJA = GJ[self.ie]  # G_AJ
+        B = _times_blocks(GJA, HJ)  # G_AJ H_J
         C = _times_blocks(self.GA[ieJ], self.H)  # G_JA H_A
         D = _times_blocks(GJ[ieJ], HJ)
         D[np.diag_indices_from(D)] += 1.0
@@ -101,8 +102,7 @@ class WindowInverse:
         Sci = np.linalg.inv(D - C @ W)
         WS = W @ Sci
         self.Sinv += WS @ V
-        GJA = GJ[self.ie]
-        self.A, self.mode = np.r_[self.A, J], np.r_[self.mode, mode]
+        self.A, self.mode = np.concatenate([self.A, J]), np.concatenate([self.mode, mode])
         self.H = np.concatenate([self.H, HJ])
         self._set(k + m)
         self.Sinv[:k, k:], self.Sinv[k:, :k], self.Sinv[k:, k:] = -WS, -Sci @ V, Sci
@@ -145,21 +145,24 @@ class WindowInverse:
         if key == self._key:
             return
         self._key = key
-        A = np.flatnonzero(mode > 0)
-        if not A.size:
-            self.A, self.mode, self.H = A, np.zeros(0, int), np.zeros((0, 3, 3))
+        on = mode > 0
+        held = np.zeros(len(mode), bool)
+        held[self.A] = True
+        new = np.flatnonzero(on & ~held)
+        if not on.any():
+            self.A, self.mode, self.H = np.zeros(0, int), np.zeros(0, int), np.zeros((0, 3, 3))
             self._set(0)
             return
-        if self.A.size == 0 or 2 * np.isin(A, self.A, invert=True).sum() > len(A):
+        if self.A.size == 0 or 2 * new.size > on.sum():
+            A = np.flatnonzero(on)
             self.factor(A, mode[A], H_all[A])
             return
-        inside = np.isin(self.A, A)
+        inside = on[self.A]
         if not inside.all():
             self.remove(np.flatnonzero(~inside))
         changed = np.flatnonzero(mode[self.A] != self.mode)
         if changed.size:
             self.update(changed, H_all[self.A[changed]], mode[self.A[changed]])
-        new = np.setdiff1d(A, self.A)
         if new.size:
             self.add(new, mode[new], H_all[new])
 
