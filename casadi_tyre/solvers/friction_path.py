@@ -428,11 +428,11 @@ class FrictionPath:
             p = self._eval(w, z, d, mode, X, sm)
             p.pre, p.pre_exact, p.version = pre, False, version
             self._tangent(w, p, mode, stats)
-            g, gr, tol, kinds = self._events(p, mode, sigma, mu, fscale)
-            if kinds[j] != kind or not gr[j] < 0:
+            gj, grj, tolj = self._event_of(p, j, kind, mode, sigma, mu, fscale)
+            if gj is None or not grj < 0:
                 return None
             res = float(np.abs(p.R).max()) / self._scale(w, p)
-            if res <= RESIDUAL_RTOL and abs(g[j]) <= tol[j]:
+            if res <= RESIDUAL_RTOL and abs(gj) <= tolj:
                 stats["corrector_iterations"] += it
                 stats["bordered"] += 1
                 return p
@@ -453,7 +453,7 @@ class FrictionPath:
                     F = p.el["F"][:, j]
                     s0 = np.sign(F[0]) if F[0] != 0 else np.sign(p.rate_F[0, j])
                     ga = float(mu * dF[1] - s0 * dF[0])
-            dd = -(g[j] + ga) / gr[j]
+            dd = -(gj + ga) / grj
             z, d, pre = z + a + dd * p.tangent, d + dd, p.pre
             if not base.d < d <= d_cap:
                 return None
@@ -468,6 +468,21 @@ class FrictionPath:
         out = self._event_values(pt, mode, sigma, mu, fscale)
         pt.events = (key, out)
         return out
+
+    def _event_of(self, pt, j, kind, mode, sigma, mu, fscale):
+        """(value, rate, tolerance) of element j's event function of ``kind`` as :meth:`_event_values`
+        gives them (the same arithmetic on one element: touch-down and stick -> slip, whose kinds the
+        state fixes), or (None, None, None) if j's most urgent event is not of that kind."""
+        if kind == 1 and mode[j] == FREE:
+            return float(pt.el["gap"][0, j]), float(pt.rate_gap[j]), GAP_TOL
+        if kind == 2 and mode[j] == STICK:
+            F0, F1 = pt.el["F"][:, j]
+            r0, r1 = pt.rate_F[:, j]
+            s0 = np.sign(F0)
+            cone_rate = mu * r1 - (s0 if s0 != 0 else np.sign(r0)) * r0
+            return float(mu * F1 - abs(F0)), float(cone_rate), FORCE_RTOL * fscale + 10 * self.k_element * GAP_TOL
+        g, gr, tol, kinds = self._events(pt, mode, sigma, mu, fscale)
+        return (g[j], gr[j], tol[j]) if kinds[j] == kind else (None, None, None)
 
     def _event_values(self, pt, mode, sigma, mu, fscale):
         """Per element: (value, rate, tolerance, kind) of the event function that can end its state,
