@@ -68,6 +68,10 @@ MAX_CORRECTOR = 30
 Z_FLOOR = 1e-4
 #: ... and its end point is polished by at most this many Newton iterations (to round-off).
 POLISH = 3
+#: ... with linear solves to this relative residual (the residual is at most RESIDUAL_RTOL: a Newton
+#: step this accurate leaves round-off; 1e-15 cannot be refined to and rebuilt the inverse, 10 ms at
+#: 1600 nodes).
+POLISH_RTOL = 1e-8
 #: ... and Newton on the bordered system that lands a step on its predicted event: iteration limit.
 MAX_BORDERED = 8
 #: GMRES (string sidewall) relative residual of each linear solve and its iteration limit.
@@ -205,8 +209,8 @@ class FrictionPath:
         stats = {"factorisations": 0, "refinements": 0}
         res = float(np.abs(pt.R).max())
         for _ in range(POLISH):
-            trial = self._eval_window(w, pt.eta - self._solve_window(w, pt, mode, pt.R, 1e-15, stats), pt.d, mode, X,
-                                      sm)
+            trial = self._eval_window(w, pt.eta - self._solve_window(w, pt, mode, pt.R, POLISH_RTOL, stats), pt.d,
+                                      mode, X, sm)
             r_new = float(np.abs(trial.R).max())
             if not r_new < 0.5 * res:
                 break

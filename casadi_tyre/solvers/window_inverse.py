@@ -27,8 +27,9 @@ from __future__ import annotations
 import numpy as np
 
 #: Iterative-refinement sweeps before the drifted blocks are updated, and the least contraction per
-#: sweep accepted.
-MAX_REFINE = 6
+#: two sweeps accepted (the residual need not fall monotonically: measured at the end of the path,
+#: 1600 nodes, 2.8e-3, 9.6e-5, 5.6e-7, 3.7e-7, 1.1e-9, 1.5e-9, 4.6e-12 of b).
+MAX_REFINE = 12
 REFINE_CONTRACTION = 0.05
 #: Blocks whose drift ||H - H_f|| exceeds this fraction of the largest drift are updated when the
 #: refinement stalls; more than :data:`REBUILD_FRACTION` of the set rebuilds the inverse instead.
@@ -204,20 +205,20 @@ class WindowInverse:
         """S(H) x_A = b_A: S^-1 refined on the exact S(H) (the drifted blocks updated when it stalls)."""
         xA = self.Sinv @ bA
         limit = rtol * float(np.abs(bA).max())
-        last, sweeps, refreshed = np.inf, 0, 0
+        before, sweeps, refreshed = [np.inf, np.inf], 0, 0  # residuals one and two sweeps ago
         while True:
             r = bA - xA - self.GAA @ (H @ xA.reshape(-1, 3, 1)).ravel()
             rn = float(np.abs(r).max())
             if rn <= limit:
                 return xA
             sweeps += 1
-            if sweeps > MAX_REFINE or rn > REFINE_CONTRACTION * last:
+            if sweeps > MAX_REFINE or rn > REFINE_CONTRACTION * before[1]:
                 refreshed += 1
                 if self._refresh(H, whole=refreshed > 2):  # rebuilt at H: exact, no refinement
                     return self.Sinv @ bA
-                last, sweeps = np.inf, 0
+                before, sweeps = [np.inf, np.inf], 0
             self.stats["refinements"] += 1
-            last = rn
+            before = [rn, before[0]]
             xA = xA + self.Sinv @ r
 
     def _refresh(self, H: np.ndarray, whole: bool = False) -> bool:
