@@ -134,8 +134,8 @@ def _record_path(benchmark, result):
     _record(benchmark, result)
     ex = result.solver.extra
     benchmark.extra_info.update({k: ex.get(k) for k in ("events", "steps", "factorisations", "corrector_iterations",
-                                                        "gmres_iterations", "refinements", "bordered", "touch_down",
-                                                        "stick_slip", "slip_stick")})
+                                                        "gmres_iterations", "refinements", "bordered", "border_updates",
+                                                        "touch_down", "stick_slip", "slip_stick")})
 
 
 @pytest.mark.parametrize("sidewall", ["linear", "string"])
@@ -149,6 +149,18 @@ def test_static_path_mu1(benchmark, sidewall, complete_linear, complete_string):
     _record_path(benchmark, result)
 
 
+@pytest.mark.parametrize("n_nodes", [400, 800, 1600])
+def test_static_path_scaling(benchmark, n_nodes):
+    """The exact path (mu = 1, linear sidewall, complete model, 30 mm) against n_nodes. Target (issue 9):
+    cost exponent <= 1.5 from 400 to 1600 nodes."""
+    tyre = Tyre(load_parameters().with_overrides(n_nodes=n_nodes), sidewall="linear")
+    tyre.solve_static(0.03, mu=1.0)
+    result = benchmark.pedantic(tyre.solve_static, args=(0.03,), kwargs={"mu": 1.0}, rounds=7, iterations=1)
+    assert result.solver.method == "newton-path"
+    _record_path(benchmark, result)
+    benchmark.extra_info.update(kind="scaling", what="path", n_nodes=n_nodes, n_modes=tyre.model.basis.n_modes)
+
+
 @pytest.mark.parametrize("sidewall", ["linear", "string"])
 def test_static_path_over_frictionless(benchmark, sidewall, complete_linear, complete_string):
     """Ratio of the exact path (mu = 1) to the frictionless Newton solve, alternating (10 pairs) so that
@@ -160,15 +172,18 @@ def test_static_path_over_frictionless(benchmark, sidewall, complete_linear, com
 
     tyre = complete_linear if sidewall == "linear" else complete_string
     times = {"path": [], "newton": []}
+    cpu_times = {"path": [], "newton": []}
 
     def pair():
         for name, mu in (("path", 1.0), ("newton", 0.0)):
-            start = time.perf_counter()
+            start, cpu = time.perf_counter(), time.process_time()
             tyre.solve_static(0.03, mu=mu)
             times[name].append(time.perf_counter() - start)
+            cpu_times[name].append(time.process_time() - cpu)
 
     benchmark.pedantic(pair, rounds=10, iterations=1)
     path, newton = (sorted(times[k])[len(times[k]) // 2] for k in ("path", "newton"))
+    path_cpu, newton_cpu = (sorted(cpu_times[k])[len(cpu_times[k]) // 2] for k in ("path", "newton"))
     exact = tyre.solve_static(0.03, mu=1.0)
     start = time.perf_counter()
     uniform = tyre.solve_static(0.03, mu=1.0, increments=12)
@@ -177,6 +192,8 @@ def test_static_path_over_frictionless(benchmark, sidewall, complete_linear, com
     px = exact.contact.force_x_N[a]
     error = float(np.abs(px - uniform.contact.force_x_N[b]).max() / np.abs(px).max())
     benchmark.extra_info.update(path_median_s=path, newton_median_s=newton, ratio=path / newton,
+                                path_cpu_median_s=path_cpu, newton_cpu_median_s=newton_cpu,
+                                ratio_cpu=path_cpu / newton_cpu,
                                 ipopt12_s=ipopt12, ipopt12_over_path=ipopt12 / path, ipopt12_px_error=error)
 
 
