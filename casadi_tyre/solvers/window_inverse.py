@@ -20,6 +20,9 @@ of a new O(|A|^3) inverse:
 Between updates the true blocks H differ a little from H_f (the tread's geometry along the path), and
 :meth:`WindowInverse.solve` refines iteratively on the exact S(H); the blocks that drifted most are
 updated (Woodbury) when the refinement contracts slowly, the whole inverse rebuilt when many did.
+The inverse is only the refinement's preconditioner (its residuals are float64), so it is kept in
+float32: half the memory traffic of the O(|A|^2) updates and products, which are memory bound at
+1600 nodes (measured: the same refinement sweeps, 775 against 773, path 270 -> 233 ms).
 """
 
 from __future__ import annotations
@@ -35,6 +38,8 @@ REFINE_CONTRACTION = 0.05
 #: refinement stalls; more than :data:`REBUILD_FRACTION` of the set rebuilds the inverse instead.
 DRIFT_FRACTION = 0.05
 REBUILD_FRACTION = 0.5
+#: Precision of the kept inverse (a preconditioner of the refinement, whose residual is float64).
+F32 = np.float32
 
 
 def _ie(pos: np.ndarray) -> np.ndarray:
@@ -57,7 +62,7 @@ class WindowInverse:
         self.G, self.N = G, G.shape[0]
         self.stats = {"factorisations": 0, "border_updates": 0, "remove_updates": 0, "block_updates": 0,
                       "refinements": 0}
-        self._Sinv = np.zeros((self.N, self.N))
+        self._Sinv = np.zeros((self.N, self.N), F32)
         self._GAA = np.zeros((self.N, self.N))
         self._GA = np.zeros((self.N, self.N))
         self.reset()
@@ -98,9 +103,9 @@ class WindowInverse:
         C = _times_blocks(self.GA[ieJ], self.H)  # G_JA H_A
         D = _times_blocks(GJ[ieJ], HJ)
         D[np.diag_indices_from(D)] += 1.0
-        W = self.Sinv @ B
-        V = C @ self.Sinv
-        Sci = np.linalg.inv(D - C @ W)
+        W = self.Sinv @ B.astype(F32)
+        V = C.astype(F32) @ self.Sinv
+        Sci = np.linalg.inv(D - C @ W).astype(F32)
         WS = W @ Sci
         self.Sinv += WS @ V
         self.A, self.mode = np.concatenate([self.A, J]), np.concatenate([self.mode, mode])
@@ -116,7 +121,7 @@ class WindowInverse:
         the whole inverse [[E, F], [Gm, Hm]]."""
         keep = np.setdiff1d(np.arange(len(self.A)), drop)
         k, r = _ie(keep), _ie(drop)
-        Si = self.Sinv
+        Si = self.Sinv.astype(float)
         Sinv = Si[np.ix_(k, k)] - Si[np.ix_(k, r)] @ np.linalg.solve(Si[np.ix_(r, r)], Si[np.ix_(r, k)])
         GA, GAA = self.GA[:, k], self.GAA[np.ix_(k, k)]
         self.A, self.mode, self.H = self.A[keep], self.mode[keep], self.H[keep]
@@ -129,10 +134,10 @@ class WindowInverse:
         Woodbury (rank 3k)."""
         ip = _ie(pos)
         U = _times_blocks(self.GAA[:, ip], Hnew - self.H[pos])
-        Y = self.Sinv @ U
-        cap = Y[ip].copy()
+        Y = self.Sinv @ U.astype(F32)
+        cap = Y[ip].astype(float)
         cap[np.diag_indices_from(cap)] += 1.0
-        self.Sinv -= Y @ np.linalg.solve(cap, self.Sinv[ip])
+        self.Sinv -= Y @ np.linalg.solve(cap, self.Sinv[ip].astype(float)).astype(F32)
         self.H[pos] = Hnew
         if mode is not None:
             self.mode[pos] = mode
@@ -202,10 +207,11 @@ class WindowInverse:
         return self._point[2]
 
     def _solve_active(self, H: np.ndarray, bA: np.ndarray, rtol: float) -> np.ndarray:
-        """S(H) x_A = b_A: S^-1 refined on the exact S(H) (the drifted blocks updated when it stalls)."""
-        xA = self.Sinv @ bA
+        """S(H) x_A = b_A: S^-1 refined on the exact S(H) (the drifted blocks updated when it stalls,
+        the whole inverse rebuilt at H when that does not help)."""
+        xA = (self.Sinv @ bA.astype(F32)).astype(float)
         limit = rtol * float(np.abs(bA).max())
-        before, sweeps, refreshed = [np.inf, np.inf], 0, 0  # residuals one and two sweeps ago
+        before, sweeps, refreshed, rebuilt = [np.inf, np.inf], 0, 0, False  # residuals 1 and 2 sweeps ago
         while True:
             r = bA - xA - self.GAA @ (H @ xA.reshape(-1, 3, 1)).ravel()
             rn = float(np.abs(r).max())
@@ -213,13 +219,14 @@ class WindowInverse:
                 return xA
             sweeps += 1
             if sweeps > MAX_REFINE or rn > REFINE_CONTRACTION * before[1]:
+                if rebuilt:  # stalls on the inverse rebuilt at H: round-off, the best this solve reaches
+                    return xA
                 refreshed += 1
-                if self._refresh(H, whole=refreshed > 2):  # rebuilt at H: exact, no refinement
-                    return self.Sinv @ bA
+                rebuilt = self._refresh(H, whole=refreshed > 2)
                 before, sweeps = [np.inf, np.inf], 0
             self.stats["refinements"] += 1
             before = [rn, before[0]]
-            xA = xA + self.Sinv @ r
+            xA = xA + self.Sinv @ r.astype(F32)
 
     def _refresh(self, H: np.ndarray, whole: bool = False) -> bool:
         """The refinement stalls: update the blocks that drifted most from H_f, or rebuild the inverse
