@@ -153,7 +153,7 @@ class _Point:
     """A converged (or trial) point of the path: d, eta, the element outputs and the residual."""
 
     __slots__ = ("d", "eta", "fields", "el", "R", "h_string", "tangent", "dz", "rate_F", "rate_X", "rate_gap",
-                 "pre", "pre_exact", "version", "events", "scale", "H")
+                 "pre", "pre_exact", "version", "events", "scale", "H", "approx")
 
 
 class FrictionPath:
@@ -397,10 +397,15 @@ class FrictionPath:
                           f"iterations (residual {res:.2e})", status="CorrectorNotConverged",
                           iterations=MAX_CORRECTOR, case=f"d = {d:.6g} m")
 
-    def _tangent(self, w, pt, mode, stats) -> None:
-        """Path tangent deta/dd = J^-1 T^T dQ/dlevel and the element rates along it."""
+    def _tangent(self, w, pt, mode, stats, reuse=None) -> None:
+        """Path tangent deta/dd = J^-1 T^T dQ/dlevel and the element rates along it. ``reuse``: a point
+        (condensed) whose tangent stands in for this one's (``pt.approx``; see :meth:`_to_event`)."""
         n = w.n
-        if self.condensed:  # dz/dd = (I + G H)^-1 G dQ/dlevel on the window
+        pt.approx = reuse is not None
+        if reuse is not None:
+            pt.tangent = t = reuse.tangent
+            dz = t.reshape(n, 3).T
+        elif self.condensed:  # dz/dd = (I + G H)^-1 G dQ/dlevel on the window
             rtol = TANGENT_RTOL if (mode == SLIP).any() else TANGENT_RTOL_NO_SLIP
             t = w.inverse.solve_G(mode, pt.H, pt.el["dQdl"].T.ravel(), rtol)
             pt.tangent = t
@@ -428,18 +433,28 @@ class FrictionPath:
         n = w.n
         z = base.eta + (d - base.d) * base.tangent
         pre = base.pre if base.version == version and (self.condensed or base.h_string is not None) else None
+        last, slipping = None, bool((mode == SLIP).any())
         for it in range(MAX_BORDERED):
             p = self._eval(w, z, d, mode, X, sm)
             p.pre, p.pre_exact, p.version = pre, False, version
-            self._tangent(w, p, mode, stats)
+            res = float(np.abs(p.R).max()) / self._scale(w, p)
+            # condensed, no element slipping: a converged iterate is returned with the previous
+            # iterate's tangent (``approx``; one Newton step away): its event values do not depend on
+            # the tangent, the set switches there and the new set's point gets its own (the caller
+            # computes this one's if it is not switched); its rates only give the signs at the event
+            reuse = last if self.condensed and last is not None and res <= RESIDUAL_RTOL and not slipping else None
+            self._tangent(w, p, mode, stats, reuse)
             gj, grj, tolj = self._event_of(p, j, kind, mode, sigma, mu, fscale)
+            if reuse is not None and not (gj is not None and abs(gj) <= tolj and grj < 0):  # not returned
+                self._tangent(w, p, mode, stats)
+                gj, grj, tolj = self._event_of(p, j, kind, mode, sigma, mu, fscale)
             if gj is None or not grj < 0:
                 return None
-            res = float(np.abs(p.R).max()) / self._scale(w, p)
             if res <= RESIDUAL_RTOL and abs(gj) <= tolj:
                 stats["corrector_iterations"] += it
                 stats["bordered"] += 1
                 return p
+            last = p
             rtol = min(1e-2, max(GMRES_RTOL, 0.1 * RESIDUAL_RTOL / res))  # inexact, as the corrector's
             if self.condensed:
                 a = -self._solve_window(w, p, mode, p.R, rtol, stats)
@@ -708,6 +723,9 @@ class FrictionPath:
                 breakpoints.append(pt.d)
                 prev = None
             else:
+                if getattr(trial, "approx", False):  # a bordered end point that stays on the set
+                    self._tangent(w, trial, mode, stats)
+                    trial.events = None
                 prev, pt = pt, trial
         if self.condensed:
             pt = self._modal(w, pt, mode, X, sm())
