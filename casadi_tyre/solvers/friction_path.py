@@ -19,9 +19,12 @@ linear sidewall, the preconditioner of GMRES for the string (whose tangent diffe
 
 Linear sidewall, condensed: the ring is linear, so its window states are z = z0 + G Q(z, d)
 (z0 = T_w K^-1 f_inflation) and the path is followed in the 3n window states alone: residual
-z - z0 - G Q(z), Jacobian I + G H, its inverse dense (3n x 3n, Woodbury on the active elements) once
-per element set with iterative refinement at the other points of the set (H changes little there);
-no FFTs and no modal vectors inside the path, eta = K^-1 (f_inflation + T_w^T Q) once at its end.
+z - z0 - G Q(z), Jacobian I + G H. Its solves go through the active block S = I + G_AA H_A only (the
+free rows are explicit), whose inverse is kept along the whole path by low-rank updates at each
+event (:class:`.window_inverse.WindowInverse`: bordered on touch-down, downdated on lift-off,
+Woodbury on a change of state) with iterative refinement on the exact blocks at each point (H drifts
+with the tread's geometry); no FFTs and no modal vectors inside the path, eta = K^-1 (f_inflation +
+T_w^T Q) once at its end.
 A step whose predicted event lies inside it goes to the event by Newton on the bordered system
 [R = 0, g_i = 0] in (state, d) (:meth:`FrictionPath._to_event`): one step per event.
 
@@ -617,8 +620,8 @@ class FrictionPath:
         h_max = MAX_STEP_FRACTION * target
 
         def evaluate(d, base):
-            # the string reuses the last point's preconditioner for GMRES; the linear sidewall's exact
-            # Woodbury inverse is cheaper to refactorise at each point than to iterate on (measured)
+            # the string reuses the last point's preconditioner for GMRES; the condensed (linear)
+            # path's window inverse lives on the window (updated at the events, refined per point)
             pre = base.pre if base.version == version[0] and (base.h_string is not None or self.condensed) else None
             p = self._correct(w, base.eta + (d - base.d) * base.tangent, d, mode, X, sm(), stats, pre)
             self._tangent(w, p, mode, stats)
