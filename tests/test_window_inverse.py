@@ -1,6 +1,6 @@
 """The friction path's window inverse (solvers/window_inverse.py) against the direct dense algebra it
 replaces: after each low-rank update (elements joining, leaving, changing state) the kept inverse equals
-numpy's inverse of I + G_AA H_A formed from scratch (to float32, in which it is kept), and its solves with drifted blocks equal
+numpy's inverse of I + G_AA H_A formed from scratch, and its solves with drifted blocks equal
 numpy.linalg.solve of the whole (I + G H) system."""
 
 import numpy as np
@@ -58,7 +58,7 @@ def test_low_rank_updates_equal_the_direct_inverse():
     # one rebuild (the first set), the rest low-rank (a set more than half new is rebuilt instead)
     assert inv.stats["factorisations"] == 1
     assert min(inv.stats[k] for k in ("border_updates", "remove_updates", "block_updates")) >= 2
-    assert worst <= 1e-6  # kept in float32 (the refinement's preconditioner): measured 2.3e-7 (float64: 7.9e-16)
+    assert worst <= 1e-14  # measured 7.9e-16
 
 
 @pytest.mark.parametrize("rtol", [1e-6, 1e-12])

@@ -20,9 +20,10 @@ of a new O(|A|^3) inverse:
 Between updates the true blocks H differ a little from H_f (the tread's geometry along the path), and
 :meth:`WindowInverse.solve` refines iteratively on the exact S(H); the blocks that drifted most are
 updated (Woodbury) when the refinement contracts slowly, the whole inverse rebuilt when many did.
-The inverse is only the refinement's preconditioner (its residuals are float64), so it is kept in
-float32: half the memory traffic of the O(|A|^2) updates and products, which are memory bound at
-1600 nodes (measured: the same refinement sweeps, 775 against 773, path 270 -> 233 ms).
+The inverse is kept in float64: in float32 (as the refinement's preconditioner, residuals float64)
+it halves the memory traffic of the O(|A|^2) updates and products at 1600 nodes (measured path
+270 -> 233 ms, the same sweeps) but leaves the rounding of the linear solves unsymmetric: p_x odd
+about the contact centre only to 1e-13 of the peak instead of 7e-15 (tests/test_friction_path.py).
 """
 
 from __future__ import annotations
@@ -38,8 +39,6 @@ REFINE_CONTRACTION = 0.05
 #: refinement stalls; more than :data:`REBUILD_FRACTION` of the set rebuilds the inverse instead.
 DRIFT_FRACTION = 0.05
 REBUILD_FRACTION = 0.5
-#: Precision of the kept inverse (a preconditioner of the refinement, whose residual is float64).
-F32 = np.float32
 
 
 def _ie(pos: np.ndarray) -> np.ndarray:
@@ -62,7 +61,7 @@ class WindowInverse:
         self.G, self.N = G, G.shape[0]
         self.stats = {"factorisations": 0, "border_updates": 0, "remove_updates": 0, "block_updates": 0,
                       "refinements": 0}
-        self._Sinv = np.zeros((self.N, self.N), F32)
+        self._Sinv = np.zeros((self.N, self.N))
         self._GAA = np.zeros((self.N, self.N))
         self._GA = np.zeros((self.N, self.N))
         self.reset()
@@ -103,9 +102,9 @@ class WindowInverse:
         C = _times_blocks(self.GA[ieJ], self.H)  # G_JA H_A
         D = _times_blocks(GJ[ieJ], HJ)
         D[np.diag_indices_from(D)] += 1.0
-        W = self.Sinv @ B.astype(F32)
-        V = C.astype(F32) @ self.Sinv
-        Sci = np.linalg.inv(D - C @ W).astype(F32)
+        W = self.Sinv @ B
+        V = C @ self.Sinv
+        Sci = np.linalg.inv(D - C @ W)
         WS = W @ Sci
         self.Sinv += WS @ V
         self.A, self.mode = np.concatenate([self.A, J]), np.concatenate([self.mode, mode])
@@ -121,7 +120,7 @@ class WindowInverse:
         the whole inverse [[E, F], [Gm, Hm]]."""
         keep = np.setdiff1d(np.arange(len(self.A)), drop)
         k, r = _ie(keep), _ie(drop)
-        Si = self.Sinv.astype(float)
+        Si = self.Sinv
         Sinv = Si[np.ix_(k, k)] - Si[np.ix_(k, r)] @ np.linalg.solve(Si[np.ix_(r, r)], Si[np.ix_(r, k)])
         GA, GAA = self.GA[:, k], self.GAA[np.ix_(k, k)]
         self.A, self.mode, self.H = self.A[keep], self.mode[keep], self.H[keep]
@@ -134,10 +133,10 @@ class WindowInverse:
         Woodbury (rank 3k)."""
         ip = _ie(pos)
         U = _times_blocks(self.GAA[:, ip], Hnew - self.H[pos])
-        Y = self.Sinv @ U.astype(F32)
-        cap = Y[ip].astype(float)
+        Y = self.Sinv @ U
+        cap = Y[ip].copy()
         cap[np.diag_indices_from(cap)] += 1.0
-        self.Sinv -= Y @ np.linalg.solve(cap, self.Sinv[ip].astype(float)).astype(F32)
+        self.Sinv -= Y @ np.linalg.solve(cap, self.Sinv[ip])
         self.H[pos] = Hnew
         if mode is not None:
             self.mode[pos] = mode
@@ -209,7 +208,7 @@ class WindowInverse:
     def _solve_active(self, H: np.ndarray, bA: np.ndarray, rtol: float) -> np.ndarray:
         """S(H) x_A = b_A: S^-1 refined on the exact S(H) (the drifted blocks updated when it stalls,
         the whole inverse rebuilt at H when that does not help)."""
-        xA = (self.Sinv @ bA.astype(F32)).astype(float)
+        xA = self.Sinv @ bA
         limit = rtol * float(np.abs(bA).max())
         before, sweeps, refreshed, rebuilt = [np.inf, np.inf], 0, 0, False  # residuals 1 and 2 sweeps ago
         while True:
@@ -226,7 +225,7 @@ class WindowInverse:
                 before, sweeps = [np.inf, np.inf], 0
             self.stats["refinements"] += 1
             before = [rn, before[0]]
-            xA = xA + self.Sinv @ r.astype(F32)
+            xA = xA + self.Sinv @ r
 
     def _refresh(self, H: np.ndarray, whole: bool = False) -> bool:
         """The refinement stalls: update the blocks that drifted most from H_f, or rebuild the inverse
