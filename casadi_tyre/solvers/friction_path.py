@@ -485,8 +485,14 @@ class FrictionPath:
     def _events(self, pt, mode, sigma, mu, fscale):
         key = (getattr(pt, "version", None), fscale)
         cached = getattr(pt, "events", None)
-        if cached is not None and cached[0] == key and key[0] is not None:
-            return cached[1]
+        if cached is not None and key[0] is not None and cached[0][0] == key[0]:
+            if cached[0][1] == fscale:
+                return cached[1]
+            if not (mode == SLIP).any():  # the force scale enters only the sticking elements' tolerance
+                g, gr, tol, kind = cached[1]
+                out = (g, gr, np.where(mode == STICK, FORCE_RTOL * fscale + 10 * self.k_element * GAP_TOL, tol), kind)
+                pt.events = (key, out)
+                return out
         out = self._event_values(pt, mode, sigma, mu, fscale)
         pt.events = (key, out)
         return out
