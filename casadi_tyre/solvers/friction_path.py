@@ -19,9 +19,12 @@ linear sidewall, the preconditioner of GMRES for the string (whose tangent diffe
 
 Linear sidewall, condensed: the ring is linear, so its window states are z = z0 + G Q(z, d)
 (z0 = T_w K^-1 f_inflation) and the path is followed in the 3n window states alone: residual
-z - z0 - G Q(z), Jacobian I + G H, its inverse dense (3n x 3n, Woodbury on the active elements) once
-per element set with iterative refinement at the other points of the set (H changes little there);
-no FFTs and no modal vectors inside the path, eta = K^-1 (f_inflation + T_w^T Q) once at its end.
+z - z0 - G Q(z), Jacobian I + G H. Its solves go through the active block S = I + G_AA H_A only (the
+free rows are explicit), whose inverse is kept along the whole path by low-rank updates at each
+event (:class:`.window_inverse.WindowInverse`: bordered on touch-down, downdated on lift-off,
+Woodbury on a change of state) with iterative refinement on the exact blocks at each point (H drifts
+with the tread's geometry); no FFTs and no modal vectors inside the path, eta = K^-1 (f_inflation +
+T_w^T Q) once at its end.
 A step whose predicted event lies inside it goes to the event by Newton on the bordered system
 [R = 0, g_i = 0] in (state, d) (:meth:`FrictionPath._to_event`): one step per event.
 
@@ -55,8 +58,10 @@ from ..lru import LRUDict
 from ..model.tyre import TyreModel
 from ..results import SolverStats, StaticResult
 from . import newton
-from .friction_kernels import FREE, SLIP, STICK, compiled_path_kernel, gmres, kkt_residuals, lu, lu_solve
-from .newton import NewtonSolver, _Call
+from .friction_kernels import (FREE, SLIP, STICK, PathCall, compiled_path_kernel, gmres, kkt_residuals, lu, lu_solve,
+                               outputs)
+from .newton import NewtonSolver
+from .window_inverse import WindowInverse
 #: Corrector converged when the largest modal residual is below this fraction of the force scale
 #: (as the frictionless Newton solver, :data:`newton.GRADIENT_RTOL`).
 RESIDUAL_RTOL = 1e-11
@@ -66,6 +71,10 @@ MAX_CORRECTOR = 30
 Z_FLOOR = 1e-4
 #: ... and its end point is polished by at most this many Newton iterations (to round-off).
 POLISH = 3
+#: ... with linear solves to this relative residual (the residual is at most RESIDUAL_RTOL: a Newton
+#: step this accurate leaves round-off; 1e-15 cannot be refined to and rebuilt the inverse, 10 ms at
+#: 1600 nodes).
+POLISH_RTOL = 1e-8
 #: ... and Newton on the bordered system that lands a step on its predicted event: iteration limit.
 MAX_BORDERED = 8
 #: GMRES (string sidewall) relative residual of each linear solve and its iteration limit.
@@ -74,10 +83,13 @@ GMRES_RTOL = 1e-13
 #: The tangent predicts the next event and gives the slip rates; an event is located on its function's
 #: values, so this only moves a slip -> stick point, where the slip rate vanishes (second order).
 TANGENT_RTOL = 1e-10
-#: Condensed path: iterative-refinement sweeps with a set's factor before it is refactorised at the
-#: current point, and the least contraction per sweep accepted.
-MAX_REFINE = 6
-REFINE_CONTRACTION = 0.05
+#: ... and of the condensed (linear sidewall) tangent while no element slips: then no event function
+#: depends on the tangent (gap, cone, normal force are functions of the state), which only predicts
+#: the next event and gives the bordered Newton's d-derivative (an inexact one: linear convergence
+#: at this rate) and the signs of the rates at a located event. Measured (complete model, 30 mm, mu = 1):
+#: 1e-6 doubles the bordered iterations at 1600 nodes (82 -> 154), 1e-8 adds 8 and saves 18 % of the
+#: refinement sweeps.
+TANGENT_RTOL_NO_SLIP = 1e-8
 #: GMRES iterations beyond which the reused preconditioner is refactorised at the current point.
 REBUILD_ITERATIONS = 6
 #: String sidewall: harmonic orders whose Galerkin block of the string tangent's deviation (outside the
@@ -96,6 +108,8 @@ MAX_LOCATE = 60
 #: Accepted residuals of the returned point (relative to the force scale / peak normal force).
 KKT_RTOL = 1e-9
 STATUS = "Path_Converged"
+#: Event kind by element state (FREE, STICK, SLIP): 1 touch-down, 2 stick -> slip, 3 slip -> stick.
+_KINDS = np.array([1, 2, 3])
 
 
 
@@ -133,14 +147,16 @@ class _Win:
             m = T.shape[1]
             self.B0 = solver.blocks.solve(np.ascontiguousarray(T.T)).reshape(m, 3, self.n).transpose(0, 2, 1).reshape(
                 m, 3 * self.n)
-        self.kernel = _Call(compiled_path_kernel(model), self.n, (False, False, False, True, False, False, True))
+        self.kernel = PathCall(compiled_path_kernel(model), self.n, (False, False, False, True, False, False, True))
+        #: linear sidewall: the condensed path's inverse of its active block (reset at each path's start)
+        self.inverse = WindowInverse(self.G) if solver.model.string is None else None
 
 
 class _Point:
     """A converged (or trial) point of the path: d, eta, the element outputs and the residual."""
 
     __slots__ = ("d", "eta", "fields", "el", "R", "h_string", "tangent", "dz", "rate_F", "rate_X", "rate_gap",
-                 "pre", "pre_exact", "version", "events", "scale")
+                 "pre", "pre_exact", "version", "events", "scale", "H", "approx")
 
 
 class FrictionPath:
@@ -182,9 +198,11 @@ class FrictionPath:
         R = z - z0 - G Q(z) (m), zero at an equilibrium of the ring loaded by the tread forces."""
         pt = _Point()
         pt.d, pt.eta, pt.scale, pt.fields, pt.h_string = d, z, None, None, None
-        out = w.kernel(w.theta, z.reshape(w.n, 3).T, X, self.model.road_level(d), mode, sm, self.model.p)
-        pt.el = dict(zip(("Q", "dQdz", "dQdl", "F", "dFdz", "dFdl", "Xc", "dXdz", "dXdl", "tip", "gap", "dgdz"), out))
-        pt.R = z - w.z0 - w.G @ pt.el["Q"].T.ravel()
+        out = w.kernel(w.theta, z.reshape(w.n, 3).T, X, self._level0 + d, mode, sm, self._p)
+        pt.el = outputs(out)
+        pt.H = -pt.el["dQdz"].reshape(3, w.n, 3).transpose(1, 0, 2)
+        # Q vanishes off the active set: G Q = G_:A Q_A (the path's inverse synced to the set)
+        pt.R = z - w.z0 - w.inverse.times_G(mode, pt.H, pt.el["Q"].T.ravel())
         return pt
 
     def _modal(self, w: _Win, pt: _Point, mode, X, sm) -> _Point:
@@ -194,8 +212,8 @@ class FrictionPath:
         stats = {"factorisations": 0, "refinements": 0}
         res = float(np.abs(pt.R).max())
         for _ in range(POLISH):
-            trial = self._eval_window(w, pt.eta - self._solve_window(w, pt, mode, pt.R, 1e-15, stats), pt.d, mode, X,
-                                      sm)
+            trial = self._eval_window(w, pt.eta - self._solve_window(w, pt, mode, pt.R, POLISH_RTOL, stats), pt.d,
+                                      mode, X, sm)
             r_new = float(np.abs(trial.R).max())
             if not r_new < 0.5 * res:
                 break
@@ -217,7 +235,7 @@ class FrictionPath:
         f = self.map.fields(eta)
         pt.fields = f
         out = w.kernel(w.theta, f[:, w.nodes], X, model.road_level(d), mode, sm, model.p)
-        pt.el = dict(zip(("Q", "dQdz", "dQdl", "F", "dFdz", "dFdl", "Xc", "dXdz", "dXdl", "tip", "gap", "dgdz"), out))
+        pt.el = outputs(out)
         W = np.zeros_like(f)
         W[:, w.nodes] = -pt.el["Q"]
         pt.h_string = None
@@ -330,61 +348,10 @@ class FrictionPath:
 
         return matvec
 
-    def _window_factor(self, w: _Win, pt: _Point, mode, stats):
-        """Inverse of (I + G H) on the window (condensed linear sidewall) at ``pt``, dense 3n x 3n:
-        I - G_:A H_A S^-1 E_A^T with S = I + G_AA H_A (3|A|, Woodbury). One per element set:
-        the blocks H_A change little along a segment (the tread's geometry), so the linear solves at
-        later points of the set refine iteratively on their own exact (I + G H) (:meth:`_solve_window`).
-        """
-        n = w.n
-        A = np.flatnonzero(mode > 0)
-        H = -pt.el["dQdz"].reshape(3, n, 3).transpose(1, 0, 2)[A]  # (na, 3, 3)
-        na = len(A)
-        ie = (3 * A[:, None] + np.arange(3)).ravel()
-        GA = w.G[:, ie]
-        M = np.eye(3 * n)
-        if na:  # S[(a, f), (b, l)] = sum_g G[(a, f), (b, g)] H[b, g, l]
-            S = np.matmul(GA[ie].reshape(3 * na, na, 3).transpose(1, 0, 2), H).transpose(1, 0, 2)
-            S = S.reshape(3 * na, 3 * na)
-            S[np.diag_indices(3 * na)] += 1.0
-            # the whole inverse (I + G H)^-1 = I - G_:A H_A S^-1 E_A^T, dense 3n x 3n: one product a solve
-            GH = np.matmul(GA.reshape(3 * n, na, 3).transpose(1, 0, 2), H).transpose(1, 0, 2).reshape(3 * n, 3 * na)
-            M[:, ie] -= GH @ np.linalg.inv(S)
-        stats["factorisations"] += 1
-        return (A, ie, H, GA, M)
-
     def _solve_window(self, w, pt, mode, b, rtol, stats):
-        """x = (I + G H(pt))^-1 b by iterative refinement with the set's factor (refactorised at ``pt``
-        when it contracts by less than :data:`REFINE_CONTRACTION` per sweep)."""
-        n = w.n
-        A = np.flatnonzero(mode > 0)
-        if not A.size:
-            return b.copy()
-        H = -pt.el["dQdz"].reshape(3, n, 3).transpose(1, 0, 2)[A]
-        pre = pt.pre
-        if pre is None or not np.array_equal(pre[0], A):
-            pre = pt.pre = self._window_factor(w, pt, mode, stats)
-        fresh = pre[2] is H or np.array_equal(pre[2], H)
-        _, ie, Hf, GA, M = pre
-        apply = M.__matmul__
-
-        x = apply(b)
-        if fresh:
-            return x
-        bn = float(np.abs(b).max())
-        last = np.inf
-        for _ in range(MAX_REFINE):
-            r = b - x - GA @ (H @ x[ie].reshape(len(A), 3, 1)).ravel()
-            rn = float(np.abs(r).max())
-            stats["refinements"] += 1
-            if rn <= rtol * bn:
-                return x
-            if rn > REFINE_CONTRACTION * last:
-                break
-            last = rn
-            x = x + apply(r)
-        pt.pre = self._window_factor(w, pt, mode, stats)
-        return self._solve_window(w, pt, mode, b, rtol, stats)
+        """x = (I + G H(pt))^-1 b on the window (condensed linear sidewall): the path's inverse of the
+        active block, kept up to date by low-rank updates (:class:`.window_inverse.WindowInverse`)."""
+        return w.inverse.solve(mode, pt.H, b, rtol)
 
     def _solve_linear(self, w, pt, mode, b, rtol, stats):
         if self.condensed:
@@ -438,11 +405,17 @@ class FrictionPath:
                           f"iterations (residual {res:.2e})", status="CorrectorNotConverged",
                           iterations=MAX_CORRECTOR, case=f"d = {d:.6g} m")
 
-    def _tangent(self, w, pt, mode, stats) -> None:
-        """Path tangent deta/dd = J^-1 T^T dQ/dlevel and the element rates along it."""
+    def _tangent(self, w, pt, mode, stats, reuse=None) -> None:
+        """Path tangent deta/dd = J^-1 T^T dQ/dlevel and the element rates along it. ``reuse``: a point
+        (condensed) whose tangent stands in for this one's (``pt.approx``; see :meth:`_to_event`)."""
         n = w.n
-        if self.condensed:  # dz/dd = (I + G H)^-1 G dQ/dlevel on the window
-            t = self._solve_linear(w, pt, mode, w.G @ pt.el["dQdl"].T.ravel(), TANGENT_RTOL, stats)
+        pt.approx = reuse is not None
+        if reuse is not None:
+            pt.tangent = t = reuse.tangent
+            dz = t.reshape(n, 3).T
+        elif self.condensed:  # dz/dd = (I + G H)^-1 G dQ/dlevel on the window
+            rtol = TANGENT_RTOL if (mode == SLIP).any() else TANGENT_RTOL_NO_SLIP
+            t = w.inverse.solve_G(mode, pt.H, pt.el["dQdl"].T.ravel(), rtol)
             pt.tangent = t
             dz = t.reshape(n, 3).T
         else:
@@ -452,10 +425,9 @@ class FrictionPath:
             pt.tangent = t
             dz = self.map.fields(t)[:, w.nodes]  # (3, n)
         pt.dz = dz
-        dFdz = pt.el["dFdz"].reshape(2, n, 3)
-        pt.rate_F = np.einsum("fag,ga->fa", dFdz, dz) + pt.el["dFdl"]
-        pt.rate_X = np.einsum("ag,ga->a", pt.el["dXdz"].reshape(n, 3), dz) + pt.el["dXdl"].ravel()
-        pt.rate_gap = np.einsum("ag,ga->a", pt.el["dgdz"].reshape(n, 3), dz) - 1.0
+        # rates of Y = (F, X_c, gap) along the tangent: dY/dz dz + dY/dlevel (dgap/dlevel = -1)
+        rates = (pt.el["dYdz"].reshape(4, n, 3) * dz.T).sum(axis=2) + pt.el["dYdl"]
+        pt.rate_F, pt.rate_X, pt.rate_gap = rates[0:2], rates[2], rates[3]
 
     def _to_event(self, w, base, j, kind, d, d_cap, mode, X, sigma, mu, sm, fscale, version, stats):
         """The equilibrium on the current set at which element j's event function
@@ -469,18 +441,28 @@ class FrictionPath:
         n = w.n
         z = base.eta + (d - base.d) * base.tangent
         pre = base.pre if base.version == version and (self.condensed or base.h_string is not None) else None
+        last, slipping = None, bool((mode == SLIP).any())
         for it in range(MAX_BORDERED):
             p = self._eval(w, z, d, mode, X, sm)
             p.pre, p.pre_exact, p.version = pre, False, version
-            self._tangent(w, p, mode, stats)
-            g, gr, tol, kinds = self._events(p, mode, sigma, mu, fscale)
-            if kinds[j] != kind or not gr[j] < 0:
-                return None
             res = float(np.abs(p.R).max()) / self._scale(w, p)
-            if res <= RESIDUAL_RTOL and abs(g[j]) <= tol[j]:
+            # condensed, no element slipping: a converged iterate is returned with the previous
+            # iterate's tangent (``approx``; one Newton step away): its event values do not depend on
+            # the tangent, the set switches there and the new set's point gets its own (the caller
+            # computes this one's if it is not switched); its rates only give the signs at the event
+            reuse = last if self.condensed and last is not None and res <= RESIDUAL_RTOL and not slipping else None
+            self._tangent(w, p, mode, stats, reuse)
+            gj, grj, tolj = self._event_of(p, j, kind, mode, sigma, mu, fscale)
+            if reuse is not None and not (gj is not None and abs(gj) <= tolj and grj < 0):  # not returned
+                self._tangent(w, p, mode, stats)
+                gj, grj, tolj = self._event_of(p, j, kind, mode, sigma, mu, fscale)
+            if gj is None or not grj < 0:
+                return None
+            if res <= RESIDUAL_RTOL and abs(gj) <= tolj:
                 stats["corrector_iterations"] += it
                 stats["bordered"] += 1
                 return p
+            last = p
             rtol = min(1e-2, max(GMRES_RTOL, 0.1 * RESIDUAL_RTOL / res))  # inexact, as the corrector's
             if self.condensed:
                 a = -self._solve_window(w, p, mode, p.R, rtol, stats)
@@ -498,7 +480,7 @@ class FrictionPath:
                     F = p.el["F"][:, j]
                     s0 = np.sign(F[0]) if F[0] != 0 else np.sign(p.rate_F[0, j])
                     ga = float(mu * dF[1] - s0 * dF[0])
-            dd = -(g[j] + ga) / gr[j]
+            dd = -(gj + ga) / grj
             z, d, pre = z + a + dd * p.tangent, d + dd, p.pre
             if not base.d < d <= d_cap:
                 return None
@@ -508,35 +490,54 @@ class FrictionPath:
     def _events(self, pt, mode, sigma, mu, fscale):
         key = (getattr(pt, "version", None), fscale)
         cached = getattr(pt, "events", None)
-        if cached is not None and cached[0] == key and key[0] is not None:
-            return cached[1]
+        if cached is not None and key[0] is not None and cached[0][0] == key[0]:
+            if cached[0][1] == fscale:
+                return cached[1]
+            if not (mode == SLIP).any():  # the force scale enters only the sticking elements' tolerance
+                g, gr, tol, kind = cached[1]
+                out = (g, gr, np.where(mode == STICK, FORCE_RTOL * fscale + 10 * self.k_element * GAP_TOL, tol), kind)
+                pt.events = (key, out)
+                return out
         out = self._event_values(pt, mode, sigma, mu, fscale)
         pt.events = (key, out)
         return out
+
+    def _event_of(self, pt, j, kind, mode, sigma, mu, fscale):
+        """(value, rate, tolerance) of element j's event function of ``kind`` as :meth:`_event_values`
+        gives them (the same arithmetic on one element: touch-down and stick -> slip, whose kinds the
+        state fixes), or (None, None, None) if j's most urgent event is not of that kind."""
+        if kind == 1 and mode[j] == FREE:
+            return float(pt.el["gap"][0, j]), float(pt.rate_gap[j]), GAP_TOL
+        if kind == 2 and mode[j] == STICK:
+            F0, F1 = pt.el["F"][:, j]
+            r0, r1 = pt.rate_F[:, j]
+            s0 = np.sign(F0)
+            cone_rate = mu * r1 - (s0 if s0 != 0 else np.sign(r0)) * r0
+            return float(mu * F1 - abs(F0)), float(cone_rate), FORCE_RTOL * fscale + 10 * self.k_element * GAP_TOL
+        g, gr, tol, kinds = self._events(pt, mode, sigma, mu, fscale)
+        return (g[j], gr[j], tol[j]) if kinds[j] == kind else (None, None, None)
 
     def _event_values(self, pt, mode, sigma, mu, fscale):
         """Per element: (value, rate, tolerance, kind) of the event function that can end its state,
         the smallest (most urgent) per element. Kinds: 1 touch-down, 2 stick->slip, 3 slip->stick,
         4 lift-off, 0 none."""
-        n = len(mode)
         F, rF = pt.el["F"], pt.rate_F
-        g = np.full(n, np.inf)
-        gr = np.zeros(n)
-        tol = np.ones(n)
-        kind = np.zeros(n, int)
-        free, stick, slip = mode == FREE, mode == STICK, mode == SLIP
-        g[free], gr[free], tol[free], kind[free] = pt.el["gap"].ravel()[free], pt.rate_gap[free], GAP_TOL, 1
         s0 = np.sign(F[0])
         cone = mu * F[1] - np.abs(F[0])
         cone_rate = mu * rF[1] - np.where(s0 != 0, s0, np.sign(rF[0])) * rF[0]
         ftol = FORCE_RTOL * fscale + 10 * self.k_element * GAP_TOL  # a tip GAP_TOL off the road: k GAP_TOL
-        g[stick], gr[stick], tol[stick], kind[stick] = cone[stick], cone_rate[stick], ftol, 2
         rate = sigma * pt.rate_X
-        g[slip], gr[slip], tol[slip], kind[slip] = rate[slip], np.nan, RATE_TOL, 3
+        # by state (FREE, STICK, SLIP = 0, 1, 2): gap, cone and slip rate (its rate by secant: nan)
+        g = np.choose(mode, (pt.el["gap"].ravel(), cone, rate))
+        gr = np.choose(mode, (pt.rate_gap, cone_rate, np.full(len(mode), np.nan)))
+        tol = np.array([GAP_TOL, ftol, RATE_TOL])[mode]
+        kind = _KINDS[mode]
         # lift-off: slipping elements only; a sticking one whose F_y falls to 0 reaches the cone first
         # (mu F_y - |F_x| <= mu F_y), so its event is stick -> slip
-        lift = slip & (F[1] / ftol < g / tol)
-        g[lift], gr[lift], tol[lift], kind[lift] = F[1][lift], rF[1][lift], ftol, 4
+        lift = (mode == SLIP) & (F[1] / ftol < rate / RATE_TOL)
+        if lift.any():
+            g, gr = np.where(lift, F[1], g), np.where(lift, rF[1], gr)
+            tol, kind = np.where(lift, ftol, tol), np.where(lift, 4, kind)
         return g, gr, tol, kind
 
     # --- the path ----------------------------------------------------------------------------------
@@ -625,6 +626,10 @@ class FrictionPath:
         names = {1: "touch_down", 2: "stick_slip", 3: "slip_stick", 4: "lift_off"}
         breakpoints: list[float] = []
         sm = lambda: sigma * mu  # noqa: E731
+        self._level0, self._p = model.road_level(0.0), model.p  # road level(d) = level(0) + d (flat road)
+        if self.condensed:
+            w.inverse.reset()
+            w.inverse.stats = dict.fromkeys(w.inverse.stats, 0)
         start = w.z0.copy() if self.condensed else model.inflated.eta.copy()
         pt = self._correct(w, start, 0.0, mode, X, sm(), stats)
         self._tangent(w, pt, mode, stats)
@@ -634,8 +639,8 @@ class FrictionPath:
         h_max = MAX_STEP_FRACTION * target
 
         def evaluate(d, base):
-            # the string reuses the last point's preconditioner for GMRES; the linear sidewall's exact
-            # Woodbury inverse is cheaper to refactorise at each point than to iterate on (measured)
+            # the string reuses the last point's preconditioner for GMRES; the condensed (linear)
+            # path's window inverse lives on the window (updated at the events, refined per point)
             pre = base.pre if base.version == version[0] and (base.h_string is not None or self.condensed) else None
             p = self._correct(w, base.eta + (d - base.d) * base.tangent, d, mode, X, sm(), stats, pre)
             self._tangent(w, p, mode, stats)
@@ -740,9 +745,14 @@ class FrictionPath:
                 breakpoints.append(pt.d)
                 prev = None
             else:
+                if getattr(trial, "approx", False):  # a bordered end point that stays on the set
+                    self._tangent(w, trial, mode, stats)
+                    trial.events = None
                 prev, pt = pt, trial
         if self.condensed:
             pt = self._modal(w, pt, mode, X, sm())
+            for k, v in w.inverse.stats.items():
+                stats[k] = stats.get(k, 0) + v
         in_contact = mode > 0
         slip = np.where(mode == SLIP, pt.el["Xc"].ravel() - x_start, 0.0)
         return {"point": pt, "mode": mode.copy(), "sigma": sigma.copy(), "slip": slip, "touched": touched | in_contact,
