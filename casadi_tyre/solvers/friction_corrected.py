@@ -24,6 +24,7 @@ from ..model.tyre import TyreModel
 from . import newton, newton_corrected
 from .friction_kernels import coulomb_residuals
 from .friction_path import Z_FLOOR, FrictionPath, _Point, _Win
+from .window_inverse import WindowInverse
 
 
 def unsupported(model: TyreModel, mu: float) -> str:
@@ -58,6 +59,7 @@ class CorrectedFrictionPath(FrictionPath):
         w.n_residual = 0
         w.G = w.G + c.G_r.reshape(3, n, 3, n).transpose(1, 0, 3, 2).reshape(3 * n, 3 * n)  # node-major
         w.z0 = w.z0 + c.z_cut.reshape(3, n).T.ravel()
+        w.inverse = WindowInverse(w.G)  # the active-block inverse of the corrected flexibility
         return w
 
     def _end_point(self, w: _Win, pt: _Point, eta, mode, X, sm) -> _Point:
