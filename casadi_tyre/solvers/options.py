@@ -28,6 +28,7 @@ from ..lru import freeze
 METHODS = ("integrator", "stepper", "timestep", "auto")
 PLUGINS = ("rosenbrock", "erk", "auto")
 STATIC_METHODS = ("ipopt", "newton", "auto")
+STEP_CONTROLS = ("fixed", "adaptive")
 
 
 def _positive(name, value, optional=False):
@@ -184,7 +185,13 @@ class TransientOptions(_Options):
     compile: bool = True
     snapshots: tuple = _run(())  # times (s) of stored pressure distributions
     progress: bool | None = _run(None)  # None: as casadi_tyre.progress.reporting says (off by default)
-    step: float | None = None  # s: stepper (default 1e-4) and time-stepped reference (default automatic)
+    step: float | None = None  # s: stepper (default 1e-4; adaptive: the largest step, default 2e-3) and
+    # time-stepped reference (default automatic)
+    #: stepper: "fixed" (step) or "adaptive" (local error control on the modal and tip states with
+    #: step_rtol/step_atol, dyadic step levels, dense output at the output times; solvers/adaptive.py)
+    step_control: str = "fixed"
+    step_rtol: float = 1e-3  # adaptive stepper: relative local error per step
+    step_atol: float = 1e-9  # adaptive stepper: absolute local error per step (m, m/s: modal states, tips)
     extra: dict = field(default_factory=dict)  # further CasADi integrator options
 
     def _checks(self) -> dict:
@@ -192,7 +199,9 @@ class TransientOptions(_Options):
                 "abstol": _positive, "reltol": _positive, "output_dt": _positive, "max_step": _positive,
                 "max_events": lambda n, v: _integer(n, v, 1), "window_margin": _positive, "compile": _flag,
                 "snapshots": _times, "progress": lambda n, v: _flag(n, v, optional=True),
-                "step": lambda n, v: _positive(n, v, optional=True), "extra": _mapping}
+                "step": lambda n, v: _positive(n, v, optional=True), "extra": _mapping,
+                "step_control": lambda n, v: _choice(n, v, STEP_CONTROLS), "step_rtol": _positive,
+                "step_atol": _positive}
 
     @staticmethod
     def check_run(snapshots=None, progress=None) -> dict[str, Any]:

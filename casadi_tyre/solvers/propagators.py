@@ -53,3 +53,15 @@ def foh_propagators(basis, h: float) -> tuple[np.ndarray, np.ndarray, np.ndarray
     g_v, g_c = E[:, :2, 2], E[:, :2, 3]  # responses to a(0) = 1 and to slope 1
     G1 = g_c / h
     return E[:, :2, :2], g_v - G1, G1
+
+
+def quadratic_response(basis, h: float) -> np.ndarray:
+    """Response (m x 2) of [eta, eta'] at h, from rest, to the acceleration a(s) = s (s - h) / 2 (unit
+    second derivative, zero at both ends of the step). An acceleration with second derivative a'' differs
+    from its first-order hold by a'' s (s - h) / 2 + O(h^3), so this times a'' is the leading local error
+    of the first-order hold (for slow modes [-h^4/24, -h^3/12] a'')."""
+    A = np.zeros((len(basis.omega), 5, 5))
+    A[:, :4, :4] = _augmented(basis, 1)
+    A[:, 3, 4] = 1.0  # a'' constant
+    E = expm_batch(A * h)
+    return E[:, :2, 4] - 0.5 * h * E[:, :2, 3]  # responses to a = s^2 / 2 and to a = s

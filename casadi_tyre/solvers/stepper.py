@@ -83,16 +83,23 @@ class _Level:
             # beta z_r' + z_r = G_r f (time constant beta; quasi-static for slower loads), integrated exactly
             # for f linear over the step: z_r1 = E z_r0 + c0 G_r f0 + c1 G_r f1, z_r1' = (G_r f1 - z_r1) / beta
             tau = basis.params.beta
+            self.lag = lag_coefficients(tau, h)
             if tau > 0:
-                E = np.exp(-h / tau)
-                c1 = 1.0 - tau / h * (1.0 - E) if h > 1e-3 * tau else h / (2 * tau) - h**2 / (6 * tau**2)
-                self.lag = (tau, E, 1.0 - E - c1, c1)
-                self.Bzdot = self.Bzdot + G_r * ((1.0 - c1) / tau)
+                self.Bzdot = self.Bzdot + G_r * ((1.0 - self.lag[3]) / tau)
             else:  # undamped: quasi-static at once, its rate by the backward difference
-                self.lag = (0.0, 0.0, 0.0, 1.0)
                 self.Bzdot = self.Bzdot + G_r / h
             self.Bz = self.Bz + self.lag[3] * G_r
         self.B = np.vstack([self.Bz, self.Bzdot])  # [z; zdot] per unit window force
+
+
+def lag_coefficients(tau: float, h: float) -> tuple[float, float, float, float]:
+    """(tau, E, c0, c1) of the cut modes' lag beta z' + z = g(t) over h for g linear in time:
+    z(h) = E z(0) + c0 g(0) + c1 g(h) (tau = 0: quasi-static, z(h) = g(h))."""
+    if not tau > 0:
+        return 0.0, 0.0, 0.0, 1.0
+    E = np.exp(-h / tau)
+    c1 = 1.0 - tau / h * (1.0 - E) if h > 1e-3 * tau else h / (2 * tau) - h**2 / (6 * tau**2)
+    return tau, E, 1.0 - E - c1, c1
 
 
 #: Compiled stepper kernels by (model structure, window half width, compiled or not): parameters are
@@ -167,11 +174,16 @@ class Stepper:
     """Compiled kernels (shared by structure), this tyre's propagators on one window of a
     :class:`HybridModel` and the buffers of the kernel calls (one set per stepper)."""
 
-    def __init__(self, hybrid, compile: bool, step: float):
+    def __init__(self, hybrid, compile: bool, step: float, bisections: int = BISECTIONS,
+                 newton_cache: int = NEWTON_CACHE):
         self.h = hybrid
         self.layout = hybrid.layout
         self.step = step
-        self.tick = step / TICKS
+        #: step levels k = 0..bisections (step / 2^k); time in integer ticks of the finest level
+        self.bisections = bisections
+        self.ticks_per_step = 2**bisections
+        self.tick = step / self.ticks_per_step
+        self.newton_cache = newton_cache
         model = hybrid.model
         key = (model.structure, hybrid.half, compile)
         built = key not in _KERNELS
@@ -242,7 +254,7 @@ class Stepper:
                         if m == key[1] and j != k and e.inverse is not None]
                 if near:
                     entry.inverse = min(near, key=lambda v: v[0])[1].inverse
-            if len(self.contacts) > NEWTON_CACHE:
+            if len(self.contacts) > self.newton_cache:
                 self.contacts.popitem(last=False)
         else:
             self.contacts.move_to_end(key)
@@ -252,6 +264,9 @@ class Stepper:
 def run_stepper(solver, half: int, scenario, mu: float, run: dict) -> TransientResult:
     """One window of a run (``run``: the run options, snapshots and progress)."""
     opts = solver.options
+    if opts.step_control == "adaptive":
+        from .adaptive import run_adaptive
+        return run_adaptive(solver, half, scenario, mu, run)
     start = time.perf_counter()
     h = solver.hybrid(half, scenario)
     step = opts.step or STEP
@@ -275,7 +290,7 @@ def run_stepper(solver, half: int, scenario, mu: float, run: dict) -> TransientR
     shown = progress.time_bar(grid[-1], "transient (stepper)", run["progress"])
     steps = 0
     for k in range(n_out):
-        target = (k + 1) * per_output * TICKS
+        target = (k + 1) * per_output * st.ticks_per_step
         while state.ticks < target:
             state, taken = _advance(st, state, target)
             steps += taken
@@ -411,13 +426,13 @@ def _advance(st: Stepper, state: _State, target_ticks: int):
     changes sign in it, the bisection to the crossing and the transition there."""
     remaining = target_ticks - state.ticks
     k = 0
-    while TICKS >> k > remaining:
+    while st.ticks_per_step >> k > remaining:
         k += 1
     new = _step(st, state, k)
     if not _crossed(state, new):
         return new, 1
     taken = 1
-    while k < BISECTIONS:
+    while k < st.bisections:
         k += 1
         first = _step(st, state, k)
         taken += 1
@@ -460,7 +475,7 @@ def _step(st: Stepper, s: _State, k: int) -> _State:
     dt = lv.h
     x = s.x
     m = st.m
-    ticks = s.ticks + (TICKS >> k)
+    ticks = s.ticks + (st.ticks_per_step >> k)
     t1 = ticks * st.tick
     mode = s.mode
     contact = np.abs(mode - FREE) > 0.5
@@ -520,8 +535,13 @@ def _step(st: Stepper, s: _State, k: int) -> _State:
             residual = (base, rate, 0.0, np.zeros(3 * h.n))
     x_new[:2 * m] = pred.ravel()
     new = _State(st, x_new, s.par, ticks, s.string, dt, kernel, Q_prev=s.Q, residual=residual)
+    a1 = a1_known
     if cs is not None:
         new.modal_contact = modal_contact
+        a1 = a1 + modal_contact * st.inv_mass
+    #: the modal accelerations at the step's start and end (linear in between: the scheme's force; the
+    #: error control and the dense output of solvers/adaptive.py read them)
+    new.accel = (a0, a1)
     return new
 
 

@@ -1,0 +1,242 @@
+"""Error-controlled steps for the event stepper (issue 10, item 2): ``step_control="adaptive"``.
+
+The steps of :mod:`casadi_tyre.solvers.stepper` (exact modal propagation under a force linear over the
+step, implicit contact forces, trapezoidal slip tips, exact relaxation) are taken on dyadic levels
+h_max / 2^k, k = 0..LEVELS, so that the propagators and the chord iteration's inverse Newton matrices of
+each level are built once and reused. The local error of a step is estimated from what the scheme
+neglects, as a circuit simulator's divided-difference estimate:
+
+* modal states: the acceleration is held linear over the step; its second derivative a'' (the divided
+  difference of the accelerations at the start of the previous step, at the start and at the end of
+  this one) drives the error a'' R(h), where R is the exact response of each mode to a'' s (s - h) / 2
+  (solvers/propagators.py ``quadratic_response``: -h^3/12 a'' in the rate of a slow mode; a fast mode
+  filters it). The scheme is second order: local error O(h^3).
+* slip tips (trapezoidal rule): h^3 / 12 X''' with X''' the divided difference of the tip rates.
+
+The error in units of ``step_atol + step_rtol * |state|`` (per state, the larger of the two ends), its
+largest component, decides: above 1 the step is rejected and retried 2^ceil(log2(err) / 3) times
+shorter; below GROW the next step doubles. Three points of one contact set are needed: the first step
+after an event (and the first of the run) is accepted at the level the control had reached. Events are
+located by bisection to the finest level, as with the fixed step. The history is dense output: at every
+output time inside a step the state is the scheme's own solution there (the modal propagators over the
+part of the step with the same linear force, the tips by the trapezoidal rate, the free treads'
+relaxation and the cut modes' lag), and the contact points, forces and energy are the kernel's at that
+state, so the history does not depend on where the steps fall.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+
+import numpy as np
+
+from .. import progress
+from ..errors import SolverError
+from ..lru import LRUDict
+from ..model.dynamics import FREE, STICK
+from ..results import SolverStats
+from .propagators import foh_propagators, quadratic_response
+from .stepper import (Stepper, _apply_transition, _complete_eta, _crossed, _kernel, _result, _road, _State,
+                      _step, _string_force, lag_coefficients)
+
+#: step levels k = 0..LEVELS (h_max / 2^k); events are located to h_max / 2^LEVELS
+LEVELS = 14
+#: largest step (s) when the step option is not given
+MAX_STEP = 2e-3
+#: level of the first step (h_max / 2^START_LEVEL)
+START_LEVEL = 6
+#: an accepted step whose error is below this lets the next one double (2^-3: its error would be ~1)
+GROW = 0.5**3 * 0.5
+#: inverse Newton matrices kept (several levels share each contact set)
+NEWTON_CACHE = 48
+
+
+class _Control:
+    """Per stepper: the error responses of the levels and the dense-output propagators by length."""
+
+    def __init__(self, st: Stepper):
+        self.st = st
+        self.R: dict[int, np.ndarray] = {}
+        self.dense = LRUDict(256)
+
+    def response(self, k: int) -> np.ndarray:
+        if k not in self.R:
+            self.R[k] = np.ascontiguousarray(quadratic_response(self.st.h.model.basis, self.st.level(k).h).T)
+        return self.R[k]
+
+    def propagators(self, dt: float):
+        key = round(dt / self.st.tick, 6)
+        return self.dense.get_or_build(key, lambda: foh_propagators(self.st.h.model.basis, dt))
+
+
+def _slip(mode: np.ndarray) -> np.ndarray:
+    return (np.abs(mode - FREE) > 0.5) & (np.abs(mode - STICK) > 0.5)
+
+
+def local_error(st: Stepper, ctl: _Control, before: _State, s: _State, new: _State, k: int, rtol: float,
+                atol: float) -> float:
+    """Largest local error of the step s -> new (level k) in units of atol + rtol |state|; ``before`` is
+    the state before s (the same contact set)."""
+    h, hp, m = st.level(k).h, s.dt_prev, st.m
+    ap = s.accel[0]
+    a0, a1 = new.accel
+    a2 = 2.0 * ((a1 - a0) / h - (a0 - ap) / hp) / (h + hp)
+    e = ctl.response(k) * a2  # (2, m): eta, eta'
+    y0, y1 = s.x[:2 * m], new.x[:2 * m]
+    err = float(np.max(np.abs(e.ravel()) / (atol + rtol * np.maximum(np.abs(y0), np.abs(y1)))))
+    sl = np.flatnonzero(_slip(new.mode))
+    if sl.size:
+        d0, d1, dp = s.Xdot[sl], new.Xdot[sl], before.Xdot[sl]
+        X3 = 2.0 * ((d1 - d0) / h - (d0 - dp) / hp) / (h + hp)
+        X0, X1 = s.x[st.sl_X][sl], new.x[st.sl_X][sl]
+        scale = atol + rtol * np.maximum(np.abs(X0), np.abs(X1))
+        err = max(err, float(np.max(np.abs(h**3 / 12.0 * X3) / scale)))
+    return err
+
+
+def dense_output(st: Stepper, ctl: _Control, s: _State, new: _State, k: int, t: float):
+    """The history's outputs (as :meth:`_State.outputs`) at time t inside the step s -> new (level k):
+    the scheme's solution there and the kernel's outputs at it."""
+    h, m = st.level(k).h, st.m
+    dt = t - s.t
+    theta = dt / h
+    Phi, G0, G1 = ctl.propagators(dt)
+    a0, a1 = new.accel
+    at = a0 + theta * (a1 - a0)  # the step's linear acceleration at t
+    eta0, rate0 = s.x[:m], s.x[m:2 * m]
+    x = new.x.copy()  # modes and event counts of the step (its transitions come after it)
+    eta = x[:m] = Phi[:, 0, 0] * eta0 + Phi[:, 0, 1] * rate0 + G0[:, 0] * a0 + G1[:, 0] * at
+    rate = x[m:2 * m] = Phi[:, 1, 0] * eta0 + Phi[:, 1, 1] * rate0 + G0[:, 1] * a0 + G1[:, 1] * at
+    x[st.i_t] = t
+    mode = s.mode
+    contact = np.abs(mode - FREE) > 0.5
+    sl = _slip(mode)
+    # slip tips: the integral of the trapezoidal rule's linear rate; stuck tips stay
+    x[st.sl_X] = s.x[st.sl_X] + np.where(sl, dt * s.Xdot + dt**2 / (2 * h) * (new.Xdot - s.Xdot), 0.0)
+    p = st.h.model.params
+    if p.c_tread_r > 0:  # free treads relax exactly
+        relax = np.concatenate([np.where(contact, 1.0, math.exp(-p.k_tread_r / p.c_tread_r * dt)),
+                                np.where(contact, 1.0, math.exp(-p.k_tread_t / p.c_tread_t * dt))])
+        x[st.sl_delta] = s.x[st.sl_delta] * relax
+    n3 = 3 * st.h.n
+    z_res, zdot_res = np.zeros(n3), np.zeros(n3)
+    if st.G_r is not None:  # the cut modes' lag under the step's linear target G_r Q
+        tau, E, c0, c1 = lag_coefficients(st.h.model.params.beta, dt)
+        g0, g1 = s.residual[3], new.residual[3]
+        g = g0 + theta * (g1 - g0)
+        z_res = E * s.residual[0] + c0 * g0 + c1 * g
+        zdot_res = (g - z_res) / tau if tau > 0 else (z_res - s.residual[0]) / dt
+    zz = np.concatenate([st.T @ eta + st.z_cut + z_res, st.T @ rate + zdot_res])
+    Q, _, _, _, c, F, E_tread, level = _kernel(st, zz, x, _road(st, t))
+    residual_energy = 0.5 * float((Q * np.tile(contact, 3)) @ z_res) if st.G_r is not None else 0.0
+    return x, c, F, float(np.sum(E_tread)) + _string_force(st, eta, t)[1] + residual_energy, level
+
+
+def _locate(st: Stepper, state: _State, k: int):
+    """Bisection of a step of level k in which an indicator changes sign (as the fixed-step stepper's):
+    the accepted pieces (start, end, level), the state after the transition and the steps taken."""
+    pieces, taken = [], 0
+    while k < st.bisections:
+        k += 1
+        first = _step(st, state, k)
+        taken += 1
+        if not _crossed(state, first):
+            pieces.append((state, first, k))
+            state = first  # the crossing lies in the second half
+    final = _step(st, state, k)
+    pieces.append((state, final, k))
+    return pieces, (_apply_transition(st, final) if _crossed(state, final) else final), taken + 1
+
+
+def run_adaptive(solver, half: int, scenario, mu: float, run: dict):
+    """One window of a run with error-controlled steps (``run``: snapshots and progress)."""
+    opts = solver.options
+    rtol, atol = opts.step_rtol, opts.step_atol
+    start = time.perf_counter()
+    h = solver.hybrid(half, scenario)
+    h_max = opts.step or MAX_STEP
+    key = ("stepper-adaptive", half, opts.compile, h_max)
+
+    def build():
+        st = Stepper(h, opts.compile, h_max, LEVELS, NEWTON_CACHE)
+        st.control = _Control(st)
+        return st
+
+    st: Stepper = solver.cached(key, build)
+    if st.h is not h:
+        st = solver.cached(key, build, replace=True)
+    built, st.owns_build = st.owns_build, False
+    par = h.parameters(mu)
+    st.kernel.args[5][0] = par[0]
+    st.run = tuple(float(v) for v in par[:4])
+    st.reset_counters()
+    ctl = st.control
+    t_run = time.perf_counter()
+    state = _State(st, h.initial_state(), par)
+    n_out = int(np.ceil(scenario.end_time / opts.output_dt - 1e-9))
+    grid = opts.output_dt * np.arange(n_out + 1)
+    end = int(math.ceil(grid[-1] / st.tick - 1e-6))
+    outputs = [state.outputs()]
+    shown = progress.time_bar(grid[-1], "transient (adaptive stepper)", run["progress"])
+    k, steps, accepted, rejected, levels = START_LEVEL, 0, 0, 0, np.zeros(LEVELS + 1, dtype=int)
+    floor_steps, floor_error = 0, 0.0  # steps accepted at the smallest step above the tolerance
+    before = None  # the state before `state` when both have the same contact set (the error estimate)
+    while state.ticks < end:
+        kk = k
+        while st.ticks_per_step >> kk > end - state.ticks:
+            kk += 1
+        try:
+            new = _step(st, state, kk)
+        except SolverError:
+            if kk >= LEVELS:
+                raise
+            k, rejected = kk + 1, rejected + 1
+            continue
+        steps += 1
+        err = None
+        if before is not None and hasattr(state, "accel") and np.array_equal(before.mode, state.mode):
+            err = local_error(st, ctl, before, state, new, kk, rtol, atol)
+            if err > 1.0 and kk < LEVELS:
+                k, rejected = min(LEVELS, kk + max(1, math.ceil(math.log2(err) / 3))), rejected + 1
+                continue
+            if err > 1.0:  # at the smallest step (next to a kink of the forces): accepted, and reported
+                floor_steps, floor_error = floor_steps + 1, max(floor_error, err)
+        accepted += 1
+        levels[kk] += 1
+        if _crossed(state, new):
+            pieces, after, taken = _locate(st, state, kk)
+            steps += taken
+            before = None
+        else:
+            pieces, after = [(state, new, kk)], new
+            before = state
+            if err is not None and err < GROW and kk == k:
+                k = max(0, k - 1)
+        for s0, s1, lv in pieces:
+            while len(outputs) <= n_out and grid[len(outputs)] <= s1.t + 1e-12 * st.step:
+                t_out = grid[len(outputs)]
+                outputs.append(s1.outputs() if abs(t_out - s1.t) <= 1e-12 * st.step
+                               else dense_output(st, ctl, s0, s1, lv, t_out))
+                progress.advance_to(shown, t_out)
+        state = after
+    shown.close()
+    t_post = time.perf_counter()
+    integration = t_post - t_run
+    kernel_time = st.kernel.time + (st.string.time if st.string is not None else 0.0)
+    used = np.flatnonzero(levels)
+    extra = {
+        "steps": steps, "plugin": "exponential stepper (adaptive)", "method": "stepper", "step_control": "adaptive",
+        "compiled": st.compiled.compiled, "compile_time_s": st.compiled.compile_time_s if built else 0.0,
+        "compile_cached": st.compiled.cached or not built, "integration_time_s": integration, "step_s": h_max,
+        "accepted_steps": accepted, "rejected_steps": rejected, "step_rtol": rtol, "step_atol": atol,
+        "steps_per_level": levels.tolist(), "floor_steps": floor_steps, "floor_error": floor_error,
+        "min_step_s": h_max / 2.0**used.max() if used.size else h_max,
+        "max_step_s": h_max / 2.0**used.min() if used.size else h_max,
+        "kernel_calls": st.kernel.calls, "kernel_time_s": kernel_time,
+        "newton_iterations": st.newton_iterations, "newton_factorisations": st.factorisations}
+    stats = SolverStats("completed", steps, t_post - start, extra=extra)
+    st.complete_eta = _complete_eta(st, state)
+    result = _result(st, grid, outputs, par, stats, scenario, mu, run["snapshots"])
+    extra["postprocess_time_s"] = time.perf_counter() - t_post
+    return result

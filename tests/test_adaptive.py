@@ -1,0 +1,68 @@
+"""Error-controlled steps of the event stepper (issue 10, item 2; solvers/adaptive.py): the error
+follows the scheme's order as the tolerance tightens, and the dense output between the steps is the
+closed-form free vibration of the modes."""
+
+import numpy as np
+import pytest
+
+from casadi_tyre import ParameterError, Scenario, Tyre, load_parameters
+from casadi_tyre.solvers import stepper
+
+
+@pytest.fixture(scope="module")
+def small():
+    """Complete model (122 modes) of a 120-node belt (as tests/test_stepper.py)."""
+    return Tyre(load_parameters().with_overrides(n_nodes=120), modes="complete")
+
+
+def _run(tyre, **options):
+    return tyre.run_transient(0.03, ramp_time=0.02, hold_time=0.02, mu=1.0, progress=False, method="stepper",
+                              **options)
+
+
+def test_error_falls_with_the_tolerance_as_the_order_predicts(small):
+    """Local error O(h^3) per step (second-order scheme) held at the tolerance: h ~ tol^(1/3), global
+    error ~ h^2 ~ tol^(2/3). Reference: the fixed-step stepper at 1/16 of its default step (its own error
+    ~1e-9 of the load, docs/BENCHMARKS.md)."""
+    ref = _run(small, step=stepper.STEP / 16)
+    errors, steps = [], []
+    for tol in (1e-2, 1e-3, 1e-4):
+        run = _run(small, step_control="adaptive", step_rtol=tol, step_atol=tol * 1e-6)
+        assert run.events == ref.events
+        errors.append(abs(run.final.vertical_load_N / ref.final.vertical_load_N - 1))
+        steps.append(run.solver.extra["accepted_steps"])
+    slope = np.polyfit(np.log10([1e-2, 1e-3, 1e-4]), np.log10(errors), 1)[0]
+    # measured: errors 7.6e-6, 1.6e-6, 2.7e-7, slope 0.72 (predicted 2/3)
+    assert abs(slope - 2 / 3) <= 0.17
+    assert errors[0] <= 2e-5
+    # the steps grow as tol^(-1/3): 10^(2/3) = 4.6x over two decades; measured 1020 -> 8370 (8.2x: more
+    # rejected and event-bound steps at tight tolerances)
+    assert 3.0 <= steps[-1] / steps[0] <= 16.0
+
+
+def test_dense_output_is_the_free_vibration(small):
+    """beta = 0, no contact (the belt moves away from the road for 5 ms): every mode is a free undamped
+    oscillator, eta(t) = eta(0) + eta'(0) / omega sin(omega t), and the outputs between the (long)
+    steps come from the dense output."""
+    p = load_parameters().with_overrides(n_nodes=120, beta=0.0)
+    tyre = Tyre(p, modes="complete")
+    b, th, v = tyre.model.basis, tyre.model.theta, -0.3  # drop velocity away from the road
+    rate0 = b.project(v * np.cos(th), -v * np.sin(th))
+    solver = tyre.transient_solver(method="stepper", step_control="adaptive", output_dt=1e-4, progress=False)
+    run = solver.run(Scenario(0.0, ramp_time=0.0025, hold_time=0.0025, drop_velocity=v), mu=0.0)
+    assert sum(run.events.values()) == 0
+    e = run.solver.extra
+    assert e["accepted_steps"] < len(run.t_s) / 4 and e["max_step_s"] >= 1e-3  # outputs inside steps
+    exact = run.eta[:, :1] + (rate0 / b.omega)[:, None] * np.sin(b.omega[:, None] * run.t_s[None, :])
+    amplitude = np.abs(exact - run.eta[:, :1]).max()
+    assert amplitude > 5e-4  # it moved (0.77 mm)
+    # measured 1.4e-15 m (round-off of the propagators)
+    assert np.abs(run.eta - exact).max() <= 1e-14
+
+
+def test_adaptive_options_are_validated():
+    with pytest.raises(ParameterError, match="step_control"):
+        Tyre().transient_solver(step_control="variable")
+    for name in ("step_rtol", "step_atol"):
+        with pytest.raises(ParameterError, match=name):
+            Tyre().transient_solver(**{name: 0.0})
