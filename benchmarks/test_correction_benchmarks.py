@@ -5,7 +5,8 @@ model at <= 1/3 of its cost. Both run the exponential event stepper at its defau
 corrected model's cut modes answer inside the implicit window step, so it cannot take the integrator
 path, and each step's cost is the window's (contact Newton iteration, window operators), which the two
 models share. ``extra_info`` records the final load and the steps, so the ratio and the accuracy come
-from one run. Run: pytest benchmarks/test_correction_benchmarks.py --benchmark-json=correction.json
+from one run. ``test_transient_adaptive_complete_vs_corrected``: both with error-controlled steps at one
+tolerance (the comparison at equal accuracy). Run: pytest benchmarks/test_correction_benchmarks.py --benchmark-json=correction.json
 """
 
 import pytest
@@ -28,6 +29,24 @@ def test_transient_complete_vs_corrected(benchmark, models, name):
     tyre.run_transient(0.03, method=method, **CASE)
     r = benchmark.pedantic(tyre.run_transient, args=(0.03,), kwargs={"method": method, **CASE}, rounds=3, iterations=1)
     benchmark.extra_info.update(model=name, method=r.solver.extra["method"], steps=r.solver.extra["steps"],
+                                vertical_load_N=r.final.vertical_load_N,
+                                peak_pressure_vertical_Pa=r.final.peak_pressure_vertical_Pa)
+
+
+#: error-controlled steps (solvers/adaptive.py) at one tolerance for both models: the loosest of the
+#: measured series, where both are within 1.2e-5 of the load and 4e-4 of the peak pressure of the
+#: tight-tolerance complete model (docs/BENCHMARKS.md, "Adaptive steps")
+ADAPTIVE = dict(method="stepper", step_control="adaptive", step_rtol=1e-1, step_atol=1e-5)
+
+
+@pytest.mark.parametrize("name", ["complete", "corrected 200 Hz"])
+def test_transient_adaptive_complete_vs_corrected(benchmark, models, name):
+    tyre = models[name]
+    tyre.run_transient(0.03, **ADAPTIVE, **CASE)
+    r = benchmark.pedantic(tyre.run_transient, args=(0.03,), kwargs={**ADAPTIVE, **CASE}, rounds=3, iterations=1)
+    e = r.solver.extra
+    benchmark.extra_info.update(model=name, step_control=e["step_control"], steps=e["steps"],
+                                accepted_steps=e["accepted_steps"], rejected_steps=e["rejected_steps"],
                                 vertical_load_N=r.final.vertical_load_N,
                                 peak_pressure_vertical_Pa=r.final.peak_pressure_vertical_Pa)
 

@@ -19,6 +19,10 @@ Per step the modal propagation runs on contiguous 2 x m arrays and the window pr
 matrix-vector products (OpenBLAS's two-column product is 2x slower); the Newton iteration works in the
 kernel's buffers; a new step level of a contact set (an event's bisection) starts on the inverse of the
 nearest level with that set (docs/BENCHMARKS.md, "Leaner steps").
+
+Steps are the levels step / 2^k of one stepper (k = 0..bisections, time in integer ticks of the finest);
+the fixed step takes level 0 and bisects at events; ``step_control="adaptive"`` chooses the level per
+step by a local error estimate, with dense output (solvers/adaptive.py).
 """
 
 from __future__ import annotations
