@@ -66,3 +66,31 @@ def test_adaptive_options_are_validated():
     for name in ("step_rtol", "step_atol"):
         with pytest.raises(ParameterError, match=name):
             Tyre().transient_solver(**{name: 0.0})
+
+
+def test_dense_history_equals_the_hybrid_output_functions(small, monkeypatch):
+    """The contact points, forces and energy of the dense outputs (kernel at the interpolated states)
+    equal the hybrid model's output and energy Functions (the integrator path's post-processing) on
+    those states."""
+    from casadi_tyre.results import TransientResult
+    from casadi_tyre.solvers import adaptive
+
+    seen = {}
+    original = adaptive._result
+
+    def capture(st, grid, outputs, par, stats, scenario, mu, snapshot_times):
+        result = original(st, grid, outputs, par, stats, scenario, mu, snapshot_times)
+        states = np.array([o[0] for o in outputs]).T
+        seen["build"] = TransientResult.build(st.h.model, st.h, grid, states, par, stats, scenario, mu,
+                                              snapshot_times)
+        return result
+
+    monkeypatch.setattr(adaptive, "_result", capture)
+    run = _run(small, step_control="adaptive", step_rtol=1e-2, step_atol=1e-8)
+    assert run.solver.extra["dense_outputs"] >= len(run.t_s) // 2  # most outputs fall inside steps
+    ref = seen["build"]
+    peak = ref.vertical_load_N.max()
+    # measured 7.7e-15, 1.3e-15 of the peak load and 1.5e-15 of the energy (79 of 81 outputs dense)
+    assert np.abs(run.vertical_load_N - ref.vertical_load_N).max() <= 5e-14 * peak
+    assert np.abs(run.horizontal_force_N - ref.horizontal_force_N).max() <= 1e-14 * peak
+    assert np.abs(run.energy_J - ref.energy_J).max() <= 1e-14 * np.abs(ref.energy_J).max()

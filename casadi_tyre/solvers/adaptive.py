@@ -180,6 +180,7 @@ def run_adaptive(solver, half: int, scenario, mu: float, run: dict):
     outputs = [state.outputs()]
     shown = progress.time_bar(grid[-1], "transient (adaptive stepper)", run["progress"])
     k, steps, accepted, rejected, levels = START_LEVEL, 0, 0, 0, np.zeros(LEVELS + 1, dtype=int)
+    dense = 0  # outputs inside a step
     floor_steps, floor_error = 0, 0.0  # steps accepted at the smallest step above the tolerance
     before = None  # the state before `state` when both have the same contact set (the error estimate)
     while state.ticks < end:
@@ -216,8 +217,9 @@ def run_adaptive(solver, half: int, scenario, mu: float, run: dict):
         for s0, s1, lv in pieces:
             while len(outputs) <= n_out and grid[len(outputs)] <= s1.t + 1e-12 * st.step:
                 t_out = grid[len(outputs)]
-                outputs.append(s1.outputs() if abs(t_out - s1.t) <= 1e-12 * st.step
-                               else dense_output(st, ctl, s0, s1, lv, t_out))
+                on_step = abs(t_out - s1.t) <= 1e-12 * st.step
+                outputs.append(s1.outputs() if on_step else dense_output(st, ctl, s0, s1, lv, t_out))
+                dense += not on_step
                 progress.advance_to(shown, t_out)
         state = after
     shown.close()
@@ -231,6 +233,7 @@ def run_adaptive(solver, half: int, scenario, mu: float, run: dict):
         "compile_cached": st.compiled.cached or not built, "integration_time_s": integration, "step_s": h_max,
         "accepted_steps": accepted, "rejected_steps": rejected, "step_rtol": rtol, "step_atol": atol,
         "steps_per_level": levels.tolist(), "floor_steps": floor_steps, "floor_error": floor_error,
+        "dense_outputs": dense,
         "min_step_s": h_max / 2.0**used.max() if used.size else h_max,
         "max_step_s": h_max / 2.0**used.min() if used.size else h_max,
         "kernel_calls": st.kernel.calls, "kernel_time_s": kernel_time,
