@@ -48,6 +48,8 @@ MAX_STEP = 2e-3
 START_LEVEL = 6
 #: an accepted step whose error is below this lets the next one double (2^-3: its error would be ~1)
 GROW = 0.5**3 * 0.5
+#: the first step after an event (no error estimate yet) is 2^AFTER_EVENT times shorter than the last
+AFTER_EVENT = 4
 #: inverse Newton matrices kept (several levels share each contact set)
 NEWTON_CACHE = 48
 
@@ -85,6 +87,15 @@ def local_error(st: Stepper, ctl: _Control, before: _State, s: _State, new: _Sta
     e = ctl.response(k) * a2  # (2, m): eta, eta'
     y0, y1 = s.x[:2 * m], new.x[:2 * m]
     err = float(np.max(np.abs(e.ravel()) / (atol + rtol * np.maximum(np.abs(y0), np.abs(y1)))))
+    if st.G_r is not None:  # the cut modes' lag under the linear target g = G_r Q: e = r(h) g''
+        tau = st.h.model.params.beta
+        if tau > 0:
+            E = math.exp(-h / tau)
+            r = 0.5 * tau * ((1.0 - E) * (2.0 * tau + h) - 2.0 * h)  # -h^3 / (12 tau) for h << tau, 0 for h >> tau
+            gp, g0, g1 = before.residual[3], s.residual[3], new.residual[3]
+            g2 = 2.0 * ((g1 - g0) / h - (g0 - gp) / hp) / (h + hp)
+            z0, z1 = s.residual[0], new.residual[0]
+            err = max(err, float(np.max(np.abs(r * g2) / (atol + rtol * np.maximum(np.abs(z0), np.abs(z1))))))
     sl = np.flatnonzero(_slip(new.mode))
     if sl.size:
         d0, d1, dp = s.Xdot[sl], new.Xdot[sl], before.Xdot[sl]
@@ -209,6 +220,7 @@ def run_adaptive(solver, half: int, scenario, mu: float, run: dict):
             pieces, after, taken = _locate(st, state, kk)
             steps += taken
             before = None
+            k = min(LEVELS, kk + AFTER_EVENT)  # the next step has no estimate: shorter
         else:
             pieces, after = [(state, new, kk)], new
             before = state
