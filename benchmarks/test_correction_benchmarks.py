@@ -34,7 +34,7 @@ def test_transient_complete_vs_corrected(benchmark, models, name):
 
 
 #: error-controlled steps (solvers/adaptive.py) at one tolerance for both models: the loosest of the
-#: measured series, where both are within 1.2e-5 of the load and 4e-4 of the peak pressure of the
+#: measured series, where both are within 9.2e-7 of the load and 1.2e-4 of the peak pressure of the
 #: tight-tolerance complete model (docs/BENCHMARKS.md, "Adaptive steps")
 ADAPTIVE = dict(method="stepper", step_control="adaptive", step_rtol=1e-1, step_atol=1e-5)
 
