@@ -188,7 +188,8 @@ class TransientOptions(_Options):
     step: float | None = None  # s: stepper (default 1e-4; adaptive: the largest step, default 2e-3) and
     # time-stepped reference (default automatic)
     #: stepper: "fixed" (step) or "adaptive" (local error control on the modal and tip states with
-    #: step_rtol/step_atol, dyadic step levels, dense output at the output times; solvers/adaptive.py)
+    #: step_rtol/step_atol, dyadic step levels, dense output at the output times; solvers/adaptive.py).
+    #: The other methods do not read step_control, step_rtol, step_atol (a documented no-op).
     step_control: str = "fixed"
     step_rtol: float = 1e-3  # adaptive stepper: relative local error per step
     step_atol: float = 1e-9  # adaptive stepper: absolute local error per step (m, m/s: modal states, tips)

@@ -268,9 +268,6 @@ class Stepper:
 def run_stepper(solver, half: int, scenario, mu: float, run: dict) -> TransientResult:
     """One window of a run (``run``: the run options, snapshots and progress)."""
     opts = solver.options
-    if opts.step_control == "adaptive":
-        from .adaptive import run_adaptive
-        return run_adaptive(solver, half, scenario, mu, run)
     start = time.perf_counter()
     h = solver.hybrid(half, scenario)
     step = opts.step or STEP

@@ -375,6 +375,10 @@ class TransientSolver:
         return ""
 
     def _run_window(self, half: int, scenario: Scenario, mu: float, run: dict) -> "TransientResult":
+        if self.method == "stepper" and self.options.step_control == "adaptive":
+            from .adaptive import run_adaptive
+
+            return run_adaptive(self, half, scenario, mu, run)
         if self.method == "stepper":
             from .stepper import run_stepper
 
