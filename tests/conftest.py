@@ -26,3 +26,29 @@ def params():
 def session_cache():
     """The compiled-code cache folder of this test session."""
     return _CACHE
+
+
+@pytest.fixture
+def capture_build(monkeypatch):
+    """``capture_build(module)`` patches a stepper module's ``_result`` so that a run also rebuilds its
+    result from the output states with ``TransientResult.build`` (the integrator path's post-processing,
+    the hybrid model's output Functions); returns the dict that receives it under "build"."""
+    import numpy as np
+
+    from casadi_tyre.results import TransientResult
+
+    def patch(module):
+        seen = {}
+        original = module._result
+
+        def capture(st, grid, outputs, par, stats, scenario, mu, snapshot_times):
+            result = original(st, grid, outputs, par, stats, scenario, mu, snapshot_times)
+            states = np.array([o[0] for o in outputs]).T
+            seen["build"] = TransientResult.build(st.h.model, st.h, grid, states, par, stats, scenario, mu,
+                                                  snapshot_times)
+            return result
+
+        monkeypatch.setattr(module, "_result", capture)
+        return seen
+
+    return patch

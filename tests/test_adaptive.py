@@ -72,24 +72,13 @@ def test_adaptive_options_are_validated():
             Tyre().transient_solver(**{name: 0.0})
 
 
-def test_dense_history_equals_the_hybrid_output_functions(small, monkeypatch):
+def test_dense_history_equals_the_hybrid_output_functions(small, capture_build):
     """The contact points, forces and energy of the dense outputs (kernel at the interpolated states)
     equal the hybrid model's output and energy Functions (the integrator path's post-processing) on
     those states."""
-    from casadi_tyre.results import TransientResult
     from casadi_tyre.solvers import adaptive
 
-    seen = {}
-    original = adaptive._result
-
-    def capture(st, grid, outputs, par, stats, scenario, mu, snapshot_times):
-        result = original(st, grid, outputs, par, stats, scenario, mu, snapshot_times)
-        states = np.array([o[0] for o in outputs]).T
-        seen["build"] = TransientResult.build(st.h.model, st.h, grid, states, par, stats, scenario, mu,
-                                              snapshot_times)
-        return result
-
-    monkeypatch.setattr(adaptive, "_result", capture)
+    seen = capture_build(adaptive)
     run = _run(small, step_control="adaptive", step_rtol=1e-2, step_atol=1e-8)
     assert run.solver.extra["dense_outputs"] >= len(run.t_s) // 2  # most outputs fall inside steps
     ref = seen["build"]

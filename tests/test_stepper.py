@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from casadi_tyre import Tyre, load_parameters
-from casadi_tyre.results import TransientResult, participation_history
+from casadi_tyre.results import participation_history
 from casadi_tyre.solvers import stepper
 
 
@@ -21,20 +21,10 @@ def _run(tyre, **options):
     return tyre.run_transient(0.03, ramp_time=0.02, hold_time=0.02, mu=1.0, progress=False, **options)
 
 
-def test_history_equals_the_hybrid_output_functions(small, monkeypatch):
+def test_history_equals_the_hybrid_output_functions(small, capture_build):
     """Contact points, forces and energy from the kernel evaluations at the output states equal the
     hybrid model's output and energy Functions (the integrator path's post-processing) on those states."""
-    seen = {}
-    original = stepper._result
-
-    def capture(st, grid, outputs, par, stats, scenario, mu, snapshot_times):
-        result = original(st, grid, outputs, par, stats, scenario, mu, snapshot_times)
-        states = np.array([o[0] for o in outputs]).T
-        seen["build"] = TransientResult.build(st.h.model, st.h, grid, states, par, stats, scenario, mu,
-                                              snapshot_times)
-        return result
-
-    monkeypatch.setattr(stepper, "_result", capture)
+    seen = capture_build(stepper)
     run = _run(small, method="stepper", snapshots=(0.01, 0.04))
     ref = seen["build"]
     peak = ref.vertical_load_N.max()
