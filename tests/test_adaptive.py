@@ -1,0 +1,89 @@
+"""Error-controlled steps of the event stepper (issue 10, item 2; solvers/adaptive.py): the error
+follows the scheme's order as the tolerance tightens, and the dense output between the steps is the
+closed-form free vibration of the modes."""
+
+import numpy as np
+import pytest
+
+from casadi_tyre import ParameterError, Scenario, Tyre, load_parameters
+from casadi_tyre.solvers import stepper
+
+
+@pytest.fixture(scope="module")
+def small():
+    """Complete model (122 modes) of a 120-node belt (as tests/test_stepper.py)."""
+    return Tyre(load_parameters().with_overrides(n_nodes=120), modes="complete")
+
+
+def _run(tyre, **options):
+    return tyre.run_transient(0.03, ramp_time=0.02, hold_time=0.02, mu=1.0, progress=False, method="stepper",
+                              **options)
+
+
+def test_error_falls_with_the_tolerance_as_the_order_predicts(small):
+    """Local error O(h^3) per step (second-order scheme) held at the tolerance: h ~ tol^(1/3), global
+    error ~ h^2 ~ tol^(2/3). Error: RMS of the modal amplitudes over the history against the fixed-step
+    stepper at 1/32 of its default step (it differs from the 1/16 step by 3.6e-8 of the largest
+    amplitude). Largest step 2.5e-4 s, so that events are located to 1.5e-8 s."""
+    ref = _run(small, step=stepper.STEP / 32)
+    scale = np.abs(ref.eta).max()
+    errors, steps = [], []
+    for tol in (1e-1, 1e-2, 1e-3):
+        run = _run(small, step_control="adaptive", step_rtol=tol, step_atol=tol * 1e-6, step=2.5e-4)
+        assert run.events == ref.events
+        errors.append(np.sqrt(np.mean((run.eta - ref.eta) ** 2)) / scale)
+        steps.append(run.solver.extra["accepted_steps"])
+    # measured 4.7e-7, 1.1e-7, 1.7e-8: slope 0.73 (predicted 2/3); the series is not smooth in between
+    # (3e-2: 1.5e-7, 3e-3: 2.3e-8), so the check is on the two decades
+    assert errors[0] > errors[1] > errors[2]
+    slope = np.polyfit(np.log10([1e-1, 1e-2, 1e-3]), np.log10(errors), 1)[0]
+    assert abs(slope - 2 / 3) <= 0.2
+    assert errors[0] <= 1.5e-6
+    # the steps grow as tol^(-1/3): 10^(2/3) = 4.6x over two decades; measured 391 -> 3424 (8.8x: the
+    # steps after events and the rejected ones grow too)
+    assert 3.0 <= steps[-1] / steps[0] <= 20.0
+
+
+def test_dense_output_is_the_free_vibration(small):
+    """beta = 0, no contact (the belt moves away from the road for 5 ms): every mode is a free undamped
+    oscillator, eta(t) = eta(0) + eta'(0) / omega sin(omega t), and the outputs between the (long)
+    steps come from the dense output."""
+    p = load_parameters().with_overrides(n_nodes=120, beta=0.0)
+    tyre = Tyre(p, modes="complete")
+    b, th, v = tyre.model.basis, tyre.model.theta, -0.3  # drop velocity away from the road
+    rate0 = b.project(v * np.cos(th), -v * np.sin(th))
+    solver = tyre.transient_solver(method="stepper", step_control="adaptive", output_dt=1e-4, progress=False)
+    run = solver.run(Scenario(0.0, ramp_time=0.0025, hold_time=0.0025, drop_velocity=v), mu=0.0)
+    assert sum(run.events.values()) == 0
+    e = run.solver.extra
+    assert e["accepted_steps"] < len(run.t_s) / 4 and e["max_step_s"] >= 1e-3  # outputs inside steps
+    exact = run.eta[:, :1] + (rate0 / b.omega)[:, None] * np.sin(b.omega[:, None] * run.t_s[None, :])
+    amplitude = np.abs(exact - run.eta[:, :1]).max()
+    assert amplitude > 5e-4  # it moved (0.77 mm)
+    # measured 1.4e-15 m (round-off of the propagators)
+    assert np.abs(run.eta - exact).max() <= 1e-14
+
+
+def test_adaptive_options_are_validated():
+    with pytest.raises(ParameterError, match="step_control"):
+        Tyre().transient_solver(step_control="variable")
+    for name in ("step_rtol", "step_atol"):
+        with pytest.raises(ParameterError, match=name):
+            Tyre().transient_solver(**{name: 0.0})
+
+
+def test_dense_history_equals_the_hybrid_output_functions(small, capture_build):
+    """The contact points, forces and energy of the dense outputs (kernel at the interpolated states)
+    equal the hybrid model's output and energy Functions (the integrator path's post-processing) on
+    those states."""
+    from casadi_tyre.solvers import adaptive
+
+    seen = capture_build(adaptive)
+    run = _run(small, step_control="adaptive", step_rtol=1e-2, step_atol=1e-8)
+    assert run.solver.extra["dense_outputs"] >= len(run.t_s) // 2  # most outputs fall inside steps
+    ref = seen["build"]
+    peak = ref.vertical_load_N.max()
+    # measured 7.7e-15, 1.3e-15 of the peak load and 1.5e-15 of the energy (79 of 81 outputs dense)
+    assert np.abs(run.vertical_load_N - ref.vertical_load_N).max() <= 5e-14 * peak
+    assert np.abs(run.horizontal_force_N - ref.horizontal_force_N).max() <= 1e-14 * peak
+    assert np.abs(run.energy_J - ref.energy_J).max() <= 1e-14 * np.abs(ref.energy_J).max()
