@@ -146,12 +146,13 @@ class StaticResult:
     def build(cls, model: "TyreModel", eta: np.ndarray, nodes: np.ndarray, contact: np.ndarray,
               force: np.ndarray, gap: np.ndarray, in_contact: np.ndarray, states: np.ndarray,
               slip: np.ndarray, deflection: float, mu: float, solver: "SolverStats | None",
-              complete_eta: np.ndarray | None = None) -> "StaticResult":
+              complete_eta: np.ndarray | None = None, string_Q: np.ndarray | None = None) -> "StaticResult":
         """Result from per-element arrays of a window (any order); elements are sorted by x.
 
         ``complete_eta`` (static correction only): the state in the complete basis, from which the belt
         field, the wheel force and the participation (kept modes and the cut modes' quasi-static
-        amplitudes) are taken; ``eta`` stays the kept amplitudes."""
+        amplitudes) are taken; ``eta`` stays the kept amplitudes. ``string_Q``: the string's node forces at
+        ``eta`` when the solver has them (2 x n_nodes, N; the wheel force needs no second evaluation)."""
         order = np.argsort(contact[0])
         distribution = ContactDistribution(
             node=np.asarray(nodes)[order], x_m=contact[0][order], y_m=contact[1][order],
@@ -163,7 +164,7 @@ class StaticResult:
         if complete_eta is not None:
             shape, amplitudes = model.correction.complete, complete_eta
         u = shape.node_states(amplitudes)
-        wheel = shape.wheel_force(amplitudes)
+        wheel = shape.wheel_force(amplitudes, string_Q if complete_eta is None else None)
         if complete_eta is not None and model.string is not None:  # the corrected strings' own reaction
             wheel = model.correction.wheel_force(eta, complete_eta, nodes)
         j = shape.basis.breathing_column

@@ -130,6 +130,33 @@ def test_kkt_residual_of_the_newton_point(sidewall, modes):
     assert np.all(c.gap_m >= 0) and np.all(c.gap_m[c.in_contact] <= 1e-9)
 
 
+def test_string_tangent_is_the_derivative_of_the_string_force():
+    """``sidewall.string_tangent`` (the Newton solvers' string kernel: the angle's derivative by the
+    implicit function theorem) against ``string_node``: the same potential and force (bitwise), the
+    Hessian equal to AD through the angle's Newton iterations (measured 2.5e-15 relative) and to central
+    differences of -Q (measured 2e-11 .. 9e-10, step 1e-7 m); NaN outside the string's domain."""
+    import casadi as ca
+
+    from casadi_tyre.model.sidewall import string_node, string_tangent
+
+    model = _tyre("string", 1000.0).model
+    kernel, ref = string_tangent(400), string_node(400)
+    u, p = ca.SX.sym("u", 2), ca.SX.sym("p", ref.size1_in(1))
+    ad = ca.Function("ad", [u, p], [ca.jacobian(-ref(u, p)[1], u)])
+    u0 = model.inflated.u_r0
+    for x in ([u0, 0.0], [u0 - 0.03, 0.004], [u0 + 0.01, -0.01], [-0.02, 0.02]):
+        x = np.array(x)
+        V, g, h = (np.asarray(v).ravel() for v in kernel(x, model.p))
+        out = ref(x, model.p)
+        assert V[0] == float(out[0]) and np.array_equal(g, -np.asarray(out[1]).ravel())
+        H = np.array([[h[0], h[1]], [h[1], h[2]]])
+        assert np.abs(H - np.asarray(ad(x, model.p))).max() <= 2e-14 * np.abs(H).max()
+        fd = np.column_stack([-(np.asarray(ref(x + e, model.p)[1]) - np.asarray(ref(x - e, model.p)[1])).ravel() / 2e-7
+                              for e in (np.array([1e-7, 0.0]), np.array([0.0, 1e-7]))])
+        assert np.abs(fd - H).max() <= 5e-9 * np.abs(H).max()
+    assert np.all(np.isnan(np.asarray(kernel([0.0, 0.5], model.p)[2])))
+
+
 def test_fft_maps_equal_the_dense_mode_shapes():
     """TrigMap against the dense Phi products (random amplitudes and weights); measured 4.5e-14."""
     rng = np.random.default_rng(3)

@@ -247,8 +247,9 @@ class TyreModel:
                 f"({bad.size} node(s) affected)"
             )
 
-    def wheel_force(self, eta: np.ndarray) -> np.ndarray:
-        """Force (N, [X, Y]) that the belt passes to the wheel through the sidewall foundation."""
+    def wheel_force(self, eta: np.ndarray, string_Q: np.ndarray | None = None) -> np.ndarray:
+        """Force (N, [X, Y]) that the belt passes to the wheel through the sidewall foundation
+        (``string_Q``: the string's node forces at ``eta`` if known, 2 x n_nodes, N)."""
         p = self.params
         z = self.node_states(eta)
         e_r = np.array([np.sin(self.theta), -np.cos(self.theta)])
@@ -257,7 +258,7 @@ class TyreModel:
         if self.sidewall == "linear":
             force_on_belt += -p.k_r * p.ds * z[0] * e_r
         else:
-            Q = self.string_forces(eta)["Q"]
+            Q = self.string_forces(eta)["Q"] if string_Q is None else string_Q
             force_on_belt += Q[0] * e_r + Q[1] * e_t
         return -force_on_belt.sum(axis=1)
 

@@ -74,6 +74,10 @@ GMRES_RTOL = 1e-13
 #: The tangent predicts the next event and gives the slip rates; an event is located on its function's
 #: values, so this only moves a slip -> stick point, where the slip rate vanishes (second order).
 TANGENT_RTOL = 1e-10
+#: ... while no element slips (string): the tangent then only predicts the steps and events, whose
+#: points are located on the event functions' values (measured, complete, 30 mm, mu = 1: GMRES
+#: iterations 364 -> 297, the same steps and events, eta within 4e-16 of the 1e-10 solve).
+TANGENT_RTOL_STICK = 1e-8
 #: Condensed path: iterative-refinement sweeps with a set's factor before it is refactorised at the
 #: current point, and the least contraction per sweep accepted.
 MAX_REFINE = 6
@@ -111,7 +115,7 @@ class _Win:
     """Window of the path: nodes, the element kernel mapped over them and the flexibility
     G = T_w P^-1 T_w^T of the window node states (node-major, 3n x 3n)."""
 
-    def __init__(self, solver: NewtonSolver, half: int):
+    def __init__(self, solver: NewtonSolver, half: int, low=None):
         model = solver.model
         base = solver.window(half)
         self.half, self.nodes, self.n, self.theta, self.outside = half, base.nodes, base.n, base.theta, base.outside
@@ -124,11 +128,9 @@ class _Win:
         # path's origin z0 = T_w P^-1 f_inflation (P = K for the linear sidewall)
         self.z0 = (T @ solver.blocks.solve(model.inflation_load)).reshape(3, self.n).T.ravel()
         if solver.model.string is not None:  # window states of the low harmonics (string preconditioner)
-            L = np.flatnonzero(np.array([m.n for m, _ in model.basis.columns]) <= LOW_ORDER)
-            self.TL = T[:, L].reshape(3, self.n, len(L)).transpose(1, 0, 2).reshape(3 * self.n, len(L))
-            inside = np.zeros(model.params.n_nodes, bool)
-            inside[self.nodes] = True
-            self.outside_mask = (~inside).astype(float)
+            # T_w with node-major rows (a, f) and its columns of the low harmonics (``low``: newton._Low)
+            self.Tn = np.ascontiguousarray(T.reshape(3, self.n, -1).transpose(1, 0, 2).reshape(3 * self.n, -1))
+            self.TL = self.Tn[:, low.index]
             # P^-1 T_w^T, node-major columns: the preconditioner's maps between the modes and the window
             m = T.shape[1]
             self.B0 = solver.blocks.solve(np.ascontiguousarray(T.T)).reshape(m, 3, self.n).transpose(0, 2, 1).reshape(
@@ -154,22 +156,18 @@ class FrictionPath:
         p = self.model.params
         self.k_element = p.k_tread_r * p.b * p.ds  # radial tread stiffness of one element (N/m)
         self.h0 = None  # the uniform (inflated) string tangent [rr, rt, tt] that P holds
+        self.low = None  # the string preconditioner's low harmonics (newton._Low)
         #: linear sidewall: the path works in the 3n window states z (belt response z = z0 + G Q(z));
         #: eta is reconstructed once at the end (:meth:`_modal`)
         self.condensed = self.ns.string is None
+        self._guess = None
         if self.ns.string is not None:
             u0 = np.array([[self.model.inflated.u_r0], [0.0]])
             self.h0 = np.asarray(self.ns.kernels["string_tangent"](u0, self.model.p)[2]).ravel()
-            b = self.model.basis
-            self.low = L = np.flatnonzero(np.array([m.n for m, _ in b.columns]) <= LOW_ORDER)
-            self.low_phi_r, self.low_phi_t = b.phi_r[:, L], b.phi_t[:, L]
-            E = np.zeros((b.n_modes, len(L)))
-            E[L, np.arange(len(L))] = 1.0
-            self.low_Pinv = self.ns.blocks.solve(E)[L]  # P is block diagonal per order: L is closed
-            self.low_P = np.linalg.inv(self.low_Pinv)
+            self.low = self.ns.blocks.low(self.model, LOW_ORDER)
 
     def window(self, half: int) -> _Win:
-        return self._windows.get_or_build(half, lambda: _Win(self.ns, half))
+        return self._windows.get_or_build(half, lambda: _Win(self.ns, half, self.low))
 
     # --- evaluation ----------------------------------------------------------------------------------
     def _eval(self, w: _Win, eta, d, mode, X, sm, jac: bool = True) -> _Point:
@@ -239,62 +237,23 @@ class FrictionPath:
     def _preconditioner(self, w: _Win, pt: _Point, mode):
         """M^-1 for M = P + T_A^T H_A T_A at ``pt`` (Woodbury on the contact elements, H = -dQ/dz): the
         exact J^-1 for the linear sidewall at ``pt``; factorised once and reused along the path while the
-        element set is unchanged (then the preconditioner of GMRES on the exact J)."""
+        element set is unchanged (then the preconditioner of GMRES on the exact J). The string's:
+        :meth:`_string_preconditioner`."""
+        if pt.h_string is not None:
+            return self._string_preconditioner(w, pt, mode)
         n = w.n
-        H = -pt.el["dQdz"].reshape(3, n, 3).transpose(1, 0, 2)  # (n, 3, 3)
-        if pt.h_string is None:
-            A = np.flatnonzero(mode > 0)
-            H = H[A]
-        else:  # the string tangent's deviation from P's uniform one on the whole window joins the update
-            A = np.arange(n)
-            dh_all = pt.h_string - self.h0[:, None]
-            dh = dh_all[:, w.nodes]
-            H = H.copy()
-            H[:, 0, 0] += dh[0]
-            H[:, 0, 1] += dh[1]
-            H[:, 1, 0] += dh[1]
-            H[:, 1, 1] += dh[2]
+        A = np.flatnonzero(mode > 0)
+        H = -pt.el["dQdz"].reshape(3, n, 3).transpose(1, 0, 2)[A]  # (na, 3, 3)
         na = len(A)
         nodes = w.nodes[A]
         blocks = self.ns.blocks
-        G = w.G
-        B = None  # P^-1 T_w^T (string: with the low-harmonic block), node-major columns
-        if pt.h_string is not None:
-            # outside the window: the deviation's Galerkin block on the low harmonics (orders <= LOW_ORDER,
-            # where the belt's global motion puts it) replaces P's block there
-            L, pr, pt_ = self.low, self.low_phi_r, self.low_phi_t
-            o = dh_all * w.outside_mask
-            C = (pr.T @ (o[0][:, None] * pr) + pr.T @ (o[1][:, None] * pt_) + pt_.T @ (o[1][:, None] * pr)
-                 + pt_.T @ (o[2][:, None] * pt_))
-            Dinv = np.linalg.inv(self.low_P + C) - self.low_Pinv
-            G = G + w.TL @ Dinv @ w.TL.T
-            base_solve = blocks.solve
-            B = w.B0.copy()
-            B[L] += Dinv @ w.TL.T
-
-            class _B:
-                @staticmethod
-                def solve(x):
-                    y = base_solve(x)
-                    y[L] += Dinv @ x[L]
-                    return y
-
-            blocks = _B
         if na:
             ie = (3 * A[:, None] + np.arange(3)).ravel()
             # S[(a, f), (b, l)] = sum_g G[(a, f), (b, g)] H[b, g, l]
-            S = np.matmul(G[np.ix_(ie, ie)].reshape(3 * na, na, 3).transpose(1, 0, 2), H).transpose(1, 0, 2)
+            S = np.matmul(w.G[np.ix_(ie, ie)].reshape(3 * na, na, 3).transpose(1, 0, 2), H).transpose(1, 0, 2)
             S = S.reshape(3 * na, 3 * na)
             S[np.diag_indices(3 * na)] += 1.0
             factor = lu(S)
-        if B is not None and na == w.n:  # the string: every window node, dense maps instead of FFTs
-            BT = np.ascontiguousarray(B.T)
-
-            def precondition(v):
-                s = lu_solve(factor, BT @ v).reshape(na, 3)
-                return blocks.solve(v) - B @ (H @ s[:, :, None]).ravel()
-
-            return precondition
 
         def precondition(v):
             x = blocks.solve(v)
@@ -309,10 +268,68 @@ class FrictionPath:
 
         return precondition
 
+    def _string_preconditioner(self, w: _Win, pt: _Point, mode):
+        """M^-1 of the string sidewall at ``pt``: M = P + E_L C_L E_L^T + T_D^T (H_D + dH_s,D) T_D. On the
+        elements D in contact the string tangent's deviation dH_s from P's uniform one joins the element
+        blocks (3 x 3 per node, Woodbury of rank 3|D|); on every other node its Galerkin block C_L on the
+        low harmonics (orders <= :data:`LOW_ORDER`, where the belt's global motion puts it) replaces P's
+        block there (:class:`.newton._Low`). Measured (complete, 30 mm, mu = 1; GMRES iterations / CPU
+        of the path): deviation on the whole window (rank 3n) 338 / 226 ms, on the contact elements
+        only 364 / 175 ms (a smaller capacitance matrix and maps); orders <= 4 / 8 / 12: 400 / 364 / 344."""
+        n = w.n
+        D = np.flatnonzero(mode > 0)
+        H = -pt.el["dQdz"].reshape(3, n, 3).transpose(1, 0, 2)[D]  # (nd, 3, 3)
+        dh_all = pt.h_string - self.h0[:, None]
+        dh = dh_all[:, w.nodes[D]]
+        H[:, 0, 0] += dh[0]
+        H[:, 0, 1] += dh[1]
+        H[:, 1, 0] += dh[1]
+        H[:, 1, 1] += dh[2]
+        nd = len(D)
+        L = self.low.index
+        dh_all[:, w.nodes[D]] = 0.0
+        Dinv = self.low.update(dh_all)
+        ie = (3 * D[:, None] + np.arange(3)).ravel()
+        TL = w.TL[ie]
+        G = w.G[np.ix_(ie, ie)] + TL @ Dinv @ TL.T
+        B = w.B0[:, ie]  # P'^-1 T_D^T, node-major columns
+        B[L] += Dinv @ TL.T
+        # S[(a, f), (b, l)] = sum_g G[(a, f), (b, g)] H[b, g, l]
+        S = np.matmul(G.reshape(3 * nd, nd, 3).transpose(1, 0, 2), H).transpose(1, 0, 2).reshape(3 * nd, 3 * nd)
+        S[np.diag_indices(3 * nd)] += 1.0
+        factor = lu(S)
+        BT = np.ascontiguousarray(B.T)
+        base_solve = self.ns.blocks.solve
+
+        def precondition(v):
+            s = lu_solve(factor, BT @ v).reshape(nd, 3)
+            x = base_solve(v) - B @ (H @ s[:, :, None]).ravel()
+            x[L] += Dinv @ v[L]
+            return x
+
+        return precondition
+
     def _matvec(self, w: _Win, pt: _Point):
         """v -> J v at ``pt`` (ring, string tangent at every node, element blocks on the window)."""
         n, K, hs = w.n, self.model.stiffness, pt.h_string
         He = -pt.el["dQdz"].reshape(3, n, 3).transpose(1, 0, 2)  # (n, 3, 3), zero for free elements
+        if hs is not None:  # the string: its tangent through the two-row FFT maps of u_r, u_theta, the
+            # elements in contact through the dense window map (rows (a, f) of T_w)
+            A = np.flatnonzero(np.abs(He).reshape(n, 9).max(axis=1) > 0)
+            TA = w.Tn[(3 * A[:, None] + np.arange(3)).ravel()]
+            HA, na, map2 = He[A], len(A), self.ns.map2
+
+            def matvec(v):
+                f = map2.fields(v)
+                Wn = np.empty_like(f)
+                Wn[0] = hs[0] * f[0] + hs[1] * f[1]
+                Wn[1] = hs[1] * f[0] + hs[2] * f[1]
+                out = K * v + map2.adjoint(Wn)
+                if na:
+                    out += TA.T @ (HA @ (TA @ v).reshape(na, 3, 1)).ravel()
+                return out
+
+            return matvec
 
         def matvec(v):
             f = self.map.fields(v)
@@ -404,6 +421,24 @@ class FrictionPath:
             stats["factorisations"] += 1
         return x
 
+    def _solve_tangent(self, w, pt, mode, b, stats):
+        """The string's tangent solve J t = b, from the last tangent solved as the initial guess (the
+        previous point of the path or of the bordered iteration: its residual is ~1e-3 of b, measured,
+        which saves 1-2 GMRES iterations of ~5); the guess is dropped when it does not reduce the residual."""
+        rtol = TANGENT_RTOL if np.any(mode == SLIP) else TANGENT_RTOL_STICK
+        guess = self._guess
+        self._guess = None
+        if guess is not None:
+            r0 = b - self._matvec(w, pt)(guess)
+            bn, rn = float(np.linalg.norm(b)), float(np.linalg.norm(r0))
+            if rn < bn:
+                t = guess if rn <= rtol * bn else guess + self._solve_modal(w, pt, mode, r0, rtol * bn / rn, stats)
+                self._guess = t
+                return t
+        t = self._solve_modal(w, pt, mode, b, rtol, stats)
+        self._guess = t
+        return t
+
     # --- one equilibrium on a fixed set ------------------------------------------------------------------
     def _correct(self, w, eta, d, mode, X, sm, stats, pre=None) -> _Point:
         """Newton on R(eta; d) = 0 for the current set from ``eta``; ``pre``: a preconditioner of a
@@ -443,7 +478,7 @@ class FrictionPath:
         else:
             Wn = np.zeros_like(pt.fields)
             Wn[:, w.nodes] = pt.el["dQdl"]
-            t = self._solve_linear(w, pt, mode, self.map.adjoint(Wn), TANGENT_RTOL, stats)
+            t = self._solve_tangent(w, pt, mode, self.map.adjoint(Wn), stats)
             pt.tangent = t
             dz = self.map.fields(t)[:, w.nodes]  # (3, n)
         pt.dz = dz
@@ -542,6 +577,7 @@ class FrictionPath:
         start = time.perf_counter()
         while True:
             w = self.window(half)
+            self._guess = None  # the string's last tangent (:meth:`_solve_tangent`)
             out = self._path(w, deflection, mu)
             why = self._too_small(w, out)
             if not why:

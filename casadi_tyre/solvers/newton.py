@@ -49,6 +49,7 @@ from ..codegen import compile_functions
 from ..errors import SolverError
 from ..lru import LRUDict
 from ..model.belt import ring_potential
+from ..model.sidewall import string_tangent
 from ..model.symbols import N_P
 from ..model.tread import CONTACT_GAP
 from ..model.tyre import TyreModel
@@ -126,16 +127,12 @@ def contact_kernel(model: TyreModel) -> ca.Function:
 
 
 def string_kernel(model: TyreModel) -> ca.Function:
-    """Potential (J), gradient (2) and Hessian entries [rr, rt, tt] of the string at one node, from
-    ``string_node``: the gradient is its generalised force, -Q = dV/du, and the Hessian -dQ/du (one
-    AD pass through the string-angle Newton iterations instead of two)."""
+    """Potential (J), gradient (2) and Hessian entries [rr, rt, tt] of the string at one node
+    (``sidewall.string_tangent``: the expressions of ``string_node``, the gradient its generalised
+    force, -Q = dV/du, the Hessian -dQ/du with the angle's derivative by the implicit function theorem)."""
 
     def build() -> ca.Function:
-        u, p = ca.SX.sym("u", 2), ca.SX.sym("p", N_P)
-        out = model.string(u, p)
-        grad = -out[1]
-        H = ca.jacobian(grad, u)
-        return ca.Function("string_tangent", [u, p], [out[0], grad, ca.vertcat(H[0, 0], H[0, 1], H[1, 1])])
+        return string_tangent(model.params.n_nodes)
 
     return _KERNELS.get_or_build(("string", model.params.n_nodes), build)
 
@@ -213,6 +210,10 @@ class _Blocks:
                 + h0[1] * (np.einsum("ngi,ngj->gij", pr, pt) + np.einsum("ngi,ngj->gij", pt, pr))
         self.inv = np.linalg.inv(P)
 
+    def low(self, model: TyreModel, max_order: int) -> "_Low":
+        """The harmonics of orders <= ``max_order`` (a union of P's blocks) and their block of P."""
+        return _Low(model, self, max_order)
+
     def solve(self, x: np.ndarray) -> np.ndarray:
         """P^-1 x for x of shape (m,) or (m, k)."""
         xp = np.concatenate([x, np.zeros((1,) + x.shape[1:])])[self.idx]
@@ -220,6 +221,29 @@ class _Blocks:
         out = np.empty_like(x)
         out[self.idx[self.valid]] = y[self.valid]
         return out
+
+
+class _Low:
+    """The low harmonics L (orders <= max_order) of P: the string tangent's deviation from P's uniform
+    one, H_s - H0, lies almost entirely in them where the belt moves globally (issue 9: 99.7 % in
+    orders 0-4 at 30 mm). :meth:`update` turns its Galerkin block C_L = Phi_L^T (H_s - H0) Phi_L into
+    D = (P_LL + C_L)^-1 - P_LL^-1, so that (P + E_L C_L E_L^T)^-1 = P^-1 + E_L D E_L^T."""
+
+    def __init__(self, model: TyreModel, blocks: _Blocks, max_order: int):
+        b = model.basis
+        self.index = L = np.flatnonzero(np.array([m.n for m, _ in b.columns]) <= max_order)
+        self.phi_r, self.phi_t = b.phi_r[:, L], b.phi_t[:, L]
+        E = np.zeros((b.n_modes, len(L)))
+        E[L, np.arange(len(L))] = 1.0
+        self.Pinv = blocks.solve(E)[L]  # P is block diagonal per order: L is closed
+        self.P = np.linalg.inv(self.Pinv)
+
+    def update(self, dh: np.ndarray) -> np.ndarray:
+        """D of the deviation ``dh`` = [rr, rt, tt] (3 x n_nodes) of the string tangent from P's."""
+        pr, pt = self.phi_r, self.phi_t
+        C = pr.T @ (dh[0][:, None] * pr) + pt.T @ (dh[2][:, None] * pt)
+        rt = pr.T @ (dh[1][:, None] * pt)
+        return np.linalg.inv(self.P + C + rt + rt.T) - self.Pinv
 
 
 class _Window:
@@ -236,6 +260,10 @@ class _Window:
         J = _range_basis(model.theta[self.nodes])  # (n, 3, 2)
         self.Gj = np.einsum("afk,fagb,bgl->akbl", J, G, J, optimize=True).reshape(2 * self.n, 2 * self.n)
         self.J = J
+        if kernels.get("string_tangent") is not None:  # the string's dense maps (2n x m, m x 2n):
+            # J^T T_w and P^-1 T_w^T J, rows / columns (a, k) as Gj's
+            self.TJ = TJ = np.einsum("afk,fam->akm", J, T.reshape(3, self.n, -1)).reshape(2 * self.n, -1)
+            self.BJ = blocks.solve(np.ascontiguousarray(TJ.T))
         self.theta = model.theta[self.nodes]
         inside = np.zeros(model.params.n_nodes, bool)
         inside[self.nodes] = True
@@ -284,7 +312,11 @@ class NewtonSolver:
             u0 = np.array([[model.inflated.u_r0], [0.0]])
             h0 = np.asarray(kernels["string_tangent"](u0, model.p)[2]).ravel()
         self.blocks = _Blocks(model, h0)
+        self.h0 = h0
+        # the string's maps of u_r, u_theta alone (its tangent's products: 2 of the 3 rows' FFTs)
+        self.map2 = TrigMap(model.basis, (self.map.alpha[:2], self.map.gamma[:2])) if h0 is not None else None
         self._windows: LRUDict = LRUDict(8)
+        self.string_Q: np.ndarray | None = None  # the string's node forces of the last KKT check
         self._tips: np.ndarray | None = None  # free-tip heights of the inflated tyre (the start's reference)
 
     def window(self, half: int) -> _Window:
@@ -317,32 +349,21 @@ class NewtonSolver:
 
     def _direction(self, w: _Window, pt: _Point, scale: float) -> tuple[np.ndarray, int]:
         """Newton direction -H^-1 g: Woodbury on the active elements (exact for the linear sidewall),
-        the preconditioner of CG on the exact H with the string. Returns (direction, CG iterations).
+        the preconditioner of CG on the exact H with the string (:meth:`_string_direction`). Returns
+        (direction, CG iterations).
 
         The reduced tread energy of an element depends on its node state only through the node height
         and the normal's rotation, so its 3 x 3 Hessian is H_i = J_i h_i J_i^T with the fixed basis J_i
         of :func:`_range_basis` and a 2 x 2 h_i: the update is of rank 2|A|, its capacitance matrix
         I + (J^T G J)_AA h is gathered from the window's J^T G J, and the products with T_A are FFT
         maps restricted to the active nodes."""
-        A = np.flatnonzero(pt.active)
-        n, na = w.n, len(A)
-        He = pt.tread[2].reshape(3, n, 3)[:, A, :].transpose(1, 0, 2)  # (na, 3, 3): the map stacks the blocks
-        nodes = w.nodes[A]
+        if pt.h_string is not None:
+            return self._string_direction(w, pt, scale)
+        A, J, h, S, He = self._active_blocks(w, pt)
+        na = len(A)
         if na:
-            th = w.theta[A]
-            null = np.stack([np.sin(th), np.cos(th), 0 * th], axis=1)
-            leak = np.abs((He @ null[:, :, None])[:, :, 0]).max(axis=1) / np.abs(He.reshape(na, 9)).max(axis=1)
-            if not np.all(leak <= RANK_TOL):
-                raise SolverError(f"element Hessian is not of rank 2 (|H n| / |H| = {leak.max():.2e})",
-                                  status="StructureMismatch")
-            J = w.J[A]
-            h = J.transpose(0, 2, 1) @ He @ J  # (na, 2, 2)
-            ie = (2 * A[:, None] + np.arange(2)).ravel()
-            GAA = w.Gj[np.ix_(ie, ie)].reshape(2 * na, na, 2).transpose(1, 0, 2)  # [b, q, k]
-            S = (GAA @ h).transpose(1, 0, 2).reshape(2 * na, 2 * na)  # (G_AA h)[q, (b, l)]
-            S[np.diag_indices(2 * na)] += 1.0
-            solve_S = _factor(S, once=pt.h_string is None)
-            T_A = w.T[(np.arange(3)[:, None] * n + A).ravel()]  # (3 na, m): rows f * na + a
+            solve_S = _factor(S, once=True)
+            T_A = w.T[(np.arange(3)[:, None] * w.n + A).ravel()]  # (3 na, m): rows f * na + a
 
         def precondition(v: np.ndarray) -> np.ndarray:
             x = self.blocks.solve(v)
@@ -354,22 +375,70 @@ class NewtonSolver:
                 x -= self.blocks.solve(T_A.T @ np.einsum("afk,ak->fa", J, s).ravel())
             return x
 
-        rhs = -pt.grad
-        if pt.h_string is None:
-            return precondition(rhs), 0
+        return precondition(-pt.grad), 0
 
-        hs = pt.h_string
+    def _active_blocks(self, w: _Window, pt: _Point):
+        """The active elements A, their range bases J (na, 3, 2), reduced Hessians h (na, 2, 2), 3 x 3
+        Hessians He and the capacitance matrix S = I + (J^T G J)_AA h of the Woodbury update (J^T G J:
+        the window's ``Gj``). Checks the rank-2 structure."""
+        A = np.flatnonzero(pt.active)
+        n, na = w.n, len(A)
+        He = pt.tread[2].reshape(3, n, 3)[:, A, :].transpose(1, 0, 2)  # (na, 3, 3): the map stacks the blocks
+        if not na:
+            return A, None, None, None, He
+        th = w.theta[A]
+        null = np.stack([np.sin(th), np.cos(th), 0 * th], axis=1)
+        leak = np.abs((He @ null[:, :, None])[:, :, 0]).max(axis=1) / np.abs(He.reshape(na, 9)).max(axis=1)
+        if not np.all(leak <= RANK_TOL):
+            raise SolverError(f"element Hessian is not of rank 2 (|H n| / |H| = {leak.max():.2e})",
+                              status="StructureMismatch")
+        J = w.J[A]
+        h = J.transpose(0, 2, 1) @ He @ J  # (na, 2, 2)
+        ie = (2 * A[:, None] + np.arange(2)).ravel()
+        GAA = w.Gj[np.ix_(ie, ie)].reshape(2 * na, na, 2).transpose(1, 0, 2)  # [b, q, k]
+        S = (GAA @ h).transpose(1, 0, 2).reshape(2 * na, 2 * na)  # (G_AA h)[q, (b, l)]
+        S[np.diag_indices(2 * na)] += 1.0
+        return A, J, h, S, He
+
+    def _string_direction(self, w: _Window, pt: _Point, scale: float) -> tuple[np.ndarray, int]:
+        """Newton direction of the string sidewall: CG on the exact H, preconditioned by M = P +
+        T_A^T H_A T_A (Woodbury). The maps between the modes and the active elements' reduced
+        coordinates are dense: BJ = P^-1 (J^T T_A)^T (m x 2|A|, columns of the window's P^-1 T_w^T J),
+        so a preconditioning is P^-1 v - BJ h S^-1 BJ^T v, and the tread's part of a product with H is
+        TJ^T h TJ v. (The string tangent's deviation on the low harmonics, :class:`_Low`, as the friction
+        path's preconditioner holds it, saves 1 / 4 / 8 of 17 CG iterations with orders <= 4 / 8 / 16
+        and costs more than that at every Newton iteration: not used here, measured.)"""
+        A, J, h, S, _ = self._active_blocks(w, pt)
+        na = len(A)
+        if na:
+            solve_S = _factor(S, once=False)
+            ie = (2 * A[:, None] + np.arange(2)).ravel()
+            BJ = w.BJ[:, ie]
+            BJT = np.ascontiguousarray(BJ.T)
+
+        def precondition(v: np.ndarray) -> np.ndarray:
+            x = self.blocks.solve(v)
+            if na:
+                s = solve_S(BJT @ v).reshape(na, 2)
+                x -= BJ @ (h @ s[:, :, None]).ravel()
+            return x
+
+        hs, K, map2 = pt.h_string, self.model.stiffness, self.map2
+        if na:
+            TJ = w.TJ[ie]  # J^T T_A (2 na x m): the tread's Hessian is TJ^T h TJ (rank 2 per element)
 
         def matvec(v: np.ndarray) -> np.ndarray:
-            f = self.map.fields(v)
-            W = np.zeros_like(f)
+            f = map2.fields(v)  # u_r, u_theta at every node (the string)
+            W = np.empty_like(f)
             W[0] = hs[0] * f[0] + hs[1] * f[1]
             W[1] = hs[1] * f[0] + hs[2] * f[1]
-            W[:, nodes] += np.einsum("afg,ga->fa", He, f[:, nodes])  # inactive elements: zero Hessian
-            return self.model.stiffness * v + self.map.adjoint(W)
+            out = K * v + map2.adjoint(W)
+            if na:
+                out += TJ.T @ (h @ (TJ @ v).reshape(na, 2, 1)).ravel()
+            return out
 
         rtol = min(CG_RTOL_MAX, float(np.abs(pt.grad).max()) / scale)
-        return _pcg(matvec, precondition, rhs, rtol)
+        return _pcg(matvec, precondition, -pt.grad, rtol)
 
     # --- solving ---------------------------------------------------------------------------------
     def result(self, deflection: float, mu: float, half: int, start: float) -> StaticResult:
@@ -379,7 +448,7 @@ class NewtonSolver:
         solver.time_s = time.perf_counter() - start
         states = np.where(in_contact, "slip", "free")
         return StaticResult.build(self.model, eta, nodes, contact, force, gap, in_contact, states,
-                                  np.zeros(len(nodes)), deflection, mu, solver)
+                                  np.zeros(len(nodes)), deflection, mu, solver, string_Q=self.string_Q)
 
     def solve(self, deflection: float, mu: float, half: int) -> tuple:
         """Equilibrium at ``deflection`` (m) on a window of half width ``half`` (grown when the contact
@@ -481,8 +550,10 @@ class NewtonSolver:
         the original kernels; ``W`` (3 x n_nodes) holds the tread's node forces (the string's are added to
         it). A string outside its domain is a ModelDomainError naming ``where``."""
         model = self.model
+        self.string_Q = None
         if self.string is not None:
             Qs = self.string_node(fields[:2], model.p)[1]
+            self.string_Q = Qs  # the string's node forces (2 x n_nodes, N) at the checked point
             if not np.all(np.isfinite(Qs)):
                 model.check_string_domain(eta, where=where)
             W[:2] += Qs
@@ -531,24 +602,19 @@ def _scatter(values, shape, nodes) -> np.ndarray:
     return W
 
 
-#: Capacitance matrices up to this size are inverted with numpy; larger ones are LU-factorised with
-#: scipy (imported then: it costs ~0.3 s of a fresh process's first solve, measured).
-INVERSE_MAX = 256
-
-
 def _factor(S: np.ndarray, once: bool):
-    """A solver of S y = b: numpy's solve when applied ``once`` (linear sidewall), else an inverse
-    (small S) or scipy's LU (large S). BLAS is single-threaded inside solvers/blas.py's context,
-    which covers scipy's own OpenBLAS."""
+    """A solver of S y = b: numpy's solve when applied ``once`` (linear sidewall), else LAPACK's LU
+    through scipy (imported only then: it costs ~0.3 s of a fresh process's first solve, measured).
+    BLAS is single-threaded inside solvers/blas.py's context, which covers scipy's own OpenBLAS."""
     if once:
         return lambda b: np.linalg.solve(S, b)
-    if S.shape[0] <= INVERSE_MAX:
-        inverse = np.linalg.inv(S)
-        return lambda b: inverse @ b
-    import scipy.linalg as sla
+    from scipy.linalg.lapack import dgetrf, dgetrs  # LAPACK directly: the wrappers cost more than the
+    # solves at these sizes (measured, 80 x 80: getrf 65 us + getrs 6 us a solve against inv 245 us)
 
-    lu = sla.lu_factor(S, check_finite=False)
-    return lambda b: sla.lu_solve(lu, b, check_finite=False)
+    lu, piv, info = dgetrf(S)
+    if info > 0:
+        raise np.linalg.LinAlgError("singular capacitance matrix")
+    return lambda b: dgetrs(lu, piv, b)[0]
 
 
 def _pcg(matvec, precondition, b: np.ndarray, rtol: float) -> tuple[np.ndarray, int]:
