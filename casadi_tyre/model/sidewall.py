@@ -37,20 +37,22 @@ def string_angle(ratio):
 
 
 def _string_geometry(u, params):
-    """Node radius |r| (m) and the chord's ratio L / l_string at node displacement ``u`` (SX)."""
+    """Node radius |r| (m), chord L = |r| - R_w (m) and its ratio L / l_string at node displacement
+    ``u`` (SX)."""
     radius = ca.sqrt((params.R + u[0]) ** 2 + u[1] ** 2)
-    return radius, (radius - params.R_w) / params.l_string
+    L = radius - params.R_w
+    return radius, L, L / params.l_string
 
 
 def _string_expressions(u, radius, alpha, params):
-    """Potential V, generalised force Q = [Q_r, Q_theta], chord L and pull F_s of the string at node
-    displacement ``u`` (radius from :func:`_string_geometry`) for the half opening angle ``alpha``."""
+    """Potential V, generalised force Q = [Q_r, Q_theta] and pull F_s of the string at node displacement
+    ``u`` (radius from :func:`_string_geometry`) for the half opening angle ``alpha``."""
     l = params.l_string
     scale = N_SIDEWALLS * params.P * params.ds
     F_s = scale * l * ca.cos(alpha) / (2 * alpha)
     V = -scale * l**2 * (2 * alpha - ca.sin(2 * alpha)) / (8 * alpha**2)
     Q = -F_s * ca.vertcat(params.R + u[0], u[1]) / radius
-    return V, Q, radius - params.R_w, F_s
+    return V, Q, F_s
 
 
 def string_node(n_nodes: int) -> ca.Function:
@@ -63,10 +65,10 @@ def string_node(n_nodes: int) -> ca.Function:
     """
     p, params = symbolic(n_nodes)
     u = ca.SX.sym("u", 2)
-    radius, ratio = _string_geometry(u, params)
+    radius, L, ratio = _string_geometry(u, params)
     inside = ca.logic_and(ratio > 0, ratio < 1)
     alpha = string_angle(ca.if_else(inside, ratio, 0.5))
-    V, Q, L, F_s = _string_expressions(u, radius, alpha, params)
+    V, Q, F_s = _string_expressions(u, radius, alpha, params)
     nan = ca.SX.nan()
     outs = [ca.if_else(inside, v, nan) for v in (V, Q[0], Q[1], L, math.pi / 2 - alpha, F_s)]
     return ca.Function(
@@ -84,8 +86,8 @@ def string_tangent(n_nodes: int) -> ca.Function:
     Outside 0 < L < l_string every output is NaN."""
     p, params = symbolic(n_nodes)
     u, a = ca.SX.sym("u", 2), ca.SX.sym("alpha")
-    radius, ratio = _string_geometry(u, params)
-    V, Q, _, _ = _string_expressions(u, radius, a, params)
+    radius, _, ratio = _string_geometry(u, params)
+    V, Q, _ = _string_expressions(u, radius, a, params)
     grad = -Q
     dalpha = a / (ca.cos(a) - ratio) * ca.jacobian(ratio, u)
     H = ca.jacobian(grad, u) + ca.jacobian(grad, a) @ dalpha

@@ -142,7 +142,7 @@ class _Point:
     """A converged (or trial) point of the path: d, eta, the element outputs and the residual."""
 
     __slots__ = ("d", "eta", "fields", "el", "R", "h_string", "tangent", "dz", "rate_F", "rate_X", "rate_gap",
-                 "pre", "pre_exact", "version", "events", "scale")
+                 "pre", "pre_exact", "version", "events", "scale", "matvec")
 
 
 class FrictionPath:
@@ -312,9 +312,11 @@ class FrictionPath:
     def _matvec(self, w: _Win, pt: _Point):
         """v -> J v at ``pt`` (ring, string tangent at every node, element blocks on the window)."""
         n, K, hs = w.n, self.model.stiffness, pt.h_string
+        if hs is not None and getattr(pt, "matvec", None) is not None:
+            return pt.matvec
         He = -pt.el["dQdz"].reshape(3, n, 3).transpose(1, 0, 2)  # (n, 3, 3), zero for free elements
         if hs is not None:  # the string: its tangent through the two-row FFT maps of u_r, u_theta, the
-            # elements in contact through the dense window map (rows (a, f) of T_w)
+            # elements in contact through the dense window map (rows (a, f) of T_w); kept on the point
             A = np.flatnonzero(np.abs(He).reshape(n, 9).max(axis=1) > 0)
             TA = w.Tn[(3 * A[:, None] + np.arange(3)).ravel()]
             HA, na, map2 = He[A], len(A), self.ns.map2
@@ -329,6 +331,7 @@ class FrictionPath:
                     out += TA.T @ (HA @ (TA @ v).reshape(na, 3, 1)).ravel()
                 return out
 
+            pt.matvec = matvec
             return matvec
 
         def matvec(v):
@@ -476,11 +479,10 @@ class FrictionPath:
             pt.tangent = t
             dz = t.reshape(n, 3).T
         else:
-            Wn = np.zeros_like(pt.fields)
-            Wn[:, w.nodes] = pt.el["dQdl"]
-            t = self._solve_tangent(w, pt, mode, self.map.adjoint(Wn), stats)
+            # the string: T_w^T dQ/dlevel and T_w t by the dense window map (node-major rows (a, f))
+            t = self._solve_tangent(w, pt, mode, w.Tn.T @ pt.el["dQdl"].T.ravel(), stats)
             pt.tangent = t
-            dz = self.map.fields(t)[:, w.nodes]  # (3, n)
+            dz = (w.Tn @ t).reshape(n, 3).T  # (3, n)
         pt.dz = dz
         dFdz = pt.el["dFdz"].reshape(2, n, 3)
         pt.rate_F = np.einsum("fag,ga->fa", dFdz, dz) + pt.el["dFdl"]
@@ -517,7 +519,7 @@ class FrictionPath:
                 aj = a[3 * j:3 * j + 3]
             else:
                 a = -self._solve_linear(w, p, mode, p.R, rtol, stats)
-                aj = self.map.fields(a)[:, w.nodes[j]]
+                aj = w.Tn[3 * j:3 * j + 3] @ a  # element j's node state (the dense window map's rows)
             if kind == 1:
                 ga = float(p.el["dgdz"].reshape(n, 3)[j] @ aj)
             else:
