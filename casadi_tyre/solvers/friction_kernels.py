@@ -90,9 +90,11 @@ def gmres(matvec, precondition, b, rtol):
         raise SolverError("non-finite residual in the path's linear solve (a string left its domain?)",
                           status="NonFinite", iterations=0)
     m = GMRES_MAX
-    V = np.zeros((m + 1, b.size))
-    Z = np.zeros((m, b.size))
-    R = np.zeros((m + 1, m))  # the Hessenberg matrix, rotated to upper triangular
+    # uninitialised: only the rows / upper triangle written are read (zeroing the 80-vector bases cost
+    # ~5 % of the string's friction path, measured)
+    V = np.empty((m + 1, b.size))
+    Z = np.empty((m, b.size))
+    R = np.empty((m + 1, m))  # the Hessenberg matrix, rotated to upper triangular
     cs, sn = np.zeros(m), np.zeros(m)
     e = np.zeros(m + 1)
     e[0] = beta

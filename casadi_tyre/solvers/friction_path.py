@@ -88,6 +88,10 @@ REBUILD_ITERATIONS = 6
 #: window) enters the preconditioner (measured at 30 mm, complete model: GMRES iterations of the path
 #: 691 without it, 617 with orders <= 4, 548 with orders <= 8).
 LOW_ORDER = 8
+#: String sidewall with at most this many modes: LU of the dense Jacobian at each point instead of GMRES
+#: (measured, 30 mm, mu = 1, CPU of the path: 14 modes (200 Hz) 54 against 86 ms, 46 (1 kHz) 81 against
+#: 135 ms, 70 (2 kHz) 133 against 225 ms, 106 (4 kHz) 150 against 147 ms).
+DENSE_MODES = 96
 #: Event tolerances: gap (m), forces relative to the largest element force, slip rate (dX/dd, -).
 GAP_TOL = 1e-13
 FORCE_RTOL = 1e-11
@@ -142,7 +146,7 @@ class _Point:
     """A converged (or trial) point of the path: d, eta, the element outputs and the residual."""
 
     __slots__ = ("d", "eta", "fields", "el", "R", "h_string", "tangent", "dz", "rate_F", "rate_X", "rate_gap",
-                 "pre", "pre_exact", "version", "events", "scale", "matvec")
+                 "pre", "pre_exact", "version", "events", "scale", "matvec", "dense")
 
 
 class FrictionPath:
@@ -157,6 +161,7 @@ class FrictionPath:
         self.k_element = p.k_tread_r * p.b * p.ds  # radial tread stiffness of one element (N/m)
         self.h0 = None  # the uniform (inflated) string tangent [rr, rt, tt] that P holds
         self.low = None  # the string preconditioner's low harmonics (newton._Low)
+        self.dense = False
         #: linear sidewall: the path works in the 3n window states z (belt response z = z0 + G Q(z));
         #: eta is reconstructed once at the end (:meth:`_modal`)
         self.condensed = self.ns.string is None
@@ -165,6 +170,11 @@ class FrictionPath:
             u0 = np.array([[self.model.inflated.u_r0], [0.0]])
             self.h0 = np.asarray(self.ns.kernels["string_tangent"](u0, self.model.p)[2]).ravel()
             self.low = self.ns.blocks.low(self.model, LOW_ORDER)
+            #: few modes: the string's linear solves by LU of the dense Jacobian (:meth:`_dense_jacobian`)
+            self.dense = self.model.basis.n_modes <= DENSE_MODES
+            if self.dense:
+                b = self.model.basis
+                self.phi2 = np.concatenate([b.phi_r, b.phi_t])  # (2 n_nodes, m)
 
     def window(self, half: int) -> _Win:
         return self._windows.get_or_build(half, lambda: _Win(self.ns, half, self.low))
@@ -309,6 +319,22 @@ class FrictionPath:
 
         return precondition
 
+    def _dense_jacobian(self, w: _Win, pt: _Point) -> np.ndarray:
+        """J at ``pt`` as a dense m x m matrix (string, few modes): K + [Phi_r; Phi_t]^T (H_s [Phi_r;
+        Phi_t]) + T_A^T H_A T_A over the elements in contact."""
+        n, hs, phi = w.n, pt.h_string, self.phi2
+        N = self.map.n_nodes
+        weighted = np.concatenate([hs[0][:, None] * phi[:N] + hs[1][:, None] * phi[N:],
+                                   hs[1][:, None] * phi[:N] + hs[2][:, None] * phi[N:]])
+        J = phi.T @ weighted
+        J[np.diag_indices_from(J)] += self.model.stiffness
+        He = -pt.el["dQdz"].reshape(3, n, 3).transpose(1, 0, 2)  # (n, 3, 3), zero for free elements
+        A = np.flatnonzero(np.abs(He).reshape(n, 9).max(axis=1) > 0)
+        if A.size:
+            TA = w.Tn[(3 * A[:, None] + np.arange(3)).ravel()]
+            J += TA.T @ (He[A] @ TA.reshape(A.size, 3, -1)).reshape(3 * A.size, -1)
+        return J
+
     def _matvec(self, w: _Win, pt: _Point):
         """v -> J v at ``pt`` (ring, string tangent at every node, element blocks on the window)."""
         n, K, hs = w.n, self.model.stiffness, pt.h_string
@@ -409,7 +435,13 @@ class FrictionPath:
     def _solve_modal(self, w, pt, mode, b, rtol, stats):
         """x = J(pt)^-1 b: directly when ``pt.pre`` is the exact inverse (linear sidewall, built at pt),
         else GMRES on the exact J preconditioned by ``pt.pre`` (rebuilt at pt when that takes more than
-        :data:`REBUILD_ITERATIONS` iterations)."""
+        :data:`REBUILD_ITERATIONS` iterations). The string with at most :data:`DENSE_MODES` modes: LU of
+        the dense J at pt (:meth:`_dense_jacobian`), kept on the point."""
+        if self.dense:
+            if getattr(pt, "dense", None) is None:
+                pt.dense = lu(self._dense_jacobian(w, pt))
+                stats["factorisations"] += 1
+            return lu_solve(pt.dense, b)
         if pt.pre is None:
             pt.pre, pt.pre_exact = self._preconditioner(w, pt, mode), pt.h_string is None
             stats["factorisations"] += 1
@@ -428,6 +460,8 @@ class FrictionPath:
         """The string's tangent solve J t = b, from the last tangent solved as the initial guess (the
         previous point of the path or of the bordered iteration: its residual is ~1e-3 of b, measured,
         which saves 1-2 GMRES iterations of ~5); the guess is dropped when it does not reduce the residual."""
+        if self.dense:
+            return self._solve_modal(w, pt, mode, b, TANGENT_RTOL, stats)
         rtol = TANGENT_RTOL if np.any(mode == SLIP) else TANGENT_RTOL_STICK
         guess = self._guess
         self._guess = None
