@@ -74,10 +74,11 @@ GMRES_RTOL = 1e-13
 #: The tangent predicts the next event and gives the slip rates; an event is located on its function's
 #: values, so this only moves a slip -> stick point, where the slip rate vanishes (second order).
 TANGENT_RTOL = 1e-10
-#: ... while no element slips (string): the tangent then only predicts the steps and events, whose
+#: ... while no element slips (string, GMRES): the tangent then only predicts the steps and events, whose
 #: points are located on the event functions' values (measured, complete, 30 mm, mu = 1: GMRES
-#: iterations 364 -> 297, the same steps and events, eta within 4e-16 of the 1e-10 solve).
-TANGENT_RTOL_STICK = 1e-8
+#: iterations 364 -> 297 (1e-8) -> 239 (1e-6); complete, d = 10 / 30 / 50 mm x mu = 0.1 / 1: the same
+#: events and element states as with 1e-10 everywhere, pressures within 8e-13 of the peak).
+TANGENT_RTOL_STICK = 1e-6
 #: Condensed path: iterative-refinement sweeps with a set's factor before it is refactorised at the
 #: current point, and the least contraction per sweep accepted.
 MAX_REFINE = 6
@@ -345,14 +346,10 @@ class FrictionPath:
             # elements in contact through the dense window map (rows (a, f) of T_w); kept on the point
             A = np.flatnonzero(np.abs(He).reshape(n, 9).max(axis=1) > 0)
             TA = w.Tn[(3 * A[:, None] + np.arange(3)).ravel()]
-            HA, na, map2 = He[A], len(A), self.ns.map2
+            HA, na = He[A], len(A)
 
             def matvec(v):
-                f = map2.fields(v)
-                Wn = np.empty_like(f)
-                Wn[0] = hs[0] * f[0] + hs[1] * f[1]
-                Wn[1] = hs[1] * f[0] + hs[2] * f[1]
-                out = K * v + map2.adjoint(Wn)
+                out = self.ns.string_product(hs, v)
                 if na:
                     out += TA.T @ (HA @ (TA @ v).reshape(na, 3, 1)).ravel()
                 return out

@@ -423,22 +423,27 @@ class NewtonSolver:
                 x -= BJ @ (h @ s[:, :, None]).ravel()
             return x
 
-        hs, K, map2 = pt.h_string, self.model.stiffness, self.map2
+        hs = pt.h_string
         if na:
             TJ = w.TJ[ie]  # J^T T_A (2 na x m): the tread's Hessian is TJ^T h TJ (rank 2 per element)
 
         def matvec(v: np.ndarray) -> np.ndarray:
-            f = map2.fields(v)  # u_r, u_theta at every node (the string)
-            W = np.empty_like(f)
-            W[0] = hs[0] * f[0] + hs[1] * f[1]
-            W[1] = hs[1] * f[0] + hs[2] * f[1]
-            out = K * v + map2.adjoint(W)
+            out = self.string_product(hs, v)
             if na:
                 out += TJ.T @ (h @ (TJ @ v).reshape(na, 2, 1)).ravel()
             return out
 
         rtol = min(CG_RTOL_MAX, float(np.abs(pt.grad).max()) / scale)
         return _pcg(matvec, precondition, -pt.grad, rtol)
+
+    def string_product(self, hs: np.ndarray, v: np.ndarray) -> np.ndarray:
+        """(K + Phi^T H_s Phi) v: the ring and the string tangent ``hs`` = [rr, rt, tt] (3 x n_nodes)
+        through the two-row FFT maps of u_r, u_theta."""
+        f = self.map2.fields(v)
+        W = np.empty_like(f)
+        W[0] = hs[0] * f[0] + hs[1] * f[1]
+        W[1] = hs[1] * f[0] + hs[2] * f[1]
+        return self.model.stiffness * v + self.map2.adjoint(W)
 
     # --- solving ---------------------------------------------------------------------------------
     def result(self, deflection: float, mu: float, half: int, start: float) -> StaticResult:
