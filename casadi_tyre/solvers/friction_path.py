@@ -15,7 +15,8 @@ Residual R(eta; d) = K eta - f_inflation - sum_i T_i^T Q_i(z_i, d) - Q_string (m
 J = K + Phi^T H_s Phi + T_A^T H_A T_A with the element blocks H_i = -dQ_i/dz_i (3 x 3). The linear
 solves reuse the structure of :mod:`.newton`: FFT maps, the block-diagonal ring (+ inflated string)
 matrix P and Woodbury on the contact elements, G = T_w P^-1 T_w^T built once per window; exact for the
-linear sidewall, the preconditioner of GMRES for the string (whose tangent differs from P).
+linear sidewall, the preconditioner of GMRES for the string (whose tangent differs from P); the string's
+linear solves (GMRES, or LU of the dense Jacobian for few modes) are :mod:`.string_path`.
 
 Linear sidewall, condensed: the ring is linear, so its window states are z = z0 + G Q(z, d)
 (z0 = T_w K^-1 f_inflation) and the path is followed in the 3n window states alone: residual
@@ -57,6 +58,7 @@ from ..results import SolverStats, StaticResult
 from . import newton
 from .friction_kernels import FREE, SLIP, STICK, compiled_path_kernel, gmres, kkt_residuals, lu, lu_solve
 from .newton import NewtonSolver, _Call
+from .string_path import StringSolves
 #: Corrector converged when the largest modal residual is below this fraction of the force scale
 #: (as the frictionless Newton solver, :data:`newton.GRADIENT_RTOL`).
 RESIDUAL_RTOL = 1e-11
@@ -74,25 +76,12 @@ GMRES_RTOL = 1e-13
 #: The tangent predicts the next event and gives the slip rates; an event is located on its function's
 #: values, so this only moves a slip -> stick point, where the slip rate vanishes (second order).
 TANGENT_RTOL = 1e-10
-#: ... while no element slips (string, GMRES): the tangent then only predicts the steps and events, whose
-#: points are located on the event functions' values (measured, complete, 30 mm, mu = 1: GMRES
-#: iterations 364 -> 297 (1e-8) -> 239 (1e-6); complete, d = 10 / 30 / 50 mm x mu = 0.1 / 1: the same
-#: events and element states as with 1e-10 everywhere, pressures within 8e-13 of the peak).
-TANGENT_RTOL_STICK = 1e-6
 #: Condensed path: iterative-refinement sweeps with a set's factor before it is refactorised at the
 #: current point, and the least contraction per sweep accepted.
 MAX_REFINE = 6
 REFINE_CONTRACTION = 0.05
 #: GMRES iterations beyond which the reused preconditioner is refactorised at the current point.
 REBUILD_ITERATIONS = 6
-#: String sidewall: harmonic orders whose Galerkin block of the string tangent's deviation (outside the
-#: window) enters the preconditioner (measured at 30 mm, complete model: GMRES iterations of the path
-#: 691 without it, 617 with orders <= 4, 548 with orders <= 8).
-LOW_ORDER = 8
-#: String sidewall with at most this many modes: LU of the dense Jacobian at each point instead of GMRES
-#: (measured, 30 mm, mu = 1, CPU of the path: 14 modes (200 Hz) 54 against 86 ms, 46 (1 kHz) 81 against
-#: 135 ms, 70 (2 kHz) 133 against 225 ms, 106 (4 kHz) 150 against 147 ms).
-DENSE_MODES = 96
 #: Event tolerances: gap (m), forces relative to the largest element force, slip rate (dX/dd, -).
 GAP_TOL = 1e-13
 FORCE_RTOL = 1e-11
@@ -150,8 +139,9 @@ class _Point:
                  "pre", "pre_exact", "version", "events", "scale", "matvec", "dense")
 
 
-class FrictionPath:
-    """Exact quasi-static path solver with Coulomb friction on the flat road (one model)."""
+class FrictionPath(StringSolves):
+    """Exact quasi-static path solver with Coulomb friction on the flat road (one model); the string
+    sidewall's linear solves are :class:`.string_path.StringSolves`'."""
 
     def __init__(self, newton_solver: NewtonSolver, verbose: int = 0):
         self.ns, self.verbose = newton_solver, verbose
@@ -168,14 +158,7 @@ class FrictionPath:
         self.condensed = self.ns.string is None
         self._guess = None
         if self.ns.string is not None:
-            u0 = np.array([[self.model.inflated.u_r0], [0.0]])
-            self.h0 = np.asarray(self.ns.kernels["string_tangent"](u0, self.model.p)[2]).ravel()
-            self.low = self.ns.blocks.low(self.model, LOW_ORDER)
-            #: few modes: the string's linear solves by LU of the dense Jacobian (:meth:`_dense_jacobian`)
-            self.dense = self.model.basis.n_modes <= DENSE_MODES
-            if self.dense:
-                b = self.model.basis
-                self.phi2 = np.concatenate([b.phi_r, b.phi_t])  # (2 n_nodes, m)
+            self._string_setup()
 
     def window(self, half: int) -> _Win:
         return self._windows.get_or_build(half, lambda: _Win(self.ns, half, self.low))
@@ -279,83 +262,12 @@ class FrictionPath:
 
         return precondition
 
-    def _string_preconditioner(self, w: _Win, pt: _Point, mode):
-        """M^-1 of the string sidewall at ``pt``: M = P + E_L C_L E_L^T + T_D^T (H_D + dH_s,D) T_D. On the
-        elements D in contact the string tangent's deviation dH_s from P's uniform one joins the element
-        blocks (3 x 3 per node, Woodbury of rank 3|D|); on every other node its Galerkin block C_L on the
-        low harmonics (orders <= :data:`LOW_ORDER`, where the belt's global motion puts it) replaces P's
-        block there (:class:`.newton._Low`). Measured (complete, 30 mm, mu = 1; GMRES iterations / CPU
-        of the path): deviation on the whole window (rank 3n) 338 / 226 ms, on the contact elements
-        only 364 / 175 ms (a smaller capacitance matrix and maps); orders <= 4 / 8 / 12: 400 / 364 / 344."""
-        n = w.n
-        D = np.flatnonzero(mode > 0)
-        H = -pt.el["dQdz"].reshape(3, n, 3).transpose(1, 0, 2)[D]  # (nd, 3, 3)
-        dh_all = pt.h_string - self.h0[:, None]
-        dh = dh_all[:, w.nodes[D]]
-        H[:, 0, 0] += dh[0]
-        H[:, 0, 1] += dh[1]
-        H[:, 1, 0] += dh[1]
-        H[:, 1, 1] += dh[2]
-        nd = len(D)
-        L = self.low.index
-        dh_all[:, w.nodes[D]] = 0.0
-        Dinv = self.low.update(dh_all)
-        ie = (3 * D[:, None] + np.arange(3)).ravel()
-        TL = w.TL[ie]
-        G = w.G[np.ix_(ie, ie)] + TL @ Dinv @ TL.T
-        B = w.B0[:, ie]  # P'^-1 T_D^T, node-major columns
-        B[L] += Dinv @ TL.T
-        # S[(a, f), (b, l)] = sum_g G[(a, f), (b, g)] H[b, g, l]
-        S = np.matmul(G.reshape(3 * nd, nd, 3).transpose(1, 0, 2), H).transpose(1, 0, 2).reshape(3 * nd, 3 * nd)
-        S[np.diag_indices(3 * nd)] += 1.0
-        factor = lu(S)
-        BT = np.ascontiguousarray(B.T)
-        base_solve = self.ns.blocks.solve
-
-        def precondition(v):
-            s = lu_solve(factor, BT @ v).reshape(nd, 3)
-            x = base_solve(v) - B @ (H @ s[:, :, None]).ravel()
-            x[L] += Dinv @ v[L]
-            return x
-
-        return precondition
-
-    def _dense_jacobian(self, w: _Win, pt: _Point) -> np.ndarray:
-        """J at ``pt`` as a dense m x m matrix (string, few modes): K + [Phi_r; Phi_t]^T (H_s [Phi_r;
-        Phi_t]) + T_A^T H_A T_A over the elements in contact."""
-        n, hs, phi = w.n, pt.h_string, self.phi2
-        N = self.map.n_nodes
-        weighted = np.concatenate([hs[0][:, None] * phi[:N] + hs[1][:, None] * phi[N:],
-                                   hs[1][:, None] * phi[:N] + hs[2][:, None] * phi[N:]])
-        J = phi.T @ weighted
-        J[np.diag_indices_from(J)] += self.model.stiffness
-        He = -pt.el["dQdz"].reshape(3, n, 3).transpose(1, 0, 2)  # (n, 3, 3), zero for free elements
-        A = np.flatnonzero(np.abs(He).reshape(n, 9).max(axis=1) > 0)
-        if A.size:
-            TA = w.Tn[(3 * A[:, None] + np.arange(3)).ravel()]
-            J += TA.T @ (He[A] @ TA.reshape(A.size, 3, -1)).reshape(3 * A.size, -1)
-        return J
-
     def _matvec(self, w: _Win, pt: _Point):
         """v -> J v at ``pt`` (ring, string tangent at every node, element blocks on the window)."""
         n, K, hs = w.n, self.model.stiffness, pt.h_string
-        if hs is not None and getattr(pt, "matvec", None) is not None:
-            return pt.matvec
+        if hs is not None:
+            return self._string_matvec(w, pt)
         He = -pt.el["dQdz"].reshape(3, n, 3).transpose(1, 0, 2)  # (n, 3, 3), zero for free elements
-        if hs is not None:  # the string: its tangent through the two-row FFT maps of u_r, u_theta, the
-            # elements in contact through the dense window map (rows (a, f) of T_w); kept on the point
-            A = np.flatnonzero(np.abs(He).reshape(n, 9).max(axis=1) > 0)
-            TA = w.Tn[(3 * A[:, None] + np.arange(3)).ravel()]
-            HA, na = He[A], len(A)
-
-            def matvec(v):
-                out = self.ns.string_product(hs, v)
-                if na:
-                    out += TA.T @ (HA @ (TA @ v).reshape(na, 3, 1)).ravel()
-                return out
-
-            pt.matvec = matvec
-            return matvec
 
         def matvec(v):
             f = self.map.fields(v)
@@ -432,8 +344,8 @@ class FrictionPath:
     def _solve_modal(self, w, pt, mode, b, rtol, stats):
         """x = J(pt)^-1 b: directly when ``pt.pre`` is the exact inverse (linear sidewall, built at pt),
         else GMRES on the exact J preconditioned by ``pt.pre`` (rebuilt at pt when that takes more than
-        :data:`REBUILD_ITERATIONS` iterations). The string with at most :data:`DENSE_MODES` modes: LU of
-        the dense J at pt (:meth:`_dense_jacobian`), kept on the point."""
+        :data:`REBUILD_ITERATIONS` iterations). The string with few modes (``self.dense``): LU of the
+        dense J at pt (:meth:`_dense_jacobian`), kept on the point."""
         if self.dense:
             if getattr(pt, "dense", None) is None:
                 pt.dense = lu(self._dense_jacobian(w, pt))
@@ -452,26 +364,6 @@ class FrictionPath:
             pt.pre_exact = pt.h_string is None
             stats["factorisations"] += 1
         return x
-
-    def _solve_tangent(self, w, pt, mode, b, stats):
-        """The string's tangent solve J t = b, from the last tangent solved as the initial guess (the
-        previous point of the path or of the bordered iteration: its residual is ~1e-3 of b, measured,
-        which saves 1-2 GMRES iterations of ~5); the guess is dropped when it does not reduce the residual."""
-        if self.dense:
-            return self._solve_modal(w, pt, mode, b, TANGENT_RTOL, stats)
-        rtol = TANGENT_RTOL if np.any(mode == SLIP) else TANGENT_RTOL_STICK
-        guess = self._guess
-        self._guess = None
-        if guess is not None:
-            r0 = b - self._matvec(w, pt)(guess)
-            bn, rn = float(np.linalg.norm(b)), float(np.linalg.norm(r0))
-            if rn < bn:
-                t = guess if rn <= rtol * bn else guess + self._solve_modal(w, pt, mode, r0, rtol * bn / rn, stats)
-                self._guess = t
-                return t
-        t = self._solve_modal(w, pt, mode, b, rtol, stats)
-        self._guess = t
-        return t
 
     # --- one equilibrium on a fixed set ------------------------------------------------------------------
     def _correct(self, w, eta, d, mode, X, sm, stats, pre=None) -> _Point:
@@ -511,7 +403,7 @@ class FrictionPath:
             dz = t.reshape(n, 3).T
         else:
             # the string: T_w^T dQ/dlevel and T_w t by the dense window map (node-major rows (a, f))
-            t = self._solve_tangent(w, pt, mode, w.Tn.T @ pt.el["dQdl"].T.ravel(), stats)
+            t = self._solve_tangent(w, pt, mode, w.Tn.T @ pt.el["dQdl"].T.ravel(), TANGENT_RTOL, stats)
             pt.tangent = t
             dz = (w.Tn @ t).reshape(n, 3).T  # (3, n)
         pt.dz = dz

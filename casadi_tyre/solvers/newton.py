@@ -26,7 +26,11 @@ Structure of the Newton matrix H = K + Phi^T H_s Phi + T_A^T H_A T_A:
 - the tread acts on the active elements only (rank 3|A|): M = P + T_A^T H_A T_A is inverted by
   Woodbury with the window flexibility T_w P^-1 T_w^T (built once per window);
 - linear sidewall: M = H, the step is exact; string sidewall: M preconditions conjugate gradients on
-  the exact H (the deviation of the string tangent from its inflated value is what CG resolves).
+  the exact H (the deviation of the string tangent from its inflated value is what CG resolves), with
+  dense maps between the modes and the active elements' reduced coordinates (P^-1 T_w^T J once per
+  window) and the string's products through two-row FFTs (:meth:`NewtonSolver._string_direction`);
+  the string's tangent kernel takes the string angle's derivative by the implicit function theorem
+  (``sidewall.string_tangent``).
 
 After convergence the KKT conditions of the NLP (stationarity in eta and X, feasibility, sign of the
 normal force) are checked with the original kernels; an answer that fails them is never returned

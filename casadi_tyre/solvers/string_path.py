@@ -1,0 +1,152 @@
+"""The string sidewall's linear solves on the exact friction path (:mod:`.friction_path`).
+
+The path's Jacobian J = K + Phi^T H_s Phi + T_A^T H_A T_A holds the string tangent H_s at every node,
+so the condensation of the linear sidewall does not apply. Two ways to solve with it:
+
+- few modes (at most :data:`DENSE_MODES`: the reduced 200 Hz, 1 kHz bases): J as a dense m x m matrix
+  at each point, LU-factorised once per point (:meth:`StringSolves._dense_jacobian`);
+- otherwise GMRES on the exact J (its products through the two-row FFT maps of u_r, u_theta and the
+  dense window map, :meth:`StringSolves._string_matvec`), preconditioned by the ring, the uniform
+  inflated string tangent (block diagonal per harmonic), the contact elements' blocks with the
+  string tangent's deviation there (Woodbury) and the deviation's Galerkin block on the low
+  harmonics elsewhere (:meth:`StringSolves._string_preconditioner`), built once per element set;
+  the tangent solves start from the last tangent (:meth:`StringSolves._solve_tangent`).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .friction_kernels import SLIP, lu, lu_solve
+
+#: Harmonic orders whose Galerkin block of the string tangent's deviation (off the contact elements)
+#: enters the GMRES preconditioner (measured at 30 mm, complete model, with the preconditioner before
+#: 2026-12-18 (deviation on the whole window): GMRES iterations of the path 691 without it, 617 with
+#: orders <= 4, 548 with orders <= 8; now 260 / 239 / 222 / 214 with orders <= 4 / 8 / 12 / 16, the
+#: CPU time the same within the noise).
+LOW_ORDER = 8
+#: At most this many modes: LU of the dense Jacobian at each point instead of GMRES (measured, 30 mm,
+#: mu = 1, CPU of the path: 14 modes (200 Hz) 54 against 86 ms, 46 (1 kHz) 81 against 135 ms, 70 (2 kHz)
+#: 133 against 225 ms, 106 (4 kHz) 150 against 147 ms).
+DENSE_MODES = 96
+#: Relative residual of the tangent's GMRES solve while no element slips (with slip: the path's
+#: TANGENT_RTOL, 1e-10): the tangent then only predicts the steps and events, whose points are located
+#: on the event functions' values (measured, complete, 30 mm, mu = 1: GMRES iterations 364 (1e-10) ->
+#: 297 (1e-8) -> 239 (1e-6); complete, d = 10 / 30 / 50 mm x mu = 0.1 / 1: the same events and element
+#: states as with 1e-10 everywhere, pressures within 8e-13 of the peak).
+TANGENT_RTOL_STICK = 1e-6
+
+
+class StringSolves:
+    """Mixin of :class:`.friction_path.FrictionPath`: the string sidewall's Jacobian products,
+    preconditioner, dense Jacobian and tangent solves (``self`` is the path solver)."""
+
+    def _string_setup(self) -> None:
+        model = self.model
+        u0 = np.array([[model.inflated.u_r0], [0.0]])
+        self.h0 = np.asarray(self.ns.kernels["string_tangent"](u0, model.p)[2]).ravel()
+        self.low = self.ns.blocks.low(model, LOW_ORDER)
+        #: few modes: the linear solves by LU of the dense Jacobian (:meth:`_dense_jacobian`)
+        self.dense = model.basis.n_modes <= DENSE_MODES
+        if self.dense:
+            b = model.basis
+            self.phi2 = np.concatenate([b.phi_r, b.phi_t])  # (2 n_nodes, m)
+
+    def _string_matvec(self, w, pt):
+        """v -> J v at ``pt``: the ring and the string tangent through the two-row FFT maps of u_r,
+        u_theta, the elements in contact through the dense window map (rows (a, f) of T_w); kept on
+        the point."""
+        if getattr(pt, "matvec", None) is not None:
+            return pt.matvec
+        n, hs = w.n, pt.h_string
+        He = -pt.el["dQdz"].reshape(3, n, 3).transpose(1, 0, 2)  # (n, 3, 3), zero for free elements
+        A = np.flatnonzero(np.abs(He).reshape(n, 9).max(axis=1) > 0)
+        TA = w.Tn[(3 * A[:, None] + np.arange(3)).ravel()]
+        HA, na = He[A], len(A)
+
+        def matvec(v):
+            out = self.ns.string_product(hs, v)
+            if na:
+                out += TA.T @ (HA @ (TA @ v).reshape(na, 3, 1)).ravel()
+            return out
+
+        pt.matvec = matvec
+        return matvec
+
+    def _string_preconditioner(self, w, pt, mode):
+        """M^-1 of the string sidewall at ``pt``: M = P + E_L C_L E_L^T + T_D^T (H_D + dH_s,D) T_D. On the
+        elements D in contact the string tangent's deviation dH_s from P's uniform one joins the element
+        blocks (3 x 3 per node, Woodbury of rank 3|D|); on every other node its Galerkin block C_L on the
+        low harmonics (orders <= :data:`LOW_ORDER`, where the belt's global motion puts it) replaces P's
+        block there (:class:`.newton._Low`). Measured (complete, 30 mm, mu = 1; GMRES iterations / CPU
+        of the path): deviation on the whole window (rank 3n) 338 / 226 ms, on the contact elements
+        only 364 / 175 ms (a smaller capacitance matrix and maps); orders <= 4 / 8 / 12: 400 / 364 / 344."""
+        n = w.n
+        D = np.flatnonzero(mode > 0)
+        H = -pt.el["dQdz"].reshape(3, n, 3).transpose(1, 0, 2)[D]  # (nd, 3, 3)
+        dh_all = pt.h_string - self.h0[:, None]
+        dh = dh_all[:, w.nodes[D]]
+        H[:, 0, 0] += dh[0]
+        H[:, 0, 1] += dh[1]
+        H[:, 1, 0] += dh[1]
+        H[:, 1, 1] += dh[2]
+        nd = len(D)
+        L = self.low.index
+        dh_all[:, w.nodes[D]] = 0.0
+        Dinv = self.low.update(dh_all)
+        ie = (3 * D[:, None] + np.arange(3)).ravel()
+        TL = w.TL[ie]
+        G = w.G[np.ix_(ie, ie)] + TL @ Dinv @ TL.T
+        B = w.B0[:, ie]  # P'^-1 T_D^T, node-major columns
+        B[L] += Dinv @ TL.T
+        # S[(a, f), (b, l)] = sum_g G[(a, f), (b, g)] H[b, g, l]
+        S = np.matmul(G.reshape(3 * nd, nd, 3).transpose(1, 0, 2), H).transpose(1, 0, 2).reshape(3 * nd, 3 * nd)
+        S[np.diag_indices(3 * nd)] += 1.0
+        factor = lu(S)
+        BT = np.ascontiguousarray(B.T)
+        base_solve = self.ns.blocks.solve
+
+        def precondition(v):
+            s = lu_solve(factor, BT @ v).reshape(nd, 3)
+            x = base_solve(v) - B @ (H @ s[:, :, None]).ravel()
+            x[L] += Dinv @ v[L]
+            return x
+
+        return precondition
+
+    def _dense_jacobian(self, w, pt) -> np.ndarray:
+        """J at ``pt`` as a dense m x m matrix (string, few modes): K + [Phi_r; Phi_t]^T (H_s [Phi_r;
+        Phi_t]) + T_A^T H_A T_A over the elements in contact."""
+        n, hs, phi = w.n, pt.h_string, self.phi2
+        N = self.map.n_nodes
+        weighted = np.concatenate([hs[0][:, None] * phi[:N] + hs[1][:, None] * phi[N:],
+                                   hs[1][:, None] * phi[:N] + hs[2][:, None] * phi[N:]])
+        J = phi.T @ weighted
+        J[np.diag_indices_from(J)] += self.model.stiffness
+        He = -pt.el["dQdz"].reshape(3, n, 3).transpose(1, 0, 2)  # (n, 3, 3), zero for free elements
+        A = np.flatnonzero(np.abs(He).reshape(n, 9).max(axis=1) > 0)
+        if A.size:
+            TA = w.Tn[(3 * A[:, None] + np.arange(3)).ravel()]
+            J += TA.T @ (He[A] @ TA.reshape(A.size, 3, -1)).reshape(3 * A.size, -1)
+        return J
+
+    def _solve_tangent(self, w, pt, mode, b, rtol_slip, stats):
+        """The string's tangent solve J t = b, from the last tangent solved as the initial guess (the
+        previous point of the path or of the bordered iteration: its residual is ~1e-3 of b, measured,
+        which saves 1-2 GMRES iterations of ~5); the guess is dropped when it does not reduce the residual.
+        Relative residual ``rtol_slip`` while an element slips, else :data:`TANGENT_RTOL_STICK`."""
+        if self.dense:
+            return self._solve_modal(w, pt, mode, b, rtol_slip, stats)
+        rtol = rtol_slip if np.any(mode == SLIP) else TANGENT_RTOL_STICK
+        guess = self._guess
+        self._guess = None
+        if guess is not None:
+            r0 = b - self._matvec(w, pt)(guess)
+            bn, rn = float(np.linalg.norm(b)), float(np.linalg.norm(r0))
+            if rn < bn:
+                t = guess if rn <= rtol * bn else guess + self._solve_modal(w, pt, mode, r0, rtol * bn / rn, stats)
+                self._guess = t
+                return t
+        t = self._solve_modal(w, pt, mode, b, rtol, stats)
+        self._guess = t
+        return t
