@@ -210,3 +210,29 @@ def test_bad_breakpoints_and_unsupported_cases():
     with pytest.raises(ParameterError, match="exact friction path.*static correction"):
         corrected.solve_static(0.01, mu=1.0, method="newton")
     assert corrected.solve_static(0.01, mu=1.0).solver.method == "ipopt"
+
+
+def test_string_linear_solves_agree():
+    """The string's two linear solvers of the path (solvers/string_path.py) on the same Jacobian at the
+    path's end point (1 kHz, 30 mm, mu = 1): the dense J (dense mode shapes, LU) against the products
+    through the FFT maps (measured 1.0e-16 of |J|); GMRES with the preconditioner against the dense
+    solution (measured 8.3e-12 relative in 7 iterations at rtol 1e-10, cond(J) = 100); the
+    preconditioner alone within 1.1e-2 of J^-1 b (random b)."""
+    tyre = _tyre("string", 1000.0)
+    solver = tyre.static_solver()
+    solver.solve(D, 1.0)
+    path = solver._friction_path
+    assert path.dense  # 46 modes
+    w = next(iter(path._windows.values()))
+    out = path.solve(D, 1.0, w.half)
+    pt, mode = out["point"], out["mode"]
+    J = path._dense_jacobian(w, pt)
+    m = J.shape[0]
+    products = np.column_stack([path._string_matvec(w, pt)(e) for e in np.eye(m)])
+    assert np.abs(products - J).max() <= 1e-15 * np.abs(J).max()
+    b = np.random.default_rng(0).standard_normal(m)
+    x = np.linalg.solve(J, b)
+    pre = path._string_preconditioner(w, pt, mode)
+    assert np.linalg.norm(pre(b) - x) <= 5e-2 * np.linalg.norm(x)
+    y, k = friction_path.gmres(path._string_matvec(w, pt), pre, b, 1e-10)
+    assert 0 < k <= 12 and np.linalg.norm(y - x) <= 1e-10 * np.linalg.norm(x)
