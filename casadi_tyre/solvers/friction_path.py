@@ -125,10 +125,8 @@ class _Win:
             # T_w with node-major rows (a, f) and its columns of the low harmonics (``low``: newton._Low)
             self.Tn = np.ascontiguousarray(T.reshape(3, self.n, -1).transpose(1, 0, 2).reshape(3 * self.n, -1))
             self.TL = self.Tn[:, low.index]
-            # P^-1 T_w^T, node-major columns: the preconditioner's maps between the modes and the window
-            m = T.shape[1]
-            self.B0 = solver.blocks.solve(np.ascontiguousarray(T.T)).reshape(m, 3, self.n).transpose(0, 2, 1).reshape(
-                m, 3 * self.n)
+            # (P^-1 T_w^T)^T, node-major rows: the preconditioner's maps between the modes and the window
+            self.B0T = np.ascontiguousarray(solver.blocks.solve(np.ascontiguousarray(self.Tn.T)).T)
         self.kernel = _Call(compiled_path_kernel(model), self.n, (False, False, False, True, False, False, True))
 
 

@@ -236,7 +236,8 @@ class _Low:
     def __init__(self, model: TyreModel, blocks: _Blocks, max_order: int):
         b = model.basis
         self.index = L = np.flatnonzero(np.array([m.n for m, _ in b.columns]) <= max_order)
-        self.phi_r, self.phi_t = b.phi_r[:, L], b.phi_t[:, L]
+        self.phi = np.concatenate([b.phi_r[:, L], b.phi_t[:, L]])  # [Phi_r,L; Phi_t,L] (2 n_nodes x |L|)
+        self.n_nodes = b.params.n_nodes
         E = np.zeros((b.n_modes, len(L)))
         E[L, np.arange(len(L))] = 1.0
         self.Pinv = blocks.solve(E)[L]  # P is block diagonal per order: L is closed
@@ -244,10 +245,10 @@ class _Low:
 
     def update(self, dh: np.ndarray) -> np.ndarray:
         """D of the deviation ``dh`` = [rr, rt, tt] (3 x n_nodes) of the string tangent from P's."""
-        pr, pt = self.phi_r, self.phi_t
-        C = pr.T @ (dh[0][:, None] * pr) + pt.T @ (dh[2][:, None] * pt)
-        rt = pr.T @ (dh[1][:, None] * pt)
-        return np.linalg.inv(self.P + C + rt + rt.T) - self.Pinv
+        N, phi = self.n_nodes, self.phi
+        pr, pt = phi[:N], phi[N:]
+        weighted = np.concatenate([dh[0][:, None] * pr + dh[1][:, None] * pt, dh[1][:, None] * pr + dh[2][:, None] * pt])
+        return np.linalg.inv(self.P + phi.T @ weighted) - self.Pinv
 
 
 class _Window:

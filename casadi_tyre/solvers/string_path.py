@@ -97,13 +97,13 @@ class StringSolves:
         ie = (3 * D[:, None] + np.arange(3)).ravel()
         TL = w.TL[ie]
         G = w.G[np.ix_(ie, ie)] + TL @ Dinv @ TL.T
-        B = w.B0[:, ie]  # P'^-1 T_D^T, node-major columns
-        B[L] += Dinv @ TL.T
+        BT = w.B0T[ie]  # (P'^-1 T_D^T)^T, node-major rows
+        BT[:, L] += TL @ Dinv.T
+        B = BT.T
         # S[(a, f), (b, l)] = sum_g G[(a, f), (b, g)] H[b, g, l]
         S = np.matmul(G.reshape(3 * nd, nd, 3).transpose(1, 0, 2), H).transpose(1, 0, 2).reshape(3 * nd, 3 * nd)
         S[np.diag_indices(3 * nd)] += 1.0
         factor = lu(S)
-        BT = np.ascontiguousarray(B.T)
         base_solve = self.ns.blocks.solve
 
         def precondition(v):
