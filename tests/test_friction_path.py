@@ -235,4 +235,4 @@ def test_string_linear_solves_agree():
     pre = path._string_preconditioner(w, pt, mode)
     assert np.linalg.norm(pre(b) - x) <= 5e-2 * np.linalg.norm(x)
     y, k = friction_path.gmres(path._string_matvec(w, pt), pre, b, 1e-10)
-    assert 0 < k <= 12 and np.linalg.norm(y - x) <= 1e-10 * np.linalg.norm(x)
+    assert 0 < k <= 12 and np.linalg.norm(y - x) <= 5e-11 * np.linalg.norm(x)
