@@ -15,7 +15,8 @@ Residual R(eta; d) = K eta - f_inflation - sum_i T_i^T Q_i(z_i, d) - Q_string (m
 J = K + Phi^T H_s Phi + T_A^T H_A T_A with the element blocks H_i = -dQ_i/dz_i (3 x 3). The linear
 solves reuse the structure of :mod:`.newton`: FFT maps, the block-diagonal ring (+ inflated string)
 matrix P and Woodbury on the contact elements, G = T_w P^-1 T_w^T built once per window; exact for the
-linear sidewall, the preconditioner of GMRES for the string (whose tangent differs from P).
+linear sidewall, the preconditioner of GMRES for the string (whose tangent differs from P); the string's
+linear solves (GMRES, or LU of the dense Jacobian for few modes) are :mod:`.string_path`.
 
 Linear sidewall, condensed: the ring is linear, so its window states are z = z0 + G Q(z, d)
 (z0 = T_w K^-1 f_inflation) and the path is followed in the 3n window states alone: residual
@@ -61,6 +62,7 @@ from . import newton
 from .friction_kernels import (FREE, SLIP, STICK, PathCall, compiled_path_kernel, gmres, kkt_residuals, lu, lu_solve,
                                outputs)
 from .newton import NewtonSolver
+from .string_path import StringSolves
 from .window_inverse import WindowInverse
 #: Corrector converged when the largest modal residual is below this fraction of the force scale
 #: (as the frictionless Newton solver, :data:`newton.GRADIENT_RTOL`).
@@ -92,10 +94,6 @@ TANGENT_RTOL = 1e-10
 TANGENT_RTOL_NO_SLIP = 1e-8
 #: GMRES iterations beyond which the reused preconditioner is refactorised at the current point.
 REBUILD_ITERATIONS = 6
-#: String sidewall: harmonic orders whose Galerkin block of the string tangent's deviation (outside the
-#: window) enters the preconditioner (measured at 30 mm, complete model: GMRES iterations of the path
-#: 691 without it, 617 with orders <= 4, 548 with orders <= 8).
-LOW_ORDER = 8
 #: Event tolerances: gap (m), forces relative to the largest element force, slip rate (dX/dd, -).
 GAP_TOL = 1e-13
 FORCE_RTOL = 1e-11
@@ -125,7 +123,7 @@ class _Win:
     """Window of the path: nodes, the element kernel mapped over them and the flexibility
     G = T_w P^-1 T_w^T of the window node states (node-major, 3n x 3n)."""
 
-    def __init__(self, solver: NewtonSolver, half: int):
+    def __init__(self, solver: NewtonSolver, half: int, low=None):
         model = solver.model
         base = solver.window(half)
         self.half, self.nodes, self.n, self.theta, self.outside = half, base.nodes, base.n, base.theta, base.outside
@@ -138,15 +136,11 @@ class _Win:
         # path's origin z0 = T_w P^-1 f_inflation (P = K for the linear sidewall)
         self.z0 = (T @ solver.blocks.solve(model.inflation_load)).reshape(3, self.n).T.ravel()
         if solver.model.string is not None:  # window states of the low harmonics (string preconditioner)
-            L = np.flatnonzero(np.array([m.n for m, _ in model.basis.columns]) <= LOW_ORDER)
-            self.TL = T[:, L].reshape(3, self.n, len(L)).transpose(1, 0, 2).reshape(3 * self.n, len(L))
-            inside = np.zeros(model.params.n_nodes, bool)
-            inside[self.nodes] = True
-            self.outside_mask = (~inside).astype(float)
-            # P^-1 T_w^T, node-major columns: the preconditioner's maps between the modes and the window
-            m = T.shape[1]
-            self.B0 = solver.blocks.solve(np.ascontiguousarray(T.T)).reshape(m, 3, self.n).transpose(0, 2, 1).reshape(
-                m, 3 * self.n)
+            # T_w with node-major rows (a, f) and its columns of the low harmonics (``low``: newton._Low)
+            self.Tn = np.ascontiguousarray(T.reshape(3, self.n, -1).transpose(1, 0, 2).reshape(3 * self.n, -1))
+            self.TL = self.Tn[:, low.index]
+            # (P^-1 T_w^T)^T, node-major rows: the preconditioner's maps between the modes and the window
+            self.B0T = np.ascontiguousarray(solver.blocks.solve(np.ascontiguousarray(self.Tn.T)).T)
         self.kernel = PathCall(compiled_path_kernel(model), self.n, (False, False, False, True, False, False, True))
         #: linear sidewall: the condensed path's inverse of its active block (reset at each path's start)
         self.inverse = WindowInverse(self.G) if solver.model.string is None else None
@@ -156,11 +150,12 @@ class _Point:
     """A converged (or trial) point of the path: d, eta, the element outputs and the residual."""
 
     __slots__ = ("d", "eta", "fields", "el", "R", "h_string", "tangent", "dz", "rate_F", "rate_X", "rate_gap",
-                 "pre", "pre_exact", "version", "events", "scale", "H", "approx")
+                 "pre", "pre_exact", "version", "events", "scale", "H", "approx", "matvec", "dense")
 
 
-class FrictionPath:
-    """Exact quasi-static path solver with Coulomb friction on the flat road (one model)."""
+class FrictionPath(StringSolves):
+    """Exact quasi-static path solver with Coulomb friction on the flat road (one model); the string
+    sidewall's linear solves are :class:`.string_path.StringSolves`'."""
 
     def __init__(self, newton_solver: NewtonSolver, verbose: int = 0):
         self.ns, self.verbose = newton_solver, verbose
@@ -170,22 +165,17 @@ class FrictionPath:
         p = self.model.params
         self.k_element = p.k_tread_r * p.b * p.ds  # radial tread stiffness of one element (N/m)
         self.h0 = None  # the uniform (inflated) string tangent [rr, rt, tt] that P holds
+        self.low = None  # the string preconditioner's low harmonics (newton._Low)
+        self.dense = False
         #: linear sidewall: the path works in the 3n window states z (belt response z = z0 + G Q(z));
         #: eta is reconstructed once at the end (:meth:`_modal`)
         self.condensed = self.ns.string is None
+        self._guess = None
         if self.ns.string is not None:
-            u0 = np.array([[self.model.inflated.u_r0], [0.0]])
-            self.h0 = np.asarray(self.ns.kernels["string_tangent"](u0, self.model.p)[2]).ravel()
-            b = self.model.basis
-            self.low = L = np.flatnonzero(np.array([m.n for m, _ in b.columns]) <= LOW_ORDER)
-            self.low_phi_r, self.low_phi_t = b.phi_r[:, L], b.phi_t[:, L]
-            E = np.zeros((b.n_modes, len(L)))
-            E[L, np.arange(len(L))] = 1.0
-            self.low_Pinv = self.ns.blocks.solve(E)[L]  # P is block diagonal per order: L is closed
-            self.low_P = np.linalg.inv(self.low_Pinv)
+            self._string_setup()
 
     def window(self, half: int) -> _Win:
-        return self._windows.get_or_build(half, lambda: _Win(self.ns, half))
+        return self._windows.get_or_build(half, lambda: _Win(self.ns, half, self.low))
 
     # --- evaluation ----------------------------------------------------------------------------------
     def _eval(self, w: _Win, eta, d, mode, X, sm, jac: bool = True) -> _Point:
@@ -262,62 +252,23 @@ class FrictionPath:
     def _preconditioner(self, w: _Win, pt: _Point, mode):
         """M^-1 for M = P + T_A^T H_A T_A at ``pt`` (Woodbury on the contact elements, H = -dQ/dz): the
         exact J^-1 for the linear sidewall at ``pt``; factorised once and reused along the path while the
-        element set is unchanged (then the preconditioner of GMRES on the exact J)."""
+        element set is unchanged (then the preconditioner of GMRES on the exact J). The string's:
+        :meth:`_string_preconditioner`."""
+        if pt.h_string is not None:
+            return self._string_preconditioner(w, pt, mode)
         n = w.n
-        H = -pt.el["dQdz"].reshape(3, n, 3).transpose(1, 0, 2)  # (n, 3, 3)
-        if pt.h_string is None:
-            A = np.flatnonzero(mode > 0)
-            H = H[A]
-        else:  # the string tangent's deviation from P's uniform one on the whole window joins the update
-            A = np.arange(n)
-            dh_all = pt.h_string - self.h0[:, None]
-            dh = dh_all[:, w.nodes]
-            H = H.copy()
-            H[:, 0, 0] += dh[0]
-            H[:, 0, 1] += dh[1]
-            H[:, 1, 0] += dh[1]
-            H[:, 1, 1] += dh[2]
+        A = np.flatnonzero(mode > 0)
+        H = -pt.el["dQdz"].reshape(3, n, 3).transpose(1, 0, 2)[A]  # (na, 3, 3)
         na = len(A)
         nodes = w.nodes[A]
         blocks = self.ns.blocks
-        G = w.G
-        B = None  # P^-1 T_w^T (string: with the low-harmonic block), node-major columns
-        if pt.h_string is not None:
-            # outside the window: the deviation's Galerkin block on the low harmonics (orders <= LOW_ORDER,
-            # where the belt's global motion puts it) replaces P's block there
-            L, pr, pt_ = self.low, self.low_phi_r, self.low_phi_t
-            o = dh_all * w.outside_mask
-            C = (pr.T @ (o[0][:, None] * pr) + pr.T @ (o[1][:, None] * pt_) + pt_.T @ (o[1][:, None] * pr)
-                 + pt_.T @ (o[2][:, None] * pt_))
-            Dinv = np.linalg.inv(self.low_P + C) - self.low_Pinv
-            G = G + w.TL @ Dinv @ w.TL.T
-            base_solve = blocks.solve
-            B = w.B0.copy()
-            B[L] += Dinv @ w.TL.T
-
-            class _B:
-                @staticmethod
-                def solve(x):
-                    y = base_solve(x)
-                    y[L] += Dinv @ x[L]
-                    return y
-
-            blocks = _B
         if na:
             ie = (3 * A[:, None] + np.arange(3)).ravel()
             # S[(a, f), (b, l)] = sum_g G[(a, f), (b, g)] H[b, g, l]
-            S = np.matmul(G[np.ix_(ie, ie)].reshape(3 * na, na, 3).transpose(1, 0, 2), H).transpose(1, 0, 2)
+            S = np.matmul(w.G[np.ix_(ie, ie)].reshape(3 * na, na, 3).transpose(1, 0, 2), H).transpose(1, 0, 2)
             S = S.reshape(3 * na, 3 * na)
             S[np.diag_indices(3 * na)] += 1.0
             factor = lu(S)
-        if B is not None and na == w.n:  # the string: every window node, dense maps instead of FFTs
-            BT = np.ascontiguousarray(B.T)
-
-            def precondition(v):
-                s = lu_solve(factor, BT @ v).reshape(na, 3)
-                return blocks.solve(v) - B @ (H @ s[:, :, None]).ravel()
-
-            return precondition
 
         def precondition(v):
             x = blocks.solve(v)
@@ -335,6 +286,8 @@ class FrictionPath:
     def _matvec(self, w: _Win, pt: _Point):
         """v -> J v at ``pt`` (ring, string tangent at every node, element blocks on the window)."""
         n, K, hs = w.n, self.model.stiffness, pt.h_string
+        if hs is not None:
+            return self._string_matvec(w, pt)
         He = -pt.el["dQdz"].reshape(3, n, 3).transpose(1, 0, 2)  # (n, 3, 3), zero for free elements
 
         def matvec(v):
@@ -361,7 +314,13 @@ class FrictionPath:
     def _solve_modal(self, w, pt, mode, b, rtol, stats):
         """x = J(pt)^-1 b: directly when ``pt.pre`` is the exact inverse (linear sidewall, built at pt),
         else GMRES on the exact J preconditioned by ``pt.pre`` (rebuilt at pt when that takes more than
-        :data:`REBUILD_ITERATIONS` iterations)."""
+        :data:`REBUILD_ITERATIONS` iterations). The string with few modes (``self.dense``): LU of the
+        dense J at pt (:meth:`_dense_jacobian`), kept on the point."""
+        if self.dense:
+            if getattr(pt, "dense", None) is None:
+                pt.dense = lu(self._dense_jacobian(w, pt))
+                stats["factorisations"] += 1
+            return lu_solve(pt.dense, b)
         if pt.pre is None:
             pt.pre, pt.pre_exact = self._preconditioner(w, pt, mode), pt.h_string is None
             stats["factorisations"] += 1
@@ -419,11 +378,10 @@ class FrictionPath:
             pt.tangent = t
             dz = t.reshape(n, 3).T
         else:
-            Wn = np.zeros_like(pt.fields)
-            Wn[:, w.nodes] = pt.el["dQdl"]
-            t = self._solve_linear(w, pt, mode, self.map.adjoint(Wn), TANGENT_RTOL, stats)
+            # the string: T_w^T dQ/dlevel and T_w t by the dense window map (node-major rows (a, f))
+            t = self._solve_tangent(w, pt, mode, w.Tn.T @ pt.el["dQdl"].T.ravel(), TANGENT_RTOL, stats)
             pt.tangent = t
-            dz = self.map.fields(t)[:, w.nodes]  # (3, n)
+            dz = (w.Tn @ t).reshape(n, 3).T  # (3, n)
         pt.dz = dz
         # rates of Y = (F, X_c, gap) along the tangent: dY/dz dz + dY/dlevel (dgap/dlevel = -1)
         rates = (pt.el["dYdz"].reshape(4, n, 3) * dz.T).sum(axis=2) + pt.el["dYdl"]
@@ -469,7 +427,7 @@ class FrictionPath:
                 aj = a[3 * j:3 * j + 3]
             else:
                 a = -self._solve_linear(w, p, mode, p.R, rtol, stats)
-                aj = self.map.fields(a)[:, w.nodes[j]]
+                aj = w.Tn[3 * j:3 * j + 3] @ a  # element j's node state (the dense window map's rows)
             if kind == 1:
                 ga = float(p.el["dgdz"].reshape(n, 3)[j] @ aj)
             else:
@@ -548,6 +506,7 @@ class FrictionPath:
         start = time.perf_counter()
         while True:
             w = self.window(half)
+            self._guess = None  # the string's last tangent (:meth:`_solve_tangent`)
             out = self._path(w, deflection, mu)
             why = self._too_small(w, out)
             if not why:
