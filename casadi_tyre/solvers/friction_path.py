@@ -242,10 +242,8 @@ class FrictionPath(StringSolves):
         the tread forces, |z - z0|, at least :data:`Z_FLOOR`."""
         if getattr(pt, "scale", None) is None and self.condensed:
             pt.scale = max(float(np.abs(pt.eta - w.z0).max()), Z_FLOOR)
-        if getattr(pt, "scale", None) is None:
-            W = np.zeros_like(pt.fields)
-            W[:, w.nodes] = pt.el["Q"]
-            pt.scale = max(float(np.abs(self.model.inflation_load).max()), float(np.abs(self.map.adjoint(W)).max()),
+        if getattr(pt, "scale", None) is None:  # T_w^T Q by the dense window map (rows f * n + a)
+            pt.scale = max(float(np.abs(self.model.inflation_load).max()), float(np.abs(w.T.T @ pt.el["Q"].ravel()).max()),
                            1e-30)
         return pt.scale
 
@@ -366,12 +364,11 @@ class FrictionPath(StringSolves):
 
     def _tangent(self, w, pt, mode, stats, reuse=None) -> None:
         """Path tangent deta/dd = J^-1 T^T dQ/dlevel and the element rates along it. ``reuse``: a point
-        (condensed) whose tangent stands in for this one's (``pt.approx``; see :meth:`_to_event`)."""
+        whose tangent stands in for this one's (``pt.approx``; see :meth:`_to_event`)."""
         n = w.n
         pt.approx = reuse is not None
         if reuse is not None:
-            pt.tangent = t = reuse.tangent
-            dz = t.reshape(n, 3).T
+            pt.tangent, dz = reuse.tangent, reuse.dz
         elif self.condensed:  # dz/dd = (I + G H)^-1 G dQ/dlevel on the window
             rtol = TANGENT_RTOL if (mode == SLIP).any() else TANGENT_RTOL_NO_SLIP
             t = w.inverse.solve_G(mode, pt.H, pt.el["dQdl"].T.ravel(), rtol)
@@ -404,11 +401,12 @@ class FrictionPath(StringSolves):
             p = self._eval(w, z, d, mode, X, sm)
             p.pre, p.pre_exact, p.version = pre, False, version
             res = float(np.abs(p.R).max()) / self._scale(w, p)
-            # condensed, no element slipping: a converged iterate is returned with the previous
-            # iterate's tangent (``approx``; one Newton step away): its event values do not depend on
-            # the tangent, the set switches there and the new set's point gets its own (the caller
+            # no element slipping: a converged iterate is returned with the previous iterate's
+            # tangent (``approx``; one Newton step away): its event values do not depend on the
+            # tangent, the set switches there and the new set's point gets its own (the caller
             # computes this one's if it is not switched); its rates only give the signs at the event
-            reuse = last if self.condensed and last is not None and res <= RESIDUAL_RTOL and not slipping else None
+            # (the string: measured 18 of 74 tangent solves saved, complete, 30 mm, mu = 1)
+            reuse = last if last is not None and res <= RESIDUAL_RTOL and not slipping else None
             self._tangent(w, p, mode, stats, reuse)
             gj, grj, tolj = self._event_of(p, j, kind, mode, sigma, mu, fscale)
             if reuse is not None and not (gj is not None and abs(gj) <= tolj and grj < 0):  # not returned

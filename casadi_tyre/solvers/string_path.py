@@ -10,7 +10,9 @@ so the condensation of the linear sidewall does not apply. Two ways to solve wit
   inflated string tangent (block diagonal per harmonic), the contact elements' blocks with the
   string tangent's deviation there (Woodbury) and the deviation's Galerkin block on the low
   harmonics elsewhere (:meth:`StringSolves._string_preconditioner`), built once per element set;
-  the tangent solves start from the last tangent (:meth:`StringSolves._solve_tangent`).
+  the tangent solves start from the last tangent (:meth:`StringSolves._solve_tangent`); the string
+  tangent's products of GMRES by :class:`StringProduct` (the FFT maps' spectral gathers and scatters
+  as dense per-order arrays).
 """
 
 from __future__ import annotations
@@ -37,6 +39,53 @@ DENSE_MODES = 96
 TANGENT_RTOL_STICK = 1e-6
 
 
+class StringProduct:
+    """v -> (K + Phi^T H_s Phi) v for the string tangent H_s = [rr, rt, tt] (3 x n_nodes): the products of
+    :meth:`.newton.NewtonSolver.string_product` (the same sums in the same order: identical results,
+    measured) with the spectral gathers and scatters of the two-row map (u_r, u_theta) as products of
+    dense (columns per order) x (orders) arrays instead of reduceat and complex scatters: measured 35
+    against 73 us per product at 400 nodes, 402 modes (it is GMRES's matvec: ~310 per friction path)."""
+
+    def __init__(self, tmap, stiffness: np.ndarray):
+        """``tmap``: the :class:`.gram.TrigMap` of u_r, u_theta (every order below n_nodes / 2)."""
+        o, N = tmap.orders, tmap.n_nodes
+        m = o.size
+        sort = np.argsort(o, kind="stable")
+        ordered = o[sort]
+        starts = np.flatnonzero(np.r_[True, np.diff(ordered) != 0])
+        sizes = np.diff(np.r_[starts, m])
+        idx = np.full((int(sizes.max()), len(starts)), m)  # (column within its order, order); m: a zero pad
+        for g, (s, k) in enumerate(zip(starts, sizes)):
+            idx[:k, g] = sort[s:s + k]
+        valid = idx < m
+        self.pos = np.empty(m, dtype=int)  # mode j -> its entry of idx.ravel()
+        self.pos[idx[valid]] = np.flatnonzero(valid.ravel())
+        self.idx, self.m, self.n_nodes, self.n_freq, G = idx, m, N, N // 2 + 1, len(starts)
+        present = ordered[starts]
+        self.present = slice(0, G) if np.array_equal(present, np.arange(G)) else present
+        scale = np.r_[np.where(o == 0, float(N), N / 2.0), 0.0][idx]  # irfft's scale per order
+        a = np.c_[tmap.alpha[:2], np.zeros(2)][:, idx]  # (field, column, order)
+        g = np.c_[tmap.gamma[:2], np.zeros(2)][:, idx]
+        # rows (field, Re | Im) of the spectrum: Re = alpha eta, Im = -gamma eta; as (column, row, order)
+        self.to_spectrum = np.ascontiguousarray(np.stack([a * scale, -g * scale], 1).reshape(4, *idx.shape).transpose(1, 0, 2))
+        self.from_spectrum = np.ascontiguousarray(np.stack([a, -g], 1).reshape(4, *idx.shape).transpose(1, 0, 2))
+        self.stiffness = stiffness
+        self._X = np.zeros((2, self.n_freq), dtype=complex)
+        self._padded = np.zeros(m + 1)
+
+    def __call__(self, hs: np.ndarray, v: np.ndarray) -> np.ndarray:
+        G = self.idx.shape[1]
+        padded = self._padded
+        padded[:self.m] = v
+        S = np.einsum("kfg,kg->fg", self.to_spectrum, padded[self.idx])
+        self._X.view(float).reshape(2, self.n_freq, 2)[:, self.present, :] = S.reshape(2, 2, G).transpose(0, 2, 1)
+        f = np.fft.irfft(self._X, self.n_nodes, axis=1)
+        W = hs[:2] * f[0] + hs[1:] * f[1]  # [rr u_r + rt u_theta, rt u_r + tt u_theta]
+        Y = np.fft.rfft(W, axis=1).view(float).reshape(2, self.n_freq, 2)[:, self.present, :]
+        r = np.einsum("kfg,fg->kg", self.from_spectrum, Y.transpose(0, 2, 1).reshape(4, G))
+        return self.stiffness * v + r.ravel()[self.pos]
+
+
 class StringSolves:
     """Mixin of :class:`.friction_path.FrictionPath`: the string sidewall's Jacobian products,
     preconditioner, dense Jacobian and tangent solves (``self`` is the path solver)."""
@@ -48,6 +97,7 @@ class StringSolves:
         self.low = self.ns.blocks.low(model, LOW_ORDER)
         #: few modes: the linear solves by LU of the dense Jacobian (:meth:`_dense_jacobian`)
         self.dense = model.basis.n_modes <= DENSE_MODES
+        self.string_product = StringProduct(self.ns.map2, model.stiffness)
         if self.dense:
             b = model.basis
             self.phi2 = np.concatenate([b.phi_r, b.phi_t])  # (2 n_nodes, m)
@@ -65,9 +115,9 @@ class StringSolves:
         HA, na = He[A], len(A)
 
         def matvec(v):
-            out = self.ns.string_product(hs, v)
+            out = self.string_product(hs, v)
             if na:
-                out += TA.T @ (HA @ (TA @ v).reshape(na, 3, 1)).ravel()
+                out += TA.T @ np.einsum("aij,aj->ai", HA, (TA @ v).reshape(na, 3)).ravel()
             return out
 
         pt.matvec = matvec
