@@ -134,31 +134,38 @@ def gmres(matvec, precondition, b, rtol):
     V = np.empty((m + 1, b.size))
     Z = np.empty((m, b.size))
     R = np.empty((m + 1, m))  # the Hessenberg matrix, rotated to upper triangular
-    cs, sn = np.zeros(m), np.zeros(m)
-    e = np.zeros(m + 1)
-    e[0] = beta
+    # the rotations and the rotated right-hand side as Python floats (the same IEEE operations as on
+    # numpy scalars, without their overhead: measured ~10 us of ~35 per iteration)
+    cs, sn = [], []
+    e = [beta]
     V[0] = b / beta
     res = beta
     for k in range(m):
         Z[k] = precondition(V[k])
         w = matvec(Z[k])
-        h = V[:k + 1] @ w
-        w = w - h @ V[:k + 1]
-        c = V[:k + 1] @ w  # re-orthogonalise once
+        Vk = V[:k + 1]
+        h = Vk @ w
+        w = w - h @ Vk
+        c = Vk @ w  # re-orthogonalise once
         h += c
-        w = w - c @ V[:k + 1]
-        hn = float(np.linalg.norm(w))
-        col = np.append(h, hn)
+        w = w - c @ Vk
+        hn = math.sqrt(float(w @ w))
+        col = h.tolist()
+        col.append(hn)
         for i in range(k):
             col[i], col[i + 1] = cs[i] * col[i] + sn[i] * col[i + 1], -sn[i] * col[i] + cs[i] * col[i + 1]
         r = math.hypot(col[k], col[k + 1])
-        cs[k], sn[k] = (col[k] / r, col[k + 1] / r) if r else (1.0, 0.0)
+        ck, sk = (col[k] / r, col[k + 1] / r) if r else (1.0, 0.0)
+        cs.append(ck)
+        sn.append(sk)
         col[k], col[k + 1] = r, 0.0
         R[:k + 2, k] = col
-        e[k + 1], e[k] = -sn[k] * e[k], cs[k] * e[k]
+        ek = e[k]
+        e[k] = ck * ek
+        e.append(-sk * ek)
         res = abs(e[k + 1])
         if res <= rtol * beta or hn == 0:
-            y = solve_triangular(R[:k + 1, :k + 1], e[:k + 1], check_finite=False)
+            y = solve_triangular(R[:k + 1, :k + 1], np.array(e[:k + 1]), check_finite=False)
             return Z[:k + 1].T @ y, k + 1
         V[k + 1] = w / hn
     raise SolverError(f"GMRES did not converge in {m} iterations (relative residual {res / beta:.2e})",

@@ -71,6 +71,7 @@ class StringProduct:
         self.from_spectrum = np.ascontiguousarray(np.stack([a, -g], 1).reshape(4, *idx.shape).transpose(1, 0, 2))
         self.stiffness = stiffness
         self._X = np.zeros((2, self.n_freq), dtype=complex)
+        self._Y = np.empty((2, self.n_freq), dtype=complex)
         self._padded = np.zeros(m + 1)
 
     def __call__(self, hs: np.ndarray, v: np.ndarray) -> np.ndarray:
@@ -81,7 +82,7 @@ class StringProduct:
         self._X.view(float).reshape(2, self.n_freq, 2)[:, self.present, :] = S.reshape(2, 2, G).transpose(0, 2, 1)
         f = np.fft.irfft(self._X, self.n_nodes, axis=1)
         W = hs[:2] * f[0] + hs[1:] * f[1]  # [rr u_r + rt u_theta, rt u_r + tt u_theta]
-        Y = np.fft.rfft(W, axis=1).view(float).reshape(2, self.n_freq, 2)[:, self.present, :]
+        Y = np.fft.rfft(W, axis=1, out=self._Y).view(float).reshape(2, self.n_freq, 2)[:, self.present, :]
         r = np.einsum("kfg,fg->kg", self.from_spectrum, Y.transpose(0, 2, 1).reshape(4, G))
         return self.stiffness * v + r.ravel()[self.pos]
 
@@ -95,6 +96,8 @@ class StringSolves:
         u0 = np.array([[model.inflated.u_r0], [0.0]])
         self.h0 = np.asarray(self.ns.kernels["string_tangent"](u0, model.p)[2]).ravel()
         self.low = self.ns.blocks.low(model, LOW_ORDER)
+        L = self.low.index  # the low harmonics' columns: a slice when contiguous (cheaper gathers)
+        self._L = slice(int(L[0]), int(L[-1]) + 1) if L.size and np.array_equal(L, np.arange(L[0], L[-1] + 1)) else L
         #: few modes: the linear solves by LU of the dense Jacobian (:meth:`_dense_jacobian`)
         self.dense = model.basis.n_modes <= DENSE_MODES
         self.string_product = StringProduct(self.ns.map2, model.stiffness)
@@ -141,7 +144,7 @@ class StringSolves:
         H[:, 1, 0] += dh[1]
         H[:, 1, 1] += dh[2]
         nd = len(D)
-        L = self.low.index
+        L = self._L
         dh_all[:, w.nodes[D]] = 0.0
         Dinv = self.low.update(dh_all)
         ie = (3 * D[:, None] + np.arange(3)).ravel()
