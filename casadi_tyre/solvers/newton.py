@@ -242,13 +242,32 @@ class _Low:
         E[L, np.arange(len(L))] = 1.0
         self.Pinv = blocks.solve(E)[L]  # P is block diagonal per order: L is closed
         self.P = np.linalg.inv(self.Pinv)
+        # C_L by the weights' spectra: the node products q of two columns of L are trigonometric
+        # polynomials of orders <= 2 max_order (< N / 2), so sum_i dh_i q_i = sum_m w_m Re(Q_m conj(X_m))
+        # over m <= 2 max_order (Parseval; Q, X the real FFTs of q and dh, w_m = 1/N at m = 0, else 2/N):
+        # one (|L|^2 x 6 (2 max_order + 1)) product instead of the weighted 2N x |L| Gram (measured 25
+        # against 140 us at 400 nodes, |L| = 34)
+        N, k, pr, pt = self.n_nodes, len(L), self.phi[:self.n_nodes], self.phi[self.n_nodes:]
+        self._n_freq = M = 2 * max_order + 1
+        self._spectral = None
+        if 2 * max_order < N / 2:
+            q = np.stack([pr[:, :, None] * pr[:, None, :], pr[:, :, None] * pt[:, None, :] + pt[:, :, None] * pr[:, None, :],
+                          pt[:, :, None] * pt[:, None, :]])  # (rr, rt, tt) x nodes x |L| x |L|
+            Q = np.fft.rfft(q.reshape(3, N, k * k), axis=1)[:, :M] * np.where(np.arange(M) == 0, 1.0, 2.0)[:, None] / N
+            self._spectral = np.ascontiguousarray(np.concatenate([Q.real.reshape(3 * M, k * k),
+                                                                  Q.imag.reshape(3 * M, k * k)]).T)
 
     def update(self, dh: np.ndarray) -> np.ndarray:
         """D of the deviation ``dh`` = [rr, rt, tt] (3 x n_nodes) of the string tangent from P's."""
-        N, phi = self.n_nodes, self.phi
-        pr, pt = phi[:N], phi[N:]
-        weighted = np.concatenate([dh[0][:, None] * pr + dh[1][:, None] * pt, dh[1][:, None] * pr + dh[2][:, None] * pt])
-        return np.linalg.inv(self.P + phi.T @ weighted) - self.Pinv
+        k = self.P.shape[0]
+        if self._spectral is not None:
+            X = np.fft.rfft(dh, axis=1)[:, :self._n_freq]
+            C = (self._spectral @ np.concatenate([X.real.ravel(), X.imag.ravel()])).reshape(k, k)
+        else:
+            N, phi = self.n_nodes, self.phi
+            pr, pt = phi[:N], phi[N:]
+            C = phi.T @ np.concatenate([dh[0][:, None] * pr + dh[1][:, None] * pt, dh[1][:, None] * pr + dh[2][:, None] * pt])
+        return np.linalg.inv(self.P + C) - self.Pinv
 
 
 class _Window:
