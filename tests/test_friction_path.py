@@ -236,3 +236,28 @@ def test_string_linear_solves_agree():
     assert np.linalg.norm(pre(b) - x) <= 5e-2 * np.linalg.norm(x)
     y, k = friction_path.gmres(path._string_matvec(w, pt), pre, b, 1e-10)
     assert 0 < k <= 12 and np.linalg.norm(y - x) <= 5e-11 * np.linalg.norm(x)
+
+
+def test_string_products_and_low_block_complete():
+    """The complete model's (402 modes) string products of GMRES (string_path.StringProduct: the FFT maps
+    with dense per-order gathers) against the dense mode shapes, K v + Phi^T H_s Phi v (measured 2.1e-16
+    of the largest entry), and the low harmonics' update D = (P_LL + C_L)^-1 - P_LL^-1 with C_L from the
+    weights' spectra (newton._Low, Parseval) against D from the weighted Gram Phi_L^T dH Phi_L of the
+    mode shapes (measured 1.1e-14 of the largest entry; C_L itself 1.8e-15), for random node weights."""
+    tyre = _tyre("string", "complete")
+    solver = tyre.static_solver()
+    solver.solve(D, 1.0)
+    path = solver._friction_path
+    assert not path.dense
+    basis, N = tyre.model.basis, tyre.model.params.n_nodes
+    rng = np.random.default_rng(1)
+    hs = rng.standard_normal((3, N)) * 1e5
+    v = rng.standard_normal(basis.n_modes)
+    ur, ut = basis.phi_r @ v, basis.phi_t @ v
+    dense = tyre.model.stiffness * v + basis.phi_r.T @ (hs[0] * ur + hs[1] * ut) + basis.phi_t.T @ (hs[1] * ur + hs[2] * ut)
+    assert np.abs(path.string_product(hs, v) - dense).max() <= 2e-15 * np.abs(dense).max()
+    low = path.low
+    pr, pt = basis.phi_r[:, low.index], basis.phi_t[:, low.index]
+    gram = pr.T @ (hs[0][:, None] * pr + hs[1][:, None] * pt) + pt.T @ (hs[1][:, None] * pr + hs[2][:, None] * pt)
+    D_direct = np.linalg.inv(low.P + gram) - low.Pinv
+    assert np.abs(low.update(hs) - D_direct).max() <= 1e-13 * np.abs(D_direct).max()

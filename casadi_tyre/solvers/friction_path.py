@@ -381,7 +381,8 @@ class FrictionPath(StringSolves):
             dz = (w.Tn @ t).reshape(n, 3).T  # (3, n)
         pt.dz = dz
         # rates of Y = (F, X_c, gap) along the tangent: dY/dz dz + dY/dlevel (dgap/dlevel = -1)
-        rates = (pt.el["dYdz"].reshape(4, n, 3) * dz.T).sum(axis=2) + pt.el["dYdl"]
+        dY = pt.el["dYdz"].reshape(4, n, 3)
+        rates = dY[:, :, 0] * dz[0] + dY[:, :, 1] * dz[1] + dY[:, :, 2] * dz[2] + pt.el["dYdl"]
         pt.rate_F, pt.rate_X, pt.rate_gap = rates[0:2], rates[2], rates[3]
 
     def _to_event(self, w, base, j, kind, d, d_cap, mode, X, sigma, mu, sm, fscale, version, stats):

@@ -147,10 +147,11 @@ class StringSolves:
         L = self._L
         dh_all[:, w.nodes[D]] = 0.0
         Dinv = self.low.update(dh_all)
-        ie = (3 * D[:, None] + np.arange(3)).ravel()
+        # the elements in contact are usually contiguous on the window: their rows as a slice
+        ie = slice(3 * D[0], 3 * D[-1] + 3) if nd and D[-1] - D[0] + 1 == nd else (3 * D[:, None] + np.arange(3)).ravel()
         TL = w.TL[ie]
-        G = w.G[np.ix_(ie, ie)] + TL @ Dinv @ TL.T
-        BT = w.B0T[ie]  # (P'^-1 T_D^T)^T, node-major rows
+        G = (w.G[ie, ie] if isinstance(ie, slice) else w.G[np.ix_(ie, ie)]) + TL @ Dinv @ TL.T
+        BT = w.B0T[ie].copy()  # (P'^-1 T_D^T)^T, node-major rows
         BT[:, L] += TL @ Dinv.T
         B = BT.T
         # S[(a, f), (b, l)] = sum_g G[(a, f), (b, g)] H[b, g, l]
