@@ -11,8 +11,8 @@ so the condensation of the linear sidewall does not apply. Two ways to solve wit
   string tangent's deviation there (Woodbury) and the deviation's Galerkin block on the low
   harmonics elsewhere (:meth:`StringSolves._string_preconditioner`), built once per element set;
   the tangent solves start from the last tangent (:meth:`StringSolves._solve_tangent`); the string
-  tangent's products of GMRES by :class:`StringProduct` (the FFT maps' spectral gathers and scatters
-  as dense per-order arrays).
+  tangent's products of GMRES by :class:`StringProduct` and the point evaluations' maps by
+  :class:`SpectralMap` (the FFT maps' spectral gathers and scatters as dense per-order arrays).
 """
 
 from __future__ import annotations
@@ -39,15 +39,14 @@ DENSE_MODES = 96
 TANGENT_RTOL_STICK = 1e-6
 
 
-class StringProduct:
-    """v -> (K + Phi^T H_s Phi) v for the string tangent H_s = [rr, rt, tt] (3 x n_nodes): the products of
-    :meth:`.newton.NewtonSolver.string_product` (the same sums in the same order: identical results,
-    measured) with the spectral gathers and scatters of the two-row map (u_r, u_theta) as products of
-    dense (columns per order) x (orders) arrays instead of reduceat and complex scatters: measured 35
-    against 73 us per product at 400 nodes, 402 modes (it is GMRES's matvec: ~310 per friction path)."""
+class SpectralMap:
+    """The mode <-> node maps of a :class:`.gram.TrigMap` (its first ``rows`` fields) with the spectral
+    gathers and scatters as products of dense (columns per order) x (orders) arrays instead of reduceat
+    and complex scatters (the same FFTs; results identical to the TrigMap's, measured): for the many
+    calls of the string's friction path."""
 
-    def __init__(self, tmap, stiffness: np.ndarray):
-        """``tmap``: the :class:`.gram.TrigMap` of u_r, u_theta (every order below n_nodes / 2)."""
+    def __init__(self, tmap, rows: int):
+        """``tmap``: a :class:`.gram.TrigMap` (every order below n_nodes / 2)."""
         o, N = tmap.orders, tmap.n_nodes
         m = o.size
         sort = np.argsort(o, kind="stable")
@@ -60,31 +59,49 @@ class StringProduct:
         valid = idx < m
         self.pos = np.empty(m, dtype=int)  # mode j -> its entry of idx.ravel()
         self.pos[idx[valid]] = np.flatnonzero(valid.ravel())
-        self.idx, self.m, self.n_nodes, self.n_freq, G = idx, m, N, N // 2 + 1, len(starts)
+        self.idx, self.m, self.rows, self.n_nodes, self.n_freq = idx, m, rows, N, N // 2 + 1
         present = ordered[starts]
-        self.present = slice(0, G) if np.array_equal(present, np.arange(G)) else present
+        self.present = slice(0, len(starts)) if np.array_equal(present, np.arange(len(starts))) else present
         scale = np.r_[np.where(o == 0, float(N), N / 2.0), 0.0][idx]  # irfft's scale per order
-        a = np.c_[tmap.alpha[:2], np.zeros(2)][:, idx]  # (field, column, order)
-        g = np.c_[tmap.gamma[:2], np.zeros(2)][:, idx]
+        a = np.c_[tmap.alpha[:rows], np.zeros(rows)][:, idx]  # (field, column, order)
+        g = np.c_[tmap.gamma[:rows], np.zeros(rows)][:, idx]
         # rows (field, Re | Im) of the spectrum: Re = alpha eta, Im = -gamma eta; as (column, row, order)
-        self.to_spectrum = np.ascontiguousarray(np.stack([a * scale, -g * scale], 1).reshape(4, *idx.shape).transpose(1, 0, 2))
-        self.from_spectrum = np.ascontiguousarray(np.stack([a, -g], 1).reshape(4, *idx.shape).transpose(1, 0, 2))
-        self.stiffness = stiffness
-        self._X = np.zeros((2, self.n_freq), dtype=complex)
-        self._Y = np.empty((2, self.n_freq), dtype=complex)
+        shape = (2 * rows,) + idx.shape
+        self.to_spectrum = np.ascontiguousarray(np.stack([a * scale, -g * scale], 1).reshape(shape).transpose(1, 0, 2))
+        self.from_spectrum = np.ascontiguousarray(np.stack([a, -g], 1).reshape(shape).transpose(1, 0, 2))
+        self._X = np.zeros((rows, self.n_freq), dtype=complex)
+        self._Y = np.empty((rows, self.n_freq), dtype=complex)
         self._padded = np.zeros(m + 1)
 
+    def fields(self, eta: np.ndarray) -> np.ndarray:
+        """The node fields (rows x n_nodes) of modal amplitudes eta (m)."""
+        G, k = self.idx.shape[1], self.rows
+        self._padded[:self.m] = eta
+        S = np.einsum("kfg,kg->fg", self.to_spectrum, self._padded[self.idx])
+        self._X.view(float).reshape(k, self.n_freq, 2)[:, self.present, :] = S.reshape(k, 2, G).transpose(0, 2, 1)
+        return np.fft.irfft(self._X, self.n_nodes, axis=1)
+
+    def adjoint(self, W: np.ndarray) -> np.ndarray:
+        """sum_f Phi_f^T W_f (m) for node weights W (rows x n_nodes)."""
+        G, k = self.idx.shape[1], self.rows
+        Y = np.fft.rfft(W, axis=1, out=self._Y).view(float).reshape(k, self.n_freq, 2)[:, self.present, :]
+        return np.einsum("kfg,fg->kg", self.from_spectrum, Y.transpose(0, 2, 1).reshape(2 * k, G)).ravel()[self.pos]
+
+
+class StringProduct:
+    """v -> (K + Phi^T H_s Phi) v for the string tangent H_s = [rr, rt, tt] (3 x n_nodes): the products of
+    :meth:`.newton.NewtonSolver.string_product` through the two-row :class:`SpectralMap` of u_r, u_theta
+    (identical results, measured; 54 against 76 us per product at 400 nodes, 402 modes: it is GMRES's
+    matvec, ~310 per friction path)."""
+
+    def __init__(self, tmap, stiffness: np.ndarray):
+        """``tmap``: the :class:`.gram.TrigMap` of u_r, u_theta."""
+        self.map, self.stiffness = SpectralMap(tmap, 2), stiffness
+
     def __call__(self, hs: np.ndarray, v: np.ndarray) -> np.ndarray:
-        G = self.idx.shape[1]
-        padded = self._padded
-        padded[:self.m] = v
-        S = np.einsum("kfg,kg->fg", self.to_spectrum, padded[self.idx])
-        self._X.view(float).reshape(2, self.n_freq, 2)[:, self.present, :] = S.reshape(2, 2, G).transpose(0, 2, 1)
-        f = np.fft.irfft(self._X, self.n_nodes, axis=1)
+        f = self.map.fields(v)
         W = hs[:2] * f[0] + hs[1:] * f[1]  # [rr u_r + rt u_theta, rt u_r + tt u_theta]
-        Y = np.fft.rfft(W, axis=1, out=self._Y).view(float).reshape(2, self.n_freq, 2)[:, self.present, :]
-        r = np.einsum("kfg,fg->kg", self.from_spectrum, Y.transpose(0, 2, 1).reshape(4, G))
-        return self.stiffness * v + r.ravel()[self.pos]
+        return self.stiffness * v + self.map.adjoint(W)
 
 
 class StringSolves:
@@ -101,6 +118,7 @@ class StringSolves:
         #: few modes: the linear solves by LU of the dense Jacobian (:meth:`_dense_jacobian`)
         self.dense = model.basis.n_modes <= DENSE_MODES
         self.string_product = StringProduct(self.ns.map2, model.stiffness)
+        self.map = SpectralMap(self.ns.map, 3)  # the point evaluations' maps (identical results, faster)
         if self.dense:
             b = model.basis
             self.phi2 = np.concatenate([b.phi_r, b.phi_t])  # (2 n_nodes, m)
