@@ -27,12 +27,17 @@ def free(tyre):
     return tyre.run_rolling(D, V)
 
 
-@pytest.mark.parametrize("scheme", ["euler", "bdf2"])
-def test_assembled_jacobian_matches_finite_differences(scheme):
-    solver = SteadyRollingSolver(Tyre("tsotras2009", modes=600.0).model, RollingOptions(refine=1, scheme=scheme))
+@pytest.mark.parametrize("scheme, edge", [("euler", "node"), ("bdf2", "node"), ("euler", "located"),
+                                          ("bdf2", "located")])
+def test_assembled_jacobian_matches_finite_differences(scheme, edge):
+    solver = SteadyRollingSolver(Tyre("tsotras2009", modes=600.0).model,
+                                 RollingOptions(refine=1, scheme=scheme, edge=edge))
     half = 40
     system = solver._function(half, True)
     x = solver._initial_guess(half, D, V)
+    if edge == "located":  # the edge's sigma and its eta-derivative are in play (not clamped, not absent)
+        located = system.edge_coefficients((system.grid.Tz @ x[:system.m]).reshape(3, -1), solver.model.road_level(D))[2]
+        assert located is not None and 0.05 < located[1] < 0.95 and np.abs(located[2]).max() > 0
     x = x + 1e-5 * np.random.default_rng(0).normal(size=x.size) * np.r_[np.ones(x.size - 1), 1e3]
     par = solver._par(V, x[-1], 0.0, D, 1.0, eps=1e-2)
     _, A = system.residual(x, par, jacobian=True)

@@ -78,9 +78,13 @@ class RollingOptions:
     max_iter: int = 40  # Newton iterations per smoothing stage
     verbose: int = 0
     scheme: str = "euler"  # transport: "euler" (first-order upwind) or "bdf2" (second-order upwind)
+    edge: str = "node"  # leading contact edge: "node" (resolved to one point) or "located" (sub-point, 9.4)
 
     def __post_init__(self):
         check_scheme(self.scheme)
+        if self.edge not in EDGES:
+            raise ParameterError(f"edge = {self.edge!r} is not valid; choose one of {', '.join(map(repr, EDGES))} "
+                                 "(the touch-down resolved to one window point, or located between two)")
         if int(self.refine) != self.refine or not 1 <= self.refine <= 64:
             raise ParameterError(f"refine = {self.refine!r} is out of range; valid range is integers [1, 64]")
         if not 1.0 <= self.window_margin <= 5.0:
@@ -90,6 +94,12 @@ class RollingOptions:
 #: upwind (backward-difference) weights of the material rate along a characteristic, D delta/Dt =
 #: (c0 delta_j + c1 delta_{j-1} + c2 delta_{j-2}) / dt: first order (implicit Euler) and second order (BDF2)
 SCHEMES = {"euler": (1.0, -1.0, 0.0), "bdf2": (1.5, -2.0, 0.5)}
+
+
+#: treatments of the leading contact edge (touch-down): see _System.edge_coefficients
+EDGES = ("node", "located")
+#: smallest located touch-down distance behind the last free point, in window spacings (keeps 1/sigma finite)
+EDGE_MIN = 1e-3
 
 
 def check_scheme(scheme: str) -> str:
@@ -135,13 +145,13 @@ class SteadyRollingSolver:
         self._static = StaticSolver(model)
 
     # --- building ------------------------------------------------------------------------------------
-    def _function(self, half: int, free: bool):
-        key = (half, free)
+    def _function(self, half: int, free: bool, edge: str | None = None):
+        key = (half, free, edge or self.options.edge)
         return self._functions.get_or_build(key, lambda: self._build(_Grid(self.model, half, self.options.refine),
-                                                                      free))
+                                                                      free, key[2]))
 
-    def _build(self, g: _Grid, free: bool) -> "_System":
-        return _System(self, g, free)
+    def _build(self, g: _Grid, free: bool, edge: str) -> "_System":
+        return _System(self, g, free, edge)
 
     # --- solving -------------------------------------------------------------------------------------
     def check_speed(self, speed: float) -> float:
@@ -264,7 +274,10 @@ class SteadyRollingSolver:
         if key in self._free:
             return self._free[key]
         x0 = self._initial_guess(half, d, V)
-        x = self._newton(half, True, x0, self._par(V, x0[-1], 0.0, d, mu), stats, f"free rolling d = {d} m, V = {V} m/s")
+        case = f"free rolling d = {d} m, V = {V} m/s"
+        if self.options.edge == "located":  # the located edge jumps from point to point: start from "node"'s
+            x0 = self._newton(half, True, x0, self._par(V, x0[-1], 0.0, d, mu), stats, case, edge="node")
+        x = self._newton(half, True, x0, self._par(V, x0[-1], 0.0, d, mu), stats, case)
         result = (x, -V / x[-1])
         self._free[key] = result
         return result
@@ -331,9 +344,9 @@ class SteadyRollingSolver:
         R_t = p.R + model.inflated.u_r0 + p.l_tread
         return np.concatenate([eta, dn, dt, [-V / (R_t - d / 3)]])
 
-    def _newton(self, half, free, x0, par, stats, case) -> np.ndarray:
+    def _newton(self, half, free, x0, par, stats, case, edge=None) -> np.ndarray:
         """Newton with backtracking on |residual|_2 through the smoothing stages; raises SolverError."""
-        system = self._function(half, free)
+        system = self._function(half, free, edge)
         x = np.array(x0, dtype=float)
         par = par.copy()
         opts = self.options
@@ -435,10 +448,11 @@ class _System:
     level, eps, mu]. The drive torque is the moment of the road forces about the axle,
     sum (q_x F_y - q_y F_x), the steady-state torque balance of the whole tyre (docs/MODEL.md 9.4)."""
 
-    #: local inputs: z (3), dz (3), delta (2), delta upstream (2), delta two upstream (2), Omega_z (1)
-    N_LOCAL = 13
+    #: local inputs: z (3), dz (3), delta (2), delta upstream (2), delta two upstream (2), Omega_z (1),
+    #: the rate's upwind weights a (3) and the force weight w (1) (both set by the edge treatment)
+    N_LOCAL = 17
 
-    def __init__(self, solver: "SteadyRollingSolver", g: _Grid, free: bool):
+    def __init__(self, solver: "SteadyRollingSolver", g: _Grid, free: bool, edge: str = "node"):
         model, p = solver.model, solver.model.params
         self.model, self.grid, self.free = model, g, free
         self.m, self.J = model.basis.n_modes, g.J
@@ -455,18 +469,22 @@ class _System:
         dpp = ca.SX.sym("delta_up2", 2)
         s, pp = ca.SX.sym("s", 4), ca.SX.sym("p", model.p.size)  # s = [V, level, eps, mu]
         V, level, eps, mu = s[0], s[1], s[2], s[3]
-        c0, c1, c2 = SCHEMES[solver.options.scheme]
-        rate = (c0 * d + c1 * dp + c2 * dpp) * (-om / g.dtheta)  # upwind along the characteristic (Omega_z < 0)
+        a, wgt = ca.SX.sym("a", 3), ca.SX.sym("w")
+        self.coef = np.array(SCHEMES[solver.options.scheme], dtype=float)
+        self.located, self.bdf2 = edge == "located", solver.options.scheme == "bdf2"
+        rate = (a[0] * d + a[1] * dp + a[2] * dpp) * (-om / g.dtheta)  # upwind along the characteristic (Omega_z < 0)
         F, Q, q, q_rate, power, E = solver.kernel(theta, z, dz, d, rate, om, pp)
         slip = q_rate[0] + V
         normal = _smin(F[1], k_e * (q[1] - level), eps)
         friction = F[0] - _smax(-mu * F[1], _smin(mu * F[1], F[0] - (r_f / -om) * slip, eps), eps)
-        out = ca.vertcat(normal, friction, Q, q[0] * F[1] - q[1] * F[0])
-        inputs = ca.vertcat(z, dz, d, dp, dpp, om)
-        args = [theta, z, dz, d, dp, dpp, om, s, pp]
+        out = ca.vertcat(normal, friction, wgt * Q, wgt * (q[0] * F[1] - q[1] * F[0]))
+        inputs = ca.vertcat(z, dz, d, dp, dpp, om, a, wgt)
+        args = [theta, z, dz, d, dp, dpp, om, a, wgt, s, pp]
         local = ca.Function("rolling_local", args, [out, ca.densify(ca.jacobian(out, inputs))])
-        fields = ca.Function("rolling_fields", args, [F, q, q_rate, power, E, rate, slip, q[1] - level])
+        fields = ca.Function("rolling_fields", args, [wgt * F, q, q_rate, wgt * power, E, rate, slip, q[1] - level])
         self.local, self.fields_fn = local.map(g.J), fields.map(g.J)
+        tip_y = model.tread(theta, z, ca.SX.zeros(3), ca.SX.zeros(2), ca.SX.zeros(2), pp)[3][1]
+        self.free_tip = ca.Function("free_tip_y", [theta, z, pp], [tip_y, ca.jacobian(tip_y, z)]).map(g.J)
         self.p = model.p
         self.string = StringBelt(model) if model.string is not None else None
 
@@ -480,8 +498,46 @@ class _System:
         up = np.hstack([np.zeros((2, 1)), delta[:, :-1]])  # inflow: elements arrive relaxed
         up2 = np.hstack([np.zeros((2, 2)), delta[:, :-2]])
         s = np.array([par[0], par[3], par[4], par[5]])
-        args = (self.grid.theta[None, :], z, dz, delta, up, up2, np.full((1, J), om), s, self.p)
-        return eta, om, args
+        a, w, edge = self.edge_coefficients(z, par[3])
+        args = (self.grid.theta[None, :], z, dz, delta, up, up2, np.full((1, J), om), a, w, s, self.p)
+        return eta, om, args, edge
+
+    def edge_coefficients(self, z, level):
+        """Upwind weights a (3 x J) of the rate and force weights w (1 x J), and the located edge
+        (j, sigma, d sigma / d eta) or None.
+
+        ``edge="node"``: the scheme's weights everywhere, w = 1. ``edge="located"``: the touch-down is
+        placed between the last free point j - 1 and the first point j whose free tip (delta = 0) is on or
+        below the road, by linear interpolation of the free tip's gap: theta* = theta_j + sigma dtheta.
+        Upstream of it the elements are relaxed (delta = 0, no force), so delta starts from 0 at theta*.
+        Point j's rate is the difference from theta*, D delta/Dt = Omega delta_j / (sigma dtheta) (not over
+        a whole spacing); with BDF2 point j + 1's stencil takes, in place of the relaxed delta_{j-1}, the
+        linear extension of the contact's delta through 0 at theta*, delta_j (sigma - 1) / sigma (the
+        stencil must not reach across the kink). Point j's force is weighted by the contact share of its
+        cell [theta_j - dtheta/2, theta_j + dtheta/2] (the midpoint rule of the contact integrals),
+        w = sigma + 1/2. The complementarity rows are unchanged (exact)."""
+        J = self.J
+        a, w = np.repeat(self.coef[:, None], J, axis=1), np.ones((1, J))
+        if not self.located:
+            return a, w, None
+        tip, dtip = self.free_tip(self.grid.theta[None, :], z, self.p)
+        gap = np.asarray(tip).ravel() - level
+        front = np.nonzero((gap[:-1] > 0) & (gap[1:] <= 0))[0]
+        if not len(front):
+            return a, w, None
+        j = int(front[0]) + 1
+        span = gap[j - 1] - gap[j]
+        sigma = -gap[j] / span
+        dtip = np.asarray(dtip).reshape(J, 3)
+        if sigma < EDGE_MIN:
+            sigma, dsigma = EDGE_MIN, np.zeros(self.m)
+        else:
+            dsigma = (gap[j] * dtip[j - 1] @ self.Tz3[:, j - 1] - gap[j - 1] * dtip[j] @ self.Tz3[:, j]) / span**2
+        a[:, j] = (1.0 / sigma, 0.0, 0.0)
+        w[0, j] = sigma + 0.5
+        if self.bdf2 and j + 1 < J:
+            a[:, j + 1] = (1.5, -2.0 + 0.5 * (sigma - 1) / sigma, 0.0)
+        return a, w, (j, sigma, dsigma)
 
     def fields(self, x, par) -> list[np.ndarray]:
         """[F, q, q_rate, power, E, rate, slip speed, gap] per window point."""
@@ -495,7 +551,7 @@ class _System:
 
     def residual(self, x, par, jacobian: bool = False):
         m, J = self.m, self.J
-        eta, om, args = self._split(x, par)
+        eta, om, args, edge = self._split(x, par)
         out, jl = self.local(*args)
         out = np.asarray(out)
         A = self.belt_operator(om)
@@ -511,6 +567,11 @@ class _System:
             return res
         jl = np.asarray(jl).reshape(6, J, self.N_LOCAL)
         d_eta = sum(jl[:, :, c, None] * self.Tz3[c] + jl[:, :, 3 + c, None] * self.Tdz3[c] for c in range(3))
+        if edge is not None:  # the located touch-down moves with eta: through sigma in a and w of j, j + 1
+            j, sigma, dsigma = edge
+            d_eta[:, j] += np.outer(-jl[:, j, 13] / sigma**2 + jl[:, j, 16], dsigma)
+            if self.bdf2 and j + 1 < J:
+                d_eta[:, j + 1] += np.outer(0.5 * jl[:, j + 1, 14] / sigma**2, dsigma)
         # d out_j / d delta_k: own state (k = j) and, through the upstream rate, elements j + 1 and j + 2
         d_own, d_up, d_up2 = jl[:, :, 6:8], jl[:, :, 8:10], jl[:, :, 10:12]
         d_delta = d_own.copy()  # of sums over elements (the torque row)
