@@ -100,6 +100,8 @@ SCHEMES = {"euler": (1.0, -1.0, 0.0), "bdf2": (1.5, -2.0, 0.5)}
 EDGES = ("node", "located")
 #: smallest located touch-down distance behind the last free point, in window spacings (keeps 1/sigma finite)
 EDGE_MIN = 1e-3
+#: the located edge is used in the smoothing stages from this eps on (N)
+EDGE_EPS = 1e-4
 
 
 def check_scheme(scheme: str) -> str:
@@ -274,10 +276,7 @@ class SteadyRollingSolver:
         if key in self._free:
             return self._free[key]
         x0 = self._initial_guess(half, d, V)
-        case = f"free rolling d = {d} m, V = {V} m/s"
-        if self.options.edge == "located":  # the located edge jumps from point to point: start from "node"'s
-            x0 = self._newton(half, True, x0, self._par(V, x0[-1], 0.0, d, mu), stats, case, edge="node")
-        x = self._newton(half, True, x0, self._par(V, x0[-1], 0.0, d, mu), stats, case)
+        x = self._newton(half, True, x0, self._par(V, x0[-1], 0.0, d, mu), stats, f"free rolling d = {d} m, V = {V} m/s")
         result = (x, -V / x[-1])
         self._free[key] = result
         return result
@@ -344,13 +343,16 @@ class SteadyRollingSolver:
         R_t = p.R + model.inflated.u_r0 + p.l_tread
         return np.concatenate([eta, dn, dt, [-V / (R_t - d / 3)]])
 
-    def _newton(self, half, free, x0, par, stats, case, edge=None) -> np.ndarray:
-        """Newton with backtracking on |residual|_2 through the smoothing stages; raises SolverError."""
-        system = self._function(half, free, edge)
+    def _newton(self, half, free, x0, par, stats, case) -> np.ndarray:
+        """Newton with backtracking on |residual|_2 through the smoothing stages; raises SolverError.
+        The located edge enters from eps = EDGE_EPS on (the stages before use "node"): with a smoothed
+        complementarity the relaxed elements ahead of the edge carry a little force, and the located
+        rate delta_j / (sigma dtheta) of a point the edge has just passed would then jump."""
         x = np.array(x0, dtype=float)
         par = par.copy()
         opts = self.options
         for k, eps in enumerate(EPS_SEQUENCE):
+            system = self._function(half, free, "node" if eps > EDGE_EPS else None)
             par[4] = eps
             last = k == len(EPS_SEQUENCE) - 1
             tol = opts.tol if last else max(opts.tol, 1e-3 * eps)
@@ -513,9 +515,13 @@ class _System:
         Point j's rate is the difference from theta*, D delta/Dt = Omega delta_j / (sigma dtheta) (not over
         a whole spacing); with BDF2 point j + 1's stencil takes, in place of the relaxed delta_{j-1}, the
         linear extension of the contact's delta through 0 at theta*, delta_j (sigma - 1) / sigma (the
-        stencil must not reach across the kink). Point j's force is weighted by the contact share of its
-        cell [theta_j - dtheta/2, theta_j + dtheta/2] (the midpoint rule of the contact integrals),
-        w = sigma + 1/2. The complementarity rows are unchanged (exact)."""
+        stencil must not reach across the kink). The contact integrals (force and moment on the belt, the
+        torque) are the midpoint rule, point j's cell [theta_j - dtheta/2, theta_j + dtheta/2] cut at theta*:
+        the extra length (sigma - 1/2) dtheta is taken at the value extrapolated linearly from j and j + 1 to
+        theta*, (1 + sigma) F_j - sigma F_{j+1}: w_j = 1 + (sigma - 1/2)(1 + sigma), w_{j+1} = 1 - (sigma - 1/2)
+        sigma. Exact for a linear traction, and continuous when the edge passes a point (sigma 1 -> 0 at the
+        next one), which the plain weight w_j = sigma + 1/2 is not (it jumps by the force's change over one
+        spacing, and Newton's line search stalls on that jump). The complementarity rows are unchanged (exact)."""
         J = self.J
         a, w = np.repeat(self.coef[:, None], J, axis=1), np.ones((1, J))
         if not self.located:
@@ -533,9 +539,11 @@ class _System:
             sigma, dsigma = EDGE_MIN, np.zeros(self.m)
         else:
             dsigma = (gap[j] * dtip[j - 1] @ self.Tz3[:, j - 1] - gap[j - 1] * dtip[j] @ self.Tz3[:, j]) / span**2
+        if j + 1 >= J:  # the edge at the window's end: the window grows (_window_problem)
+            return a, w, None
         a[:, j] = (1.0 / sigma, 0.0, 0.0)
-        w[0, j] = sigma + 0.5
-        if self.bdf2 and j + 1 < J:
+        w[0, j], w[0, j + 1] = 1 + (sigma - 0.5) * (1 + sigma), 1 - (sigma - 0.5) * sigma
+        if self.bdf2:
             a[:, j + 1] = (1.5, -2.0 + 0.5 * (sigma - 1) / sigma, 0.0)
         return a, w, (j, sigma, dsigma)
 
@@ -569,9 +577,9 @@ class _System:
         d_eta = sum(jl[:, :, c, None] * self.Tz3[c] + jl[:, :, 3 + c, None] * self.Tdz3[c] for c in range(3))
         if edge is not None:  # the located touch-down moves with eta: through sigma in a and w of j, j + 1
             j, sigma, dsigma = edge
-            d_eta[:, j] += np.outer(-jl[:, j, 13] / sigma**2 + jl[:, j, 16], dsigma)
-            if self.bdf2 and j + 1 < J:
-                d_eta[:, j + 1] += np.outer(0.5 * jl[:, j + 1, 14] / sigma**2, dsigma)
+            d_eta[:, j] += np.outer(-jl[:, j, 13] / sigma**2 + (2 * sigma + 0.5) * jl[:, j, 16], dsigma)
+            d_next = (0.5 - 2 * sigma) * jl[:, j + 1, 16] + (0.5 / sigma**2 * jl[:, j + 1, 14] if self.bdf2 else 0)
+            d_eta[:, j + 1] += np.outer(d_next, dsigma)
         # d out_j / d delta_k: own state (k = j) and, through the upstream rate, elements j + 1 and j + 2
         d_own, d_up, d_up2 = jl[:, :, 6:8], jl[:, :, 8:10], jl[:, :, 10:12]
         d_delta = d_own.copy()  # of sums over elements (the torque row)
