@@ -18,6 +18,10 @@ and, when the torque is imposed (free rolling: M = 0), the spin Omega_z. The equ
   D delta/Dt = |Omega_z| (delta_j - delta_{j-1}) / dtheta_w with the inflow condition delta_{-1} = 0 (elements
   arrive relaxed); the tip rate Dq/Dt uses the analytic Dp/Dt of the belt (model/rolling.py), so only
   the small relaxation states are transported, not the tip's rigid motion at Omega R;
+- leading contact edge (``edge``): "node" resolves the touch-down to one window point; "located" places it
+  between the last free point and the first in contact on the free tip's gap, takes the first point's rate
+  from there and cuts its cell in the contact integrals (``_System.edge_coefficients``), which makes R_e
+  second order in the window spacing (docs/MODEL.md 9.4);
 - contact: min(F_y, k_e g) = 0 with the actual tip's gap g (no penetration, no tension, one of them zero);
 - Coulomb: F_x = clip(F_x - r v, -mu F_y, mu F_y), v = Dq_x/Dt + V the slip velocity on the road (stick
   v = 0 inside the cone, slip F_x = -mu F_y sign v on it);
