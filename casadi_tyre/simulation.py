@@ -12,6 +12,7 @@ options), so repeated solves are fast.
 
 from __future__ import annotations
 
+import dataclasses
 from pathlib import Path
 from typing import Any, Mapping, Sequence
 
@@ -138,14 +139,13 @@ class Tyre:
 
     def rolling_solver(self, **options: Any):
         """The (cached) steady rolling solver for :class:`~casadi_tyre.solvers.rolling.RollingOptions`
-        ``options`` (refine, window_margin, tol, max_iter, verbose)."""
+        ``options`` (refine, window_margin, tol, max_iter, verbose, scheme, edge)."""
         from .solvers.rolling import RollingOptions, SteadyRollingSolver
 
         try:
             opts = RollingOptions(**options)
         except TypeError as exc:
-            raise ParameterError(f"unknown rolling option: {exc}; valid options are refine, window_margin, tol, "
-                                 "max_iter, verbose, scheme") from None
+            raise ParameterError(f"unknown rolling option: {exc}; valid options are {_fields(RollingOptions)}") from None
         return self._rolling.get_or_build(opts, lambda: SteadyRollingSolver(self.model, opts))
 
     def transient_rolling_solver(self, **options: Any):
@@ -156,8 +156,8 @@ class Tyre:
         try:
             opts = TransientRollingOptions(**options)
         except TypeError as exc:
-            raise ParameterError(f"unknown transient rolling option: {exc}; valid options are refine, "
-                                 "window_margin, ramp_time, ramp_start, settle_tol, tol, max_iter, verbose, scheme") from None
+            raise ParameterError(f"unknown transient rolling option: {exc}; valid options are "
+                                 f"{_fields(TransientRollingOptions)}") from None
         steady = self.rolling_solver(refine=opts.refine, window_margin=opts.window_margin, scheme=opts.scheme)
         return self._rolling.get_or_build(("transient", opts),
                                           lambda: TransientRollingSolver(self.model, opts, steady=steady))
@@ -229,3 +229,8 @@ def solve_static(deflection: float | None = None, params: Parameters | str | Pat
     key_modes = tuple(tuple(m) for m in modes) if isinstance(modes, (list, tuple)) else modes
     tyre = _cached_tyre(params, sidewall, key_modes, road, keep_breathing, static_correction, kinematics)
     return tyre.solve_static(deflection, mu, increments, verbose, progress, sensitivities, method, load)
+
+
+def _fields(options_class) -> str:
+    """The option names of an options dataclass, for error messages."""
+    return ", ".join(f.name for f in dataclasses.fields(options_class))

@@ -67,3 +67,20 @@ def test_located_touch_down_keeps_complementarity_exact(series):
 def test_bad_edge_names_the_choices():
     with pytest.raises(ParameterError, match="edge = 'exact' is not valid.*'node', 'located'"):
         Tyre("tsotras2009", modes=600.0).rolling_solver(edge="exact")
+
+
+def test_unknown_rolling_option_lists_every_valid_one():
+    """An unknown option names itself and every valid option, read from the options classes (so a new
+    option such as ``edge`` is listed)."""
+    import dataclasses
+
+    from casadi_tyre.solvers.rolling import RollingOptions
+    from casadi_tyre.solvers.rolling_transient import TransientRollingOptions
+
+    tyre = Tyre("tsotras2009", modes=200.0)
+    for build, options in ((tyre.rolling_solver, RollingOptions), (tyre.transient_rolling_solver, TransientRollingOptions)):
+        with pytest.raises(ParameterError, match="bogus") as err:
+            build(bogus=1)
+        assert all(f.name in str(err.value) for f in dataclasses.fields(options))
+    with pytest.raises(ParameterError, match="edge"):
+        tyre.rolling_solver(bogus=1)
