@@ -18,6 +18,7 @@ until its edges are out of contact and no node outside it penetrates the road.
 
 from __future__ import annotations
 
+import importlib
 import math
 import sys
 import time
@@ -179,11 +180,9 @@ class StaticSolver:
         where it applies (else a ParameterError naming why), ``"auto"`` where it applies."""
         if self.options.method == "ipopt":
             return False
-        from . import newton, newton_corrected, newton_exact  # exact kinematics; the static correction
-
         model = self.model
-        why = (newton_exact if model.exact else newton_corrected if model.static_correction else newton).unsupported(
-            model, mu)
+        why = self._structured("newton_exact" if model.exact else "newton_corrected" if model.static_correction
+                               else "newton").unsupported(model, mu)
         if why and self.options.method == "newton":
             raise ParameterError(f"method = 'newton' does not apply: {why}; use method = 'ipopt' or 'auto'")
         return not why
@@ -193,9 +192,8 @@ class StaticSolver:
         ``method="newton"`` where it applies (else a ParameterError naming why), ``"auto"`` where it applies."""
         if self.options.method == "ipopt":
             return False
-        from . import friction_corrected, friction_path  # the corrected model's window equations
-
-        why = (friction_corrected if self.model.static_correction else friction_path).unsupported(self.model, mu)
+        why = self._structured("friction_corrected" if self.model.static_correction else "friction_path").unsupported(
+            self.model, mu)
         if why and self.options.method == "newton":
             raise ParameterError(f"method = 'newton' (the exact friction path) does not apply: {why}; "
                                  "use method = 'ipopt' or 'auto'")
@@ -221,12 +219,16 @@ class StaticSolver:
 
             self._newton = CorrectedNewtonSolver(self)
         if self._newton is None:
-            from .newton import NewtonSolver
-            from .newton_exact import ExactNewtonSolver
-
-            solver = ExactNewtonSolver if self.model.exact else NewtonSolver
+            solver = (self._structured("newton_exact").ExactNewtonSolver if self.model.exact
+                      else self._structured("newton").NewtonSolver)
             self._newton = solver(self.model, self.options.window_margin, self.options.verbose)
         return self._newton
+
+    @staticmethod
+    def _structured(name: str):
+        """The structured solver module ``name`` of this package, imported on first use (a fresh process
+        imports only the one it runs)."""
+        return importlib.import_module(f"{__package__}.{name}")
 
     def _newton_result(self, half: int, d: float, mu: float, start: float) -> StaticResult:
         return self._newton_solver().result(d, mu, half, start)
