@@ -62,6 +62,7 @@ from . import newton
 from .friction_kernels import (FREE, SLIP, STICK, PathCall, compiled_path_kernel, gmres, kkt_residuals, lu, lu_solve,
                                outputs)
 from .newton import NewtonSolver
+from .path_events import FORCE_RTOL, GAP_TOL, EventFunctions, locate
 from .string_path import StringSolves
 from .window_inverse import WindowInverse
 #: Corrector converged when the largest modal residual is below this fraction of the force scale
@@ -94,20 +95,13 @@ TANGENT_RTOL = 1e-10
 TANGENT_RTOL_NO_SLIP = 1e-8
 #: GMRES iterations beyond which the reused preconditioner is refactorised at the current point.
 REBUILD_ITERATIONS = 6
-#: Event tolerances: gap (m), forces relative to the largest element force, slip rate (dX/dd, -).
-GAP_TOL = 1e-13
-FORCE_RTOL = 1e-11
-RATE_TOL = 1e-11
 #: Largest path step as a fraction of the target deflection (events are predicted from the tangent;
 #: the bound only keeps a slip-rate sign change, predicted by secant, from hiding inside a step).
 MAX_STEP_FRACTION = 0.125
 MAX_STEPS = 20000
-MAX_LOCATE = 60
 #: Accepted residuals of the returned point (relative to the force scale / peak normal force).
 KKT_RTOL = 1e-9
 STATUS = "Path_Converged"
-#: Event kind by element state (FREE, STICK, SLIP): 1 touch-down, 2 stick -> slip, 3 slip -> stick.
-_KINDS = np.array([1, 2, 3])
 
 
 
@@ -164,6 +158,7 @@ class FrictionPath(StringSolves):
         self._windows: LRUDict = LRUDict(8)
         p = self.model.params
         self.k_element = p.k_tread_r * p.b * p.ds  # radial tread stiffness of one element (N/m)
+        self.event_functions = EventFunctions(self.k_element)
         self.h0 = None  # the uniform (inflated) string tangent [rr, rt, tt] that P holds
         self.low = None  # the string preconditioner's low harmonics (newton._Low)
         self.dense = False
@@ -409,10 +404,10 @@ class FrictionPath(StringSolves):
             # (the string: measured 18 of 74 tangent solves saved, complete, 30 mm, mu = 1)
             reuse = last if last is not None and res <= RESIDUAL_RTOL and not slipping else None
             self._tangent(w, p, mode, stats, reuse)
-            gj, grj, tolj = self._event_of(p, j, kind, mode, sigma, mu, fscale)
+            gj, grj, tolj = self.event_functions.one(p, j, kind, mode, sigma, mu, fscale)
             if reuse is not None and not (gj is not None and abs(gj) <= tolj and grj < 0):  # not returned
                 self._tangent(w, p, mode, stats)
-                gj, grj, tolj = self._event_of(p, j, kind, mode, sigma, mu, fscale)
+                gj, grj, tolj = self.event_functions.one(p, j, kind, mode, sigma, mu, fscale)
             if gj is None or not grj < 0:
                 return None
             if res <= RESIDUAL_RTOL and abs(gj) <= tolj:
@@ -444,59 +439,6 @@ class FrictionPath(StringSolves):
         return None
 
     # --- events --------------------------------------------------------------------------------------
-    def _events(self, pt, mode, sigma, mu, fscale):
-        key = (getattr(pt, "version", None), fscale)
-        cached = getattr(pt, "events", None)
-        if cached is not None and key[0] is not None and cached[0][0] == key[0]:
-            if cached[0][1] == fscale:
-                return cached[1]
-            if not (mode == SLIP).any():  # the force scale enters only the sticking elements' tolerance
-                g, gr, tol, kind = cached[1]
-                out = (g, gr, np.where(mode == STICK, FORCE_RTOL * fscale + 10 * self.k_element * GAP_TOL, tol), kind)
-                pt.events = (key, out)
-                return out
-        out = self._event_values(pt, mode, sigma, mu, fscale)
-        pt.events = (key, out)
-        return out
-
-    def _event_of(self, pt, j, kind, mode, sigma, mu, fscale):
-        """(value, rate, tolerance) of element j's event function of ``kind`` as :meth:`_event_values`
-        gives them (the same arithmetic on one element: touch-down and stick -> slip, whose kinds the
-        state fixes), or (None, None, None) if j's most urgent event is not of that kind."""
-        if kind == 1 and mode[j] == FREE:
-            return float(pt.el["gap"][0, j]), float(pt.rate_gap[j]), GAP_TOL
-        if kind == 2 and mode[j] == STICK:
-            F0, F1 = pt.el["F"][:, j]
-            r0, r1 = pt.rate_F[:, j]
-            s0 = np.sign(F0)
-            cone_rate = mu * r1 - (s0 if s0 != 0 else np.sign(r0)) * r0
-            return float(mu * F1 - abs(F0)), float(cone_rate), FORCE_RTOL * fscale + 10 * self.k_element * GAP_TOL
-        g, gr, tol, kinds = self._events(pt, mode, sigma, mu, fscale)
-        return (g[j], gr[j], tol[j]) if kinds[j] == kind else (None, None, None)
-
-    def _event_values(self, pt, mode, sigma, mu, fscale):
-        """Per element: (value, rate, tolerance, kind) of the event function that can end its state,
-        the smallest (most urgent) per element. Kinds: 1 touch-down, 2 stick->slip, 3 slip->stick,
-        4 lift-off, 0 none."""
-        F, rF = pt.el["F"], pt.rate_F
-        s0 = np.sign(F[0])
-        cone = mu * F[1] - np.abs(F[0])
-        cone_rate = mu * rF[1] - np.where(s0 != 0, s0, np.sign(rF[0])) * rF[0]
-        ftol = FORCE_RTOL * fscale + 10 * self.k_element * GAP_TOL  # a tip GAP_TOL off the road: k GAP_TOL
-        rate = sigma * pt.rate_X
-        # by state (FREE, STICK, SLIP = 0, 1, 2): gap, cone and slip rate (its rate by secant: nan)
-        g = np.choose(mode, (pt.el["gap"].ravel(), cone, rate))
-        gr = np.choose(mode, (pt.rate_gap, cone_rate, np.full(len(mode), np.nan)))
-        tol = np.array([GAP_TOL, ftol, RATE_TOL])[mode]
-        kind = _KINDS[mode]
-        # lift-off: slipping elements only; a sticking one whose F_y falls to 0 reaches the cone first
-        # (mu F_y - |F_x| <= mu F_y), so its event is stick -> slip
-        lift = (mode == SLIP) & (F[1] / ftol < rate / RATE_TOL)
-        if lift.any():
-            g, gr = np.where(lift, F[1], g), np.where(lift, rF[1], gr)
-            tol, kind = np.where(lift, ftol, tol), np.where(lift, 4, kind)
-        return g, gr, tol, kind
-
     # --- the path ----------------------------------------------------------------------------------
     def solve(self, deflection: float, mu: float, half: int, breakpoints_only: bool = False):
         """The path from first touch (d = 0) to ``deflection``. Returns a dict of the final state and
@@ -606,9 +548,9 @@ class FrictionPath(StringSolves):
             return p
 
         def due(p, prev_p):
-            g, gr, tol, kind = self._events(p, mode, sigma, mu, fscale)
+            g, gr, tol, kind = self.event_functions.all(p, mode, sigma, mu, fscale)
             if prev_p is not None:
-                gp = self._events(prev_p, mode, sigma, mu, fscale)[0]
+                gp = self.event_functions.all(prev_p, mode, sigma, mu, fscale)[0]
                 sec = (g - gp) / max(p.d - prev_p.d, 1e-300)
                 gr = np.where(np.isnan(gr), sec, gr)
             flagged = (g <= tol) & ((g < -tol) | (gr < 0) | np.isnan(gr))
@@ -616,7 +558,7 @@ class FrictionPath(StringSolves):
 
         def switch(p, flagged, kind):
             changed = []
-            g_now, _, tol_now, _ = self._events(p, mode, sigma, mu, fscale)
+            g_now, _, tol_now, _ = self.event_functions.all(p, mode, sigma, mu, fscale)
             ftol = FORCE_RTOL * fscale + self.k_element * GAP_TOL
             F = p.el["F"]
             for i in np.flatnonzero(flagged):
@@ -693,7 +635,7 @@ class FrictionPath(StringSolves):
             if crossed.any():  # an event inside the step: locate the earliest by Illinois
                 frac = np.where(crossed, g / np.where(g - g1 != 0, g - g1, 1), np.inf)
                 i = int(np.argmin(frac))
-                trial, forced = self._locate(evaluate, i, pt, trial, lambda p: due(p, None), stats)
+                trial, forced = locate(evaluate, i, pt, trial, lambda p: due(p, None), stats)
                 g1, gr1, tol1, kind1, flagged = due(trial, pt)
                 if forced >= 0:
                     flagged[forced] = True
@@ -715,67 +657,3 @@ class FrictionPath(StringSolves):
         slip = np.where(mode == SLIP, pt.el["Xc"].ravel() - x_start, 0.0)
         return {"point": pt, "mode": mode.copy(), "sigma": sigma.copy(), "slip": slip, "touched": touched | in_contact,
                 "breakpoints": breakpoints, "stats": stats, "in_contact": in_contact}
-
-    def _locate(self, evaluate, i, a, b, due, stats):
-        """The first event in (a, b] that b shows crossed, starting with element i: Illinois on its event
-        function (a: not yet, b: past) to its tolerance; then again on any other element that is past its
-        event there. Returns (point, forced): ``forced`` is an element to switch there although its event
-        function is not past its tolerance (an event that follows a start on its zero, e.g. a cone
-        function starting at 0 at touch-down, closer than the resolution of d)."""
-        forced = -1
-        while True:
-            p, forced_i = self._locate_one(evaluate, i, a, b, due, stats)
-            g, _, tol, _, flagged = due(p)
-            others = flagged & (g < -tol)
-            others[i] = False
-            if forced_i >= 0:
-                forced = forced_i
-            if not others.any():
-                return p, forced
-            ga = due(a)[0]
-            frac = np.where(others, (ga - tol) / np.where(ga - g != 0, ga - g, 1), np.inf)
-            i, b, forced = int(np.argmin(frac)), p, -1
-
-    def _locate_one(self, evaluate, i, a, b, due, stats):
-        g_of = lambda p: due(p)[0][i]  # noqa: E731
-        tol = due(a)[2][i]
-        ga, gb = g_of(a), g_of(b)
-        # a on the event's zero (moving away from it): bisect until the function is clearly positive
-        for _ in range(MAX_LOCATE):
-            if ga > tol:
-                break
-            if b.d - a.d <= 1e-14:
-                return b, i
-            p = evaluate(0.5 * (a.d + b.d), a)
-            stats["locate_solves"] += 1
-            gp = g_of(p)
-            if gp > tol:
-                a, ga = p, gp
-            else:
-                b, gb = p, gp
-        side = 0
-        for _ in range(MAX_LOCATE):
-            d = (a.d * gb - b.d * ga) / (gb - ga) if gb != ga else 0.5 * (a.d + b.d)
-            if not a.d < d < b.d:
-                d = 0.5 * (a.d + b.d)
-            p = evaluate(d, a)
-            stats["locate_solves"] += 1
-            gp = g_of(p)
-            if abs(gp) <= tol:
-                return p, -1
-            if b.d - a.d <= 1e-15:
-                return b, -1
-            if gp > 0:
-                a, ga = p, gp
-                if side == 1:
-                    gb *= 0.5
-                side = 1
-            else:
-                b, gb = p, gp
-                if side == -1:
-                    ga *= 0.5
-                side = -1
-        raise SolverError("friction path: an event could not be located", status="EventNotLocated",
-                          iterations=MAX_LOCATE, case=f"d in [{a.d:.9g}, {b.d:.9g}] m")
-
-
