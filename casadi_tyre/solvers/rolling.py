@@ -51,6 +51,8 @@ import numpy as np
 import scipy.sparse as sps
 import scipy.sparse.linalg as spla
 
+from ..buffers import NumpyCall
+from ..codegen import compile_functions
 from ..errors import ParameterError, SolverError
 from ..lru import LRUDict
 from ..model.kinematics import EXACT_STATIC_ONLY
@@ -59,6 +61,7 @@ from ..model.rolling import (centrifugal_load, centrifugal_matrix, d_theta, damp
 from ..model.tyre import TyreModel
 from ..ring import sample_shapes
 from .load_control import check_load, find_deflection
+from .blas import single_threaded_blas
 from .newton import string_kernel
 from .static import StaticSolver
 
@@ -212,27 +215,28 @@ class SteadyRollingSolver:
         start = time.perf_counter()
         stats = {"iterations": 0, "stages": 0}
         half = model.window_half_width(d, self.options.window_margin)
-        while True:
-            free_x, R_e = self._free_rolling(half, d, V, mu, stats)
-            if slip is None and not torque:
-                x, omega_z, fun_free = free_x, free_x[-1], True
-                par = self._par(V, omega_z, 0.0, d, mu)
-            elif slip is not None:
-                omega_z = -V * (1 + slip) / R_e
-                x, par = self._imposed_spin(half, free_x, d, V, mu, R_e, slip, stats)
-                fun_free = False
-            else:
-                x, par = self._imposed_torque(half, free_x, d, V, mu, torque, stats)
-                omega_z, fun_free = x[-1], True
-            system = self._function(half, fun_free)
-            grid = system.grid
-            problem = self._window_problem(system, x, par, d)
-            if not problem:
-                break
-            new = min(int(math.ceil(1.4 * half / 4)) * 4, (model.params.n_nodes - 1) // 2)
-            if new == half:
-                raise SolverError(f"steady rolling: {problem} and the window covers the belt", case=f"d = {d} m")
-            half = new
+        with single_threaded_blas():  # a few hundred unknowns: BLAS threads only contend (superlu)
+            while True:
+                free_x, R_e = self._free_rolling(half, d, V, mu, stats)
+                if slip is None and not torque:
+                    x, omega_z, fun_free = free_x, free_x[-1], True
+                    par = self._par(V, omega_z, 0.0, d, mu)
+                elif slip is not None:
+                    omega_z = -V * (1 + slip) / R_e
+                    x, par = self._imposed_spin(half, free_x, d, V, mu, R_e, slip, stats)
+                    fun_free = False
+                else:
+                    x, par = self._imposed_torque(half, free_x, d, V, mu, torque, stats)
+                    omega_z, fun_free = x[-1], True
+                system = self._function(half, fun_free)
+                grid = system.grid
+                problem = self._window_problem(system, x, par, d)
+                if not problem:
+                    break
+                new = min(int(math.ceil(1.4 * half / 4)) * 4, (model.params.n_nodes - 1) // 2)
+                if new == half:
+                    raise SolverError(f"steady rolling: {problem} and the window covers the belt", case=f"d = {d} m")
+                half = new
         elapsed = time.perf_counter() - start
         model.check_string_domain(x[:model.basis.n_modes], where="in steady rolling")
         solver = {"method": "semismooth Newton (smoothed min/clip, eps -> 1e-9 N)", "status": "converged",
@@ -487,10 +491,15 @@ class _System:
         inputs = ca.vertcat(z, dz, d, dp, dpp, om, a, wgt)
         args = [theta, z, dz, d, dp, dpp, om, a, wgt, s, pp]
         local = ca.Function("rolling_local", args, [out, ca.densify(ca.jacobian(out, inputs))])
+        local_r = ca.Function("rolling_local_residual", args, [out])  # the line search's trials
         fields = ca.Function("rolling_fields", args, [wgt * F, q, q_rate, wgt * power, E, rate, slip, q[1] - level])
-        self.local, self.fields_fn = local.map(g.J), fields.map(g.J)
         tip_y = model.tread(theta, z, ca.SX.zeros(3), ca.SX.zeros(2), ca.SX.zeros(2), pp)[3][1]
-        self.free_tip = ca.Function("free_tip_y", [theta, z, pp], [tip_y, ca.jacobian(tip_y, z)]).map(g.J)
+        free_tip = ca.Function("free_tip_y", [theta, z, pp], [tip_y, ca.densify(ca.jacobian(tip_y, z))])
+        # the window kernels as generated C (compiled once per window, cached on disk), called through
+        # preallocated numpy buffers (no DM conversion: ~2 ms per call before)
+        maps = [f.map(g.J) for f in (local, local_r, fields, free_tip)]
+        built = compile_functions(f"rolling_steady_{g.J}", maps).functions
+        self.local, self.local_r, self.fields_fn, self.free_tip = (NumpyCall(built[f.name()]) for f in maps)
         self.p = model.p
         self.string = StringBelt(model) if model.string is not None else None
 
@@ -564,8 +573,10 @@ class _System:
     def residual(self, x, par, jacobian: bool = False):
         m, J = self.m, self.J
         eta, om, args, edge = self._split(x, par)
-        out, jl = self.local(*args)
-        out = np.asarray(out)
+        if jacobian:
+            out, jl = self.local(*args)
+        else:
+            out, = self.local_r(*args)
         A = self.belt_operator(om)
         belt = A @ eta - self.f_inflation - om**2 * self.f_omega - self.grid.Tz.T @ out[2:5].ravel()
         if self.string is not None:
