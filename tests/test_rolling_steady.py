@@ -41,7 +41,7 @@ def test_assembled_jacobian_matches_finite_differences(scheme, edge):
     x = x + 1e-5 * np.random.default_rng(0).normal(size=x.size) * np.r_[np.ones(x.size - 1), 1e3]
     par = solver._par(V, x[-1], 0.0, D, 1.0, eps=1e-2)
     _, A = system.residual(x, par, jacobian=True)
-    A = A.toarray()
+    A = np.asarray(A)
     fd = np.zeros_like(A)
     for k in range(x.size):
         h = 1e-9 * (1e3 if k == x.size - 1 else 1.0)

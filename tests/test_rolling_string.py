@@ -38,7 +38,7 @@ def test_assembled_jacobian_with_the_string_matches_finite_differences():
     x = solver._initial_guess(half, D, V)
     x = x + 1e-5 * np.random.default_rng(0).normal(size=x.size) * np.r_[np.ones(x.size - 1), 1e3]
     par = solver._par(V, x[-1], 0.0, D, 1.0, eps=1e-2)
-    A = system.residual(x, par, jacobian=True)[1].toarray()
+    A = np.asarray(system.residual(x, par, jacobian=True)[1])
     fd = np.zeros_like(A)
     for k in range(x.size):
         e = np.zeros(x.size)

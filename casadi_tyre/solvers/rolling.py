@@ -44,12 +44,12 @@ from __future__ import annotations
 import math
 import sys
 import time
+import warnings
 from dataclasses import dataclass
 
 import casadi as ca
 import numpy as np
-import scipy.sparse as sps
-import scipy.sparse.linalg as spla
+import scipy.linalg as sla
 
 from ..buffers import NumpyCall
 from ..codegen import compile_functions
@@ -375,11 +375,13 @@ class SteadyRollingSolver:
                     raise SolverError(f"steady rolling did not converge at {case}: residual {norm:.3e} N after "
                                       f"{opts.max_iter} Newton iterations (smoothing eps = {eps:g} N)",
                                       status="MaxIterations", iterations=stats["iterations"], case=case)
-                try:
-                    dx = spla.splu(A).solve(-r)
-                except RuntimeError as exc:
-                    raise SolverError(f"steady rolling: singular Jacobian at {case} ({exc})", status="Singular",
-                                      iterations=stats["iterations"], case=case) from None
+                with warnings.catch_warnings():  # an exactly singular factor: reported below
+                    warnings.simplefilter("ignore", sla.LinAlgWarning)
+                    lu = sla.lu_factor(A, check_finite=False) if np.all(np.isfinite(A)) else None
+                if lu is None or not np.all(np.isfinite(lu[0])) or not np.all(np.diag(lu[0])):
+                    raise SolverError(f"steady rolling: singular Jacobian at {case}", status="Singular",
+                                      iterations=stats["iterations"], case=case)
+                dx = sla.lu_solve(lu, -r, check_finite=False)
                 stats["iterations"] += 1
                 r2, step = float(r @ r), 1.0
                 while step > 1e-6:
@@ -468,6 +470,15 @@ class _System:
         self.m, self.J = model.basis.n_modes, g.J
         self.Tz3 = g.Tz.reshape(3, g.J, self.m)
         self.Tdz3 = g.Tdz.reshape(3, g.J, self.m)
+        self.TJ = np.ascontiguousarray(self.Tz3.transpose(1, 2, 0))  # J x m x 3
+        self.TTd = np.ascontiguousarray(np.concatenate([self.Tz3, self.Tdz3]).transpose(1, 0, 2))  # J x 6 x m
+        # the tread rows' delta entries (element j on itself and the two upstream): Jacobian indices
+        rows, cols, j, J, m = [], [], np.arange(g.J), g.J, self.m
+        for a in range(2):
+            for b in range(2):
+                rows += [a * J + j, a * J + j[1:], a * J + j[2:]]
+                cols += [b * J + j, b * J + j[1:] - 1, b * J + j[2:] - 2]
+        self.band = (m + np.concatenate(rows), m + np.concatenate(cols))
         self.stiffness, self.CD, self.L = model.basis.stiffness, solver._CD, solver._L
         self.f_inflation, self.f_omega = model.inflation_load, solver._f_omega
         self.alpha, self.R = p.alpha, p.R
@@ -589,7 +600,7 @@ class _System:
         if not jacobian:
             return res
         jl = np.asarray(jl).reshape(6, J, self.N_LOCAL)
-        d_eta = sum(jl[:, :, c, None] * self.Tz3[c] + jl[:, :, 3 + c, None] * self.Tdz3[c] for c in range(3))
+        d_eta = (jl[:, :, :6].transpose(1, 0, 2) @ self.TTd).transpose(1, 0, 2)  # 6 x J x m: d out / d eta
         if edge is not None:  # the located touch-down moves with eta: through sigma in a and w of j, j + 1
             j, sigma, dsigma = edge
             d_eta[:, j] += np.outer(-jl[:, j, 13] / sigma**2 + (2 * sigma + 0.5) * jl[:, j, 16], dsigma)
@@ -597,37 +608,34 @@ class _System:
             d_eta[:, j + 1] += np.outer(d_next, dsigma)
         # d out_j / d delta_k: own state (k = j) and, through the upstream rate, elements j + 1 and j + 2
         d_own, d_up, d_up2 = jl[:, :, 6:8], jl[:, :, 8:10], jl[:, :, 10:12]
-        d_delta = d_own.copy()  # of sums over elements (the torque row)
-        d_delta[:, :-1] += d_up[:, 1:]
-        d_delta[:, :-2] += d_up2[:, 2:]
-        T = self.Tz3
-        belt_eta = A - self.grid.Tz.T @ d_eta[2:5].reshape(3 * J, m)
+        n = m + 2 * J + (1 if self.free else 0)
+        jac = np.zeros((n, n))  # dense: a few hundred unknowns, eta couples to everything (LU 2 ms vs superlu 7)
+        jac[:m, :m] = A - self.grid.Tz.T @ d_eta[2:5].reshape(3 * J, m)
         if self.string is not None:
-            belt_eta = belt_eta + H_string
-        belt_delta = -sum(T[c].T[:, None, :] * d_own[2 + c].T[None] for c in range(3))  # m x 2 x J
-        belt_delta[:, :, :-1] -= sum(T[c, 1:].T[:, None, :] * d_up[2 + c, 1:].T[None] for c in range(3))
-        belt_delta[:, :, :-2] -= sum(T[c, 2:].T[:, None, :] * d_up2[2 + c, 2:].T[None] for c in range(3))
-        belt_delta = belt_delta.reshape(m, 2 * J)
-        rows, cols, vals = [], [], []
-        j = np.arange(J)
-        for a in range(2):
-            for b in range(2):
-                rows += [a * J + j, a * J + j[1:], a * J + j[2:]]
-                cols += [b * J + j, b * J + j[1:] - 1, b * J + j[2:] - 2]
-                vals += [d_own[a, :, b], d_up[a, 1:, b], d_up2[a, 2:, b]]
-        tread_delta = sps.coo_matrix((np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))),
-                                     shape=(2 * J, 2 * J))
-        tread_eta = d_eta[0:2].reshape(2 * J, m)
-        blocks = [[belt_eta, belt_delta], [tread_eta, tread_delta]]
+            jac[:m, :m] += H_string
+        # belt rows, delta columns: sum_c T_c(theta_j)^T d out_{2+c, j} / d delta_k, batched over j
+        TJ = self.TJ  # J x m x 3
+        belt_delta = TJ @ d_own[2:5].transpose(1, 0, 2)  # J x m x 2
+        belt_delta[:-1] += TJ[1:] @ d_up[2:5, 1:].transpose(1, 0, 2)
+        belt_delta[:-2] += TJ[2:] @ d_up2[2:5, 2:].transpose(1, 0, 2)
+        jac[:m, m:m + 2 * J] = -belt_delta.transpose(1, 2, 0).reshape(m, 2 * J)
+        jac[m:m + 2 * J, :m] = d_eta[0:2].reshape(2 * J, m)
+        rows, cols = self.band
+        jac[rows, cols] = np.concatenate([v for a in range(2) for b in range(2)
+                                          for v in (d_own[a, :, b], d_up[a, 1:, b], d_up2[a, 2:, b])])
         if self.free:
-            belt_om = self.CD @ eta - 2 * om * self.f_omega - np.einsum("cjm,cj->m", T, jl[2:5, :, 12])
+            d_delta = d_own.copy()  # of sums over elements (the torque row)
+            d_delta[:, :-1] += d_up[:, 1:]
+            d_delta[:, :-2] += d_up2[:, 2:]
+            belt_om = self.CD @ eta - 2 * om * self.f_omega - np.einsum("cjm,cj->m", self.Tz3, jl[2:5, :, 12])
             if self.L is not None:
                 belt_om -= 2 * (1 - self.alpha) * om * self.L @ eta
-            blocks[0].append(belt_om[:, None])
-            blocks[1].append(jl[0:2, :, 12].reshape(2 * J, 1))
-            blocks.append([d_eta[5].sum(0)[None, :] / self.R, d_delta[5].T.reshape(1, 2 * J) / self.R,
-                           np.array([[jl[5, :, 12].sum() / self.R]])])
-        return res, sps.bmat(blocks, format="csc")
+            jac[:m, -1] = belt_om
+            jac[m:m + 2 * J, -1] = jl[0:2, :, 12].reshape(2 * J)
+            jac[-1, :m] = d_eta[5].sum(0) / self.R
+            jac[-1, m:m + 2 * J] = d_delta[5].T.reshape(2 * J) / self.R
+            jac[-1, -1] = jl[5, :, 12].sum() / self.R
+        return res, jac
 
 
 __all__ = ["RollingOptions", "SteadyRollingSolver", "StringBelt", "MAX_SPEED", "SCHEMES", "check_scheme"]
