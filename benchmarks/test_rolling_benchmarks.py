@@ -53,10 +53,13 @@ def test_steady_direct_vs_settling_the_transient(benchmark):
     window transit). Both timed after their functions are built. Also the time to reach the steady forces
     within 0.5 % for good (t_settle_s, from the history; the marching cost per step is uniform).
 
-    Measured (three runs, load average ~1): steady 0.11 / 0.19 / 0.21 s; transient 7.8 / 7.8 / 8.4 s for 0.5 s
-    (2059 steps; ratio 69 / 41 / 39); the forces stay within 0.5 % of the steady ones from t = 0.29 s on (ratio to
-    that point 41 / 24 / 23). With the other core busy (load ~5) the steady solve took 0.60-1.00 s (its BLAS is
-    threaded) and the ratio to settle fell to 8-12: the 20x target holds on a quiet machine only.
+    Measured 2026-12-18 08:44-08:46 UTC, load average 1.2-2.0, three runs (branch steady-speed: compiled window
+    kernels through numpy buffers, dense Jacobian filled in place, dense LU, single-threaded BLAS): steady
+    0.049 / 0.047 / 0.049 s; transient 2.80 / 3.15 / 3.06 s for 0.5 s (2060 steps; ratio 57 / 66 / 63); the forces
+    stay within 0.5 % of the steady ones from t = 0.354 s on: ratio to settle **40 / 47 / 44**. Before (the
+    same tree at ddcc629, load 2.0): steady 0.92 s (0.35 s quiet: threaded superlu, DM conversions, COO
+    assembly), ratio to settle 2.2 (8.2 quiet). Both sides are single-threaded now, so the ratio no longer
+    collapses when the other core is busy.
     """
     import time
 
@@ -88,7 +91,7 @@ def test_steady_direct_vs_settling_the_transient(benchmark):
                                 dFx_rel=r.longitudinal_force_N / steady.longitudinal_force_N - 1)
     assert r.solver["status"] == "settled"
     assert abs(r.longitudinal_force_N / steady.longitudinal_force_N - 1) < 5e-3
-    assert t_to_settle >= 5 * t_steady  # the direct solve is worth having even under load (the 20x: see above)
+    assert t_to_settle >= 20 * t_steady  # issue 11's target (measured 40-47x, see above)
 
 
 @pytest.mark.parametrize("modes, limit", [(1000.0, 10.0), ("complete", 60.0)])
