@@ -44,13 +44,15 @@ from __future__ import annotations
 import math
 import sys
 import time
+import warnings
 from dataclasses import dataclass
 
 import casadi as ca
 import numpy as np
-import scipy.sparse as sps
-import scipy.sparse.linalg as spla
+import scipy.linalg as sla
 
+from ..buffers import NumpyCall
+from ..codegen import compile_functions
 from ..errors import ParameterError, SolverError
 from ..lru import LRUDict
 from ..model.kinematics import EXACT_STATIC_ONLY
@@ -59,6 +61,7 @@ from ..model.rolling import (centrifugal_load, centrifugal_matrix, d_theta, damp
 from ..model.tyre import TyreModel
 from ..ring import sample_shapes
 from .load_control import check_load, find_deflection
+from .blas import single_threaded_blas
 from .newton import string_kernel
 from .static import StaticSolver
 
@@ -212,27 +215,28 @@ class SteadyRollingSolver:
         start = time.perf_counter()
         stats = {"iterations": 0, "stages": 0}
         half = model.window_half_width(d, self.options.window_margin)
-        while True:
-            free_x, R_e = self._free_rolling(half, d, V, mu, stats)
-            if slip is None and not torque:
-                x, omega_z, fun_free = free_x, free_x[-1], True
-                par = self._par(V, omega_z, 0.0, d, mu)
-            elif slip is not None:
-                omega_z = -V * (1 + slip) / R_e
-                x, par = self._imposed_spin(half, free_x, d, V, mu, R_e, slip, stats)
-                fun_free = False
-            else:
-                x, par = self._imposed_torque(half, free_x, d, V, mu, torque, stats)
-                omega_z, fun_free = x[-1], True
-            system = self._function(half, fun_free)
-            grid = system.grid
-            problem = self._window_problem(system, x, par, d)
-            if not problem:
-                break
-            new = min(int(math.ceil(1.4 * half / 4)) * 4, (model.params.n_nodes - 1) // 2)
-            if new == half:
-                raise SolverError(f"steady rolling: {problem} and the window covers the belt", case=f"d = {d} m")
-            half = new
+        with single_threaded_blas():  # a few hundred unknowns: BLAS threads only contend (superlu)
+            while True:
+                free_x, R_e = self._free_rolling(half, d, V, mu, stats)
+                if slip is None and not torque:
+                    x, omega_z, fun_free = free_x, free_x[-1], True
+                    par = self._par(V, omega_z, 0.0, d, mu)
+                elif slip is not None:
+                    omega_z = -V * (1 + slip) / R_e
+                    x, par = self._imposed_spin(half, free_x, d, V, mu, R_e, slip, stats)
+                    fun_free = False
+                else:
+                    x, par = self._imposed_torque(half, free_x, d, V, mu, torque, stats)
+                    omega_z, fun_free = x[-1], True
+                system = self._function(half, fun_free)
+                grid = system.grid
+                problem = self._window_problem(system, x, par, d)
+                if not problem:
+                    break
+                new = min(int(math.ceil(1.4 * half / 4)) * 4, (model.params.n_nodes - 1) // 2)
+                if new == half:
+                    raise SolverError(f"steady rolling: {problem} and the window covers the belt", case=f"d = {d} m")
+                half = new
         elapsed = time.perf_counter() - start
         model.check_string_domain(x[:model.basis.n_modes], where="in steady rolling")
         solver = {"method": "semismooth Newton (smoothed min/clip, eps -> 1e-9 N)", "status": "converged",
@@ -371,11 +375,13 @@ class SteadyRollingSolver:
                     raise SolverError(f"steady rolling did not converge at {case}: residual {norm:.3e} N after "
                                       f"{opts.max_iter} Newton iterations (smoothing eps = {eps:g} N)",
                                       status="MaxIterations", iterations=stats["iterations"], case=case)
-                try:
-                    dx = spla.splu(A).solve(-r)
-                except RuntimeError as exc:
-                    raise SolverError(f"steady rolling: singular Jacobian at {case} ({exc})", status="Singular",
-                                      iterations=stats["iterations"], case=case) from None
+                with warnings.catch_warnings():  # an exactly singular factor: reported below
+                    warnings.simplefilter("ignore", sla.LinAlgWarning)
+                    lu = sla.lu_factor(A, check_finite=False) if np.all(np.isfinite(A)) else None
+                if lu is None or not np.all(np.isfinite(lu[0])) or not np.all(np.diag(lu[0])):
+                    raise SolverError(f"steady rolling: singular Jacobian at {case}", status="Singular",
+                                      iterations=stats["iterations"], case=case)
+                dx = sla.lu_solve(lu, -r, check_finite=False)
                 stats["iterations"] += 1
                 r2, step = float(r @ r), 1.0
                 while step > 1e-6:
@@ -464,6 +470,15 @@ class _System:
         self.m, self.J = model.basis.n_modes, g.J
         self.Tz3 = g.Tz.reshape(3, g.J, self.m)
         self.Tdz3 = g.Tdz.reshape(3, g.J, self.m)
+        self.TJ = np.ascontiguousarray(self.Tz3.transpose(1, 2, 0))  # J x m x 3
+        self.TTd = np.ascontiguousarray(np.concatenate([self.Tz3, self.Tdz3]).transpose(1, 0, 2))  # J x 6 x m
+        # the tread rows' delta entries (element j on itself and the two upstream): Jacobian indices
+        rows, cols, j, J, m = [], [], np.arange(g.J), g.J, self.m
+        for a in range(2):
+            for b in range(2):
+                rows += [a * J + j, a * J + j[1:], a * J + j[2:]]
+                cols += [b * J + j, b * J + j[1:] - 1, b * J + j[2:] - 2]
+        self.band = (m + np.concatenate(rows), m + np.concatenate(cols))
         self.stiffness, self.CD, self.L = model.basis.stiffness, solver._CD, solver._L
         self.f_inflation, self.f_omega = model.inflation_load, solver._f_omega
         self.alpha, self.R = p.alpha, p.R
@@ -487,10 +502,15 @@ class _System:
         inputs = ca.vertcat(z, dz, d, dp, dpp, om, a, wgt)
         args = [theta, z, dz, d, dp, dpp, om, a, wgt, s, pp]
         local = ca.Function("rolling_local", args, [out, ca.densify(ca.jacobian(out, inputs))])
+        local_r = ca.Function("rolling_local_residual", args, [out])  # the line search's trials
         fields = ca.Function("rolling_fields", args, [wgt * F, q, q_rate, wgt * power, E, rate, slip, q[1] - level])
-        self.local, self.fields_fn = local.map(g.J), fields.map(g.J)
         tip_y = model.tread(theta, z, ca.SX.zeros(3), ca.SX.zeros(2), ca.SX.zeros(2), pp)[3][1]
-        self.free_tip = ca.Function("free_tip_y", [theta, z, pp], [tip_y, ca.jacobian(tip_y, z)]).map(g.J)
+        free_tip = ca.Function("free_tip_y", [theta, z, pp], [tip_y, ca.densify(ca.jacobian(tip_y, z))])
+        # the window kernels as generated C (compiled once per window, cached on disk), called through
+        # preallocated numpy buffers (no DM conversion: ~2 ms per call before)
+        maps = [f.map(g.J) for f in (local, local_r, fields, free_tip)]
+        built = compile_functions(f"rolling_steady_{g.J}", maps).functions
+        self.local, self.local_r, self.fields_fn, self.free_tip = (NumpyCall(built[f.name()]) for f in maps)
         self.p = model.p
         self.string = StringBelt(model) if model.string is not None else None
 
@@ -564,8 +584,10 @@ class _System:
     def residual(self, x, par, jacobian: bool = False):
         m, J = self.m, self.J
         eta, om, args, edge = self._split(x, par)
-        out, jl = self.local(*args)
-        out = np.asarray(out)
+        if jacobian:
+            out, jl = self.local(*args)
+        else:
+            out, = self.local_r(*args)
         A = self.belt_operator(om)
         belt = A @ eta - self.f_inflation - om**2 * self.f_omega - self.grid.Tz.T @ out[2:5].ravel()
         if self.string is not None:
@@ -578,7 +600,7 @@ class _System:
         if not jacobian:
             return res
         jl = np.asarray(jl).reshape(6, J, self.N_LOCAL)
-        d_eta = sum(jl[:, :, c, None] * self.Tz3[c] + jl[:, :, 3 + c, None] * self.Tdz3[c] for c in range(3))
+        d_eta = (jl[:, :, :6].transpose(1, 0, 2) @ self.TTd).transpose(1, 0, 2)  # 6 x J x m: d out / d eta
         if edge is not None:  # the located touch-down moves with eta: through sigma in a and w of j, j + 1
             j, sigma, dsigma = edge
             d_eta[:, j] += np.outer(-jl[:, j, 13] / sigma**2 + (2 * sigma + 0.5) * jl[:, j, 16], dsigma)
@@ -586,37 +608,34 @@ class _System:
             d_eta[:, j + 1] += np.outer(d_next, dsigma)
         # d out_j / d delta_k: own state (k = j) and, through the upstream rate, elements j + 1 and j + 2
         d_own, d_up, d_up2 = jl[:, :, 6:8], jl[:, :, 8:10], jl[:, :, 10:12]
-        d_delta = d_own.copy()  # of sums over elements (the torque row)
-        d_delta[:, :-1] += d_up[:, 1:]
-        d_delta[:, :-2] += d_up2[:, 2:]
-        T = self.Tz3
-        belt_eta = A - self.grid.Tz.T @ d_eta[2:5].reshape(3 * J, m)
+        n = m + 2 * J + (1 if self.free else 0)
+        jac = np.zeros((n, n))  # dense: a few hundred unknowns, eta couples to everything (LU 2 ms vs superlu 7)
+        jac[:m, :m] = A - self.grid.Tz.T @ d_eta[2:5].reshape(3 * J, m)
         if self.string is not None:
-            belt_eta = belt_eta + H_string
-        belt_delta = -sum(T[c].T[:, None, :] * d_own[2 + c].T[None] for c in range(3))  # m x 2 x J
-        belt_delta[:, :, :-1] -= sum(T[c, 1:].T[:, None, :] * d_up[2 + c, 1:].T[None] for c in range(3))
-        belt_delta[:, :, :-2] -= sum(T[c, 2:].T[:, None, :] * d_up2[2 + c, 2:].T[None] for c in range(3))
-        belt_delta = belt_delta.reshape(m, 2 * J)
-        rows, cols, vals = [], [], []
-        j = np.arange(J)
-        for a in range(2):
-            for b in range(2):
-                rows += [a * J + j, a * J + j[1:], a * J + j[2:]]
-                cols += [b * J + j, b * J + j[1:] - 1, b * J + j[2:] - 2]
-                vals += [d_own[a, :, b], d_up[a, 1:, b], d_up2[a, 2:, b]]
-        tread_delta = sps.coo_matrix((np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))),
-                                     shape=(2 * J, 2 * J))
-        tread_eta = d_eta[0:2].reshape(2 * J, m)
-        blocks = [[belt_eta, belt_delta], [tread_eta, tread_delta]]
+            jac[:m, :m] += H_string
+        # belt rows, delta columns: sum_c T_c(theta_j)^T d out_{2+c, j} / d delta_k, batched over j
+        TJ = self.TJ  # J x m x 3
+        belt_delta = TJ @ d_own[2:5].transpose(1, 0, 2)  # J x m x 2
+        belt_delta[:-1] += TJ[1:] @ d_up[2:5, 1:].transpose(1, 0, 2)
+        belt_delta[:-2] += TJ[2:] @ d_up2[2:5, 2:].transpose(1, 0, 2)
+        jac[:m, m:m + 2 * J] = -belt_delta.transpose(1, 2, 0).reshape(m, 2 * J)
+        jac[m:m + 2 * J, :m] = d_eta[0:2].reshape(2 * J, m)
+        rows, cols = self.band
+        jac[rows, cols] = np.concatenate([v for a in range(2) for b in range(2)
+                                          for v in (d_own[a, :, b], d_up[a, 1:, b], d_up2[a, 2:, b])])
         if self.free:
-            belt_om = self.CD @ eta - 2 * om * self.f_omega - np.einsum("cjm,cj->m", T, jl[2:5, :, 12])
+            d_delta = d_own.copy()  # of sums over elements (the torque row)
+            d_delta[:, :-1] += d_up[:, 1:]
+            d_delta[:, :-2] += d_up2[:, 2:]
+            belt_om = self.CD @ eta - 2 * om * self.f_omega - np.einsum("cjm,cj->m", self.Tz3, jl[2:5, :, 12])
             if self.L is not None:
                 belt_om -= 2 * (1 - self.alpha) * om * self.L @ eta
-            blocks[0].append(belt_om[:, None])
-            blocks[1].append(jl[0:2, :, 12].reshape(2 * J, 1))
-            blocks.append([d_eta[5].sum(0)[None, :] / self.R, d_delta[5].T.reshape(1, 2 * J) / self.R,
-                           np.array([[jl[5, :, 12].sum() / self.R]])])
-        return res, sps.bmat(blocks, format="csc")
+            jac[:m, -1] = belt_om
+            jac[m:m + 2 * J, -1] = jl[0:2, :, 12].reshape(2 * J)
+            jac[-1, :m] = d_eta[5].sum(0) / self.R
+            jac[-1, m:m + 2 * J] = d_delta[5].T.reshape(2 * J) / self.R
+            jac[-1, -1] = jl[5, :, 12].sum() / self.R
+        return res, jac
 
 
 __all__ = ["RollingOptions", "SteadyRollingSolver", "StringBelt", "MAX_SPEED", "SCHEMES", "check_scheme"]
