@@ -144,6 +144,15 @@ def _observed_orders(h):
     return orders, errors
 
 
+def _bump_orders(label, **kw):
+    """Observed orders of the 600 Hz model's BDF2 smooth-bump histories at refine 1, 2, 4 (printed with
+    the largest history differences, refine 1-2 and 2-4)."""
+    tyre = Tyre("tsotras2009", modes=600.0)
+    orders, errors = _observed_orders({k: _bump_history(tyre, "bdf2", k, **kw) for k in (1, 2, 4)})
+    print(f"smooth bump, {label}: largest history differences and orders", errors, orders)
+    return orders
+
+
 @pytest.mark.slow
 def test_observed_order_of_a_smooth_bump_history_under_step_halving():
     """A smooth bump (10 mm high, 100 mm long, edges rounded over 50 mm, so the slots resolve the road) at
@@ -154,10 +163,7 @@ def test_observed_order_of_a_smooth_bump_history_under_step_halving():
     order: not the integrator's error but the imposed spin's, whose R_e comes from the steady solver at each
     refinement (first order in R_e, docs/MODEL.md 9.5): with the spin free the same series is second order
     (next test)."""
-    tyre = Tyre("tsotras2009", modes=600.0)
-    h = {k: _bump_history(tyre, "bdf2", k) for k in (1, 2, 4)}
-    orders, errors = _observed_orders(h)
-    print("smooth bump, BDF2: largest history differences (refine 1-2, 2-4) and orders", errors, orders)
+    orders = _bump_orders("BDF2")
     assert orders["axle_vertical_N"] > 1.4  # measured 1.71
     assert orders["axle_longitudinal_N"] > 0.5  # measured 0.74
 
@@ -168,10 +174,7 @@ def test_with_the_spin_free_the_smooth_bump_history_converges_at_second_order():
     free rolling), so no R_e from the steady solver enters the run: observed orders measured F_x 2.13, F_z 1.68
     (refine 1-2-4; 1.88 and 1.95 over 2-4-8). Touch-down and lift-off are still resolved to one slot: their
     error does not limit the order of the axle forces."""
-    tyre = Tyre("tsotras2009", modes=600.0)
-    h = {k: _bump_history(tyre, "bdf2", k, torque=0.0) for k in (1, 2, 4)}
-    orders, errors = _observed_orders(h)
-    print("smooth bump, BDF2, free spin: largest history differences and orders", errors, orders)
+    orders = _bump_orders("BDF2, free spin", torque=0.0)
     assert orders["axle_longitudinal_N"] > 1.7  # measured 2.13
     assert orders["axle_vertical_N"] > 1.4  # measured 1.68
 

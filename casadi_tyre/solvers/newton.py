@@ -88,14 +88,33 @@ def unsupported(model: TyreModel, mu: float) -> str:
     if model.exact:
         return "exact (nonlinear) belt kinematics: the ring is no longer quadratic (solvers/newton_exact.py)"
     if model.static_correction:
-        return "the static correction (residual flexibility of the cut modes) is built into the IPOPT NLP only"
+        return "the static correction (its own solver: solvers/newton_corrected.py)"
+    why = road_and_harmonics_unsupported(model)
+    if why:
+        return why
+    if np.any(model.stiffness <= 0):
+        return "a kept mode has zero stiffness"
+    return ""
+
+
+
+def check_kkt(kkt: dict, rtol: float, name: str, case: str, iterations: int) -> None:
+    """Raise SolverError (status KKTCheckFailed) naming every residual of ``kkt`` above ``rtol``."""
+    bad = {k: v for k, v in kkt.items() if not v <= rtol}
+    if bad:
+        raise SolverError(f"{name} solution fails its KKT check at {case}: "
+                          + ", ".join(f"{k} = {v:.2e}" for k, v in bad.items()) + f" (limit {rtol:g})",
+                          status="KKTCheckFailed", iterations=iterations, case=case)
+
+def road_and_harmonics_unsupported(model: TyreModel, harmonics: bool = True) -> str:
+    """Why the structured solvers' closed forms do not apply to this road or basis ("" if they do): the
+    contact point has a closed form on a flat road only; the FFT maps need every kept harmonic order below
+    n_nodes / 2 (if ``harmonics``)."""
     if not model.road.is_flat:
         return "the road is not flat (no closed-form contact point on a profile)"
     orders = [m.n for m, _ in model.basis.columns]
-    if orders and 2 * max(orders) >= model.params.n_nodes:
+    if harmonics and orders and 2 * max(orders) >= model.params.n_nodes:
         return "a kept harmonic order reaches n_nodes / 2"
-    if np.any(model.stiffness <= 0):
-        return "a kept mode has zero stiffness"
     return ""
 
 
@@ -507,11 +526,7 @@ class NewtonSolver:
         tread = {"F": out[0], "Q": out[1], "tip": out[3]}
         force = np.where(in_contact, tread["F"], 0.0)
         kkt = self._kkt(w, pt, tread, force, in_contact, gap, level)
-        bad = {k: v for k, v in kkt.items() if not v <= KKT_RTOL}
-        if bad:
-            raise SolverError(f"Newton solution fails its KKT check at d = {deflection:.6g} m: "
-                              + ", ".join(f"{k} = {v:.2e}" for k, v in bad.items()) + f" (limit {KKT_RTOL:g})",
-                              status="KKTCheckFailed", iterations=its, case=f"d = {deflection:.6g} m")
+        check_kkt(kkt, KKT_RTOL, "Newton", f"d = {deflection:.6g} m", its)
         stats = SolverStats(STATUS, its, time.perf_counter() - start, nlp_solves=1, fixed_point_iterations=0,
                             increments=1, extra={"cg_iterations": cg, **{f"kkt_{k}": v for k, v in kkt.items()}},
                             method="newton")
@@ -519,30 +534,10 @@ class NewtonSolver:
 
     def _newton(self, w: _Window, level: float):
         eta = self._start(level)
-        pt = self._point(w, eta, level, True)
-        scale = self._scale(w, pt)
-        cg_total = 0
-        for it in range(1, MAX_ITERATIONS + 1):
-            step, cg = self._direction(w, pt, scale)
-            cg_total += cg
-            slope = float(pt.grad @ step)
-            if not slope < 0:
-                raise SolverError(f"Newton direction is not a descent direction (slope {slope:.3e})",
-                                  status="NotDescent", iterations=it)
-            alpha, trial = line_search(lambda x: self._point(w, x, level, True), eta, step, pt, slope, it, "Newton")
-            same = np.array_equal(trial.active, pt.active)
-            eta, pt = trial.eta, trial
-            scale = max(scale, self._scale(w, pt))
-            residual = float(np.abs(pt.grad).max()) / scale
-            if self.verbose:
-                import sys
-
-                print(f"  newton {it}: step {alpha:g}, |g|/scale {residual:.3e}, {int(pt.active.sum())} active, "
-                      f"cg {cg}", file=sys.stderr)
-            if same and residual <= GRADIENT_RTOL:
-                return eta, pt, it, cg_total
-        raise SolverError(f"Newton did not converge in {MAX_ITERATIONS} iterations (|g|/scale {residual:.3e})",
-                          status="NewtonMaxIterations", iterations=MAX_ITERATIONS)
+        pt, it, cg = newton_iterations(lambda x: self._point(w, x, level, True), lambda q, s: self._direction(w, q, s),
+                                       self._point(w, eta, level, True), lambda q: q.eta, lambda q: self._scale(w, q),
+                                       "Newton", "newton", MAX_ITERATIONS, GRADIENT_RTOL, self.verbose)
+        return pt.eta, pt, it, cg
 
     def _start(self, level: float) -> np.ndarray:
         """Start point: the inflated belt pushed radially so that the inflated tips that would penetrate
@@ -624,6 +619,37 @@ def line_search(point, eta: np.ndarray, step: np.ndarray, pt, slope: float, it: 
         if alpha < MIN_STEP:
             raise SolverError(f"{name} line search failed", status="LineSearchFailed", iterations=it)
 
+
+def newton_iterations(point, direction, pt, state, scale_of, name: str, tag: str, max_iterations: int,
+                      rtol: float, verbose: int, running_scale: bool = True):
+    """The semismooth Newton outer loop shared by the structured static solvers: from ``pt``, a
+    descent ``direction(pt, scale) -> (step, cg)`` and an Armijo :func:`line_search` on ``point(x)``
+    (x = ``state(pt)``) until the active set stops changing and the largest modal residual is below
+    ``rtol`` of the force scale (``scale_of(pt)``; its running maximum if ``running_scale``). Returns
+    (point, iterations, CG iterations); a non-descent direction or no convergence is a SolverError."""
+    scale = scale_of(pt)
+    cg_total, residual = 0, math.inf
+    for it in range(1, max_iterations + 1):
+        step, cg = direction(pt, scale)
+        cg_total += cg or 0
+        slope = float(pt.grad @ step)
+        if not slope < 0:
+            raise SolverError(f"{name} direction is not a descent direction (slope {slope:.3e})",
+                              status="NotDescent", iterations=it)
+        alpha, trial = line_search(point, state(pt), step, pt, slope, it, name)
+        same = np.array_equal(trial.active, pt.active)
+        pt = trial
+        scale = max(scale, scale_of(pt)) if running_scale else scale_of(pt)
+        residual = float(np.abs(pt.grad).max()) / scale
+        if verbose:
+            import sys
+
+            print(f"  {tag} {it}: step {alpha:g}, |g|/scale {residual:.3e}, {int(pt.active.sum())} active"
+                  + ("" if cg is None else f", cg {cg}"), file=sys.stderr)
+        if same and residual <= rtol:
+            return pt, it, cg_total
+    raise SolverError(f"{name} did not converge in {max_iterations} iterations (|g|/scale {residual:.3e})",
+                      status="NewtonMaxIterations", iterations=max_iterations)
 
 def _scatter(values, shape, nodes) -> np.ndarray:
     W = np.zeros(shape)

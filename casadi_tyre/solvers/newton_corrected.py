@@ -31,7 +31,6 @@ string sidewall's corrected model (strings nonlinear outside the window, docs/MO
 from __future__ import annotations
 
 import math
-import sys
 import time
 
 import numpy as np
@@ -41,7 +40,7 @@ from ..lru import LRUDict
 from ..model.tread import CONTACT_GAP
 from ..model.tyre import TyreModel
 from ..results import SolverStats, StaticResult
-from .newton import _Call, compiled_kernels, line_search
+from .newton import _Call, check_kkt, compiled_kernels, newton_iterations, road_and_harmonics_unsupported
 from .window import PathState, Window
 
 #: Newton iterations before giving up.
@@ -65,9 +64,7 @@ def unsupported(model: TyreModel, mu: float) -> str:
         return "the string sidewall's corrected model (strings nonlinear outside the window) is built into the IPOPT NLP only"
     if mu != 0:
         return f"mu = {mu:g} > 0 (friction: the exact friction path, solvers/friction_corrected.py)"
-    if not model.road.is_flat:
-        return "the road is not flat (no closed-form contact point on a profile)"
-    return ""
+    return road_and_harmonics_unsupported(model, harmonics=False)
 
 
 class _Window:
@@ -159,27 +156,12 @@ class CorrectedNewtonSolver:
         gap0 = w.contact(w.theta, w.z0.reshape(3, w.n), level, self.model.p)[5].ravel()
         push = np.maximum(-gap0, 0.0) / np.maximum(np.cos(w.theta), 0.2)  # the geometric intersection
         dz = np.concatenate([-push, np.zeros(2 * w.n)])
-        pt = self._point(w, w.project @ dz, level)
-        residual = math.inf
-        for it in range(1, MAX_ITERATIONS + 1):
-            step = self._direction(w, pt)
-            slope = float(pt.grad @ step)
-            if not slope < 0:
-                raise SolverError(f"corrected Newton direction is not a descent direction (slope {slope:.3e})",
-                                  status="NotDescent", iterations=it)
-            alpha, trial = line_search(lambda x: self._point(w, x, level), pt.a, step, pt, slope, it,
-                                       "corrected Newton")
-            same = np.array_equal(trial.active, pt.active)
-            pt = trial
-            scale = max(float(np.abs(w.V.T @ pt.tread[1].ravel()).max()), 1e-30)
-            residual = float(np.abs(pt.grad).max()) / scale
-            if self.verbose:
-                print(f"  newton-corrected {it}: step {alpha:g}, |g|/scale {residual:.3e}, "
-                      f"{int(pt.active.sum())} active", file=sys.stderr)
-            if same and residual <= GRADIENT_RTOL:
-                return pt, it
-        raise SolverError(f"corrected Newton did not converge in {MAX_ITERATIONS} iterations (|g|/scale "
-                          f"{residual:.3e})", status="NewtonMaxIterations", iterations=MAX_ITERATIONS)
+        pt, it, _ = newton_iterations(lambda x: self._point(w, x, level), lambda q, s: (self._direction(w, q), None),
+                                      self._point(w, w.project @ dz, level), lambda q: q.a,
+                                      lambda q: max(float(np.abs(w.V.T @ q.tread[1].ravel()).max()), 1e-30),
+                                      "corrected Newton", "newton-corrected", MAX_ITERATIONS, GRADIENT_RTOL,
+                                      self.verbose, running_scale=False)
+        return pt, it
 
     def result(self, deflection: float, mu: float, half: int, start: float) -> StaticResult:
         """Equilibrium at ``deflection`` (m) as a :class:`StaticResult` (window grown while the contact
@@ -201,11 +183,7 @@ class CorrectedNewtonSolver:
                                   status="WindowTooSmall", iterations=its, case=case)
             half = min(int(math.ceil(1.5 * half / 4)) * 4, (model.params.n_nodes - 1) // 2)
         kkt = self._kkt(w, state)
-        bad = {k: v for k, v in kkt.items() if not v <= KKT_RTOL}
-        if bad:
-            raise SolverError(f"corrected Newton solution fails its KKT check at {case}: "
-                              + ", ".join(f"{k} = {v:.2e}" for k, v in bad.items()) + f" (limit {KKT_RTOL:g})",
-                              status="KKTCheckFailed", iterations=its, case=case)
+        check_kkt(kkt, KKT_RTOL, "corrected Newton", case, its)
         solver = SolverStats(STATUS, its, time.perf_counter() - start, nlp_solves=1, fixed_point_iterations=0,
                              increments=1, extra={f"kkt_{k}": v for k, v in kkt.items()}, method=METHOD)
         states = np.where(state.in_contact, "slip", "free")

@@ -54,7 +54,7 @@ from ..results import SolverStats, StaticResult
 from . import newton
 from .exact import inextensible_u_theta, node_potential
 from .gram import SparseTrigMap
-from .newton import _Call, _factor, line_search
+from .newton import _Call, _factor, check_kkt, newton_iterations, road_and_harmonics_unsupported
 
 NF = len(FIELDS)
 #: Newton iterations before giving up.
@@ -88,13 +88,8 @@ def unsupported(model: TyreModel, mu: float) -> str:
     if mu != 0:
         return f"mu = {mu:g} > 0 (friction is path-dependent: the frictional path uses IPOPT)"
     if model.static_correction:
-        return "the static correction is built into the IPOPT NLP only"
-    if not model.road.is_flat:
-        return "the road is not flat (no closed-form contact point on a profile)"
-    orders = [m.n for m, _ in model.basis.columns]
-    if orders and 2 * max(orders) >= model.params.n_nodes:
-        return "a kept harmonic order reaches n_nodes / 2"
-    return ""
+        return "the static correction with exact kinematics is built into the IPOPT NLP only"
+    return road_and_harmonics_unsupported(model)
 
 
 def _kernels(model: TyreModel) -> dict[str, ca.Function]:
@@ -324,11 +319,7 @@ class ExactNewtonSolver:
         in_contact = gap < CONTACT_GAP
         F = model.fields.fields(eta)  # dense field operator: independent of the FFT maps
         kkt, force = self._kkt(w, F, eta, contact, in_contact, gap, level)
-        bad = {k: v for k, v in kkt.items() if not v <= KKT_RTOL}
-        if bad:
-            raise SolverError(f"exact Newton solution fails its KKT check at d = {deflection:.6g} m: "
-                              + ", ".join(f"{k} = {v:.2e}" for k, v in bad.items()) + f" (limit {KKT_RTOL:g})",
-                              status="KKTCheckFailed", iterations=its, case=f"d = {deflection:.6g} m")
+        check_kkt(kkt, KKT_RTOL, "exact Newton", f"d = {deflection:.6g} m", its)
         stats = SolverStats(STATUS, its, time.perf_counter() - start, nlp_solves=1, fixed_point_iterations=0,
                             increments=1, extra={"cg_iterations": cg, **{f"kkt_{k}": v for k, v in kkt.items()}},
                             method=METHOD)
@@ -339,40 +330,24 @@ class ExactNewtonSolver:
         pt = self._point(w, eta, level)
         if not math.isfinite(pt.energy):
             raise SolverError("exact Newton: the start point is outside the model's domain", status="BadStart")
-        scale = self._scale(w, pt)
-        cg_total = 0
         self.cg_history = []
         self._pre, self._last_cg, self.factorisations, self.fallbacks = None, 0, 0, 0
-        residual = math.inf
-        for it in range(1, MAX_ITERATIONS + 1):
-            step, cg = self._direction(w, pt, scale)
-            slope = float(pt.grad @ step)
-            if not slope < 0:  # the window's M was not positive definite: the tread-only one
-                self.fallbacks += 1
-                step, cg2 = self._direction(w, pt, scale, full=False)
-                cg, slope = cg + cg2, float(pt.grad @ step)
-                if not slope < 0:  # P0 (inflated tangent, positive definite): preconditioned gradient
-                    step = -self.blocks.solve(pt.grad)
-                    slope = float(pt.grad @ step)
-            cg_total += cg
-            self.cg_history.append(cg)
-            if not slope < 0:
-                raise SolverError(f"exact Newton direction is not a descent direction (slope {slope:.3e})",
-                                  status="NotDescent", iterations=it)
-            alpha, trial = line_search(lambda x: self._point(w, x, level), eta, step, pt, slope, it, "exact Newton")
-            same = np.array_equal(trial.active, pt.active)
-            eta, pt = trial.eta, trial
-            scale = max(scale, self._scale(w, pt))
-            residual = float(np.abs(pt.grad).max()) / scale
-            if self.verbose:
-                import sys
 
-                print(f"  newton-exact {it}: step {alpha:g}, |g|/scale {residual:.3e}, {int(pt.active.sum())} "
-                      f"active, cg {cg}", file=sys.stderr)
-            if same and residual <= GRADIENT_RTOL:
-                return eta, pt, it, cg_total
-        raise SolverError(f"exact Newton did not converge in {MAX_ITERATIONS} iterations (|g|/scale {residual:.3e})",
-                          status="NewtonMaxIterations", iterations=MAX_ITERATIONS)
+        def direction(q, scale):
+            step, cg = self._direction(w, q, scale)
+            if not float(q.grad @ step) < 0:  # the window's M was not positive definite: the tread-only one
+                self.fallbacks += 1
+                step, cg2 = self._direction(w, q, scale, full=False)
+                cg += cg2
+                if not float(q.grad @ step) < 0:  # P0 (inflated tangent, positive definite): preconditioned gradient
+                    step = -self.blocks.solve(q.grad)
+            self.cg_history.append(cg)
+            return step, cg
+
+        pt, it, cg = newton_iterations(lambda x: self._point(w, x, level), direction, pt, lambda q: q.eta,
+                                       lambda q: self._scale(w, q), "exact Newton", "newton-exact", MAX_ITERATIONS,
+                                       GRADIENT_RTOL, self.verbose)
+        return pt.eta, pt, it, cg
 
     def _start(self, level: float) -> np.ndarray:
         """The inflated belt pushed so that the penetrating inflated tips sit on the road, the push made
