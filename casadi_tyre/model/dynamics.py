@@ -25,7 +25,7 @@ import numpy as np
 from ..parameters import Parameters
 from .road import Road
 from .symbols import N_P, ParameterView
-from .tread import cross2, tread_element, unit_radial, unit_tangential
+from .tread import belt_load, belt_point, element_coefficients, kelvin_voigt, tread_element, unit_tangential
 
 FREE, STICK, SLIP_FWD, SLIP_BWD = 0.0, 1.0, 2.0, 3.0
 #: the counted transitions, in the order of :func:`transition_counts` and of the state's event slots
@@ -155,8 +155,7 @@ class ElementDynamics:
         theta, z, zdot, X, dfree, mode = (sx[k] for k in self.inputs[:6])
         level, level_rate, mu, p = sx["level"], sx["level_rate"], sx["mu"], sx["p"]
         params = ParameterView(p, n_nodes)
-        k_r, k_t = (params.k_tread_r * params.b * params.ds, params.k_tread_t * params.b * params.ds)
-        c_r, c_t = (params.c_tread_r * params.b * params.ds, params.c_tread_t * params.b * params.ds)
+        k_r, k_t, c_r, c_t = element_coefficients(params)
 
         def tread(*args):  # the tread kernel at this element's parameters
             return kernel(*args, p)
@@ -208,11 +207,11 @@ class ElementDynamics:
 
         point = ca.if_else(free, c_free, c)
         F = ca.if_else(free, ca.SX.zeros(2), F_contact)
-        r = (params.R + z[0]) * unit_radial(theta) + z[1] * unit_tangential(theta)
-        Q = ca.vertcat(ca.dot(F, unit_radial(theta)), ca.dot(F, unit_tangential(theta)), cross2(point - r, F))
+        e_r, e_t, r = belt_point(params, theta, z)
+        Q = belt_load(F, e_r, e_t, point - r)
         Fn, Ft = ca.dot(F, nu), ca.dot(F, tau)
         # elastic energy of the element; out of contact its relaxing deformation still stores energy
-        E_free = 0.5 * k_r * dfree[0] ** 2 + 0.5 * k_t * dfree[1] ** 2 if not self.undamped else 0.0
+        E_free = kelvin_voigt(params, normal, tangent, dfree, ca.SX.zeros(2))[1] if not self.undamped else 0.0
         E = ca.if_else(free, E_free, tread(theta, z, zdot, c, cdot0)[2])
 
         stick = is_mode(mode, STICK)

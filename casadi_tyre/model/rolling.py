@@ -30,7 +30,7 @@ import numpy as np
 
 from ..ring import ModalBasis, sample_shapes
 from .symbols import symbolic
-from .tread import cross2, unit_radial, unit_tangential
+from .tread import belt_load, belt_point, kelvin_voigt
 
 
 def _pairs(basis: ModalBasis) -> list[tuple[int, int, int]]:
@@ -141,7 +141,8 @@ def rolling_tread_element(n_nodes: int, tread: ca.Function) -> ca.Function:
 
     The element is stored by its deformation in its own axes, delta = [delta_n, delta_t] (m), and its
     objective (co-rotational) material rate ``rate`` = [D delta_n/Dt, D delta_t/Dt] (m/s); the free tip
-    p = r + l n and the normal n come from the model's tread kernel ``tread``. Inputs: ``theta`` (rad),
+    p = r + l n and the normal n come from the model's tread kernel ``tread``, the force law and the belt
+    load from :func:`~casadi_tyre.model.tread.kelvin_voigt` and ``belt_load``. Inputs: ``theta`` (rad),
     ``z`` = [u_r, u_theta, beta] and ``dz`` = d z / d theta (per rad) of the belt at the element, ``delta``,
     ``rate``, ``omega_z`` (rad/s), ``p``. Outputs: ``F`` force of the road on the tyre (N, global x/y),
     ``Q`` generalised force on the belt [F.e_r, F.e_theta, (q - r) x F], ``q`` the deformed tip (m),
@@ -153,9 +154,6 @@ def rolling_tread_element(n_nodes: int, tread: ca.Function) -> ca.Function:
     Dq/Dt = Dp/Dt + (D delta_n/Dt - w delta_t) n + (D delta_t/Dt + w delta_n) t,  w = Omega_z (1 + beta').
     """
     p, params = symbolic(n_nodes)
-    area = params.b * params.ds
-    k_r, k_t = params.k_tread_r * area, params.k_tread_t * area
-    c_r, c_t = params.c_tread_r * area, params.c_tread_t * area
     R, l = params.R, params.l_tread
 
     theta, z, dz = ca.SX.sym("theta"), ca.SX.sym("z", 3), ca.SX.sym("dz", 3)
@@ -164,19 +162,14 @@ def rolling_tread_element(n_nodes: int, tread: ca.Function) -> ca.Function:
     out = tread(theta, z, zero3, zero2, zero2, p)
     tip, n = out[3], out[4]
     t = ca.vertcat(-n[1], n[0])  # e_theta(theta + beta) from e_r(theta + beta)
-    e_r, e_t = unit_radial(theta), unit_tangential(theta)
-    r = (R + z[0]) * e_r + z[1] * e_t
+    e_r, e_t, r = belt_point(params, theta, z)
     w = omega_z * (1 + dz[2])
     v_b = omega_z * ((dz[0] - z[1]) * e_r + (R + z[0] + dz[1]) * e_t)
     tip_rate = v_b + l * w * t
     q = tip + delta[0] * n + delta[1] * t
     q_rate = tip_rate + (rate[0] - w * delta[1]) * n + (rate[1] + w * delta[0]) * t
-    F_n = k_r * delta[0] + c_r * rate[0]
-    F_t = k_t * delta[1] + c_t * rate[1]
-    F = F_n * n + F_t * t
-    Q = ca.vertcat(ca.dot(F, e_r), ca.dot(F, e_t), cross2(q - r, F))
-    power = c_r * rate[0] ** 2 + c_t * rate[1] ** 2
-    E = 0.5 * (k_r * delta[0] ** 2 + k_t * delta[1] ** 2)
+    F, E, power = kelvin_voigt(params, n, t, delta, rate)
+    Q = belt_load(F, e_r, e_t, q - r)
     return ca.Function("rolling_tread_element", [theta, z, dz, delta, rate, omega_z, p],
                        [F, Q, q, q_rate, power, E],
                        ["theta", "z", "dz", "delta", "rate", "omega_z", "p"],

@@ -30,6 +30,43 @@ def cross2(a, b):
     return a[0] * b[1] - a[1] * b[0]
 
 
+def element_coefficients(params) -> tuple:
+    """(K_r, K_t, C_r, C_t): the stiffness (N/m) and damping (N*s/m) of one element, the per-area
+    parameters times its area b*ds (``params`` a :class:`~casadi_tyre.model.symbols.ParameterView`)."""
+    area = params.b * params.ds
+    return (params.k_tread_r * area, params.k_tread_t * area, params.c_tread_r * area, params.c_tread_t * area)
+
+
+def kelvin_voigt(params, normal, tangent, deformation, rate) -> tuple:
+    """The tread's Kelvin-Voigt law in the element axes (MODEL.md 4, 9.3), the one copy of it.
+
+    ``deformation`` = [delta_n, delta_t] (m) and ``rate`` = [rate_n, rate_t] (m/s) along ``normal`` and
+    ``tangent``. Returns ``F`` = (K_r delta_n + C_r rate_n) n + (K_t delta_t + C_t rate_t) t, the force of
+    the road on the tyre (N, global), ``E`` = (K_r delta_n^2 + K_t delta_t^2) / 2 the stored energy (J) and
+    ``power`` = C_r rate_n^2 + C_t rate_t^2 the damper dissipation (W). Which rate the damper sees is the
+    caller's: the standing element passes the projections of d(delta)/dt, the rolling one the
+    co-rotational rates (they differ by delta . dn/dt, zero without spin).
+    """
+    k_r, k_t, c_r, c_t = element_coefficients(params)
+    F = (k_r * deformation[0] + c_r * rate[0]) * normal + (k_t * deformation[1] + c_t * rate[1]) * tangent
+    E = 0.5 * k_r * deformation[0] ** 2 + 0.5 * k_t * deformation[1] ** 2
+    power = c_r * rate[0] ** 2 + c_t * rate[1] ** 2
+    return F, E, power
+
+
+def belt_point(params, theta, z) -> tuple:
+    """(e_r, e_theta, r) of the belt node at ``theta`` with state ``z`` = [u_r, u_theta, beta]:
+    r = (R + u_r) e_r + u_theta e_theta (m)."""
+    e_r, e_t = unit_radial(theta), unit_tangential(theta)
+    return e_r, e_t, (params.R + z[0]) * e_r + z[1] * e_t
+
+
+def belt_load(F, e_r, e_t, arm):
+    """Generalised force on the belt node of a force F acting at ``arm`` from the node (MODEL.md 4):
+    [F.e_r, F.e_theta, arm x F] (N, N, N*m)."""
+    return ca.vertcat(ca.dot(F, e_r), ca.dot(F, e_t), cross2(arm, F))
+
+
 def tread_element(n_nodes: int) -> ca.Function:
     """CasADi kernel of one tread element on a belt of ``n_nodes`` nodes.
 
@@ -47,24 +84,19 @@ def tread_element(n_nodes: int) -> ca.Function:
     energy. For the elastic part Q = -dE/dz exactly.
     """
     p, params = symbolic(n_nodes)
-    area = params.b * params.ds
-    k_r, k_t = params.k_tread_r * area, params.k_tread_t * area
-    c_r, c_t = params.c_tread_r * area, params.c_tread_t * area
-    R, l = params.R, params.l_tread
+    l = params.l_tread
 
     theta = ca.SX.sym("theta")
     z, zdot = ca.SX.sym("z", 3), ca.SX.sym("zdot", 3)
     c, cdot = ca.SX.sym("c", 2), ca.SX.sym("cdot", 2)
-    e_r, e_t = unit_radial(theta), unit_tangential(theta)
+    e_r, e_t, r = belt_point(params, theta, z)
     n, t = unit_radial(theta + z[2]), unit_tangential(theta + z[2])
-    r = (R + z[0]) * e_r + z[1] * e_t
     tip = r + l * n
     delta = c - tip
     delta_dot = cdot - (zdot[0] * e_r + zdot[1] * e_t + l * zdot[2] * t)
-    dn, dt = ca.dot(delta, n), ca.dot(delta, t)
-    F = (k_r * dn + c_r * ca.dot(delta_dot, n)) * n + (k_t * dt + c_t * ca.dot(delta_dot, t)) * t
-    Q = ca.vertcat(ca.dot(F, e_r), ca.dot(F, e_t), cross2(c - r, F))
-    E = 0.5 * k_r * dn**2 + 0.5 * k_t * dt**2
+    F, E, _ = kelvin_voigt(params, n, t, ca.vertcat(ca.dot(delta, n), ca.dot(delta, t)),
+                           ca.vertcat(ca.dot(delta_dot, n), ca.dot(delta_dot, t)))
+    Q = belt_load(F, e_r, e_t, c - r)
     return ca.Function(
         "tread_element",
         [theta, z, zdot, c, cdot, p],
