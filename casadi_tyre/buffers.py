@@ -36,6 +36,37 @@ class Buffered:
         self.calls += 1
 
 
+class MappedCall:
+    """A kernel mapped over ``n`` elements (``shared`` inputs not repeated), called through numpy
+    buffers (``Function.buffer``: no DM conversion) with all outputs in one buffer. Inputs are given as
+    arrays of the map's shapes; the outputs are the column-major nonzeros reshaped to (rows, n * cols),
+    each a (C-contiguous) copy, or with :attr:`views` one copy a call and the outputs views of it."""
+
+    views = False
+
+    def __init__(self, kernel: ca.Function, n: int, shared: tuple[bool, ...]):
+        fn = kernel.map(n, list(shared), [False] * kernel.n_out())
+        self.buffer, self._trigger = fn.buffer()
+        self.args = [np.zeros(fn.nnz_in(i)) for i in range(fn.n_in())]
+        sizes = [fn.nnz_out(i) for i in range(fn.n_out())]
+        self.out = np.zeros(sum(sizes))
+        self.slices = [slice(a, a + k) for a, k in zip(np.cumsum([0] + sizes[:-1]), sizes)]
+        for i, a in enumerate(self.args):
+            self.buffer.set_arg(i, memoryview(a))
+        for i, sl in enumerate(self.slices):
+            self.buffer.set_res(i, memoryview(self.out[sl]))
+        self.shapes = [fn.size_out(i) for i in range(fn.n_out())]
+
+    def __call__(self, *inputs) -> list[np.ndarray]:
+        for buf, x in zip(self.args, inputs):
+            buf[:] = np.ravel(x, order="F")
+        self._trigger()
+        if not self.views:
+            return [self.out[sl].reshape(shape, order="F").copy() for sl, shape in zip(self.slices, self.shapes)]
+        o = self.out.copy()
+        return [o[sl].reshape(shape, order="F") for sl, shape in zip(self.slices, self.shapes)]
+
+
 class NumpyCall:
     """``fn(*arrays)`` with dense numpy inputs and outputs (each output a new dense array of its shape,
     structural zeros filled in), through a :class:`Buffered` call. An input of 1/k of its size is

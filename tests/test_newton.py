@@ -16,6 +16,7 @@ from casadi_tyre.errors import ParameterError, SolverError
 from casadi_tyre.model import Road
 from casadi_tyre.solvers import newton
 from casadi_tyre.solvers.gram import TrigMap
+from casadi_tyre.solvers.window import grown_half
 
 
 def _tyre(sidewall: str, modes, n_nodes: int = 400) -> Tyre:
@@ -77,6 +78,22 @@ def test_newton_agrees_on_odd_node_counts(sidewall, n_nodes):
     dl, dp, a, _ = _agreement(_tyre(sidewall, "complete", n_nodes), 0.03)
     assert dl <= load and dp <= pressure
     assert len(a.theta_rad) == n_nodes
+
+
+@pytest.mark.parametrize("n_nodes", [9, 100, 1600])
+def test_window_growth_reaches_the_whole_belt_then_fails(n_nodes):
+    """The window growth every solver shares (solvers/window.py grown_half): each step at least 1.5x, a
+    multiple of 4 below the cap, ends at the whole belt (n_nodes - 1) // 2, where a further growth is a
+    SolverError naming the case and the status."""
+    cap, half, steps = (n_nodes - 1) // 2, 4, 0
+    while half < cap:
+        new = grown_half(half, n_nodes, "d = 1 m")
+        assert new == cap or (new % 4 == 0 and new >= 1.5 * half)
+        half, steps = new, steps + 1
+    assert half == cap and steps <= 1 + np.log(cap / 4) / np.log(1.5)
+    with pytest.raises(SolverError, match="whole belt") as info:
+        grown_half(half, n_nodes, "d = 1 m", status="WindowTooSmall")
+    assert (info.value.status, info.value.case) == ("WindowTooSmall", "d = 1 m")
 
 
 @pytest.mark.parametrize("sidewall", ["linear", "string"])

@@ -14,6 +14,7 @@ import numpy as np
 from scipy.linalg import solve_triangular
 from scipy.linalg.lapack import dgetrs as _getrs
 
+from ..buffers import MappedCall
 from ..codegen import compile_functions
 from ..errors import SolverError
 from ..lru import LRUDict
@@ -74,30 +75,11 @@ def outputs(out: list[np.ndarray]) -> dict[str, np.ndarray]:
     return el
 
 
-class PathCall:
-    """The path kernel mapped over ``n`` elements (``shared`` inputs not repeated), called through numpy
-    buffers (``Function.buffer``: no DM conversion) with all outputs in one buffer: one copy a call,
-    the outputs views of it, (rows, n * cols) (as :class:`.newton._Call`, which copies each)."""
+class PathCall(MappedCall):
+    """The path kernel mapped over ``n`` elements through numpy buffers (:class:`.buffers.MappedCall`,
+    as the Newton solvers' calls) with one copy a call, the outputs views of it."""
 
-    def __init__(self, kernel: ca.Function, n: int, shared: tuple[bool, ...]):
-        fn = kernel.map(n, list(shared), [False] * kernel.n_out())
-        self.buffer, self._trigger = fn.buffer()
-        self.args = [np.zeros(fn.nnz_in(i)) for i in range(fn.n_in())]
-        sizes = [fn.nnz_out(i) for i in range(fn.n_out())]
-        self.out = np.zeros(sum(sizes))
-        self.slices = [slice(a, a + k) for a, k in zip(np.cumsum([0] + sizes[:-1]), sizes)]
-        for i, a in enumerate(self.args):
-            self.buffer.set_arg(i, memoryview(a))
-        for i, sl in enumerate(self.slices):
-            self.buffer.set_res(i, memoryview(self.out[sl]))
-        self.shapes = [fn.size_out(i) for i in range(fn.n_out())]
-
-    def __call__(self, *inputs) -> list[np.ndarray]:
-        for buf, x in zip(self.args, inputs):
-            buf[:] = np.ravel(x, order="F")
-        self._trigger()
-        o = self.out.copy()
-        return [o[sl].reshape(shape, order="F") for sl, shape in zip(self.slices, self.shapes)]
+    views = True
 
 
 def compiled_path_kernel(model: TyreModel) -> ca.Function:

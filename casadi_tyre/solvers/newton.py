@@ -49,6 +49,7 @@ import time
 import casadi as ca
 import numpy as np
 
+from ..buffers import MappedCall
 from ..codegen import compile_functions
 from ..errors import SolverError
 from ..lru import LRUDict
@@ -59,6 +60,7 @@ from ..model.tread import CONTACT_GAP
 from ..model.tyre import TyreModel
 from ..results import SolverStats, StaticResult
 from .gram import TrigMap
+from .window import grown_half
 
 #: Newton iterations before giving up (measured: 6-12 on the benchmark matrix).
 MAX_ITERATIONS = 60
@@ -186,27 +188,8 @@ def compiled_kernels(model: TyreModel) -> dict[str, ca.Function]:
     return _KERNELS.get_or_build(("compiled", model.params.n_nodes, kinds), build)
 
 
-class _Call:
-    """A kernel mapped over ``n`` elements (``shared`` inputs not repeated), called through numpy
-    buffers (``Function.buffer``: no DM conversion). Inputs are given as arrays of the map's shapes;
-    outputs are copies, column-major nonzeros reshaped to (rows, n * cols)."""
-
-    def __init__(self, kernel: ca.Function, n: int, shared: tuple[bool, ...]):
-        self.fn = kernel.map(n, list(shared), [False] * kernel.n_out())
-        self.buffer, self._trigger = self.fn.buffer()
-        self.args = [np.zeros(self.fn.nnz_in(i)) for i in range(self.fn.n_in())]
-        self.res = [np.zeros(self.fn.nnz_out(i)) for i in range(self.fn.n_out())]
-        for i, a in enumerate(self.args):
-            self.buffer.set_arg(i, memoryview(a))
-        for i, r in enumerate(self.res):
-            self.buffer.set_res(i, memoryview(r))
-        self.shapes = [self.fn.size_out(i) for i in range(self.fn.n_out())]
-
-    def __call__(self, *inputs) -> list[np.ndarray]:
-        for buf, x in zip(self.args, inputs):
-            buf[:] = np.ravel(x, order="F")
-        self._trigger()
-        return [r.reshape(shape, order="F").copy() for r, shape in zip(self.res, self.shapes)]
+#: A kernel mapped over ``n`` elements through numpy buffers (:class:`casadi_tyre.buffers.MappedCall`).
+_Call = MappedCall
 
 
 class _Blocks:
@@ -514,10 +497,8 @@ class NewtonSolver:
             grow = self._too_small(w, pt, level)
             if not grow:
                 break
-            if half >= (model.params.n_nodes - 1) // 2:
-                raise SolverError("contact reaches round the whole belt; deflection too large for the model",
-                                  status="WindowTooSmall", iterations=its, case=f"d = {deflection} m")
-            half = min(int(math.ceil(1.5 * half / 4)) * 4, (model.params.n_nodes - 1) // 2)
+            half = grown_half(half, model.params.n_nodes, f"d = {deflection} m", status="WindowTooSmall",
+                              iterations=its)
         contact = np.asarray(pt.tread[4])
         gap = contact[1] - level
         in_contact = gap < CONTACT_GAP

@@ -21,7 +21,6 @@ the events. After the path the Coulomb/KKT conditions are checked with the origi
 
 from __future__ import annotations
 
-import math
 import sys
 import time
 from typing import TYPE_CHECKING
@@ -32,6 +31,7 @@ from ..errors import SolverError
 from ..results import SolverStats, StaticResult
 from .friction_kernels import FREE, SLIP, STICK, kkt_residuals
 from .path_events import FORCE_RTOL, GAP_TOL, locate
+from .window import grown_half
 
 if TYPE_CHECKING:
     from .friction_path import _Point, _Win
@@ -61,10 +61,7 @@ class PathDriver:
             why = self._too_small(w, out)
             if not why:
                 break
-            if half >= (model.params.n_nodes - 1) // 2:
-                raise SolverError("contact reaches round the whole belt; deflection too large for the model",
-                                  status="WindowTooSmall", case=f"d = {deflection} m")
-            half = min(int(math.ceil(1.5 * half / 4)) * 4, (model.params.n_nodes - 1) // 2)
+            half = grown_half(half, model.params.n_nodes, f"d = {deflection} m", status="WindowTooSmall")
         out["window"] = w
         out["time_s"] = time.perf_counter() - start
         return out

@@ -39,7 +39,7 @@ from .load_control import check_load, find_deflection
 from .options import StaticOptions
 from .residual import remainder_force
 from .static_nlp import IpoptNLP, gram
-from .window import PathState, Window
+from .window import PathState, Window, grown_half
 
 __all__ = ["StaticOptions", "StaticSolver", "default_increments"]
 #: windows kept per solver
@@ -160,10 +160,7 @@ class StaticSolver:
             grow = self._window_too_small(state)
             if not grow:
                 break
-            if half >= (model.params.n_nodes - 1) // 2:
-                raise SolverError("contact reaches round the whole belt; deflection too large for the model",
-                                  case=f"d = {d} m")
-            half = min(int(math.ceil(1.5 * half / 4)) * 4, (model.params.n_nodes - 1) // 2)
+            half = grown_half(half, model.params.n_nodes, f"d = {d} m")
             if self.options.verbose:
                 print(f"  window too small ({grow}); growing to +-{half} nodes", file=sys.stderr)
         stats.time_s = time.perf_counter() - start

@@ -41,6 +41,7 @@ from ..results import SolverStats, TransientResult
 from . import exact_transient
 from .blas import single_threaded_blas
 from .options import PLUGINS, TransientOptions
+from .window import grown_half
 
 __all__ = ["EVENT_TYPES", "PLUGINS", "HybridModel", "TransientOptions", "TransientSolver"]
 #: hybrid models, steppers and integrators kept per solver (each window size and ramp kind has its own)
@@ -354,9 +355,7 @@ class TransientSolver:
             result = self._run_window(half, scenario, mu, run)
             if not self.window_problem(result):
                 return result
-            if half >= (model.params.n_nodes - 1) // 2:
-                raise SolverError("the contact reaches round the whole belt", case=f"d = {scenario.deflection} m")
-            half = min(4 * int(math.ceil(1.5 * half / 4)), (model.params.n_nodes - 1) // 2)
+            half = grown_half(half, model.params.n_nodes, f"d = {scenario.deflection} m")
 
     def window_problem(self, result: TransientResult) -> str:
         """Why the run's window was too small ("" if it was not): an edge element touched the road, or

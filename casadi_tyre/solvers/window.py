@@ -9,16 +9,28 @@ configuration on a window: belt coordinates, contact points, tread forces, conta
 
 from __future__ import annotations
 
+import math
+
 import casadi as ca
 import numpy as np
 
-from ..errors import ParameterError
+from ..errors import ParameterError, SolverError
 from ..model.tread import CONTACT_GAP
 from ..model.tyre import TyreModel
 from . import exact
 
 #: Eigenvalues of the window flexibility kept by the condensation, relative to the largest.
 CONDENSATION_TOL = 1e-13
+
+
+def grown_half(half: int, n_nodes: int, case: str, **error) -> int:
+    """The next window half-width when the contact reaches the window's edges: 1.5 x ``half`` rounded up
+    to a multiple of 4, at most (n_nodes - 1) / 2 (the whole belt); a :class:`SolverError` (``case`` and
+    ``error``'s fields) when the window already is the whole belt. Every static and transient solver's."""
+    if half >= (n_nodes - 1) // 2:
+        raise SolverError("contact reaches round the whole belt; deflection too large for the model", case=case,
+                          **error)
+    return min(int(math.ceil(1.5 * half / 4)) * 4, (n_nodes - 1) // 2)
 
 
 class Window:
