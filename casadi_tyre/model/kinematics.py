@@ -31,6 +31,7 @@ import numpy as np
 
 from ..errors import ParameterError
 from ..ring import ModalBasis
+from .sidewall import string_growth
 from .symbols import symbolic
 
 KINEMATICS: tuple[str, ...] = ("linear", "nonlinear")
@@ -179,18 +180,7 @@ def inflated_growth(params, sidewall: str, string_radial_force=None) -> float:
     def residual(u: float) -> float:
         return K * u / R - R * string_radial_force(u) / ds - Pb * (R + u)
 
-    lo = params.R_w - R + 1e-12 * R
-    hi = params.R_w + params.l_string - R - 1e-12 * R
-    if not residual(lo) < 0 < residual(hi):
-        from ..errors import ModelDomainError
-
-        raise ModelDomainError("no inflated equilibrium of the string sidewall with 0 < L < l_string")
-    for _ in range(200):  # monotone residual: bisection is robust near the straight string
-        mid = 0.5 * (lo + hi)
-        lo, hi = (mid, hi) if residual(mid) < 0 else (lo, mid)
-        if hi - lo < 1e-15:
-            break
-    return 0.5 * (lo + hi)
+    return string_growth(params, residual)
 
 
 __all__ = ["KINEMATICS", "EXACT_COMPLETE_ONLY", "EXACT_STATIC_ONLY", "FIELDS", "TERMS", "FieldBasis", "check_kinematics", "exact_belt_node",

@@ -15,6 +15,7 @@ import math
 
 import casadi as ca
 
+from ..errors import ModelDomainError
 from ..parameters import N_SIDEWALLS
 from .symbols import symbolic
 
@@ -53,6 +54,23 @@ def _string_expressions(u, radius, alpha, params):
     V = -scale * l**2 * (2 * alpha - ca.sin(2 * alpha)) / (8 * alpha**2)
     Q = -F_s * ca.vertcat(params.R + u[0], u[1]) / radius
     return V, Q, F_s
+
+
+def string_growth(params, residual) -> float:
+    """The uniform radial growth u (m) of a belt on the string sidewall at which ``residual(u)``, a float
+    function increasing in u, changes sign: bisection on the string's chord domain 0 < L < l_string,
+    R_w - R < u < R_w + l_string - R (the inflated equilibrium of the linear and of the exact belt); a
+    :class:`ModelDomainError` if it has no sign change there."""
+    lo = params.R_w - params.R + 1e-12 * params.R
+    hi = params.R_w + params.l_string - params.R - 1e-12 * params.R
+    if not residual(lo) < 0 < residual(hi):
+        raise ModelDomainError("no inflated equilibrium of the string sidewall with 0 < L < l_string")
+    for _ in range(200):  # monotone residual: bisection is robust near the straight string
+        mid = 0.5 * (lo + hi)
+        lo, hi = (mid, hi) if residual(mid) < 0 else (lo, mid)
+        if hi - lo < 1e-15:
+            break
+    return 0.5 * (lo + hi)
 
 
 def string_node(n_nodes: int) -> ca.Function:

@@ -22,7 +22,7 @@ from .dynamics import tread_is_undamped
 from .kinematics import (EXACT_COMPLETE_ONLY, EXACT_STATIC_ONLY, FieldBasis, check_kinematics, exact_belt_node, exact_tread_element,
                          inflated_growth)
 from .road import Road
-from .sidewall import string_node
+from .sidewall import string_growth, string_node
 from .symbols import parameter_vector
 from .tread import tread_element
 
@@ -278,16 +278,7 @@ class TyreModel:
         if j is not None:
             k_b, f_b = basis.stiffness[j], self.inflation_load[j]
             residual = lambda u: k_b * u - p.n_nodes * Qr(u) - f_b  # noqa: E731
-            lo = p.R_w - p.R + 1e-12 * p.R
-            hi = p.R_w + p.l_string - p.R - 1e-12 * p.R
-            if not residual(lo) < 0 < residual(hi):
-                raise ModelDomainError("no inflated equilibrium of the string sidewall with 0 < L < l_string")
-            for _ in range(200):  # bisection: monotone residual, robust near the straight string
-                mid = 0.5 * (lo + hi)
-                lo, hi = (mid, hi) if residual(mid) < 0 else (lo, mid)
-                if hi - lo < 1e-15:
-                    break
-            eta[j] = 0.5 * (lo + hi)
+            eta[j] = string_growth(p, residual)
         u0 = float(eta[j]) if j is not None else 0.0
         out = self.string(ca.DM([u0, 0.0]), self.p)
         return InflatedState(eta, u0, float(out[2]) / p.l_string, float(out[3]), float(out[4]))
