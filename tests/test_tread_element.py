@@ -40,8 +40,23 @@ def _axes(angle):
     return np.array([math.sin(angle), -math.cos(angle)]), np.array([math.cos(angle), math.sin(angle)])
 
 
+def _coefficients(params):
+    """Per-element stiffness and damping: the per-area values times b ds, ds = 2 pi R / n_nodes."""
+    area = params.b * 2 * math.pi * params.R / params.n_nodes
+    return (params.k_tread_r * area, params.k_tread_t * area, params.c_tread_r * area, params.c_tread_t * area)
+
+
 def _cross(a, b):
     return a[0] * b[1] - a[1] * b[0]
+
+
+def _check_load(out, F, e_r, e_t, arm, l_tread):
+    """The kernel's F against ``F`` and its Q against [F.e_r, F.e_theta, arm x F] by hand; the force scale."""
+    scale = np.abs(F).max()
+    _close(out["F"], F, scale)
+    _close(out["Q"][:2], [F @ e_r, F @ e_t], scale)
+    _close(out["Q"][2], _cross(arm, F), scale * l_tread)
+    return scale
 
 
 def _states(n, seed):
@@ -63,9 +78,7 @@ def test_standing_element_is_the_kelvin_voigt_law(params, kernels):
     """F = K_r (delta.n) n + K_t (delta.t) t + C_r (delta_dot.n) n + C_t (delta_dot.t) t with K = k b ds
     (MODEL.md 4), Q = [F.e_r, F.e_theta, (c - r) x F], E = (K_r (delta.n)^2 + K_t (delta.t)^2) / 2."""
     tread, _ = kernels
-    area = params.b * 2 * math.pi * params.R / params.n_nodes
-    K_r, K_t, C_r, C_t = (params.k_tread_r * area, params.k_tread_t * area, params.c_tread_r * area,
-                          params.c_tread_t * area)
+    K_r, K_t, C_r, C_t = _coefficients(params)
     for rng, theta, z in _states(6, 0):
         zdot, cdot = rng.normal(size=3) * [0.1, 0.1, 2.0], rng.normal(size=2) * 0.3
         e_r, e_t = _axes(theta)
@@ -76,10 +89,7 @@ def test_standing_element_is_the_kelvin_voigt_law(params, kernels):
         delta, delta_dot = c - tip, cdot - (zdot[0] * e_r + zdot[1] * e_t + params.l_tread * zdot[2] * t)
         F = (K_r * (delta @ n) + C_r * (delta_dot @ n)) * n + (K_t * (delta @ t) + C_t * (delta_dot @ t)) * t
         out = _outputs(tread, theta, z, zdot, c, cdot)
-        scale = np.abs(F).max()
-        _close(out["F"], F, scale)
-        _close(out["Q"][:2], [F @ e_r, F @ e_t], scale)
-        _close(out["Q"][2], _cross(c - r, F), scale * params.l_tread)
+        scale = _check_load(out, F, e_r, e_t, c - r, params.l_tread)
         _close(out["E"], 0.5 * K_r * (delta @ n) ** 2 + 0.5 * K_t * (delta @ t) ** 2, scale * 2e-3)
         _close(out["tip"], tip, params.R)
         _close(out["normal"], n, 1.0)
@@ -110,9 +120,7 @@ def test_rolling_element_is_the_law_in_its_own_axes(params, kernels):
     v_b = Omega_z [(u_r' - u_theta) e_r + (R + u_r + u_theta') e_theta], Q[2] = (q - r) x F,
     power = C_r (Dd_n/Dt)^2 + C_t (Dd_t/Dt)^2, E = (K_r d_n^2 + K_t d_t^2) / 2."""
     _, rolling = kernels
-    area = params.b * 2 * math.pi * params.R / params.n_nodes
-    K_r, K_t, C_r, C_t = (params.k_tread_r * area, params.k_tread_t * area, params.c_tread_r * area,
-                          params.c_tread_t * area)
+    K_r, K_t, C_r, C_t = _coefficients(params)
     for rng, theta, z in _states(6, 2):
         dz, d, rate = rng.normal(size=3) * [1e-2, 1e-2, 0.2], rng.normal(size=2) * 2e-3, rng.normal(size=2) * 0.3
         omega_z = rng.uniform(-100, 100)
@@ -125,10 +133,7 @@ def test_rolling_element_is_the_law_in_its_own_axes(params, kernels):
         q_rate = v_b + params.l_tread * w * t + (rate[0] - w * d[1]) * n + (rate[1] + w * d[0]) * t
         F = (K_r * d[0] + C_r * rate[0]) * n + (K_t * d[1] + C_t * rate[1]) * t
         out = _outputs(rolling, theta, z, dz, d, rate, omega_z)
-        scale = np.abs(F).max()
-        _close(out["F"], F, scale)
-        _close(out["Q"][:2], [F @ e_r, F @ e_t], scale)
-        _close(out["Q"][2], _cross(q - r, F), scale * params.l_tread)
+        scale = _check_load(out, F, e_r, e_t, q - r, params.l_tread)
         _close(out["q"], q, params.R)
         _close(out["q_rate"], q_rate, np.abs(q_rate).max())
         _close(out["power"], C_r * rate[0] ** 2 + C_t * rate[1] ** 2, scale * 0.3)
