@@ -45,7 +45,7 @@ def kelvin_voigt(params, normal, tangent, deformation, rate) -> tuple:
     the road on the tyre (N, global), ``E`` = (K_r delta_n^2 + K_t delta_t^2) / 2 the stored energy (J) and
     ``power`` = C_r rate_n^2 + C_t rate_t^2 the damper dissipation (W). Which rate the damper sees is the
     caller's: the standing element passes the projections of d(delta)/dt, the rolling one the
-    co-rotational rates (they differ by delta . dn/dt, zero without spin).
+    co-rotational rates (they differ by delta . dn/dt: equal while the element axes do not turn).
     """
     k_r, k_t, c_r, c_t = element_coefficients(params)
     F = (k_r * deformation[0] + c_r * rate[0]) * normal + (k_t * deformation[1] + c_t * rate[1]) * tangent
