@@ -55,6 +55,7 @@ from . import newton
 from .exact import inextensible_u_theta, node_potential
 from .gram import SparseTrigMap
 from .newton import _Call, _factor, check_kkt, newton_iterations, road_and_harmonics_unsupported
+from .symmetric_hessian import SymmetricHessian
 
 NF = len(FIELDS)
 #: Newton iterations before giving up.
@@ -74,6 +75,13 @@ FORCING = 1.0
 #: solve took at most this many iterations (chord preconditioner); else refactorised.
 REFACTOR_CG = 8
 CG_MAX_ITERATIONS = 400
+#: Precondition by the exact Newton matrix on the reflection-symmetric modes (dense Cholesky per Newton
+#: iteration, :mod:`.symmetric_hessian`); False: the window Woodbury preconditioner only.
+DENSE_SYMMETRIC = True
+#: A state whose antisymmetric amplitudes are at most this fraction of the symmetric ones is symmetric:
+#: the Newton step is then the dense solve alone (the neglected sym-antisym coupling of H is of that
+#: relative size). Measured, 400 nodes, 30 mm: 1e-15 (the start and every iterate).
+SYMMETRY_RTOL = 1e-10
 STATUS = "Newton_Converged"
 METHOD = "newton-exact"
 
@@ -209,6 +217,7 @@ class ExactNewtonSolver:
         H0 = np.asarray(kernels["exact_node_newton"](f0, model.p)[2])
         self.H0 = H0
         self.blocks = _Blocks(model, H0)
+        self.symmetric = SymmetricHessian(fb, model.params.R, N) if DENSE_SYMMETRIC else None
         self._windows: LRUDict = LRUDict(8)
         self._tips: np.ndarray | None = None
         self.cg_history: list[int] = []
@@ -242,8 +251,25 @@ class ExactNewtonSolver:
         n, nt = w.n, TREAD_FIELDS
         He = pt.tread[2].reshape(nt, n, nt)[:, A, :].transpose(1, 0, 2)  # (na, 4, 4)
         Hn = pt.node_h
+        nodes_A = w.nodes[A]
+        solve_sym = None
+        if full and self.symmetric is not None:
+            h = Hn.copy()
+            h[:nt, nodes_A, :nt] += He.transpose(1, 0, 2)
+            solve_sym = self.symmetric.factor(h)
+            self.factorisations += solve_sym is not None
         key = (pt.active.tobytes(), full)
-        if self._pre is None or self._pre[0] != key or self._last_cg > REFACTOR_CG:
+        if solve_sym is not None:
+            sym, anti = self.symmetric.sym, self.symmetric.anti
+
+            def precondition(v: np.ndarray) -> np.ndarray:
+                # M^-1 = H_ss^-1 (exact, dense) + (P0^-1)_aa on the antisymmetric modes
+                va = v.copy()
+                va[sym] = 0.0
+                out = self.blocks.solve(va)
+                out[sym] = solve_sym(v[sym])
+                return out
+        elif self._pre is None or self._pre[0] != key or self._last_cg > REFACTOR_CG:
             # full: the window's belt deviation and the active tread; else (fallback when that M is not
             # positive definite, e.g. far from the solution) the active tread only
             B = np.arange(w.n) if full else A  # window indices of the Woodbury update
@@ -259,14 +285,14 @@ class ExactNewtonSolver:
             S[np.diag_indices(nt * nb)] += 1.0  # I + G D: [q, (b, l)] = delta + sum_k G[q, (b, k)] D_b[k, l]
             self._pre = (key, D, _factor(S, once=False), Z)
             self.factorisations += 1
-        _, D, solve_S, Z = self._pre
-        nodes_A = w.nodes[A]
+        if solve_sym is None:
+            _, D, solve_S, Z = self._pre
 
-        def precondition(v: np.ndarray) -> np.ndarray:
-            # M^-1 v = P0^-1 v - Z D (I + G D)^-1 Z^T v  (Z^T v = F4_B P0^-1 v: P0 is symmetric)
-            t = solve_S(Z.T @ v).reshape(-1, nt)
-            t = (D @ t[:, :, None])[:, :, 0]
-            return self.blocks.solve(v) - Z @ t.ravel()
+            def precondition(v: np.ndarray) -> np.ndarray:
+                # M^-1 v = P0^-1 v - Z D (I + G D)^-1 Z^T v  (Z^T v = F4_B P0^-1 v: P0 is symmetric)
+                t = solve_S(Z.T @ v).reshape(-1, nt)
+                t = (D @ t[:, :, None])[:, :, 0]
+                return self.blocks.solve(v) - Z @ t.ravel()
 
         def matvec(v: np.ndarray) -> np.ndarray:
             f = self.map.fields(v)
@@ -278,9 +304,23 @@ class ExactNewtonSolver:
         # than what takes the next residual a decade below GRADIENT_RTOL (the last step)
         res = float(np.abs(pt.grad).max()) / scale
         rtol = min(CG_RTOL_MAX, max(res**FORCING, 0.1 * GRADIENT_RTOL / max(res, 1e-300)))
-        step, its = _pcg(matvec, precondition, -pt.grad, rtol)
+        if solve_sym is not None and self._symmetric_state(pt, rtol):
+            # H does not couple the symmetric and antisymmetric modes here (to SYMMETRY_RTOL) and the
+            # antisymmetric residual is below the step's tolerance: M^-1 is H^-1 on the symmetric modes,
+            # the exact Newton step without CG
+            step, its = precondition(-pt.grad), 0
+        else:
+            step, its = _pcg(matvec, precondition, -pt.grad, rtol)
         self._last_cg = its
         return step, its
+
+    def _symmetric_state(self, pt: _Point, rtol: float) -> bool:
+        """Whether the state is reflection-symmetric to SYMMETRY_RTOL (antisymmetric amplitudes against
+        the symmetric ones) and the antisymmetric gradient is below a tenth of the CG tolerance rtol."""
+        sym, anti = self.symmetric.sym, self.symmetric.anti
+        eta, g = pt.eta, pt.grad
+        return (float(np.abs(eta[anti]).max()) <= SYMMETRY_RTOL * float(np.abs(eta[sym]).max())
+                and float(np.linalg.norm(g[anti])) <= 0.1 * rtol * float(np.linalg.norm(g)))
 
     # --- solving ---------------------------------------------------------------------------------
     def result(self, deflection: float, mu: float, half: int, start: float) -> StaticResult:
