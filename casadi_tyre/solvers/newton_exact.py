@@ -244,38 +244,77 @@ class ExactNewtonSolver:
         return pt
 
     def _direction(self, w: _Window, pt: _Point, scale: float, full: bool = True) -> tuple[np.ndarray, int]:
-        """Newton direction by PCG on the exact H. Preconditioner M = P0 + F4_W^T D F4_W over the
-        window nodes W, D_i = (H_i - H0) on the tread fields (u_r, u_theta, eps, beta) plus the active
-        element's tread Hessian: exact Woodbury with the window flexibility F4_W P0^-1 F4_W^T."""
+        """Newton direction on the exact H: the dense solve on the symmetric modes (:meth:`_dense`) at a
+        symmetric state, else PCG preconditioned by it, or (``full`` False, or H_ss not positive
+        definite) by the window Woodbury M of :meth:`_woodbury`."""
         A = np.flatnonzero(pt.active)
         n, nt = w.n, TREAD_FIELDS
         He = pt.tread[2].reshape(nt, n, nt)[:, A, :].transpose(1, 0, 2)  # (na, 4, 4)
         Hn = pt.node_h
         nodes_A = w.nodes[A]
-        solve_sym = None
-        if full and self.symmetric is not None:
-            h = Hn.copy()
-            h[:nt, nodes_A, :nt] += He.transpose(1, 0, 2)
-            solve_sym = self.symmetric.factor(h)
-            self.factorisations += solve_sym is not None
-        key = (pt.active.tobytes(), full)
-        if solve_sym is not None:
-            sym, anti = self.symmetric.sym, self.symmetric.anti
+        # inexact Newton: relative CG tolerance ~ the residual (quadratic convergence), but no tighter
+        # than what takes the next residual a decade below GRADIENT_RTOL (the last step)
+        res = float(np.abs(pt.grad).max()) / scale
+        rtol = min(CG_RTOL_MAX, max(res**FORCING, 0.1 * GRADIENT_RTOL / max(res, 1e-300)))
+        direct = full and self.symmetric is not None and self._symmetric_state(pt, scale)
+        precondition = self._dense(Hn, He, nodes_A) if full and self.symmetric is not None else None
+        if precondition is None:
+            direct = False
+            precondition = self._woodbury(w, pt, A, He, full)
 
-            def precondition(v: np.ndarray) -> np.ndarray:
-                # M^-1 = H_ss^-1 (exact, dense) + (P0^-1)_aa on the antisymmetric modes
-                va = v.copy()
-                va[sym] = 0.0
-                out = self.blocks.solve(va)
-                out[sym] = solve_sym(v[sym])
-                return out
-        elif self._pre is None or self._pre[0] != key or self._last_cg > REFACTOR_CG:
+        def matvec(v: np.ndarray) -> np.ndarray:
+            f = self.map.fields(v)
+            W = np.einsum("anb,bn->an", Hn, f)
+            W[:nt, nodes_A] += np.einsum("afg,ga->fa", He, f[:nt, nodes_A])
+            return self.map.adjoint(W)
+
+        if direct:
+            # H does not couple the symmetric and antisymmetric modes here (to SYMMETRY_RTOL) and the
+            # antisymmetric residual is converged: the exact Newton step on the symmetric modes, no CG
+            step, its = np.zeros_like(pt.grad), 0
+            step[self.symmetric.sym] = precondition.symmetric(-pt.grad[self.symmetric.sym])
+        else:
+            step, its = _pcg(matvec, precondition, -pt.grad, rtol)
+        self._last_cg = its
+        return step, its
+
+    def _dense(self, Hn: np.ndarray, He: np.ndarray, nodes_A: np.ndarray):
+        """M^-1 = H_ss^-1 + (P0^-1)_aa: H_ss the exact Newton matrix (node Hessians Hn plus the active
+        tread Hessians He) on the symmetric modes, dense Cholesky (:mod:`.symmetric_hessian`), and P0 on
+        the antisymmetric ones; None if H_ss is not positive definite."""
+        nt = TREAD_FIELDS
+        h = Hn.copy()
+        h[:nt, nodes_A, :nt] += He.transpose(1, 0, 2)
+        solve_sym = self.symmetric.factor(h)
+        if solve_sym is None:
+            return None
+        self.factorisations += 1
+        sym = self.symmetric.sym
+
+        def precondition(v: np.ndarray) -> np.ndarray:
+            va = v.copy()
+            va[sym] = 0.0
+            out = self.blocks.solve(va)  # P0 does not couple the symmetric and antisymmetric modes
+            out[sym] = solve_sym(v[sym])
+            return out
+
+        precondition.symmetric = solve_sym
+        return precondition
+
+    def _woodbury(self, w: _Window, pt: _Point, A: np.ndarray, He: np.ndarray, full: bool):
+        """M^-1 for M = P0 + F4_W^T D F4_W over the window nodes W, D_i = (H_i - H0) on the tread
+        fields (u_r, u_theta, eps, beta) plus the active element's tread Hessian (``full``; else the
+        active tread only): exact Woodbury with the window flexibility F4_W P0^-1 F4_W^T, the
+        factorisation kept while the active set is unchanged and CG takes at most REFACTOR_CG."""
+        nt = TREAD_FIELDS
+        key = (pt.active.tobytes(), full)
+        if self._pre is None or self._pre[0] != key or self._last_cg > REFACTOR_CG:
             # full: the window's belt deviation and the active tread; else (fallback when that M is not
             # positive definite, e.g. far from the solution) the active tread only
             B = np.arange(w.n) if full else A  # window indices of the Woodbury update
             nb = len(B)
             if full:
-                D = Hn[:nt, w.nodes[B], :nt].transpose(1, 0, 2) - self.H0[:nt, :nt]  # (nb, 4, 4)
+                D = pt.node_h[:nt, w.nodes[B], :nt].transpose(1, 0, 2) - self.H0[:nt, :nt]  # (nb, 4, 4)
                 D[A] += He
             else:
                 D = He.copy()
@@ -285,42 +324,24 @@ class ExactNewtonSolver:
             S[np.diag_indices(nt * nb)] += 1.0  # I + G D: [q, (b, l)] = delta + sum_k G[q, (b, k)] D_b[k, l]
             self._pre = (key, D, _factor(S, once=False), Z)
             self.factorisations += 1
-        if solve_sym is None:
-            _, D, solve_S, Z = self._pre
+        _, D, solve_S, Z = self._pre
 
-            def precondition(v: np.ndarray) -> np.ndarray:
-                # M^-1 v = P0^-1 v - Z D (I + G D)^-1 Z^T v  (Z^T v = F4_B P0^-1 v: P0 is symmetric)
-                t = solve_S(Z.T @ v).reshape(-1, nt)
-                t = (D @ t[:, :, None])[:, :, 0]
-                return self.blocks.solve(v) - Z @ t.ravel()
+        def precondition(v: np.ndarray) -> np.ndarray:
+            # M^-1 v = P0^-1 v - Z D (I + G D)^-1 Z^T v  (Z^T v = F4_B P0^-1 v: P0 is symmetric)
+            t = solve_S(Z.T @ v).reshape(-1, nt)
+            t = (D @ t[:, :, None])[:, :, 0]
+            return self.blocks.solve(v) - Z @ t.ravel()
 
-        def matvec(v: np.ndarray) -> np.ndarray:
-            f = self.map.fields(v)
-            W = np.einsum("anb,bn->an", Hn, f)
-            W[:nt, nodes_A] += np.einsum("afg,ga->fa", He, f[:nt, nodes_A])
-            return self.map.adjoint(W)
+        return precondition
 
-        # inexact Newton: relative CG tolerance ~ the residual (quadratic convergence), but no tighter
-        # than what takes the next residual a decade below GRADIENT_RTOL (the last step)
-        res = float(np.abs(pt.grad).max()) / scale
-        rtol = min(CG_RTOL_MAX, max(res**FORCING, 0.1 * GRADIENT_RTOL / max(res, 1e-300)))
-        if solve_sym is not None and self._symmetric_state(pt, rtol):
-            # H does not couple the symmetric and antisymmetric modes here (to SYMMETRY_RTOL) and the
-            # antisymmetric residual is below the step's tolerance: M^-1 is H^-1 on the symmetric modes,
-            # the exact Newton step without CG
-            step, its = precondition(-pt.grad), 0
-        else:
-            step, its = _pcg(matvec, precondition, -pt.grad, rtol)
-        self._last_cg = its
-        return step, its
-
-    def _symmetric_state(self, pt: _Point, rtol: float) -> bool:
+    def _symmetric_state(self, pt: _Point, scale: float) -> bool:
         """Whether the state is reflection-symmetric to SYMMETRY_RTOL (antisymmetric amplitudes against
-        the symmetric ones) and the antisymmetric gradient is below a tenth of the CG tolerance rtol."""
+        the symmetric ones) with its antisymmetric residual converged (below a tenth of GRADIENT_RTOL of
+        the force scale: round-off; the symmetric solution has eta_anti = 0)."""
         sym, anti = self.symmetric.sym, self.symmetric.anti
         eta, g = pt.eta, pt.grad
         return (float(np.abs(eta[anti]).max()) <= SYMMETRY_RTOL * float(np.abs(eta[sym]).max())
-                and float(np.linalg.norm(g[anti])) <= 0.1 * rtol * float(np.linalg.norm(g)))
+                and float(np.abs(g[anti]).max()) <= 0.1 * GRADIENT_RTOL * scale)
 
     # --- solving ---------------------------------------------------------------------------------
     def result(self, deflection: float, mu: float, half: int, start: float) -> StaticResult:
@@ -482,8 +503,11 @@ class ExactNewtonSolver:
         tip = out[3]
         Gb[:TREAD_FIELDS, w.nodes] += gt
         ops = model.fields.shapes  # fields x nodes x modes
-        residual = np.einsum("fnm,fn->m", ops, Gb)
-        tread_modal = np.einsum("fnm,fn->m", ops[:TREAD_FIELDS, w.nodes], gt)
+        m = ops.shape[2]
+        residual = ops.reshape(-1, m).T @ Gb.ravel()  # sum_{f, n} ops[f, n, :] Gb[f, n]
+        Gt = np.zeros((TREAD_FIELDS, ops.shape[1]))
+        Gt[:, w.nodes] = gt
+        tread_modal = ops[:TREAD_FIELDS].reshape(-1, m).T @ Gt.ravel()
         scale = max(float(np.abs(model.inflation_load).max()), float(np.abs(tread_modal).max()))
         peak = max(float(force[1].max()), 1e-30)
         free_gap = np.where(in_contact, 0.0, tip[1] - level)

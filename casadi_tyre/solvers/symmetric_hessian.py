@@ -105,18 +105,18 @@ class SymmetricHessian:
                     rows.append(entry[sel])
                     cols.append(c)
                     vals.append(v)
-        self.A = sp.csr_matrix((np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))),
-                               shape=(len(iu), len(pairs) * nf * 2))
+        # rows: the entries' positions in the column-major (Fortran) nt x nt matrix, the lower triangle empty
+        flat = iu + nt * ju
+        self.A = sp.csr_matrix((np.concatenate(vals), (flat[np.concatenate(rows)], np.concatenate(cols))),
+                               shape=(nt * nt, len(pairs) * nf * 2))
         self.A.sum_duplicates()
-        self._iu, self._ju, self.nt = iu, ju, nt
+        self.nt = nt
 
     def assemble(self, h: np.ndarray) -> np.ndarray:
         """Dense H_trig (upper triangle filled, Fortran order) of node Hessians h (6 x n_nodes x 6)."""
         g = self.W @ h.transpose(0, 2, 1).reshape(36, -1)  # (pairs, nodes)
         spectrum = np.fft.rfft(g, axis=1)
-        H = np.zeros((self.nt, self.nt), order="F")
-        H[self._iu, self._ju] = self.A @ spectrum.view(float).ravel()
-        return H
+        return (self.A @ spectrum.view(float).ravel()).reshape(self.nt, self.nt, order="F")
 
     def factor(self, h: np.ndarray):
         """Solver of the symmetric modal block (Q^T H_trig Q) y = b, or None if not positive definite."""
