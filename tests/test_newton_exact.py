@@ -129,23 +129,11 @@ def test_hessian_vector_product_matches_finite_differences(tyres):
     pt = solver._point(w, eta, level)
     rng = np.random.default_rng(0)
     v = rng.standard_normal(len(eta)) * 1e-4
-    captured = {}
-
-    def grab(matvec, precondition, b, rtol):
-        captured["matvec"] = matvec
-        return np.zeros_like(b), 0
-
-    original = newton_exact._pcg
-    newton_exact._pcg = grab
-    try:
-        solver._direction(w, pt, 1.0)
-    finally:
-        newton_exact._pcg = original
     h = 1e-8 / np.abs(v).max()
     plus, minus = solver._point(w, eta + h * v, level), solver._point(w, eta - h * v, level)
     assert np.array_equal(plus.active, pt.active) and np.array_equal(minus.active, pt.active)
     fd = (plus.grad - minus.grad) / (2 * h)
-    Hv = captured["matvec"](v)
+    Hv = solver.hessian_product(w, pt)(v)
     assert np.abs(Hv - fd).max() / np.abs(fd).max() < 5e-10
 
 
@@ -168,7 +156,7 @@ def test_auto_picks_it_and_falls_back(tyres, monkeypatch):
     tyre = _tyre("linear", 100)
     r = tyre.solve_static(0.02, mu=0.0)
     assert (r.solver.method, r.solver.status) == (newton_exact.METHOD, newton_exact.STATUS)
-    assert r.solver.extra["cg_iterations"] > 0
+    assert r.solver.extra["factorisations"] > 0 and r.solver.extra["direct_steps"] > 0
     # a Newton failure: auto solves with IPOPT and says so; method="newton" raises
     monkeypatch.setattr(newton_exact, "MAX_ITERATIONS", 1)
     tyre = _tyre("linear", 100)

@@ -221,6 +221,7 @@ class ExactNewtonSolver:
         self._windows: LRUDict = LRUDict(8)
         self._tips: np.ndarray | None = None
         self.cg_history: list[int] = []
+        self.factorisations = self.fallbacks = self.direct_steps = 0
 
     def window(self, half: int) -> _Window:
         return self._windows.get_or_build(half, lambda: _Window(self.model, half, self.blocks, self.kernels))
@@ -262,21 +263,31 @@ class ExactNewtonSolver:
             direct = False
             precondition = self._woodbury(w, pt, A, He, full)
 
+        if direct:
+            # H does not couple the symmetric and antisymmetric modes here (to SYMMETRY_RTOL) and the
+            # antisymmetric residual is converged: the exact Newton step on the symmetric modes, no CG
+            step, its = np.zeros_like(pt.grad), 0
+            step[self.symmetric.sym] = precondition.symmetric(-pt.grad[self.symmetric.sym])
+            self.direct_steps += 1
+        else:
+            step, its = _pcg(self.hessian_product(w, pt), precondition, -pt.grad, rtol)
+        self._last_cg = its
+        return step, its
+
+    def hessian_product(self, w: _Window, pt: _Point):
+        """v -> H v at ``pt``: the node Hessians and the active tread Hessians through the FFT field maps."""
+        nt = TREAD_FIELDS
+        A = np.flatnonzero(pt.active)
+        He = pt.tread[2].reshape(nt, w.n, nt)[:, A, :].transpose(1, 0, 2)  # (na, 4, 4)
+        Hn, nodes_A = pt.node_h, w.nodes[A]
+
         def matvec(v: np.ndarray) -> np.ndarray:
             f = self.map.fields(v)
             W = np.einsum("anb,bn->an", Hn, f)
             W[:nt, nodes_A] += np.einsum("afg,ga->fa", He, f[:nt, nodes_A])
             return self.map.adjoint(W)
 
-        if direct:
-            # H does not couple the symmetric and antisymmetric modes here (to SYMMETRY_RTOL) and the
-            # antisymmetric residual is converged: the exact Newton step on the symmetric modes, no CG
-            step, its = np.zeros_like(pt.grad), 0
-            step[self.symmetric.sym] = precondition.symmetric(-pt.grad[self.symmetric.sym])
-        else:
-            step, its = _pcg(matvec, precondition, -pt.grad, rtol)
-        self._last_cg = its
-        return step, its
+        return matvec
 
     def _dense(self, Hn: np.ndarray, He: np.ndarray, nodes_A: np.ndarray):
         """M^-1 = H_ss^-1 + (P0^-1)_aa: H_ss the exact Newton matrix (node Hessians Hn plus the active
@@ -382,7 +393,8 @@ class ExactNewtonSolver:
         kkt, force = self._kkt(w, F, eta, contact, in_contact, gap, level)
         check_kkt(kkt, KKT_RTOL, "exact Newton", f"d = {deflection:.6g} m", its)
         stats = SolverStats(STATUS, its, time.perf_counter() - start, nlp_solves=1, fixed_point_iterations=0,
-                            increments=1, extra={"cg_iterations": cg, **{f"kkt_{k}": v for k, v in kkt.items()}},
+                            increments=1, extra={"cg_iterations": cg, "factorisations": self.factorisations,
+                                   "direct_steps": self.direct_steps, **{f"kkt_{k}": v for k, v in kkt.items()}},
                             method=METHOD)
         return eta, w.nodes, contact, force, gap, in_contact, stats
 
@@ -392,7 +404,7 @@ class ExactNewtonSolver:
         if not math.isfinite(pt.energy):
             raise SolverError("exact Newton: the start point is outside the model's domain", status="BadStart")
         self.cg_history = []
-        self._pre, self._last_cg, self.factorisations, self.fallbacks = None, 0, 0, 0
+        self._pre, self._last_cg, self.factorisations, self.fallbacks, self.direct_steps = None, 0, 0, 0, 0
 
         def direction(q, scale):
             step, cg = self._direction(w, q, scale)
