@@ -471,8 +471,19 @@ class ExactNewtonSolver:
                 break
             active = A
             D = out[2].reshape(nt, n, nt)[:, A, :].transpose(1, 0, 2)  # (na, 4, 4)
-            ie = (nt * A[:, None] + np.arange(nt)).ravel()
             r = y - y_inf + w.G @ g
+            if START_RANK_ONE:
+                # Jacobian I + G U U^T, U_i = sqrt(lambda_i) v_i the dominant eigenpair of D_i (the normal
+                # tread stiffness; the others are ~1e-6 of it, measured at 30 mm): Woodbury on an
+                # na x na SPD matrix. The residual r is exact, so only the start's convergence rate changes.
+                lam, vec = np.linalg.eigh(D)
+                U = vec[:, :, -1] * np.sqrt(np.maximum(lam[:, -1], 0.0))[:, None]  # (na, 4)
+                GU = np.einsum("qbk,bk->qb", w.G.reshape(nt * n, n, nt)[:, A, :], U)  # G U (4n x na)
+                K = np.einsum("bk,bkc->bc", U, GU.reshape(n, nt, -1)[A])  # U^T G U
+                K[np.diag_indices(len(A))] += 1.0
+                y = y - r + GU @ np.linalg.solve(K, np.einsum("bk,bk->b", U, r.reshape(n, nt)[A]))
+                continue
+            ie = (nt * A[:, None] + np.arange(nt)).ravel()
             GA = w.G[:, ie]
             na = len(A)
             S = (GA[ie].reshape(nt * na, na, nt).transpose(1, 0, 2) @ D).transpose(1, 0, 2).reshape(nt * na, nt * na)
@@ -536,6 +547,8 @@ class ExactNewtonSolver:
 START_CIRCUMFERENCE = 1.0
 #: Newton iterations of the linearised start problem (at most; it stops when its active set settles).
 START_LINEARISED = 8
+#: The start's semismooth Newton with the rank-one (normal stiffness) part of each tread Hessian.
+START_RANK_ONE = True
 #: Fixed-point passes of the start's second-order inextensibility (0: first order only).
 START_ORDER = 2
 
