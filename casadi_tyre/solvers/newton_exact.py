@@ -473,12 +473,17 @@ class ExactNewtonSolver:
             D = out[2].reshape(nt, n, nt)[:, A, :].transpose(1, 0, 2)  # (na, 4, 4)
             r = y - y_inf + w.G @ g
             if START_RANK_ONE:
-                # Jacobian I + G U U^T, U_i = sqrt(lambda_i) v_i the dominant eigenpair of D_i (the normal
-                # tread stiffness; the others are ~1e-6 of it, measured at 30 mm): Woodbury on an
-                # na x na SPD matrix. The residual r is exact, so only the start's convergence rate changes.
-                lam, vec = np.linalg.eigh(D)
-                U = vec[:, :, -1] * np.sqrt(np.maximum(lam[:, -1], 0.0))[:, None]  # (na, 4)
-                GU = np.einsum("qbk,bk->qb", w.G.reshape(nt * n, n, nt)[:, A, :], U)  # G U (4n x na)
+                # Jacobian I + G U U^T with U_i U_i^T the rank-one part of D_i (the normal tread stiffness;
+                # its other eigenvalues are ~1e-6 of it, measured at 30 mm): U_i = D_i e_j / sqrt(D_i,jj),
+                # j its largest diagonal entry (exact for a rank-one D_i). Woodbury on an na x na SPD
+                # matrix; the residual r is exact, so only the start's convergence rate changes.
+                j = np.argmax(np.diagonal(D, axis1=1, axis2=2), axis=1)
+                col = D[np.arange(len(A)), :, j]  # (na, 4)
+                pivot = col[np.arange(len(A)), j]
+                U = np.zeros((n, nt))
+                U[A] = np.where(pivot > 0, 1.0 / np.sqrt(np.abs(pivot)), 0.0)[:, None] * col
+                GU = np.einsum("qbk,bk->qb", w.G.reshape(nt * n, n, nt), U)[:, A]  # G U (4n x na)
+                U = U[A]
                 K = np.einsum("bk,bkc->bc", U, GU.reshape(n, nt, -1)[A])  # U^T G U
                 K[np.diag_indices(len(A))] += 1.0
                 y = y - r + GU @ np.linalg.solve(K, np.einsum("bk,bk->b", U, r.reshape(n, nt)[A]))
