@@ -16,10 +16,14 @@ Hessian by AD through the composition, i.e. the chain rule through psi). That le
 minimisation of a C^1, piecewise C^2 energy of eta alone.
 
 Newton matrix H = sum_i F_i^T H_i F_i (6 x 6 node Hessians) + sum_A F4_i^T h_i F4_i (4 x 4 tread
-Hessians of the active elements). Neither part has newton.py's exact structure any more (the belt is
-nonlinear at every node), so the step is inexact Newton: conjugate gradients on the exact H, with
-products by FFT field maps (:class:`~casadi_tyre.solvers.gram.TrigMap` on the six exact fields),
-preconditioned by
+Hessians of the active elements). The problem is symmetric under theta -> -theta, and at a symmetric
+state H does not couple the symmetric modes (cos columns) with the antisymmetric ones: H_ss, H on the
+201 symmetric modes, is assembled densely by the trigonometric Gram identity and Cholesky-factorised at
+every iteration (:mod:`.symmetric_hessian`), and the step is the exact Newton step -H_ss^-1 g there (zero
+on the antisymmetric modes, whose residual is round-off), with no CG. Otherwise the step is inexact
+Newton: conjugate gradients on the exact H, with products by FFT field maps
+(:class:`~casadi_tyre.solvers.gram.TrigMap` on the six exact fields), preconditioned by
+H_ss^-1 + (P0^-1)_aa, or, where H_ss is not positive definite, by
 
     M = P0 + F4_A^T h_A F4_A,
 
@@ -133,6 +137,15 @@ def _kernels(model: TyreModel) -> dict[str, ca.Function]:
     return _KERNELS.get_or_build(("exact", model.params.n_nodes, model.sidewall), build)
 
 
+def _symmetric_hessian(model: TyreModel) -> SymmetricHessian | None:
+    """The dense symmetric-mode Newton matrix of the model's basis, or None where it does not apply
+    (harmonic orders above n_nodes / 4, columns that are not cos / sin oriented)."""
+    try:
+        return SymmetricHessian(model.fields, model.params.R, model.params.n_nodes)
+    except ValueError:
+        return None
+
+
 class _Blocks:
     """P0 = sum_i F_i^T H0 F_i for the node-uniform inflated Hessian H0 (6 x 6): block diagonal per
     harmonic order (discrete orthogonality, orders < N/2), inverted block by block."""
@@ -217,7 +230,7 @@ class ExactNewtonSolver:
         H0 = np.asarray(kernels["exact_node_newton"](f0, model.p)[2])
         self.H0 = H0
         self.blocks = _Blocks(model, H0)
-        self.symmetric = SymmetricHessian(fb, model.params.R, N) if DENSE_SYMMETRIC else None
+        self.symmetric = _symmetric_hessian(model) if DENSE_SYMMETRIC else None
         self._windows: LRUDict = LRUDict(8)
         self._tips: np.ndarray | None = None
         self.cg_history: list[int] = []

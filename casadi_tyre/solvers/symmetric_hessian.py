@@ -38,7 +38,7 @@ def _trig_fields(R: float) -> list[tuple[int, int, int, np.ndarray]]:
 
 
 class SymmetricHessian:
-    """H on the symmetric columns of a complete trigonometric basis (orders 0..n_max < n_nodes / 2).
+    """H on the symmetric columns of a complete trigonometric basis (orders 0..n_max <= n_nodes / 4).
 
     :attr:`sym` are the symmetric columns (basis order), :meth:`assemble` maps node Hessians
     (6 x n_nodes x 6, [a, node, b]) to the dense symmetric upper triangle in the trigonometric basis, and
@@ -50,8 +50,8 @@ class SymmetricHessian:
         orders = np.asarray(fields.orders).astype(int)
         alpha, gamma = fields.alpha, fields.gamma
         nmax = int(orders.max())
-        if 2 * nmax > n_nodes:
-            raise ValueError("SymmetricHessian needs every harmonic order at most n_nodes / 2")
+        if 4 * nmax > n_nodes:  # the products' orders n + n' <= 2 n_max must not alias (Nyquist n_nodes / 2)
+            raise ValueError("SymmetricHessian needs every harmonic order at most n_nodes / 4")
         self.n_nodes, self.nmax = n_nodes, nmax
         # symmetric columns: u_r = alpha_r cos, u_theta = gamma_t sin (gamma_r = alpha_t = 0; the uniform
         # rotation u_theta = const is antisymmetric)
