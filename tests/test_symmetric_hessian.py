@@ -98,3 +98,23 @@ def test_not_positive_definite_is_reported():
     h = -np.repeat(np.eye(6)[:, None, :], model.params.n_nodes, axis=1)
     assert S.factor(h) is None
     assert S.factor(-h) is not None
+
+
+@pytest.mark.parametrize("sidewall", ["linear", "string"])
+def test_same_answer_as_the_cg_solver(sidewall, monkeypatch):
+    """The dense direct steps and the CG steps with the window Woodbury preconditioner (DENSE_SYMMETRIC
+    off: the solver before 2026-12-18) converge to the same load, 100 nodes, 1 / 10 / 30 / 50 mm; the dense
+    solver takes no CG step. Measured: <= 8.9e-11 relative (linear, 10 mm: both stop below the 1e-10
+    residual tolerance, the dense one after 3 iterations at 3.7e-11, the CG one after 4 at 2.3e-12),
+    <= 1.3e-12 elsewhere; limit 3e-10 (the 100-node IPOPT tolerance of tests/test_newton_exact.py)."""
+    loads = {}
+    for dense in (True, False):
+        monkeypatch.setattr(newton_exact, "DENSE_SYMMETRIC", dense)
+        tyre = _tyre(sidewall, 100)
+        for d in (0.001, 0.01, 0.03, 0.05):
+            r = tyre.solve_static(d, mu=0.0)
+            assert r.solver.method == newton_exact.METHOD
+            assert (r.solver.extra["cg_iterations"] == 0) == dense and (r.solver.extra["direct_steps"] > 0) == dense
+            loads[dense, d] = r.vertical_load_N
+    for d in (0.001, 0.01, 0.03, 0.05):
+        assert abs(loads[True, d] / loads[False, d] - 1) < 3e-10, d
