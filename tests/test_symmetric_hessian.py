@@ -78,10 +78,11 @@ def test_direct_step_is_the_newton_step_and_cuts_cg(start_system):
         nt, n = newton_exact.TREAD_FIELDS, w.n
         A = np.flatnonzero(pt.active)
         He = pt.tread[2].reshape(nt, n, nt)[:, A, :].transpose(1, 0, 2)
-        dense = solver._dense(pt.node_h, He, w.nodes[A])
-        assert dense is not None  # H_ss positive definite at the start
+        out = solver._dense(pt.node_h, He, w.nodes[A])
+        assert out is not None  # H_ss positive definite at the start
+        solve_sym, dense = out
         direct = np.zeros_like(pt.grad)
-        direct[sym] = dense.symmetric(-pt.grad[sym])
+        direct[sym] = solve_sym(-pt.grad[sym])
         matvec = solver.hessian_product(w, pt)
         woodbury = solver._woodbury(w, pt, A, He, True)
         step_w, cg_w = newton_exact._pcg(matvec, woodbury, -pt.grad, 1e-10)

@@ -270,17 +270,15 @@ class ExactNewtonSolver:
         # than what takes the next residual a decade below GRADIENT_RTOL (the last step)
         res = float(np.abs(pt.grad).max()) / scale
         rtol = min(CG_RTOL_MAX, max(res**FORCING, 0.1 * GRADIENT_RTOL / max(res, 1e-300)))
-        direct = full and self.symmetric is not None and self._symmetric_state(pt, scale)
-        precondition = self._dense(Hn, He, nodes_A) if full and self.symmetric is not None else None
-        if precondition is None:
-            direct = False
-            precondition = self._woodbury(w, pt, A, He, full)
+        dense = self._dense(Hn, He, nodes_A) if full and self.symmetric is not None else None
+        direct = dense is not None and self._symmetric_state(pt, scale)
+        precondition = self._woodbury(w, pt, A, He, full) if dense is None else dense[1]
 
         if direct:
             # H does not couple the symmetric and antisymmetric modes here (to SYMMETRY_RTOL) and the
             # antisymmetric residual is converged: the exact Newton step on the symmetric modes, no CG
             step, its = np.zeros_like(pt.grad), 0
-            step[self.symmetric.sym] = precondition.symmetric(-pt.grad[self.symmetric.sym])
+            step[self.symmetric.sym] = dense[0](-pt.grad[self.symmetric.sym])
             self.direct_steps += 1
         else:
             step, its = _pcg(self.hessian_product(w, pt), precondition, -pt.grad, rtol)
@@ -303,9 +301,10 @@ class ExactNewtonSolver:
         return matvec
 
     def _dense(self, Hn: np.ndarray, He: np.ndarray, nodes_A: np.ndarray):
-        """M^-1 = H_ss^-1 + (P0^-1)_aa: H_ss the exact Newton matrix (node Hessians Hn plus the active
-        tread Hessians He) on the symmetric modes, dense Cholesky (:mod:`.symmetric_hessian`), and P0 on
-        the antisymmetric ones; None if H_ss is not positive definite."""
+        """(H_ss^-1, M^-1) with M^-1 = H_ss^-1 + (P0^-1)_aa: H_ss the exact Newton matrix (node Hessians
+        Hn plus the active tread Hessians He) on the symmetric modes, dense Cholesky
+        (:mod:`.symmetric_hessian`), and P0 on the antisymmetric ones; None if H_ss is not positive
+        definite."""
         nt = TREAD_FIELDS
         h = Hn.copy()
         h[:nt, nodes_A, :nt] += He.transpose(1, 0, 2)
@@ -322,8 +321,7 @@ class ExactNewtonSolver:
             out[sym] = solve_sym(v[sym])
             return out
 
-        precondition.symmetric = solve_sym
-        return precondition
+        return solve_sym, precondition
 
     def _woodbury(self, w: _Window, pt: _Point, A: np.ndarray, He: np.ndarray, full: bool):
         """M^-1 for M = P0 + F4_W^T D F4_W over the window nodes W, D_i = (H_i - H0) on the tread

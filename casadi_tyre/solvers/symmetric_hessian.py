@@ -17,7 +17,7 @@ in the strains). So
 
 and each inner sum is 1/2 [C(n - n') +- C(n + n')] or 1/2 [S(n + n') +- S(n - n')] of the discrete
 Fourier coefficients of g_kl (exact identities, as in :mod:`.gram`): one sparse product (upper
-triangle, ~18 terms an entry) of the 21 g_kl's real FFTs. The modal block is Q^T H_trig Q, Q the
+triangle, ~15 terms an entry) of the 21 g_kl's real FFTs. The modal block is Q^T H_trig Q, Q the
 per-order 2 x 2 map from the symmetric columns to (phi_r, phi_t).
 """
 
@@ -90,17 +90,17 @@ class SymmetricHessian:
                 n, m = tn[iu][sel], tn[ju][sel]
                 w = 0.5 * n.astype(float) ** dk * m.astype(float) ** dl
                 q = pair_index[(min(k, l), max(k, l))]
-                # columns of the rfft spectrum of g_q viewed as (Re, Im): C(m) = Re, S(m) = -Im
-                re = lambda f: (q * nf + f) * 2  # noqa: E731
                 d, s = n - m, n + m
+                # columns of the rfft spectrum of g_q viewed as (Re, Im) pairs: C(m) = Re, S(m) = -Im
+                cd, cs = 2 * (q * nf + np.abs(d)), 2 * (q * nf + s)
                 if pk == 0 and pl == 0:  # cos n cos n' = 1/2 [cos (n - n') + cos (n + n')]
-                    terms = [(re(np.abs(d)), w), (re(s), w)]
+                    terms = [(cd, w), (cs, w)]
                 elif pk == 1 and pl == 1:  # sin sin = 1/2 [cos (n - n') - cos (n + n')]
-                    terms = [(re(np.abs(d)), w), (re(s), -w)]
-                elif pk == 0:  # cos n sin n' = 1/2 [sin (n + n') - sin (n - n')]; S = -Im
-                    terms = [(re(s) + 1, -w), (re(np.abs(d)) + 1, w * np.sign(d))]
+                    terms = [(cd, w), (cs, -w)]
+                elif pk == 0:  # cos n sin n' = 1/2 [sin (n + n') - sin (n - n')], S(-m) = -S(m)
+                    terms = [(cs + 1, -w), (cd + 1, w * np.sign(d))]
                 else:  # sin n cos n' = 1/2 [sin (n + n') + sin (n - n')]
-                    terms = [(re(s) + 1, -w), (re(np.abs(d)) + 1, -w * np.sign(d))]
+                    terms = [(cs + 1, -w), (cd + 1, -w * np.sign(d))]
                 for c, v in terms:
                     rows.append(entry[sel])
                     cols.append(c)
