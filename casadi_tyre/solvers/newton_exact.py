@@ -16,10 +16,14 @@ Hessian by AD through the composition, i.e. the chain rule through psi). That le
 minimisation of a C^1, piecewise C^2 energy of eta alone.
 
 Newton matrix H = sum_i F_i^T H_i F_i (6 x 6 node Hessians) + sum_A F4_i^T h_i F4_i (4 x 4 tread
-Hessians of the active elements). Neither part has newton.py's exact structure any more (the belt is
-nonlinear at every node), so the step is inexact Newton: conjugate gradients on the exact H, with
-products by FFT field maps (:class:`~casadi_tyre.solvers.gram.TrigMap` on the six exact fields),
-preconditioned by
+Hessians of the active elements). The problem is symmetric under theta -> -theta, and at a symmetric
+state H does not couple the symmetric modes (cos columns) with the antisymmetric ones: H_ss, H on the
+201 symmetric modes, is assembled densely by the trigonometric Gram identity and Cholesky-factorised at
+every iteration (:mod:`.symmetric_hessian`), and the step is the exact Newton step -H_ss^-1 g there (zero
+on the antisymmetric modes, whose residual is round-off), with no CG. Otherwise the step is inexact
+Newton: conjugate gradients on the exact H, with products by FFT field maps
+(:class:`~casadi_tyre.solvers.gram.TrigMap` on the six exact fields), preconditioned by
+H_ss^-1 + (P0^-1)_aa, or, where H_ss is not positive definite, by
 
     M = P0 + F4_A^T h_A F4_A,
 
@@ -55,6 +59,7 @@ from . import newton
 from .exact import inextensible_u_theta, node_potential
 from .gram import SparseTrigMap
 from .newton import _Call, _factor, check_kkt, newton_iterations, road_and_harmonics_unsupported
+from .symmetric_hessian import SymmetricHessian
 
 NF = len(FIELDS)
 #: Newton iterations before giving up.
@@ -74,6 +79,13 @@ FORCING = 1.0
 #: solve took at most this many iterations (chord preconditioner); else refactorised.
 REFACTOR_CG = 8
 CG_MAX_ITERATIONS = 400
+#: Precondition by the exact Newton matrix on the reflection-symmetric modes (dense Cholesky per Newton
+#: iteration, :mod:`.symmetric_hessian`); False: the window Woodbury preconditioner only.
+DENSE_SYMMETRIC = True
+#: A state whose antisymmetric amplitudes are at most this fraction of the symmetric ones is symmetric:
+#: the Newton step is then the dense solve alone (the neglected sym-antisym coupling of H is of that
+#: relative size). Measured, 400 nodes, 30 mm: 1e-15 (the start and every iterate).
+SYMMETRY_RTOL = 1e-10
 STATUS = "Newton_Converged"
 METHOD = "newton-exact"
 
@@ -123,6 +135,15 @@ def _kernels(model: TyreModel) -> dict[str, ca.Function]:
         return compile_functions(f"newton_exact_{model.params.n_nodes}_{model.sidewall}", fns).functions
 
     return _KERNELS.get_or_build(("exact", model.params.n_nodes, model.sidewall), build)
+
+
+def _symmetric_hessian(model: TyreModel) -> SymmetricHessian | None:
+    """The dense symmetric-mode Newton matrix of the model's basis, or None where it does not apply
+    (harmonic orders above n_nodes / 4, columns that are not cos / sin oriented)."""
+    try:
+        return SymmetricHessian(model.fields, model.params.R, model.params.n_nodes)
+    except ValueError:
+        return None
 
 
 class _Blocks:
@@ -209,9 +230,11 @@ class ExactNewtonSolver:
         H0 = np.asarray(kernels["exact_node_newton"](f0, model.p)[2])
         self.H0 = H0
         self.blocks = _Blocks(model, H0)
+        self.symmetric = _symmetric_hessian(model) if DENSE_SYMMETRIC else None
         self._windows: LRUDict = LRUDict(8)
         self._tips: np.ndarray | None = None
         self.cg_history: list[int] = []
+        self.factorisations = self.fallbacks = self.direct_steps = 0
 
     def window(self, half: int) -> _Window:
         return self._windows.get_or_build(half, lambda: _Window(self.model, half, self.blocks, self.kernels))
@@ -235,13 +258,77 @@ class ExactNewtonSolver:
         return pt
 
     def _direction(self, w: _Window, pt: _Point, scale: float, full: bool = True) -> tuple[np.ndarray, int]:
-        """Newton direction by PCG on the exact H. Preconditioner M = P0 + F4_W^T D F4_W over the
-        window nodes W, D_i = (H_i - H0) on the tread fields (u_r, u_theta, eps, beta) plus the active
-        element's tread Hessian: exact Woodbury with the window flexibility F4_W P0^-1 F4_W^T."""
+        """Newton direction on the exact H: the dense solve on the symmetric modes (:meth:`_dense`) at a
+        symmetric state, else PCG preconditioned by it, or (``full`` False, or H_ss not positive
+        definite) by the window Woodbury M of :meth:`_woodbury`."""
         A = np.flatnonzero(pt.active)
         n, nt = w.n, TREAD_FIELDS
         He = pt.tread[2].reshape(nt, n, nt)[:, A, :].transpose(1, 0, 2)  # (na, 4, 4)
         Hn = pt.node_h
+        nodes_A = w.nodes[A]
+        # inexact Newton: relative CG tolerance ~ the residual (quadratic convergence), but no tighter
+        # than what takes the next residual a decade below GRADIENT_RTOL (the last step)
+        res = float(np.abs(pt.grad).max()) / scale
+        rtol = min(CG_RTOL_MAX, max(res**FORCING, 0.1 * GRADIENT_RTOL / max(res, 1e-300)))
+        dense = self._dense(Hn, He, nodes_A) if full and self.symmetric is not None else None
+        direct = dense is not None and self._symmetric_state(pt, scale)
+        precondition = self._woodbury(w, pt, A, He, full) if dense is None else dense[1]
+
+        if direct:
+            # H does not couple the symmetric and antisymmetric modes here (to SYMMETRY_RTOL) and the
+            # antisymmetric residual is converged: the exact Newton step on the symmetric modes, no CG
+            step, its = np.zeros_like(pt.grad), 0
+            step[self.symmetric.sym] = dense[0](-pt.grad[self.symmetric.sym])
+            self.direct_steps += 1
+        else:
+            step, its = _pcg(self.hessian_product(w, pt), precondition, -pt.grad, rtol)
+        self._last_cg = its
+        return step, its
+
+    def hessian_product(self, w: _Window, pt: _Point):
+        """v -> H v at ``pt``: the node Hessians and the active tread Hessians through the FFT field maps."""
+        nt = TREAD_FIELDS
+        A = np.flatnonzero(pt.active)
+        He = pt.tread[2].reshape(nt, w.n, nt)[:, A, :].transpose(1, 0, 2)  # (na, 4, 4)
+        Hn, nodes_A = pt.node_h, w.nodes[A]
+
+        def matvec(v: np.ndarray) -> np.ndarray:
+            f = self.map.fields(v)
+            W = np.einsum("anb,bn->an", Hn, f)
+            W[:nt, nodes_A] += np.einsum("afg,ga->fa", He, f[:nt, nodes_A])
+            return self.map.adjoint(W)
+
+        return matvec
+
+    def _dense(self, Hn: np.ndarray, He: np.ndarray, nodes_A: np.ndarray):
+        """(H_ss^-1, M^-1) with M^-1 = H_ss^-1 + (P0^-1)_aa: H_ss the exact Newton matrix (node Hessians
+        Hn plus the active tread Hessians He) on the symmetric modes, dense Cholesky
+        (:mod:`.symmetric_hessian`), and P0 on the antisymmetric ones; None if H_ss is not positive
+        definite."""
+        nt = TREAD_FIELDS
+        h = Hn.copy()
+        h[:nt, nodes_A, :nt] += He.transpose(1, 0, 2)
+        solve_sym = self.symmetric.factor(h)
+        if solve_sym is None:
+            return None
+        self.factorisations += 1
+        sym = self.symmetric.sym
+
+        def precondition(v: np.ndarray) -> np.ndarray:
+            va = v.copy()
+            va[sym] = 0.0
+            out = self.blocks.solve(va)  # P0 does not couple the symmetric and antisymmetric modes
+            out[sym] = solve_sym(v[sym])
+            return out
+
+        return solve_sym, precondition
+
+    def _woodbury(self, w: _Window, pt: _Point, A: np.ndarray, He: np.ndarray, full: bool):
+        """M^-1 for M = P0 + F4_W^T D F4_W over the window nodes W, D_i = (H_i - H0) on the tread
+        fields (u_r, u_theta, eps, beta) plus the active element's tread Hessian (``full``; else the
+        active tread only): exact Woodbury with the window flexibility F4_W P0^-1 F4_W^T, the
+        factorisation kept while the active set is unchanged and CG takes at most REFACTOR_CG."""
+        nt = TREAD_FIELDS
         key = (pt.active.tobytes(), full)
         if self._pre is None or self._pre[0] != key or self._last_cg > REFACTOR_CG:
             # full: the window's belt deviation and the active tread; else (fallback when that M is not
@@ -249,7 +336,7 @@ class ExactNewtonSolver:
             B = np.arange(w.n) if full else A  # window indices of the Woodbury update
             nb = len(B)
             if full:
-                D = Hn[:nt, w.nodes[B], :nt].transpose(1, 0, 2) - self.H0[:nt, :nt]  # (nb, 4, 4)
+                D = pt.node_h[:nt, w.nodes[B], :nt].transpose(1, 0, 2) - self.H0[:nt, :nt]  # (nb, 4, 4)
                 D[A] += He
             else:
                 D = He.copy()
@@ -260,7 +347,6 @@ class ExactNewtonSolver:
             self._pre = (key, D, _factor(S, once=False), Z)
             self.factorisations += 1
         _, D, solve_S, Z = self._pre
-        nodes_A = w.nodes[A]
 
         def precondition(v: np.ndarray) -> np.ndarray:
             # M^-1 v = P0^-1 v - Z D (I + G D)^-1 Z^T v  (Z^T v = F4_B P0^-1 v: P0 is symmetric)
@@ -268,19 +354,16 @@ class ExactNewtonSolver:
             t = (D @ t[:, :, None])[:, :, 0]
             return self.blocks.solve(v) - Z @ t.ravel()
 
-        def matvec(v: np.ndarray) -> np.ndarray:
-            f = self.map.fields(v)
-            W = np.einsum("anb,bn->an", Hn, f)
-            W[:nt, nodes_A] += np.einsum("afg,ga->fa", He, f[:nt, nodes_A])
-            return self.map.adjoint(W)
+        return precondition
 
-        # inexact Newton: relative CG tolerance ~ the residual (quadratic convergence), but no tighter
-        # than what takes the next residual a decade below GRADIENT_RTOL (the last step)
-        res = float(np.abs(pt.grad).max()) / scale
-        rtol = min(CG_RTOL_MAX, max(res**FORCING, 0.1 * GRADIENT_RTOL / max(res, 1e-300)))
-        step, its = _pcg(matvec, precondition, -pt.grad, rtol)
-        self._last_cg = its
-        return step, its
+    def _symmetric_state(self, pt: _Point, scale: float) -> bool:
+        """Whether the state is reflection-symmetric to SYMMETRY_RTOL (antisymmetric amplitudes against
+        the symmetric ones) with its antisymmetric residual converged (below a tenth of GRADIENT_RTOL of
+        the force scale: round-off; the symmetric solution has eta_anti = 0)."""
+        sym, anti = self.symmetric.sym, self.symmetric.anti
+        eta, g = pt.eta, pt.grad
+        return (float(np.abs(eta[anti]).max()) <= SYMMETRY_RTOL * float(np.abs(eta[sym]).max())
+                and float(np.abs(g[anti]).max()) <= 0.1 * GRADIENT_RTOL * scale)
 
     # --- solving ---------------------------------------------------------------------------------
     def result(self, deflection: float, mu: float, half: int, start: float) -> StaticResult:
@@ -321,7 +404,8 @@ class ExactNewtonSolver:
         kkt, force = self._kkt(w, F, eta, contact, in_contact, gap, level)
         check_kkt(kkt, KKT_RTOL, "exact Newton", f"d = {deflection:.6g} m", its)
         stats = SolverStats(STATUS, its, time.perf_counter() - start, nlp_solves=1, fixed_point_iterations=0,
-                            increments=1, extra={"cg_iterations": cg, **{f"kkt_{k}": v for k, v in kkt.items()}},
+                            increments=1, extra={"cg_iterations": cg, "factorisations": self.factorisations,
+                                   "direct_steps": self.direct_steps, **{f"kkt_{k}": v for k, v in kkt.items()}},
                             method=METHOD)
         return eta, w.nodes, contact, force, gap, in_contact, stats
 
@@ -331,7 +415,7 @@ class ExactNewtonSolver:
         if not math.isfinite(pt.energy):
             raise SolverError("exact Newton: the start point is outside the model's domain", status="BadStart")
         self.cg_history = []
-        self._pre, self._last_cg, self.factorisations, self.fallbacks = None, 0, 0, 0
+        self._pre, self._last_cg, self.factorisations, self.fallbacks, self.direct_steps = None, 0, 0, 0, 0
 
         def direction(q, scale):
             step, cg = self._direction(w, q, scale)
@@ -398,8 +482,24 @@ class ExactNewtonSolver:
                 break
             active = A
             D = out[2].reshape(nt, n, nt)[:, A, :].transpose(1, 0, 2)  # (na, 4, 4)
-            ie = (nt * A[:, None] + np.arange(nt)).ravel()
             r = y - y_inf + w.G @ g
+            if START_RANK_ONE:
+                # Jacobian I + G U U^T with U_i U_i^T the rank-one part of D_i (the normal tread stiffness;
+                # its other eigenvalues are ~1e-6 of it, measured at 30 mm): U_i = D_i e_j / sqrt(D_i,jj),
+                # j its largest diagonal entry (exact for a rank-one D_i). Woodbury on an na x na SPD
+                # matrix; the residual r is exact, so only the start's convergence rate changes.
+                j = np.argmax(np.diagonal(D, axis1=1, axis2=2), axis=1)
+                col = D[np.arange(len(A)), :, j]  # (na, 4)
+                pivot = col[np.arange(len(A)), j]
+                U = np.zeros((n, nt))
+                U[A] = np.where(pivot > 0, 1.0 / np.sqrt(np.abs(pivot)), 0.0)[:, None] * col
+                GU = np.einsum("qbk,bk->qb", w.G.reshape(nt * n, n, nt), U)[:, A]  # G U (4n x na)
+                U = U[A]
+                K = np.einsum("bk,bkc->bc", U, GU.reshape(n, nt, -1)[A])  # U^T G U
+                K[np.diag_indices(len(A))] += 1.0
+                y = y - r + GU @ np.linalg.solve(K, np.einsum("bk,bk->b", U, r.reshape(n, nt)[A]))
+                continue
+            ie = (nt * A[:, None] + np.arange(nt)).ravel()
             GA = w.G[:, ie]
             na = len(A)
             S = (GA[ie].reshape(nt * na, na, nt).transpose(1, 0, 2) @ D).transpose(1, 0, 2).reshape(nt * na, nt * na)
@@ -442,8 +542,11 @@ class ExactNewtonSolver:
         tip = out[3]
         Gb[:TREAD_FIELDS, w.nodes] += gt
         ops = model.fields.shapes  # fields x nodes x modes
-        residual = np.einsum("fnm,fn->m", ops, Gb)
-        tread_modal = np.einsum("fnm,fn->m", ops[:TREAD_FIELDS, w.nodes], gt)
+        m = ops.shape[2]
+        residual = ops.reshape(-1, m).T @ Gb.ravel()  # sum_{f, n} ops[f, n, :] Gb[f, n]
+        Gt = np.zeros((TREAD_FIELDS, ops.shape[1]))
+        Gt[:, w.nodes] = gt
+        tread_modal = ops[:TREAD_FIELDS].reshape(-1, m).T @ Gt.ravel()
         scale = max(float(np.abs(model.inflation_load).max()), float(np.abs(tread_modal).max()))
         peak = max(float(force[1].max()), 1e-30)
         free_gap = np.where(in_contact, 0.0, tip[1] - level)
@@ -460,6 +563,8 @@ class ExactNewtonSolver:
 START_CIRCUMFERENCE = 1.0
 #: Newton iterations of the linearised start problem (at most; it stops when its active set settles).
 START_LINEARISED = 8
+#: The start's semismooth Newton with the rank-one (normal stiffness) part of each tread Hessian.
+START_RANK_ONE = True
 #: Fixed-point passes of the start's second-order inextensibility (0: first order only).
 START_ORDER = 2
 
