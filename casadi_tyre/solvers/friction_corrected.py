@@ -31,6 +31,9 @@ def unsupported(model: TyreModel, mu: float) -> str:
     """Why the corrected model's exact friction path does not apply ("" if it does)."""
     if mu <= 0:
         return "mu = 0 (frictionless: the corrected Newton solver)"
+    if model.string is not None:
+        return ("the string sidewall's corrected model with friction (its strings' remainder on the window is "
+                "built into the IPOPT NLP and the frictionless Newton solver only)")
     why = newton_corrected.unsupported(model, 0.0)
     if why:
         return why

@@ -1,4 +1,4 @@
-"""Structured Newton solver of a reduced model with the static correction (linear sidewall, mu = 0, flat road).
+"""Structured Newton solver of a reduced model with the static correction (mu = 0, flat road).
 
 The problem is the corrected model's own IPOPT NLP (:mod:`casadi_tyre.solvers.static` on the condensed
 :class:`~casadi_tyre.solvers.window.Window`, docs/MODEL.md 2.3): the linear ring of the kept modes plus the
@@ -23,9 +23,10 @@ After convergence the KKT conditions of the condensed NLP are checked with the o
 (stationarity in a, in X, feasibility, sign of the normal force); a failing answer raises
 :class:`SolverError` (``method="auto"`` then solves with IPOPT).
 
-Where it applies (:func:`unsupported`): static correction, linear sidewall, linear kinematics, mu = 0, flat
-road. Friction: the exact friction path on the same window equations (:mod:`.friction_corrected`). The
-string sidewall's corrected model (strings nonlinear outside the window, docs/MODEL.md 2.3) stays on IPOPT.
+Where it applies (:func:`unsupported`): static correction, linear kinematics, mu = 0, flat road. Friction:
+the exact friction path on the same window equations (:mod:`.friction_corrected`, linear sidewall). The
+string sidewall's corrected model (strings nonlinear outside the window, docs/MODEL.md 2.3) has its own
+solver on the NLP's kept and residual coordinates (:mod:`.newton_corrected_string`).
 """
 
 from __future__ import annotations
@@ -60,11 +61,9 @@ def unsupported(model: TyreModel, mu: float) -> str:
         return "no static correction (solvers/newton.py)"
     if model.exact:
         return "exact kinematics (complete model only)"
-    if model.string is not None:
-        return "the string sidewall's corrected model (strings nonlinear outside the window) is built into the IPOPT NLP only"
     if mu != 0:
         return f"mu = {mu:g} > 0 (friction: the exact friction path, solvers/friction_corrected.py)"
-    return road_and_harmonics_unsupported(model, harmonics=False)
+    return road_and_harmonics_unsupported(model, harmonics=model.string is not None)
 
 
 class _Window:
@@ -106,7 +105,16 @@ class _Point:
 
 
 class CorrectedNewtonSolver:
-    """Semismooth Newton solver of the corrected reduced model's frictionless flat-road static problem."""
+    """Semismooth Newton solver of the corrected reduced model's frictionless flat-road static problem.
+    Constructed for a string-sidewall model it is the :class:`.newton_corrected_string.StringCorrectedNewtonSolver`
+    (the corrected string NLP: kept modes and residual coordinates)."""
+
+    def __new__(cls, static):
+        if cls is CorrectedNewtonSolver and static.model.string is not None:
+            from .newton_corrected_string import StringCorrectedNewtonSolver
+
+            return super().__new__(StringCorrectedNewtonSolver)
+        return super().__new__(cls)
 
     def __init__(self, static):
         """``static``: the model's :class:`~casadi_tyre.solvers.static.StaticSolver` (its window checks and
