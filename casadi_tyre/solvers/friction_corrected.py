@@ -22,7 +22,8 @@ import numpy as np
 
 from ..model.tyre import TyreModel
 from . import newton, newton_corrected
-from .friction_kernels import coulomb_residuals
+from . import newton_corrected_string as cs
+from .friction_kernels import coulomb_residuals, outputs
 from .friction_path import Z_FLOOR, FrictionPath, _Point, _Win
 from .window_inverse import WindowInverse
 
@@ -31,9 +32,6 @@ def unsupported(model: TyreModel, mu: float) -> str:
     """Why the corrected model's exact friction path does not apply ("" if it does)."""
     if mu <= 0:
         return "mu = 0 (frictionless: the corrected Newton solver)"
-    if model.string is not None:
-        return ("the string sidewall's corrected model with friction (its strings' remainder on the window is "
-                "built into the IPOPT NLP and the frictionless Newton solver only)")
     why = newton_corrected.unsupported(model, 0.0)
     if why:
         return why
@@ -44,7 +42,13 @@ def unsupported(model: TyreModel, mu: float) -> str:
 
 
 class CorrectedFrictionPath(FrictionPath):
-    """:class:`FrictionPath` on the corrected window equations (linear sidewall)."""
+    """:class:`FrictionPath` on the corrected window equations (linear sidewall). Constructed for a
+    string-sidewall model it is the :class:`CorrectedStringFrictionPath`."""
+
+    def __new__(cls, newton_solver, static, verbose: int = 0):
+        if cls is CorrectedFrictionPath and newton_solver.model.string is not None:
+            return super().__new__(CorrectedStringFrictionPath)
+        return super().__new__(cls)
 
     def __init__(self, newton_solver: newton.NewtonSolver, static, verbose: int = 0):
         """``newton_solver``: the reduced model's :class:`~.newton.NewtonSolver` (its kept-mode maps and
@@ -114,4 +118,87 @@ class CorrectedFrictionPath(FrictionPath):
         return ""
 
 
-__all__ = ["CorrectedFrictionPath", "unsupported"]
+class _XPoint(_Point):
+    """A path point of the corrected string model: ``eta`` is the path's state x = [eta; a] (the kept
+    amplitudes only after the path, :meth:`CorrectedStringFrictionPath.solve`), ``x`` the state."""
+
+    __slots__ = ("x",)
+
+
+class CorrectedStringFrictionPath(CorrectedFrictionPath):
+    """:class:`FrictionPath` on the corrected string NLP's equations (docs/MODEL.md 2.3): the state is the
+    NLP's x = [eta; a] (kept amplitudes, residual coordinates), the residual its energy gradient with the
+    path kernel's tread forces (:func:`.newton_corrected_string.gradient`), the Jacobian dense
+    (:func:`.newton_corrected_string.dense_matrix` with the element blocks -dQ/dz, LU as the string path's
+    few-mode solves), the window map from x to the window states B = [T_w, V_r] (``w.Tn``: the path's
+    tangent and event maps)."""
+
+    def __init__(self, newton_solver: newton.NewtonSolver, static, verbose: int = 0):
+        super().__init__(newton_solver, static, verbose)
+        self.dense = True  # the NLP's kept + residual coordinates (14 + 3n at 200 Hz): LU of the dense Jacobian
+
+    def _corrected_window(self, half: int) -> _Win:
+        w = _Win(self.ns, half, self.low)
+        sw = self.static.window(half)
+        cs.window_data(w, self.model, sw)
+        w.static_window = sw
+        w.Tn = w.B.reshape(3 * w.n, -1)  # node-major rows (a, f), as the string path's T_w
+        w.strings = cs.string_kernels(w, self.ns.kernels, self.model.params.n_nodes)
+        return w
+
+    def _start(self, w: _Win) -> np.ndarray:
+        return np.concatenate([self.model.inflated.eta, np.zeros(w.r)])
+
+    def _eval_modal(self, w: _Win, x, d, mode, X, sm) -> _Point:
+        model = self.model
+        pt = _XPoint()
+        pt.d, pt.eta, pt.x, pt.scale = d, x, x, None
+        fields, z, y = cs.belt_states(model, w, self.map, x)
+        pt.fields = fields
+        out = w.kernel(w.theta, z, X, model.road_level(d), mode, sm, model.p)
+        pt.el = outputs(out)
+        every, window = w.strings["string_tangent"]
+        sk, su = every(fields[:2], model.p), window(z[:2], model.p)
+        pt.R = cs.gradient(model, w, self.map, x, fields, z, y, sk[1], su[1], -pt.el["Q"])[0]
+        h = sk[2].copy()
+        h[:, w.nodes] = w.h0
+        pt.h_string = (h, su[2] - w.h0)  # H~ and H(u) - H0 on the window (:meth:`_dense_jacobian`)
+        return pt
+
+    def _dense_jacobian(self, w: _Win, pt: _Point) -> np.ndarray:
+        He = -pt.el["dQdz"].reshape(3, w.n, 3).transpose(1, 0, 2)
+        return cs.dense_matrix(self.model, w, pt.h_string[0], pt.h_string[1], He)
+
+    def _scale(self, w: _Win, pt: _Point) -> float:
+        if pt.scale is None:
+            q = pt.el["Q"].ravel()
+            pt.scale = max(float(np.abs(self.model.inflation_load).max()), float(np.abs(w.static_window.T.T @ q).max()),
+                           float(np.abs(w.V_r.T @ q).max()), 1e-30)
+        return pt.scale
+
+    def solve(self, deflection: float, mu: float, half: int, breakpoints_only: bool = False):
+        out = super().solve(deflection, mu, half, breakpoints_only)
+        pt = out["point"]
+        pt.eta = pt.x[:out["window"].m]  # the kept amplitudes (the result's eta)
+        return out
+
+    def _tread(self, w: _Win, pt: _Point, contact):
+        z = cs.belt_states(self.model, w, self.map, pt.x)[1]
+        return self.ns.window(w.half).tread(w.theta, z, np.zeros((3, w.n)), contact, np.zeros((2, w.n)), self.model.p)
+
+    def _kkt(self, w: _Win, pt: _Point, contact, in_contact, mode, sigma, mu, level):
+        """Stationarity of the corrected string NLP from the original kernels (tread at the window states and
+        ``contact``, strings: :func:`.newton_corrected_string.stationarity`) and the Coulomb residuals."""
+        out = self._tread(w, pt, contact)
+        F = np.where(in_contact, out[0], 0.0)
+        Q = np.where(in_contact, out[1], 0.0)
+        kkt = {"stationarity": cs.stationarity(self.model, w, self.map, pt.x, Q, w.strings),
+               **coulomb_residuals(F, out[3], contact, in_contact, mode, sigma, mu, level)}
+        return kkt, F
+
+    def _complete_eta(self, w: _Win, pt: _Point, contact, in_contact):
+        Q = np.where(in_contact, self._tread(w, pt, contact)[1], 0.0)
+        return self.static._complete_eta(w.static_window, pt.x[:w.m], Q, pt.x)
+
+
+__all__ = ["CorrectedFrictionPath", "CorrectedStringFrictionPath", "unsupported"]

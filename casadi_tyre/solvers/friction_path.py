@@ -491,6 +491,11 @@ class FrictionPath(StringSolves):
         return StaticResult.build(model, pt.eta, w.nodes, contact, force, gap, in_contact, states, out["slip"],
                                   deflection, mu, solver, complete_eta=self._complete_eta(w, pt, contact, in_contact))
 
+    def _start(self, w: _Win) -> np.ndarray:
+        """The path's state at first touch (d = 0, no contact): the inflated one (a hook: the corrected
+        string model adds its residual coordinates, friction_corrected.py)."""
+        return w.z0.copy() if self.condensed else self.model.inflated.eta.copy()
+
     def _kkt(self, w: _Win, pt: _Point, contact, in_contact, mode, sigma, mu, level):
         """KKT/Coulomb residuals of the end point and its forces (a hook, as :meth:`_end_point`)."""
         return kkt_residuals(self.ns, w, pt.eta, contact, in_contact, mode, sigma, mu, level)
@@ -530,8 +535,7 @@ class FrictionPath(StringSolves):
         if self.condensed:
             w.inverse.reset()
             w.inverse.stats = dict.fromkeys(w.inverse.stats, 0)
-        start = w.z0.copy() if self.condensed else model.inflated.eta.copy()
-        pt = self._correct(w, start, 0.0, mode, X, sm(), stats)
+        pt = self._correct(w, self._start(w), 0.0, mode, X, sm(), stats)
         self._tangent(w, pt, mode, stats)
         pt.version = 0
         fscale = 1.0  # element force scale (N), updated along the path

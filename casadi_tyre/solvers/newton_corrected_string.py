@@ -42,24 +42,18 @@ from .newton_corrected import GRADIENT_RTOL, MAX_ITERATIONS, CorrectedNewtonSolv
 
 class _StringWindow:
     """The corrected string NLP's window (:class:`~.window.Window` of the static solver, not condensed:
-    T, z_offset, V_r, lam_r) with the strings' reference there and the mapped kernels."""
+    T, z_offset, V_r, lam_r) with the strings' reference there (:func:`window_data`) and the mapped kernels."""
 
     def __init__(self, model: TyreModel, base, kernels):
         self.base = base
         self.n, self.nodes = base.n, base.nodes
-        n, m = base.n, model.basis.n_modes
+        n = base.n
         self.theta = model.theta[base.nodes]
-        self.m, self.r = m, base.n_residual
-        self.V_r, self.lam_r = base.V_r, base.lam_r
         self.T = base.T
-        # B = [T_w, V_r] node-major (n, 3, m + r): the window states' map from the NLP's belt variables
-        self.B = np.concatenate([base.T, base.V_r], axis=1).reshape(3, n, m + self.r).transpose(1, 0, 2).copy()
-        ref = model.correction.string_reference(base.nodes)
-        self.u0, self.g0, self.h0 = ref[0:2], ref[2:4], ref[4:7]  # (2, n), (2, n), (3, n) rr, rt, tt
+        window_data(self, model, base)
         self.contact = _Call(kernels["frictionless_contact"], n, (False, False, True, True))
         self.tread = _Call(kernels["tread_element"], n, (False,) * 5 + (True,))
-        self.string = _Call(kernels["string_tangent"], n, (False, True))
-        self.string_node = _Call(kernels["string_node"], n, (False, True))
+        self.strings = string_kernels(self, kernels, model.params.n_nodes)
         inside = np.zeros(model.params.n_nodes, bool)
         inside[base.nodes] = True
         self.inside = inside
@@ -73,8 +67,83 @@ def _sym(h: np.ndarray, v: np.ndarray) -> np.ndarray:
     return np.array([h[0] * v[0] + h[1] * v[1], h[1] * v[0] + h[2] * v[1]])
 
 
+def belt_states(model: TyreModel, w, tmap, x: np.ndarray):
+    """Kept fields (3 x N, with the cut modes' inflated offset), window states z (3 x n) and the residual
+    displacement y (3 x n) of the NLP's belt variables x = [eta; a] (``tmap``: the mode -> node map)."""
+    fields = tmap.fields(x[:w.m]) + model.static_offset
+    y = (w.V_r @ x[w.m:]).reshape(3, w.n)
+    return fields, fields[:, w.nodes] + y, y
+
+
+def gradient(model: TyreModel, w, tmap, x, fields, z, y, g_kept, g_full, g_tread):
+    """The corrected string NLP's energy gradient in x = [eta; a] and its force scale, from dS/du at the
+    kept field (``g_kept``, 2 x N), at the window's u = u_k + y (``g_full``, 2 x n) and the tread energy's
+    gradient in z (``g_tread``, 3 x n): in u_k, S'(u_k) outside the window and S'(u) - H0 y on it; in y,
+    the remainder S'(u) - S_lin'(u) (with the tread, carried by V_r)."""
+    m = w.m
+    W = np.zeros((3, model.params.n_nodes))
+    W[:2] = g_kept
+    W[:2, w.nodes] = g_full - _sym(w.h0, y[:2])
+    W[:, w.nodes] += g_tread
+    gy = np.array(g_tread, dtype=float)
+    gy[:2] += g_full - w.g0 - _sym(w.h0, z[:2] - w.u0)
+    modal, res = tmap.adjoint(W), w.V_r.T @ gy.ravel()
+    scale = max(float(np.abs(model.inflation_load).max()), float(np.abs(modal).max()), float(np.abs(res).max()))
+    return np.concatenate([model.stiffness * x[:m] - model.inflation_load + modal, x[m:] / w.lam_r + res]), scale
+
+
+def dense_matrix(model: TyreModel, w, h_kept: np.ndarray, h_window: np.ndarray, D: np.ndarray) -> np.ndarray:
+    """[[K + Phi^T H~ Phi, 0], [0, Lambda_r^-1]] + B^T D' B (m + r square), H~ = ``h_kept`` (3 x N: rr, rt,
+    tt), D' = ``D`` (n x 3 x 3: the tread's blocks in z) plus ``h_window`` (3 x n, H(u) - H0) on the u block."""
+    m, n, b = w.m, w.n, model.basis
+    pr, pt = b.phi_r, b.phi_t
+    h = h_kept
+    K = pr.T @ (h[0][:, None] * pr + h[1][:, None] * pt) + pt.T @ (h[1][:, None] * pr + h[2][:, None] * pt)
+    K[np.diag_indices(m)] += model.stiffness
+    D = D.copy()
+    D[:, 0, 0] += h_window[0]
+    D[:, 0, 1] += h_window[1]
+    D[:, 1, 0] += h_window[1]
+    D[:, 1, 1] += h_window[2]
+    B = w.B
+    H = B.reshape(3 * n, -1).T @ np.einsum("kfg,kgj->kfj", D, B).reshape(3 * n, -1)
+    H[:m, :m] += K
+    H[np.arange(m, m + w.r), np.arange(m, m + w.r)] += 1.0 / w.lam_r
+    return H
+
+
+def string_kernels(w, kernels, n_nodes: int):
+    """The string kernels ``name`` mapped over every node and over the window (numpy buffer calls)."""
+    return {name: (_Call(kernels[name], n_nodes, (False, True)), _Call(kernels[name], w.n, (False, True)))
+            for name in ("string_tangent", "string_node")}
+
+
+def window_data(w, model: TyreModel, static_window) -> None:
+    """Adds the corrected string NLP's window data to ``w``: m, r, V_r, lam_r, B = [T_w, V_r] node-major
+    (n, 3, m + r), the strings' reference u0, g0, h0 (:meth:`StaticCorrection.string_reference`)."""
+    n, m = static_window.n, model.basis.n_modes
+    w.m, w.r = m, static_window.n_residual
+    w.V_r, w.lam_r = static_window.V_r, static_window.lam_r
+    w.B = np.concatenate([static_window.T, static_window.V_r], axis=1).reshape(3, n, m + w.r).transpose(1, 0, 2).copy()
+    ref = model.correction.string_reference(static_window.nodes)
+    w.u0, w.g0, w.h0 = ref[0:2], ref[2:4], ref[4:7]  # (2, n), (2, n), (3, n) rr, rt, tt
+
+
+def stationarity(model: TyreModel, w, tmap, x, Q_tread, kernels) -> float:
+    """Largest residual of the NLP's stationarity in x over its force scale, from the original kernels:
+    the tread's generalised forces ``Q_tread`` (3 x n, zero off contact) and ``string_node`` (``kernels``:
+    :func:`string_kernels`). A string outside its domain is a ModelDomainError."""
+    fields, z, y = belt_states(model, w, tmap, x)
+    every, window = kernels["string_node"]
+    Qk, Qu = np.asarray(every(fields[:2], model.p)[1]), np.asarray(window(z[:2], model.p)[1])
+    if not (np.all(np.isfinite(Qk)) and np.all(np.isfinite(Qu))):
+        model.check_string_domain(x[:w.m], where="at the corrected string solution")
+    residual, scale = gradient(model, w, tmap, x, fields, z, y, -Qk, -Qu, -np.asarray(Q_tread))
+    return float(np.abs(residual).max()) / scale
+
+
 class _Point:
-    __slots__ = ("a", "energy", "grad", "tread", "active", "fields", "z", "h_kept", "h_window")
+    __slots__ = ("a", "energy", "grad", "tread", "active", "h_kept", "h_window")
 
 
 class StringCorrectedNewtonSolver(CorrectedNewtonSolver):
@@ -82,82 +151,45 @@ class StringCorrectedNewtonSolver(CorrectedNewtonSolver):
 
     def __init__(self, static):
         super().__init__(static)
-        model = self.model
-        self.kernels = kernels = compiled_kernels(model)
-        N = model.params.n_nodes
-        self.string_all = _Call(kernels["string_tangent"], N, (False, True))
-        self.string_node_all = _Call(kernels["string_node"], N, (False, True))
-        self.map = model.trig_map
-        b = model.basis
-        self.phi_r, self.phi_t = b.phi_r, b.phi_t
+        self.kernels = compiled_kernels(self.model)
+        self.map = self.model.trig_map
 
     def window(self, half: int) -> _StringWindow:
         return self._windows.get_or_build(half, lambda: _StringWindow(self.model, self.static.window(half),
                                                                       self.kernels))
-
-    # --- evaluation ------------------------------------------------------------------------------
-    def _fields(self, w: _StringWindow, x: np.ndarray):
-        """Kept fields (3 x N, with the cut modes' inflated offset), window states z (3 x n) and the
-        residual displacement (3 x n) of the belt variables x = [eta; a]."""
-        fields = self.map.fields(x[:w.m]) + self.model.static_offset
-        y = (w.V_r @ x[w.m:]).reshape(3, w.n)
-        return fields, fields[:, w.nodes] + y, y
 
     def _point(self, w: _StringWindow, x: np.ndarray, level: float) -> _Point:
         model, m = self.model, w.m
         pt = _Point()
         pt.a = x
         eta, a = x[:m], x[m:]
-        fields, z, y = self._fields(w, x)
-        sk = self.string_all(fields[:2], model.p)  # S, dS/du, H at the kept field (every node)
-        su = w.string(z[:2], model.p)  # at the window's full displacement u = u_k + y
+        fields, z, y = belt_states(model, w, self.map, x)
+        every, window = w.strings["string_tangent"]
+        sk = every(fields[:2], model.p)  # S, dS/du, H at the kept field (every node)
+        su = window(z[:2], model.p)  # at the window's full displacement u = u_k + y
         out = w.contact(w.theta, z, level, model.p)
         yu = y[:2]
-        du = fields[:2, w.nodes] - w.u0
         # S_lin(u_k + y) - S_lin(u_k) = g0 . y + y^T H0 (u_k - u0) + 1/2 y^T H0 y
-        lin = float(np.sum(w.g0 * yu + _sym(w.h0, yu) * (du + 0.5 * yu)))
-        inside = w.inside
+        lin = float(np.sum(w.g0 * yu + _sym(w.h0, yu) * (fields[:2, w.nodes] - w.u0 + 0.5 * yu)))
         e = (0.5 * float(np.sum(model.stiffness * eta * eta)) - float(model.inflation_load @ eta)
-             + 0.5 * float(np.sum(a * a / w.lam_r)) + float(sk[0][0, ~inside].sum()) + float(su[0].sum()) - lin
+             + 0.5 * float(np.sum(a * a / w.lam_r)) + float(sk[0][0, w.outside].sum()) + float(su[0].sum()) - lin
              + float(out[0].sum()))
         pt.energy = e if math.isfinite(e) else math.inf
-        # gradients: in u_k, S'(u_k) outside and S'(u) - H0 y at the window; in y, S'(u) - S_lin'(u)
-        W = np.zeros((3, model.params.n_nodes))
-        W[:2] = sk[1]
-        H0y = _sym(w.h0, yu)
-        W[:2, w.nodes] = su[1] - H0y
-        W[:, w.nodes] += out[1]
-        gy = out[1].copy()
-        gy[:2] += su[1] - w.g0 - _sym(w.h0, z[:2] - w.u0)
-        pt.grad = np.concatenate([model.stiffness * eta - model.inflation_load + self.map.adjoint(W),
-                                  a / w.lam_r + w.V_r.T @ gy.ravel()])
-        pt.tread, pt.active, pt.fields, pt.z = out, out[5].ravel() < 0, fields, z
+        pt.grad = gradient(model, w, self.map, x, fields, z, y, sk[1], su[1], out[1])[0]
+        pt.tread, pt.active = out, out[5].ravel() < 0
         h = sk[2].copy()
         h[:, w.nodes] = w.h0  # H~: H(u_k) outside, H0 at the window
         pt.h_kept, pt.h_window = h, su[2] - w.h0
         return pt
 
     def _direction(self, w: _StringWindow, pt: _Point) -> np.ndarray:
-        """The exact Newton step -H^-1 g (dense H, Cholesky)."""
+        """The exact Newton step -H^-1 g (dense H, :func:`dense_matrix`; Cholesky)."""
         import scipy.linalg as sla
 
-        m, n = w.m, w.n
-        h, pr, pt_ = pt.h_kept, self.phi_r, self.phi_t
-        K = pr.T @ (h[0][:, None] * pr + h[1][:, None] * pt_) + pt_.T @ (h[1][:, None] * pr + h[2][:, None] * pt_)
-        K[np.diag_indices(m)] += self.model.stiffness
-        D = pt.tread[2].reshape(3, n, 3).transpose(1, 0, 2).copy()  # (n, 3, 3)
-        hw = pt.h_window
-        D[:, 0, 0] += hw[0]
-        D[:, 0, 1] += hw[1]
-        D[:, 1, 0] += hw[1]
-        D[:, 1, 1] += hw[2]
-        B = w.B
-        H = B.reshape(3 * n, -1).T @ np.einsum("kfg,kgj->kfj", D, B).reshape(3 * n, -1)
-        H[:m, :m] += K
-        H[np.arange(m, m + w.r), np.arange(m, m + w.r)] += 1.0 / w.lam_r
-        H = 0.5 * (H + H.T)
+        D = pt.tread[2].reshape(3, w.n, 3).transpose(1, 0, 2)  # (n, 3, 3)
+        H = dense_matrix(self.model, w, pt.h_kept, pt.h_window, D)
         try:
-            factor = sla.cho_factor(H, check_finite=False)
+            factor = sla.cho_factor(0.5 * (H + H.T), check_finite=False)
         except np.linalg.LinAlgError:
             raise SolverError("corrected string Newton: the Newton matrix is not positive definite",
                               status="IndefiniteHessian") from None
@@ -174,7 +206,7 @@ class StringCorrectedNewtonSolver(CorrectedNewtonSolver):
         tips = model.free_tips(model.inflated.eta)  # the geometric intersection, as the IPOPT start
         push = np.maximum(level - tips[1], 0.0) / np.maximum(np.cos(model.theta), 0.2)
         p = model.params
-        eta = model.inflated.eta + p.m * p.ds * self.map.adjoint(np.array([-push, 0 * push, 0 * push])) / model.basis.mass
+        eta = model.inflated.eta + p.m * p.ds * self.map.adjoint(np.array([-push, 0 * push])) / model.basis.mass
         x0 = np.concatenate([eta, np.zeros(w.r)])
         pt, it, _ = newton_iterations(lambda x: self._point(w, x, level), lambda q, s: (self._direction(w, q), None),
                                       self._point(w, x0, level), lambda q: q.a, lambda q: self._scale(w, q),
@@ -184,33 +216,17 @@ class StringCorrectedNewtonSolver(CorrectedNewtonSolver):
 
     def _kkt(self, w: _StringWindow, state) -> dict[str, float]:
         """KKT residuals of the corrected string NLP at the returned point from the original kernels (the
-        PathState's tread forces, ``string_node``): stationarity in eta and a (relative to the force scale),
+        PathState's tread forces, ``string_node``): stationarity in eta and a (:func:`stationarity`),
         |F_x| / peak F_y, feasibility and the sign of F_y."""
-        model, m = self.model, w.m
-        x = state.belt
-        fields, z, y = self._fields(w, x)
-        Qk = np.asarray(self.string_node_all(fields[:2], model.p)[1])  # string forces -dS/du at u_k
-        Qu = np.asarray(w.string_node(z[:2], model.p)[1])  # at u = u_k + y
-        if not (np.all(np.isfinite(Qk)) and np.all(np.isfinite(Qu))):
-            model.check_string_domain(x[:m], where="at the corrected string Newton solution")
         inside = state.in_contact
-        Q = np.where(inside, state.Q, 0.0)
-        W = np.zeros((3, model.params.n_nodes))
-        W[:2] = Qk
-        W[:2, w.nodes] = Qu + _sym(w.h0, y[:2])
-        W[:, w.nodes] += Q
-        ga = Q.copy()
-        ga[:2] += Qu + w.g0 + _sym(w.h0, z[:2] - w.u0)  # tread + remainder force -(S'(u) - S_lin'(u))
-        modal = self.map.adjoint(W)
-        VQ = w.V_r.T @ ga.ravel()
-        scale = max(float(np.abs(model.inflation_load).max()), float(np.abs(modal).max()), float(np.abs(VQ).max()))
-        residual = np.concatenate([model.stiffness * x[:m] - model.inflation_load - modal, x[m:] / w.lam_r - VQ])
         force = np.where(inside, state.force, 0.0)
         peak = max(float(force[1].max()), 1e-30)
-        return {"stationarity": float(np.abs(residual).max()) / scale,
+        return {"stationarity": stationarity(self.model, w, self.map, state.belt, np.where(inside, state.Q, 0.0),
+                                             w.strings),
                 "tangential": float(np.abs(force[0]).max()) / peak,
                 "feasibility": max(0.0, -float(np.min(state.gap))),
                 "normal_sign": max(0.0, -float(force[1].min())) / peak}
 
 
-__all__ = ["StringCorrectedNewtonSolver"]
+__all__ = ["StringCorrectedNewtonSolver", "belt_states", "dense_matrix", "gradient", "stationarity",
+           "string_kernels", "window_data"]
