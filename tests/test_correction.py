@@ -150,11 +150,8 @@ def test_corrected_newton_solves_the_corrected_nlp(deflection):
 
 
 def test_corrected_newton_scope():
-    """The string sidewall's corrected model stays on IPOPT (method='newton' says why), and so does a uniform
-    incremental path (increments given)."""
-    string = Tyre(sidewall="string", modes=200.0, static_correction=True)
-    with pytest.raises(ParameterError, match="does not apply: the string sidewall's corrected model"):
-        string.solve_static(0.01, mu=0.0, method="newton")
+    """A uniform incremental path (increments given) stays on IPOPT (the string sidewall's corrected model
+    on the structured solvers: tests/test_correction_string.py)."""
     assert Tyre(modes=200.0, static_correction=True).solve_static(0.01, mu=0.5, increments=2).solver.method == "ipopt"
 
 

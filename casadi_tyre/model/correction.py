@@ -131,12 +131,12 @@ class StaticCorrection:
         kept coordinates. The sum of the contact forces equals this force wherever the corrected
         equilibrium is stationary, which the field-wise sidewall reaction of the reconstructed belt does
         not (it evaluates the strings nonlinearly at u outside the window too)."""
-        full, b, p = self.complete, self.complete.basis, self.complete.params
+        full, p = self.complete, self.complete.params
         N = p.n_nodes
         string = full.mapped(full.string, N)
         u = full.node_states(eta_complete)[:2]
         u_k = self.reduced.node_states(eta_kept)[:2]
-        ref = self.string_reference(np.arange(N))
+        ref = self._string_reference_all
 
         def grad_lin(v):  # d S_lin / du at v
             d = v - ref[0:2]
@@ -147,14 +147,28 @@ class StaticCorrection:
         grad = -np.asarray(string(u, full.p)[1])  # d S / du at u
         grad[:, outside] = grad_lin(u)[:, outside]
         grad_R_k = -np.asarray(string(u_k, full.p)[1]) - grad_lin(u_k)
-        th = full.theta
         force = []
-        for t in (np.array([np.sin(th), np.cos(th)]), np.array([-np.cos(th), np.sin(th)])):  # X, Y
-            c_cut = b.project(t[0], t[1])[self.cut]
-            w = np.array([(phi[:, self.cut] - phi[:, self.kept] @ self.A) @ c_cut for phi in (b.phi_r, b.phi_t)])
+        for t, w in self._translations:  # X, Y
             dE = (grad * t).sum() + (grad_R_k * (t - w))[:, outside].sum() + p.k_theta * p.ds * (u[1] * t[1]).sum()
             force.append(dE)
         return np.array(force)
+
+    @cached_property
+    def _string_reference_all(self) -> np.ndarray:
+        """:meth:`string_reference` at every node (the wheel force's; evaluated once)."""
+        return self.string_reference(np.arange(self.complete.params.n_nodes))
+
+    @cached_property
+    def _translations(self) -> list[tuple[np.ndarray, np.ndarray]]:
+        """The rigid translations t in X and Y ([u_r; u_theta], 2 x N) and their cut parts seen from the kept
+        coordinates, w = (Phi_c - Phi_k A) c_c (c_c: the cut modes' share of t), for :meth:`wheel_force`."""
+        b, th = self.complete.basis, self.complete.theta
+        out = []
+        for t in (np.array([np.sin(th), np.cos(th)]), np.array([-np.cos(th), np.sin(th)])):
+            c_cut = b.project(t[0], t[1])[self.cut]
+            a = self.A @ c_cut
+            out.append((t, np.array([phi[:, self.cut] @ c_cut - phi[:, self.kept] @ a for phi in (b.phi_r, b.phi_t)])))
+        return out
 
     def complete_eta(self, eta_kept: np.ndarray, Q: np.ndarray, window: WindowCorrection) -> np.ndarray:
         """The corrected state in the complete basis from the kept amplitudes and the window's generalised

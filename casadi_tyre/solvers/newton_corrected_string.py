@@ -153,6 +153,7 @@ class StringCorrectedNewtonSolver(CorrectedNewtonSolver):
         super().__init__(static)
         self.kernels = compiled_kernels(self.model)
         self.map = self.model.trig_map
+        self._tips: np.ndarray | None = None  # free-tip heights of the inflated tyre (the start's reference)
 
     def window(self, half: int) -> _StringWindow:
         return self._windows.get_or_build(half, lambda: _StringWindow(self.model, self.static.window(half),
@@ -203,8 +204,9 @@ class StringCorrectedNewtonSolver(CorrectedNewtonSolver):
 
     def _newton(self, w: _StringWindow, level: float):
         model = self.model
-        tips = model.free_tips(model.inflated.eta)  # the geometric intersection, as the IPOPT start
-        push = np.maximum(level - tips[1], 0.0) / np.maximum(np.cos(model.theta), 0.2)
+        if self._tips is None:  # the geometric intersection, as the IPOPT start
+            self._tips = model.free_tips(model.inflated.eta)[1]
+        push = np.maximum(level - self._tips, 0.0) / np.maximum(np.cos(model.theta), 0.2)
         p = model.params
         eta = model.inflated.eta + p.m * p.ds * self.map.adjoint(np.array([-push, 0 * push])) / model.basis.mass
         x0 = np.concatenate([eta, np.zeros(w.r)])
