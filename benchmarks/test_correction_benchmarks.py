@@ -61,27 +61,55 @@ def test_static_complete_vs_corrected(benchmark, name, sidewall):
                                 force_balance_relative=r.force_balance_relative)
 
 
+def _interleaved(benchmark, cases: dict, mu: float, rounds: int = 10):
+    """CPU times (time.process_time) of the warm solves ``cases`` (name: (tyre, solve kwargs)) at 30 mm,
+    alternating within each round; their medians in extra_info."""
+    import time
+
+    for tyre, kwargs in cases.values():
+        tyre.solve_static(0.03, mu=mu, **kwargs)
+    times = {k: [] for k in cases}
+
+    def one_round():
+        for name, (tyre, kwargs) in cases.items():
+            start = time.process_time()
+            tyre.solve_static(0.03, mu=mu, **kwargs)
+            times[name].append(time.process_time() - start)
+
+    benchmark.pedantic(one_round, rounds=rounds, iterations=1)
+    med = {k: sorted(v)[len(v) // 2] for k, v in times.items()}
+    benchmark.extra_info.update(**{f"{k}_median_cpu_s": v for k, v in med.items()})
+    return med
+
+
 def test_static_corrected_newton_vs_ipopt_vs_complete(benchmark):
     """Corrected 200 Hz model on its structured Newton solver (solvers/newton_corrected.py) against IPOPT on
     the same corrected NLP and the complete model's Newton solver: linear sidewall, 30 mm, mu = 0, warm,
     CPU time (time.process_time), the three solves alternating (10 rounds); medians in extra_info."""
-    import time
-
     corrected, complete = Tyre(modes=200.0, static_correction=True), Tyre()
-    cases = {"corrected_newton": (corrected, "newton"), "corrected_ipopt": (corrected, "ipopt"),
-             "complete_newton": (complete, "newton")}
-    for tyre, method in cases.values():
-        tyre.solve_static(0.03, mu=0.0, method=method)
-    times = {k: [] for k in cases}
-
-    def rounds():
-        for name, (tyre, method) in cases.items():
-            start = time.process_time()
-            tyre.solve_static(0.03, mu=0.0, method=method)
-            times[name].append(time.process_time() - start)
-
-    benchmark.pedantic(rounds, rounds=10, iterations=1)
-    med = {k: sorted(v)[len(v) // 2] for k, v in times.items()}
-    benchmark.extra_info.update(**{f"{k}_median_cpu_s": v for k, v in med.items()},
-                                newton_over_ipopt=med["corrected_newton"] / med["corrected_ipopt"],
+    med = _interleaved(benchmark, {"corrected_newton": (corrected, {"method": "newton"}),
+                                   "corrected_ipopt": (corrected, {"method": "ipopt"}),
+                                   "complete_newton": (complete, {"method": "newton"})}, 0.0)
+    benchmark.extra_info.update(newton_over_ipopt=med["corrected_newton"] / med["corrected_ipopt"],
                                 newton_over_complete=med["corrected_newton"] / med["complete_newton"])
+
+
+def test_static_corrected_string_newton_vs_ipopt_vs_complete(benchmark):
+    """The string sidewall's corrected 200 Hz model on its structured Newton solver
+    (solvers/newton_corrected_string.py) against IPOPT on the same corrected NLP and the complete string
+    model's Newton solver: 30 mm, mu = 0, warm, CPU time alternating (10 rounds)."""
+    corrected, complete = Tyre(sidewall="string", modes=200.0, static_correction=True), Tyre(sidewall="string")
+    med = _interleaved(benchmark, {"corrected_newton": (corrected, {"method": "newton"}),
+                                   "corrected_ipopt": (corrected, {"method": "ipopt"}),
+                                   "complete_newton": (complete, {"method": "newton"})}, 0.0)
+    benchmark.extra_info.update(newton_over_ipopt=med["corrected_newton"] / med["corrected_ipopt"],
+                                newton_over_complete=med["corrected_newton"] / med["complete_newton"])
+
+
+def test_static_corrected_string_path_vs_complete(benchmark):
+    """The string sidewall's corrected 200 Hz model on the exact friction path (solvers/friction_corrected.py)
+    against the complete string model's exact path: 30 mm, mu = 1, warm, CPU time alternating (5 rounds)."""
+    corrected, complete = Tyre(sidewall="string", modes=200.0, static_correction=True), Tyre(sidewall="string")
+    med = _interleaved(benchmark, {"corrected_path": (corrected, {"method": "newton"}),
+                                   "complete_path": (complete, {"method": "newton"})}, 1.0, rounds=5)
+    benchmark.extra_info.update(path_over_complete=med["corrected_path"] / med["complete_path"])
