@@ -206,10 +206,7 @@ def test_bad_breakpoints_and_unsupported_cases():
         solver.solve(0.01, 1.0, breakpoints=[0.005, 0.002])
     with pytest.raises(ParameterError, match="breakpoints"):
         solver.solve(0.01, 1.0, breakpoints=[0.02])
-    corrected = Tyre(sidewall="string", modes=200.0, static_correction=True)  # (linear: friction_corrected.py)
-    with pytest.raises(ParameterError, match="exact friction path.*string sidewall's corrected model"):
-        corrected.solve_static(0.01, mu=1.0, method="newton")
-    assert corrected.solve_static(0.01, mu=1.0).solver.method == "ipopt"
+    # the corrected models' paths and what they reject: tests/test_correction.py, tests/test_correction_string.py
 
 
 def test_string_linear_solves_agree():

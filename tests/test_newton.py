@@ -259,4 +259,5 @@ def test_cli_method(capsys):
     assert code in (0, None) and "exact friction path Path_Converged" in capsys.readouterr().out  # mu > 0
     code = main(["static", "--deflection", "0.02", "--f-cut", "1000", "--mu", "1", "--method", "newton",
                  "--static-correction", "--sidewall", "string"])
-    assert code == 2 and "does not apply: the string sidewall's corrected model" in capsys.readouterr().err
+    # the string sidewall's corrected model on the exact friction path (solvers/friction_corrected.py)
+    assert code in (0, None) and "exact friction path Path_Converged" in capsys.readouterr().out

@@ -1,4 +1,4 @@
-"""Exact friction path of a reduced model with the static correction (linear sidewall, flat road, mu > 0).
+"""Exact friction path of a reduced model with the static correction (flat road, mu > 0).
 
 The linear sidewall's branch of :mod:`.friction_path` follows the quasi-static path in the window states z
 alone: residual z - z0 - G Q(z, d), G the window flexibility, z0 the inflated window states. For the
@@ -14,6 +14,11 @@ window point (:meth:`_end_point`), the KKT/Coulomb check is that of the condense
 original tread kernel at z (:meth:`_kkt`), the state is reported in the complete basis as the IPOPT path
 reports it (``StaticSolver._complete_eta``), and the window test looks at the complete-basis belt outside
 the window (:meth:`_too_small`).
+
+String sidewall (:class:`CorrectedStringFrictionPath`): the path in the corrected string NLP's belt
+variables x = [eta; a] (kept amplitudes and residual coordinates, docs/MODEL.md 2.3), residual and dense
+Jacobian from :mod:`.newton_corrected_string` (the frictionless solver's energy gradient and Hessian with
+the path kernel's tread forces and blocks), LU per point; the same hooks at the end.
 """
 
 from __future__ import annotations
