@@ -96,8 +96,8 @@ def test_static_corrected_newton_vs_ipopt_vs_complete(benchmark):
 
 def test_static_corrected_string_newton_vs_ipopt_vs_complete(benchmark):
     """The string sidewall's corrected 200 Hz model on its structured Newton solver
-    (solvers/newton_corrected_string.py) against IPOPT on the same corrected NLP and the complete string
-    model's Newton solver: 30 mm, mu = 0, warm, CPU time alternating (10 rounds)."""
+    (solvers/newton_corrected.py, newton_corrected_string.py) against IPOPT on the same corrected NLP and
+    the complete string model's Newton solver: 30 mm, mu = 0, warm, CPU time alternating (10 rounds)."""
     corrected, complete = Tyre(sidewall="string", modes=200.0, static_correction=True), Tyre(sidewall="string")
     med = _interleaved(benchmark, {"corrected_newton": (corrected, {"method": "newton"}),
                                    "corrected_ipopt": (corrected, {"method": "ipopt"}),

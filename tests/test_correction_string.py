@@ -1,5 +1,6 @@
 """The string sidewall's corrected model (docs/MODEL.md 2.3) on the structured solvers: the frictionless Newton
-solver (solvers/newton_corrected_string.py) and the exact friction path (solvers/friction_corrected.py).
+solver (solvers/newton_corrected.py with solvers/newton_corrected_string.py) and the exact friction path
+(solvers/friction_corrected.py).
 
 The reference is IPOPT on the corrected string model's own NLP (solvers/static_nlp.py with the residual
 coordinates and the strings' remainder, solvers/residual.py): the same equations, another algorithm and

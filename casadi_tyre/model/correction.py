@@ -133,7 +133,7 @@ class StaticCorrection:
         not (it evaluates the strings nonlinearly at u outside the window too)."""
         full, p = self.complete, self.complete.params
         N = p.n_nodes
-        string = self._string_every_node
+        string = full.mapped(full.string, N)
         u = full.node_states(eta_complete)[:2]
         u_k = self.reduced.node_states(eta_kept)[:2]
         ref = self._string_reference_all
@@ -152,15 +152,6 @@ class StaticCorrection:
             dE = (grad * t).sum() + (grad_R_k * (t - w))[:, outside].sum() + p.k_theta * p.ds * (u[1] * t[1]).sum()
             force.append(dE)
         return np.array(force)
-
-    @cached_property
-    def _string_every_node(self):
-        """The string kernel over every node, compiled (the structured solvers' kernels, ``solvers/newton.py``;
-        measured 0.18 against 1.19 ms for CasADi's VM at 400 nodes), called as ``string(u, p)``."""
-        from ..solvers.newton import _Call, compiled_kernels
-
-        full = self.complete
-        return _Call(compiled_kernels(full)["string_node"], full.params.n_nodes, (False, True))
 
     @cached_property
     def _string_reference_all(self) -> np.ndarray:

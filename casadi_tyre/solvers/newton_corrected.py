@@ -26,7 +26,8 @@ After convergence the KKT conditions of the condensed NLP are checked with the o
 Where it applies (:func:`unsupported`): static correction, linear kinematics, mu = 0, flat road. Friction:
 the exact friction path on the same window equations (:mod:`.friction_corrected`, linear sidewall). The
 string sidewall's corrected model (strings nonlinear outside the window, docs/MODEL.md 2.3) has its own
-solver on the NLP's kept and residual coordinates (:mod:`.newton_corrected_string`).
+solver on the NLP's kept and residual coordinates (:class:`StringCorrectedNewtonSolver`, its equations in
+:mod:`.newton_corrected_string`).
 """
 
 from __future__ import annotations
@@ -41,6 +42,7 @@ from ..lru import LRUDict
 from ..model.tread import CONTACT_GAP
 from ..model.tyre import TyreModel
 from ..results import SolverStats, StaticResult
+from . import newton_corrected_string as cs
 from .newton import _Call, check_kkt, compiled_kernels, newton_iterations, road_and_harmonics_unsupported
 from .window import PathState, Window
 
@@ -106,13 +108,11 @@ class _Point:
 
 class CorrectedNewtonSolver:
     """Semismooth Newton solver of the corrected reduced model's frictionless flat-road static problem.
-    Constructed for a string-sidewall model it is the :class:`.newton_corrected_string.StringCorrectedNewtonSolver`
-    (the corrected string NLP: kept modes and residual coordinates)."""
+    Constructed for a string-sidewall model it is the :class:`StringCorrectedNewtonSolver` (the corrected
+    string NLP: kept modes and residual coordinates)."""
 
     def __new__(cls, static):
         if cls is CorrectedNewtonSolver and static.model.string is not None:
-            from .newton_corrected_string import StringCorrectedNewtonSolver
-
             return super().__new__(StringCorrectedNewtonSolver)
         return super().__new__(cls)
 
@@ -231,4 +231,93 @@ class CorrectedNewtonSolver:
                 "normal_sign": max(0.0, -float(force[1].min())) / peak}
 
 
-__all__ = ["CorrectedNewtonSolver", "unsupported", "STATUS", "METHOD"]
+class _StringPoint:
+    __slots__ = ("a", "energy", "grad", "tread", "active", "h_kept", "h_window")
+
+
+class StringCorrectedNewtonSolver(CorrectedNewtonSolver):
+    """Semismooth Newton solver of the corrected string model's frictionless flat-road static problem."""
+
+    def __init__(self, static):
+        super().__init__(static)
+        self.kernels = compiled_kernels(self.model)
+        self.map = self.model.trig_map
+        self._tips: np.ndarray | None = None  # free-tip heights of the inflated tyre (the start's reference)
+
+    def window(self, half: int) -> cs.StringWindow:
+        return self._windows.get_or_build(half, lambda: cs.StringWindow(self.model, self.static.window(half),
+                                                                      self.kernels))
+
+    def _point(self, w: cs.StringWindow, x: np.ndarray, level: float) -> _StringPoint:
+        model, m = self.model, w.m
+        pt = _StringPoint()
+        pt.a = x
+        eta, a = x[:m], x[m:]
+        fields, z, y = cs.belt_states(model, w, self.map, x)
+        every, window = w.strings["string_tangent"]
+        sk = every(fields[:2], model.p)  # S, dS/du, H at the kept field (every node)
+        su = window(z[:2], model.p)  # at the window's full displacement u = u_k + y
+        out = w.contact(w.theta, z, level, model.p)
+        yu = y[:2]
+        # S_lin(u_k + y) - S_lin(u_k) = g0 . y + y^T H0 (u_k - u0) + 1/2 y^T H0 y
+        lin = float(np.sum(w.g0 * yu + cs.sym_product(w.h0, yu) * (fields[:2, w.nodes] - w.u0 + 0.5 * yu)))
+        e = (0.5 * float(np.sum(model.stiffness * eta * eta)) - float(model.inflation_load @ eta)
+             + 0.5 * float(np.sum(a * a / w.lam_r)) + float(sk[0][0, w.outside].sum()) + float(su[0].sum()) - lin
+             + float(out[0].sum()))
+        pt.energy = e if math.isfinite(e) else math.inf
+        pt.grad = cs.gradient(model, w, self.map, x, fields, z, y, sk[1], su[1], out[1])[0]
+        pt.tread, pt.active = out, out[5].ravel() < 0
+        h = sk[2].copy()
+        h[:, w.nodes] = w.h0  # H~: H(u_k) outside, H0 at the window
+        pt.h_kept, pt.h_window = h, su[2] - w.h0
+        return pt
+
+    def _direction(self, w: cs.StringWindow, pt: _StringPoint) -> np.ndarray:
+        """The exact Newton step -H^-1 g (dense H, :func:`.newton_corrected_string.dense_matrix`; Cholesky)."""
+        import scipy.linalg as sla
+
+        D = pt.tread[2].reshape(3, w.n, 3).transpose(1, 0, 2)  # (n, 3, 3)
+        H = cs.dense_matrix(self.model, w, pt.h_kept, pt.h_window, D)
+        try:
+            factor = sla.cho_factor(0.5 * (H + H.T), check_finite=False)
+        except np.linalg.LinAlgError:
+            raise SolverError("corrected string Newton: the Newton matrix is not positive definite",
+                              status="IndefiniteHessian") from None
+        return -sla.cho_solve(factor, pt.grad, check_finite=False)
+
+    def _scale(self, w: cs.StringWindow, pt: _StringPoint) -> float:
+        """Force scale: the largest inflation modal force or tread force in the belt variables."""
+        q = pt.tread[1].ravel()
+        return max(float(np.abs(self.model.inflation_load).max()), float(np.abs(w.T.T @ q).max()),
+                   float(np.abs(w.V_r.T @ q).max()), 1e-30)
+
+    def _newton(self, w: cs.StringWindow, level: float):
+        model = self.model
+        if self._tips is None:  # the geometric intersection, as the IPOPT start
+            self._tips = model.free_tips(model.inflated.eta)[1]
+        push = np.maximum(level - self._tips, 0.0) / np.maximum(np.cos(model.theta), 0.2)
+        p = model.params
+        eta = model.inflated.eta + p.m * p.ds * self.map.adjoint(np.array([-push, 0 * push])) / model.basis.mass
+        x0 = np.concatenate([eta, np.zeros(w.r)])
+        pt, it, _ = newton_iterations(lambda x: self._point(w, x, level), lambda q, s: (self._direction(w, q), None),
+                                      self._point(w, x0, level), lambda q: q.a, lambda q: self._scale(w, q),
+                                      "corrected string Newton", "newton-corrected", MAX_ITERATIONS, GRADIENT_RTOL,
+                                      self.verbose)
+        return pt, it
+
+    def _kkt(self, w: cs.StringWindow, state) -> dict[str, float]:
+        """KKT residuals of the corrected string NLP at the returned point from the original kernels (the
+        PathState's tread forces, ``string_node``): stationarity in eta and a
+        (:func:`.newton_corrected_string.stationarity`),
+        |F_x| / peak F_y, feasibility and the sign of F_y."""
+        inside = state.in_contact
+        force = np.where(inside, state.force, 0.0)
+        peak = max(float(force[1].max()), 1e-30)
+        return {"stationarity": cs.stationarity(self.model, w, self.map, state.belt, np.where(inside, state.Q, 0.0),
+                                             w.strings),
+                "tangential": float(np.abs(force[0]).max()) / peak,
+                "feasibility": max(0.0, -float(np.min(state.gap))),
+                "normal_sign": max(0.0, -float(force[1].min())) / peak}
+
+
+__all__ = ["CorrectedNewtonSolver", "StringCorrectedNewtonSolver", "unsupported", "STATUS", "METHOD"]

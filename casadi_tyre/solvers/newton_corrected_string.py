@@ -1,4 +1,4 @@
-"""Structured Newton solver of a reduced string-sidewall model with the static correction (mu = 0, flat road).
+"""The equations of a reduced string-sidewall model with the static correction for the structured solvers.
 
 The problem is the corrected string model's own IPOPT NLP (:mod:`.static_nlp` with the residual
 coordinates of :class:`~.window.Window`, docs/MODEL.md 2.3): the kept modal amplitudes eta (with the cut
@@ -23,24 +23,23 @@ modes at 200 Hz, 46 at 1 kHz), so H is assembled densely (m + r rows, r <= 3n) a
 Cholesky: every step is the exact Newton step (semismooth Newton with Armijo on Pi, the outer loop of
 :func:`.newton.newton_iterations`). A Cholesky failure (H not positive definite) is a SolverError.
 
-The result is reconstructed as the IPOPT solution is (:class:`.window.PathState` on the NLP's own window,
-the complete-basis state with the strings' remainder force, ``StaticSolver._complete_eta``), and the KKT
-conditions of the NLP are checked with the original kernels (``tread_element``, ``string_node``).
+Here: the window data (:func:`window_data`, :class:`StringWindow`), the energy gradient (:func:`gradient`),
+the dense Newton matrix (:func:`dense_matrix`) and the KKT stationarity with the original kernels
+(:func:`stationarity`). The frictionless solver is :class:`.newton_corrected.StringCorrectedNewtonSolver`
+(the result reconstructed as the IPOPT solution is: :class:`.window.PathState` on the NLP's own window,
+the complete-basis state with the strings' remainder force), the friction path
+:class:`.friction_corrected.CorrectedStringFrictionPath`.
 """
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
 
-from ..errors import SolverError
 from ..model.tyre import TyreModel
-from .newton import _Call, compiled_kernels, newton_iterations
-from .newton_corrected import GRADIENT_RTOL, MAX_ITERATIONS, CorrectedNewtonSolver
+from .newton import _Call
 
 
-class _StringWindow:
+class StringWindow:
     """The corrected string NLP's window (:class:`~.window.Window` of the static solver, not condensed:
     T, z_offset, V_r, lam_r) with the strings' reference there (:func:`window_data`) and the mapped kernels."""
 
@@ -62,7 +61,7 @@ class _StringWindow:
                                 if self.outside.size else None)
 
 
-def _sym(h: np.ndarray, v: np.ndarray) -> np.ndarray:
+def sym_product(h: np.ndarray, v: np.ndarray) -> np.ndarray:
     """The 2 x 2 symmetric products [rr rt; rt tt] v, node by node (h: 3 x n, v: 2 x n)."""
     return np.array([h[0] * v[0] + h[1] * v[1], h[1] * v[0] + h[2] * v[1]])
 
@@ -83,10 +82,10 @@ def gradient(model: TyreModel, w, tmap, x, fields, z, y, g_kept, g_full, g_tread
     m = w.m
     W = np.zeros((3, model.params.n_nodes))
     W[:2] = g_kept
-    W[:2, w.nodes] = g_full - _sym(w.h0, y[:2])
+    W[:2, w.nodes] = g_full - sym_product(w.h0, y[:2])
     W[:, w.nodes] += g_tread
     gy = np.array(g_tread, dtype=float)
-    gy[:2] += g_full - w.g0 - _sym(w.h0, z[:2] - w.u0)
+    gy[:2] += g_full - w.g0 - sym_product(w.h0, z[:2] - w.u0)
     modal, res = tmap.adjoint(W), w.V_r.T @ gy.ravel()
     scale = max(float(np.abs(model.inflation_load).max()), float(np.abs(modal).max()), float(np.abs(res).max()))
     return np.concatenate([model.stiffness * x[:m] - model.inflation_load + modal, x[m:] / w.lam_r + res]), scale
@@ -142,93 +141,5 @@ def stationarity(model: TyreModel, w, tmap, x, Q_tread, kernels) -> float:
     return float(np.abs(residual).max()) / scale
 
 
-class _Point:
-    __slots__ = ("a", "energy", "grad", "tread", "active", "h_kept", "h_window")
-
-
-class StringCorrectedNewtonSolver(CorrectedNewtonSolver):
-    """Semismooth Newton solver of the corrected string model's frictionless flat-road static problem."""
-
-    def __init__(self, static):
-        super().__init__(static)
-        self.kernels = compiled_kernels(self.model)
-        self.map = self.model.trig_map
-        self._tips: np.ndarray | None = None  # free-tip heights of the inflated tyre (the start's reference)
-
-    def window(self, half: int) -> _StringWindow:
-        return self._windows.get_or_build(half, lambda: _StringWindow(self.model, self.static.window(half),
-                                                                      self.kernels))
-
-    def _point(self, w: _StringWindow, x: np.ndarray, level: float) -> _Point:
-        model, m = self.model, w.m
-        pt = _Point()
-        pt.a = x
-        eta, a = x[:m], x[m:]
-        fields, z, y = belt_states(model, w, self.map, x)
-        every, window = w.strings["string_tangent"]
-        sk = every(fields[:2], model.p)  # S, dS/du, H at the kept field (every node)
-        su = window(z[:2], model.p)  # at the window's full displacement u = u_k + y
-        out = w.contact(w.theta, z, level, model.p)
-        yu = y[:2]
-        # S_lin(u_k + y) - S_lin(u_k) = g0 . y + y^T H0 (u_k - u0) + 1/2 y^T H0 y
-        lin = float(np.sum(w.g0 * yu + _sym(w.h0, yu) * (fields[:2, w.nodes] - w.u0 + 0.5 * yu)))
-        e = (0.5 * float(np.sum(model.stiffness * eta * eta)) - float(model.inflation_load @ eta)
-             + 0.5 * float(np.sum(a * a / w.lam_r)) + float(sk[0][0, w.outside].sum()) + float(su[0].sum()) - lin
-             + float(out[0].sum()))
-        pt.energy = e if math.isfinite(e) else math.inf
-        pt.grad = gradient(model, w, self.map, x, fields, z, y, sk[1], su[1], out[1])[0]
-        pt.tread, pt.active = out, out[5].ravel() < 0
-        h = sk[2].copy()
-        h[:, w.nodes] = w.h0  # H~: H(u_k) outside, H0 at the window
-        pt.h_kept, pt.h_window = h, su[2] - w.h0
-        return pt
-
-    def _direction(self, w: _StringWindow, pt: _Point) -> np.ndarray:
-        """The exact Newton step -H^-1 g (dense H, :func:`dense_matrix`; Cholesky)."""
-        import scipy.linalg as sla
-
-        D = pt.tread[2].reshape(3, w.n, 3).transpose(1, 0, 2)  # (n, 3, 3)
-        H = dense_matrix(self.model, w, pt.h_kept, pt.h_window, D)
-        try:
-            factor = sla.cho_factor(0.5 * (H + H.T), check_finite=False)
-        except np.linalg.LinAlgError:
-            raise SolverError("corrected string Newton: the Newton matrix is not positive definite",
-                              status="IndefiniteHessian") from None
-        return -sla.cho_solve(factor, pt.grad, check_finite=False)
-
-    def _scale(self, w: _StringWindow, pt: _Point) -> float:
-        """Force scale: the largest inflation modal force or tread force in the belt variables."""
-        q = pt.tread[1].ravel()
-        return max(float(np.abs(self.model.inflation_load).max()), float(np.abs(w.T.T @ q).max()),
-                   float(np.abs(w.V_r.T @ q).max()), 1e-30)
-
-    def _newton(self, w: _StringWindow, level: float):
-        model = self.model
-        if self._tips is None:  # the geometric intersection, as the IPOPT start
-            self._tips = model.free_tips(model.inflated.eta)[1]
-        push = np.maximum(level - self._tips, 0.0) / np.maximum(np.cos(model.theta), 0.2)
-        p = model.params
-        eta = model.inflated.eta + p.m * p.ds * self.map.adjoint(np.array([-push, 0 * push])) / model.basis.mass
-        x0 = np.concatenate([eta, np.zeros(w.r)])
-        pt, it, _ = newton_iterations(lambda x: self._point(w, x, level), lambda q, s: (self._direction(w, q), None),
-                                      self._point(w, x0, level), lambda q: q.a, lambda q: self._scale(w, q),
-                                      "corrected string Newton", "newton-corrected", MAX_ITERATIONS, GRADIENT_RTOL,
-                                      self.verbose)
-        return pt, it
-
-    def _kkt(self, w: _StringWindow, state) -> dict[str, float]:
-        """KKT residuals of the corrected string NLP at the returned point from the original kernels (the
-        PathState's tread forces, ``string_node``): stationarity in eta and a (:func:`stationarity`),
-        |F_x| / peak F_y, feasibility and the sign of F_y."""
-        inside = state.in_contact
-        force = np.where(inside, state.force, 0.0)
-        peak = max(float(force[1].max()), 1e-30)
-        return {"stationarity": stationarity(self.model, w, self.map, state.belt, np.where(inside, state.Q, 0.0),
-                                             w.strings),
-                "tangential": float(np.abs(force[0]).max()) / peak,
-                "feasibility": max(0.0, -float(np.min(state.gap))),
-                "normal_sign": max(0.0, -float(force[1].min())) / peak}
-
-
-__all__ = ["StringCorrectedNewtonSolver", "belt_states", "dense_matrix", "gradient", "stationarity",
-           "string_kernels", "window_data"]
+__all__ = ["StringWindow", "belt_states", "dense_matrix", "gradient", "stationarity", "string_kernels", "sym_product",
+           "window_data"]
