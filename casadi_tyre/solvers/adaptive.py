@@ -36,7 +36,7 @@ from ..errors import SolverError
 from ..lru import LRUDict
 from ..model.dynamics import FREE, STICK
 from ..results import SolverStats
-from .propagators import foh_propagators, quadratic_response
+from .propagators import _augmented, expm_batch, foh_propagators, quadratic_response
 from .stepper import (Stepper, _apply_transition, _complete_eta, _crossed, _kernel, _result, _road, _State,
                       _step, _string_force, lag_coefficients)
 
@@ -52,6 +52,11 @@ GROW = 0.5**3 * 0.5
 AFTER_EVENT = 4
 #: inverse Newton matrices kept (several levels share each contact set)
 NEWTON_CACHE = 48
+#: event location: "illinois" (regula falsi with the Illinois modification on the step's dense output, to
+#: one tick, h_max / 2^LEVELS) or "bisection" (steps of the levels below the step's, as the fixed step)
+EVENT_LOCATION = "illinois"
+#: Illinois iterations per event before it falls back to bisection of the bracket (on the dense output)
+MAX_LOCATE = 60
 
 
 class _Control:
@@ -61,6 +66,21 @@ class _Control:
         self.st = st
         self.R: dict[int, np.ndarray] = {}
         self.dense = LRUDict(256)
+        self.E: list[np.ndarray] = []  # per bit j: exp(A 2^j tick) of [eta, eta', a, a'] per mode (m, 4, 4)
+
+    def advance(self, v: np.ndarray, ticks: int) -> np.ndarray:
+        """The augmented modal states v (m x 4: eta, eta', a, a') ``ticks`` ticks later: the product of the
+        exponentials of the set bits of ``ticks`` (exact, as the generator is the same; any step length on
+        the tick grid for at most LEVELS + 1 per-mode 4 x 4 products, not a new exponential)."""
+        j = 0
+        while ticks:
+            if j == len(self.E):
+                self.E.append(expm_batch(_augmented(self.st.h.model.basis, 1) * (self.st.tick * 2**j)))
+            if ticks & 1:
+                v = np.einsum("mij,mj->mi", self.E[j], v)
+            ticks >>= 1
+            j += 1
+        return v
 
     def response(self, k: int) -> np.ndarray:
         if k not in self.R:
@@ -106,19 +126,25 @@ def local_error(st: Stepper, ctl: _Control, before: _State, s: _State, new: _Sta
     return err
 
 
-def dense_output(st: Stepper, ctl: _Control, s: _State, new: _State, k: int, t: float):
-    """The history's outputs (as :meth:`_State.outputs`) at time t inside the step s -> new (level k):
-    the scheme's solution there and the kernel's outputs at it."""
+def _interpolate(st: Stepper, ctl: _Control, s: _State, new: _State, k: int, t: float):
+    """The scheme's solution at time t inside the step s -> new (level k) and the kernel there:
+    (state vector, kernel tuple as _State takes it, cut modes' (z_r, z_r', energy, target))."""
     h, m = st.level(k).h, st.m
     dt = t - s.t
     theta = dt / h
-    Phi, G0, G1 = ctl.propagators(dt)
     a0, a1 = new.accel
-    at = a0 + theta * (a1 - a0)  # the step's linear acceleration at t
-    eta0, rate0 = s.x[:m], s.x[m:2 * m]
     x = new.x.copy()  # modes and event counts of the step (its transitions come after it)
-    eta = x[:m] = Phi[:, 0, 0] * eta0 + Phi[:, 0, 1] * rate0 + G0[:, 0] * a0 + G1[:, 0] * at
-    rate = x[m:2 * m] = Phi[:, 1, 0] * eta0 + Phi[:, 1, 1] * rate0 + G0[:, 1] * a0 + G1[:, 1] * at
+    ticks = round(dt / st.tick)
+    if abs(dt / st.tick - ticks) <= 1e-6:  # on the tick grid: the exponentials of the dyadic levels
+        v = ctl.advance(np.stack([s.x[:m], s.x[m:2 * m], a0, (a1 - a0) / h], axis=1), ticks)
+        eta = x[:m] = v[:, 0]
+        rate = x[m:2 * m] = v[:, 1]
+    else:  # the modal propagators over the part of the step under the same linear force
+        Phi, G0, G1 = ctl.propagators(dt)
+        at = a0 + theta * (a1 - a0)  # the step's linear acceleration at t
+        eta0, rate0 = s.x[:m], s.x[m:2 * m]
+        eta = x[:m] = Phi[:, 0, 0] * eta0 + Phi[:, 0, 1] * rate0 + G0[:, 0] * a0 + G1[:, 0] * at
+        rate = x[m:2 * m] = Phi[:, 1, 0] * eta0 + Phi[:, 1, 1] * rate0 + G0[:, 1] * a0 + G1[:, 1] * at
     x[st.i_t] = t
     mode = s.mode
     contact = np.abs(mode - FREE) > 0.5
@@ -131,7 +157,7 @@ def dense_output(st: Stepper, ctl: _Control, s: _State, new: _State, k: int, t: 
                                 np.where(contact, 1.0, math.exp(-p.k_tread_t / p.c_tread_t * dt))])
         x[st.sl_delta] = s.x[st.sl_delta] * relax
     n3 = 3 * st.h.n
-    z_res, zdot_res = np.zeros(n3), np.zeros(n3)
+    z_res, zdot_res, g = np.zeros(n3), np.zeros(n3), np.zeros(n3)
     if st.G_r is not None:  # the cut modes' lag under the step's linear target G_r Q
         tau, E, c0, c1 = lag_coefficients(st.h.model.params.beta, dt)
         g0, g1 = s.residual[3], new.residual[3]
@@ -139,25 +165,73 @@ def dense_output(st: Stepper, ctl: _Control, s: _State, new: _State, k: int, t: 
         z_res = E * s.residual[0] + c0 * g0 + c1 * g
         zdot_res = (g - z_res) / tau if tau > 0 else (z_res - s.residual[0]) / dt
     zz = np.concatenate([st.T @ eta + st.z_cut + z_res, st.T @ rate + zdot_res])
-    Q, _, _, _, c, F, E_tread, level = _kernel(st, zz, x, _road(st, t))
-    residual_energy = 0.5 * float((Q * np.tile(contact, 3)) @ z_res) if st.G_r is not None else 0.0
-    return x, c, F, float(np.sum(E_tread)) + _string_force(st, eta, t)[1] + residual_energy, level
+    kernel = (zz, *_kernel(st, zz, x, _road(st, t)))
+    residual_energy = 0.5 * float((kernel[1] * np.tile(contact, 3)) @ z_res) if st.G_r is not None else 0.0
+    return x, kernel, (z_res, zdot_res, residual_energy, g)
+
+
+def dense_output(st: Stepper, ctl: _Control, s: _State, new: _State, k: int, t: float):
+    """The history's outputs (as :meth:`_State.outputs`) at time t inside the step s -> new (level k):
+    the scheme's solution there and the kernel's outputs at it."""
+    x, (_, Q, _, _, _, c, F, E_tread, level), residual = _interpolate(st, ctl, s, new, k, t)
+    eta = x[:st.m]
+    return x, c, F, float(np.sum(E_tread)) + _string_force(st, eta, t)[1] + residual[2], level
 
 
 def _locate(st: Stepper, state: _State, k: int):
     """Bisection of a step of level k in which an indicator changes sign (as the fixed-step stepper's):
-    the accepted pieces (start, end, level), the state after the transition and the steps taken."""
+    the accepted pieces (start, end, level, end time), the state after the transition and the steps taken."""
     pieces, taken = [], 0
     while k < st.bisections:
         k += 1
         first = _step(st, state, k)
         taken += 1
         if not _crossed(state, first):
-            pieces.append((state, first, k))
+            pieces.append((state, first, k, first.t))
             state = first  # the crossing lies in the second half
     final = _step(st, state, k)
-    pieces.append((state, final, k))
+    pieces.append((state, final, k, final.t))
     return pieces, (_apply_transition(st, final) if _crossed(state, final) else final), taken + 1
+
+
+def _locate_dense(st: Stepper, ctl: _Control, state: _State, new: _State, k: int):
+    """The first tick at which an indicator positive at the step's start is <= 0 on the step's dense
+    output (regula falsi with the Illinois modification on f = the smallest of those indicators, integer
+    ticks, bisection when it stalls): the piece (start, end, level, event time), the state after the
+    transition there (its kernel at the interpolated state) and the interpolations evaluated."""
+    watch = state.ind > 0
+
+    def f(ticks):
+        x, kernel, residual = _interpolate(st, ctl, state, new, k, (state.ticks + ticks) * st.tick)
+        return float(kernel[3][watch].min()), (x, kernel, residual)
+
+    a, b = 0, st.ticks_per_step >> k
+    fa, fb = float(state.ind[watch].min()), float(new.ind[watch].min())
+    at_b, side, evaluations = None, 0, 0
+    while b - a > 1 and evaluations < MAX_LOCATE:
+        c = a + (b - a) * fa / (fa - fb) if evaluations % 4 != 3 else 0.5 * (a + b)  # every 4th: bisection
+        c = min(max(int(round(c)), a + 1), b - 1)
+        fc, at_c = f(c)
+        evaluations += 1
+        if fc <= 0:
+            b, fb, at_b = c, fc, at_c
+            if side == -1:
+                fa *= 0.5  # Illinois: the retained end's value halved
+            side = -1
+        else:
+            a, fa = c, fc
+            if side == 1:
+                fb *= 0.5
+            side = 1
+    if b - a > 1:
+        raise SolverError(f"event location did not converge in {MAX_LOCATE} iterations at t = {state.t:.6g} s",
+                          status="EventLocationFailed", case=f"t = {state.t:.6g} s")
+    if at_b is None:  # the crossing lies in the last tick of the step: the step's own end
+        return (state, new, k, new.t), _apply_transition(st, new), evaluations
+    x, kernel, residual = at_b
+    located = _State(st, x, state.par, state.ticks + b, state.string, b * st.tick, kernel, Q_prev=state.Q,
+                     residual=residual)
+    return (state, new, k, located.t), _apply_transition(st, located), evaluations
 
 
 def run_adaptive(solver, half: int, scenario, mu: float, run: dict):
@@ -192,6 +266,7 @@ def run_adaptive(solver, half: int, scenario, mu: float, run: dict):
     shown = progress.time_bar(grid[-1], "transient (adaptive stepper)", run["progress"])
     k, steps, accepted, rejected, levels = START_LEVEL, 0, 0, 0, np.zeros(LEVELS + 1, dtype=int)
     dense = 0  # outputs inside a step
+    located = 0  # dense-output evaluations of the event location
     floor_steps, floor_error = 0, 0.0  # steps accepted at the smallest step above the tolerance
     before = None  # the state before `state` when both have the same contact set (the error estimate)
     while state.ticks < end:
@@ -217,17 +292,21 @@ def run_adaptive(solver, half: int, scenario, mu: float, run: dict):
         accepted += 1
         levels[kk] += 1
         if _crossed(state, new):
-            pieces, after, taken = _locate(st, state, kk)
-            steps += taken
+            if EVENT_LOCATION == "bisection":
+                pieces, after, taken = _locate(st, state, kk)
+                steps += taken
+            else:
+                piece, after, taken = _locate_dense(st, ctl, state, new, kk)
+                pieces, located = [piece], located + taken
             before = None
             k = min(LEVELS, kk + AFTER_EVENT)  # the next step has no estimate: shorter
         else:
-            pieces, after = [(state, new, kk)], new
+            pieces, after = [(state, new, kk, new.t)], new
             before = state
             if err is not None and err < GROW and kk == k:
                 k = max(0, k - 1)
-        for s0, s1, lv in pieces:
-            while len(outputs) <= n_out and grid[len(outputs)] <= s1.t + 1e-12 * st.step:
+        for s0, s1, lv, t_end in pieces:
+            while len(outputs) <= n_out and grid[len(outputs)] <= t_end + 1e-12 * st.step:
                 t_out = grid[len(outputs)]
                 on_step = abs(t_out - s1.t) <= 1e-12 * st.step
                 outputs.append(s1.outputs() if on_step else dense_output(st, ctl, s0, s1, lv, t_out))
@@ -245,7 +324,7 @@ def run_adaptive(solver, half: int, scenario, mu: float, run: dict):
         "compile_cached": st.compiled.cached or not built, "integration_time_s": integration, "step_s": h_max,
         "accepted_steps": accepted, "rejected_steps": rejected, "step_rtol": rtol, "step_atol": atol,
         "steps_per_level": levels.tolist(), "floor_steps": floor_steps, "floor_error": floor_error,
-        "dense_outputs": dense,
+        "dense_outputs": dense, "event_location": EVENT_LOCATION, "location_evaluations": located,
         "min_step_s": h_max / 2.0**used.max() if used.size else h_max,
         "max_step_s": h_max / 2.0**used.min() if used.size else h_max,
         "kernel_calls": st.kernel.calls, "kernel_time_s": kernel_time,
