@@ -15,17 +15,23 @@ def small():
     return Tyre(load_parameters().with_overrides(n_nodes=120), modes="complete")
 
 
+@pytest.fixture(scope="module")
+def reference(small):
+    """The fixed-step stepper at 1/32 of its default step (events bisected to 3e-9 s)."""
+    return _run(small, step=stepper.STEP / 32)
+
+
 def _run(tyre, **options):
     return tyre.run_transient(0.03, ramp_time=0.02, hold_time=0.02, mu=1.0, progress=False, method="stepper",
                               **options)
 
 
-def test_error_falls_with_the_tolerance_as_the_order_predicts(small):
+def test_error_falls_with_the_tolerance_as_the_order_predicts(small, reference):
     """Local error O(h^3) per step (second-order scheme) held at the tolerance: h ~ tol^(1/3), global
     error ~ h^2 ~ tol^(2/3). Error: RMS of the modal amplitudes over the history against the fixed-step
     stepper at 1/32 of its default step (it differs from the 1/16 step by 3.6e-8 of the largest
     amplitude). Largest step 2.5e-4 s, so that events are located to 1.5e-8 s."""
-    ref = _run(small, step=stepper.STEP / 32)
+    ref = reference
     scale = np.abs(ref.eta).max()
     errors, steps = [], []
     for tol in (1e-1, 1e-2, 1e-3):
@@ -87,3 +93,36 @@ def test_dense_history_equals_the_hybrid_output_functions(small, capture_build):
     assert np.abs(run.vertical_load_N - ref.vertical_load_N).max() <= 5e-14 * peak
     assert np.abs(run.horizontal_force_N - ref.horizontal_force_N).max() <= 1e-14 * peak
     assert np.abs(run.energy_J - ref.energy_J).max() <= 1e-14 * np.abs(ref.energy_J).max()
+
+
+def test_events_located_on_the_dense_output(small, reference, monkeypatch):
+    """Events located by regula falsi (Illinois) on the step's dense output: the touch-down times converge
+    to the fine fixed step's (bisection with real steps) as the tolerance tightens, equal those of the
+    bisection of the adaptive step to a tick, and cost a few interpolations per event instead of one
+    step per level."""
+    from casadi_tyre.solvers import adaptive
+
+    t_ref = np.array(reference.solver.extra["event_times_s"])
+    assert len(t_ref) == 6  # 11 touch-downs at 6 times (pairs of elements)
+    tick = 2.5e-4 / 2**adaptive.LEVELS  # 1.5e-8 s
+    errors = []
+    for tol in (1e-1, 1e-3):
+        run = _run(small, step_control="adaptive", step_rtol=tol, step_atol=tol * 1e-6, step=2.5e-4)
+        e = run.solver.extra
+        assert e["event_location"] == "illinois" and run.events == reference.events
+        t = np.array(e["event_times_s"])
+        errors.append(np.abs(t - t_ref).max())
+        # measured 3.0-3.8 interpolations per event (23 and 18 for the 6)
+        assert e["location_evaluations"] <= 6 * len(t)
+        assert e["steps"] - e["accepted_steps"] - e["rejected_steps"] == 0  # no bisection steps
+        monkeypatch.setattr(adaptive, "EVENT_LOCATION", "bisection")
+        bisected = _run(small, step_control="adaptive", step_rtol=tol, step_atol=tol * 1e-6, step=2.5e-4)
+        monkeypatch.setattr(adaptive, "EVENT_LOCATION", "illinois")
+        # measured: the same ticks; the bisection takes 83 and 70 extra steps
+        assert np.abs(np.array(bisected.solver.extra["event_times_s"]) - t).max() <= 2 * tick
+        b = bisected.solver.extra
+        assert b["steps"] - b["accepted_steps"] - b["rejected_steps"] >= 8 * len(t)
+        # the histories agree to the scheme's error (measured 4.8e-8 / 2.1e-9 of the largest amplitude)
+        assert np.abs(bisected.eta - run.eta).max() <= (3e-7 if tol > 1e-2 else 1e-8) * np.abs(reference.eta).max()
+    # measured 1.2e-6 and 1.8e-8 s (65x over two decades: the trajectory's error, not the location's)
+    assert errors[1] <= 5e-8 and errors[0] / errors[1] >= 10

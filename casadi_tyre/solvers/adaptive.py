@@ -66,21 +66,25 @@ class _Control:
         self.st = st
         self.R: dict[int, np.ndarray] = {}
         self.dense = LRUDict(256)
-        self.E: list[np.ndarray] = []  # per bit j: exp(A 2^j tick) of [eta, eta', a, a'] per mode (m, 4, 4)
+        self.E: list[np.ndarray] = []  # per bit j: the rows of eta, eta' in exp(A 2^j tick) (2, 4, m)
 
-    def advance(self, v: np.ndarray, ticks: int) -> np.ndarray:
-        """The augmented modal states v (m x 4: eta, eta', a, a') ``ticks`` ticks later: the product of the
-        exponentials of the set bits of ``ticks`` (exact, as the generator is the same; any step length on
-        the tick grid for at most LEVELS + 1 per-mode 4 x 4 products, not a new exponential)."""
+    def advance(self, eta: np.ndarray, rate: np.ndarray, a: np.ndarray, slope: np.ndarray, ticks: int):
+        """The modal states (eta, eta') ``ticks`` ticks later under the acceleration a + slope * s: the
+        product of the exponentials of [eta, eta', a, a'] per mode over the set bits of ``ticks`` (exact,
+        the generator being the same; any length on the tick grid for at most LEVELS + 1 products of the
+        two state rows, not a new exponential). The acceleration rows advance in closed form."""
         j = 0
         while ticks:
-            if j == len(self.E):
-                self.E.append(expm_batch(_augmented(self.st.h.model.basis, 1) * (self.st.tick * 2**j)))
+            if j == len(self.E):  # the two state rows of exp(A 2^j tick), as (2, 4, m) contiguous rows
+                E = expm_batch(_augmented(self.st.h.model.basis, 1) * (self.st.tick * 2**j))
+                self.E.append(np.ascontiguousarray(E[:, :2, :].transpose(1, 2, 0)))
             if ticks & 1:
-                v = np.einsum("mij,mj->mi", self.E[j], v)
+                (e0, e1, e2, e3), (f0, f1, f2, f3) = self.E[j]
+                eta, rate = e0 * eta + e1 * rate + e2 * a + e3 * slope, f0 * eta + f1 * rate + f2 * a + f3 * slope
+                a = a + slope * (self.st.tick * 2**j)
             ticks >>= 1
             j += 1
-        return v
+        return eta, rate
 
     def response(self, k: int) -> np.ndarray:
         if k not in self.R:
@@ -136,9 +140,8 @@ def _interpolate(st: Stepper, ctl: _Control, s: _State, new: _State, k: int, t: 
     x = new.x.copy()  # modes and event counts of the step (its transitions come after it)
     ticks = round(dt / st.tick)
     if abs(dt / st.tick - ticks) <= 1e-6:  # on the tick grid: the exponentials of the dyadic levels
-        v = ctl.advance(np.stack([s.x[:m], s.x[m:2 * m], a0, (a1 - a0) / h], axis=1), ticks)
-        eta = x[:m] = v[:, 0]
-        rate = x[m:2 * m] = v[:, 1]
+        eta, rate = ctl.advance(s.x[:m], s.x[m:2 * m], a0, (a1 - a0) / h, ticks)
+        x[:m], x[m:2 * m] = eta, rate
     else:  # the modal propagators over the part of the step under the same linear force
         Phi, G0, G1 = ctl.propagators(dt)
         at = a0 + theta * (a1 - a0)  # the step's linear acceleration at t
@@ -267,6 +270,7 @@ def run_adaptive(solver, half: int, scenario, mu: float, run: dict):
     k, steps, accepted, rejected, levels = START_LEVEL, 0, 0, 0, np.zeros(LEVELS + 1, dtype=int)
     dense = 0  # outputs inside a step
     located = 0  # dense-output evaluations of the event location
+    event_times = []  # times of the transitions (s), to one tick
     floor_steps, floor_error = 0, 0.0  # steps accepted at the smallest step above the tolerance
     before = None  # the state before `state` when both have the same contact set (the error estimate)
     while state.ticks < end:
@@ -299,6 +303,8 @@ def run_adaptive(solver, half: int, scenario, mu: float, run: dict):
                 piece, after, taken = _locate_dense(st, ctl, state, new, kk)
                 pieces, located = [piece], located + taken
             before = None
+            if after.x[st.layout.events].sum() != state.x[st.layout.events].sum():
+                event_times.append(after.t)
             k = min(LEVELS, kk + AFTER_EVENT)  # the next step has no estimate: shorter
         else:
             pieces, after = [(state, new, kk, new.t)], new
@@ -325,6 +331,7 @@ def run_adaptive(solver, half: int, scenario, mu: float, run: dict):
         "accepted_steps": accepted, "rejected_steps": rejected, "step_rtol": rtol, "step_atol": atol,
         "steps_per_level": levels.tolist(), "floor_steps": floor_steps, "floor_error": floor_error,
         "dense_outputs": dense, "event_location": EVENT_LOCATION, "location_evaluations": located,
+        "event_times_s": event_times,
         "min_step_s": h_max / 2.0**used.max() if used.size else h_max,
         "max_step_s": h_max / 2.0**used.min() if used.size else h_max,
         "kernel_calls": st.kernel.calls, "kernel_time_s": kernel_time,

@@ -290,11 +290,15 @@ def run_stepper(solver, half: int, scenario, mu: float, run: dict) -> TransientR
     outputs = [state.outputs()]
     shown = progress.time_bar(grid[-1], "transient (stepper)", run["progress"])
     steps = 0
+    event_times = []  # times of the transitions (s), to the bisection's resolution
     for k in range(n_out):
         target = (k + 1) * per_output * st.ticks_per_step
         while state.ticks < target:
+            count = state.x[st.layout.events].sum()
             state, taken = _advance(st, state, target)
             steps += taken
+            if state.x[st.layout.events].sum() != count:
+                event_times.append(state.t)
         outputs.append(state.outputs())
         progress.advance_to(shown, grid[k + 1])
     shown.close()
@@ -310,7 +314,8 @@ def run_stepper(solver, half: int, scenario, mu: float, run: dict) -> TransientR
         "kernel_calls": kernel_calls, "kernel_time_s": kernel_time, "step_time_s": integration,
         "kernel_time_per_step_s": kernel_time / max(steps, 1), "step_time_per_step_s": integration / max(steps, 1),
         "kernel_fraction": kernel_time / integration if integration > 0 else 0.0,
-        "newton_iterations": st.newton_iterations, "newton_factorisations": st.factorisations}
+        "newton_iterations": st.newton_iterations, "newton_factorisations": st.factorisations,
+        "event_times_s": event_times}
     stats = SolverStats("completed", steps, t_post - start, extra=extra)  # as the integrator: to the last step
     st.complete_eta = _complete_eta(st, state)
     result = _result(st, grid, outputs, par, stats, scenario, mu, run["snapshots"])
