@@ -18,7 +18,7 @@ def small():
 @pytest.fixture(scope="module")
 def reference(small):
     """The fixed-step stepper at 1/32 of its default step (events bisected to 3e-9 s)."""
-    return _run(small, step=stepper.STEP / 32)
+    return _run(small, step=stepper.STEP / 32, step_control="fixed")
 
 
 def _run(tyre, **options):

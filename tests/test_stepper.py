@@ -25,7 +25,7 @@ def test_history_equals_the_hybrid_output_functions(small, capture_build):
     """Contact points, forces and energy from the kernel evaluations at the output states equal the
     hybrid model's output and energy Functions (the integrator path's post-processing) on those states."""
     seen = capture_build(stepper)
-    run = _run(small, method="stepper", snapshots=(0.01, 0.04))
+    run = _run(small, method="stepper", step_control="fixed", snapshots=(0.01, 0.04))
     ref = seen["build"]
     peak = ref.vertical_load_N.max()
     assert np.abs(run.vertical_load_N - ref.vertical_load_N).max() <= 1e-12 * peak

@@ -38,7 +38,7 @@ from ..model.dynamics import FREE, STICK
 from ..results import SolverStats
 from .propagators import _augmented, expm_batch, foh_propagators, quadratic_response
 from .stepper import (Stepper, _apply_transition, _complete_eta, _crossed, _kernel, _result, _road, _State,
-                      _step, _string_force, lag_coefficients)
+                      _step, _string_force, accounting, lag_coefficients)
 
 #: step levels k = 0..LEVELS (h_max / 2^k); events are located to h_max / 2^LEVELS
 LEVELS = 14
@@ -321,21 +321,17 @@ def run_adaptive(solver, half: int, scenario, mu: float, run: dict):
         state = after
     shown.close()
     t_post = time.perf_counter()
-    integration = t_post - t_run
-    kernel_time = st.kernel.time + (st.string.time if st.string is not None else 0.0)
     used = np.flatnonzero(levels)
     extra = {
         "steps": steps, "plugin": "exponential stepper (adaptive)", "method": "stepper", "step_control": "adaptive",
         "compiled": st.compiled.compiled, "compile_time_s": st.compiled.compile_time_s if built else 0.0,
-        "compile_cached": st.compiled.cached or not built, "integration_time_s": integration, "step_s": h_max,
+        "compile_cached": st.compiled.cached or not built, "step_s": h_max,
         "accepted_steps": accepted, "rejected_steps": rejected, "step_rtol": rtol, "step_atol": atol,
         "steps_per_level": levels.tolist(), "floor_steps": floor_steps, "floor_error": floor_error,
         "dense_outputs": dense, "event_location": EVENT_LOCATION, "location_evaluations": located,
         "event_times_s": event_times,
         "min_step_s": h_max / 2.0**used.max() if used.size else h_max,
-        "max_step_s": h_max / 2.0**used.min() if used.size else h_max,
-        "kernel_calls": st.kernel.calls, "kernel_time_s": kernel_time,
-        "newton_iterations": st.newton_iterations, "newton_factorisations": st.factorisations}
+        "max_step_s": h_max / 2.0**used.min() if used.size else h_max, **accounting(st, t_post - t_run, steps)}
     stats = SolverStats("completed", steps, t_post - start, extra=extra)
     st.complete_eta = _complete_eta(st, state)
     result = _result(st, grid, outputs, par, stats, scenario, mu, run["snapshots"])

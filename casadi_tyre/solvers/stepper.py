@@ -303,24 +303,27 @@ def run_stepper(solver, half: int, scenario, mu: float, run: dict) -> TransientR
         progress.advance_to(shown, grid[k + 1])
     shown.close()
     t_post = time.perf_counter()
-    integration = t_post - t_run
-    kernel_time = st.kernel.time + (st.string.time if st.string is not None else 0.0)
-    kernel_calls = st.kernel.calls + (st.string.calls if st.string is not None else 0)
     extra = {
         "steps": steps, "plugin": "exponential stepper", "method": "stepper", "compiled": st.compiled.compiled,
         "compile_time_s": st.compiled.compile_time_s if built else 0.0, "compile_cached": st.compiled.cached or not built,
-        "integration_time_s": integration, "step_s": step,
-        # where the stepping time goes: inside the (compiled) kernels, and the rest of each step
-        "kernel_calls": kernel_calls, "kernel_time_s": kernel_time, "step_time_s": integration,
-        "kernel_time_per_step_s": kernel_time / max(steps, 1), "step_time_per_step_s": integration / max(steps, 1),
-        "kernel_fraction": kernel_time / integration if integration > 0 else 0.0,
-        "newton_iterations": st.newton_iterations, "newton_factorisations": st.factorisations,
-        "event_times_s": event_times}
+        "step_s": step, **accounting(st, t_post - t_run, steps), "event_times_s": event_times}
     stats = SolverStats("completed", steps, t_post - start, extra=extra)  # as the integrator: to the last step
     st.complete_eta = _complete_eta(st, state)
     result = _result(st, grid, outputs, par, stats, scenario, mu, run["snapshots"])
     extra["postprocess_time_s"] = time.perf_counter() - t_post
     return result
+
+
+def accounting(st: Stepper, integration: float, steps: int) -> dict:
+    """Where the stepping time goes (solver.extra): inside the (compiled) kernels, and the rest of each
+    step; the Newton iterations and factorisations."""
+    kernel_time = st.kernel.time + (st.string.time if st.string is not None else 0.0)
+    kernel_calls = st.kernel.calls + (st.string.calls if st.string is not None else 0)
+    return {"integration_time_s": integration, "kernel_calls": kernel_calls, "kernel_time_s": kernel_time,
+            "step_time_s": integration, "kernel_time_per_step_s": kernel_time / max(steps, 1),
+            "step_time_per_step_s": integration / max(steps, 1),
+            "kernel_fraction": kernel_time / integration if integration > 0 else 0.0,
+            "newton_iterations": st.newton_iterations, "newton_factorisations": st.factorisations}
 
 
 def _complete_eta(st: Stepper, state: "_State") -> np.ndarray | None:
