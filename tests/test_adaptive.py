@@ -126,3 +126,25 @@ def test_events_located_on_the_dense_output(small, reference, monkeypatch):
         assert np.abs(bisected.eta - run.eta).max() <= (3e-7 if tol > 1e-2 else 1e-8) * np.abs(reference.eta).max()
     # measured 1.2e-6 and 1.8e-8 s (65x over two decades: the trajectory's error, not the location's)
     assert errors[1] <= 5e-8 and errors[0] / errors[1] >= 10
+
+
+def test_undamped_frictionless_bounce_energy_converges():
+    """beta = 0, undamped tread, mu = 0: a belt dropped at 0.3 m/s bounces elastically (6 touch-downs and
+    lift-offs), so the total energy is constant; the stepper's drift (its local error, the contact force
+    being linear over each step) falls as the tolerance tightens, and the default tolerances drift less
+    than the default fixed step (measured 6.1e-4 of the kinetic energy in 699 steps)."""
+    p = load_parameters().with_overrides(n_nodes=120, beta=0.0, c_tread_r=0.0, c_tread_t=0.0)
+    tyre = Tyre(p, modes="complete")
+    b, th, v = tyre.model.basis, tyre.model.theta, 0.3
+    kinetic0 = 0.5 * np.sum(b.mass * b.project(v * np.cos(th), -v * np.sin(th)) ** 2)
+    drift = {}
+    for tol in (1e-1, 1e-2, 1e-3):
+        solver = tyre.transient_solver(method="stepper", step_control="adaptive", step_rtol=tol,
+                                       step_atol=tol * (1e-4 if tol > 1e-3 else 1e-6), progress=False)
+        run = solver.run(Scenario(0.0, ramp_time=0.01, hold_time=0.04, drop_velocity=v), mu=0.0)
+        assert run.events["touch_down"] >= 5 and run.events["lift_off"] >= 5  # it did bounce
+        drift[tol] = np.abs(run.energy_J - run.energy_J[0]).max() / kinetic0
+    # measured 1.24e-3, 3.85e-4, 4.06e-5 (190, 343, 1706 steps)
+    assert drift[1e-1] > drift[1e-2] > drift[1e-3]
+    assert drift[1e-3] <= 1.2e-4 and drift[1e-1] / drift[1e-3] >= 10
+    assert drift[1e-2] <= 6.1e-4  # the default tolerances: below the default fixed step's drift
