@@ -1,12 +1,12 @@
 """Static correction (issue 10): cost of the corrected 200 Hz model against the complete model.
 
 Target: the corrected 200 Hz transient within 0.3 % load and 3 % of the peak pressure of the complete
-model at <= 1/3 of its cost. Both run the exponential event stepper at its default step (1e-4 s): the
+model at <= 1/3 of its cost. Both run the exponential event stepper at the fixed 1e-4 s step: the
 corrected model's cut modes answer inside the implicit window step, so it cannot take the integrator
 path, and each step's cost is the window's (contact Newton iteration, window operators), which the two
 models share. ``extra_info`` records the final load and the steps, so the ratio and the accuracy come
 from one run. ``test_transient_adaptive_complete_vs_corrected``: both with error-controlled steps at one
-tolerance (the comparison at equal accuracy). Run: pytest benchmarks/test_correction_benchmarks.py --benchmark-json=correction.json
+tolerance (the comparison at equal accuracy), events located on the dense output. Run: pytest benchmarks/test_correction_benchmarks.py --benchmark-json=correction.json
 """
 
 import pytest
@@ -25,9 +25,9 @@ def models():
 @pytest.mark.parametrize("name", ["complete", "corrected 200 Hz", "plain 200 Hz"])
 def test_transient_complete_vs_corrected(benchmark, models, name):
     tyre = models[name]
-    method = "stepper" if name != "plain 200 Hz" else "auto"
-    tyre.run_transient(0.03, method=method, **CASE)
-    r = benchmark.pedantic(tyre.run_transient, args=(0.03,), kwargs={"method": method, **CASE}, rounds=3, iterations=1)
+    options = dict(method="stepper", step_control="fixed") if name != "plain 200 Hz" else dict(method="auto")
+    tyre.run_transient(0.03, **options, **CASE)
+    r = benchmark.pedantic(tyre.run_transient, args=(0.03,), kwargs={**options, **CASE}, rounds=3, iterations=1)
     benchmark.extra_info.update(model=name, method=r.solver.extra["method"], steps=r.solver.extra["steps"],
                                 vertical_load_N=r.final.vertical_load_N,
                                 peak_pressure_vertical_Pa=r.final.peak_pressure_vertical_Pa)

@@ -131,7 +131,7 @@ def test_equal_accuracy(benchmark, modes):
     recorded beside it."""
     t = tyre("linear", modes)
     fine = (transient(t, 1.0, abstol=1e-11, reltol=1e-10) if modes != "complete"
-            else transient(t, 1.0, method="stepper", step=2.5e-5))
+            else transient(t, 1.0, method="stepper", step_control="fixed", step=2.5e-5))
     event = benchmark.pedantic(transient, args=(t, 1.0), rounds=1, iterations=1, warmup_rounds=1)
     ev = history_errors(event, fine)
     series, h = [], None

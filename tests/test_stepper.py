@@ -98,9 +98,9 @@ def test_stepper_agrees_with_time_stepped_reference(small):
 
 
 def test_stepper_converges_with_the_step(small):
-    """Halving the step: the load-history error against a run at 1/8 of the default step falls."""
-    ref = _run(small, method="stepper", step=stepper.STEP / 8)
+    """Halving the fixed step: the load-history error against a run at 1/8 of the default step falls."""
+    ref = _run(small, method="stepper", step_control="fixed", step=stepper.STEP / 8)
     peak = ref.vertical_load_N.max()
-    errors = [np.sqrt(np.mean((_run(small, method="stepper", step=stepper.STEP / d).vertical_load_N
+    errors = [np.sqrt(np.mean((_run(small, method="stepper", step_control="fixed", step=stepper.STEP / d).vertical_load_N
                                - ref.vertical_load_N) ** 2)) / peak for d in (1, 2)]
     assert errors[1] < 0.7 * errors[0] and errors[0] <= 1e-3

@@ -185,14 +185,18 @@ class TransientOptions(_Options):
     compile: bool = True
     snapshots: tuple = _run(())  # times (s) of stored pressure distributions
     progress: bool | None = _run(None)  # None: as casadi_tyre.progress.reporting says (off by default)
-    step: float | None = None  # s: stepper (default 1e-4; adaptive: the largest step, default 2e-3) and
-    # time-stepped reference (default automatic)
-    #: stepper: "fixed" (step) or "adaptive" (local error control on the modal and tip states with
-    #: step_rtol/step_atol, dyadic step levels, dense output at the output times; solvers/adaptive.py).
+    step: float | None = None  # s: stepper (adaptive: the largest step, default 2e-3; fixed: the step,
+    # default 1e-4) and time-stepped reference (default automatic)
+    #: stepper: "adaptive" (the default: local error control on the modal and tip states with
+    #: step_rtol/step_atol, dyadic step levels, events located on the dense output, dense output at the
+    #: output times; solvers/adaptive.py) or "fixed" (step, events bisected).
     #: The other methods do not read step_control, step_rtol, step_atol (a documented no-op).
-    step_control: str = "fixed"
-    step_rtol: float = 1e-3  # adaptive stepper: relative local error per step
-    step_atol: float = 1e-9  # adaptive stepper: absolute local error per step (m, m/s: modal states, tips)
+    step_control: str = "adaptive"
+    #: adaptive stepper: relative and absolute (m, m/s: modal states, tips) local error per step. The
+    #: defaults are more accurate than the fixed 1e-4 s step on the standing-tyre benchmark in final load,
+    #: pressure and load history, in 0.56x of its steps (docs/BENCHMARKS.md, "Adaptive steps")
+    step_rtol: float = 1e-2
+    step_atol: float = 1e-6
     extra: dict = field(default_factory=dict)  # further CasADi integrator options
 
     def _checks(self) -> dict:
