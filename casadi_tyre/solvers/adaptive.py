@@ -17,7 +17,9 @@ The error in units of ``step_atol + step_rtol * |state|`` (per state, the larger
 largest component, decides: above 1 the step is rejected and retried 2^ceil(log2(err) / 3) times
 shorter; below GROW the next step doubles. Three points of one contact set are needed: the first step
 after an event (and the first of the run) is accepted at the level the control had reached. Events are
-located by bisection to the finest level, as with the fixed step. The history is dense output: at every
+located on the step's dense output by regula falsi (Illinois) to one tick (h_max / 2^LEVELS), the state
+there is the interpolated one and the steps after it start at any tick (EVENT_LOCATION = "bisection":
+steps of the finer levels, as with the fixed step). The history is dense output: at every
 output time inside a step the state is the scheme's own solution there (the modal propagators over the
 part of the step with the same linear force, the tips by the trapezoidal rate, the free treads'
 relaxation and the cut modes' lag), and the contact points, forces and energy are the kernel's at that
