@@ -137,14 +137,14 @@ def test_undamped_frictionless_bounce_energy_converges():
     tyre = Tyre(p, modes="complete")
     b, th, v = tyre.model.basis, tyre.model.theta, 0.3
     kinetic0 = 0.5 * np.sum(b.mass * b.project(v * np.cos(th), -v * np.sin(th)) ** 2)
-    drift = {}
-    for tol in (1e-1, 1e-2, 1e-3):
-        solver = tyre.transient_solver(method="stepper", step_control="adaptive", step_rtol=tol,
-                                       step_atol=tol * (1e-4 if tol > 1e-3 else 1e-6), progress=False)
+    drift = []
+    for rtol, atol in ((1e-1, 1e-5), (1e-3, 1e-6), (1e-3, 1e-9)):  # the middle one: the defaults
+        solver = tyre.transient_solver(method="stepper", step_control="adaptive", step_rtol=rtol, step_atol=atol,
+                                       progress=False)
         run = solver.run(Scenario(0.0, ramp_time=0.01, hold_time=0.04, drop_velocity=v), mu=0.0)
         assert run.events["touch_down"] >= 5 and run.events["lift_off"] >= 5  # it did bounce
-        drift[tol] = np.abs(run.energy_J - run.energy_J[0]).max() / kinetic0
-    # measured 1.24e-3, 3.85e-4, 4.06e-5 (190, 343, 1706 steps)
-    assert drift[1e-1] > drift[1e-2] > drift[1e-3]
-    assert drift[1e-3] <= 1.2e-4 and drift[1e-1] / drift[1e-3] >= 10
-    assert drift[1e-2] <= 6.1e-4  # the default tolerances: below the default fixed step's drift
+        drift.append(np.abs(run.energy_J - run.energy_J[0]).max() / kinetic0)
+    # measured 1.24e-3, 1.43e-4, 4.06e-5 (190, 524, 1706 steps)
+    assert drift[0] > drift[1] > drift[2]
+    assert drift[2] <= 1.2e-4 and drift[0] / drift[2] >= 10
+    assert drift[1] <= 6.1e-4  # the default tolerances: below the default fixed step's drift

@@ -12,6 +12,8 @@ neglects, as a circuit simulator's divided-difference estimate:
   (solvers/propagators.py ``quadratic_response``: -h^3/12 a'' in the rate of a slow mode; a fast mode
   filters it). The scheme is second order: local error O(h^3).
 * slip tips (trapezoidal rule): h^3 / 12 X''' with X''' the divided difference of the tip rates.
+* string sidewall forces (extrapolated linearly from the last two states, explicit): their defect at the
+  step end, the string force there less the extrapolated one, through the end-of-step response G1 / M.
 
 The error in units of ``step_atol + step_rtol * |state|`` (per state, the larger of the two ends), its
 largest component, decides: above 1 the step is rejected and retried 2^ceil(log2(err) / 3) times
@@ -111,6 +113,9 @@ def local_error(st: Stepper, ctl: _Control, before: _State, s: _State, new: _Sta
     a0, a1 = new.accel
     a2 = 2.0 * ((a1 - a0) / h - (a0 - ap) / hp) / (h + hp)
     e = ctl.response(k) * a2  # (2, m): eta, eta'
+    if st.string is not None:  # the string forces' linear extrapolation (explicit): its defect at the step end
+        extrapolated = s.string + (s.string - s.string_prev) * (h / hp)
+        e = e + st.level(k).G1r * ((new.string - extrapolated) * st.inv_mass)
     y0, y1 = s.x[:2 * m], new.x[:2 * m]
     err = float(np.max(np.abs(e.ravel()) / (atol + rtol * np.maximum(np.abs(y0), np.abs(y1)))))
     if st.G_r is not None:  # the cut modes' lag under the linear target g = G_r Q: e = r(h) g''

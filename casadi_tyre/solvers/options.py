@@ -193,9 +193,9 @@ class TransientOptions(_Options):
     #: The other methods do not read step_control, step_rtol, step_atol (a documented no-op).
     step_control: str = "adaptive"
     #: adaptive stepper: relative and absolute (m, m/s: modal states, tips) local error per step. The
-    #: defaults are more accurate than the fixed 1e-4 s step on the standing-tyre benchmark in final load,
-    #: pressure and load history, in 0.56x of its steps (docs/BENCHMARKS.md, "Adaptive steps")
-    step_rtol: float = 1e-2
+    #: defaults: on the standing-tyre benchmark (complete model) more accurate than the fixed 1e-4 s step
+    #: in final load, pressure and load history in 0.64x of its steps (docs/BENCHMARKS.md, "Adaptive steps")
+    step_rtol: float = 1e-3
     step_atol: float = 1e-6
     extra: dict = field(default_factory=dict)  # further CasADi integrator options
 
