@@ -77,17 +77,18 @@ class _Control:
         product of the exponentials of [eta, eta', a, a'] per mode over the set bits of ``ticks`` (exact,
         the generator being the same; any length on the tick grid for at most LEVELS + 1 products of the
         two state rows, not a new exponential). The acceleration rows advance in closed form."""
+        v = np.array([eta, rate, a, slope])
         j = 0
         while ticks:
             if j == len(self.E):  # the two state rows of exp(A 2^j tick), as (2, 4, m) contiguous rows
                 E = expm_batch(_augmented(self.st.h.model.basis, 1) * (self.st.tick * 2**j))
                 self.E.append(np.ascontiguousarray(E[:, :2, :].transpose(1, 2, 0)))
             if ticks & 1:
-                (e0, e1, e2, e3), (f0, f1, f2, f3) = self.E[j]
-                eta, rate = e0 * eta + e1 * rate + e2 * a + e3 * slope, f0 * eta + f1 * rate + f2 * a + f3 * slope
-                a = a + slope * (self.st.tick * 2**j)
+                v[:2] = np.einsum("ijm,jm->im", self.E[j], v)
+                v[2] += v[3] * (self.st.tick * 2**j)
             ticks >>= 1
             j += 1
+        eta, rate = v[0], v[1]
         return eta, rate
 
     def response(self, k: int) -> np.ndarray:
