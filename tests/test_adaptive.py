@@ -148,3 +148,17 @@ def test_undamped_frictionless_bounce_energy_converges():
     assert drift[0] > drift[1] > drift[2]
     assert drift[2] <= 1.2e-4 and drift[0] / drift[2] >= 10
     assert drift[1] <= 6.1e-4  # the default tolerances: below the default fixed step's drift
+
+
+def test_string_sidewall_error_control():
+    """The string forces are extrapolated linearly over a step (explicit); their defect at the step end
+    is part of the local error. At the default tolerances the history and the final load follow the
+    fixed step at 1/16 of its default (an independent reference); without the defect term the errors
+    were 10x larger (measured 7.1e-6 RMS of the modal amplitudes and 2.7e-5 of the final load)."""
+    tyre = Tyre(load_parameters().with_overrides(n_nodes=120), modes="complete", sidewall="string")
+    ref = _run(tyre, step_control="fixed", step=stepper.STEP / 16)
+    run = _run(tyre)  # the defaults: step_control="adaptive", 1e-3 / 1e-6
+    assert run.solver.extra["step_control"] == "adaptive" and run.events == ref.events
+    # measured 7.0e-7 and 2.5e-6
+    assert np.sqrt(np.mean((run.eta - ref.eta) ** 2)) <= 2e-6 * np.abs(ref.eta).max()
+    assert abs(run.final.vertical_load_N / ref.final.vertical_load_N - 1) <= 7e-6
