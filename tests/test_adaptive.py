@@ -15,17 +15,23 @@ def small():
     return Tyre(load_parameters().with_overrides(n_nodes=120), modes="complete")
 
 
+@pytest.fixture(scope="module")
+def reference(small):
+    """The fixed-step stepper at 1/32 of its default step (events bisected to 3e-9 s)."""
+    return _run(small, step=stepper.STEP / 32, step_control="fixed")
+
+
 def _run(tyre, **options):
     return tyre.run_transient(0.03, ramp_time=0.02, hold_time=0.02, mu=1.0, progress=False, method="stepper",
                               **options)
 
 
-def test_error_falls_with_the_tolerance_as_the_order_predicts(small):
+def test_error_falls_with_the_tolerance_as_the_order_predicts(small, reference):
     """Local error O(h^3) per step (second-order scheme) held at the tolerance: h ~ tol^(1/3), global
     error ~ h^2 ~ tol^(2/3). Error: RMS of the modal amplitudes over the history against the fixed-step
     stepper at 1/32 of its default step (it differs from the 1/16 step by 3.6e-8 of the largest
     amplitude). Largest step 2.5e-4 s, so that events are located to 1.5e-8 s."""
-    ref = _run(small, step=stepper.STEP / 32)
+    ref = reference
     scale = np.abs(ref.eta).max()
     errors, steps = [], []
     for tol in (1e-1, 1e-2, 1e-3):
@@ -87,3 +93,72 @@ def test_dense_history_equals_the_hybrid_output_functions(small, capture_build):
     assert np.abs(run.vertical_load_N - ref.vertical_load_N).max() <= 5e-14 * peak
     assert np.abs(run.horizontal_force_N - ref.horizontal_force_N).max() <= 1e-14 * peak
     assert np.abs(run.energy_J - ref.energy_J).max() <= 1e-14 * np.abs(ref.energy_J).max()
+
+
+def test_events_located_on_the_dense_output(small, reference, monkeypatch):
+    """Events located by regula falsi (Illinois) on the step's dense output: the touch-down times converge
+    to the fine fixed step's (bisection with real steps) as the tolerance tightens, equal those of the
+    bisection of the adaptive step to a tick, and cost a few interpolations per event instead of one
+    step per level."""
+    from casadi_tyre.solvers import adaptive
+
+    t_ref = np.array(reference.solver.extra["event_times_s"])
+    assert len(t_ref) == 6  # 11 touch-downs at 6 times (pairs of elements)
+    tick = 2.5e-4 / 2**adaptive.LEVELS  # 1.5e-8 s
+    errors = []
+    for tol in (1e-1, 1e-3):
+        run = _run(small, step_control="adaptive", step_rtol=tol, step_atol=tol * 1e-6, step=2.5e-4)
+        e = run.solver.extra
+        assert e["event_location"] == "illinois" and run.events == reference.events
+        t = np.array(e["event_times_s"])
+        errors.append(np.abs(t - t_ref).max())
+        # measured 3.0-3.8 interpolations per event (23 and 18 for the 6)
+        assert e["location_evaluations"] <= 6 * len(t)
+        assert e["steps"] - e["accepted_steps"] - e["rejected_steps"] == 0  # no bisection steps
+        monkeypatch.setattr(adaptive, "EVENT_LOCATION", "bisection")
+        bisected = _run(small, step_control="adaptive", step_rtol=tol, step_atol=tol * 1e-6, step=2.5e-4)
+        monkeypatch.setattr(adaptive, "EVENT_LOCATION", "illinois")
+        # measured: the same ticks; the bisection takes 83 and 70 extra steps
+        assert np.abs(np.array(bisected.solver.extra["event_times_s"]) - t).max() <= 2 * tick
+        b = bisected.solver.extra
+        assert b["steps"] - b["accepted_steps"] - b["rejected_steps"] >= 8 * len(t)
+        # the histories agree to the scheme's error (measured 4.8e-8 / 2.1e-9 of the largest amplitude)
+        assert np.abs(bisected.eta - run.eta).max() <= (3e-7 if tol > 1e-2 else 1e-8) * np.abs(reference.eta).max()
+    # measured 1.2e-6 and 1.8e-8 s (65x over two decades: the trajectory's error, not the location's)
+    assert errors[1] <= 5e-8 and errors[0] / errors[1] >= 10
+
+
+def test_undamped_frictionless_bounce_energy_converges():
+    """beta = 0, undamped tread, mu = 0: a belt dropped at 0.3 m/s bounces elastically (6 touch-downs and
+    lift-offs), so the total energy is constant; the stepper's drift (its local error, the contact force
+    being linear over each step) falls as the tolerance tightens, and the default tolerances drift less
+    than the default fixed step (measured 6.1e-4 of the kinetic energy in 699 steps)."""
+    p = load_parameters().with_overrides(n_nodes=120, beta=0.0, c_tread_r=0.0, c_tread_t=0.0)
+    tyre = Tyre(p, modes="complete")
+    b, th, v = tyre.model.basis, tyre.model.theta, 0.3
+    kinetic0 = 0.5 * np.sum(b.mass * b.project(v * np.cos(th), -v * np.sin(th)) ** 2)
+    drift = []
+    for rtol, atol in ((1e-1, 1e-5), (1e-3, 1e-6), (1e-3, 1e-9)):  # the middle one: the defaults
+        solver = tyre.transient_solver(method="stepper", step_control="adaptive", step_rtol=rtol, step_atol=atol,
+                                       progress=False)
+        run = solver.run(Scenario(0.0, ramp_time=0.01, hold_time=0.04, drop_velocity=v), mu=0.0)
+        assert run.events["touch_down"] >= 5 and run.events["lift_off"] >= 5  # it did bounce
+        drift.append(np.abs(run.energy_J - run.energy_J[0]).max() / kinetic0)
+    # measured 1.24e-3, 1.43e-4, 4.06e-5 (190, 524, 1706 steps)
+    assert drift[0] > drift[1] > drift[2]
+    assert drift[2] <= 1.2e-4 and drift[0] / drift[2] >= 10
+    assert drift[1] <= 6.1e-4  # the default tolerances: below the default fixed step's drift
+
+
+def test_string_sidewall_error_control():
+    """The string forces are extrapolated linearly over a step (explicit); their defect at the step end
+    is part of the local error. At the default tolerances the history and the final load follow the
+    fixed step at 1/16 of its default (an independent reference); without the defect term the errors
+    were 10x larger (measured 7.1e-6 RMS of the modal amplitudes and 2.7e-5 of the final load)."""
+    tyre = Tyre(load_parameters().with_overrides(n_nodes=120), modes="complete", sidewall="string")
+    ref = _run(tyre, step_control="fixed", step=stepper.STEP / 16)
+    run = _run(tyre)  # the defaults: step_control="adaptive", 1e-3 / 1e-6
+    assert run.solver.extra["step_control"] == "adaptive" and run.events == ref.events
+    # measured 7.0e-7 and 2.5e-6
+    assert np.sqrt(np.mean((run.eta - ref.eta) ** 2)) <= 2e-6 * np.abs(ref.eta).max()
+    assert abs(run.final.vertical_load_N / ref.final.vertical_load_N - 1) <= 7e-6
