@@ -118,6 +118,47 @@ def check_scheme(scheme: str) -> str:
     return scheme
 
 
+def touch_down(gap_before: np.ndarray, gap_after: np.ndarray):
+    """The located touch-down (``edge="located"``, docs/MODEL.md 9.4) on a path of points front to rear:
+    ``gap_before[k]``, ``gap_after[k]`` are the free tip's (delta = 0) gap at the last free point j - 1 and at
+    the first point j = k + 1 in contact, along the element's path (steady: the window points at one state;
+    transient: slot j - 1 at the step's start, slot j at its end). The edge is the first j with
+    gap_before > 0 >= gap_after, by linear interpolation of the gap at theta* = theta_j + sigma dtheta (sigma
+    the fraction of the path's last spacing, or step, after the crossing). Returns (j, sigma, d sigma /
+    d gap_before, d sigma / d gap_after), or None; sigma is at least EDGE_MIN (then without derivatives)."""
+    front = np.nonzero((gap_before > 0) & (gap_after <= 0))[0]
+    if not len(front):
+        return None
+    k = int(front[0])
+    before, after = float(gap_before[k]), float(gap_after[k])
+    span = before - after
+    sigma = -after / span
+    if sigma < EDGE_MIN:
+        return k + 1, EDGE_MIN, 0.0, 0.0
+    return k + 1, sigma, after / span**2, -before / span**2
+
+
+def touch_down_rate(sigma: float):
+    """Rate weights of the touch-down point j, D delta/Dt = delta_j / (sigma dt) (delta starts from 0 at
+    theta*), and d a_0 / d sigma."""
+    return (1.0 / sigma, 0.0, 0.0), -1.0 / sigma**2
+
+
+def extended_stencil(coef, sigma: float):
+    """Backward-difference weights of point j + 1 behind the touch-down with the two-step stencil ``coef`` =
+    (a0, a1, a2): in place of the relaxed delta_{j-1} the linear extension of the contact's delta through 0 at
+    theta*, delta_j (sigma - 1) / sigma (the stencil must not reach across the kink); and d a_1 / d sigma."""
+    return (coef[0], coef[1] + coef[2] * (sigma - 1) / sigma, 0.0), coef[2] / sigma**2
+
+
+def edge_weights(sigma: float):
+    """Force weights (w_j, w_{j+1}) of the touch-down point and the one behind, and their sigma-derivatives:
+    the midpoint rule with point j's cell cut at theta*, its extra length (sigma - 1/2) dtheta taken at the
+    traction extrapolated linearly from j, j + 1 to theta*: exact for a linear traction, continuous when the
+    edge passes a point (sigma 1 -> 0 at the next one)."""
+    return (1 + (sigma - 0.5) * (1 + sigma), 1 - (sigma - 0.5) * sigma), (2 * sigma + 0.5, 0.5 - 2 * sigma)
+
+
 class _Grid:
     """Window points theta_j, front (theta > 0) to rear, and the node operators of eta there."""
 
@@ -492,7 +533,7 @@ class _System:
         V, level, eps, mu = s[0], s[1], s[2], s[3]
         a, wgt = ca.SX.sym("a", 3), ca.SX.sym("w")
         self.coef = np.array(SCHEMES[solver.options.scheme], dtype=float)
-        self.located, self.bdf2 = edge == "located", solver.options.scheme == "bdf2"
+        self.located = edge == "located"
         rate = (a[0] * d + a[1] * dp + a[2] * dpp) * (-om / g.dtheta)  # upwind along the characteristic (Omega_z < 0)
         F, Q, q, q_rate, power, E = solver.kernel(theta, z, dz, d, rate, om, pp)
         slip = q_rate[0] + V
@@ -530,7 +571,8 @@ class _System:
 
     def edge_coefficients(self, z, level):
         """Upwind weights a (3 x J) of the rate and force weights w (1 x J), and the located edge
-        (j, sigma, d sigma / d eta) or None.
+        (j, sigma, d sigma / d eta, d a_j0 / d sigma, d (w_j, w_{j+1}) / d sigma, d a_{j+1,1} / d sigma) or None
+        (the formulas: :func:`touch_down`, :func:`touch_down_rate`, :func:`edge_weights`, :func:`extended_stencil`).
 
         ``edge="node"``: the scheme's weights everywhere, w = 1. ``edge="located"``: the touch-down is
         placed between the last free point j - 1 and the first point j whose free tip (delta = 0) is on or
@@ -552,24 +594,16 @@ class _System:
             return a, w, None
         tip, dtip = self.free_tip(self.grid.theta[None, :], z, self.p)
         gap = np.asarray(tip).ravel() - level
-        front = np.nonzero((gap[:-1] > 0) & (gap[1:] <= 0))[0]
-        if not len(front):
+        edge = touch_down(gap[:-1], gap[1:])
+        if edge is None or edge[0] + 1 >= J:  # none, or at the window's end: the window grows (_window_problem)
             return a, w, None
-        j = int(front[0]) + 1
-        span = gap[j - 1] - gap[j]
-        sigma = -gap[j] / span
+        j, sigma, d_before, d_after = edge
         dtip = np.asarray(dtip).reshape(J, 3)
-        if sigma < EDGE_MIN:
-            sigma, dsigma = EDGE_MIN, np.zeros(self.m)
-        else:
-            dsigma = (gap[j] * dtip[j - 1] @ self.Tz3[:, j - 1] - gap[j - 1] * dtip[j] @ self.Tz3[:, j]) / span**2
-        if j + 1 >= J:  # the edge at the window's end: the window grows (_window_problem)
-            return a, w, None
-        a[:, j] = (1.0 / sigma, 0.0, 0.0)
-        w[0, j], w[0, j + 1] = 1 + (sigma - 0.5) * (1 + sigma), 1 - (sigma - 0.5) * sigma
-        if self.bdf2:
-            a[:, j + 1] = (1.5, -2.0 + 0.5 * (sigma - 1) / sigma, 0.0)
-        return a, w, (j, sigma, dsigma)
+        dsigma = d_before * dtip[j - 1] @ self.Tz3[:, j - 1] + d_after * dtip[j] @ self.Tz3[:, j]
+        a[:, j] = touch_down_rate(sigma)[0]
+        (w[0, j], w[0, j + 1]), dw = edge_weights(sigma)
+        a[:, j + 1], d_next = extended_stencil(self.coef, sigma)  # first order: the scheme's own weights
+        return a, w, (j, sigma, dsigma, touch_down_rate(sigma)[1], dw, d_next)
 
     def fields(self, x, par) -> list[np.ndarray]:
         """[F, q, q_rate, power, E, rate, slip speed, gap] per window point."""
@@ -602,10 +636,9 @@ class _System:
         jl = np.asarray(jl).reshape(6, J, self.N_LOCAL)
         d_eta = (jl[:, :, :6].transpose(1, 0, 2) @ self.TTd).transpose(1, 0, 2)  # 6 x J x m: d out / d eta
         if edge is not None:  # the located touch-down moves with eta: through sigma in a and w of j, j + 1
-            j, sigma, dsigma = edge
-            d_eta[:, j] += np.outer(-jl[:, j, 13] / sigma**2 + (2 * sigma + 0.5) * jl[:, j, 16], dsigma)
-            d_next = (0.5 - 2 * sigma) * jl[:, j + 1, 16] + (0.5 / sigma**2 * jl[:, j + 1, 14] if self.bdf2 else 0)
-            d_eta[:, j + 1] += np.outer(d_next, dsigma)
+            j, sigma, dsigma, da0, dw, da1 = edge
+            d_eta[:, j] += np.outer(da0 * jl[:, j, 13] + dw[0] * jl[:, j, 16], dsigma)
+            d_eta[:, j + 1] += np.outer(dw[1] * jl[:, j + 1, 16] + da1 * jl[:, j + 1, 14], dsigma)
         # d out_j / d delta_k: own state (k = j) and, through the upstream rate, elements j + 1 and j + 2
         d_own, d_up, d_up2 = jl[:, :, 6:8], jl[:, :, 8:10], jl[:, :, 10:12]
         n = m + 2 * J + (1 if self.free else 0)

@@ -55,11 +55,14 @@ from ..codegen import compile_functions
 from ..model.rolling import rim_force, rim_torque
 from ..model.tyre import TyreModel
 from .blas import single_threaded_blas
-from .rolling import CONTACT_GAP, SLIP_SPEED, RollingOptions, SteadyRollingSolver, StringBelt, _Grid, _smax, _smin, check_scheme
+from .rolling import (CONTACT_GAP, EDGE_EPS, SLIP_SPEED, RollingOptions, SteadyRollingSolver, StringBelt, _Grid, _smax,
+                      _smin, check_scheme, edge_weights, extended_stencil, touch_down, touch_down_rate)
 from .rolling_linalg import CondensedLU
 
 #: complementarity smoothing of the time steps (N)
 EPS = 1e-9
+#: columns of the element kernel's local Jacobian: z (3), dz (3), delta (2), Omega_z, a (3), w
+N_LOCAL = 13
 
 
 class NotSettledWarning(UserWarning):
@@ -79,9 +82,10 @@ class TransientRollingOptions:
     max_iter: int = 30  # Newton iterations per step
     verbose: int = 0
     scheme: str = "bdf2"  # time integration: "bdf2" (second order, A-stable) or "euler" (implicit Euler)
+    edge: str = "node"  # touch-down: "node" (one slot) or "located" (below one step, the steady solver's, 9.5)
 
     def __post_init__(self):
-        RollingOptions(refine=self.refine, window_margin=self.window_margin)  # same ranges
+        RollingOptions(refine=self.refine, window_margin=self.window_margin, edge=self.edge)  # same ranges
         check_scheme(self.scheme)
         if not (0 <= self.ramp_time <= 10):
             raise ParameterError(f"ramp_time = {self.ramp_time!r} s is out of range; valid range is [0, 10] s")
@@ -121,10 +125,12 @@ class TransientRollingSolver:
         self.options = options or TransientRollingOptions()
         o = self.options
         self.steady = steady or SteadyRollingSolver(model, RollingOptions(refine=o.refine, window_margin=o.window_margin,
-                                                                         scheme=o.scheme))
-        if self.steady.options.scheme != o.scheme:
-            raise ParameterError(f"the steady solver's scheme {self.steady.options.scheme!r} differs from the "
-                                 f"transient's {o.scheme!r}: the settled transient must be the steady discrete problem")
+                                                                         scheme=o.scheme, edge=o.edge))
+        for name in ("scheme", "edge"):
+            if getattr(self.steady.options, name) != getattr(o, name):
+                raise ParameterError(f"the steady solver's {name} {getattr(self.steady.options, name)!r} differs from "
+                                     f"the transient's {getattr(o, name)!r}: the settled transient must be the steady "
+                                     "discrete problem")
         b = model.basis
         p = model.params
         self._D = d_theta(b)
@@ -157,7 +163,8 @@ class TransientRollingSolver:
         s, pp = ca.SX.sym("s", 9), ca.SX.sym("p", model.p.size)
         V, level, eps, mu, travel = s[0], s[1], s[2], s[3], s[4]
         dt = s[8]
-        rate = (s[5] * d + s[6] * dp + s[7] * dpp) / dt  # along the element's own path (slots j-2, j-1, j)
+        a, wgt = ca.SX.sym("a", 3), ca.SX.sym("w")  # per slot: the step's weights s[5:8], w = 1, but at the edge
+        rate = (a[0] * d + a[1] * dp + a[2] * dpp) / dt  # along the element's own path (slots j-2, j-1, j)
         F, Q, q, q_rate, power, E = self.steady.kernel(theta, z, dz, d, rate, om, pp)
         xi = q[0] + travel
         if profile is None:
@@ -173,18 +180,21 @@ class TransientRollingSolver:
         gap = (q[1] - level - h) / N
         normal = _smin(F_nu, k_e * gap, eps)
         friction = F_tau - _smax(-mu * F_nu, _smin(mu * F_nu, F_tau - k_t * dt * v_tau, eps), eps)
-        out = ca.vertcat(normal, friction, Q, q[0] * F[1] - q[1] * F[0])
-        inputs = ca.vertcat(z, dz, d, om)
-        args = [theta, z, dz, d, dp, dpp, om, s, pp]
+        out = ca.vertcat(normal, friction, wgt * Q, wgt * (q[0] * F[1] - q[1] * F[0]))
+        inputs = ca.vertcat(z, dz, d, om, a, wgt)  # columns N_LOCAL: CondensedLU reads the first 9
+        args = [theta, z, dz, d, dp, dpp, om, a, wgt, s, pp]
         local = ca.Function("rolling_step_local", args, [out, ca.densify(ca.jacobian(out, inputs))])
         local_r = ca.Function("rolling_step_residual", args, [out])
-        fields = ca.Function("rolling_step_fields", args, [F, q, q_rate, power, E, rate, v_tau, gap])
+        fields = ca.Function("rolling_step_fields", args, [wgt * F, q, q_rate, wgt * power, E, rate, v_tau, gap])
+        # the free tip's (delta = 0) gap on the road and its z-derivative: the located touch-down's path
+        free = ca.substitute(gap, d, ca.SX.zeros(2))
+        free_gap = ca.Function("rolling_free_gap", [theta, z, s, pp], [free, ca.densify(ca.jacobian(free, z))])
         # the step kernels as generated C (compiled once per window and road profile, cached on disk)
-        maps = [f.map(g.J) for f in (local, local_r, fields)]
+        maps = [f.map(g.J) for f in (local, local_r, fields, free_gap)]
         built = compile_functions(f"rolling_step_{g.J}", maps).functions
         # called through preallocated numpy buffers (no DM conversion: 0.45 -> 0.06-0.09 ms per call, 1 kHz)
-        local, local_r, fields = (NumpyCall(built[f.name()]) for f in maps)
-        return g, (local, local_r), fields
+        local, local_r, fields, free_gap = (NumpyCall(built[f.name()]) for f in maps)
+        return g, (local, local_r, free_gap), fields
 
     # --- running ----------------------------------------------------------------------------------------
     def minimum_duration(self, half: int, speed: float, R_e: float, slip: float) -> float:
@@ -303,6 +313,10 @@ class TransientRollingSolver:
         snaps, pending = [], sorted(float(s) for s in snapshot_times)
         stats = {"steps": 0, "iterations": 0, "factorisations": 0}
         bdf2 = o.scheme == "bdf2"
+        path = None  # the located touch-down's: (free gaps now, (j, sigma) of the last step's touch-down)
+        if o.edge == "located":
+            path = (self._free_gaps(g, local[2], eta, np.array([V * ramp(0.0), level, EPS, mu, 0.0, 1, -1, 0, 1]))[0],
+                    None)
         while t < T - 1e-12:
             if wheel is None:
                 dt, om = self._schedule(g.dtheta, t, spin_of)
@@ -321,15 +335,18 @@ class TransientRollingSolver:
             guess = self._predict(eta, vel, delta, prev, dt)
             if wheel is None:
                 eta_new, delta_new, vel_new = self._step(g, local, hist_eta, delta, up, up2, om, om_dot, s, stats, t,
-                                                         guess=guess)
+                                                         guess=guess, path=path)
             else:
                 eta_new, delta_new, vel_new, om = self._step(g, local, hist_eta, delta, up, up2, om, om_dot, s,
-                                                             stats, t, wheel=(*wheel, om_hist), guess=guess)
+                                                             stats, t, wheel=(*wheel, om_hist), guess=guess, path=path)
             prev = (eta, vel, delta, om_n, dt)
             eta, vel, delta, om_n = eta_new, vel_new, delta_new, om
             t += dt
             stats["steps"] += 1
-            fl = self._fields(fields_fn, g, eta, vel, delta, up, up2, om, s)
+            a_w, w_w, edge, gap = self._edge(g, local[2], eta, s, path)  # the step's weights at its solution
+            if path is not None:
+                path = (gap, None if edge is None else edge[:2])
+            fl = self._fields(fields_fn, g, eta, vel, delta, up, up2, om, s, (a_w, w_w))
             F, q = fl[0], fl[1]
             contact = fl[7].ravel() < CONTACT_GAP
             if contact[0] or contact[-1]:
@@ -436,16 +453,58 @@ class TransientRollingSolver:
             dt = 2 * dtheta / (w0 + spin_of(t + dt))
         return dt, -spin_of(t + dt)
 
-    def _args(self, g, eta, vel, delta, up, up2, om, s):
+    def _args(self, g, eta, vel, delta, up, up2, om, s, coef=None):
+        """The element kernels' arguments; ``coef`` = (a (3 x J), w (1 x J)) of :meth:`_edge`, else the step's
+        weights s[5:8] at every slot and w = 1."""
         J = g.J
         z = (g.Tz @ eta).reshape(3, J)
         dz = ((g.Tdz @ eta) + (g.Tz @ vel) / om).reshape(3, J)  # Omega_z dz = Omega_z z_theta + z_t
-        return (g.theta[None, :], z, dz, delta, up, up2, np.full((1, J), om), s, self.model.p)
+        a, w = coef if coef is not None else (np.repeat(s[5:8, None], J, axis=1), np.ones((1, J)))
+        return (g.theta[None, :], z, dz, delta, up, up2, np.full((1, J), om), a, w, s, self.model.p)
 
-    def _fields(self, fields_fn, g, eta, vel, delta, up, up2, om, s):
-        return [np.asarray(a) for a in fields_fn(*self._args(g, eta, vel, delta, up, up2, om, s))]
+    def _fields(self, fields_fn, g, eta, vel, delta, up, up2, om, s, coef=None):
+        return [np.asarray(a) for a in fields_fn(*self._args(g, eta, vel, delta, up, up2, om, s, coef))]
 
-    def _step(self, g, local, hist_eta, delta0, up, up2, om0, om_dot0, s, stats, t, wheel=None, guess=None):
+    def _free_gaps(self, g, free_gap, eta, s):
+        """The free tips' (delta = 0) gaps on the road (J) and their z-derivatives (1 x 3 J)."""
+        gap, dgap = free_gap(g.theta[None, :], (g.Tz @ eta).reshape(3, g.J), s, self.model.p)
+        return np.asarray(gap).ravel(), np.asarray(dgap)
+
+    def _edge(self, g, free_gap, eta, s, path):
+        """Per-slot rate weights a (3 x J) and force weights w (1 x J) of the step, the located touch-down
+        (j, sigma, d sigma / d z_j, d a_j0 / d sigma, d (w_j, w_{j+1}) / d sigma) or None, and the free tips' gaps
+        at the step's end (the next step's path start).
+
+        ``path`` None (``edge="node"``): the step's weights s[5:8] everywhere, w = 1. Otherwise ``path`` =
+        (free gaps at the step's start, (j, sigma) of the previous step's touch-down or None), and the steady
+        solver's device (solvers/rolling.py, one copy of its formulas) along the elements' paths: the element
+        now in slot j was in slot j - 1 at the step's start, so the touch-down is the first j whose free tip
+        was above the road then and is on or below it now, sigma the fraction of the step after the crossing
+        (linear in time; settled, the steady solver's sigma, since each step moves the elements one slot).
+        Slot j's rate is delta_j / (sigma dt) and its force weight w_j; slot j + 1 gets w_{j+1}. The element
+        that touched down in the previous step (now in slot j' + 1) takes BDF2's two-step stencil through the
+        extension of its delta through 0 at its own touch-down (sigma' of that step, a constant here). Below
+        the smoothing EDGE_EPS only (as in the steady solver)."""
+        J = g.J
+        a, w = np.repeat(s[5:8, None], J, axis=1), np.ones((1, J))
+        if path is None:
+            return a, w, None, None
+        gap, dgap = self._free_gaps(g, free_gap, eta, s)
+        if s[2] > EDGE_EPS:
+            return a, w, None, gap
+        gap_start, before = path
+        if before is not None and s[7] and before[0] + 1 < J:
+            a[:, before[0] + 1] = extended_stencil(s[5:8], before[1])[0]
+        edge = touch_down(gap_start[:-1], gap[1:])
+        if edge is None or edge[0] + 1 >= J:
+            return a, w, None, gap
+        j, sigma, _, d_after = edge
+        a[:, j], d_a0 = touch_down_rate(sigma)
+        (w[0, j], w[0, j + 1]), dw = edge_weights(sigma)
+        return a, w, (j, sigma, d_after * dgap.reshape(J, 3)[j], d_a0, dw), gap
+
+    def _step(self, g, local, hist_eta, delta0, up, up2, om0, om_dot0, s, stats, t, wheel=None, guess=None,
+              path=None):
         """One implicit step: Newton on [belt; normal; Coulomb (; wheel)] in [eta; delta_n; delta_t (; Omega_z)].
         ``hist_eta`` = (eta^n, eta'^n, eta^{n-1}, eta'^{n-1}) (the last two None for a one-step weight set);
         the weights a = s[5:8] give eta' = (a0 eta + a1 eta^n + a2 eta^{n-1}) / dt and eta'' likewise from
@@ -453,8 +512,8 @@ class TransientRollingSolver:
         I_wheel Omega_z' = -M + 2 pi R^2 k_theta (eta_rot + beta eta_rot') (drive torque M in the spin
         direction, forward rolling; the rim reaction of the sidewall's spring and damper) closes the system;
         otherwise Omega_z = ``om0`` and Omega_z' = ``om_dot0`` are given. ``guess``: the Newton start (eta,
-        delta), else (eta^n + dt eta'^n, ``delta0``). Returns eta, delta, eta' (and
-        Omega_z with ``wheel``) at the end of the step."""
+        delta), else (eta^n + dt eta'^n, ``delta0``). ``path``: the located touch-down's (:meth:`_edge`).
+        Returns eta, delta, eta' (and Omega_z with ``wheel``) at the end of the step."""
         model, o = self.model, self.options
         b, p = model.basis, model.params
         m, J = b.n_modes, g.J
@@ -488,7 +547,8 @@ class TransientRollingSolver:
             om_dot = (a0 * om + om_hist) / dt if wheel is not None else om_dot0
             A, Gc, load = fixed or operators(om, om_dot)
             vel = (a0 * eta + eta_hist) / dt
-            args = self._args(g, eta, vel, delta, up, up2, om, s)
+            a, w, edge, _ = self._edge(g, local[2], eta, s, path)
+            args = self._args(g, eta, vel, delta, up, up2, om, s, (a, w))
             if jacobian:
                 out, jl = local[0](*args)
             else:
@@ -505,10 +565,14 @@ class TransientRollingSolver:
             if not jacobian:
                 return r
             Dz3 = Tdz3 + Tz3 * (a0 / (dt * om))  # d(dz_eff)/d eta
-            jl = jl.reshape(6, J, 9)
+            jl = jl.reshape(6, J, N_LOCAL)
             belt_static = (Mass * a0**2 / dt**2)[:, None] * np.eye(m) + Gc * (a0 / dt) + A
             if self._string is not None:
                 belt_static = belt_static + H_string
+            if edge is not None:  # sigma moves with z_j: slot j through a_j0 and w_j, slot j + 1 through w_{j+1}
+                j, sigma, dsig, d_a0, dw = edge
+                jl[:, j, 0:3] += np.outer(d_a0 * jl[:, j, 9] + dw[0] * jl[:, j, 12], dsig)
+                belt_static = belt_static - np.outer(Tz3[:, j + 1].T @ (dw[1] * jl[2:5, j + 1, 12]), dsig @ Tz3[:, j])
             spin = None
             if wheel is not None:  # the spin column and the wheel row
                 dz_om = -(g.Tz @ vel).reshape(3, J) / om**2  # d dz_eff / d Omega_z
