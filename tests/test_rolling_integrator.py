@@ -180,20 +180,11 @@ def test_with_the_spin_free_the_smooth_bump_history_converges_at_second_order():
 
 
 @pytest.mark.slow
-def test_imposed_spin_from_the_located_touch_down_converges_faster():
-    """The imposed-spin smooth-bump series again, with R_e (and the steady start) from the steady solver's
-    located touch-down (docs/MODEL.md 9.4; the transient's own touch-down stays one slot). Measured F_x orders
-    1.38 (refine 1-2-4; 2.28 over 2-4-8) against 0.74 with R_e from "node" (first test); F_z 1.74."""
-    from casadi_tyre.solvers.rolling import RollingOptions, SteadyRollingSolver
-    from casadi_tyre.solvers.rolling_transient import TransientRollingOptions, TransientRollingSolver
-
-    model = Tyre("tsotras2009", modes=600.0).model
-    h = {}
-    for k in (1, 2, 4):
-        steady = SteadyRollingSolver(model, RollingOptions(refine=k, scheme="bdf2", edge="located"))
-        run = TransientRollingSolver(model, TransientRollingOptions(refine=k), steady=steady)
-        h[k] = run.run(0.02, 10.0, cleat=(0.01, 0.1), duration=0.1).history
-    orders, errors = _observed_orders(h)
-    print("smooth bump, BDF2, R_e located: largest history differences and orders", errors, orders)
-    assert orders["axle_longitudinal_N"] > 1.15  # measured 1.39 (1.38 with the start from "node" at that spin)
-    assert orders["axle_vertical_N"] > 1.4  # measured 1.74
+def test_imposed_spin_with_the_located_touch_down_converges_faster():
+    """The imposed-spin smooth-bump series again, with the located touch-down (``edge="located"``) in the
+    steady solver (R_e and the steady start, docs/MODEL.md 9.4) and in the transient's conveyor (9.5).
+    Measured F_x orders MEASURE (refine 1-2-4) against 0.74 with "node" (first test) and 1.38 with the located
+    touch-down in the steady solver only (the transient's at one slot; 2.28 over 2-4-8); F_z MEASURE."""
+    orders = _bump_orders("BDF2, located", edge="located")
+    assert orders["axle_longitudinal_N"] > 1.15  # measured MEASURE
+    assert orders["axle_vertical_N"] > 1.4  # measured MEASURE

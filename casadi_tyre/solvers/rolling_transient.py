@@ -345,7 +345,7 @@ class TransientRollingSolver:
             stats["steps"] += 1
             a_w, w_w, edge, gap = self._edge(g, local[2], eta, s, path)  # the step's weights at its solution
             if path is not None:
-                path = (gap, None if edge is None else edge[:2])
+                path = (gap, None if edge is None or edge[0] is None else edge[0][:2])
             fl = self._fields(fields_fn, g, eta, vel, delta, up, up2, om, s, (a_w, w_w))
             F, q = fl[0], fl[1]
             contact = fl[7].ravel() < CONTACT_GAP
@@ -471,20 +471,24 @@ class TransientRollingSolver:
         return np.asarray(gap).ravel(), np.asarray(dgap)
 
     def _edge(self, g, free_gap, eta, s, path):
-        """Per-slot rate weights a (3 x J) and force weights w (1 x J) of the step, the located touch-down
-        (j, sigma, d sigma / d z_j, d a_j0 / d sigma, d (w_j, w_{j+1}) / d sigma) or None, and the free tips' gaps
-        at the step's end (the next step's path start).
+        """Per-slot rate weights a (3 x J) and force weights w (1 x J) of the step, the located edge for the
+        Jacobian, ((j, d a_j0 / d z_j) of the touch-down or None, (j, d sigma / d eta, d (w_j, w_{j+1}) / d sigma)
+        of the weights or None), and the free tips' gaps at the step's end (the next step's path start).
 
         ``path`` None (``edge="node"``): the step's weights s[5:8] everywhere, w = 1. Otherwise ``path`` =
         (free gaps at the step's start, (j, sigma) of the previous step's touch-down or None), and the steady
-        solver's device (solvers/rolling.py, one copy of its formulas) along the elements' paths: the element
-        now in slot j was in slot j - 1 at the step's start, so the touch-down is the first j whose free tip
-        was above the road then and is on or below it now, sigma the fraction of the step after the crossing
-        (linear in time; settled, the steady solver's sigma, since each step moves the elements one slot).
-        Slot j's rate is delta_j / (sigma dt) and its force weight w_j; slot j + 1 gets w_{j+1}. The element
-        that touched down in the previous step (now in slot j' + 1) takes BDF2's two-step stencil through the
-        extension of its delta through 0 at its own touch-down (sigma' of that step, a constant here). Below
-        the smoothing EDGE_EPS only (as in the steady solver)."""
+        solver's device (solvers/rolling.py, one copy of its formulas):
+        - rate, along the elements' paths: the element now in slot j was in slot j - 1 at the step's start,
+          so it touched down in this step if its free tip was above the road then and is on or below it now,
+          sigma the fraction of the step after the crossing (linear in time). Its rate is delta_j / (sigma dt);
+          the element that touched down in the previous step (now one slot behind that step's touch-down) takes
+          BDF2's two-step stencil through the extension of its delta through 0 at its own touch-down (that
+          step's sigma, a constant here). A step in which the edge moves back past a slot has no touch-down;
+        - force weights w_j, w_{j+1}, in space at the step's end: the contact integrals at that instant, point
+          j's cell cut at the edge located between the last free slot and the first in contact (the steady
+          solver's sigma on the free tips' gaps now; continuous when the edge passes a slot).
+        Settled, both sigmas are the steady solver's (each step moves the elements one slot). Below the
+        smoothing EDGE_EPS only (as in the steady solver)."""
         J = g.J
         a, w = np.repeat(s[5:8, None], J, axis=1), np.ones((1, J))
         if path is None:
@@ -492,16 +496,24 @@ class TransientRollingSolver:
         gap, dgap = self._free_gaps(g, free_gap, eta, s)
         if s[2] > EDGE_EPS:
             return a, w, None, gap
+        dgap = dgap.reshape(J, 3)
         gap_start, before = path
         if before is not None and s[7] and before[0] + 1 < J:
             a[:, before[0] + 1] = extended_stencil(s[5:8], before[1])[0]
-        edge = touch_down(gap_start[:-1], gap[1:])
-        if edge is None or edge[0] + 1 >= J:
-            return a, w, None, gap
-        j, sigma, _, d_after = edge
-        a[:, j], d_a0 = touch_down_rate(sigma)
-        (w[0, j], w[0, j + 1]), dw = edge_weights(sigma)
-        return a, w, (j, sigma, d_after * dgap.reshape(J, 3)[j], d_a0, dw), gap
+        rate = touch_down(gap_start[:-1], gap[1:])
+        if rate is not None:
+            j, sigma, _, d_after = rate
+            a[:, j], d_a0 = touch_down_rate(sigma)
+            rate = (j, sigma, d_a0 * d_after * dgap[j])
+        space = touch_down(gap[:-1], gap[1:])
+        if space is not None and space[0] + 1 < J:
+            j, sigma, d_before, d_after = space
+            (w[0, j], w[0, j + 1]), dw = edge_weights(sigma)
+            Tz3 = g.Tz.reshape(3, J, -1)
+            space = (j, d_before * dgap[j - 1] @ Tz3[:, j - 1] + d_after * dgap[j] @ Tz3[:, j], dw)
+        else:
+            space = None
+        return a, w, (rate, space), gap
 
     def _step(self, g, local, hist_eta, delta0, up, up2, om0, om_dot0, s, stats, t, wheel=None, guess=None,
               path=None):
@@ -569,10 +581,13 @@ class TransientRollingSolver:
             belt_static = (Mass * a0**2 / dt**2)[:, None] * np.eye(m) + Gc * (a0 / dt) + A
             if self._string is not None:
                 belt_static = belt_static + H_string
-            if edge is not None:  # sigma moves with z_j: slot j through a_j0 and w_j, slot j + 1 through w_{j+1}
-                j, sigma, dsig, d_a0, dw = edge
-                jl[:, j, 0:3] += np.outer(d_a0 * jl[:, j, 9] + dw[0] * jl[:, j, 12], dsig)
-                belt_static = belt_static - np.outer(Tz3[:, j + 1].T @ (dw[1] * jl[2:5, j + 1, 12]), dsig @ Tz3[:, j])
+            if edge is not None and edge[0] is not None:  # the touch-down's sigma moves with its own z_j
+                j, _, da = edge[0]
+                jl[:, j, 0:3] += np.outer(jl[:, j, 9], da)
+            if edge is not None and edge[1] is not None:  # the weights' sigma with z_{j-1}, z_j: belt rows only
+                j, dsig, dw = edge[1]
+                dQ = Tz3[:, j].T @ (dw[0] * jl[2:5, j, 12]) + Tz3[:, j + 1].T @ (dw[1] * jl[2:5, j + 1, 12])
+                belt_static = belt_static - np.outer(dQ, dsig)
             spin = None
             if wheel is not None:  # the spin column and the wheel row
                 dz_om = -(g.Tz @ vel).reshape(3, J) / om**2  # d dz_eff / d Omega_z
