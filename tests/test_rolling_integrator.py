@@ -183,8 +183,9 @@ def test_with_the_spin_free_the_smooth_bump_history_converges_at_second_order():
 def test_imposed_spin_with_the_located_touch_down_converges_faster():
     """The imposed-spin smooth-bump series again, with the located touch-down (``edge="located"``) in the
     steady solver (R_e and the steady start, docs/MODEL.md 9.4) and in the transient's conveyor (9.5).
-    Measured F_x orders MEASURE (refine 1-2-4) against 0.74 with "node" (first test) and 1.38 with the located
-    touch-down in the steady solver only (the transient's at one slot; 2.28 over 2-4-8); F_z MEASURE."""
+    Measured F_x order 1.86 (refine 1-2-4; largest differences 100.2, 27.7 N) against 0.74 with "node" (first
+    test) and 1.38 with the located touch-down in the steady solver only (the transient's at one slot); F_z 1.71
+    (203.9, 62.2 N; "node" 1.71)."""
     orders = _bump_orders("BDF2, located", edge="located")
-    assert orders["axle_longitudinal_N"] > 1.15  # measured MEASURE
-    assert orders["axle_vertical_N"] > 1.4  # measured MEASURE
+    assert orders["axle_longitudinal_N"] > 1.55  # measured 1.86 (above both 0.74 and 1.38)
+    assert orders["axle_vertical_N"] > 1.4  # measured 1.71

@@ -30,6 +30,10 @@ def _steady(tyre, slip, edge="located"):
 
 
 def _agree(r, st, force_tol, field_tol):
+    print("settled vs steady (F_z, F_x, pressure, shear):", r.vertical_load_N / st.vertical_load_N - 1,
+          r.longitudinal_force_N / st.longitudinal_force_N - 1,
+          *(np.max(np.abs(a - b)) / np.max(np.abs(b)) for a, b in ((r.pressure_vertical_Pa, st.pressure_vertical_Pa),
+                                                                   (r.pressure_horizontal_Pa, st.pressure_horizontal_Pa))))
     assert r.solver["status"] == "settled"
     assert r.vertical_load_N == pytest.approx(st.vertical_load_N, rel=force_tol)
     assert r.longitudinal_force_N == pytest.approx(st.longitudinal_force_N, rel=force_tol)
@@ -57,7 +61,8 @@ def test_settled_located_transient_is_the_steady_located_free_rolling(tyre, sett
 @pytest.mark.parametrize("slip", [0.0, 0.01])
 def test_settled_located_transient_is_the_steady_located_imposed_spin(tyre, settled, slip):
     """Imposed spin K = 0 and 0.01 against the steady solver at the same spin. Measured: K = 0: as free rolling
-    (F_z 5.9e-8, F_x 1.5e-4); K = 0.01: F_z MEASURE, F_x MEASURE, pressure / shear within MEASURE of peak."""
+    (F_z 5.9e-8, F_x 1.5e-4); K = 0.01: F_z 8776.9248 vs 8776.9253 N (5.6e-8), F_x 1963.387 vs 1963.404 N
+    (8.3e-6), pressure / shear within 9.0e-6 / 2.5e-5 of their peaks, every slot in the same state."""
     _agree(settled[slip], _steady(tyre, slip), 1e-3, 4e-4)
 
 

@@ -118,23 +118,28 @@ def check_scheme(scheme: str) -> str:
     return scheme
 
 
-def touch_down(gap_before: np.ndarray, gap_after: np.ndarray):
+def touch_down(gap_before: np.ndarray, gap_after: np.ndarray, at: int | None = None):
     """The located touch-down (``edge="located"``, docs/MODEL.md 9.4) on a path of points front to rear:
     ``gap_before[k]``, ``gap_after[k]`` are the free tip's (delta = 0) gap at the last free point j - 1 and at
     the first point j = k + 1 in contact, along the element's path (steady: the window points at one state;
     transient: slot j - 1 at the step's start, slot j at its end). The edge is the first j with
     gap_before > 0 >= gap_after, by linear interpolation of the gap at theta* = theta_j + sigma dtheta (sigma
-    the fraction of the path's last spacing, or step, after the crossing). Returns (j, sigma, d sigma /
-    d gap_before, d sigma / d gap_after), or None; sigma is at least EDGE_MIN (then without derivatives)."""
-    front = np.nonzero((gap_before > 0) & (gap_after <= 0))[0]
-    if not len(front):
-        return None
-    k = int(front[0])
+    the fraction of the path's last spacing, or step, after the crossing). ``at``: the edge held at point j =
+    ``at`` (a Newton solve with the edge frozen), sigma from the same interpolation, clamped to [EDGE_MIN, 1]
+    when the gaps no longer bracket zero there. Returns (j, sigma, d sigma / d gap_before, d sigma /
+    d gap_after), or None; a clamped sigma (at least EDGE_MIN, keeping 1/sigma finite) has no derivatives."""
+    if at is None:
+        front = np.nonzero((gap_before > 0) & (gap_after <= 0))[0]
+        if not len(front):
+            return None
+        k = int(front[0])
+    else:
+        k = at - 1
     before, after = float(gap_before[k]), float(gap_after[k])
     span = before - after
-    sigma = -after / span
-    if sigma < EDGE_MIN:
-        return k + 1, EDGE_MIN, 0.0, 0.0
+    sigma = -after / span if span > 0 else 1.0
+    if not EDGE_MIN <= sigma <= 1.0:
+        return k + 1, min(max(sigma, EDGE_MIN), 1.0), 0.0, 0.0
     return k + 1, sigma, after / span**2, -before / span**2
 
 

@@ -63,6 +63,8 @@ from .rolling_linalg import CondensedLU
 EPS = 1e-9
 #: columns of the element kernel's local Jacobian: z (3), dz (3), delta (2), Omega_z, a (3), w
 N_LOCAL = 13
+#: Newton solves per step that move the frozen located edges to the solution's slots
+EDGE_PASSES = 4
 
 
 class NotSettledWarning(UserWarning):
@@ -143,6 +145,7 @@ class TransientRollingSolver:
         self._string = StringBelt(model) if model.string is not None else None  # steady in space, as in steady rolling
         self._locals: dict = {}
         self._lu = None
+        self._step_edges = None  # the located edges' slots of the last step's solve
 
     # --- building ---------------------------------------------------------------------------------------
     def _local(self, half: int, profile: ca.Function | None):
@@ -343,7 +346,7 @@ class TransientRollingSolver:
             eta, vel, delta, om_n = eta_new, vel_new, delta_new, om
             t += dt
             stats["steps"] += 1
-            a_w, w_w, edge, gap = self._edge(g, local[2], eta, s, path)  # the step's weights at its solution
+            a_w, w_w, edge, gap = self._edge(g, local[2], eta, s, path, self._step_edges)  # the step's weights
             if path is not None:
                 path = (gap, None if edge is None or edge[0] is None else edge[0][:2])
             fl = self._fields(fields_fn, g, eta, vel, delta, up, up2, om, s, (a_w, w_w))
@@ -470,7 +473,7 @@ class TransientRollingSolver:
         gap, dgap = free_gap(g.theta[None, :], (g.Tz @ eta).reshape(3, g.J), s, self.model.p)
         return np.asarray(gap).ravel(), np.asarray(dgap)
 
-    def _edge(self, g, free_gap, eta, s, path):
+    def _edge(self, g, free_gap, eta, s, path, frozen=None):
         """Per-slot rate weights a (3 x J) and force weights w (1 x J) of the step, the located edge for the
         Jacobian, ((j, d a_j0 / d z_j) of the touch-down or None, (j, d sigma / d eta, d (w_j, w_{j+1}) / d sigma)
         of the weights or None), and the free tips' gaps at the step's end (the next step's path start).
@@ -488,7 +491,9 @@ class TransientRollingSolver:
           j's cell cut at the edge located between the last free slot and the first in contact (the steady
           solver's sigma on the free tips' gaps now; continuous when the edge passes a slot).
         Settled, both sigmas are the steady solver's (each step moves the elements one slot). Below the
-        smoothing EDGE_EPS only (as in the steady solver)."""
+        smoothing EDGE_EPS only (as in the steady solver). ``frozen`` = (touch-down slot or None, weights' slot
+        or None): the edges held there (sigma clamped, :func:`touch_down`), as in the step's Newton solve; the
+        slots found are in the returned edge (``edge[2]``)."""
         J = g.J
         a, w = np.repeat(s[5:8, None], J, axis=1), np.ones((1, J))
         if path is None:
@@ -500,20 +505,22 @@ class TransientRollingSolver:
         gap_start, before = path
         if before is not None and s[7] and before[0] + 1 < J:
             a[:, before[0] + 1] = extended_stencil(s[5:8], before[1])[0]
-        rate = touch_down(gap_start[:-1], gap[1:])
+        found = [touch_down(gap_start[:-1], gap[1:]), touch_down(gap[:-1], gap[1:])]
+        found = tuple(None if e is None or e[0] + 1 >= J else e[0] for e in found)
+        if frozen is None:
+            frozen = found
+        rate = None if frozen[0] is None else touch_down(gap_start[:-1], gap[1:], at=frozen[0])
         if rate is not None:
             j, sigma, _, d_after = rate
             a[:, j], d_a0 = touch_down_rate(sigma)
             rate = (j, sigma, d_a0 * d_after * dgap[j])
-        space = touch_down(gap[:-1], gap[1:])
-        if space is not None and space[0] + 1 < J:
+        space = None if frozen[1] is None else touch_down(gap[:-1], gap[1:], at=frozen[1])
+        if space is not None:
             j, sigma, d_before, d_after = space
             (w[0, j], w[0, j + 1]), dw = edge_weights(sigma)
             Tz3 = g.Tz.reshape(3, J, -1)
             space = (j, d_before * dgap[j - 1] @ Tz3[:, j - 1] + d_after * dgap[j] @ Tz3[:, j], dw)
-        else:
-            space = None
-        return a, w, (rate, space), gap
+        return a, w, (rate, space, found), gap
 
     def _step(self, g, local, hist_eta, delta0, up, up2, om0, om_dot0, s, stats, t, wheel=None, guess=None,
               path=None):
@@ -559,7 +566,7 @@ class TransientRollingSolver:
             om_dot = (a0 * om + om_hist) / dt if wheel is not None else om_dot0
             A, Gc, load = fixed or operators(om, om_dot)
             vel = (a0 * eta + eta_hist) / dt
-            a, w, edge, _ = self._edge(g, local[2], eta, s, path)
+            a, w, edge, _ = self._edge(g, local[2], eta, s, path, frozen[0])
             args = self._args(g, eta, vel, delta, up, up2, om, s, (a, w))
             if jacobian:
                 out, jl = local[0](*args)
@@ -648,20 +655,39 @@ class TransientRollingSolver:
         if guess is not None:
             delta0 = guess[1]
         start = np.concatenate([eta0, delta0.ravel()] + ([[om0]] if wheel is not None else []))
+
+        def edges(x, s):
+            """The located edges' slots at x (None: "node", or the smoothing above EDGE_EPS)."""
+            e = None if path is None else self._edge(g, local[2], split(x)[0], s, path)[2]
+            return None if e is None else e[2]
+
+        # the located edges are held at their slots during each Newton solve (the residual is then smooth in
+        # eta; their switching slot is a jump) and moved to where the solution puts them (an active-set loop)
+        frozen = [edges(start, s)]
         x, ok = newton(start, s, o.tol)
+        for _ in range(EDGE_PASSES):
+            now = edges(x, s) if ok else None
+            if not ok or now == frozen[0]:
+                break
+            frozen[0] = now
+            stats["edge_moves"] = stats.get("edge_moves", 0) + 1
+            x, ok = newton(x, s, o.tol)
         if ok:
+            self._step_edges = frozen[0]
             return done(x)
         # fallback: continuation in the complementarity smoothing from the same start (as the steady solver)
         x = start
         s = s.copy()
         for eps in (10.0, 1.0, 1e-1, 1e-2, 1e-3, 1e-4, 1e-6, EPS):
             s[2] = eps
+            frozen[0] = edges(x, s)
             x, ok = newton(x, s, o.tol if eps == EPS else max(o.tol, 1e-3 * eps), 4 * o.max_iter)
             if not ok:
                 raise SolverError(f"transient rolling: a step did not converge at t = {t:.6g} s (smoothing "
                                   f"eps = {eps:g} N, {4 * o.max_iter} Newton iterations)", status="MaxIterations",
                                   iterations=stats["iterations"], case=f"t = {t:.6g} s")
         stats["fallbacks"] = stats.get("fallbacks", 0) + 1
+        self._step_edges = frozen[0]
         return done(x)
 
 
