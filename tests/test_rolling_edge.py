@@ -64,6 +64,34 @@ def test_located_touch_down_keeps_complementarity_exact(series):
         assert abs(r.wheel_torque_Nm) < 1e-9  # free rolling: the torque row, measured 3e-12 N*m
 
 
+@pytest.mark.parametrize("damped", [True, False])
+def test_located_touch_down_converges_at_every_refine(damped):
+    """refine 1, 2, 4, 8 all converge, damped and undamped (c_tread_r = c_tread_t = 0: elastic touch-down).
+    The undamped refine-2 solve used to stall (line search at 0.07 N): the solution's edge falls on a point,
+    and the two neighbouring points' residuals differ by O(p'' dtheta^2) there. The edge is now held at a point
+    in each Newton solve with rho_j = delta_j / sigma as the unknown (division-free, smooth in sigma) and moved
+    to where the solution puts it; at refine 2 neither point has a root inside its interval, and the one
+    extrapolated least (sigma = 1.103 at point 60) is taken. Measured R_e (m), 1000 Hz, free rolling: damped
+    0.3042791 / 0.3043006 / 0.3043055 / 0.3043060 (unchanged); undamped 0.3055231 / 0.3054492 / 0.3055419 /
+    0.3055419 ("node": 0.3055143 / 0.3056522 / 0.3055832 / 0.3055499): refine 2 is 9.3e-5 m off refine 8, like
+    "node" there (1.1e-4), while refine 4 and 8 agree to 8.7e-8. Newton iterations damped 13 / 14 / 18 / 27
+    (before: the same), undamped 7 / 26 (3 edge moves) / 11 / 10; undamped power balance error 1.1 / 3.5 /
+    -0.05 / 0.37 W of ~228 W (refine 2: 1.5 %, the extrapolated edge)."""
+    overrides = {} if damped else {"c_tread_r": 0.0, "c_tread_t": 0.0}
+    tyre = Tyre("tsotras2009", modes=1000.0, overrides=overrides)
+    runs = [tyre.rolling_solver(refine=k, scheme="bdf2", edge="located").solve(D, V) for k in (1, 2, 4, 8)]
+    R = [r.effective_rolling_radius_m for r in runs]
+    print("R_e", R, "iterations", [r.solver["iterations"] for r in runs], "edge moves",
+          [r.solver["edge_moves"] for r in runs], "balance", [r.power_W["balance_error"] for r in runs])
+    assert all(r.solver["status"] == "converged" for r in runs)
+    assert all(abs(r.wheel_torque_Nm) < 1e-9 for r in runs)  # free rolling
+    if damped:
+        assert abs(R[3] - R[2]) < 0.3 * abs(R[2] - R[1]) < 0.3 * abs(R[1] - R[0])  # measured 0.10, 0.23
+    else:
+        assert abs(R[3] - R[2]) < 5e-7  # measured 8.7e-8
+        assert abs(R[0] - R[3]) < 5e-5 and abs(R[1] - R[3]) < 2e-4  # measured 1.9e-5, 9.3e-5
+
+
 def test_bad_edge_names_the_choices():
     with pytest.raises(ParameterError, match="edge = 'exact' is not valid.*'node', 'located'"):
         Tyre("tsotras2009", modes=600.0).rolling_solver(edge="exact")

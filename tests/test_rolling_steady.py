@@ -35,11 +35,13 @@ def test_assembled_jacobian_matches_finite_differences(scheme, edge):
     half = 40
     system = solver._function(half, True)
     x = solver._initial_guess(half, D, V)
+    par = solver._par(V, x[-1], 0.0, D, 1.0, eps=1e-2)
     if edge == "located":  # the edge's sigma and its eta-derivative are in play (not clamped, not absent)
         located = system.edge_coefficients((system.grid.Tz @ x[:system.m]).reshape(3, -1), solver.model.road_level(D))[2]
         assert located is not None and 0.05 < located[1] < 0.95 and np.abs(located[2]).max() > 0
+        x = system.hold(x, par, located[0])  # the Newton unknowns: rho_j = delta_j / sigma at the held edge
+        par[6:8] = located[0], 1
     x = x + 1e-5 * np.random.default_rng(0).normal(size=x.size) * np.r_[np.ones(x.size - 1), 1e3]
-    par = solver._par(V, x[-1], 0.0, D, 1.0, eps=1e-2)
     _, A = system.residual(x, par, jacobian=True)
     A = np.asarray(A)
     fd = np.zeros_like(A)

@@ -109,6 +109,11 @@ EDGES = ("node", "located")
 EDGE_MIN = 1e-3
 #: the located edge is used in the smoothing stages from this eps on (N)
 EDGE_EPS = 1e-4
+#: Newton solves of a smoothing stage that move the held located edge to the solution's point
+EDGE_PASSES = 4
+#: accepted range of a held edge's sigma (its residual extrapolated a little beyond the point's interval when
+#: the solution's edge falls on a point, where the edge's switch leaves a jump of O(p'' dtheta^2); _move_edge)
+SIGMA_HELD = (-0.25, 1.25)
 
 
 def check_scheme(scheme: str) -> str:
@@ -118,7 +123,7 @@ def check_scheme(scheme: str) -> str:
     return scheme
 
 
-def touch_down(gap_before: np.ndarray, gap_after: np.ndarray, at: int | None = None):
+def touch_down(gap_before: np.ndarray, gap_after: np.ndarray, at: int | None = None, clamp: bool = True):
     """The located touch-down (``edge="located"``, docs/MODEL.md 9.4) on a path of points front to rear:
     ``gap_before[k]``, ``gap_after[k]`` are the free tip's (delta = 0) gap at the last free point j - 1 and at
     the first point j = k + 1 in contact, along the element's path (steady: the window points at one state;
@@ -126,8 +131,9 @@ def touch_down(gap_before: np.ndarray, gap_after: np.ndarray, at: int | None = N
     gap_before > 0 >= gap_after, by linear interpolation of the gap at theta* = theta_j + sigma dtheta (sigma
     the fraction of the path's last spacing, or step, after the crossing). ``at``: the edge held at point j =
     ``at`` (a Newton solve with the edge frozen), sigma from the same interpolation, clamped to [EDGE_MIN, 1]
-    when the gaps no longer bracket zero there. Returns (j, sigma, d sigma / d gap_before, d sigma /
-    d gap_after), or None; a clamped sigma (at least EDGE_MIN, keeping 1/sigma finite) has no derivatives."""
+    when the gaps no longer bracket zero there (``clamp`` False: extrapolated, for the steady solver's
+    division-free form). Returns (j, sigma, d sigma / d gap_before, d sigma / d gap_after), or None; a clamped
+    sigma (at least EDGE_MIN, keeping 1/sigma finite) has no derivatives."""
     if at is None:
         front = np.nonzero((gap_before > 0) & (gap_after <= 0))[0]
         if not len(front):
@@ -138,7 +144,7 @@ def touch_down(gap_before: np.ndarray, gap_after: np.ndarray, at: int | None = N
     before, after = float(gap_before[k]), float(gap_after[k])
     span = before - after
     sigma = -after / span if span > 0 else 1.0
-    if not EDGE_MIN <= sigma <= 1.0:
+    if span <= 0 or (clamp and not EDGE_MIN <= sigma <= 1.0):
         return k + 1, min(max(sigma, EDGE_MIN), 1.0), 0.0, 0.0
     return k + 1, sigma, after / span**2, -before / span**2
 
@@ -153,7 +159,13 @@ def extended_stencil(coef, sigma: float):
     """Backward-difference weights of point j + 1 behind the touch-down with the two-step stencil ``coef`` =
     (a0, a1, a2): in place of the relaxed delta_{j-1} the linear extension of the contact's delta through 0 at
     theta*, delta_j (sigma - 1) / sigma (the stencil must not reach across the kink); and d a_1 / d sigma."""
-    return (coef[0], coef[1] + coef[2] * (sigma - 1) / sigma, 0.0), coef[2] / sigma**2
+    return (coef[0], extended_weight(coef, sigma)[0] / sigma, 0.0), coef[2] / sigma**2
+
+
+def extended_weight(coef, sigma: float):
+    """The weight of rho_j = delta_j / sigma in point j + 1's extended stencil (:func:`extended_stencil` times
+    sigma: a1 sigma + a2 (sigma - 1), no division) and its sigma-derivative."""
+    return coef[1] * sigma + coef[2] * (sigma - 1), coef[1] + coef[2]
 
 
 def edge_weights(sigma: float):
@@ -198,6 +210,7 @@ class SteadyRollingSolver:
         self._functions: LRUDict = LRUDict(8)
         self._free: LRUDict = LRUDict(16)  # free-rolling solutions by (deflection, speed, mu)
         self._static = StaticSolver(model)
+        self._last_edge = -1  # the located edge's point where the last Newton solve held it (-1: none)
 
     # --- building ------------------------------------------------------------------------------------
     def _function(self, half: int, free: bool, edge: str | None = None):
@@ -274,6 +287,7 @@ class SteadyRollingSolver:
                 else:
                     x, par = self._imposed_torque(half, free_x, d, V, mu, torque, stats)
                     omega_z, fun_free = x[-1], True
+                par[6] = self._last_edge  # the located edge where the last solve held it
                 system = self._function(half, fun_free)
                 grid = system.grid
                 problem = self._window_problem(system, x, par, d)
@@ -287,7 +301,8 @@ class SteadyRollingSolver:
         model.check_string_domain(x[:model.basis.n_modes], where="in steady rolling")
         solver = {"method": "semismooth Newton (smoothed min/clip, eps -> 1e-9 N)", "status": "converged",
                   "iterations": stats["iterations"], "time_s": elapsed, "window_points": grid.J,
-                  "smoothing_stages": stats["stages"], "refine": self.options.refine, "window_half_nodes": half}
+                  "smoothing_stages": stats["stages"], "refine": self.options.refine, "window_half_nodes": half,
+                  "edge_moves": stats.get("edge_moves", 0)}
         fields = system.fields(x, par)
         eta = x[:model.basis.n_modes]
         return RollingResult.build(model, grid, eta, fields, d, V, float(-omega_z), R_e, slip, mu,
@@ -321,19 +336,21 @@ class SteadyRollingSolver:
         r.solver["deflection_iterations"] = k
         return r
 
-    def _par(self, V, omega_z, torque, d, mu, eps=EPS_SEQUENCE[0]) -> np.ndarray:
-        return np.array([V, omega_z, torque, self.model.road_level(d), eps, mu], dtype=float)
+    def _par(self, V, omega_z, torque, d, mu, eps=EPS_SEQUENCE[0], edge=-1) -> np.ndarray:
+        """[V, Omega_z, M_target, road level, eps, mu, the located edge's point (held there; -1: searched),
+        1 if x holds rho_j = delta_j / sigma at that point (the Newton unknown), 0 if delta_j]."""
+        return np.array([V, omega_z, torque, self.model.road_level(d), eps, mu, edge, 0], dtype=float)
 
     def _free_rolling(self, half, d, V, mu, stats):
         """Free rolling (M = 0) at (d, V): the solution vector (with Omega_z last) and R_e = V / Omega."""
         key = (half, d, V, mu)
-        if key in self._free:
-            return self._free[key]
-        x0 = self._initial_guess(half, d, V)
-        x = self._newton(half, True, x0, self._par(V, x0[-1], 0.0, d, mu), stats, f"free rolling d = {d} m, V = {V} m/s")
-        result = (x, -V / x[-1])
-        self._free[key] = result
-        return result
+        if key not in self._free:
+            x0 = self._initial_guess(half, d, V)
+            x = self._newton(half, True, x0, self._par(V, x0[-1], 0.0, d, mu), stats,
+                             f"free rolling d = {d} m, V = {V} m/s")
+            self._free[key] = (x, -V / x[-1], self._last_edge)
+        x, R_e, self._last_edge = self._free[key]
+        return x, R_e
 
     def _imposed_spin(self, half, free_x, d, V, mu, R_e, slip, stats):
         """Imposed Omega = V (1 + K) / R_e, continued in K from free rolling (steps halved on failure)."""
@@ -404,12 +421,19 @@ class SteadyRollingSolver:
         rate delta_j / (sigma dtheta) of a point the edge has just passed would then jump."""
         x = np.array(x0, dtype=float)
         par = par.copy()
+        par[6:8] = -1, 0  # x holds delta
         opts = self.options
-        for k, eps in enumerate(EPS_SEQUENCE):
+        stages = [(k, eps, 0) for k, eps in enumerate(EPS_SEQUENCE)]
+        tried = {}  # the held edge's points tried in this stage
+        while stages:
+            k, eps, passes = stages.pop(0)
             system = self._function(half, free, "node" if eps > EDGE_EPS else None)
             par[4] = eps
             last = k == len(EPS_SEQUENCE) - 1
             tol = opts.tol if last else max(opts.tol, 1e-3 * eps)
+            if system.located and par[6] < 0:  # hold the edge where x puts it; unknown rho_j there
+                j = system.edge_point(x, par)
+                x, par[6], par[7] = system.hold(x, par, j), j, j >= 0
             for it in range(opts.max_iter + 1):
                 r, A = system.residual(x, par, jacobian=True)
                 norm = float(np.abs(r).max())
@@ -443,7 +467,41 @@ class SteadyRollingSolver:
                                       f"eps = {eps:g} N)", status="LineSearchFailed",
                                       iterations=stats["iterations"], case=case)
             stats["stages"] += 1
-        return x
+            if system.located and par[7]:  # is the held edge where the solution puts it?
+                x, par, again = self._move_edge(system, x, par, passes, tried, case, stats)
+                if again:
+                    stages.insert(0, (k, eps, passes + 1))
+            tried = {} if not stages or stages[0][2] == 0 else tried
+        self._last_edge = int(par[6])
+        return system.release(x, par)
+
+    def _move_edge(self, system, x, par, passes, tried, case, stats):
+        """After a stage solved with the edge held at point j = par[6]: (x, par, solve again?). sigma in
+        (EDGE_MIN, 1]: the solution's edge is there. Otherwise the edge is moved to the point the search finds
+        and the stage solved again, unless that point was tried in this stage: when the solution's edge falls
+        on a point, the switch between the two points leaves a jump of O(p'' dtheta^2) in the residual and
+        neither has a root inside its interval; the held solution extrapolated least beyond its interval (within
+        SIGMA_HELD, and not at |sigma| <= EDGE_MIN, where an undamped tread element's rows vanish identically and
+        the solution is spurious) is then taken. Raises SolverError when there is none."""
+        sigma = system.sigma(x, par)
+        if EDGE_MIN < sigma <= 1.0:
+            return x, par, False
+        if SIGMA_HELD[0] <= sigma <= SIGMA_HELD[1] and abs(sigma) > EDGE_MIN:
+            tried[int(par[6])] = (max(-sigma, sigma - 1.0), x, par.copy())
+        else:
+            tried.setdefault(int(par[6]), None)
+        found = system.edge_point(x, par[:6].tolist() + [-1, 0])
+        if found >= 0 and found not in tried and passes < EDGE_PASSES:
+            x = system.hold(system.release(x, par), par, found)
+            par[6], par[7] = found, 1
+            stats["edge_moves"] = stats.get("edge_moves", 0) + 1
+            return x, par, True
+        best = min((v for v in tried.values() if v is not None), default=None, key=lambda v: v[0])
+        if best is None:
+            raise SolverError(f"steady rolling: the located edge did not settle at {case} (held at point "
+                              f"{int(par[6])}, sigma = {sigma:.3g}; points tried {sorted(tried)})",
+                              status="EdgeNotSettled", iterations=stats["iterations"], case=case)
+        return best[1], best[2], False
 
     def _window_problem(self, system, x, par, d) -> str:
         """Why the window is too small ("" if it is not): an end element in contact, or a free tip outside
@@ -570,14 +628,54 @@ class _System:
         up = np.hstack([np.zeros((2, 1)), delta[:, :-1]])  # inflow: elements arrive relaxed
         up2 = np.hstack([np.zeros((2, 2)), delta[:, :-2]])
         s = np.array([par[0], par[3], par[4], par[5]])
-        a, w, edge = self.edge_coefficients(z, par[3])
+        held = len(par) > 6 and par[6] >= 0
+        a, w, edge = self.edge_coefficients(z, par[3], int(par[6]) if held else None)
+        if edge is not None:  # point j's own delta is sigma rho_j; rho_j is the upstream input of j, j + 1, j + 2
+            j, sigma = edge[0], edge[1]
+            rho = delta[:, j].copy() if held and par[7] else delta[:, j] / sigma
+            delta[:, j] = sigma * rho
+            up[:, j], up[:, j + 1] = rho, rho
+            if j + 2 < J:
+                up2[:, j + 2] = rho
+            edge = edge + (rho,)
         args = (self.grid.theta[None, :], z, dz, delta, up, up2, np.full((1, J), om), a, w, s, self.p)
         return eta, om, args, edge
 
-    def edge_coefficients(self, z, level):
+    def edge_point(self, x, par) -> int:
+        """The located edge's point j at x (-1: none): where par holds it, else searched."""
+        edge = self.edge_coefficients(self._z(x), par[3], None if par[6] < 0 else int(par[6]))[2]
+        return -1 if edge is None else edge[0]
+
+    def sigma(self, x, par) -> float:
+        return self.edge_coefficients(self._z(x), par[3], int(par[6]))[2][1]
+
+    def hold(self, x, par, j: int) -> np.ndarray:
+        """x with delta_j replaced by the unknown rho_j = delta_j / sigma of the edge held at j (j < 0: x)."""
+        if j < 0:
+            return x
+        x = x.copy()
+        sigma = self.edge_coefficients(self._z(x), par[3], j)[2][1]
+        x[[self.m + j, self.m + self.J + j]] /= max(sigma, EDGE_MIN)  # a start: sigma of a searched edge
+        return x
+
+    def release(self, x, par) -> np.ndarray:
+        """x with rho_j at the held edge par[6] replaced by delta_j = sigma rho_j."""
+        if par[6] < 0 or not par[7]:
+            return x
+        x = x.copy()
+        j = int(par[6])
+        x[[self.m + j, self.m + self.J + j]] *= self.sigma(x, par)
+        return x
+
+    def _z(self, x):
+        return (self.grid.Tz @ x[:self.m]).reshape(3, self.J)
+
+    def edge_coefficients(self, z, level, at: int | None = None):
         """Upwind weights a (3 x J) of the rate and force weights w (1 x J), and the located edge
-        (j, sigma, d sigma / d eta, d a_j0 / d sigma, d (w_j, w_{j+1}) / d sigma, d a_{j+1,1} / d sigma) or None
-        (the formulas: :func:`touch_down`, :func:`touch_down_rate`, :func:`edge_weights`, :func:`extended_stencil`).
+        (j, sigma, d sigma / d eta, d (w_j, w_{j+1}) / d sigma, d a_{j+1,1} / d sigma) or None, searched, or
+        held at point ``at`` (sigma then extrapolated beyond its interval, not clamped). The formulas:
+        :func:`touch_down`, :func:`touch_down_rate`, :func:`edge_weights`, :func:`extended_weight`; the
+        weights a here are those of rho_j = delta_j / sigma at point j (division-free, :meth:`_split`).
 
         ``edge="node"``: the scheme's weights everywhere, w = 1. ``edge="located"``: the touch-down is
         placed between the last free point j - 1 and the first point j whose free tip (delta = 0) is on or
@@ -599,16 +697,21 @@ class _System:
             return a, w, None
         tip, dtip = self.free_tip(self.grid.theta[None, :], z, self.p)
         gap = np.asarray(tip).ravel() - level
-        edge = touch_down(gap[:-1], gap[1:])
+        edge = touch_down(gap[:-1], gap[1:], at, clamp=at is None)
         if edge is None or edge[0] + 1 >= J:  # none, or at the window's end: the window grows (_window_problem)
             return a, w, None
         j, sigma, d_before, d_after = edge
         dtip = np.asarray(dtip).reshape(J, 3)
         dsigma = d_before * dtip[j - 1] @ self.Tz3[:, j - 1] + d_after * dtip[j] @ self.Tz3[:, j]
-        a[:, j] = touch_down_rate(sigma)[0]
+        # division-free in rho_j = delta_j / sigma (the upstream input of j, j + 1, j + 2; _split): point j's
+        # rate rho_j = sigma x touch_down_rate, point j + 1's extended stencil extended_weight (first order: the
+        # scheme's own weights), j + 2's two-step weight on delta_j = sigma rho_j
+        a[:, j] = 0.0, 1.0, 0.0  # sigma x touch_down_rate on rho_j: D delta/Dt = Omega rho_j / dtheta
         (w[0, j], w[0, j + 1]), dw = edge_weights(sigma)
-        a[:, j + 1], d_next = extended_stencil(self.coef, sigma)  # first order: the scheme's own weights
-        return a, w, (j, sigma, dsigma, touch_down_rate(sigma)[1], dw, d_next)
+        a[1, j + 1], d_next = extended_weight(self.coef, sigma)
+        if j + 2 < J:
+            a[2, j + 2] = self.coef[2] * sigma
+        return a, w, (j, sigma, dsigma, dw, d_next)
 
     def fields(self, x, par) -> list[np.ndarray]:
         """[F, q, q_rate, power, E, rate, slip speed, gap] per window point."""
@@ -641,9 +744,15 @@ class _System:
         jl = np.asarray(jl).reshape(6, J, self.N_LOCAL)
         d_eta = (jl[:, :, :6].transpose(1, 0, 2) @ self.TTd).transpose(1, 0, 2)  # 6 x J x m: d out / d eta
         if edge is not None:  # the located touch-down moves with eta: through sigma in a and w of j, j + 1
-            j, sigma, dsigma, da0, dw, da1 = edge
-            d_eta[:, j] += np.outer(da0 * jl[:, j, 13] + dw[0] * jl[:, j, 16], dsigma)
+            if not par[7]:
+                raise ValueError("the located edge's Jacobian is in rho_j (par[7] = 1, _System.hold)")
+            j, sigma, dsigma, dw, da1, rho = edge
+            d_eta[:, j] += np.outer(jl[:, j, 6:8] @ rho + dw[0] * jl[:, j, 16], dsigma)  # delta_j = sigma rho_j
             d_eta[:, j + 1] += np.outer(dw[1] * jl[:, j + 1, 16] + da1 * jl[:, j + 1, 14], dsigma)
+            if j + 2 < J:
+                d_eta[:, j + 2] += np.outer(self.coef[2] * jl[:, j + 2, 15], dsigma)
+            jl[:, j, 6:8] = sigma * jl[:, j, 6:8] + jl[:, j, 8:10]  # d out_j / d rho_j (own and upstream input)
+            jl[:, j, 8:10] = 0.0  # point j no longer sees delta_{j-1}
         # d out_j / d delta_k: own state (k = j) and, through the upstream rate, elements j + 1 and j + 2
         d_own, d_up, d_up2 = jl[:, :, 6:8], jl[:, :, 8:10], jl[:, :, 10:12]
         n = m + 2 * J + (1 if self.free else 0)
