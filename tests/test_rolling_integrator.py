@@ -162,8 +162,8 @@ def test_observed_order_of_a_smooth_bump_history_under_step_halving():
     asymptotic range), F_x 0.61 (refine 8 added: BDF2 F_z 1.88, F_x 0.87). BDF2's F_x stays near first
     order: not the integrator's error but the imposed spin's, whose R_e comes from the steady solver at each
     refinement (first order in R_e, docs/MODEL.md 9.5): with the spin free the same series is second order
-    (next test)."""
-    orders = _bump_orders("BDF2")
+    (next test). The touch-down at one slot (``edge="node"``, the default before the located one)."""
+    orders = _bump_orders("BDF2, node", edge="node")
     assert orders["axle_vertical_N"] > 1.4  # measured 1.71
     assert orders["axle_longitudinal_N"] > 0.5  # measured 0.74
 
@@ -172,8 +172,9 @@ def test_observed_order_of_a_smooth_bump_history_under_step_halving():
 def test_with_the_spin_free_the_smooth_bump_history_converges_at_second_order():
     """The same smooth bump with the spin a state (drive torque 0, wheel inertia I_wheel; started from steady
     free rolling), so no R_e from the steady solver enters the run: observed orders measured F_x 2.13, F_z 1.68
-    (refine 1-2-4; 1.88 and 1.95 over 2-4-8). Touch-down and lift-off are still resolved to one slot: their
-    error does not limit the order of the axle forces."""
+    (refine 1-2-4; 1.88 and 1.95 over 2-4-8) with the touch-down at one slot ("node"); with the located
+    touch-down (the default) F_x 1.89, F_z 1.73 (largest differences F_x 155.4, 42.0 N; F_z 147.0, 44.2 N).
+    The edge's error does not limit the order of the axle forces here."""
     orders = _bump_orders("BDF2, free spin", torque=0.0)
     assert orders["axle_longitudinal_N"] > 1.7  # measured 2.13
     assert orders["axle_vertical_N"] > 1.4  # measured 1.68

@@ -38,10 +38,11 @@ def steady(tyre):
 
 
 def test_settled_transient_matches_the_steady_solution(settled, steady):
-    """Measured at t = 0.5 s (2056 BDF2 steps from the static start, against the steady solver with the same
-    second-order transport): F_z 8775.4392 vs 8775.4398 N (6.5e-8), F_x -132.3154 vs -132.2965 N (1.4e-4),
-    drive torque -6.2e-3 N m; pressure within 1.2e-5 and shear within 7.8e-5 of their peaks; every window
-    point in the same state (free/stick/slip). (Implicit Euler: 1e-9, 1.8e-5, 8e-8, 2.4e-6: BDF2 rings down
+    """Measured at t = 0.5 s (2057 BDF2 steps from the static start, against the steady solver with the same
+    second-order transport, both with the located touch-down, the default): F_z 8775.5195 vs 8775.5200 N
+    (5.9e-8), F_x -132.5074 vs -132.4870 N (1.5e-4), drive torque -6.7e-3 N m; pressure within 1.0e-5 and shear
+    within 7.9e-5 of their peaks; every window point in the same state (free/stick/slip). (``edge="node"`` in
+    both: 6.5e-8, 1.4e-4, -6.2e-3 N m, 1.2e-5, 7.8e-5.) (Implicit Euler: 1e-9, 1.8e-5, 8e-8, 2.4e-6: BDF2 rings down
     more slowly, its settle variation is 2.6e-5 F_z at the end.)"""
     assert settled.solver["status"] == "settled"
     assert settled.vertical_load_N == pytest.approx(steady.vertical_load_N, rel=5e-3)

@@ -63,6 +63,7 @@ from ..ring import sample_shapes
 from .load_control import check_load, find_deflection
 from .blas import single_threaded_blas
 from .newton import string_kernel
+from .rolling_edge import EDGE_EPS, EDGE_MIN, edge_weights, extended_weight, move_edge, touch_down
 from .static import StaticSolver
 
 #: largest accepted speed (m/s): 100 m/s = 360 km/h, the belt spins at ~330 rad/s
@@ -85,10 +86,15 @@ class RollingOptions:
     max_iter: int = 40  # Newton iterations per smoothing stage
     verbose: int = 0
     scheme: str = "euler"  # transport: "euler" (first-order upwind) or "bdf2" (second-order upwind)
-    edge: str = "node"  # leading contact edge: "node" (resolved to one point) or "located" (sub-point, 9.4)
+    # leading contact edge: "located" (sub-point, 9.4) or "node" (resolved to one point); None: "located" with
+    # scheme "bdf2", "node" with "euler" (with first-order transport the located edge only removes the part of
+    # the edge error that cancels the interior upwinding error, 9.4)
+    edge: str | None = None
 
     def __post_init__(self):
         check_scheme(self.scheme)
+        if self.edge is None:
+            object.__setattr__(self, "edge", "located" if self.scheme == "bdf2" else "node")
         if self.edge not in EDGES:
             raise ParameterError(f"edge = {self.edge!r} is not valid; choose one of {', '.join(map(repr, EDGES))} "
                                  "(the touch-down resolved to one window point, or located between two)")
@@ -105,15 +111,6 @@ SCHEMES = {"euler": (1.0, -1.0, 0.0), "bdf2": (1.5, -2.0, 0.5)}
 
 #: treatments of the leading contact edge (touch-down): see _System.edge_coefficients
 EDGES = ("node", "located")
-#: smallest located touch-down distance behind the last free point, in window spacings (keeps 1/sigma finite)
-EDGE_MIN = 1e-3
-#: the located edge is used in the smoothing stages from this eps on (N)
-EDGE_EPS = 1e-4
-#: Newton solves of a smoothing stage that move the held located edge to the solution's point
-EDGE_PASSES = 4
-#: accepted range of a held edge's sigma (its residual extrapolated a little beyond the point's interval when
-#: the solution's edge falls on a point, where the edge's switch leaves a jump of O(p'' dtheta^2); _move_edge)
-SIGMA_HELD = (-0.25, 1.25)
 
 
 def check_scheme(scheme: str) -> str:
@@ -121,59 +118,6 @@ def check_scheme(scheme: str) -> str:
         raise ParameterError(f"scheme = {scheme!r} is not valid; choose one of {', '.join(map(repr, SCHEMES))} "
                              "(first- or second-order backward differences along the material paths)")
     return scheme
-
-
-def touch_down(gap_before: np.ndarray, gap_after: np.ndarray, at: int | None = None, clamp: bool = True):
-    """The located touch-down (``edge="located"``, docs/MODEL.md 9.4) on a path of points front to rear:
-    ``gap_before[k]``, ``gap_after[k]`` are the free tip's (delta = 0) gap at the last free point j - 1 and at
-    the first point j = k + 1 in contact, along the element's path (steady: the window points at one state;
-    transient: slot j - 1 at the step's start, slot j at its end). The edge is the first j with
-    gap_before > 0 >= gap_after, by linear interpolation of the gap at theta* = theta_j + sigma dtheta (sigma
-    the fraction of the path's last spacing, or step, after the crossing). ``at``: the edge held at point j =
-    ``at`` (a Newton solve with the edge frozen), sigma from the same interpolation, clamped to [EDGE_MIN, 1]
-    when the gaps no longer bracket zero there (``clamp`` False: extrapolated, for the steady solver's
-    division-free form). Returns (j, sigma, d sigma / d gap_before, d sigma / d gap_after), or None; a clamped
-    sigma (at least EDGE_MIN, keeping 1/sigma finite) has no derivatives."""
-    if at is None:
-        front = np.nonzero((gap_before > 0) & (gap_after <= 0))[0]
-        if not len(front):
-            return None
-        k = int(front[0])
-    else:
-        k = at - 1
-    before, after = float(gap_before[k]), float(gap_after[k])
-    span = before - after
-    sigma = -after / span if span > 0 else 1.0
-    if span <= 0 or (clamp and not EDGE_MIN <= sigma <= 1.0):
-        return k + 1, min(max(sigma, EDGE_MIN), 1.0), 0.0, 0.0
-    return k + 1, sigma, after / span**2, -before / span**2
-
-
-def touch_down_rate(sigma: float):
-    """Rate weights of the touch-down point j, D delta/Dt = delta_j / (sigma dt) (delta starts from 0 at
-    theta*), and d a_0 / d sigma."""
-    return (1.0 / sigma, 0.0, 0.0), -1.0 / sigma**2
-
-
-def extended_stencil(coef, sigma: float):
-    """Backward-difference weights of point j + 1 behind the touch-down with the two-step stencil ``coef`` =
-    (a0, a1, a2): in place of the relaxed delta_{j-1} the linear extension of the contact's delta through 0 at
-    theta*, delta_j (sigma - 1) / sigma (the stencil must not reach across the kink); and d a_1 / d sigma."""
-    return (coef[0], extended_weight(coef, sigma)[0] / sigma, 0.0), coef[2] / sigma**2
-
-
-def extended_weight(coef, sigma: float):
-    """The weight of rho_j = delta_j / sigma in point j + 1's extended stencil (:func:`extended_stencil` times
-    sigma: a1 sigma + a2 (sigma - 1), no division) and its sigma-derivative."""
-    return coef[1] * sigma + coef[2] * (sigma - 1), coef[1] + coef[2]
-
-
-def edge_weights(sigma: float):
-    """Force weights (w_j, w_{j+1}) of the touch-down point and the one behind, and their sigma-derivatives:
-    the midpoint rule with point j's cell cut at theta*, its extra length (sigma - 1/2) dtheta taken at the
-    traction extrapolated linearly from j, j + 1 to theta*: exact for a linear traction, continuous when the
-    edge passes a point (sigma 1 -> 0 at the next one)."""
-    return (1 + (sigma - 0.5) * (1 + sigma), 1 - (sigma - 0.5) * sigma), (2 * sigma + 0.5, 0.5 - 2 * sigma)
 
 
 class _Grid:
@@ -468,40 +412,12 @@ class SteadyRollingSolver:
                                       iterations=stats["iterations"], case=case)
             stats["stages"] += 1
             if system.located and par[7]:  # is the held edge where the solution puts it?
-                x, par, again = self._move_edge(system, x, par, passes, tried, case, stats)
+                x, par, again = move_edge(system, x, par, passes, tried, case, stats)
                 if again:
                     stages.insert(0, (k, eps, passes + 1))
             tried = {} if not stages or stages[0][2] == 0 else tried
         self._last_edge = int(par[6])
         return system.release(x, par)
-
-    def _move_edge(self, system, x, par, passes, tried, case, stats):
-        """After a stage solved with the edge held at point j = par[6]: (x, par, solve again?). sigma in
-        (EDGE_MIN, 1]: the solution's edge is there. Otherwise the edge is moved to the point the search finds
-        and the stage solved again, unless that point was tried in this stage: when the solution's edge falls
-        on a point, the switch between the two points leaves a jump of O(p'' dtheta^2) in the residual and
-        neither has a root inside its interval; the held solution extrapolated least beyond its interval (within
-        SIGMA_HELD, and not at |sigma| <= EDGE_MIN, where an undamped tread element's rows vanish identically and
-        the solution is spurious) is then taken. Raises SolverError when there is none."""
-        sigma = system.sigma(x, par)
-        if EDGE_MIN < sigma <= 1.0:
-            return x, par, False
-        if SIGMA_HELD[0] <= sigma <= SIGMA_HELD[1] and abs(sigma) > EDGE_MIN:
-            tried[int(par[6])] = (max(-sigma, sigma - 1.0), x, par.copy())
-        else:
-            tried.setdefault(int(par[6]), None)
-        found = system.edge_point(x, par[:6].tolist() + [-1, 0])
-        if found >= 0 and found not in tried and passes < EDGE_PASSES:
-            x = system.hold(system.release(x, par), par, found)
-            par[6], par[7] = found, 1
-            stats["edge_moves"] = stats.get("edge_moves", 0) + 1
-            return x, par, True
-        best = min((v for v in tried.values() if v is not None), default=None, key=lambda v: v[0])
-        if best is None:
-            raise SolverError(f"steady rolling: the located edge did not settle at {case} (held at point "
-                              f"{int(par[6])}, sigma = {sigma:.3g}; points tried {sorted(tried)})",
-                              status="EdgeNotSettled", iterations=stats["iterations"], case=case)
-        return best[1], best[2], False
 
     def _window_problem(self, system, x, par, d) -> str:
         """Why the window is too small ("" if it is not): an end element in contact, or a free tip outside

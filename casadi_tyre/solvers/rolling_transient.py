@@ -55,8 +55,8 @@ from ..codegen import compile_functions
 from ..model.rolling import rim_force, rim_torque
 from ..model.tyre import TyreModel
 from .blas import single_threaded_blas
-from .rolling import (CONTACT_GAP, EDGE_EPS, SLIP_SPEED, RollingOptions, SteadyRollingSolver, StringBelt, _Grid, _smax,
-                      _smin, check_scheme, edge_weights, extended_stencil, touch_down, touch_down_rate)
+from .rolling import CONTACT_GAP, SLIP_SPEED, RollingOptions, SteadyRollingSolver, StringBelt, _Grid, _smax, _smin, check_scheme
+from .rolling_edge import EDGE_EPS, conveyor_edge
 from .rolling_linalg import CondensedLU
 
 #: complementarity smoothing of the time steps (N)
@@ -84,10 +84,13 @@ class TransientRollingOptions:
     max_iter: int = 30  # Newton iterations per step
     verbose: int = 0
     scheme: str = "bdf2"  # time integration: "bdf2" (second order, A-stable) or "euler" (implicit Euler)
-    edge: str = "node"  # touch-down: "node" (one slot) or "located" (below one step, the steady solver's, 9.5)
+    # touch-down: "located" (below one step, the steady solver's, 9.5) or "node" (one slot); None: the steady
+    # solver's default for the scheme ("located" with "bdf2", "node" with "euler")
+    edge: str | None = None
 
     def __post_init__(self):
-        RollingOptions(refine=self.refine, window_margin=self.window_margin, edge=self.edge)  # same ranges
+        steady = RollingOptions(refine=self.refine, window_margin=self.window_margin, scheme=self.scheme, edge=self.edge)
+        object.__setattr__(self, "edge", steady.edge)  # same ranges and default
         check_scheme(self.scheme)
         if not (0 <= self.ramp_time <= 10):
             raise ParameterError(f"ramp_time = {self.ramp_time!r} s is out of range; valid range is [0, 10] s")
@@ -475,25 +478,11 @@ class TransientRollingSolver:
 
     def _edge(self, g, free_gap, eta, s, path, frozen=None):
         """Per-slot rate weights a (3 x J) and force weights w (1 x J) of the step, the located edge for the
-        Jacobian, ((j, d a_j0 / d z_j) of the touch-down or None, (j, d sigma / d eta, d (w_j, w_{j+1}) / d sigma)
-        of the weights or None), and the free tips' gaps at the step's end (the next step's path start).
-
-        ``path`` None (``edge="node"``): the step's weights s[5:8] everywhere, w = 1. Otherwise ``path`` =
-        (free gaps at the step's start, (j, sigma) of the previous step's touch-down or None), and the steady
-        solver's device (solvers/rolling.py, one copy of its formulas):
-        - rate, along the elements' paths: the element now in slot j was in slot j - 1 at the step's start,
-          so it touched down in this step if its free tip was above the road then and is on or below it now,
-          sigma the fraction of the step after the crossing (linear in time). Its rate is delta_j / (sigma dt);
-          the element that touched down in the previous step (now one slot behind that step's touch-down) takes
-          BDF2's two-step stencil through the extension of its delta through 0 at its own touch-down (that
-          step's sigma, a constant here). A step in which the edge moves back past a slot has no touch-down;
-        - force weights w_j, w_{j+1}, in space at the step's end: the contact integrals at that instant, point
-          j's cell cut at the edge located between the last free slot and the first in contact (the steady
-          solver's sigma on the free tips' gaps now; continuous when the edge passes a slot).
-        Settled, both sigmas are the steady solver's (each step moves the elements one slot). Below the
-        smoothing EDGE_EPS only (as in the steady solver). ``frozen`` = (touch-down slot or None, weights' slot
-        or None): the edges held there (sigma clamped, :func:`touch_down`), as in the step's Newton solve; the
-        slots found are in the returned edge (``edge[2]``)."""
+        Jacobian (:func:`~.rolling_edge.conveyor_edge`) and the free tips' gaps at the step's end (the next
+        step's path start). ``path`` None (``edge="node"``): the step's weights s[5:8] everywhere, w = 1;
+        otherwise (free gaps at the step's start, (j, sigma) of the previous step's touch-down or None). The
+        located edge below the smoothing EDGE_EPS only (as in the steady solver); ``frozen``: the edges' slots
+        held (the step's Newton solve)."""
         J = g.J
         a, w = np.repeat(s[5:8, None], J, axis=1), np.ones((1, J))
         if path is None:
@@ -501,26 +490,7 @@ class TransientRollingSolver:
         gap, dgap = self._free_gaps(g, free_gap, eta, s)
         if s[2] > EDGE_EPS:
             return a, w, None, gap
-        dgap = dgap.reshape(J, 3)
-        gap_start, before = path
-        if before is not None and s[7] and before[0] + 1 < J:
-            a[:, before[0] + 1] = extended_stencil(s[5:8], before[1])[0]
-        found = [touch_down(gap_start[:-1], gap[1:]), touch_down(gap[:-1], gap[1:])]
-        found = tuple(None if e is None or e[0] + 1 >= J else e[0] for e in found)
-        if frozen is None:
-            frozen = found
-        rate = None if frozen[0] is None else touch_down(gap_start[:-1], gap[1:], at=frozen[0])
-        if rate is not None:
-            j, sigma, _, d_after = rate
-            a[:, j], d_a0 = touch_down_rate(sigma)
-            rate = (j, sigma, d_a0 * d_after * dgap[j])
-        space = None if frozen[1] is None else touch_down(gap[:-1], gap[1:], at=frozen[1])
-        if space is not None:
-            j, sigma, d_before, d_after = space
-            (w[0, j], w[0, j + 1]), dw = edge_weights(sigma)
-            Tz3 = g.Tz.reshape(3, J, -1)
-            space = (j, d_before * dgap[j - 1] @ Tz3[:, j - 1] + d_after * dgap[j] @ Tz3[:, j], dw)
-        return a, w, (rate, space, found), gap
+        return (*conveyor_edge(a, w, gap, dgap.reshape(J, 3), g.Tz.reshape(3, J, -1), s[5:8], path, frozen), gap)
 
     def _step(self, g, local, hist_eta, delta0, up, up2, om0, om_dot0, s, stats, t, wheel=None, guess=None,
               path=None):

@@ -1,0 +1,153 @@
+"""The located leading contact edge of the rolling solvers (``edge="located"``, docs/MODEL.md 9.4, 9.5): one
+copy of its formulas for the steady solver (solvers/rolling.py, on the window points) and the transient's
+conveyor (solvers/rolling_transient.py, along the elements' paths and in space at a step's end).
+
+The touch-down theta* = theta_j + sigma dtheta is placed between the last free point j - 1 and the first point j
+in contact by linear interpolation of the free tip's (delta = 0) gap; delta starts from 0 there (point j's rate
+delta_j / (sigma dt), point j + 1's two-step stencil through the linear extension), and the contact integrals
+cut point j's cell at theta* (weights w_j, w_{j+1}).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..errors import SolverError
+
+#: smallest located touch-down distance behind the last free point, in window spacings (keeps 1/sigma finite)
+EDGE_MIN = 1e-3
+#: the located edge is used in the smoothing stages from this eps on (N)
+EDGE_EPS = 1e-4
+#: Newton solves of a smoothing stage that move the held located edge to the solution's point
+EDGE_PASSES = 4
+#: accepted range of a held edge's sigma (its residual extrapolated a little beyond the point's interval when
+#: the solution's edge falls on a point, where the edge's switch leaves a jump of O(p'' dtheta^2); _move_edge)
+SIGMA_HELD = (-0.25, 1.25)
+
+
+def touch_down(gap_before: np.ndarray, gap_after: np.ndarray, at: int | None = None, clamp: bool = True):
+    """The located touch-down (``edge="located"``, docs/MODEL.md 9.4) on a path of points front to rear:
+    ``gap_before[k]``, ``gap_after[k]`` are the free tip's (delta = 0) gap at the last free point j - 1 and at
+    the first point j = k + 1 in contact, along the element's path (steady: the window points at one state;
+    transient: slot j - 1 at the step's start, slot j at its end). The edge is the first j with
+    gap_before > 0 >= gap_after, by linear interpolation of the gap at theta* = theta_j + sigma dtheta (sigma
+    the fraction of the path's last spacing, or step, after the crossing). ``at``: the edge held at point j =
+    ``at`` (a Newton solve with the edge frozen), sigma from the same interpolation, clamped to [EDGE_MIN, 1]
+    when the gaps no longer bracket zero there (``clamp`` False: extrapolated, for the steady solver's
+    division-free form). Returns (j, sigma, d sigma / d gap_before, d sigma / d gap_after), or None; a clamped
+    sigma (at least EDGE_MIN, keeping 1/sigma finite) has no derivatives."""
+    if at is None:
+        front = np.nonzero((gap_before > 0) & (gap_after <= 0))[0]
+        if not len(front):
+            return None
+        k = int(front[0])
+    else:
+        k = at - 1
+    before, after = float(gap_before[k]), float(gap_after[k])
+    span = before - after
+    sigma = -after / span if span > 0 else 1.0
+    if span <= 0 or (clamp and not EDGE_MIN <= sigma <= 1.0):
+        return k + 1, min(max(sigma, EDGE_MIN), 1.0), 0.0, 0.0
+    return k + 1, sigma, after / span**2, -before / span**2
+
+
+def touch_down_rate(sigma: float):
+    """Rate weights of the touch-down point j, D delta/Dt = delta_j / (sigma dt) (delta starts from 0 at
+    theta*), and d a_0 / d sigma."""
+    return (1.0 / sigma, 0.0, 0.0), -1.0 / sigma**2
+
+
+def extended_stencil(coef, sigma: float):
+    """Backward-difference weights of point j + 1 behind the touch-down with the two-step stencil ``coef`` =
+    (a0, a1, a2): in place of the relaxed delta_{j-1} the linear extension of the contact's delta through 0 at
+    theta*, delta_j (sigma - 1) / sigma (the stencil must not reach across the kink); and d a_1 / d sigma."""
+    return (coef[0], extended_weight(coef, sigma)[0] / sigma, 0.0), coef[2] / sigma**2
+
+
+def extended_weight(coef, sigma: float):
+    """The weight of rho_j = delta_j / sigma in point j + 1's extended stencil (:func:`extended_stencil` times
+    sigma: a1 sigma + a2 (sigma - 1), no division) and its sigma-derivative."""
+    return coef[1] * sigma + coef[2] * (sigma - 1), coef[1] + coef[2]
+
+
+def edge_weights(sigma: float):
+    """Force weights (w_j, w_{j+1}) of the touch-down point and the one behind, and their sigma-derivatives:
+    the midpoint rule with point j's cell cut at theta*, its extra length (sigma - 1/2) dtheta taken at the
+    traction extrapolated linearly from j, j + 1 to theta*: exact for a linear traction, continuous when the
+    edge passes a point (sigma 1 -> 0 at the next one)."""
+    return (1 + (sigma - 0.5) * (1 + sigma), 1 - (sigma - 0.5) * sigma), (2 * sigma + 0.5, 0.5 - 2 * sigma)
+
+
+
+def conveyor_edge(a, w, gap, dgap, Tz3, coef, path, frozen=None):
+    """The located edge on the transient's conveyor (solvers/rolling_transient.py): ``a`` (3 x J), ``w``
+    (1 x J) set in place, returned with the edge for the step Jacobian, ((j, sigma, d a_j0 / d z_j) of the
+    touch-down or None, (j, d sigma / d eta, d (w_j, w_{j+1}) / d sigma) of the weights or None, the slots
+    found). ``gap``, ``dgap`` (J, J x 3): the free tips' gaps at the step's end and their z-derivatives; ``Tz3``
+    (3, J, m): eta -> z; ``coef``: the step's backward-difference weights; ``path`` = (free gaps at the step's
+    start, (j, sigma) of the previous step's touch-down or None).
+
+    - rate, along the elements' paths: the element now in slot j was in slot j - 1 at the step's start, so it
+      touched down in this step if its free tip was above the road then and is on or below it now, sigma the
+      fraction of the step after the crossing (linear in time). Its rate is delta_j / (sigma dt); the element
+      that touched down in the previous step (now one slot behind that step's touch-down) takes BDF2's two-step
+      stencil through the extension of its delta through 0 at its own touch-down (that step's sigma, a
+      constant here). A step in which the edge moves back past a slot has no touch-down;
+    - force weights w_j, w_{j+1}, in space at the step's end: the contact integrals at that instant, point j's
+      cell cut at the edge between the last free slot and the first in contact (the steady solver's sigma on
+      the free tips' gaps now; continuous when the edge passes a slot).
+    Settled, both sigmas are the steady solver's (each step moves the elements one slot). ``frozen`` =
+    (touch-down slot or None, weights' slot or None): the edges held there (sigma clamped, :func:`touch_down`),
+    as in the step's Newton solve; None: where they are found."""
+    J = len(gap)
+    gap_start, before = path
+    if before is not None and coef[2] and before[0] + 1 < J:
+        a[:, before[0] + 1] = extended_stencil(coef, before[1])[0]
+    found = [touch_down(gap_start[:-1], gap[1:]), touch_down(gap[:-1], gap[1:])]
+    found = tuple(None if e is None or e[0] + 1 >= J else e[0] for e in found)
+    if frozen is None:
+        frozen = found
+    rate = None if frozen[0] is None else touch_down(gap_start[:-1], gap[1:], at=frozen[0])
+    if rate is not None:
+        j, sigma, _, d_after = rate
+        a[:, j], d_a0 = touch_down_rate(sigma)
+        rate = (j, sigma, d_a0 * d_after * dgap[j])
+    space = None if frozen[1] is None else touch_down(gap[:-1], gap[1:], at=frozen[1])
+    if space is not None:
+        j, sigma, d_before, d_after = space
+        (w[0, j], w[0, j + 1]), dw = edge_weights(sigma)
+        space = (j, d_before * dgap[j - 1] @ Tz3[:, j - 1] + d_after * dgap[j] @ Tz3[:, j], dw)
+    return a, w, (rate, space, found)
+
+
+def move_edge(system, x, par, passes, tried, case, stats):
+    """After a stage solved with the edge held at point j = par[6]: (x, par, solve again?). sigma in
+    (EDGE_MIN, 1]: the solution's edge is there. Otherwise the edge is moved to the point the search finds
+    and the stage solved again, unless that point was tried in this stage: when the solution's edge falls
+    on a point, the switch between the two points leaves a jump of O(p'' dtheta^2) in the residual and
+    neither has a root inside its interval; the held solution extrapolated least beyond its interval (within
+    SIGMA_HELD, and not at |sigma| <= EDGE_MIN, where an undamped tread element's rows vanish identically and
+    the solution is spurious) is then taken. Raises SolverError when there is none."""
+    sigma = system.sigma(x, par)
+    if EDGE_MIN < sigma <= 1.0:
+        return x, par, False
+    if SIGMA_HELD[0] <= sigma <= SIGMA_HELD[1] and abs(sigma) > EDGE_MIN:
+        tried[int(par[6])] = (max(-sigma, sigma - 1.0), x, par.copy())
+    else:
+        tried.setdefault(int(par[6]), None)
+    found = system.edge_point(x, par[:6].tolist() + [-1, 0])
+    if found >= 0 and found not in tried and passes < EDGE_PASSES:
+        x = system.hold(system.release(x, par), par, found)
+        par[6], par[7] = found, 1
+        stats["edge_moves"] = stats.get("edge_moves", 0) + 1
+        return x, par, True
+    best = min((v for v in tried.values() if v is not None), default=None, key=lambda v: v[0])
+    if best is None:
+        raise SolverError(f"steady rolling: the located edge did not settle at {case} (held at point "
+                          f"{int(par[6])}, sigma = {sigma:.3g}; points tried {sorted(tried)})",
+                          status="EdgeNotSettled", iterations=stats["iterations"], case=case)
+    return best[1], best[2], False
+
+
+__all__ = ["EDGE_EPS", "EDGE_MIN", "conveyor_edge", "EDGE_PASSES", "SIGMA_HELD", "edge_weights", "extended_stencil", "extended_weight",
+           "move_edge", "touch_down", "touch_down_rate"]
