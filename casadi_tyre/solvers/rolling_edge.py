@@ -98,15 +98,16 @@ def conveyor_edge(a, w, gap, dgap, Tz3, coef, path, frozen=None):
       the free tips' gaps now; continuous when the edge passes a slot).
     Settled, both sigmas are the steady solver's (each step moves the elements one slot). ``frozen`` =
     (touch-down slot or None, weights' slot or None): the edges held there (sigma clamped, :func:`touch_down`),
-    as in the step's Newton solve; None: where they are found."""
+    as in the step's Newton solve (the slots found are then not searched: None in the result); None: where
+    they are found."""
     J = len(gap)
     gap_start, before = path
     if before is not None and coef[2] and before[0] + 1 < J:
         a[:, before[0] + 1] = extended_stencil(coef, before[1])[0]
-    found = [touch_down(gap_start[:-1], gap[1:]), touch_down(gap[:-1], gap[1:])]
-    found = tuple(None if e is None or e[0] + 1 >= J else e[0] for e in found)
+    found = None
     if frozen is None:
-        frozen = found
+        found = [touch_down(gap_start[:-1], gap[1:]), touch_down(gap[:-1], gap[1:])]
+        found = frozen = tuple(None if e is None or e[0] + 1 >= J else e[0] for e in found)
     rate = None if frozen[0] is None else touch_down(gap_start[:-1], gap[1:], at=frozen[0])
     if rate is not None:
         j, sigma, _, d_after = rate

@@ -196,7 +196,9 @@ class TransientRollingSolver:
         free = ca.substitute(gap, d, ca.SX.zeros(2))
         free_gap = ca.Function("rolling_free_gap", [theta, z, s, pp], [free, ca.densify(ca.jacobian(free, z))])
         # the step kernels as generated C (compiled once per window and road profile, cached on disk)
-        maps = [f.map(g.J) for f in (local, local_r, fields, free_gap)]
+        # (the free gaps, called in every residual of the located edge, with s and p shared, not repeated per slot)
+        maps = [f.map(g.J) for f in (local, local_r, fields)] + [free_gap.map("rolling_free_gap_map", "serial", g.J,
+                                                                              [2, 3], [])]
         built = compile_functions(f"rolling_step_{g.J}", maps).functions
         # called through preallocated numpy buffers (no DM conversion: 0.45 -> 0.06-0.09 ms per call, 1 kHz)
         local, local_r, fields, free_gap = (NumpyCall(built[f.name()]) for f in maps)
@@ -473,7 +475,7 @@ class TransientRollingSolver:
 
     def _free_gaps(self, g, free_gap, eta, s):
         """The free tips' (delta = 0) gaps on the road (J) and their z-derivatives (1 x 3 J)."""
-        gap, dgap = free_gap(g.theta[None, :], (g.Tz @ eta).reshape(3, g.J), s, self.model.p)
+        gap, dgap = free_gap(g.theta, (g.Tz @ eta).reshape(3, g.J), s, self.model.p)
         return np.asarray(gap).ravel(), np.asarray(dgap)
 
     def _edge(self, g, free_gap, eta, s, path, frozen=None):
@@ -491,6 +493,7 @@ class TransientRollingSolver:
         if s[2] > EDGE_EPS:
             return a, w, None, gap
         return (*conveyor_edge(a, w, gap, dgap.reshape(J, 3), g.Tz.reshape(3, J, -1), s[5:8], path, frozen), gap)
+
 
     def _step(self, g, local, hist_eta, delta0, up, up2, om0, om_dot0, s, stats, t, wheel=None, guess=None,
               path=None):
