@@ -65,6 +65,8 @@ EPS = 1e-9
 N_LOCAL = 13
 #: Newton solves per step that move the frozen located edges to the solution's slots
 EDGE_PASSES = 4
+#: marks a step that had to be solved with the touch-down at one slot (its located solve failed)
+NODE_STEP = "node"
 
 
 class NotSettledWarning(UserWarning):
@@ -351,7 +353,11 @@ class TransientRollingSolver:
             eta, vel, delta, om_n = eta_new, vel_new, delta_new, om
             t += dt
             stats["steps"] += 1
-            a_w, w_w, edge, gap = self._edge(g, local[2], eta, s, path, self._step_edges)  # the step's weights
+            if self._step_edges is NODE_STEP:  # this step was solved with the touch-down at one slot
+                (a_w, w_w), edge = self._edge(g, local[2], eta, s, None)[:2], None
+                gap = self._free_gaps(g, local[2], eta, s)[0]
+            else:  # the step's weights at its solution
+                a_w, w_w, edge, gap = self._edge(g, local[2], eta, s, path, self._step_edges)
             if path is not None:
                 path = (gap, None if edge is None or edge[0] is None else edge[0][:2])
             fl = self._fields(fields_fn, g, eta, vel, delta, up, up2, om, s, (a_w, w_w))
@@ -408,6 +414,7 @@ class TransientRollingSolver:
                   "settle_variation": variation, "minimum_duration_s": t_min, "duration_s": t,
                   "window_points": J, "window_half_nodes": half, "refine": o.refine, "start": start,
                   "transitions": int(hist["transitions"].sum()), "smoothing_fallbacks": stats.get("fallbacks", 0),
+                  "node_steps": stats.get("node_steps", 0),
                   "chord_iterations": stats.get("chord", 0)}
         if cleat is not None:
             solver.update(cleat_height_m=float(cleat[0]), cleat_length_m=float(cleat[1]), cleat_at_m=at)
@@ -539,7 +546,7 @@ class TransientRollingSolver:
             om_dot = (a0 * om + om_hist) / dt if wheel is not None else om_dot0
             A, Gc, load = fixed or operators(om, om_dot)
             vel = (a0 * eta + eta_hist) / dt
-            a, w, edge, _ = self._edge(g, local[2], eta, s, path, frozen[0])
+            a, w, edge, _ = self._edge(g, local[2], eta, s, paths[0], frozen[0])
             args = self._args(g, eta, vel, delta, up, up2, om, s, (a, w))
             if jacobian:
                 out, jl = local[0](*args)
@@ -631,9 +638,10 @@ class TransientRollingSolver:
 
         def edges(x, s):
             """The located edges' slots at x (None: "node", or the smoothing above EDGE_EPS)."""
-            e = None if path is None else self._edge(g, local[2], split(x)[0], s, path)[2]
+            e = None if paths[0] is None else self._edge(g, local[2], split(x)[0], s, paths[0])[2]
             return None if e is None else e[2]
 
+        paths = [path]  # the located edge's path (None: "node"; the last fallback below)
         # the located edges are held at their slots during each Newton solve (the residual is then smooth in
         # eta; their switching slot is a jump) and moved to where the solution puts them (an active-set loop)
         frozen = [edges(start, s)]
@@ -649,18 +657,26 @@ class TransientRollingSolver:
             self._step_edges = frozen[0]
             return done(x)
         # fallback: continuation in the complementarity smoothing from the same start (as the steady solver)
-        x = start
-        s = s.copy()
-        for eps in (10.0, 1.0, 1e-1, 1e-2, 1e-3, 1e-4, 1e-6, EPS):
-            s[2] = eps
-            frozen[0] = edges(x, s)
-            x, ok = newton(x, s, o.tol if eps == EPS else max(o.tol, 1e-3 * eps), 4 * o.max_iter)
-            if not ok:
-                raise SolverError(f"transient rolling: a step did not converge at t = {t:.6g} s (smoothing "
-                                  f"eps = {eps:g} N, {4 * o.max_iter} Newton iterations)", status="MaxIterations",
-                                  iterations=stats["iterations"], case=f"t = {t:.6g} s")
+        # and, if that fails with the located edge, this one step with the touch-down at one slot ("node")
+        for trial in ([path, None] if path is not None else [None]):
+            paths[0], x, s = trial, start, s.copy()
+            for eps in (10.0, 1.0, 1e-1, 1e-2, 1e-3, 1e-4, 1e-6, EPS):
+                s[2] = eps
+                frozen[0] = edges(x, s)
+                x, ok = newton(x, s, o.tol if eps == EPS else max(o.tol, 1e-3 * eps), 4 * o.max_iter)
+                if not ok:
+                    break
+            if ok:
+                break
+        else:
+            raise SolverError(f"transient rolling: a step did not converge at t = {t:.6g} s (smoothing "
+                              f"eps = {eps:g} N, {4 * o.max_iter} Newton iterations)", status="MaxIterations",
+                              iterations=stats["iterations"], case=f"t = {t:.6g} s")
         stats["fallbacks"] = stats.get("fallbacks", 0) + 1
         self._step_edges = frozen[0]
+        if paths[0] is None and path is not None:
+            stats["node_steps"] = stats.get("node_steps", 0) + 1
+            self._step_edges = NODE_STEP
         return done(x)
 
 
