@@ -162,8 +162,8 @@ def test_observed_order_of_a_smooth_bump_history_under_step_halving():
     asymptotic range), F_x 0.61 (refine 8 added: BDF2 F_z 1.88, F_x 0.87). BDF2's F_x stays near first
     order: not the integrator's error but the imposed spin's, whose R_e comes from the steady solver at each
     refinement (first order in R_e, docs/MODEL.md 9.5): with the spin free the same series is second order
-    (next test)."""
-    orders = _bump_orders("BDF2")
+    (next test). The touch-down at one slot (``edge="node"``, the default before the located one)."""
+    orders = _bump_orders("BDF2, node", edge="node")
     assert orders["axle_vertical_N"] > 1.4  # measured 1.71
     assert orders["axle_longitudinal_N"] > 0.5  # measured 0.74
 
@@ -172,28 +172,21 @@ def test_observed_order_of_a_smooth_bump_history_under_step_halving():
 def test_with_the_spin_free_the_smooth_bump_history_converges_at_second_order():
     """The same smooth bump with the spin a state (drive torque 0, wheel inertia I_wheel; started from steady
     free rolling), so no R_e from the steady solver enters the run: observed orders measured F_x 2.13, F_z 1.68
-    (refine 1-2-4; 1.88 and 1.95 over 2-4-8). Touch-down and lift-off are still resolved to one slot: their
-    error does not limit the order of the axle forces."""
+    (refine 1-2-4; 1.88 and 1.95 over 2-4-8) with the touch-down at one slot ("node"); with the located
+    touch-down (the default) F_x 1.89, F_z 1.73 (largest differences F_x 155.4, 42.0 N; F_z 147.0, 44.2 N).
+    The edge's error does not limit the order of the axle forces here."""
     orders = _bump_orders("BDF2, free spin", torque=0.0)
     assert orders["axle_longitudinal_N"] > 1.7  # measured 2.13
     assert orders["axle_vertical_N"] > 1.4  # measured 1.68
 
 
 @pytest.mark.slow
-def test_imposed_spin_from_the_located_touch_down_converges_faster():
-    """The imposed-spin smooth-bump series again, with R_e (and the steady start) from the steady solver's
-    located touch-down (docs/MODEL.md 9.4; the transient's own touch-down stays one slot). Measured F_x orders
-    1.38 (refine 1-2-4; 2.28 over 2-4-8) against 0.74 with R_e from "node" (first test); F_z 1.74."""
-    from casadi_tyre.solvers.rolling import RollingOptions, SteadyRollingSolver
-    from casadi_tyre.solvers.rolling_transient import TransientRollingOptions, TransientRollingSolver
-
-    model = Tyre("tsotras2009", modes=600.0).model
-    h = {}
-    for k in (1, 2, 4):
-        steady = SteadyRollingSolver(model, RollingOptions(refine=k, scheme="bdf2", edge="located"))
-        run = TransientRollingSolver(model, TransientRollingOptions(refine=k), steady=steady)
-        h[k] = run.run(0.02, 10.0, cleat=(0.01, 0.1), duration=0.1).history
-    orders, errors = _observed_orders(h)
-    print("smooth bump, BDF2, R_e located: largest history differences and orders", errors, orders)
-    assert orders["axle_longitudinal_N"] > 1.15  # measured 1.39 (1.38 with the start from "node" at that spin)
-    assert orders["axle_vertical_N"] > 1.4  # measured 1.74
+def test_imposed_spin_with_the_located_touch_down_converges_faster():
+    """The imposed-spin smooth-bump series again, with the located touch-down (``edge="located"``) in the
+    steady solver (R_e and the steady start, docs/MODEL.md 9.4) and in the transient's conveyor (9.5).
+    Measured F_x order 1.86 (refine 1-2-4; largest differences 100.2, 27.7 N) against 0.74 with "node" (first
+    test) and 1.38 with the located touch-down in the steady solver only (the transient's at one slot); F_z 1.71
+    (203.9, 62.2 N; "node" 1.71)."""
+    orders = _bump_orders("BDF2, located", edge="located")
+    assert orders["axle_longitudinal_N"] > 1.55  # measured 1.86 (above both 0.74 and 1.38)
+    assert orders["axle_vertical_N"] > 1.4  # measured 1.71

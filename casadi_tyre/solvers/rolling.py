@@ -63,6 +63,7 @@ from ..ring import sample_shapes
 from .load_control import check_load, find_deflection
 from .blas import single_threaded_blas
 from .newton import string_kernel
+from .rolling_edge import EDGE_EPS, EDGE_MIN, edge_weights, extended_weight, move_edge, touch_down
 from .static import StaticSolver
 
 #: largest accepted speed (m/s): 100 m/s = 360 km/h, the belt spins at ~330 rad/s
@@ -85,10 +86,15 @@ class RollingOptions:
     max_iter: int = 40  # Newton iterations per smoothing stage
     verbose: int = 0
     scheme: str = "euler"  # transport: "euler" (first-order upwind) or "bdf2" (second-order upwind)
-    edge: str = "node"  # leading contact edge: "node" (resolved to one point) or "located" (sub-point, 9.4)
+    # leading contact edge: "located" (sub-point, 9.4) or "node" (resolved to one point); None: "located" with
+    # scheme "bdf2", "node" with "euler" (with first-order transport the located edge only removes the part of
+    # the edge error that cancels the interior upwinding error, 9.4)
+    edge: str | None = None
 
     def __post_init__(self):
         check_scheme(self.scheme)
+        if self.edge is None:
+            object.__setattr__(self, "edge", "located" if self.scheme == "bdf2" else "node")
         if self.edge not in EDGES:
             raise ParameterError(f"edge = {self.edge!r} is not valid; choose one of {', '.join(map(repr, EDGES))} "
                                  "(the touch-down resolved to one window point, or located between two)")
@@ -105,10 +111,6 @@ SCHEMES = {"euler": (1.0, -1.0, 0.0), "bdf2": (1.5, -2.0, 0.5)}
 
 #: treatments of the leading contact edge (touch-down): see _System.edge_coefficients
 EDGES = ("node", "located")
-#: smallest located touch-down distance behind the last free point, in window spacings (keeps 1/sigma finite)
-EDGE_MIN = 1e-3
-#: the located edge is used in the smoothing stages from this eps on (N)
-EDGE_EPS = 1e-4
 
 
 def check_scheme(scheme: str) -> str:
@@ -152,6 +154,7 @@ class SteadyRollingSolver:
         self._functions: LRUDict = LRUDict(8)
         self._free: LRUDict = LRUDict(16)  # free-rolling solutions by (deflection, speed, mu)
         self._static = StaticSolver(model)
+        self._last_edge = -1  # the located edge's point where the last Newton solve held it (-1: none)
 
     # --- building ------------------------------------------------------------------------------------
     def _function(self, half: int, free: bool, edge: str | None = None):
@@ -228,6 +231,7 @@ class SteadyRollingSolver:
                 else:
                     x, par = self._imposed_torque(half, free_x, d, V, mu, torque, stats)
                     omega_z, fun_free = x[-1], True
+                par[6] = self._last_edge  # the located edge where the last solve held it
                 system = self._function(half, fun_free)
                 grid = system.grid
                 problem = self._window_problem(system, x, par, d)
@@ -241,7 +245,8 @@ class SteadyRollingSolver:
         model.check_string_domain(x[:model.basis.n_modes], where="in steady rolling")
         solver = {"method": "semismooth Newton (smoothed min/clip, eps -> 1e-9 N)", "status": "converged",
                   "iterations": stats["iterations"], "time_s": elapsed, "window_points": grid.J,
-                  "smoothing_stages": stats["stages"], "refine": self.options.refine, "window_half_nodes": half}
+                  "smoothing_stages": stats["stages"], "refine": self.options.refine, "window_half_nodes": half,
+                  "edge_moves": stats.get("edge_moves", 0)}
         fields = system.fields(x, par)
         eta = x[:model.basis.n_modes]
         return RollingResult.build(model, grid, eta, fields, d, V, float(-omega_z), R_e, slip, mu,
@@ -275,19 +280,21 @@ class SteadyRollingSolver:
         r.solver["deflection_iterations"] = k
         return r
 
-    def _par(self, V, omega_z, torque, d, mu, eps=EPS_SEQUENCE[0]) -> np.ndarray:
-        return np.array([V, omega_z, torque, self.model.road_level(d), eps, mu], dtype=float)
+    def _par(self, V, omega_z, torque, d, mu, eps=EPS_SEQUENCE[0], edge=-1) -> np.ndarray:
+        """[V, Omega_z, M_target, road level, eps, mu, the located edge's point (held there; -1: searched),
+        1 if x holds rho_j = delta_j / sigma at that point (the Newton unknown), 0 if delta_j]."""
+        return np.array([V, omega_z, torque, self.model.road_level(d), eps, mu, edge, 0], dtype=float)
 
     def _free_rolling(self, half, d, V, mu, stats):
         """Free rolling (M = 0) at (d, V): the solution vector (with Omega_z last) and R_e = V / Omega."""
         key = (half, d, V, mu)
-        if key in self._free:
-            return self._free[key]
-        x0 = self._initial_guess(half, d, V)
-        x = self._newton(half, True, x0, self._par(V, x0[-1], 0.0, d, mu), stats, f"free rolling d = {d} m, V = {V} m/s")
-        result = (x, -V / x[-1])
-        self._free[key] = result
-        return result
+        if key not in self._free:
+            x0 = self._initial_guess(half, d, V)
+            x = self._newton(half, True, x0, self._par(V, x0[-1], 0.0, d, mu), stats,
+                             f"free rolling d = {d} m, V = {V} m/s")
+            self._free[key] = (x, -V / x[-1], self._last_edge)
+        x, R_e, self._last_edge = self._free[key]
+        return x, R_e
 
     def _imposed_spin(self, half, free_x, d, V, mu, R_e, slip, stats):
         """Imposed Omega = V (1 + K) / R_e, continued in K from free rolling (steps halved on failure)."""
@@ -358,12 +365,19 @@ class SteadyRollingSolver:
         rate delta_j / (sigma dtheta) of a point the edge has just passed would then jump."""
         x = np.array(x0, dtype=float)
         par = par.copy()
+        par[6:8] = -1, 0  # x holds delta
         opts = self.options
-        for k, eps in enumerate(EPS_SEQUENCE):
+        stages = [(k, eps, 0) for k, eps in enumerate(EPS_SEQUENCE)]
+        tried = {}  # the held edge's points tried in this stage
+        while stages:
+            k, eps, passes = stages.pop(0)
             system = self._function(half, free, "node" if eps > EDGE_EPS else None)
             par[4] = eps
             last = k == len(EPS_SEQUENCE) - 1
             tol = opts.tol if last else max(opts.tol, 1e-3 * eps)
+            if system.located and par[6] < 0:  # hold the edge where x puts it; unknown rho_j there
+                j = system.edge_point(x, par)
+                x, par[6], par[7] = system.hold(x, par, j), j, j >= 0
             for it in range(opts.max_iter + 1):
                 r, A = system.residual(x, par, jacobian=True)
                 norm = float(np.abs(r).max())
@@ -397,7 +411,13 @@ class SteadyRollingSolver:
                                       f"eps = {eps:g} N)", status="LineSearchFailed",
                                       iterations=stats["iterations"], case=case)
             stats["stages"] += 1
-        return x
+            if system.located and par[7]:  # is the held edge where the solution puts it?
+                x, par, again = move_edge(system, x, par, passes, tried, case, stats)
+                if again:
+                    stages.insert(0, (k, eps, passes + 1))
+            tried = {} if not stages or stages[0][2] == 0 else tried
+        self._last_edge = int(par[6])
+        return system.release(x, par)
 
     def _window_problem(self, system, x, par, d) -> str:
         """Why the window is too small ("" if it is not): an end element in contact, or a free tip outside
@@ -492,7 +512,7 @@ class _System:
         V, level, eps, mu = s[0], s[1], s[2], s[3]
         a, wgt = ca.SX.sym("a", 3), ca.SX.sym("w")
         self.coef = np.array(SCHEMES[solver.options.scheme], dtype=float)
-        self.located, self.bdf2 = edge == "located", solver.options.scheme == "bdf2"
+        self.located = edge == "located"
         rate = (a[0] * d + a[1] * dp + a[2] * dpp) * (-om / g.dtheta)  # upwind along the characteristic (Omega_z < 0)
         F, Q, q, q_rate, power, E = solver.kernel(theta, z, dz, d, rate, om, pp)
         slip = q_rate[0] + V
@@ -524,13 +544,54 @@ class _System:
         up = np.hstack([np.zeros((2, 1)), delta[:, :-1]])  # inflow: elements arrive relaxed
         up2 = np.hstack([np.zeros((2, 2)), delta[:, :-2]])
         s = np.array([par[0], par[3], par[4], par[5]])
-        a, w, edge = self.edge_coefficients(z, par[3])
+        held = len(par) > 6 and par[6] >= 0
+        a, w, edge = self.edge_coefficients(z, par[3], int(par[6]) if held else None)
+        if edge is not None:  # point j's own delta is sigma rho_j; rho_j is the upstream input of j, j + 1, j + 2
+            j, sigma = edge[0], edge[1]
+            rho = delta[:, j].copy() if held and par[7] else delta[:, j] / sigma
+            delta[:, j] = sigma * rho
+            up[:, j], up[:, j + 1] = rho, rho
+            if j + 2 < J:
+                up2[:, j + 2] = rho
+            edge = edge + (rho,)
         args = (self.grid.theta[None, :], z, dz, delta, up, up2, np.full((1, J), om), a, w, s, self.p)
         return eta, om, args, edge
 
-    def edge_coefficients(self, z, level):
+    def edge_point(self, x, par) -> int:
+        """The located edge's point j at x (-1: none): where par holds it, else searched."""
+        edge = self.edge_coefficients(self._z(x), par[3], None if par[6] < 0 else int(par[6]))[2]
+        return -1 if edge is None else edge[0]
+
+    def sigma(self, x, par) -> float:
+        return self.edge_coefficients(self._z(x), par[3], int(par[6]))[2][1]
+
+    def hold(self, x, par, j: int) -> np.ndarray:
+        """x with delta_j replaced by the unknown rho_j = delta_j / sigma of the edge held at j (j < 0: x)."""
+        if j < 0:
+            return x
+        x = x.copy()
+        sigma = self.edge_coefficients(self._z(x), par[3], j)[2][1]
+        x[[self.m + j, self.m + self.J + j]] /= max(sigma, EDGE_MIN)  # a start: sigma of a searched edge
+        return x
+
+    def release(self, x, par) -> np.ndarray:
+        """x with rho_j at the held edge par[6] replaced by delta_j = sigma rho_j."""
+        if par[6] < 0 or not par[7]:
+            return x
+        x = x.copy()
+        j = int(par[6])
+        x[[self.m + j, self.m + self.J + j]] *= self.sigma(x, par)
+        return x
+
+    def _z(self, x):
+        return (self.grid.Tz @ x[:self.m]).reshape(3, self.J)
+
+    def edge_coefficients(self, z, level, at: int | None = None):
         """Upwind weights a (3 x J) of the rate and force weights w (1 x J), and the located edge
-        (j, sigma, d sigma / d eta) or None.
+        (j, sigma, d sigma / d eta, d (w_j, w_{j+1}) / d sigma, d a_{j+1,1} / d sigma) or None, searched, or
+        held at point ``at`` (sigma then extrapolated beyond its interval, not clamped). The formulas:
+        :func:`touch_down`, :func:`touch_down_rate`, :func:`edge_weights`, :func:`extended_weight`; the
+        weights a here are those of rho_j = delta_j / sigma at point j (division-free, :meth:`_split`).
 
         ``edge="node"``: the scheme's weights everywhere, w = 1. ``edge="located"``: the touch-down is
         placed between the last free point j - 1 and the first point j whose free tip (delta = 0) is on or
@@ -552,24 +613,21 @@ class _System:
             return a, w, None
         tip, dtip = self.free_tip(self.grid.theta[None, :], z, self.p)
         gap = np.asarray(tip).ravel() - level
-        front = np.nonzero((gap[:-1] > 0) & (gap[1:] <= 0))[0]
-        if not len(front):
+        edge = touch_down(gap[:-1], gap[1:], at, clamp=at is None)
+        if edge is None or edge[0] + 1 >= J:  # none, or at the window's end: the window grows (_window_problem)
             return a, w, None
-        j = int(front[0]) + 1
-        span = gap[j - 1] - gap[j]
-        sigma = -gap[j] / span
+        j, sigma, d_before, d_after = edge
         dtip = np.asarray(dtip).reshape(J, 3)
-        if sigma < EDGE_MIN:
-            sigma, dsigma = EDGE_MIN, np.zeros(self.m)
-        else:
-            dsigma = (gap[j] * dtip[j - 1] @ self.Tz3[:, j - 1] - gap[j - 1] * dtip[j] @ self.Tz3[:, j]) / span**2
-        if j + 1 >= J:  # the edge at the window's end: the window grows (_window_problem)
-            return a, w, None
-        a[:, j] = (1.0 / sigma, 0.0, 0.0)
-        w[0, j], w[0, j + 1] = 1 + (sigma - 0.5) * (1 + sigma), 1 - (sigma - 0.5) * sigma
-        if self.bdf2:
-            a[:, j + 1] = (1.5, -2.0 + 0.5 * (sigma - 1) / sigma, 0.0)
-        return a, w, (j, sigma, dsigma)
+        dsigma = d_before * dtip[j - 1] @ self.Tz3[:, j - 1] + d_after * dtip[j] @ self.Tz3[:, j]
+        # division-free in rho_j = delta_j / sigma (the upstream input of j, j + 1, j + 2; _split): point j's
+        # rate rho_j = sigma x touch_down_rate, point j + 1's extended stencil extended_weight (first order: the
+        # scheme's own weights), j + 2's two-step weight on delta_j = sigma rho_j
+        a[:, j] = 0.0, 1.0, 0.0  # sigma x touch_down_rate on rho_j: D delta/Dt = Omega rho_j / dtheta
+        (w[0, j], w[0, j + 1]), dw = edge_weights(sigma)
+        a[1, j + 1], d_next = extended_weight(self.coef, sigma)
+        if j + 2 < J:
+            a[2, j + 2] = self.coef[2] * sigma
+        return a, w, (j, sigma, dsigma, dw, d_next)
 
     def fields(self, x, par) -> list[np.ndarray]:
         """[F, q, q_rate, power, E, rate, slip speed, gap] per window point."""
@@ -602,10 +660,15 @@ class _System:
         jl = np.asarray(jl).reshape(6, J, self.N_LOCAL)
         d_eta = (jl[:, :, :6].transpose(1, 0, 2) @ self.TTd).transpose(1, 0, 2)  # 6 x J x m: d out / d eta
         if edge is not None:  # the located touch-down moves with eta: through sigma in a and w of j, j + 1
-            j, sigma, dsigma = edge
-            d_eta[:, j] += np.outer(-jl[:, j, 13] / sigma**2 + (2 * sigma + 0.5) * jl[:, j, 16], dsigma)
-            d_next = (0.5 - 2 * sigma) * jl[:, j + 1, 16] + (0.5 / sigma**2 * jl[:, j + 1, 14] if self.bdf2 else 0)
-            d_eta[:, j + 1] += np.outer(d_next, dsigma)
+            if not par[7]:
+                raise ValueError("the located edge's Jacobian is in rho_j (par[7] = 1, _System.hold)")
+            j, sigma, dsigma, dw, da1, rho = edge
+            d_eta[:, j] += np.outer(jl[:, j, 6:8] @ rho + dw[0] * jl[:, j, 16], dsigma)  # delta_j = sigma rho_j
+            d_eta[:, j + 1] += np.outer(dw[1] * jl[:, j + 1, 16] + da1 * jl[:, j + 1, 14], dsigma)
+            if j + 2 < J:
+                d_eta[:, j + 2] += np.outer(self.coef[2] * jl[:, j + 2, 15], dsigma)
+            jl[:, j, 6:8] = sigma * jl[:, j, 6:8] + jl[:, j, 8:10]  # d out_j / d rho_j (own and upstream input)
+            jl[:, j, 8:10] = 0.0  # point j no longer sees delta_{j-1}
         # d out_j / d delta_k: own state (k = j) and, through the upstream rate, elements j + 1 and j + 2
         d_own, d_up, d_up2 = jl[:, :, 6:8], jl[:, :, 8:10], jl[:, :, 10:12]
         n = m + 2 * J + (1 if self.free else 0)

@@ -56,10 +56,17 @@ from ..model.rolling import rim_force, rim_torque
 from ..model.tyre import TyreModel
 from .blas import single_threaded_blas
 from .rolling import CONTACT_GAP, SLIP_SPEED, RollingOptions, SteadyRollingSolver, StringBelt, _Grid, _smax, _smin, check_scheme
+from .rolling_edge import EDGE_EPS, conveyor_edge
 from .rolling_linalg import CondensedLU
 
 #: complementarity smoothing of the time steps (N)
 EPS = 1e-9
+#: columns of the element kernel's local Jacobian: z (3), dz (3), delta (2), Omega_z, a (3), w
+N_LOCAL = 13
+#: Newton solves per step that move the frozen located edges to the solution's slots
+EDGE_PASSES = 4
+#: marks a step that had to be solved with the touch-down at one slot (its located solve failed)
+NODE_STEP = "node"
 
 
 class NotSettledWarning(UserWarning):
@@ -79,9 +86,13 @@ class TransientRollingOptions:
     max_iter: int = 30  # Newton iterations per step
     verbose: int = 0
     scheme: str = "bdf2"  # time integration: "bdf2" (second order, A-stable) or "euler" (implicit Euler)
+    # touch-down: "located" (below one step, the steady solver's, 9.5) or "node" (one slot); None: the steady
+    # solver's default for the scheme ("located" with "bdf2", "node" with "euler")
+    edge: str | None = None
 
     def __post_init__(self):
-        RollingOptions(refine=self.refine, window_margin=self.window_margin)  # same ranges
+        steady = RollingOptions(refine=self.refine, window_margin=self.window_margin, scheme=self.scheme, edge=self.edge)
+        object.__setattr__(self, "edge", steady.edge)  # same ranges and default
         check_scheme(self.scheme)
         if not (0 <= self.ramp_time <= 10):
             raise ParameterError(f"ramp_time = {self.ramp_time!r} s is out of range; valid range is [0, 10] s")
@@ -121,10 +132,12 @@ class TransientRollingSolver:
         self.options = options or TransientRollingOptions()
         o = self.options
         self.steady = steady or SteadyRollingSolver(model, RollingOptions(refine=o.refine, window_margin=o.window_margin,
-                                                                         scheme=o.scheme))
-        if self.steady.options.scheme != o.scheme:
-            raise ParameterError(f"the steady solver's scheme {self.steady.options.scheme!r} differs from the "
-                                 f"transient's {o.scheme!r}: the settled transient must be the steady discrete problem")
+                                                                         scheme=o.scheme, edge=o.edge))
+        for name in ("scheme", "edge"):
+            if getattr(self.steady.options, name) != getattr(o, name):
+                raise ParameterError(f"the steady solver's {name} {getattr(self.steady.options, name)!r} differs from "
+                                     f"the transient's {getattr(o, name)!r}: the settled transient must be the steady "
+                                     "discrete problem")
         b = model.basis
         p = model.params
         self._D = d_theta(b)
@@ -137,6 +150,7 @@ class TransientRollingSolver:
         self._string = StringBelt(model) if model.string is not None else None  # steady in space, as in steady rolling
         self._locals: dict = {}
         self._lu = None
+        self._step_edges = None  # the located edges' slots of the last step's solve
 
     # --- building ---------------------------------------------------------------------------------------
     def _local(self, half: int, profile: ca.Function | None):
@@ -157,7 +171,8 @@ class TransientRollingSolver:
         s, pp = ca.SX.sym("s", 9), ca.SX.sym("p", model.p.size)
         V, level, eps, mu, travel = s[0], s[1], s[2], s[3], s[4]
         dt = s[8]
-        rate = (s[5] * d + s[6] * dp + s[7] * dpp) / dt  # along the element's own path (slots j-2, j-1, j)
+        a, wgt = ca.SX.sym("a", 3), ca.SX.sym("w")  # per slot: the step's weights s[5:8], w = 1, but at the edge
+        rate = (a[0] * d + a[1] * dp + a[2] * dpp) / dt  # along the element's own path (slots j-2, j-1, j)
         F, Q, q, q_rate, power, E = self.steady.kernel(theta, z, dz, d, rate, om, pp)
         xi = q[0] + travel
         if profile is None:
@@ -173,18 +188,23 @@ class TransientRollingSolver:
         gap = (q[1] - level - h) / N
         normal = _smin(F_nu, k_e * gap, eps)
         friction = F_tau - _smax(-mu * F_nu, _smin(mu * F_nu, F_tau - k_t * dt * v_tau, eps), eps)
-        out = ca.vertcat(normal, friction, Q, q[0] * F[1] - q[1] * F[0])
-        inputs = ca.vertcat(z, dz, d, om)
-        args = [theta, z, dz, d, dp, dpp, om, s, pp]
+        out = ca.vertcat(normal, friction, wgt * Q, wgt * (q[0] * F[1] - q[1] * F[0]))
+        inputs = ca.vertcat(z, dz, d, om, a, wgt)  # columns N_LOCAL: CondensedLU reads the first 9
+        args = [theta, z, dz, d, dp, dpp, om, a, wgt, s, pp]
         local = ca.Function("rolling_step_local", args, [out, ca.densify(ca.jacobian(out, inputs))])
         local_r = ca.Function("rolling_step_residual", args, [out])
-        fields = ca.Function("rolling_step_fields", args, [F, q, q_rate, power, E, rate, v_tau, gap])
+        fields = ca.Function("rolling_step_fields", args, [wgt * F, q, q_rate, wgt * power, E, rate, v_tau, gap])
+        # the free tip's (delta = 0) gap on the road and its z-derivative: the located touch-down's path
+        free = ca.substitute(gap, d, ca.SX.zeros(2))
+        free_gap = ca.Function("rolling_free_gap", [theta, z, s, pp], [free, ca.densify(ca.jacobian(free, z))])
         # the step kernels as generated C (compiled once per window and road profile, cached on disk)
-        maps = [f.map(g.J) for f in (local, local_r, fields)]
+        # (the free gaps, called in every residual of the located edge, with s and p shared, not repeated per slot)
+        maps = [f.map(g.J) for f in (local, local_r, fields)] + [free_gap.map("rolling_free_gap_map", "serial", g.J,
+                                                                              [2, 3], [])]
         built = compile_functions(f"rolling_step_{g.J}", maps).functions
         # called through preallocated numpy buffers (no DM conversion: 0.45 -> 0.06-0.09 ms per call, 1 kHz)
-        local, local_r, fields = (NumpyCall(built[f.name()]) for f in maps)
-        return g, (local, local_r), fields
+        local, local_r, fields, free_gap = (NumpyCall(built[f.name()]) for f in maps)
+        return g, (local, local_r, free_gap), fields
 
     # --- running ----------------------------------------------------------------------------------------
     def minimum_duration(self, half: int, speed: float, R_e: float, slip: float) -> float:
@@ -303,6 +323,10 @@ class TransientRollingSolver:
         snaps, pending = [], sorted(float(s) for s in snapshot_times)
         stats = {"steps": 0, "iterations": 0, "factorisations": 0}
         bdf2 = o.scheme == "bdf2"
+        path = None  # the located touch-down's: (free gaps now, (j, sigma) of the last step's touch-down)
+        if o.edge == "located":
+            path = (self._free_gaps(g, local[2], eta, np.array([V * ramp(0.0), level, EPS, mu, 0.0, 1, -1, 0, 1]))[0],
+                    None)
         while t < T - 1e-12:
             if wheel is None:
                 dt, om = self._schedule(g.dtheta, t, spin_of)
@@ -321,15 +345,22 @@ class TransientRollingSolver:
             guess = self._predict(eta, vel, delta, prev, dt)
             if wheel is None:
                 eta_new, delta_new, vel_new = self._step(g, local, hist_eta, delta, up, up2, om, om_dot, s, stats, t,
-                                                         guess=guess)
+                                                         guess=guess, path=path)
             else:
                 eta_new, delta_new, vel_new, om = self._step(g, local, hist_eta, delta, up, up2, om, om_dot, s,
-                                                             stats, t, wheel=(*wheel, om_hist), guess=guess)
+                                                             stats, t, wheel=(*wheel, om_hist), guess=guess, path=path)
             prev = (eta, vel, delta, om_n, dt)
             eta, vel, delta, om_n = eta_new, vel_new, delta_new, om
             t += dt
             stats["steps"] += 1
-            fl = self._fields(fields_fn, g, eta, vel, delta, up, up2, om, s)
+            if self._step_edges is NODE_STEP:  # this step was solved with the touch-down at one slot
+                (a_w, w_w), edge = self._edge(g, local[2], eta, s, None)[:2], None
+                gap = self._free_gaps(g, local[2], eta, s)[0]
+            else:  # the step's weights at its solution
+                a_w, w_w, edge, gap = self._edge(g, local[2], eta, s, path, self._step_edges)
+            if path is not None:
+                path = (gap, None if edge is None or edge[0] is None else edge[0][:2])
+            fl = self._fields(fields_fn, g, eta, vel, delta, up, up2, om, s, (a_w, w_w))
             F, q = fl[0], fl[1]
             contact = fl[7].ravel() < CONTACT_GAP
             if contact[0] or contact[-1]:
@@ -383,6 +414,7 @@ class TransientRollingSolver:
                   "settle_variation": variation, "minimum_duration_s": t_min, "duration_s": t,
                   "window_points": J, "window_half_nodes": half, "refine": o.refine, "start": start,
                   "transitions": int(hist["transitions"].sum()), "smoothing_fallbacks": stats.get("fallbacks", 0),
+                  "node_steps": stats.get("node_steps", 0),
                   "chord_iterations": stats.get("chord", 0)}
         if cleat is not None:
             solver.update(cleat_height_m=float(cleat[0]), cleat_length_m=float(cleat[1]), cleat_at_m=at)
@@ -436,16 +468,42 @@ class TransientRollingSolver:
             dt = 2 * dtheta / (w0 + spin_of(t + dt))
         return dt, -spin_of(t + dt)
 
-    def _args(self, g, eta, vel, delta, up, up2, om, s):
+    def _args(self, g, eta, vel, delta, up, up2, om, s, coef=None):
+        """The element kernels' arguments; ``coef`` = (a (3 x J), w (1 x J)) of :meth:`_edge`, else the step's
+        weights s[5:8] at every slot and w = 1."""
         J = g.J
         z = (g.Tz @ eta).reshape(3, J)
         dz = ((g.Tdz @ eta) + (g.Tz @ vel) / om).reshape(3, J)  # Omega_z dz = Omega_z z_theta + z_t
-        return (g.theta[None, :], z, dz, delta, up, up2, np.full((1, J), om), s, self.model.p)
+        a, w = coef if coef is not None else (np.repeat(s[5:8, None], J, axis=1), np.ones((1, J)))
+        return (g.theta[None, :], z, dz, delta, up, up2, np.full((1, J), om), a, w, s, self.model.p)
 
-    def _fields(self, fields_fn, g, eta, vel, delta, up, up2, om, s):
-        return [np.asarray(a) for a in fields_fn(*self._args(g, eta, vel, delta, up, up2, om, s))]
+    def _fields(self, fields_fn, g, eta, vel, delta, up, up2, om, s, coef=None):
+        return [np.asarray(a) for a in fields_fn(*self._args(g, eta, vel, delta, up, up2, om, s, coef))]
 
-    def _step(self, g, local, hist_eta, delta0, up, up2, om0, om_dot0, s, stats, t, wheel=None, guess=None):
+    def _free_gaps(self, g, free_gap, eta, s):
+        """The free tips' (delta = 0) gaps on the road (J) and their z-derivatives (1 x 3 J)."""
+        gap, dgap = free_gap(g.theta, (g.Tz @ eta).reshape(3, g.J), s, self.model.p)
+        return np.asarray(gap).ravel(), np.asarray(dgap)
+
+    def _edge(self, g, free_gap, eta, s, path, frozen=None):
+        """Per-slot rate weights a (3 x J) and force weights w (1 x J) of the step, the located edge for the
+        Jacobian (:func:`~.rolling_edge.conveyor_edge`) and the free tips' gaps at the step's end (the next
+        step's path start). ``path`` None (``edge="node"``): the step's weights s[5:8] everywhere, w = 1;
+        otherwise (free gaps at the step's start, (j, sigma) of the previous step's touch-down or None). The
+        located edge below the smoothing EDGE_EPS only (as in the steady solver); ``frozen``: the edges' slots
+        held (the step's Newton solve)."""
+        J = g.J
+        a, w = np.repeat(s[5:8, None], J, axis=1), np.ones((1, J))
+        if path is None:
+            return a, w, None, None
+        gap, dgap = self._free_gaps(g, free_gap, eta, s)
+        if s[2] > EDGE_EPS:
+            return a, w, None, gap
+        return (*conveyor_edge(a, w, gap, dgap.reshape(J, 3), g.Tz.reshape(3, J, -1), s[5:8], path, frozen), gap)
+
+
+    def _step(self, g, local, hist_eta, delta0, up, up2, om0, om_dot0, s, stats, t, wheel=None, guess=None,
+              path=None):
         """One implicit step: Newton on [belt; normal; Coulomb (; wheel)] in [eta; delta_n; delta_t (; Omega_z)].
         ``hist_eta`` = (eta^n, eta'^n, eta^{n-1}, eta'^{n-1}) (the last two None for a one-step weight set);
         the weights a = s[5:8] give eta' = (a0 eta + a1 eta^n + a2 eta^{n-1}) / dt and eta'' likewise from
@@ -453,8 +511,8 @@ class TransientRollingSolver:
         I_wheel Omega_z' = -M + 2 pi R^2 k_theta (eta_rot + beta eta_rot') (drive torque M in the spin
         direction, forward rolling; the rim reaction of the sidewall's spring and damper) closes the system;
         otherwise Omega_z = ``om0`` and Omega_z' = ``om_dot0`` are given. ``guess``: the Newton start (eta,
-        delta), else (eta^n + dt eta'^n, ``delta0``). Returns eta, delta, eta' (and
-        Omega_z with ``wheel``) at the end of the step."""
+        delta), else (eta^n + dt eta'^n, ``delta0``). ``path``: the located touch-down's (:meth:`_edge`).
+        Returns eta, delta, eta' (and Omega_z with ``wheel``) at the end of the step."""
         model, o = self.model, self.options
         b, p = model.basis, model.params
         m, J = b.n_modes, g.J
@@ -488,7 +546,8 @@ class TransientRollingSolver:
             om_dot = (a0 * om + om_hist) / dt if wheel is not None else om_dot0
             A, Gc, load = fixed or operators(om, om_dot)
             vel = (a0 * eta + eta_hist) / dt
-            args = self._args(g, eta, vel, delta, up, up2, om, s)
+            a, w, edge, _ = self._edge(g, local[2], eta, s, paths[0], frozen[0])
+            args = self._args(g, eta, vel, delta, up, up2, om, s, (a, w))
             if jacobian:
                 out, jl = local[0](*args)
             else:
@@ -505,10 +564,17 @@ class TransientRollingSolver:
             if not jacobian:
                 return r
             Dz3 = Tdz3 + Tz3 * (a0 / (dt * om))  # d(dz_eff)/d eta
-            jl = jl.reshape(6, J, 9)
+            jl = jl.reshape(6, J, N_LOCAL)
             belt_static = (Mass * a0**2 / dt**2)[:, None] * np.eye(m) + Gc * (a0 / dt) + A
             if self._string is not None:
                 belt_static = belt_static + H_string
+            if edge is not None and edge[0] is not None:  # the touch-down's sigma moves with its own z_j
+                j, _, da = edge[0]
+                jl[:, j, 0:3] += np.outer(jl[:, j, 9], da)
+            if edge is not None and edge[1] is not None:  # the weights' sigma with z_{j-1}, z_j: belt rows only
+                j, dsig, dw = edge[1]
+                dQ = Tz3[:, j].T @ (dw[0] * jl[2:5, j, 12]) + Tz3[:, j + 1].T @ (dw[1] * jl[2:5, j + 1, 12])
+                belt_static = belt_static - np.outer(dQ, dsig)
             spin = None
             if wheel is not None:  # the spin column and the wheel row
                 dz_om = -(g.Tz @ vel).reshape(3, J) / om**2  # d dz_eff / d Omega_z
@@ -569,20 +635,48 @@ class TransientRollingSolver:
         if guess is not None:
             delta0 = guess[1]
         start = np.concatenate([eta0, delta0.ravel()] + ([[om0]] if wheel is not None else []))
+
+        def edges(x, s):
+            """The located edges' slots at x (None: "node", or the smoothing above EDGE_EPS)."""
+            e = None if paths[0] is None else self._edge(g, local[2], split(x)[0], s, paths[0])[2]
+            return None if e is None else e[2]
+
+        paths = [path]  # the located edge's path (None: "node"; the last fallback below)
+        # the located edges are held at their slots during each Newton solve (the residual is then smooth in
+        # eta; their switching slot is a jump) and moved to where the solution puts them (an active-set loop)
+        frozen = [edges(start, s)]
         x, ok = newton(start, s, o.tol)
+        for _ in range(EDGE_PASSES):
+            now = edges(x, s) if ok else None
+            if not ok or now == frozen[0]:
+                break
+            frozen[0] = now
+            stats["edge_moves"] = stats.get("edge_moves", 0) + 1
+            x, ok = newton(x, s, o.tol)
         if ok:
+            self._step_edges = frozen[0]
             return done(x)
         # fallback: continuation in the complementarity smoothing from the same start (as the steady solver)
-        x = start
-        s = s.copy()
-        for eps in (10.0, 1.0, 1e-1, 1e-2, 1e-3, 1e-4, 1e-6, EPS):
-            s[2] = eps
-            x, ok = newton(x, s, o.tol if eps == EPS else max(o.tol, 1e-3 * eps), 4 * o.max_iter)
-            if not ok:
-                raise SolverError(f"transient rolling: a step did not converge at t = {t:.6g} s (smoothing "
-                                  f"eps = {eps:g} N, {4 * o.max_iter} Newton iterations)", status="MaxIterations",
-                                  iterations=stats["iterations"], case=f"t = {t:.6g} s")
+        # and, if that fails with the located edge, this one step with the touch-down at one slot ("node")
+        for trial in ([path, None] if path is not None else [None]):
+            paths[0], x, s = trial, start, s.copy()
+            for eps in (10.0, 1.0, 1e-1, 1e-2, 1e-3, 1e-4, 1e-6, EPS):
+                s[2] = eps
+                frozen[0] = edges(x, s)
+                x, ok = newton(x, s, o.tol if eps == EPS else max(o.tol, 1e-3 * eps), 4 * o.max_iter)
+                if not ok:
+                    break
+            if ok:
+                break
+        else:
+            raise SolverError(f"transient rolling: a step did not converge at t = {t:.6g} s (smoothing "
+                              f"eps = {eps:g} N, {4 * o.max_iter} Newton iterations)", status="MaxIterations",
+                              iterations=stats["iterations"], case=f"t = {t:.6g} s")
         stats["fallbacks"] = stats.get("fallbacks", 0) + 1
+        self._step_edges = frozen[0]
+        if paths[0] is None and path is not None:
+            stats["node_steps"] = stats.get("node_steps", 0) + 1
+            self._step_edges = NODE_STEP
         return done(x)
 
 
