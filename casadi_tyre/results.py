@@ -164,9 +164,10 @@ class StaticResult:
         if complete_eta is not None:
             shape, amplitudes = model.correction.complete, complete_eta
         u = shape.node_states(amplitudes)
-        wheel = shape.wheel_force(amplitudes, string_Q if complete_eta is None else None)
         if complete_eta is not None and model.string is not None:  # the corrected strings' own reaction
             wheel = model.correction.wheel_force(eta, complete_eta, nodes)
+        else:
+            wheel = shape.wheel_force(amplitudes, string_Q if complete_eta is None else None)
         j = shape.basis.breathing_column
         return cls(
             params=model.params, sidewall=model.sidewall,
