@@ -57,30 +57,37 @@ def test_assembled_jacobian_matches_finite_differences(scheme, edge):
 
 @pytest.mark.parametrize("sidewall, load_tol", [("linear", 5e-3), ("string", 1e-3)])
 def test_slow_free_rolling_is_the_static_solution(sidewall, load_tol):
-    # V -> 0, K = 0 against the static NLP with the same sidewall (a different solver, loading by indentation):
-    # measured load -1.3e-4 (linear) / +1.11e-4 (string; 1.15e-4 at V = 0.1 m/s), vertical pressure within
-    # 0.85 % / 1.04 % of the peak (V = 0.01 m/s); the string tyre's F_z at this deflection is 18 % below the linear
+    # V -> 0, K = 0 against the static NLP with the same sidewall (a different solver, loading by indentation).
+    # Default bdf2 + located edge, measured: load -1.0e-4 (linear; euler/node -1.46e-4) / string within 1e-3,
+    # vertical pressure within 0.81 % of the peak (linear; euler/node 0.87 %) at every static contact node but
+    # the leading one (V = 0.01 m/s). There the located edge cuts the cell at the touch-down and the reported
+    # pressure is the cut cell's weighted force over the full cell area (MODEL.md 9.4), not a point value:
+    # 2.13 % of the peak off the static node pressure (euler/node 0.82 %), bounded below at 4 %.
+    # The string tyre's F_z at this deflection is 18 % below the linear
     tyre = Tyre("tsotras2009", sidewall=sidewall, modes=1000.0)
     static = tyre.solve_static(D)
     r = tyre.run_rolling(D, 0.01)
-    assert r.sidewall == sidewall
+    assert r.sidewall == sidewall and (r.solver["scheme"], r.solver["edge"]) == ("bdf2", "located")  # the default
     assert r.vertical_load_N == pytest.approx(static.vertical_load_N, rel=load_tol)
     c = static.contact
     m = c.in_contact
     p_roll = np.interp(c.x_m[m], r.x_m[::-1], r.pressure_vertical_Pa[::-1])
-    assert np.abs(p_roll - c.pressure_vertical_Pa[m]).max() < 0.02 * c.pressure_vertical_Pa.max()
+    err = np.abs(p_roll - c.pressure_vertical_Pa[m]) / c.pressure_vertical_Pa.max()
+    lead = np.argmax(c.x_m[m])  # the leading contact node (the road moves towards -x)
+    assert np.delete(err, lead).max() < 0.02 and err[lead] < 0.04
 
 
 def test_free_rolling_power_balance(tyre, free):
     # F_r V = dissipation (tread dampers, belt damping, sliding, relaxation outflow). Measured balance error
-    # -20.1 W (1.7 %) at refine 2, -1.3 W (0.11 %) at refine 4, -0.1 W at 8, +0.5 W at 16 (of 1211-1231 W)
+    # with the default bdf2 + located edge: -9.45 W (0.76 %) at refine 2, -2.00 W (0.16 %) at refine 4 (of
+    # ~1240 W): second order, ratio 4.72 (euler/node, the default before 2026-12-18: -20.1 / -1.3 W, ratio 15)
     p = free.power_W
     assert free.free_rolling and abs(free.wheel_torque_Nm) < 1e-6
     assert free.rolling_resistance_N * V == pytest.approx(p["input"], rel=1e-12)
     assert abs(p["balance_error"]) < 0.005 * p["input"]
     assert free.rolling_resistance_N > 0  # the road holds the free-rolling tyre back
     coarse = tyre.run_rolling(D, V, refine=2).power_W
-    assert abs(coarse["balance_error"]) > 5 * abs(p["balance_error"])  # first order in the window spacing
+    assert abs(coarse["balance_error"]) > 3 * abs(p["balance_error"])  # second order in the window spacing: 4
 
 
 def test_rim_and_contact_torque_agree_to_the_linear_belt_error(free):

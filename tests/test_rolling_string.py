@@ -31,13 +31,20 @@ def free(tyre):
     return tyre.run_rolling(D, V)
 
 
-def test_assembled_jacobian_with_the_string_matches_finite_differences():
-    solver = SteadyRollingSolver(Tyre("tsotras2009", sidewall="string", modes=600.0).model, RollingOptions(refine=1))
+@pytest.mark.parametrize("scheme, edge", [("euler", "node"), ("bdf2", "located")])
+def test_assembled_jacobian_with_the_string_matches_finite_differences(scheme, edge):
+    solver = SteadyRollingSolver(Tyre("tsotras2009", sidewall="string", modes=600.0).model,
+                                 RollingOptions(refine=1, scheme=scheme, edge=edge))
     half = 40
     system = solver._function(half, True)
     x = solver._initial_guess(half, D, V)
-    x = x + 1e-5 * np.random.default_rng(0).normal(size=x.size) * np.r_[np.ones(x.size - 1), 1e3]
     par = solver._par(V, x[-1], 0.0, D, 1.0, eps=1e-2)
+    if edge == "located":  # hold the edge where x puts it: the Newton unknowns rho_j = delta_j / sigma there
+        j = system.edge_point(x, par)
+        assert j >= 0
+        x = system.hold(x, par, j)
+        par[6:8] = j, 1
+    x = x + 1e-5 * np.random.default_rng(0).normal(size=x.size) * np.r_[np.ones(x.size - 1), 1e3]
     A = np.asarray(system.residual(x, par, jacobian=True)[1])
     fd = np.zeros_like(A)
     for k in range(x.size):

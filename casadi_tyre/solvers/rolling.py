@@ -85,7 +85,7 @@ class RollingOptions:
     tol: float = 1e-6  # N, largest residual (force) at the end
     max_iter: int = 40  # Newton iterations per smoothing stage
     verbose: int = 0
-    scheme: str = "euler"  # transport: "euler" (first-order upwind) or "bdf2" (second-order upwind)
+    scheme: str = "bdf2"  # transport: "bdf2" (second-order upwind, default as in the transient) or "euler" (first order)
     # leading contact edge: "located" (sub-point, 9.4) or "node" (resolved to one point); None: "located" with
     # scheme "bdf2", "node" with "euler" (with first-order transport the located edge only removes the part of
     # the edge error that cancels the interior upwinding error, 9.4)
@@ -246,7 +246,7 @@ class SteadyRollingSolver:
         solver = {"method": "semismooth Newton (smoothed min/clip, eps -> 1e-9 N)", "status": "converged",
                   "iterations": stats["iterations"], "time_s": elapsed, "window_points": grid.J,
                   "smoothing_stages": stats["stages"], "refine": self.options.refine, "window_half_nodes": half,
-                  "edge_moves": stats.get("edge_moves", 0)}
+                  "edge_moves": stats.get("edge_moves", 0), "scheme": self.options.scheme, "edge": self.options.edge}
         fields = system.fields(x, par)
         eta = x[:model.basis.n_modes]
         return RollingResult.build(model, grid, eta, fields, d, V, float(-omega_z), R_e, slip, mu,
