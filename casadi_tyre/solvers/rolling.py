@@ -14,9 +14,10 @@ and, when the torque is imposed (free rolling: M = 0), the spin Omega_z. The equ
   problem. The strings are massless and elastic: no inertia, no damping, hence no material-rate or
   gyroscopic term (and no power: what material takes in entering a deformed region it returns leaving
   it). Their pull is central, so they pass no torque to the rim;
-- tread: the material rates are first-order upwind differences along the characteristics,
-  D delta/Dt = |Omega_z| (delta_j - delta_{j-1}) / dtheta_w with the inflow condition delta_{-1} = 0 (elements
-  arrive relaxed); the tip rate Dq/Dt uses the analytic Dp/Dt of the belt (model/rolling.py), so only
+- tread: the material rates are upwind differences along the characteristics, second order by default
+  (``scheme="bdf2"``, as the transient's), D delta/Dt = |Omega_z| (1.5 delta_j - 2 delta_{j-1} + 0.5 delta_{j-2})
+  / dtheta_w, or first order (``"euler"``), |Omega_z| (delta_j - delta_{j-1}) / dtheta_w, with the inflow
+  condition delta_{-1} = 0 (elements arrive relaxed); the tip rate Dq/Dt uses the analytic Dp/Dt of the belt (model/rolling.py), so only
   the small relaxation states are transported, not the tip's rigid motion at Omega R;
 - leading contact edge (``edge``): "node" resolves the touch-down to one window point; "located" places it
   between the last free point and the first in contact on the free tip's gap, takes the first point's rate
