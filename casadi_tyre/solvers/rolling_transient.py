@@ -151,6 +151,9 @@ class TransientRollingSolver:
         self._locals: dict = {}
         self._lu = None
         self._step_edges = None  # the located edges' slots of the last step's solve
+        # the last free-gap and located-edge evaluations (key, value): a step evaluates both repeatedly at the
+        # same eta (the Jacobian after the residual, the edges' search at the solution, the recorded fields)
+        self._gap_memo = self._edge_memo = (None, None)
 
     # --- building ---------------------------------------------------------------------------------------
     def _local(self, half: int, profile: ca.Function | None):
@@ -481,9 +484,13 @@ class TransientRollingSolver:
         return [np.asarray(a) for a in fields_fn(*self._args(g, eta, vel, delta, up, up2, om, s, coef))]
 
     def _free_gaps(self, g, free_gap, eta, s):
-        """The free tips' (delta = 0) gaps on the road (J) and their z-derivatives (1 x 3 J)."""
-        gap, dgap = free_gap(g.theta, (g.Tz @ eta).reshape(3, g.J), s, self.model.p)
-        return np.asarray(gap).ravel(), np.asarray(dgap)
+        """The free tips' (delta = 0) gaps on the road (J) and their z-derivatives (1 x 3 J); a function of eta
+        and s only, so the last evaluation is reused at the same (eta, s) (exact: the same call)."""
+        key = (eta.tobytes(), s.tobytes(), id(free_gap))
+        if self._gap_memo[0] != key:
+            gap, dgap = free_gap(g.theta, (g.Tz @ eta).reshape(3, g.J), s, self.model.p)
+            self._gap_memo = key, (np.asarray(gap).ravel(), np.asarray(dgap))
+        return self._gap_memo[1]
 
     def _edge(self, g, free_gap, eta, s, path, frozen=None):
         """Per-slot rate weights a (3 x J) and force weights w (1 x J) of the step, the located edge for the
@@ -493,13 +500,20 @@ class TransientRollingSolver:
         located edge below the smoothing EDGE_EPS only (as in the steady solver); ``frozen``: the edges' slots
         held (the step's Newton solve)."""
         J = g.J
-        a, w = np.repeat(s[5:8, None], J, axis=1), np.ones((1, J))
         if path is None:
-            return a, w, None, None
+            return np.repeat(s[5:8, None], J, axis=1), np.ones((1, J)), None, None
+        key = (eta.tobytes(), s.tobytes(), frozen)
+        memo_key, memo = self._edge_memo
+        if memo_key is not None and memo_key[0] == key and memo_key[1] is path and memo_key[2] is free_gap:
+            return memo  # the same evaluation (its arrays are only read)
+        a, w = np.repeat(s[5:8, None], J, axis=1), np.ones((1, J))
         gap, dgap = self._free_gaps(g, free_gap, eta, s)
         if s[2] > EDGE_EPS:
-            return a, w, None, gap
-        return (*conveyor_edge(a, w, gap, dgap.reshape(J, 3), g.Tz.reshape(3, J, -1), s[5:8], path, frozen), gap)
+            out = a, w, None, gap
+        else:
+            out = (*conveyor_edge(a, w, gap, dgap.reshape(J, 3), g.Tz.reshape(3, J, -1), s[5:8], path, frozen), gap)
+        self._edge_memo = (key, path, free_gap), out  # holds path and free_gap: their ids are not reused
+        return out
 
 
     def _step(self, g, local, hist_eta, delta0, up, up2, om0, om_dot0, s, stats, t, wheel=None, guess=None,
