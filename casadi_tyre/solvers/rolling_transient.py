@@ -418,7 +418,7 @@ class TransientRollingSolver:
                   "window_points": J, "window_half_nodes": half, "refine": o.refine, "start": start,
                   "transitions": int(hist["transitions"].sum()), "smoothing_fallbacks": stats.get("fallbacks", 0),
                   "node_steps": stats.get("node_steps", 0),
-                  "chord_iterations": stats.get("chord", 0)}
+                  "chord_iterations": stats.get("chord", 0), "edge_moves": stats.get("edge_moves", 0)}
         if cleat is not None:
             solver.update(cleat_height_m=float(cleat[0]), cleat_length_m=float(cleat[1]), cleat_at_m=at)
         if wheel is not None:
