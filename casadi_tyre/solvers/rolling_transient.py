@@ -151,9 +151,11 @@ class TransientRollingSolver:
         self._locals: dict = {}
         self._lu = None
         self._step_edges = None  # the located edges' slots of the last step's solve
-        # the last free-gap and located-edge evaluations (key, value): a step evaluates both repeatedly at the
-        # same eta (the Jacobian after the residual, the edges' search at the solution, the recorded fields)
-        self._gap_memo = self._edge_memo = (None, None)
+        # the last few free-gap and located-edge evaluations [(key, value)]: a step evaluates both repeatedly at
+        # the same eta (the Jacobian at x after a rejected chord trial, the edges' search at the solution, the
+        # recorded fields)
+        self._gap_memo: list = []
+        self._edge_memo: list = []
 
     # --- building ---------------------------------------------------------------------------------------
     def _local(self, half: int, profile: ca.Function | None):
@@ -486,11 +488,12 @@ class TransientRollingSolver:
     def _free_gaps(self, g, free_gap, eta, s):
         """The free tips' (delta = 0) gaps on the road (J) and their z-derivatives (1 x 3 J); a function of eta
         and s only, so the last evaluation is reused at the same (eta, s) (exact: the same call)."""
-        key = (eta.tobytes(), s.tobytes(), id(free_gap))
-        if self._gap_memo[0] != key:
-            gap, dgap = free_gap(g.theta, (g.Tz @ eta).reshape(3, g.J), s, self.model.p)
-            self._gap_memo = key, (np.asarray(gap).ravel(), np.asarray(dgap))
-        return self._gap_memo[1]
+        key = (eta.tobytes(), s.tobytes(), free_gap)
+        for k, value in self._gap_memo:
+            if k[0] == key[0] and k[1] == key[1] and k[2] is free_gap:
+                return value
+        gap, dgap = free_gap(g.theta, (g.Tz @ eta).reshape(3, g.J), s, self.model.p)
+        return _remember(self._gap_memo, key, (np.asarray(gap).ravel(), np.asarray(dgap)))
 
     def _edge(self, g, free_gap, eta, s, path, frozen=None):
         """Per-slot rate weights a (3 x J) and force weights w (1 x J) of the step, the located edge for the
@@ -503,17 +506,16 @@ class TransientRollingSolver:
         if path is None:
             return np.repeat(s[5:8, None], J, axis=1), np.ones((1, J)), None, None
         key = (eta.tobytes(), s.tobytes(), frozen)
-        memo_key, memo = self._edge_memo
-        if memo_key is not None and memo_key[0] == key and memo_key[1] is path and memo_key[2] is free_gap:
-            return memo  # the same evaluation (its arrays are only read)
+        for k, value in self._edge_memo:
+            if k[0] == key and k[1] is path and k[2] is free_gap:
+                return value  # the same evaluation (its arrays are only read)
         a, w = np.repeat(s[5:8, None], J, axis=1), np.ones((1, J))
         gap, dgap = self._free_gaps(g, free_gap, eta, s)
         if s[2] > EDGE_EPS:
             out = a, w, None, gap
         else:
             out = (*conveyor_edge(a, w, gap, dgap.reshape(J, 3), g.Tz.reshape(3, J, -1), s[5:8], path, frozen), gap)
-        self._edge_memo = (key, path, free_gap), out  # holds path and free_gap: their ids are not reused
-        return out
+        return _remember(self._edge_memo, (key, path, free_gap), out)  # compared by identity: held, not reused
 
 
     def _step(self, g, local, hist_eta, delta0, up, up2, om0, om_dot0, s, stats, t, wheel=None, guess=None,
@@ -692,6 +694,13 @@ class TransientRollingSolver:
             stats["node_steps"] = stats.get("node_steps", 0) + 1
             self._step_edges = NODE_STEP
         return done(x)
+
+
+def _remember(memo: list, key, value, size: int = 3):
+    """Append (key, value) to the small memo list ``memo``, keeping the last ``size``; returns value."""
+    memo.append((key, value))
+    del memo[:-size]
+    return value
 
 
 def bdf_weights(dt: float, dt_prev: float | None) -> tuple[float, float, float]:
