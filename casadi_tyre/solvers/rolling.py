@@ -21,7 +21,8 @@ and, when the torque is imposed (free rolling: M = 0), the spin Omega_z. The equ
 - leading contact edge (``edge``): "node" resolves the touch-down to one window point; "located" places it
   between the last free point and the first in contact on the free tip's gap, takes the first point's rate
   from there and cuts its cell in the contact integrals (``_System.edge_coefficients``), which makes R_e
-  second order in the window spacing (docs/MODEL.md 9.4);
+  second order in the window spacing (docs/MODEL.md 9.4); "located" also places the stick/slip boundaries
+  between points and cuts their cells in the contact integrals (``_System.kinks``: F_x(K) smooth);
 - contact: min(F_y, k_e g) = 0 with the actual tip's gap g (no penetration, no tension, one of them zero);
 - Coulomb: F_x = clip(F_x - r v, -mu F_y, mu F_y), v = Dq_x/Dt + V the slip velocity on the road (stick
   v = 0 inside the cone, slip F_x = -mu F_y sign v on it);

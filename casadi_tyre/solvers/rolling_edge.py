@@ -5,7 +5,9 @@ conveyor (solvers/rolling_transient.py, along the elements' paths and in space a
 The touch-down theta* = theta_j + sigma dtheta is placed between the last free point j - 1 and the first point j
 in contact by linear interpolation of the free tip's (delta = 0) gap; delta starts from 0 there (point j's rate
 delta_j / (sigma dt), point j + 1's two-step stencil through the linear extension), and the contact integrals
-cut point j's cell at theta* (weights w_j, w_{j+1}).
+cut point j's cell at theta* (weights w_j, w_{j+1}). The steady solver's stick/slip boundaries likewise
+(``stick_slip``, ``kink_weights``): placed between two points on the stick-side excess mu F_n - |F_t|, their
+cells' weights cut.
 """
 
 from __future__ import annotations
@@ -77,6 +79,58 @@ def edge_weights(sigma: float):
     edge passes a point (sigma 1 -> 0 at the next one)."""
     return (1 + (sigma - 0.5) * (1 + sigma), 1 - (sigma - 0.5) * sigma), (2 * sigma + 0.5, 0.5 - 2 * sigma)
 
+
+
+def stick_slip(F_t: np.ndarray, F_n: np.ndarray, mu: float, tol: float):
+    """The stick/slip boundaries located between two points (``edge="located"``, docs/MODEL.md 9.4) on one state's
+    window forces ``F_t``, ``F_n`` (J, front to rear): a boundary lies between points j and j + 1 when j - 1, j
+    stick (stick-side excess e = mu F_n - |F_t| > ``tol``) and j + 1, j + 2, j + 3 slip (e <= ``tol``), all in
+    contact (F_n > ``tol``), or the reverse (slip -> stick, j - 2 .. j slip). (A slip zone of two points ending
+    at the lift-off is left alone: its slip-side slope would be the lift-off cell's; corrected there, the
+    free-rolling F_r at refine 4 moved 1.3 N away from its converged value.) It is where the stick-side excess, extended
+    linearly from the two stick points to the first slip point (stick -> slip: e_j and mu F_n,j+1 - 2|F_t,j| +
+    |F_t,j-1|), crosses 0: at theta_j - s dtheta, s in [0, 1]. Returns [(j, s, points, d s / d F_t, d s / d F_n)]
+    with the derivatives at ``points`` (the three whose forces enter); a clamped s has none."""
+    e = mu * F_n - np.abs(F_t)
+    contact = F_n > tol
+    stick = contact & (e > tol)
+    slip = contact & ~stick
+    sign = np.sign(F_t)
+    found = []
+    # a third point on the slip side: the slip-side slope (j + 1, j + 2) must not reach into the lift-off's cell
+    for j in np.nonzero(stick[:-4] & stick[1:-3] & slip[2:-2] & slip[3:-1] & slip[4:])[0] + 1:  # stick -> slip
+        j = int(j)
+        a, b = e[j], mu * F_n[j + 1] - 2 * abs(F_t[j]) + abs(F_t[j - 1])  # s = 0, 1
+        found.append((j, (j - 1, j, j + 1), a, b, np.array([[0.0, 0.0], [-sign[j], mu], [0.0, 0.0]]),
+                      np.array([[0.0, 0.0], [-2 * sign[j], 0.0], [0.0, mu]]),
+                      np.array([[sign[j - 1], 0.0], [0.0, 0.0], [0.0, 0.0]])))
+    for j in np.nonzero(slip[:-4] & slip[1:-3] & slip[2:-2] & stick[3:-1] & stick[4:])[0] + 2:  # slip -> stick
+        j = int(j)
+        a, b = mu * F_n[j] - 2 * abs(F_t[j + 1]) + abs(F_t[j + 2]), e[j + 1]
+        found.append((j, (j, j + 1, j + 2), a, b, np.array([[0.0, mu], [-2 * sign[j + 1], 0.0], [sign[j + 2], 0.0]]),
+                      np.array([[0.0, 0.0], [-sign[j + 1], mu], [0.0, 0.0]]), None))
+    out = []
+    for j, points, a, b, da, db, db2 in found:
+        if db2 is not None:
+            db = db + db2
+        span = a - b
+        s = a / span if span != 0 else 0.5
+        if span == 0 or not 0.0 <= s <= 1.0:
+            out.append((j, min(max(s, 0.0), 1.0), points, np.zeros(3), np.zeros(3)))
+            continue
+        ds = (-b * da + a * db) / span**2  # d s / d (F_t, F_n) at the three points
+        out.append((j, s, points, ds[:, 0], ds[:, 1]))
+    return out
+
+
+def kink_weights(s: float):
+    """Force weights' changes of points j - 1, j, j + 1, j + 2 (+k, -k, -k, +k) for a kink of the traction at
+    theta_j - s dtheta (the stick/slip boundary), k = (s - 1/2)^2 / 2, and d k / d s. The midpoint rule of a
+    piecewise linear traction with that kink (left slope from j - 1, j, right from j + 1, j + 2) is then exact;
+    continuous when the kink passes a point (s 1 -> 0 at the next one: both give the same sum for a
+    piecewise linear traction)."""
+    k = 0.5 * (s - 0.5) ** 2
+    return np.array([k, -k, -k, k]), np.array([1.0, -1.0, -1.0, 1.0]) * (s - 0.5)
 
 
 def conveyor_edge(a, w, gap, dgap, Tz3, coef, path, frozen=None):
@@ -151,4 +205,4 @@ def move_edge(system, x, par, passes, tried, case, stats):
 
 
 __all__ = ["EDGE_EPS", "EDGE_MIN", "conveyor_edge", "EDGE_PASSES", "SIGMA_HELD", "edge_weights", "extended_stencil", "extended_weight",
-           "move_edge", "touch_down", "touch_down_rate"]
+           "kink_weights", "move_edge", "stick_slip", "touch_down", "touch_down_rate"]

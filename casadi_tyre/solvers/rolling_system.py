@@ -10,7 +10,7 @@ import numpy as np
 
 from ..buffers import NumpyCall
 from ..codegen import compile_functions
-from .rolling_edge import EDGE_MIN, edge_weights, extended_weight, touch_down
+from .rolling_edge import EDGE_MIN, edge_weights, extended_weight, kink_weights, stick_slip, touch_down
 
 if TYPE_CHECKING:
     from .rolling import SteadyRollingSolver, _Grid
@@ -74,7 +74,7 @@ class _System:
         slip = q_rate[0] + V
         normal = _smin(F[1], k_e * (q[1] - level), eps)
         friction = F[0] - _smax(-mu * F[1], _smin(mu * F[1], F[0] - (r_f / -om) * slip, eps), eps)
-        out = ca.vertcat(normal, friction, wgt * Q, wgt * (q[0] * F[1] - q[1] * F[0]))
+        out = ca.vertcat(normal, friction, wgt * Q, wgt * (q[0] * F[1] - q[1] * F[0]), F)  # F: the stick/slip edge
         inputs = ca.vertcat(z, dz, d, dp, dpp, om, a, wgt)
         args = [theta, z, dz, d, dp, dpp, om, a, wgt, s, pp]
         local = ca.Function("rolling_local", args, [out, ca.densify(ca.jacobian(out, inputs))])
@@ -102,6 +102,7 @@ class _System:
         s = np.array([par[0], par[3], par[4], par[5]])
         held = len(par) > 6 and par[6] >= 0
         a, w, edge = self.edge_coefficients(z, par[3], int(par[6]) if held else None)
+        w = w.copy()
         if edge is not None:  # point j's own delta is sigma rho_j; rho_j is the upstream input of j, j + 1, j + 2
             j, sigma = edge[0], edge[1]
             rho = delta[:, j].copy() if held and par[7] else delta[:, j] / sigma
@@ -186,8 +187,28 @@ class _System:
         return a, w, (j, sigma, dsigma, dw, d_next)
 
     def fields(self, x, par) -> list[np.ndarray]:
-        """[F, q, q_rate, power, E, rate, slip speed, gap] per window point."""
-        return [np.asarray(a) for a in self.fields_fn(*self._split(x, par)[2])]
+        """[F, q, q_rate, power, E, rate, slip speed, gap] per window point (F, power: weighted)."""
+        args = self._split(x, par)[2]
+        if self.located:  # the stick/slip boundaries' weights on the forces
+            out, = self.local_r(*args)
+            exact = np.r_[par[:4], 0.0, par[5:]]  # the boundaries of the exact complementarity (not par's eps)
+            args = args[:8] + (args[8] + self.kinks(out, exact)[0],) + args[9:]
+        return [np.asarray(a) for a in self.fields_fn(*args)]
+
+    def kinks(self, out, par):
+        """The stick/slip boundaries located between two points (:func:`stick_slip` on the unweighted forces
+        out[6:8]) and the changes of the force weights (1 x J) that cut their cells (:func:`kink_weights`):
+        (dw, [(points j - 1 .. j + 2, d dw / d s, s's points, d s / d F_t, d s / d F_n)])."""
+        dw, found = np.zeros((1, self.J)), []
+        mu = par[5]
+        tol = max(100 * par[4], 1e-7 * max(mu * float(out[7].max()), 1.0))  # N: a slipping element's excess, smoothed
+        for j, sig, points, ds_t, ds_n in stick_slip(out[6], out[7], mu, tol):
+            if j - 1 < 0 or j + 2 >= self.J:
+                continue
+            k, dk = kink_weights(sig)
+            dw[0, j - 1:j + 3] += k
+            found.append((j, dk, points, ds_t, ds_n))
+        return dw, found
 
     def belt_operator(self, om):
         A = np.diag(self.stiffness) + om * self.CD
@@ -202,6 +223,15 @@ class _System:
             out, jl = self.local(*args)
         else:
             out, = self.local_r(*args)
+        kinks = []
+        if self.located:  # the stick/slip boundaries: weights w + dw on the contact integrals
+            dw, kinks = self.kinks(out, par)
+            if kinks:
+                w = args[8]
+                Qw = out[2:6] / w  # unweighted
+                scale = (w + dw) / w
+                out = out.copy()
+                out[2:6] = Qw * (w + dw)
         A = self.belt_operator(om)
         belt = A @ eta - self.f_inflation - om**2 * self.f_omega - self.grid.Tz.T @ out[2:5].ravel()
         if self.string is not None:
@@ -213,7 +243,9 @@ class _System:
         res = np.concatenate(res)
         if not jacobian:
             return res
-        jl = np.asarray(jl).reshape(6, J, self.N_LOCAL)
+        jl = np.asarray(jl).reshape(8, J, self.N_LOCAL)
+        if kinks:  # d (w + dw) Q / d inputs at fixed dw (dw's own dependence below); d / d w stays Q
+            jl[2:6, :, :16] *= scale[0][None, :, None]
         d_eta = (jl[:, :, :6].transpose(1, 0, 2) @ self.TTd).transpose(1, 0, 2)  # 6 x J x m: d out / d eta
         if edge is not None:  # the located touch-down moves with eta: through sigma in a and w of j, j + 1
             if not par[7]:
@@ -254,4 +286,23 @@ class _System:
             jac[-1, :m] = d_eta[5].sum(0) / self.R
             jac[-1, m:m + 2 * J] = d_delta[5].T.reshape(2 * J) / self.R
             jac[-1, -1] = jl[5, :, 12].sum() / self.R
+        for j, dk, points, ds_t, ds_n in kinks:  # the weights dw move with s(F_t, F_n at three points)
+            ds = sum(ds_t[i] * self._force_gradient(jl, d_eta, 6, k, n) + ds_n[i] * self._force_gradient(jl, d_eta, 7, k, n)
+                     for i, k in enumerate(points))
+            cut = slice(j - 1, j + 3)
+            jac[:m] -= np.outer(np.einsum("cjm,cj->m", self.Tz3[:, cut], Qw[:3, cut] * dk), ds)
+            if self.free:
+                jac[-1] += (Qw[3, cut] @ dk / self.R) * ds
         return res, jac
+
+    def _force_gradient(self, jl, d_eta, row, k, n):
+        """d F_row(point k) / d x (n) from the local Jacobian (after the touch-down's substitution of rho_j)."""
+        m, J = self.m, self.J
+        g = np.zeros(n)
+        g[:m] = d_eta[row, k]
+        for lag, cols in ((0, slice(6, 8)), (1, slice(8, 10)), (2, slice(10, 12))):
+            if k - lag >= 0:
+                g[[m + k - lag, m + J + k - lag]] += jl[row, k, cols]
+        if self.free:
+            g[-1] = jl[row, k, 12]
+        return g

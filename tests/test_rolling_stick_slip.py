@@ -1,0 +1,121 @@
+"""The stick/slip boundary located between two window points in the steady rolling solver (``edge="located"``,
+docs/MODEL.md 9.4; ``solvers/rolling_edge.py`` ``stick_slip``, ``kink_weights``).
+
+Checks against independent facts: the midpoint rule of a piecewise linear function with a kink (closed form),
+the Jacobian against central differences, the smoothness of F_x(K) over a fine slip sweep, the power balance
+and the large-slip limit |F_x| -> mu F_z. Measured: tsotras2009, d = 20 mm, V = 10 m/s, scheme "bdf2".
+"""
+
+import numpy as np
+import pytest
+
+from casadi_tyre import Tyre
+from casadi_tyre.solvers import rolling_system
+from casadi_tyre.solvers.rolling import RollingOptions, SteadyRollingSolver
+from casadi_tyre.solvers.rolling_edge import kink_weights, stick_slip
+
+D, V = 0.02, 10.0
+
+
+@pytest.mark.parametrize("s_kink", [0.1, 0.37, 0.5, 0.83, 0.99])
+def test_kink_weights_make_the_midpoint_rule_exact_for_a_kinked_line(s_kink):
+    # f = stick line rising to the kink at theta_j - s dtheta, then a falling slip line; cells of unit width
+    # centred on the points k = 0 .. 12, the kink between j = 6 and 7: the exact integral in closed form
+    j, a_left, a_right = 6, 1.3, -2.1
+    k = np.arange(13.0)
+    kink = j + s_kink
+    f = np.where(k <= kink, a_left * (k - kink), a_right * (k - kink))
+    lo, hi = -0.5, 12.5
+    exact = a_left * ((kink - lo) * (lo - kink) / 2) + a_right * (hi - kink) ** 2 / 2
+    w = np.ones(13)
+    w[j - 1:j + 3] += kink_weights(s_kink)[0]
+    assert abs(w @ f - exact) < 1e-12 * abs(exact)
+    # the plain midpoint rule's error, (a_left - a_right)(s - 1/2)^2 / 2, zero only at s = 1/2
+    assert f.sum() - exact == pytest.approx((a_left - a_right) * (s_kink - 0.5) ** 2 / 2, abs=1e-12)
+
+
+def test_stick_slip_boundary_is_the_stick_side_excess_crossing():
+    # forces of a brush-like profile: stick |F_t| = 10 k rising, slip F_t = mu F_n; mu F_n falls with slope -3;
+    # the stick line 2 + 4 k crosses mu F_n = 40 - 3 k at k = 38 / 7 = 5.43 (between points 5 and 6)
+    mu, k = 0.8, np.arange(10.0)
+    muFn = 40.0 - 3.0 * k
+    Ft = np.minimum(2.0 + 4.0 * k, muFn)
+    found = stick_slip(Ft, muFn / mu, mu, 1e-4)
+    assert len(found) == 1
+    j, s, points, ds_t, ds_n = found[0]
+    assert j == 5 and points == (4, 5, 6)
+    assert s == pytest.approx(38.0 / 7.0 - 5.0, rel=1e-12)
+    # the derivatives against central differences of the same location
+    for i, p in enumerate(points):
+        for F, grad in ((Ft, ds_t), (muFn / mu, ds_n)):
+            e = np.zeros(10)
+            e[p] = 1e-6
+            up = stick_slip(Ft + e * (F is Ft), muFn / mu + e * (F is not Ft), mu, 1e-4)[0][1]
+            dn = stick_slip(Ft - e * (F is Ft), muFn / mu - e * (F is not Ft), mu, 1e-4)[0][1]
+            assert grad[i] == pytest.approx((up - dn) / 2e-6, rel=1e-6, abs=1e-9)
+
+
+def test_jacobian_with_a_located_stick_slip_boundary_matches_finite_differences():
+    """The assembled Jacobian at a converged driven state (torque 1500 N*m, refine 2, exact complementarity)
+    with a stick -> slip boundary located inside its interval, against central differences."""
+    solver = SteadyRollingSolver(Tyre("tsotras2009", modes=600.0).model, RollingOptions(refine=2, scheme="bdf2"))
+    r = solver.solve(D, V, torque=1500.0)
+    half = r.solver["window_half_nodes"]
+    stats = {"iterations": 0, "stages": 0}
+    free_x, _ = solver._free_rolling(half, D, V, 1.0, stats)
+    x, par = solver._imposed_torque(half, free_x, D, V, 1.0, 1500.0, stats)
+    system = solver._function(half, True)
+    j = solver._last_edge
+    par[4], par[6], par[7] = 1e-9, j, 1
+    x = system.hold(x, par, j)
+    out, = system.local_r(*system._split(x, par)[2])
+    dw, kinks = system.kinks(out, par)
+    assert len(kinks) == 1  # measured: between points 107 and 108, s = 0.536 (inside, not clamped)
+    s = kinks[0][1][0] + 0.5  # d k / d s = s - 1/2
+    assert 0.05 < s < 0.95 and np.abs(kinks[0][3]).max() > 0
+    x = x + 1e-7 * np.random.default_rng(0).normal(size=x.size) * np.r_[np.ones(x.size - 1), 1e3]
+    _, A = system.residual(x, par, jacobian=True)
+    steps = 1e-9 * np.r_[np.ones(x.size - 1), 1e3]  # m (delta, rho, eta) and rad/s (Omega_z)
+    fd = np.column_stack([(system.residual(x + e, par) - system.residual(x - e, par)) / (2 * h)
+                          for h, e in zip(steps, np.diag(steps))])
+    # measured: largest error 0.014 of entries up to 1.1e8 (1.4e-10); the boundary's own terms are up to 6.4e6
+    assert np.abs(A - fd).max() < 2e-9 * np.abs(A).max()
+
+
+@pytest.mark.parametrize("slip, balance", [(0.05, 1e-3), (1.0, 3e-4)])
+def test_located_stick_slip_keeps_the_power_balance_and_the_sliding_limit(slip, balance):
+    # measured (1000 Hz, refine 4): K = 0.05 balance error -1.98 W of 5044 W input (3.9e-4; boundary resolved to
+    # one point: -1.91 W), F_x 7766.32 N (7766.43); K = 1: -7.56 W of 92275 W (8.2e-5), every element slides (no boundary),
+    # |F_x| / (mu F_z) - 1 = 1.45e-8
+    r = Tyre("tsotras2009", modes=1000.0).rolling_solver(refine=4, scheme="bdf2").solve(D, V, slip=slip)
+    err, power = r.power_W["balance_error"], r.power_W["input"]
+    print("balance", err, "of", power, "F_x", r.longitudinal_force_N, "F_z", r.vertical_load_N)
+    assert abs(err) < balance * power
+    if slip == 1.0:
+        assert abs(abs(r.longitudinal_force_N) / (r.mu * r.vertical_load_N) - 1) < 1e-7
+        assert not np.any(r.state == "stick")
+    else:
+        assert np.any(r.state == "stick") and np.any(r.state == "slip")
+
+
+@pytest.mark.slow
+def test_located_stick_slip_makes_the_slip_curve_smooth(monkeypatch):
+    """F_x(K) over K = 0.005 .. 0.035 (27 steps of 0.00115, refine 4): as the stick -> slip boundary passes a
+    point, F_x's second differences jumped (the boundary resolved to one point); located, they follow the
+    curve's own smooth trend. Measured (1000 Hz): largest third difference 1.14 N (0.24 N median) against 3.04 N
+    (0.99 N) with the boundary resolved to one point; second differences -0.53 .. -3.57 N against -0.24 .. -3.79."""
+    tyre = Tyre("tsotras2009", modes=1000.0)
+    K = np.linspace(0.005, 0.05, 40)[:27]
+
+    def sweep():
+        solver = tyre.rolling_solver(refine=4, scheme="bdf2")
+        return np.array([solver.solve(D, V, slip=float(k)).longitudinal_force_N for k in K])
+
+    located = sweep()
+    monkeypatch.setattr(rolling_system._System, "kinks", lambda self, out, par: (np.zeros((1, self.J)), []))
+    node = sweep()
+    third = [np.abs(np.diff(F, 3)).max() for F in (located, node)]
+    print("largest third differences (N): located", third[0], "one point", third[1])
+    assert third[0] < 0.6 * third[1]  # measured 0.38
+    assert third[0] < 2.5  # measured 1.14
+    assert np.all(np.diff(located, 2) < 0)  # concave (the brush model's F_x(K) below full sliding)
