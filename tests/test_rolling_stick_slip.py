@@ -119,3 +119,13 @@ def test_located_stick_slip_makes_the_slip_curve_smooth(monkeypatch):
     assert third[0] < 0.6 * third[1]  # measured 0.38
     assert third[0] < 2.5  # measured 1.14
     assert np.all(np.diff(located, 2) < 0)  # concave (the brush model's F_x(K) below full sliding)
+
+
+def test_driven_longitudinal_force_converges_at_second_order():
+    # F_x at K = 0.05 over refine 1 / 2 / 4 (each halves the spacing), 1000 Hz: measured 7731.568 / 7760.447 /
+    # 7766.323 N, order 2.30 (boundary resolved to one point: 7733.441 / 7760.488 / 7766.431, 2.19; refine 8 / 16:
+    # 7767.089 / 7767.266, one point 7767.051 / 7767.258)
+    tyre = Tyre("tsotras2009", modes=1000.0)
+    F = [tyre.rolling_solver(refine=k, scheme="bdf2").solve(D, V, slip=0.05).longitudinal_force_N for k in (1, 2, 4)]
+    d = np.diff(F)
+    assert d[0] > 0 and d[1] > 0 and np.log2(d[0] / d[1]) > 2.0
