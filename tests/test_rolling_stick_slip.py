@@ -79,7 +79,7 @@ def test_jacobian_with_a_located_stick_slip_boundary_matches_finite_differences(
     fd = np.column_stack([(system.residual(x + e, par) - system.residual(x - e, par)) / (2 * h)
                           for h, e in zip(steps, np.diag(steps))])
     # measured: largest error 0.014 of entries up to 1.1e8 (1.4e-10); the boundary's own terms are up to 6.4e6
-    assert np.abs(A - fd).max() < 2e-9 * np.abs(A).max()
+    assert np.abs(A - fd).max() < 1e-9 * np.abs(A).max()
 
 
 @pytest.mark.parametrize("slip, balance", [(0.05, 1e-3), (1.0, 3e-4)])

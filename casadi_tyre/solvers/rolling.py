@@ -60,9 +60,8 @@ from ..model.tyre import TyreModel
 from ..ring import sample_shapes
 from .load_control import check_load, find_deflection
 from .blas import single_threaded_blas
-from .newton import string_kernel
 from .rolling_edge import EDGE_EPS, move_edge
-from .rolling_system import _smax, _smin, _System
+from .rolling_system import StringBelt, _smax, _smin, _System
 from .static import StaticSolver
 
 #: largest accepted speed (m/s): 100 m/s = 360 km/h, the belt spins at ~330 rad/s
@@ -162,7 +161,7 @@ class SteadyRollingSolver:
                                                                       free, key[2]))
 
     def _build(self, g: _Grid, free: bool, edge: str) -> "_System":
-        return _System(self, g, free, edge)
+        return _System(self, g, free, edge, SCHEMES[self.options.scheme])
 
     # --- solving -------------------------------------------------------------------------------------
     def check_speed(self, speed: float) -> float:
@@ -433,32 +432,6 @@ class SteadyRollingSolver:
         if np.any(tips[1] < model.road_level(d)):
             return "a free tread tip outside the window is below the road"
         return ""
-
-
-class StringBelt:
-    """The string sidewall's pull on the belt in modal coordinates, for the rolling solvers (steady and
-    transient): the static solvers' node kernel (``newton.string_kernel`` of ``sidewall.string_node``: one
-    copy of the physics) at every belt node, u = (Phi_r eta, Phi_theta eta), projected on the modes.
-
-    In the fixed frame the string at angle theta ties the material there to the rim point it is fixed to;
-    the rim is rigid and axisymmetric and spins with the belt's reference, so the string sees exactly the
-    space-fixed displacement u(theta, t) of the modal field, at any (also varying) spin."""
-
-    def __init__(self, model: TyreModel):
-        self.kernel = model.mapped(string_kernel(model), model.params.n_nodes)
-        self.phi = (model.basis.phi_r, model.basis.phi_t)
-        self.p = model.p
-
-    def __call__(self, eta: np.ndarray, jacobian: bool = False):
-        """(modal force -Phi^T Q_string (N), the belt residual's string term; with ``jacobian`` its
-        tangent Phi^T (-dQ/du) Phi (N/m), else None). NaN outside the string's domain 0 < L < l_string."""
-        Pr, Pt = self.phi
-        _, grad, h = (np.asarray(a) for a in self.kernel(np.vstack([Pr @ eta, Pt @ eta]), self.p))
-        force = Pr.T @ grad[0] + Pt.T @ grad[1]
-        if not jacobian:
-            return force, None
-        rr, rt, tt = h[0][:, None], h[1][:, None], h[2][:, None]
-        return force, Pr.T @ (rr * Pr + rt * Pt) + Pt.T @ (rt * Pr + tt * Pt)
 
 
 _REEXPORTED = (_smin, _smax)  # solvers/rolling_transient.py imports them from here

@@ -10,9 +10,11 @@ import numpy as np
 
 from ..buffers import NumpyCall
 from ..codegen import compile_functions
+from .newton import string_kernel
 from .rolling_edge import EDGE_MIN, edge_weights, extended_weight, kink_weights, stick_slip, touch_down
 
 if TYPE_CHECKING:
+    from ..model.tyre import TyreModel
     from .rolling import SteadyRollingSolver, _Grid
 
 
@@ -38,9 +40,7 @@ class _System:
     #: the rate's upwind weights a (3) and the force weight w (1) (both set by the edge treatment)
     N_LOCAL = 17
 
-    def __init__(self, solver: "SteadyRollingSolver", g: "_Grid", free: bool, edge: str = "node"):
-        from .rolling import SCHEMES, StringBelt  # (rolling imports this module)
-
+    def __init__(self, solver: "SteadyRollingSolver", g: "_Grid", free: bool, edge: str, coef):
         model, p = solver.model, solver.model.params
         self.model, self.grid, self.free = model, g, free
         self.m, self.J = model.basis.n_modes, g.J
@@ -67,7 +67,7 @@ class _System:
         s, pp = ca.SX.sym("s", 4), ca.SX.sym("p", model.p.size)  # s = [V, level, eps, mu]
         V, level, eps, mu = s[0], s[1], s[2], s[3]
         a, wgt = ca.SX.sym("a", 3), ca.SX.sym("w")
-        self.coef = np.array(SCHEMES[solver.options.scheme], dtype=float)
+        self.coef = np.array(coef, dtype=float)  # the scheme's upwind weights (rolling.SCHEMES)
         self.located = edge == "located"
         rate = (a[0] * d + a[1] * dp + a[2] * dpp) * (-om / g.dtheta)  # upwind along the characteristic (Omega_z < 0)
         F, Q, q, q_rate, power, E = solver.kernel(theta, z, dz, d, rate, om, pp)
@@ -306,3 +306,29 @@ class _System:
         if self.free:
             g[-1] = jl[row, k, 12]
         return g
+
+
+class StringBelt:
+    """The string sidewall's pull on the belt in modal coordinates, for the rolling solvers (steady and
+    transient): the static solvers' node kernel (``newton.string_kernel`` of ``sidewall.string_node``: one
+    copy of the physics) at every belt node, u = (Phi_r eta, Phi_theta eta), projected on the modes.
+
+    In the fixed frame the string at angle theta ties the material there to the rim point it is fixed to;
+    the rim is rigid and axisymmetric and spins with the belt's reference, so the string sees exactly the
+    space-fixed displacement u(theta, t) of the modal field, at any (also varying) spin."""
+
+    def __init__(self, model: "TyreModel"):
+        self.kernel = model.mapped(string_kernel(model), model.params.n_nodes)
+        self.phi = (model.basis.phi_r, model.basis.phi_t)
+        self.p = model.p
+
+    def __call__(self, eta: np.ndarray, jacobian: bool = False):
+        """(modal force -Phi^T Q_string (N), the belt residual's string term; with ``jacobian`` its
+        tangent Phi^T (-dQ/du) Phi (N/m), else None). NaN outside the string's domain 0 < L < l_string."""
+        Pr, Pt = self.phi
+        _, grad, h = (np.asarray(a) for a in self.kernel(np.vstack([Pr @ eta, Pt @ eta]), self.p))
+        force = Pr.T @ grad[0] + Pt.T @ grad[1]
+        if not jacobian:
+            return force, None
+        rr, rt, tt = h[0][:, None], h[1][:, None], h[2][:, None]
+        return force, Pr.T @ (rr * Pr + rt * Pt) + Pt.T @ (rt * Pr + tt * Pt)
