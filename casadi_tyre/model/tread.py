@@ -104,3 +104,16 @@ def tread_element(n_nodes: int) -> ca.Function:
         ["theta", "z", "zdot", "c", "cdot", "p"],
         ["F", "Q", "E", "tip", "normal", "delta"],
     )
+
+
+def free_tips_function(n_nodes: int, n: int) -> ca.Function:
+    """The free-tip positions of :func:`tread_element` (output ``tip``) at ``n`` elements at once, for
+    compiling and calling through buffers (the transient's check of the nodes outside its window):
+    inputs ``theta`` (1 x n, rad), ``z`` (3 x n) and ``p`` (shared); output ``tip`` (2 x n, m). The
+    kernel's own expression, its contact point and rates zero (the tip depends on neither)."""
+    kernel = tread_element(n_nodes)
+    mapped = kernel.map(n, [False] * 5 + [True], [False] * kernel.n_out())
+    theta, z, p = ca.MX.sym("theta", 1, n), ca.MX.sym("z", 3, n), ca.MX.sym("p", kernel.size1_in(5))
+    zero3, zero2 = ca.MX.zeros(3, n), ca.MX.zeros(2, n)
+    tip = mapped(theta, z, zero3, zero2, zero2, p)[3]
+    return ca.Function("free_tips", [theta, z, p], [tip], ["theta", "z", "p"], ["tip"])

@@ -28,6 +28,7 @@ import casadi as ca
 import numpy as np
 
 from .. import progress
+from ..buffers import Buffered
 from ..codegen import compile_functions
 from ..errors import ModelDomainError, ParameterError, SolverError
 from ..lru import LRUDict, freeze
@@ -36,6 +37,7 @@ from ..model.belt import (kinetic_energy, modal_acceleration, modal_force, node_
 from ..model.dynamics import EVENT_TYPES, FREE, ElementDynamics, StateLayout, transition_counts, tread_is_undamped
 from ..model.scenario import Scenario, ramp
 from ..model.symbols import N_P, ParameterView
+from ..model.tread import free_tips_function
 from ..model.tyre import TyreModel
 from ..results import SolverStats, TransientResult
 from . import exact_transient
@@ -78,6 +80,8 @@ RUN_INPUTS = ("mu", "deflection", "ramp_time", "ramp_start", "level0")
 _FUNCTIONS = LRUDict(8)
 #: Compiled integrators by (model structure, window, plugin, build options).
 _INTEGRATORS = LRUDict(8)
+#: the free tread tips of the whole belt through buffers, by (n_nodes, compiled): the window check
+_FREE_TIPS = LRUDict(8)
 
 
 class HybridFunctions:
@@ -366,12 +370,33 @@ class TransientSolver:
             return "an edge element of the window touched the road"
         outside = np.setdiff1d(np.arange(model.params.n_nodes), result.window_nodes)
         n_t = len(grid)
-        for k in range(0, n_t, max(1, n_t // 50)):
-            tips = model.free_tips(eta[:, k], outside)
-            road = np.asarray(model.road.height(ca.DM(tips[0]), result.road_level_m[k])).ravel()
-            if np.any(tips[1] < road):
-                return f"a tread tip outside the window penetrated the road at t = {grid[k]:.4g} s"
+        tips_of = self._free_tips()
+        checked = np.arange(0, n_t, max(1, n_t // 50))
+        tips = np.array([tips_of(eta[:, k])[:, outside] for k in checked])  # (times, 2, outside)
+        # the road under them: the profile in one call, its level per time (level + h(X), as Road.height)
+        profile = np.asarray(model.road.height(ca.DM(tips[:, 0].ravel()), 0.0)).reshape(len(checked), -1)
+        below = np.any(tips[:, 1] < result.road_level_m[checked][:, None] + profile, axis=1)
+        if below.any():
+            return f"a tread tip outside the window penetrated the road at t = {grid[checked[np.argmax(below)]]:.4g} s"
         return ""
+
+    def _free_tips(self) -> Callable[[np.ndarray], np.ndarray]:
+        """eta -> the free tread tips (2 x n_nodes, m) of every node: the tread kernel mapped over the belt,
+        compiled (with the compile option) and called through buffers (the model's own
+        :meth:`TyreModel.free_tips` converts to and from DM per call: 1.3 ms against ~0.05 ms)."""
+        model = self.model
+        N = model.params.n_nodes
+        call = _FREE_TIPS.get_or_build((N, self.options.compile), lambda: Buffered(compile_functions(
+            f"free_tips_{N}", [free_tips_function(N, N)], self.options.compile).functions["free_tips"]))
+        call.args[0][:] = model.theta
+        call.args[2][:] = np.asarray(model.p, dtype=float).ravel()
+
+        def tips(eta: np.ndarray) -> np.ndarray:
+            call.args[1][:] = model.node_states(eta).ravel(order="F")
+            call()
+            return call.res[0].reshape(2, N, order="F").copy()
+
+        return tips
 
     def _run_window(self, half: int, scenario: Scenario, mu: float, run: dict) -> "TransientResult":
         if self.method == "stepper" and self.options.step_control == "adaptive":
