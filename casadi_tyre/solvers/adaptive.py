@@ -71,25 +71,52 @@ class _Control:
         self.R: dict[int, np.ndarray] = {}
         self.dense = LRUDict(256)
         self.E: list[np.ndarray] = []  # per bit j: the rows of eta, eta' in exp(A 2^j tick) (2, 4, m)
+        self.powers = LRUDict(256)  # the same rows of exp(A ticks tick) by ticks
 
-    def advance(self, eta: np.ndarray, rate: np.ndarray, a: np.ndarray, slope: np.ndarray, ticks: int):
-        """The modal states (eta, eta') ``ticks`` ticks later under the acceleration a + slope * s: the
-        product of the exponentials of [eta, eta', a, a'] per mode over the set bits of ``ticks`` (exact,
-        the generator being the same; any length on the tick grid for at most LEVELS + 1 products of the
-        two state rows, not a new exponential). The acceleration rows advance in closed form."""
-        v = np.array([eta, rate, a, slope])
+    def exponential(self, ticks: int) -> np.ndarray:
+        """The two state rows of exp(A ticks tick) per mode, (2, 4, m) (of [eta, eta', a, a']): the product of
+        the exponentials of the dyadic levels over the set bits of ``ticks`` (exact, the generator being the
+        same; any length on the tick grid for at most LEVELS + 1 products, not a new exponential), kept by
+        length (the outputs inside steps repeat a few lengths)."""
+        return self.powers.get_or_build(ticks, lambda: self._product(ticks))
+
+    def advance(self, v: np.ndarray, ticks: int) -> np.ndarray:
+        """The modal states [eta; eta'] (2, m) ``ticks`` ticks after v = [eta, eta', a, a'] (4, m): by the
+        kept exponential of that length, else applying the dyadic levels' rows to v (one event location
+        visits lengths that do not repeat: cheaper than forming their product)."""
+        if ticks in self.powers:
+            return np.einsum("ijm,jm->im", self.powers[ticks], v)
+        v = v.copy()
         j = 0
         while ticks:
-            if j == len(self.E):  # the two state rows of exp(A 2^j tick), as (2, 4, m) contiguous rows
-                E = expm_batch(_augmented(self.st.h.model.basis, 1) * (self.st.tick * 2**j))
-                self.E.append(np.ascontiguousarray(E[:, :2, :].transpose(1, 2, 0)))
+            self._level_rows(j)
             if ticks & 1:
                 v[:2] = np.einsum("ijm,jm->im", self.E[j], v)
                 v[2] += v[3] * (self.st.tick * 2**j)
             ticks >>= 1
             j += 1
-        eta, rate = v[0], v[1]
-        return eta, rate
+        return v[:2]
+
+    def _level_rows(self, j: int):
+        while j >= len(self.E):  # the two state rows of exp(A 2^j tick), as (2, 4, m) contiguous rows
+            i = len(self.E)
+            E = expm_batch(_augmented(self.st.h.model.basis, 1) * (self.st.tick * 2**i))
+            self.E.append(np.ascontiguousarray(E[:, :2, :].transpose(1, 2, 0)))
+
+    def _product(self, ticks: int) -> np.ndarray:
+        m = self.st.m
+        P = np.zeros((4, 4, m))  # the running product, as full 4 x 4 per mode
+        P[[0, 1, 2, 3], [0, 1, 2, 3]] = 1.0
+        j = 0
+        while ticks:
+            self._level_rows(j)
+            if ticks & 1:  # the acceleration rows advance in closed form: a += a' 2^j tick
+                top = np.einsum("ijm,jkm->ikm", self.E[j], P)
+                P[2] += P[3] * (self.st.tick * 2**j)
+                P[:2] = top
+            ticks >>= 1
+            j += 1
+        return np.ascontiguousarray(P[:2])
 
     def response(self, k: int) -> np.ndarray:
         if k not in self.R:
@@ -141,52 +168,74 @@ def local_error(st: Stepper, ctl: _Control, before: _State, s: _State, new: _Sta
 def _interpolate(st: Stepper, ctl: _Control, s: _State, new: _State, k: int, t: float):
     """The scheme's solution at time t inside the step s -> new (level k) and the kernel there:
     (state vector, kernel tuple as _State takes it, cut modes' (z_r, z_r', energy, target))."""
+    return _interpolate_many(st, ctl, s, new, k, [t], keep=False)[0]
+
+
+def _interpolate_many(st: Stepper, ctl: _Control, s: _State, new: _State, k: int, times, keep: bool = True) -> list:
+    """:func:`_interpolate` at several times inside one step: the modal, tip, relaxation and lag states
+    of all of them at once (the window projection one matrix product), then the kernel at each. ``keep``:
+    the exponentials of these lengths are kept (the outputs' lengths repeat; an event location's do not)."""
     h, m = st.level(k).h, st.m
-    dt = t - s.t
+    dt = np.asarray(times, dtype=float) - s.t  # (K,)
     theta = dt / h
     a0, a1 = new.accel
-    x = new.x.copy()  # modes and event counts of the step (its transitions come after it)
-    ticks = round(dt / st.tick)
-    if abs(dt / st.tick - ticks) <= 1e-6:  # on the tick grid: the exponentials of the dyadic levels
-        eta, rate = ctl.advance(s.x[:m], s.x[m:2 * m], a0, (a1 - a0) / h, ticks)
-        x[:m], x[m:2 * m] = eta, rate
-    else:  # the modal propagators over the part of the step under the same linear force
-        Phi, G0, G1 = ctl.propagators(dt)
-        at = a0 + theta * (a1 - a0)  # the step's linear acceleration at t
-        eta0, rate0 = s.x[:m], s.x[m:2 * m]
-        eta = x[:m] = Phi[:, 0, 0] * eta0 + Phi[:, 0, 1] * rate0 + G0[:, 0] * a0 + G1[:, 0] * at
-        rate = x[m:2 * m] = Phi[:, 1, 0] * eta0 + Phi[:, 1, 1] * rate0 + G0[:, 1] * a0 + G1[:, 1] * at
-    x[st.i_t] = t
+    K = len(dt)
+    x = np.repeat(new.x[None, :], K, axis=0)  # modes and event counts of the step (its transitions come after it)
+    eta0, rate0 = s.x[:m], s.x[m:2 * m]
+    v = np.array([eta0, rate0, a0, (a1 - a0) / h])
+    for i, d in enumerate(dt):
+        ticks = round(d / st.tick)
+        if abs(d / st.tick - ticks) <= 1e-6:  # on the tick grid: the exponentials of the dyadic levels
+            x[i, :2 * m] = (np.einsum("ijm,jm->im", ctl.exponential(ticks), v) if keep else ctl.advance(v, ticks)).ravel()
+        else:  # the modal propagators over the part of the step under the same linear force
+            Phi, G0, G1 = ctl.propagators(d)
+            at = a0 + theta[i] * (a1 - a0)  # the step's linear acceleration at t
+            x[i, :m] = Phi[:, 0, 0] * eta0 + Phi[:, 0, 1] * rate0 + G0[:, 0] * a0 + G1[:, 0] * at
+            x[i, m:2 * m] = Phi[:, 1, 0] * eta0 + Phi[:, 1, 1] * rate0 + G0[:, 1] * a0 + G1[:, 1] * at
+    x[:, st.i_t] = np.asarray(times, dtype=float)
     mode = s.mode
     contact = np.abs(mode - FREE) > 0.5
     sl = _slip(mode)
     # slip tips: the integral of the trapezoidal rule's linear rate; stuck tips stay
-    x[st.sl_X] = s.x[st.sl_X] + np.where(sl, dt * s.Xdot + dt**2 / (2 * h) * (new.Xdot - s.Xdot), 0.0)
+    d_ = dt[:, None]
+    x[:, st.sl_X] = s.x[st.sl_X] + np.where(sl, d_ * s.Xdot + d_**2 / (2 * h) * (new.Xdot - s.Xdot), 0.0)
     p = st.h.model.params
     if p.c_tread_r > 0:  # free treads relax exactly
-        relax = np.concatenate([np.where(contact, 1.0, math.exp(-p.k_tread_r / p.c_tread_r * dt)),
-                                np.where(contact, 1.0, math.exp(-p.k_tread_t / p.c_tread_t * dt))])
-        x[st.sl_delta] = s.x[st.sl_delta] * relax
+        relax = np.concatenate([np.where(contact, 1.0, np.exp(-p.k_tread_r / p.c_tread_r * d_)),
+                                np.where(contact, 1.0, np.exp(-p.k_tread_t / p.c_tread_t * d_))], axis=1)
+        x[:, st.sl_delta] = s.x[st.sl_delta] * relax
     n3 = 3 * st.h.n
-    z_res, zdot_res, g = np.zeros(n3), np.zeros(n3), np.zeros(n3)
+    z_res, zdot_res, g = np.zeros((K, n3)), np.zeros((K, n3)), np.zeros((K, n3))
     if st.G_r is not None:  # the cut modes' lag under the step's linear target G_r Q
-        tau, E, c0, c1 = lag_coefficients(st.h.model.params.beta, dt)
         g0, g1 = s.residual[3], new.residual[3]
-        g = g0 + theta * (g1 - g0)
-        z_res = E * s.residual[0] + c0 * g0 + c1 * g
-        zdot_res = (g - z_res) / tau if tau > 0 else (z_res - s.residual[0]) / dt
-    zz = np.concatenate([st.T @ eta + st.z_cut + z_res, st.T @ rate + zdot_res])
-    kernel = (zz, *_kernel(st, zz, x, _road(st, t)))
-    residual_energy = 0.5 * float((kernel[1] * np.tile(contact, 3)) @ z_res) if st.G_r is not None else 0.0
-    return x, kernel, (z_res, zdot_res, residual_energy, g)
+        for i, d in enumerate(dt):
+            tau, E, c0, c1 = lag_coefficients(st.h.model.params.beta, d)
+            g[i] = g0 + theta[i] * (g1 - g0)
+            z_res[i] = E * s.residual[0] + c0 * g0 + c1 * g[i]
+            zdot_res[i] = (g[i] - z_res[i]) / tau if tau > 0 else (z_res[i] - s.residual[0]) / d
+    zz = np.concatenate([st.z_cut + z_res + (st.T @ x[:, :m].T).T, zdot_res + (st.T @ x[:, m:2 * m].T).T], axis=1)
+    weight = np.tile(contact, 3)
+    out = []
+    for i in range(K):
+        kernel = (zz[i], *_kernel(st, zz[i], x[i], _road(st, float(times[i]))))
+        residual_energy = 0.5 * float((kernel[1] * weight) @ z_res[i]) if st.G_r is not None else 0.0
+        out.append((x[i], kernel, (z_res[i], zdot_res[i], residual_energy, g[i])))
+    return out
 
 
 def dense_output(st: Stepper, ctl: _Control, s: _State, new: _State, k: int, t: float):
     """The history's outputs (as :meth:`_State.outputs`) at time t inside the step s -> new (level k):
     the scheme's solution there and the kernel's outputs at it."""
-    x, (_, Q, _, _, _, c, F, E_tread, level), residual = _interpolate(st, ctl, s, new, k, t)
-    eta = x[:st.m]
-    return x, c, F, float(np.sum(E_tread)) + _string_force(st, eta, t)[1] + residual[2], level
+    return dense_outputs(st, ctl, s, new, k, [t])[0]
+
+
+def dense_outputs(st: Stepper, ctl: _Control, s: _State, new: _State, k: int, times) -> list:
+    """:func:`dense_output` at several times inside one step (one batch of :func:`_interpolate_many`)."""
+    out = []
+    for t, (x, (_, Q, _, _, _, c, F, E_tread, level), residual) in zip(
+            times, _interpolate_many(st, ctl, s, new, k, times)):
+        out.append((x, c, F, float(np.sum(E_tread)) + _string_force(st, x[:st.m], t)[1] + residual[2], level))
+    return out
 
 
 def _locate(st: Stepper, state: _State, k: int):
@@ -320,12 +369,18 @@ def run_adaptive(solver, half: int, scenario, mu: float, run: dict):
             if err is not None and err < GROW and kk == k:
                 k = max(0, k - 1)
         for s0, s1, lv, t_end in pieces:
-            while len(outputs) <= n_out and grid[len(outputs)] <= t_end + 1e-12 * st.step:
-                t_out = grid[len(outputs)]
-                on_step = abs(t_out - s1.t) <= 1e-12 * st.step
-                outputs.append(s1.outputs() if on_step else dense_output(st, ctl, s0, s1, lv, t_out))
-                dense += not on_step
-                progress.advance_to(shown, t_out)
+            inside = []  # the output times inside this piece, evaluated together
+            while len(outputs) + len(inside) <= n_out and grid[len(outputs) + len(inside)] <= t_end + 1e-12 * st.step:
+                inside.append(grid[len(outputs) + len(inside)])
+            on_step = bool(inside) and abs(inside[-1] - s1.t) <= 1e-12 * st.step  # only the last can be the end
+            dense_times = inside[:-1] if on_step else inside
+            if dense_times:
+                outputs.extend(dense_outputs(st, ctl, s0, s1, lv, dense_times))
+                dense += len(dense_times)
+            if on_step:
+                outputs.append(s1.outputs())
+            if inside:
+                progress.advance_to(shown, inside[-1])
         state = after
     shown.close()
     t_post = time.perf_counter()
