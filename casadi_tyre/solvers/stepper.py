@@ -150,27 +150,33 @@ def _kernels(hybrid, compile: bool):
 
 class _Contact:
     """What the Newton iteration needs of one contact set at one step length: the rows of the contact
-    elements, the window responses to their forces and the chord iteration's inverse Newton matrix."""
+    elements, the window responses to their forces and the chord iteration's inverse Newton matrix.
+    ``like``: the same contact set at another step length, whose parts that do not depend on it (rows,
+    modal and residual columns) are shared."""
 
     def __init__(self, lv: "_Level", hybrid_T: np.ndarray, contact: np.ndarray, slip: np.ndarray, n: int,
-                 G_r: np.ndarray | None = None):
-        self.idx = np.flatnonzero(contact)
-        self.sl = np.flatnonzero(slip)
-        nc = len(self.idx)
-        self.rows = np.concatenate([f * n + self.idx for f in range(3)])
-        self.B = lv.B[:, self.rows]  # [z; zdot] of the window per unit contact force
-        cc = np.ix_(self.rows, self.rows)
-        self.Bz_cc = lv.Bz[cc].reshape(3, nc, 3, nc)
-        self.Bzd_cc = lv.Bzdot[cc].reshape(3, nc, 3, nc)
+                 G_r: np.ndarray | None = None, like: "_Contact | None" = None):
+        if like is not None:
+            self.idx, self.sl, self.rows, self.sp, self.T_rows, self.G_rows = (
+                like.idx, like.sl, like.rows, like.sp, like.T_rows, like.G_rows)
+        else:
+            self.idx = np.flatnonzero(contact)
+            self.sl = np.flatnonzero(slip)
+            self.rows = np.concatenate([f * n + self.idx for f in range(3)])
+            pos = np.full(n, -1)
+            pos[self.idx] = np.arange(len(self.idx))
+            self.sp = pos[self.sl]  # positions of the slip elements among the contact elements
+            self.T_rows = np.ascontiguousarray(hybrid_T[self.rows].T)  # modal force of the contact forces
+            #: static correction: the residual flexibility's columns of the contact forces (None without it)
+            self.G_rows = np.ascontiguousarray(G_r[:, self.rows]) if G_r is not None else None
+        nc, rows = len(self.idx), self.rows
+        # (np.take: gathers several times faster than fancy indexing with np.ix_; the same entries)
+        self.B = np.take(lv.B, rows, axis=1)  # [z; zdot] of the window per unit contact force
+        self.Bz_cc = np.take(np.take(lv.Bz, rows, axis=0), rows, axis=1).reshape(3, nc, 3, nc)
+        self.Bzd_cc = np.take(np.take(lv.Bzdot, rows, axis=0), rows, axis=1).reshape(3, nc, 3, nc)
         # relaxation factors of [delta_n, delta_t] over the step: 1 in contact, the free decay out of it
         self.relax = (np.concatenate([np.where(contact, 1.0, lv.decay[0]), np.where(contact, 1.0, lv.decay[1])])
                       if lv.decay is not None else None)
-        pos = np.full(n, -1)
-        pos[self.idx] = np.arange(nc)
-        self.sp = pos[self.sl]  # positions of the slip elements among the contact elements
-        self.T_rows = np.ascontiguousarray(hybrid_T[self.rows].T)  # modal force of the contact forces
-        #: static correction: the residual flexibility's columns of the contact forces (None without it)
-        self.G_rows = np.ascontiguousarray(G_r[:, self.rows]) if G_r is not None else None
         self.inverse = None  # inverse Newton matrix of the chord iteration
 
 
@@ -249,13 +255,14 @@ class Stepper:
         key = (k, mode.tobytes())
         entry = self.contacts.get(key)
         if entry is None:
-            entry = self.contacts[key] = _Contact(self.level(k), self.h.T, contact, slip, self.h.n, self.G_r)
+            same = [(abs(j - k), e) for (j, m), e in self.contacts.items() if m == key[1]]  # other levels
+            entry = self.contacts[key] = _Contact(self.level(k), self.h.T, contact, slip, self.h.n, self.G_r,
+                                                  like=same[0][1] if same else None)
             if BORROW:
                 # the chord iteration starts on the inverse of the same contact set at the nearest step
                 # level (an event's bisection visits ten levels with one set); the contraction test
                 # replaces it by this level's own when it contracts slowly
-                near = [(abs(j - k), e) for (j, m), e in self.contacts.items()
-                        if m == key[1] and j != k and e.inverse is not None]
+                near = [v for v in same if v[1].inverse is not None]
                 if near:
                     entry.inverse = min(near, key=lambda v: v[0])[1].inverse
             if len(self.contacts) > self.newton_cache:
