@@ -72,6 +72,10 @@ class _Control:
         self.dense = LRUDict(256)
         self.E: list[np.ndarray] = []  # per bit j: the rows of eta, eta' in exp(A 2^j tick) (2, 4, m)
         self.powers = LRUDict(256)  # the same rows of exp(A ticks tick) by ticks
+        p = st.h.model.params  # (read once: a parameter lookup costs more than the arithmetic on it)
+        #: the free treads' relaxation rates k / c (1/s) of delta_n and delta_t (None without damping)
+        self.relax_rates = (p.k_tread_r / p.c_tread_r, p.k_tread_t / p.c_tread_t) if p.c_tread_r > 0 else None
+        self.beta = p.beta
 
     def exponential(self, ticks: int) -> np.ndarray:
         """The two state rows of exp(A ticks tick) per mode, (2, 4, m) (of [eta, eta', a, a']): the product of
@@ -167,7 +171,8 @@ def local_error(st: Stepper, ctl: _Control, before: _State, s: _State, new: _Sta
 
 def _interpolate(st: Stepper, ctl: _Control, s: _State, new: _State, k: int, t: float):
     """The scheme's solution at time t inside the step s -> new (level k) and the kernel there:
-    (state vector, kernel tuple as _State takes it, cut modes' (z_r, z_r', energy, target))."""
+    (state vector, kernel tuple as _State takes it, cut modes' (z_r, z_r', energy, target) or None
+    without the static correction)."""
     return _interpolate_many(st, ctl, s, new, k, [t], keep=False)[0]
 
 
@@ -199,27 +204,30 @@ def _interpolate_many(st: Stepper, ctl: _Control, s: _State, new: _State, k: int
     # slip tips: the integral of the trapezoidal rule's linear rate; stuck tips stay
     d_ = dt[:, None]
     x[:, st.sl_X] = s.x[st.sl_X] + np.where(sl, d_ * s.Xdot + d_**2 / (2 * h) * (new.Xdot - s.Xdot), 0.0)
-    p = st.h.model.params
-    if p.c_tread_r > 0:  # free treads relax exactly
-        relax = np.concatenate([np.where(contact, 1.0, np.exp(-p.k_tread_r / p.c_tread_r * d_)),
-                                np.where(contact, 1.0, np.exp(-p.k_tread_t / p.c_tread_t * d_))], axis=1)
+    if ctl.relax_rates is not None:  # free treads relax exactly
+        k_n, k_t = ctl.relax_rates
+        relax = np.concatenate([np.where(contact, 1.0, np.exp(-k_n * d_)), np.where(contact, 1.0, np.exp(-k_t * d_))],
+                               axis=1)
         x[:, st.sl_delta] = s.x[st.sl_delta] * relax
-    n3 = 3 * st.h.n
-    z_res, zdot_res, g = np.zeros((K, n3)), np.zeros((K, n3)), np.zeros((K, n3))
+    zz = np.concatenate([st.z_cut + (st.T @ x[:, :m].T).T, (st.T @ x[:, m:2 * m].T).T], axis=1)
     if st.G_r is not None:  # the cut modes' lag under the step's linear target G_r Q
-        g0, g1 = s.residual[3], new.residual[3]
-        for i, d in enumerate(dt):
-            tau, E, c0, c1 = lag_coefficients(st.h.model.params.beta, d)
-            g[i] = g0 + theta[i] * (g1 - g0)
-            z_res[i] = E * s.residual[0] + c0 * g0 + c1 * g[i]
-            zdot_res[i] = (g[i] - z_res[i]) / tau if tau > 0 else (z_res[i] - s.residual[0]) / d
-    zz = np.concatenate([st.z_cut + z_res + (st.T @ x[:, :m].T).T, zdot_res + (st.T @ x[:, m:2 * m].T).T], axis=1)
-    weight = np.tile(contact, 3)
+        n3 = 3 * st.h.n
+        g0, g1, z0 = s.residual[3], new.residual[3], s.residual[0]
+        tau, E, c0, c1 = np.array([lag_coefficients(ctl.beta, d) for d in dt]).T[:, :, None]
+        g = g0 + theta[:, None] * (g1 - g0)
+        z_res = E * z0 + c0 * g0 + c1 * g
+        zdot_res = (g - z_res) / tau if ctl.beta > 0 else (z_res - z0) / d_
+        zz[:, :n3] += z_res
+        zz[:, n3:] += zdot_res
+        weight = np.tile(contact, 3)
     out = []
     for i in range(K):
         kernel = (zz[i], *_kernel(st, zz[i], x[i], _road(st, float(times[i]))))
-        residual_energy = 0.5 * float((kernel[1] * weight) @ z_res[i]) if st.G_r is not None else 0.0
-        out.append((x[i], kernel, (z_res[i], zdot_res[i], residual_energy, g[i])))
+        if st.G_r is not None:
+            residual = (z_res[i], zdot_res[i], 0.5 * float((kernel[1] * weight) @ z_res[i]), g[i])
+        else:
+            residual = None
+        out.append((x[i], kernel, residual))
     return out
 
 
@@ -234,7 +242,8 @@ def dense_outputs(st: Stepper, ctl: _Control, s: _State, new: _State, k: int, ti
     out = []
     for t, (x, (_, Q, _, _, _, c, F, E_tread, level), residual) in zip(
             times, _interpolate_many(st, ctl, s, new, k, times)):
-        out.append((x, c, F, float(np.sum(E_tread)) + _string_force(st, x[:st.m], t)[1] + residual[2], level))
+        residual_energy = residual[2] if residual is not None else 0.0
+        out.append((x, c, F, float(np.sum(E_tread)) + _string_force(st, x[:st.m], t)[1] + residual_energy, level))
     return out
 
 

@@ -170,10 +170,11 @@ class _Contact:
             #: static correction: the residual flexibility's columns of the contact forces (None without it)
             self.G_rows = np.ascontiguousarray(G_r[:, self.rows]) if G_r is not None else None
         nc, rows = len(self.idx), self.rows
-        # (np.take: gathers several times faster than fancy indexing with np.ix_; the same entries)
+        # (np.take: gathers several times faster than fancy indexing with np.ix_; the contact block of
+        # B_z and B_zdot are rows of B's contact columns, B = [B_z; B_zdot])
         self.B = np.take(lv.B, rows, axis=1)  # [z; zdot] of the window per unit contact force
-        self.Bz_cc = np.take(np.take(lv.Bz, rows, axis=0), rows, axis=1).reshape(3, nc, 3, nc)
-        self.Bzd_cc = np.take(np.take(lv.Bzdot, rows, axis=0), rows, axis=1).reshape(3, nc, 3, nc)
+        self.Bz_cc = np.take(self.B, rows, axis=0).reshape(3, nc, 3, nc)
+        self.Bzd_cc = np.take(self.B, rows + 3 * n, axis=0).reshape(3, nc, 3, nc)
         # relaxation factors of [delta_n, delta_t] over the step: 1 in contact, the free decay out of it
         self.relax = (np.concatenate([np.where(contact, 1.0, lv.decay[0]), np.where(contact, 1.0, lv.decay[1])])
                       if lv.decay is not None else None)
