@@ -155,3 +155,37 @@ def test_the_solver_grows_a_too_small_window(reduced):
     assert run.element_mode.shape == (len(run.window_nodes), len(run.t_s)) and run.road_level_m.shape == run.t_s.shape
     small = solver._run_window(first, scenario, 1.0, solver.options.run_options())
     assert solver.window_problem(small) != ""
+
+
+def _closed_form_tips(model, eta, nodes):
+    """Free tread tips p = (R + u_r) e_r + u_theta e_theta + l_tread n(theta + beta) (MODEL.md 4), numpy."""
+    z, th, p = model.node_states(eta, nodes), model.theta[nodes], model.params
+    e_r, e_t = np.array([np.sin(th), -np.cos(th)]), np.array([np.cos(th), np.sin(th)])
+    n = np.array([np.sin(th + z[2]), -np.cos(th + z[2])])
+    return (p.R + z[0]) * e_r + z[1] * e_t + p.l_tread * n
+
+
+def test_window_check_tips_and_first_penetration(reduced):
+    """The window check's compiled tips of the whole belt (one buffered call a time) are the tread kernel's
+    (TyreModel.free_tips on the virtual machine) and the closed form; with a window made too narrow, it
+    reports the first checked time at which a tip outside it is below the road (found here by a loop)."""
+    import types
+
+    solver = reduced.transient_solver(method="stepper", progress=False)
+    run = solver.run(Scenario(0.03, ramp_time=0.02, hold_time=0.01), 1.0)
+    model, tips_of = reduced.model, solver._free_tips()
+    nodes = np.arange(model.params.n_nodes)
+    for k in (0, len(run.t_s) // 2, len(run.t_s) - 1):
+        tips = tips_of(run.eta[:, k])
+        # measured: 1.1e-16 m from both (the tips are ~0.3 m: rounding)
+        np.testing.assert_allclose(tips, model.free_tips(run.eta[:, k], nodes), rtol=0, atol=1e-15)
+        np.testing.assert_allclose(tips, _closed_form_tips(model, run.eta[:, k], nodes), rtol=0, atol=1e-15)
+    narrow = run.window_nodes[len(run.window_nodes) // 2 + 3:len(run.window_nodes) // 2 + 6]  # beside the centre
+    fake = types.SimpleNamespace(t_s=run.t_s, element_mode=np.full((len(narrow), len(run.t_s)), FREE), eta=run.eta,
+                                 window_nodes=narrow, road_level_m=run.road_level_m)
+    outside = np.setdiff1d(nodes, narrow)
+    first = next(k for k in range(0, len(run.t_s), max(1, len(run.t_s) // 50))
+                 if np.any(_closed_form_tips(model, run.eta[:, k], outside)[1] < run.road_level_m[k]))
+    assert first > 0
+    assert solver.window_problem(fake) == f"a tread tip outside the window penetrated the road at t = {run.t_s[first]:.4g} s"
+    assert solver.window_problem(run) == ""

@@ -35,7 +35,7 @@ import casadi as ca
 import numpy as np
 
 from .. import progress
-from ..buffers import Buffered
+from ..buffers import Buffered, NumpyCall
 from ..codegen import compile_functions
 from ..errors import SolverError
 from ..lru import LRUDict
@@ -201,7 +201,7 @@ class Stepper:
         self.compiled = _KERNELS.get_or_build(key, lambda: _kernels(hybrid, compile))
         self.owns_build = built  # its first run reports the compile (later runs and other tyres: 0)
         fns = list(self.compiled.functions.values())
-        self.transition = fns[1]
+        self.transition = NumpyCall(fns[1])  # through buffers: no DM conversion of its 11 inputs per event
         self.kernel = Buffered(fns[0])
         self.string = Buffered(fns[2]) if model.string is not None else None
         self.p = model.p
@@ -216,7 +216,7 @@ class Stepper:
         self.elements = slice(L.X.start, L.mode.stop)  # [X, delta_n, delta_t, mode] of the state
         # the layout's slices and the constant modal data, read once (the layout computes them per access)
         self.m = model.basis.n_modes
-        self.sl_X, self.sl_dn, self.sl_dt, self.i_t = L.X, L.delta_n, L.delta_t, L.t
+        self.sl_X, self.sl_dn, self.sl_dt, self.sl_mode, self.i_t = L.X, L.delta_n, L.delta_t, L.mode, L.t
         assert L.delta_t.start == L.delta_n.stop
         self.sl_delta = slice(L.delta_n.start, L.delta_t.stop)  # [delta_n, delta_t]
         self.T = np.ascontiguousarray(hybrid.T)
@@ -369,8 +369,8 @@ class _State:
         self.st, self.x, self.par, self.ticks = st, x, par, ticks
         self.dt_prev = dt_prev or st.step
         h = st.h
-        x[st.layout.t] = self.t = ticks * st.tick
-        eta, eta_dot = x[st.layout.eta], x[st.layout.eta_dot]
+        x[st.i_t] = self.t = ticks * st.tick
+        eta, eta_dot = x[:st.m], x[st.m:2 * st.m]
         # static correction: window states z_r of the cut modes, their rate, energy and the target G_r Q
         # (zero without it)
         self.residual = residual if residual is not None else (np.zeros(3 * h.n), np.zeros(3 * h.n), 0.0,
@@ -390,7 +390,7 @@ class _State:
 
     @property
     def mode(self):
-        return self.x[self.st.layout.mode]
+        return self.x[self.st.sl_mode]
 
     def outputs(self):
         """(state, contact points, forces, tread + string energy, road level) for the history."""
@@ -475,9 +475,9 @@ def _apply_transition(st: Stepper, state: _State) -> _State:
     out = st.transition(st.theta, state.zz[:3 * n].reshape(3, n), state.zz[3 * n:].reshape(3, n), X, dfree,
                         mode[None, :],
                         level, rate, state.par[0], st.p, fire)
-    new_mode = np.asarray(out[2]).ravel()
-    x[L.X] = np.asarray(out[0]).ravel()
-    d = np.asarray(out[1])
+    new_mode = out[2].ravel()
+    x[L.X] = out[0].ravel()
+    d = out[1]
     x[L.delta_n], x[L.delta_t] = d[0], d[1]
     x[L.events] += transition_counts(mode, new_mode)
     x[L.mode] = new_mode
