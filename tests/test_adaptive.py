@@ -162,3 +162,30 @@ def test_string_sidewall_error_control():
     # measured 7.0e-7 and 2.5e-6
     assert np.sqrt(np.mean((run.eta - ref.eta) ** 2)) <= 2e-6 * np.abs(ref.eta).max()
     assert abs(run.final.vertical_load_N / ref.final.vertical_load_N - 1) <= 7e-6
+
+
+def test_outputs_of_a_step_together_equal_each_alone(small, monkeypatch):
+    """The history's outputs inside one step are evaluated together (the exponentials of their lengths
+    formed as products and kept, one window projection for all); each one alone, with the dyadic levels'
+    exponentials applied to the state one after the other (the event location's path), is the same point
+    to rounding: state, contact points, forces and energy."""
+    from casadi_tyre.solvers import adaptive
+
+    seen = []
+    together = adaptive.dense_outputs
+
+    def record(st, ctl, s, new, k, times):
+        out = together(st, ctl, s, new, k, times)
+        seen.append((len(times), [(adaptive._interpolate(st, ctl, s, new, k, t), o) for t, o in zip(times, out)]))
+        return out
+
+    monkeypatch.setattr(adaptive, "dense_outputs", record)
+    _run(small, step_control="adaptive", step_rtol=1e-1, step_atol=1e-7, output_dt=5e-5)
+    assert max(n for n, _ in seen) >= 2  # measured: up to 10 in a step, 799 in all  # some steps hold several outputs
+    worst = 0.0
+    for _, pairs in seen:
+        for (x, kernel, _), (x_b, c_b, F_b, _, _) in pairs:
+            scale = np.abs(x).max()
+            worst = max(worst, np.abs(x - x_b).max() / scale, np.abs(kernel[5] - c_b).max() / np.abs(c_b).max(),
+                        np.abs(kernel[6] - F_b).max() / max(np.abs(F_b).max(), 1.0))
+    assert worst <= 5e-13  # measured 8.5e-14 (relative to the largest of each)
