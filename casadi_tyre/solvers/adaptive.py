@@ -25,7 +25,9 @@ steps of the finer levels, as with the fixed step). The history is dense output:
 output time inside a step the state is the scheme's own solution there (the modal propagators over the
 part of the step with the same linear force, the tips by the trapezoidal rate, the free treads'
 relaxation and the cut modes' lag), and the contact points, forces and energy are the kernel's at that
-state, so the history does not depend on where the steps fall.
+state, so the history does not depend on where the steps fall. The outputs inside one step are evaluated
+together (their modal states by the exponentials of their lengths, kept as those lengths repeat; one
+window projection for all; the kernel at each).
 """
 
 from __future__ import annotations
@@ -231,14 +233,9 @@ def _interpolate_many(st: Stepper, ctl: _Control, s: _State, new: _State, k: int
     return out
 
 
-def dense_output(st: Stepper, ctl: _Control, s: _State, new: _State, k: int, t: float):
-    """The history's outputs (as :meth:`_State.outputs`) at time t inside the step s -> new (level k):
-    the scheme's solution there and the kernel's outputs at it."""
-    return dense_outputs(st, ctl, s, new, k, [t])[0]
-
-
 def dense_outputs(st: Stepper, ctl: _Control, s: _State, new: _State, k: int, times) -> list:
-    """:func:`dense_output` at several times inside one step (one batch of :func:`_interpolate_many`)."""
+    """The history's outputs (as :meth:`_State.outputs`) at the times inside the step s -> new (level k):
+    the scheme's solution there and the kernel's outputs at it (one batch of :func:`_interpolate_many`)."""
     out = []
     for t, (x, (_, Q, _, _, _, c, F, E_tread, level), residual) in zip(
             times, _interpolate_many(st, ctl, s, new, k, times)):
