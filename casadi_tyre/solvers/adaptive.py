@@ -153,7 +153,7 @@ def local_error(st: Stepper, ctl: _Control, before: _State, s: _State, new: _Sta
     y0, y1 = s.x[:2 * m], new.x[:2 * m]
     err = float(np.max(np.abs(e.ravel()) / (atol + rtol * np.maximum(np.abs(y0), np.abs(y1)))))
     if st.G_r is not None:  # the cut modes' lag under the linear target g = G_r Q: e = r(h) g''
-        tau = st.h.model.params.beta
+        tau = ctl.beta
         if tau > 0:
             E = math.exp(-h / tau)
             r = 0.5 * tau * ((1.0 - E) * (2.0 * tau + h) - 2.0 * h)  # -h^3 / (12 tau) for h << tau, 0 for h >> tau
