@@ -50,10 +50,11 @@ def _run(tyre, **options):
 @pytest.mark.parametrize("sidewall", ["linear", "string"])
 def test_integrator_reused_after_parameter_change(counting, sidewall):
     first = _run(Tyre(sidewall=sidewall, modes=MODES), method="integrator")
-    assert counting == [f"transient_{sidewall}"] and first.solver.extra["compile_time_s"] > 0
+    # the integrator, and the window check's free tips (after the run)
+    assert counting == [f"transient_{sidewall}", "free_tips_400"] and first.solver.extra["compile_time_s"] > 0
     changed = Tyre(sidewall=sidewall, modes=MODES, overrides=CHANGED)
     second = _run(changed, method="integrator")
-    assert counting == [f"transient_{sidewall}"]  # no new code generated
+    assert counting == [f"transient_{sidewall}", "free_tips_400"]  # no new code generated
     assert second.to_dict()["integrator"]["compile_time_s"] == 0.0
     assert second.solver.extra["compiled"] is True
     # the new parameters took effect: a stiffer tread under more pressure carries a different load
@@ -68,9 +69,9 @@ def test_integrator_reused_after_parameter_change(counting, sidewall):
 def test_stepper_reused_after_parameter_change(counting):
     params = load_parameters().with_overrides(n_nodes=80)  # complete model of 82 modes: stiff, stepper
     first = _run(Tyre(params), method="stepper")
-    assert counting == ["stepper_linear"]
+    assert counting == ["stepper_linear", "free_tips_80"]
     second = _run(Tyre(params.with_overrides(CHANGED)), method="stepper")
-    assert counting == ["stepper_linear"] and second.solver.extra["compile_time_s"] == 0.0
+    assert counting == ["stepper_linear", "free_tips_80"] and second.solver.extra["compile_time_s"] == 0.0
     assert abs(second.final.vertical_load_N / first.final.vertical_load_N - 1) > 0.02
     clear_structural_caches()
     fresh = _run(Tyre(params.with_overrides(CHANGED)), method="stepper", compile=False)

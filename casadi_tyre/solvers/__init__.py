@@ -9,8 +9,8 @@ def clear_caches() -> None:
     code on disk stays. They rebuild on next use."""
     from . import newton, static_nlp, stepper, transient
 
-    for cache in (static_nlp._NLPS, static_nlp._GRAMS, transient._FUNCTIONS, transient._INTEGRATORS, stepper._KERNELS,
-                  newton._KERNELS):
+    for cache in (static_nlp._NLPS, static_nlp._GRAMS, transient._FUNCTIONS, transient._INTEGRATORS, transient._FREE_TIPS,
+                  stepper._KERNELS, newton._KERNELS):
         cache.clear()
 
 

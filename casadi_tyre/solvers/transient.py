@@ -80,6 +80,9 @@ RUN_INPUTS = ("mu", "deflection", "ramp_time", "ramp_start", "level0")
 _FUNCTIONS = LRUDict(8)
 #: Compiled integrators by (model structure, window, plugin, build options).
 _INTEGRATORS = LRUDict(8)
+#: The window check's free tips of the whole belt through buffers, by (n_nodes, compiled); parameters are
+#: runtime inputs (each call sets them).
+_FREE_TIPS = LRUDict(8)
 
 
 class HybridFunctions:
@@ -380,11 +383,11 @@ class TransientSolver:
 
     def _free_tips(self) -> Callable[[np.ndarray], np.ndarray]:
         """eta -> the free tread tips (2 x n_nodes, m) of every node: the tread kernel mapped over the belt,
-        compiled (with the compile option; kept in this solver's cache) and called through buffers (the model's own
+        compiled (with the compile option; shared by every tyre of n_nodes nodes) and called through buffers (the model's own
         :meth:`TyreModel.free_tips` converts to and from DM per call: 1.3 ms against ~0.05 ms)."""
         model = self.model
         N = model.params.n_nodes
-        call = self.cached(("free tips",), lambda: Buffered(compile_functions(
+        call = _FREE_TIPS.get_or_build((N, self.options.compile), lambda: Buffered(compile_functions(
             f"free_tips_{N}", [free_tips_function(N, N)], self.options.compile).functions["free_tips"]))
         call.args[0][:] = model.theta
         call.args[2][:] = np.asarray(model.p, dtype=float).ravel()
