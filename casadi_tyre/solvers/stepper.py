@@ -35,7 +35,7 @@ import casadi as ca
 import numpy as np
 
 from .. import progress
-from ..buffers import Buffered
+from ..buffers import Buffered, NumpyCall
 from ..codegen import compile_functions
 from ..errors import SolverError
 from ..lru import LRUDict
@@ -150,27 +150,34 @@ def _kernels(hybrid, compile: bool):
 
 class _Contact:
     """What the Newton iteration needs of one contact set at one step length: the rows of the contact
-    elements, the window responses to their forces and the chord iteration's inverse Newton matrix."""
+    elements, the window responses to their forces and the chord iteration's inverse Newton matrix.
+    ``like``: the same contact set at another step length, whose parts that do not depend on it (rows,
+    modal and residual columns) are shared."""
 
     def __init__(self, lv: "_Level", hybrid_T: np.ndarray, contact: np.ndarray, slip: np.ndarray, n: int,
-                 G_r: np.ndarray | None = None):
-        self.idx = np.flatnonzero(contact)
-        self.sl = np.flatnonzero(slip)
-        nc = len(self.idx)
-        self.rows = np.concatenate([f * n + self.idx for f in range(3)])
-        self.B = lv.B[:, self.rows]  # [z; zdot] of the window per unit contact force
-        cc = np.ix_(self.rows, self.rows)
-        self.Bz_cc = lv.Bz[cc].reshape(3, nc, 3, nc)
-        self.Bzd_cc = lv.Bzdot[cc].reshape(3, nc, 3, nc)
+                 G_r: np.ndarray | None = None, like: "_Contact | None" = None):
+        if like is not None:
+            self.idx, self.sl, self.rows, self.sp, self.T_rows, self.G_rows = (
+                like.idx, like.sl, like.rows, like.sp, like.T_rows, like.G_rows)
+        else:
+            self.idx = np.flatnonzero(contact)
+            self.sl = np.flatnonzero(slip)
+            self.rows = np.concatenate([f * n + self.idx for f in range(3)])
+            pos = np.full(n, -1)
+            pos[self.idx] = np.arange(len(self.idx))
+            self.sp = pos[self.sl]  # positions of the slip elements among the contact elements
+            self.T_rows = np.ascontiguousarray(hybrid_T[self.rows].T)  # modal force of the contact forces
+            #: static correction: the residual flexibility's columns of the contact forces (None without it)
+            self.G_rows = np.ascontiguousarray(G_r[:, self.rows]) if G_r is not None else None
+        nc, rows = len(self.idx), self.rows
+        # (np.take: gathers several times faster than fancy indexing with np.ix_; the contact block of
+        # B_z and B_zdot are rows of B's contact columns, B = [B_z; B_zdot])
+        self.B = np.take(lv.B, rows, axis=1)  # [z; zdot] of the window per unit contact force
+        self.Bz_cc = np.take(self.B, rows, axis=0).reshape(3, nc, 3, nc)
+        self.Bzd_cc = np.take(self.B, rows + 3 * n, axis=0).reshape(3, nc, 3, nc)
         # relaxation factors of [delta_n, delta_t] over the step: 1 in contact, the free decay out of it
         self.relax = (np.concatenate([np.where(contact, 1.0, lv.decay[0]), np.where(contact, 1.0, lv.decay[1])])
                       if lv.decay is not None else None)
-        pos = np.full(n, -1)
-        pos[self.idx] = np.arange(nc)
-        self.sp = pos[self.sl]  # positions of the slip elements among the contact elements
-        self.T_rows = np.ascontiguousarray(hybrid_T[self.rows].T)  # modal force of the contact forces
-        #: static correction: the residual flexibility's columns of the contact forces (None without it)
-        self.G_rows = np.ascontiguousarray(G_r[:, self.rows]) if G_r is not None else None
         self.inverse = None  # inverse Newton matrix of the chord iteration
 
 
@@ -194,7 +201,7 @@ class Stepper:
         self.compiled = _KERNELS.get_or_build(key, lambda: _kernels(hybrid, compile))
         self.owns_build = built  # its first run reports the compile (later runs and other tyres: 0)
         fns = list(self.compiled.functions.values())
-        self.transition = fns[1]
+        self.transition = NumpyCall(fns[1])  # through buffers: no DM conversion of its 11 inputs per event
         self.kernel = Buffered(fns[0])
         self.string = Buffered(fns[2]) if model.string is not None else None
         self.p = model.p
@@ -209,7 +216,7 @@ class Stepper:
         self.elements = slice(L.X.start, L.mode.stop)  # [X, delta_n, delta_t, mode] of the state
         # the layout's slices and the constant modal data, read once (the layout computes them per access)
         self.m = model.basis.n_modes
-        self.sl_X, self.sl_dn, self.sl_dt, self.i_t = L.X, L.delta_n, L.delta_t, L.t
+        self.sl_X, self.sl_dn, self.sl_dt, self.sl_mode, self.i_t = L.X, L.delta_n, L.delta_t, L.mode, L.t
         assert L.delta_t.start == L.delta_n.stop
         self.sl_delta = slice(L.delta_n.start, L.delta_t.stop)  # [delta_n, delta_t]
         self.T = np.ascontiguousarray(hybrid.T)
@@ -249,13 +256,14 @@ class Stepper:
         key = (k, mode.tobytes())
         entry = self.contacts.get(key)
         if entry is None:
-            entry = self.contacts[key] = _Contact(self.level(k), self.h.T, contact, slip, self.h.n, self.G_r)
+            same = [(abs(j - k), e) for (j, m), e in self.contacts.items() if m == key[1]]  # other levels
+            entry = self.contacts[key] = _Contact(self.level(k), self.h.T, contact, slip, self.h.n, self.G_r,
+                                                  like=same[0][1] if same else None)
             if BORROW:
                 # the chord iteration starts on the inverse of the same contact set at the nearest step
                 # level (an event's bisection visits ten levels with one set); the contraction test
                 # replaces it by this level's own when it contracts slowly
-                near = [(abs(j - k), e) for (j, m), e in self.contacts.items()
-                        if m == key[1] and j != k and e.inverse is not None]
+                near = [v for v in same if v[1].inverse is not None]
                 if near:
                     entry.inverse = min(near, key=lambda v: v[0])[1].inverse
             if len(self.contacts) > self.newton_cache:
@@ -361,8 +369,8 @@ class _State:
         self.st, self.x, self.par, self.ticks = st, x, par, ticks
         self.dt_prev = dt_prev or st.step
         h = st.h
-        x[st.layout.t] = self.t = ticks * st.tick
-        eta, eta_dot = x[st.layout.eta], x[st.layout.eta_dot]
+        x[st.i_t] = self.t = ticks * st.tick
+        eta, eta_dot = x[:st.m], x[st.m:2 * st.m]
         # static correction: window states z_r of the cut modes, their rate, energy and the target G_r Q
         # (zero without it)
         self.residual = residual if residual is not None else (np.zeros(3 * h.n), np.zeros(3 * h.n), 0.0,
@@ -382,7 +390,7 @@ class _State:
 
     @property
     def mode(self):
-        return self.x[self.st.layout.mode]
+        return self.x[self.st.sl_mode]
 
     def outputs(self):
         """(state, contact points, forces, tread + string energy, road level) for the history."""
@@ -467,9 +475,9 @@ def _apply_transition(st: Stepper, state: _State) -> _State:
     out = st.transition(st.theta, state.zz[:3 * n].reshape(3, n), state.zz[3 * n:].reshape(3, n), X, dfree,
                         mode[None, :],
                         level, rate, state.par[0], st.p, fire)
-    new_mode = np.asarray(out[2]).ravel()
-    x[L.X] = np.asarray(out[0]).ravel()
-    d = np.asarray(out[1])
+    new_mode = out[2].ravel()
+    x[L.X] = out[0].ravel()
+    d = out[1]
     x[L.delta_n], x[L.delta_t] = d[0], d[1]
     x[L.events] += transition_counts(mode, new_mode)
     x[L.mode] = new_mode
