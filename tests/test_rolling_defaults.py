@@ -29,9 +29,9 @@ def test_steady_and_transient_defaults_agree():
 #   undamped tread: -0.054 W of 228 W (-0.024 %) / +1.39 %
 UNDAMPED = {"c_tread_r": 0.0, "c_tread_t": 0.0}
 GRID = [
-    ("K=1", {}, dict(deflection=0.02, slip=1.0), 1e-3),
-    ("K=-0.99", {}, dict(deflection=0.02, slip=-0.99), 1e-3),
-    ("K=0.05", {}, dict(deflection=0.02, slip=0.05), 3e-3),
+    ("K=1", {}, dict(deflection=0.02, slip=1.0), 3e-4),
+    ("K=-0.99", {}, dict(deflection=0.02, slip=-0.99), 5e-7),
+    ("K=0.05", {}, dict(deflection=0.02, slip=0.05), 1e-3),
     ("V=40", {}, dict(deflection=0.02, speed=40.0), 5e-3),
     ("d=1mm", {}, dict(deflection=0.001, refine=8), 1e-2),
     ("d=5mm", {}, dict(deflection=0.005), 5e-3),
