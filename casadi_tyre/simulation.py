@@ -139,7 +139,7 @@ class Tyre:
 
     def rolling_solver(self, **options: Any):
         """The (cached) steady rolling solver for :class:`~casadi_tyre.solvers.rolling.RollingOptions`
-        ``options`` (refine, window_margin, tol, max_iter, verbose, scheme, edge)."""
+        ``options`` (refine, window_margin, tol, max_iter, verbose, scheme, edge, stick_slip)."""
         from .solvers.rolling import RollingOptions, SteadyRollingSolver
 
         try:

@@ -9,7 +9,7 @@ and the large-slip limit |F_x| -> mu F_z. Measured: tsotras2009, d = 20 mm, V = 
 import numpy as np
 import pytest
 
-from casadi_tyre import Tyre
+from casadi_tyre import ParameterError, Tyre
 from casadi_tyre.solvers import rolling_system
 from casadi_tyre.solvers.rolling import RollingOptions, SteadyRollingSolver
 from casadi_tyre.solvers.rolling_edge import kink_weights, stick_slip
@@ -58,7 +58,7 @@ def test_stick_slip_boundary_is_the_stick_side_excess_crossing():
 def test_jacobian_with_a_located_stick_slip_boundary_matches_finite_differences():
     """The assembled Jacobian at a converged driven state (torque 1500 N*m, refine 2, exact complementarity)
     with a stick -> slip boundary located inside its interval, against central differences."""
-    solver = SteadyRollingSolver(Tyre("tsotras2009", modes=600.0).model, RollingOptions(refine=2, scheme="bdf2"))
+    solver = SteadyRollingSolver(Tyre("tsotras2009", modes=600.0).model, RollingOptions(refine=2, scheme="bdf2", stick_slip="located"))
     r = solver.solve(D, V, torque=1500.0)
     half = r.solver["window_half_nodes"]
     stats = {"iterations": 0, "stages": 0}
@@ -87,7 +87,7 @@ def test_located_stick_slip_keeps_the_power_balance_and_the_sliding_limit(slip, 
     # measured (1000 Hz, refine 4): K = 0.05 balance error -1.98 W of 5044 W input (3.9e-4; boundary resolved to
     # one point: -1.91 W), F_x 7766.32 N (7766.43); K = 1: -7.56 W of 92275 W (8.2e-5), every element slides (no boundary),
     # |F_x| / (mu F_z) - 1 = 1.45e-8
-    r = Tyre("tsotras2009", modes=1000.0).rolling_solver(refine=4, scheme="bdf2").solve(D, V, slip=slip)
+    r = Tyre("tsotras2009", modes=1000.0).rolling_solver(refine=4, scheme="bdf2", stick_slip="located").solve(D, V, slip=slip)
     err, power = r.power_W["balance_error"], r.power_W["input"]
     print("balance", err, "of", power, "F_x", r.longitudinal_force_N, "F_z", r.vertical_load_N)
     assert abs(err) < balance * power
@@ -108,7 +108,7 @@ def test_located_stick_slip_makes_the_slip_curve_smooth(monkeypatch):
     K = np.linspace(0.005, 0.05, 40)[:27]
 
     def sweep():
-        solver = tyre.rolling_solver(refine=4, scheme="bdf2")
+        solver = tyre.rolling_solver(refine=4, scheme="bdf2", stick_slip="located")
         return np.array([solver.solve(D, V, slip=float(k)).longitudinal_force_N for k in K])
 
     located = sweep()
@@ -126,6 +126,13 @@ def test_driven_longitudinal_force_converges_at_second_order():
     # 7766.323 N, order 2.30 (boundary resolved to one point: 7733.441 / 7760.488 / 7766.431, 2.19; refine 8 / 16:
     # 7767.089 / 7767.266, one point 7767.051 / 7767.258)
     tyre = Tyre("tsotras2009", modes=1000.0)
-    F = [tyre.rolling_solver(refine=k, scheme="bdf2").solve(D, V, slip=0.05).longitudinal_force_N for k in (1, 2, 4)]
+    F = [tyre.rolling_solver(refine=k, scheme="bdf2", stick_slip="located").solve(D, V, slip=0.05).longitudinal_force_N for k in (1, 2, 4)]
     d = np.diff(F)
     assert d[0] > 0 and d[1] > 0 and np.log2(d[0] / d[1]) > 2.0
+
+
+def test_stick_slip_option_is_checked_and_opt_in():
+    # opt-in until the transient has the matching device (the settled transient is the default's solution)
+    assert RollingOptions().stick_slip == "node"
+    with pytest.raises(ParameterError, match="stick_slip = 'cut' is not valid"):
+        RollingOptions(stick_slip="cut")

@@ -89,9 +89,17 @@ class RollingOptions:
     # scheme "bdf2", "node" with "euler" (with first-order transport the located edge only removes the part of
     # the edge error that cancels the interior upwinding error, 9.4)
     edge: str | None = None
+    # stick/slip boundary: "node" (resolved to one point, default) or "located" (between two points, cut cells:
+    # F_x(K) smooth; with edge "located" only, 9.4). Opt-in until the transient has the matching device: the
+    # settled transient is the steady "node" solution (with "located" its pressure differs by 6 % of the peak
+    # at the boundary's cells at K = 0.05, where the reported forces carry the cut weights)
+    stick_slip: str = "node"
 
     def __post_init__(self):
         check_scheme(self.scheme)
+        if self.stick_slip not in EDGES:
+            raise ParameterError(f"stick_slip = {self.stick_slip!r} is not valid; choose one of "
+                                 f"{', '.join(map(repr, EDGES))} (the boundary resolved to one point, or located between two)")
         if self.edge is None:
             object.__setattr__(self, "edge", "located" if self.scheme == "bdf2" else "node")
         if self.edge not in EDGES:

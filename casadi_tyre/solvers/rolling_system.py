@@ -69,6 +69,7 @@ class _System:
         a, wgt = ca.SX.sym("a", 3), ca.SX.sym("w")
         self.coef = np.array(coef, dtype=float)  # the scheme's upwind weights (rolling.SCHEMES)
         self.located = edge == "located"
+        self.kinked = self.located and solver.options.stick_slip == "located"  # stick/slip boundaries located
         rate = (a[0] * d + a[1] * dp + a[2] * dpp) * (-om / g.dtheta)  # upwind along the characteristic (Omega_z < 0)
         F, Q, q, q_rate, power, E = solver.kernel(theta, z, dz, d, rate, om, pp)
         slip = q_rate[0] + V
@@ -189,7 +190,7 @@ class _System:
     def fields(self, x, par) -> list[np.ndarray]:
         """[F, q, q_rate, power, E, rate, slip speed, gap] per window point (F, power: weighted)."""
         args = self._split(x, par)[2]
-        if self.located:  # the stick/slip boundaries' weights on the forces
+        if self.kinked:  # the stick/slip boundaries' weights on the forces
             out, = self.local_r(*args)
             exact = np.r_[par[:4], 0.0, par[5:]]  # the boundaries of the exact complementarity (not par's eps)
             args = args[:8] + (args[8] + self.kinks(out, exact)[0],) + args[9:]
@@ -224,7 +225,7 @@ class _System:
         else:
             out, = self.local_r(*args)
         kinks = []
-        if self.located:  # the stick/slip boundaries: weights w + dw on the contact integrals
+        if self.kinked:  # the stick/slip boundaries: weights w + dw on the contact integrals
             dw, kinks = self.kinks(out, par)
             if kinks:
                 w = args[8]
