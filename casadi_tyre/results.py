@@ -539,6 +539,9 @@ class RollingResult(_Pressures):
     power_W: dict = field(default_factory=dict)
     solver: dict = field(default_factory=dict)
     history: dict | None = field(default=None, repr=False)  # transient: arrays per step (t_s, forces, ...)
+    # the contact integrals' weight of each element's force (1, but at a located stick/slip boundary's cells,
+    # docs/MODEL.md 9.4: the kink weights); force_*_N and the pressures are the elements' own (point) values
+    force_weight: np.ndarray | None = field(default=None, repr=False)
     snapshots: list = field(default_factory=list, repr=False)  # transient: contact fields at requested times
 
     @property
@@ -547,11 +550,11 @@ class RollingResult(_Pressures):
 
     @property
     def vertical_load_N(self) -> float:
-        return float(self.force_y_N.sum())
+        return float(self.force_y_N.sum() if self.force_weight is None else self.force_y_N @ self.force_weight)
 
     @property
     def longitudinal_force_N(self) -> float:
-        return float(self.force_x_N.sum())
+        return float(self.force_x_N.sum() if self.force_weight is None else self.force_x_N @ self.force_weight)
 
     @property
     def rolling_resistance_N(self) -> float | None:
@@ -565,9 +568,12 @@ class RollingResult(_Pressures):
 
     @classmethod
     def build(cls, model: "TyreModel", grid, eta, fields, deflection, speed, spin, R_e, slip, mu, D_theta,
-              solver, refine, free_rolling: bool, contact_gap: float, slip_speed: float) -> "RollingResult":
+              solver, refine, free_rolling: bool, contact_gap: float, slip_speed: float,
+              weight: np.ndarray | None = None) -> "RollingResult":
         """Result from the solver's window fields [F, q, q_rate, power, E, rate, slip speed, gap]; a point is
-        in contact when its gap is below ``contact_gap`` (m) and slips above ``slip_speed`` (m/s)."""
+        in contact when its gap is below ``contact_gap`` (m) and slips above ``slip_speed`` (m/s). F: the
+        elements' own forces; ``weight`` (1 x J or None): their weights in the contact integrals (power carries
+        them already)."""
         p = model.params
         F, q, _, power, E, _, v, gap = fields
         v, gap, power, E = v.ravel(), gap.ravel(), power.ravel(), E.ravel()
@@ -576,15 +582,17 @@ class RollingResult(_Pressures):
         j = next(j for j, (mode, _) in enumerate(model.basis.columns) if mode.key == (0, "rotation"))
         rim = 2 * math.pi * p.R**2 * p.k_theta * float(eta[j])
         Fx, Fy = F[0], F[1]
-        torque = float(np.sum(q[0] * Fy - q[1] * Fx))
+        weight = None if weight is None else np.asarray(weight, dtype=float).ravel()
+        Wx, Wy = (Fx, Fy) if weight is None else (Fx * weight, Fy * weight)  # in the integrals
+        torque = float(np.sum(q[0] * Wy - q[1] * Wx))
         K = (spin * R_e - speed) / speed if slip is None else slip
         Deta = D_theta @ eta
         flow = spin / grid.dtheta  # elements per second through a window point
         power_W = {
-            "input": torque * spin - float(Fx.sum()) * speed,
+            "input": torque * spin - float(Wx.sum()) * speed,
             "tread_damping": float(power.sum()),
             "belt_damping": spin**2 * float(np.sum(p.beta * model.basis.stiffness * Deta**2)),
-            "sliding": float(np.sum(np.abs(Fx * v)[contact])),
+            "sliding": float(np.sum(np.abs(Wx * v)[contact])),
             "relaxation_outflow": float(E[-1]) * flow,
         }
         power_W["dissipation"] = sum(power_W[k] for k in ("tread_damping", "belt_damping", "sliding",
@@ -595,7 +603,7 @@ class RollingResult(_Pressures):
                    free_rolling=free_rolling, mu=mu,
                    eta=eta, x_m=q[0], y_m=q[1], force_x_N=Fx, force_y_N=Fy, gap_m=gap, slip_speed_m_s=v,
                    state=state, element_area_m2=p.b * p.ds / refine, wheel_torque_Nm=torque, rim_torque_Nm=rim,
-                   power_W=power_W, solver=solver)
+                   power_W=power_W, solver=solver, force_weight=weight)
 
     def to_dict(self) -> dict[str, Any]:
         m = self.in_contact

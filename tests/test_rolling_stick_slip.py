@@ -136,3 +136,23 @@ def test_stick_slip_option_is_checked_and_opt_in():
     assert RollingOptions().stick_slip == "node"
     with pytest.raises(ParameterError, match="stick_slip = 'cut' is not valid"):
         RollingOptions(stick_slip="cut")
+
+
+@pytest.mark.slow
+def test_reported_pressure_is_the_point_value_at_the_boundary_cells():
+    """The reported pressures are the elements' own forces over their cell (the kink weights only in the
+    integrals): the settled transient (600 Hz, refine 2, K = 0.05, 0.5 s; its stick/slip resolved to one slot,
+    no weights) against the steady located solver. Measured: F_z 1.5e-6, F_x 1.4e-4 (the located quadrature's
+    change), pressure / shear within 2.5e-4 / 9.6e-5 of their peaks (largest at the leading contact cell), the
+    same state at every slot; with the weighted forces reported the pressure differed by 6.1 % of the peak at
+    the boundary's cells."""
+    tyre = Tyre("tsotras2009", modes=600.0)
+    st = tyre.run_rolling(D, V, slip=0.05, refine=2, scheme="bdf2", stick_slip="located")
+    assert st.force_weight is not None and np.count_nonzero(st.force_weight != 1) >= 4  # boundaries located
+    r = tyre.run_rolling(D, V, slip=0.05, steady=False, duration=0.5, refine=2)
+    assert r.solver["status"] == "settled"
+    assert r.vertical_load_N == pytest.approx(st.vertical_load_N, rel=1e-5)
+    assert r.longitudinal_force_N == pytest.approx(st.longitudinal_force_N, rel=7e-4)
+    for a, b in ((r.pressure_vertical_Pa, st.pressure_vertical_Pa), (r.pressure_horizontal_Pa, st.pressure_horizontal_Pa)):
+        assert np.max(np.abs(a - b)) <= 1.2e-3 * np.max(np.abs(b))
+    assert np.all(r.state == st.state)

@@ -254,11 +254,11 @@ class SteadyRollingSolver:
                   "iterations": stats["iterations"], "time_s": elapsed, "window_points": grid.J,
                   "smoothing_stages": stats["stages"], "refine": self.options.refine, "window_half_nodes": half,
                   "edge_moves": stats.get("edge_moves", 0), "scheme": self.options.scheme, "edge": self.options.edge}
-        fields = system.fields(x, par)
+        fields, weight = system.fields(x, par)
         eta = x[:model.basis.n_modes]
         return RollingResult.build(model, grid, eta, fields, d, V, float(-omega_z), R_e, slip, mu,
                                    self._D, solver, self.options.refine, free_rolling=slip is None and not torque,
-                                   contact_gap=CONTACT_GAP, slip_speed=SLIP_SPEED)
+                                   contact_gap=CONTACT_GAP, slip_speed=SLIP_SPEED, weight=weight)
 
     def solve_load(self, load: float, speed: float, slip: float | None = None, torque: float | None = None,
                    mu: float | None = None, rtol: float = 1e-5):
@@ -314,7 +314,8 @@ class SteadyRollingSolver:
     def _imposed_torque(self, half, free_x, d, V, mu, torque, stats):
         """Imposed drive torque, continued from free rolling (M = 0). A torque beyond the friction limit
         mu F_z R_t has no steady state (the wheel spins up or locks): ParameterError."""
-        F_z = float(np.sum(self._function(half, True).fields(free_x, self._par(V, free_x[-1], 0.0, d, mu))[0][1]))
+        fields, weight = self._function(half, True).fields(free_x, self._par(V, free_x[-1], 0.0, d, mu))
+        F_z = float(np.sum(fields[0][1] * (1.0 if weight is None else weight)))
         p = self.model.params
         limit = mu * F_z * (p.R + self.model.inflated.u_r0 + p.l_tread)
         if abs(torque) > limit:
@@ -431,7 +432,7 @@ class SteadyRollingSolver:
         the window below the road."""
         model = self.model
         grid = system.grid
-        gap = system.fields(x, par)[7].ravel()
+        gap = system.fields(x, par)[0][7].ravel()
         if gap[0] < 10 * CONTACT_GAP or gap[-1] < 10 * CONTACT_GAP:
             return "an end element of the window is in contact"
         n = model.params.n_nodes

@@ -187,14 +187,25 @@ class _System:
             a[2, j + 2] = self.coef[2] * sigma
         return a, w, (j, sigma, dsigma, dw, d_next)
 
-    def fields(self, x, par) -> list[np.ndarray]:
-        """[F, q, q_rate, power, E, rate, slip speed, gap] per window point (F, power: weighted)."""
+    def fields(self, x, par) -> tuple[list[np.ndarray], np.ndarray | None]:
+        """([F, q, q_rate, power, E, rate, slip speed, gap] per window point, the stick/slip boundaries' weights
+        or None). F is each element's own force (the located touch-down's cut cell weighted, as in the
+        transient), a point value: the kink weights (w + dw) / w multiply it in the contact integrals only
+        (forces, torque, sliding power; RollingResult.build); power carries them already."""
         args = self._split(x, par)[2]
-        if self.kinked:  # the stick/slip boundaries' weights on the forces
+        weight = None
+        if self.kinked:  # the stick/slip boundaries' weights on the contact integrals
             out, = self.local_r(*args)
             exact = np.r_[par[:4], 0.0, par[5:]]  # the boundaries of the exact complementarity (not par's eps)
-            args = args[:8] + (args[8] + self.kinks(out, exact)[0],) + args[9:]
-        return [np.asarray(a) for a in self.fields_fn(*args)]
+            dw = self.kinks(out, exact)[0]
+            if np.any(dw):
+                point = np.asarray(self.fields_fn(*args)[0])
+                weight = (args[8] + dw) / args[8]
+                args = args[:8] + (args[8] + dw,) + args[9:]
+        fields = [np.asarray(a) for a in self.fields_fn(*args)]
+        if weight is not None:
+            fields[0] = point
+        return fields, weight
 
     def kinks(self, out, par):
         """The stick/slip boundaries located between two points (:func:`stick_slip` on the unweighted forces
