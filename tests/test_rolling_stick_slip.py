@@ -9,8 +9,8 @@ and the large-slip limit |F_x| -> mu F_z. Measured: tsotras2009, d = 20 mm, V = 
 import numpy as np
 import pytest
 
-from casadi_tyre import ParameterError, Tyre
-from casadi_tyre.solvers import rolling_system
+from casadi_tyre import ParameterError, SolverError, Tyre
+from casadi_tyre.solvers import rolling, rolling_system
 from casadi_tyre.solvers.rolling import RollingOptions, SteadyRollingSolver
 from casadi_tyre.solvers.rolling_edge import kink_weights, stick_slip
 
@@ -53,6 +53,42 @@ def test_stick_slip_boundary_is_the_stick_side_excess_crossing():
             up = stick_slip(Ft + e * (F is Ft), muFn / mu + e * (F is not Ft), mu, 1e-4)[0][1]
             dn = stick_slip(Ft - e * (F is Ft), muFn / mu - e * (F is not Ft), mu, 1e-4)[0][1]
             assert grad[i] == pytest.approx((up - dn) / 2e-6, rel=1e-6, abs=1e-9)
+
+
+def test_held_boundary_extrapolates_the_same_crossing_from_a_neighbouring_cell():
+    # the profile above with the boundary held one cell ahead (j = 4, a Newton solve with it frozen): the same
+    # crossing of the linear excess, s = 38 / 7 - 4 = 1.43 (beyond its cell, not clamped), with derivatives
+    mu, k = 0.8, np.arange(10.0)
+    muFn = 40.0 - 3.0 * k
+    Ft = np.minimum(2.0 + 4.0 * k, muFn)
+    j, s, points, ds_t, ds_n = stick_slip(Ft, muFn / mu, mu, 1e-4, held=[(4, 3)])[0]
+    assert j == 4 and points == (3, 4, 5)
+    assert s == pytest.approx(38.0 / 7.0 - 4.0, rel=1e-12)
+    assert np.abs(ds_t).max() > 0 and np.abs(ds_n).max() > 0
+    # searched, the same boundary from its own cell
+    assert stick_slip(Ft, muFn / mu, mu, 1e-4)[0][:3] == (5, pytest.approx(38.0 / 7.0 - 5.0, rel=1e-12), (4, 5, 6))
+
+
+def test_located_stick_slip_converges_where_the_boundary_switched_cells(monkeypatch):
+    """d = 15 mm, K = -0.15 (the F_x(K) study's grid, 1000 Hz, refine 4): a stick zone of two or three points
+    behind the touch-down. Searched afresh in every residual, the boundary switched between cell 102 (s = 0.11)
+    and 103 (s = 0.015) as point 103's excess crossed the stick tolerance (the two cells' stick-side
+    extrapolations disagree by the excess's second difference, large at the touch-down): the weights jumped and
+    the line search failed at the continuation's K = -0.149487 (residual 0.055 N, eps = 1e-4 N). Held during each
+    Newton solve (move_kinks) it converges. Measured: F_x -6011.339 N ("node": -6012.146 N, 0.81 N apart),
+    F_z 6027.779 N, power balance error -4.00 W of 9714 W (4.1e-4; "node" -3.50 W), 31 Newton iterations."""
+    tyre = Tyre("tsotras2009", modes=1000.0)
+    r = tyre.rolling_solver(refine=4, scheme="bdf2", stick_slip="located").solve(0.015, V, slip=-0.15)
+    node = tyre.rolling_solver(refine=4, scheme="bdf2").solve(0.015, V, slip=-0.15)
+    assert r.force_weight is not None and np.count_nonzero(r.force_weight != 1) == 4  # one boundary located
+    assert abs(r.longitudinal_force_N - node.longitudinal_force_N) < 3.0  # measured 0.81 N
+    assert abs(r.longitudinal_force_N) < r.mu * r.vertical_load_N and np.any(r.state == "stick")
+    assert abs(r.power_W["balance_error"]) < 1e-3 * r.power_W["input"]  # measured 4.1e-4
+    # the boundaries searched in every residual (not held): the line search fails as before
+    monkeypatch.setattr(rolling_system._System, "kink_keys", lambda self, x, par: None)
+    monkeypatch.setattr(rolling, "move_kinks", lambda system, x, par, *args: (x, par, False))
+    with pytest.raises(SolverError, match="line search failed"):
+        tyre.rolling_solver(refine=4, scheme="bdf2", stick_slip="located").solve(0.015, V, slip=-0.15)
 
 
 def test_jacobian_with_a_located_stick_slip_boundary_matches_finite_differences():

@@ -61,7 +61,7 @@ from ..model.tyre import TyreModel
 from ..ring import sample_shapes
 from .load_control import check_load, find_deflection
 from .blas import single_threaded_blas
-from .rolling_edge import EDGE_EPS, move_edge
+from .rolling_edge import EDGE_EPS, move_edge, move_kinks
 from .rolling_system import StringBelt, _smax, _smin, _System
 from .static import StaticSolver
 
@@ -162,6 +162,7 @@ class SteadyRollingSolver:
         self._free: LRUDict = LRUDict(16)  # free-rolling solutions by (deflection, speed, mu)
         self._static = StaticSolver(model)
         self._last_edge = -1  # the located edge's point where the last Newton solve held it (-1: none)
+        self._last_kinks = None  # the stick/slip boundaries where the last Newton solve held them
 
     # --- building ------------------------------------------------------------------------------------
     def _function(self, half: int, free: bool, edge: str | None = None):
@@ -240,6 +241,7 @@ class SteadyRollingSolver:
                     omega_z, fun_free = x[-1], True
                 par[6] = self._last_edge  # the located edge where the last solve held it
                 system = self._function(half, fun_free)
+                system.held_kinks = self._last_kinks  # and the stick/slip boundaries
                 grid = system.grid
                 problem = self._window_problem(system, x, par, d)
                 if not problem:
@@ -253,7 +255,8 @@ class SteadyRollingSolver:
         solver = {"method": "semismooth Newton (smoothed min/clip, eps -> 1e-9 N)", "status": "converged",
                   "iterations": stats["iterations"], "time_s": elapsed, "window_points": grid.J,
                   "smoothing_stages": stats["stages"], "refine": self.options.refine, "window_half_nodes": half,
-                  "edge_moves": stats.get("edge_moves", 0), "scheme": self.options.scheme, "edge": self.options.edge}
+                  "edge_moves": stats.get("edge_moves", 0),
+                  "kink_moves": stats.get("kink_moves", 0), "scheme": self.options.scheme, "edge": self.options.edge}
         fields, weight = system.fields(x, par)
         eta = x[:model.basis.n_modes]
         return RollingResult.build(model, grid, eta, fields, d, V, float(-omega_z), R_e, slip, mu,
@@ -299,8 +302,8 @@ class SteadyRollingSolver:
             x0 = self._initial_guess(half, d, V)
             x = self._newton(half, True, x0, self._par(V, x0[-1], 0.0, d, mu), stats,
                              f"free rolling d = {d} m, V = {V} m/s")
-            self._free[key] = (x, -V / x[-1], self._last_edge)
-        x, R_e, self._last_edge = self._free[key]
+            self._free[key] = (x, -V / x[-1], self._last_edge, self._last_kinks)
+        x, R_e, self._last_edge, self._last_kinks = self._free[key]
         return x, R_e
 
     def _imposed_spin(self, half, free_x, d, V, mu, R_e, slip, stats):
@@ -314,7 +317,9 @@ class SteadyRollingSolver:
     def _imposed_torque(self, half, free_x, d, V, mu, torque, stats):
         """Imposed drive torque, continued from free rolling (M = 0). A torque beyond the friction limit
         mu F_z R_t has no steady state (the wheel spins up or locks): ParameterError."""
-        fields, weight = self._function(half, True).fields(free_x, self._par(V, free_x[-1], 0.0, d, mu))
+        system = self._function(half, True)
+        system.held_kinks = self._last_kinks  # of the free rolling solve (_free_rolling)
+        fields, weight = system.fields(free_x, self._par(V, free_x[-1], 0.0, d, mu))
         F_z = float(np.sum(fields[0][1] * (1.0 if weight is None else weight)))
         p = self.model.params
         limit = mu * F_z * (p.R + self.model.inflated.u_r0 + p.l_tread)
@@ -376,7 +381,7 @@ class SteadyRollingSolver:
         par[6:8] = -1, 0  # x holds delta
         opts = self.options
         stages = [(k, eps, 0) for k, eps in enumerate(EPS_SEQUENCE)]
-        tried = {}  # the held edge's points tried in this stage
+        tried, tried_kinks = {}, {}  # the held edge's points, the held stick/slip boundaries tried in this stage
         while stages:
             k, eps, passes = stages.pop(0)
             system = self._function(half, free, "node" if eps > EDGE_EPS else None)
@@ -386,6 +391,9 @@ class SteadyRollingSolver:
             if system.located and par[6] < 0:  # hold the edge where x puts it; unknown rho_j there
                 j = system.edge_point(x, par)
                 x, par[6], par[7] = system.hold(x, par, j), j, j >= 0
+            if system.kinked and passes == 0:  # hold the stick/slip boundaries where x puts them (move_kinks)
+                system.held_kinks = None
+                system.held_kinks = system.kink_keys(x, par)
             for it in range(opts.max_iter + 1):
                 r, A = system.residual(x, par, jacobian=True)
                 norm = float(np.abs(r).max())
@@ -423,8 +431,14 @@ class SteadyRollingSolver:
                 x, par, again = move_edge(system, x, par, passes, tried, case, stats)
                 if again:
                     stages.insert(0, (k, eps, passes + 1))
-            tried = {} if not stages or stages[0][2] == 0 else tried
+            if system.kinked and not (stages and stages[0][2]):  # are the held boundaries the solution's?
+                x, par, again = move_kinks(system, x, par, passes, tried_kinks, case, stats)
+                if again:
+                    stages.insert(0, (k, eps, passes + 1))
+            if not stages or stages[0][2] == 0:
+                tried, tried_kinks = {}, {}
         self._last_edge = int(par[6])
+        self._last_kinks = system.held_kinks if system.kinked else None
         return system.release(x, par)
 
     def _window_problem(self, system, x, par, d) -> str:

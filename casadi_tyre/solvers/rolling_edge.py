@@ -25,6 +25,9 @@ EDGE_PASSES = 4
 #: accepted range of a held edge's sigma (its residual extrapolated a little beyond the point's interval when
 #: the solution's edge falls on a point, where the edge's switch leaves a jump of O(p'' dtheta^2); _move_edge)
 SIGMA_HELD = (-0.25, 1.25)
+#: a held stick/slip boundary's s is extrapolated within S_LIMIT (clamped beyond); a held solution is accepted
+#: at most S_HELD beyond [0, 1] (move_kinks)
+S_LIMIT, S_HELD = (-1.0, 2.0), 0.25
 
 
 def touch_down(gap_before: np.ndarray, gap_after: np.ndarray, at: int | None = None, clamp: bool = True):
@@ -81,7 +84,7 @@ def edge_weights(sigma: float):
 
 
 
-def stick_slip(F_t: np.ndarray, F_n: np.ndarray, mu: float, tol: float):
+def stick_slip(F_t: np.ndarray, F_n: np.ndarray, mu: float, tol: float, held=None):
     """The stick/slip boundaries located between two points (``edge="located"``, docs/MODEL.md 9.4) on one state's
     window forces ``F_t``, ``F_n`` (J, front to rear): a boundary lies between points j and j + 1 when j - 1, j
     stick (stick-side excess e = mu F_n - |F_t| > ``tol``) and j + 1, j + 2, j + 3 slip (e <= ``tol``), all in
@@ -90,37 +93,75 @@ def stick_slip(F_t: np.ndarray, F_n: np.ndarray, mu: float, tol: float):
     free-rolling F_r at refine 4 moved 1.3 N away from its converged value.) It is where the stick-side excess, extended
     linearly from the two stick points to the first slip point (stick -> slip: e_j and mu F_n,j+1 - 2|F_t,j| +
     |F_t,j-1|), crosses 0: at theta_j - s dtheta, s in [0, 1]. Returns [(j, s, points, d s / d F_t, d s / d F_n)]
-    with the derivatives at ``points`` (the three whose forces enter); a clamped s has none."""
+    with the derivatives at ``points`` (the three whose forces enter); a clamped s has none.
+
+    ``held``: the boundaries held at their cells [(j, points[0])] (a Newton solve with them frozen,
+    :func:`move_kinks`): not searched, s extrapolated beyond [0, 1] (within S_LIMIT), so the weights are smooth
+    in the forces; the search's s is clamped."""
     e = mu * F_n - np.abs(F_t)
-    contact = F_n > tol
-    stick = contact & (e > tol)
-    slip = contact & ~stick
     sign = np.sign(F_t)
-    found = []
-    # a third point on the slip side: the slip-side slope (j + 1, j + 2) must not reach into the lift-off's cell
-    for j in np.nonzero(stick[:-4] & stick[1:-3] & slip[2:-2] & slip[3:-1] & slip[4:])[0] + 1:  # stick -> slip
-        j = int(j)
-        a, b = e[j], mu * F_n[j + 1] - 2 * abs(F_t[j]) + abs(F_t[j - 1])  # s = 0, 1
-        found.append((j, (j - 1, j, j + 1), a, b, np.array([[0.0, 0.0], [-sign[j], mu], [0.0, 0.0]]),
-                      np.array([[0.0, 0.0], [-2 * sign[j], 0.0], [0.0, mu]]),
-                      np.array([[sign[j - 1], 0.0], [0.0, 0.0], [0.0, 0.0]])))
-    for j in np.nonzero(slip[:-4] & slip[1:-3] & slip[2:-2] & stick[3:-1] & stick[4:])[0] + 2:  # slip -> stick
-        j = int(j)
-        a, b = mu * F_n[j] - 2 * abs(F_t[j + 1]) + abs(F_t[j + 2]), e[j + 1]
-        found.append((j, (j, j + 1, j + 2), a, b, np.array([[0.0, mu], [-2 * sign[j + 1], 0.0], [sign[j + 2], 0.0]]),
-                      np.array([[0.0, 0.0], [-sign[j + 1], mu], [0.0, 0.0]]), None))
+    if held is None:
+        contact = F_n > tol
+        stick = contact & (e > tol)
+        slip = contact & ~stick
+        # a third point on the slip side: the slip-side slope (j + 1, j + 2) must not reach into the lift-off's cell
+        held = [(int(j), int(j) - 1) for j in  # stick -> slip
+                np.nonzero(stick[:-4] & stick[1:-3] & slip[2:-2] & slip[3:-1] & slip[4:])[0] + 1]
+        held += [(int(j), int(j)) for j in  # slip -> stick
+                 np.nonzero(slip[:-4] & slip[1:-3] & slip[2:-2] & stick[3:-1] & stick[4:])[0] + 2]
+        limit = (0.0, 1.0)
+    else:
+        limit = S_LIMIT
     out = []
-    for j, points, a, b, da, db, db2 in found:
-        if db2 is not None:
-            db = db + db2
+    for j, first in held:
+        if first == j - 1:  # stick -> slip
+            a, b = e[j], mu * F_n[j + 1] - 2 * abs(F_t[j]) + abs(F_t[j - 1])  # s = 0, 1
+            da = np.array([[0.0, 0.0], [-sign[j], mu], [0.0, 0.0]])
+            db = np.array([[sign[j - 1], 0.0], [-2 * sign[j], 0.0], [0.0, mu]])
+        else:
+            a, b = mu * F_n[j] - 2 * abs(F_t[j + 1]) + abs(F_t[j + 2]), e[j + 1]
+            da = np.array([[0.0, mu], [-2 * sign[j + 1], 0.0], [sign[j + 2], 0.0]])
+            db = np.array([[0.0, 0.0], [-sign[j + 1], mu], [0.0, 0.0]])
+        points = (first, first + 1, first + 2)
         span = a - b
         s = a / span if span != 0 else 0.5
-        if span == 0 or not 0.0 <= s <= 1.0:
-            out.append((j, min(max(s, 0.0), 1.0), points, np.zeros(3), np.zeros(3)))
+        if span == 0 or not limit[0] <= s <= limit[1]:
+            out.append((j, min(max(s, limit[0]), limit[1]), points, np.zeros(3), np.zeros(3)))
             continue
         ds = (-b * da + a * db) / span**2  # d s / d (F_t, F_n) at the three points
         out.append((j, s, points, ds[:, 0], ds[:, 1]))
     return out
+
+
+def move_kinks(system, x, par, passes, tried, case, stats):
+    """After a stage solved with the stick/slip boundaries held at their cells (``system.held_kinks``, found at
+    the stage's start): (x, par, solve again?). The held boundaries are the ones the search finds at the
+    solution, each s in [0, 1]: done. Otherwise the boundaries the search finds are held and the stage solved
+    again, unless they were tried in this stage: where a boundary falls on a point the two cells' stick-side
+    extrapolations disagree by the excess's second difference (large next to the touch-down), the weights jump
+    by k (a_L - a_R) when the held cell switches, and the iterates alternated between the two (at K = -0.149,
+    d = 15 mm, 1000 Hz: line search failed, residual 0.055 N); the held solution extrapolated least beyond
+    [0, 1] (within S_HELD) is then taken. Raises SolverError when there is none."""
+    held = list(system.held_kinks or [])
+    places = system.kink_places(x, par)
+    worst = max((max(-s, s - 1.0, 0.0) for s in places), default=0.0)
+    system.held_kinks = None
+    found = system.kink_keys(x, par)
+    system.held_kinks = held
+    if found == held and worst == 0.0:
+        return x, par, False
+    tried[tuple(held)] = (worst, x, par.copy()) if worst <= S_HELD else None
+    if tuple(found) not in tried and passes < EDGE_PASSES:
+        system.held_kinks = found
+        stats["kink_moves"] = stats.get("kink_moves", 0) + 1
+        return x, par, True
+    best = min(((v, k) for k, v in tried.items() if v is not None), default=None, key=lambda v: v[0][0])
+    if best is None:
+        raise SolverError(f"steady rolling: the located stick/slip boundaries did not settle at {case} (held at "
+                          f"{held}, s = {places}; tried {sorted(tried)})", status="StickSlipNotSettled",
+                          iterations=stats["iterations"], case=case)
+    system.held_kinks = list(best[1])
+    return best[0][1], best[0][2], False
 
 
 def kink_weights(s: float):
@@ -205,4 +246,4 @@ def move_edge(system, x, par, passes, tried, case, stats):
 
 
 __all__ = ["EDGE_EPS", "EDGE_MIN", "conveyor_edge", "EDGE_PASSES", "SIGMA_HELD", "edge_weights", "extended_stencil", "extended_weight",
-           "kink_weights", "move_edge", "stick_slip", "touch_down", "touch_down_rate"]
+           "kink_weights", "move_edge", "move_kinks", "S_HELD", "S_LIMIT", "stick_slip", "touch_down", "touch_down_rate"]

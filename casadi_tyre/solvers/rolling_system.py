@@ -70,6 +70,7 @@ class _System:
         self.coef = np.array(coef, dtype=float)  # the scheme's upwind weights (rolling.SCHEMES)
         self.located = edge == "located"
         self.kinked = self.located and solver.options.stick_slip == "located"  # stick/slip boundaries located
+        self.held_kinks = None  # [(j, first point)] of the boundaries held in a Newton solve (None: searched)
         rate = (a[0] * d + a[1] * dp + a[2] * dpp) * (-om / g.dtheta)  # upwind along the characteristic (Omega_z < 0)
         F, Q, q, q_rate, power, E = solver.kernel(theta, z, dz, d, rate, om, pp)
         slip = q_rate[0] + V
@@ -214,13 +215,23 @@ class _System:
         dw, found = np.zeros((1, self.J)), []
         mu = par[5]
         tol = max(100 * par[4], 1e-7 * max(mu * float(out[7].max()), 1.0))  # N: a slipping element's excess, smoothed
-        for j, sig, points, ds_t, ds_n in stick_slip(out[6], out[7], mu, tol):
+        for j, sig, points, ds_t, ds_n in stick_slip(out[6], out[7], mu, tol, self.held_kinks):
             if j - 1 < 0 or j + 2 >= self.J:
                 continue
             k, dk = kink_weights(sig)
             dw[0, j - 1:j + 3] += k
-            found.append((j, dk, points, ds_t, ds_n))
+            found.append((j, dk, points, ds_t, ds_n, sig))
         return dw, found
+
+    def kink_keys(self, x, par) -> list:
+        """The stick/slip boundaries [(j, first point)] at x: held (``held_kinks``), else searched."""
+        out, = self.local_r(*self._split(x, par)[2])
+        return [(j, points[0]) for j, _, points, *_ in self.kinks(out, par)[1]]
+
+    def kink_places(self, x, par) -> list:
+        """s of each boundary at x (held: extrapolated beyond [0, 1])."""
+        out, = self.local_r(*self._split(x, par)[2])
+        return [k[5] for k in self.kinks(out, par)[1]]
 
     def belt_operator(self, om):
         A = np.diag(self.stiffness) + om * self.CD
@@ -298,7 +309,7 @@ class _System:
             jac[-1, :m] = d_eta[5].sum(0) / self.R
             jac[-1, m:m + 2 * J] = d_delta[5].T.reshape(2 * J) / self.R
             jac[-1, -1] = jl[5, :, 12].sum() / self.R
-        for j, dk, points, ds_t, ds_n in kinks:  # the weights dw move with s(F_t, F_n at three points)
+        for j, dk, points, ds_t, ds_n, _ in kinks:  # the weights dw move with s(F_t, F_n at three points)
             ds = sum(ds_t[i] * self._force_gradient(jl, d_eta, 6, k, n) + ds_n[i] * self._force_gradient(jl, d_eta, 7, k, n)
                      for i, k in enumerate(points))
             cut = slice(j - 1, j + 3)
