@@ -158,7 +158,8 @@ class Tyre:
         except TypeError as exc:
             raise ParameterError(f"unknown transient rolling option: {exc}; valid options are "
                                  f"{_fields(TransientRollingOptions)}") from None
-        steady = self.rolling_solver(refine=opts.refine, window_margin=opts.window_margin, scheme=opts.scheme, edge=opts.edge)
+        steady = self.rolling_solver(refine=opts.refine, window_margin=opts.window_margin, scheme=opts.scheme, edge=opts.edge,
+                                     stick_slip=opts.stick_slip)
         return self._rolling.get_or_build(("transient", opts),
                                           lambda: TransientRollingSolver(self.model, opts, steady=steady))
 

@@ -133,6 +133,75 @@ def stick_slip(F_t: np.ndarray, F_n: np.ndarray, mu: float, tol: float, held=Non
     return out
 
 
+def kinks(F_t: np.ndarray, F_n: np.ndarray, mu: float, eps: float, held=None):
+    """The stick/slip boundaries (:func:`stick_slip`) on the unweighted element forces ``F_t``, ``F_n`` (J) of one
+    state (the steady solver's window points, the transient's slots at a step's end) and the changes of the
+    force weights (1 x J) that cut their cells (:func:`kink_weights`): (dw, [(j, d dw / d s (4, points j - 1 ..
+    j + 2), s's points, d s / d F_t, d s / d F_n, s)]). ``eps``: the complementarity smoothing (N), which sets
+    the stick tolerance; ``held``: as :func:`stick_slip`."""
+    J = len(F_t)
+    dw, found = np.zeros((1, J)), []
+    tol = max(100 * eps, 1e-7 * max(mu * float(F_n.max()), 1.0))  # N: a slipping element's excess, smoothed
+    for j, sig, points, ds_t, ds_n in stick_slip(F_t, F_n, mu, tol, held):
+        if j - 1 < 0 or j + 2 >= J:
+            continue
+        k, dk = kink_weights(sig)
+        dw[0, j - 1:j + 3] += k
+        found.append((j, dk, points, ds_t, ds_n, sig))
+    return dw, found
+
+
+def kink_keys(F_t, F_n, mu, eps, keep=None):
+    """The stick/slip boundaries [(j, first point)] the search (:func:`kinks`) finds on the forces; with
+    ``keep`` (held boundaries), ``keep`` itself when as many are found and each held one lies in its cell
+    (s in [0, 1]): where a boundary falls on a point both cells' extrapolations hold it (:func:`move_kinks`),
+    and on the transient's conveyor the search alternated between them from step to step."""
+    found = [(j, points[0]) for j, _, points, *_ in kinks(F_t, F_n, mu, eps)[1]]
+    if keep is not None and len(keep) == len(found):
+        places = [k[5] for k in kinks(F_t, F_n, mu, eps, keep)[1]]
+        if len(places) == len(keep) and all(0.0 <= v <= 1.0 for v in places):
+            return keep
+    return found
+
+
+def weigh_kinks(out, jl, w, dw, columns):
+    """The kink weights on the contact integrals' rows out[2:6] (weighted by ``w`` in the kernel) and, if ``jl``
+    is given, on their local Jacobian's first ``columns`` columns (not d / d w, which stays the unweighted
+    value): (out, the unweighted rows Qw); ``jl`` in place."""
+    Qw = out[2:6] / w
+    out = out.copy()
+    out[2:6] = Qw * (w + dw)
+    if jl is not None:
+        jl[2:6, :, :columns] *= ((w + dw) / w)[0][None, :, None]
+    return out, Qw
+
+
+def kink_belt_column(Tz3, Qw, j, dk):
+    """d (belt residual) / d s of the boundary at j (m): the weights' change moves T^T Q of points j - 1 .. j + 2."""
+    cut = slice(j - 1, j + 3)
+    return -np.einsum("cjm,cj->m", Tz3[:, cut], Qw[:3, cut] * dk)
+
+
+def conveyor_kink_pairs(found, jl, Tz3, Dz3, Qw, n_x, d_out_om=None):
+    """The low-rank part of the transient's step Jacobian (solvers/rolling_linalg.py LowRankLU) from the located
+    stick/slip boundaries ``found`` (:func:`kinks`): per boundary (u, v), u = d belt / d s (belt rows), v =
+    d s / d x through F_tau, F_nu (the step kernel's rows 6, 7 of ``jl``, 8 x J x columns [z, dz, delta, Omega_z,
+    ...]) at its three slots; ``Tz3``, ``Dz3`` (3, J, m): eta -> z, dz; ``d_out_om`` (8 x J): the rows'
+    spin derivative of a torque-driven wheel (the last unknown), else None."""
+    _, J, m = Tz3.shape
+    pairs = []
+    for j, dk, points, ds_t, ds_n, _ in found:
+        v = np.zeros(n_x)
+        for i, k in enumerate(points):
+            for row, c in ((6, ds_t[i]), (7, ds_n[i])):
+                v[:m] += c * (jl[row, k, 0:3] @ Tz3[:, k] + jl[row, k, 3:6] @ Dz3[:, k])
+                v[[m + k, m + J + k]] += c * jl[row, k, 6:8]
+                if d_out_om is not None:
+                    v[-1] += c * d_out_om[row, k]
+        pairs.append((np.r_[kink_belt_column(Tz3, Qw, j, dk), np.zeros(n_x - m)], v))
+    return pairs
+
+
 def move_kinks(system, x, par, passes, tried, case, stats):
     """After a stage solved with the stick/slip boundaries held at their cells (``system.held_kinks``, found at
     the stage's start): (x, par, solve again?). The held boundaries are the ones the search finds at the
@@ -245,5 +314,5 @@ def move_edge(system, x, par, passes, tried, case, stats):
     return best[1], best[2], False
 
 
-__all__ = ["EDGE_EPS", "EDGE_MIN", "conveyor_edge", "EDGE_PASSES", "SIGMA_HELD", "edge_weights", "extended_stencil", "extended_weight",
-           "kink_weights", "move_edge", "move_kinks", "S_HELD", "S_LIMIT", "stick_slip", "touch_down", "touch_down_rate"]
+__all__ = ["EDGE_EPS", "EDGE_MIN", "conveyor_edge", "conveyor_kink_pairs", "EDGE_PASSES", "SIGMA_HELD", "edge_weights", "extended_stencil", "extended_weight",
+           "kink_belt_column", "kink_keys", "kink_weights", "kinks", "move_edge", "move_kinks", "S_HELD", "S_LIMIT", "stick_slip", "touch_down", "touch_down_rate", "weigh_kinks"]

@@ -87,4 +87,21 @@ class CondensedLU:
         return np.concatenate(out)
 
 
-__all__ = ["CondensedLU"]
+class LowRankLU:
+    """A factorised step Jacobian ``base`` (:class:`CondensedLU`) plus the low-rank part sum_i u_i v_i^T of
+    ``pairs`` [(u_i, v_i)] (the located stick/slip boundaries' weights: each ties the belt rows, u_i, to the
+    forces of three slots, v_i = d s_i / d x), solved by the Woodbury identity: x = y - Z (I + V^T Z)^{-1} V^T y
+    with y = base^{-1} rhs, Z = base^{-1} U (one back-substitution per boundary, once)."""
+
+    def __init__(self, base, pairs):
+        self.base, self.shape = base, base.shape
+        self.V = np.column_stack([v for _, v in pairs])
+        self.Z = np.column_stack([base.solve(u) for u, _ in pairs])
+        self.small = np.eye(len(pairs)) + self.V.T @ self.Z
+
+    def solve(self, rhs: np.ndarray) -> np.ndarray:
+        y = self.base.solve(rhs)
+        return y - self.Z @ np.linalg.solve(self.small, self.V.T @ y)
+
+
+__all__ = ["CondensedLU", "LowRankLU"]

@@ -11,7 +11,7 @@ import numpy as np
 from ..buffers import NumpyCall
 from ..codegen import compile_functions
 from .newton import string_kernel
-from .rolling_edge import EDGE_MIN, edge_weights, extended_weight, kink_weights, stick_slip, touch_down
+from .rolling_edge import EDGE_MIN, edge_weights, extended_weight, kink_belt_column, kink_keys, kinks, touch_down, weigh_kinks
 
 if TYPE_CHECKING:
     from ..model.tyre import TyreModel
@@ -209,24 +209,16 @@ class _System:
         return fields, weight
 
     def kinks(self, out, par):
-        """The stick/slip boundaries located between two points (:func:`stick_slip` on the unweighted forces
-        out[6:8]) and the changes of the force weights (1 x J) that cut their cells (:func:`kink_weights`):
-        (dw, [(points j - 1 .. j + 2, d dw / d s, s's points, d s / d F_t, d s / d F_n)])."""
-        dw, found = np.zeros((1, self.J)), []
-        mu = par[5]
-        tol = max(100 * par[4], 1e-7 * max(mu * float(out[7].max()), 1.0))  # N: a slipping element's excess, smoothed
-        for j, sig, points, ds_t, ds_n in stick_slip(out[6], out[7], mu, tol, self.held_kinks):
-            if j - 1 < 0 or j + 2 >= self.J:
-                continue
-            k, dk = kink_weights(sig)
-            dw[0, j - 1:j + 3] += k
-            found.append((j, dk, points, ds_t, ds_n, sig))
-        return dw, found
+        """The stick/slip boundaries on the unweighted forces out[6:8] (:func:`~.rolling_edge.kinks`), held at
+        ``held_kinks`` or searched."""
+        return kinks(out[6], out[7], par[5], par[4], self.held_kinks)
 
     def kink_keys(self, x, par) -> list:
         """The stick/slip boundaries [(j, first point)] at x: held (``held_kinks``), else searched."""
+        if self.held_kinks is not None:
+            return list(self.held_kinks)
         out, = self.local_r(*self._split(x, par)[2])
-        return [(j, points[0]) for j, _, points, *_ in self.kinks(out, par)[1]]
+        return kink_keys(out[6], out[7], par[5], par[4])
 
     def kink_places(self, x, par) -> list:
         """s of each boundary at x (held: extrapolated beyond [0, 1])."""
@@ -246,15 +238,11 @@ class _System:
             out, jl = self.local(*args)
         else:
             out, = self.local_r(*args)
-        kinks = []
+        found = []
         if self.kinked:  # the stick/slip boundaries: weights w + dw on the contact integrals
-            dw, kinks = self.kinks(out, par)
-            if kinks:
-                w = args[8]
-                Qw = out[2:6] / w  # unweighted
-                scale = (w + dw) / w
-                out = out.copy()
-                out[2:6] = Qw * (w + dw)
+            dw, found = self.kinks(out, par)
+            if found:
+                out, Qw = weigh_kinks(out, None, args[8], dw, 16)
         A = self.belt_operator(om)
         belt = A @ eta - self.f_inflation - om**2 * self.f_omega - self.grid.Tz.T @ out[2:5].ravel()
         if self.string is not None:
@@ -267,8 +255,8 @@ class _System:
         if not jacobian:
             return res
         jl = np.asarray(jl).reshape(8, J, self.N_LOCAL)
-        if kinks:  # d (w + dw) Q / d inputs at fixed dw (dw's own dependence below); d / d w stays Q
-            jl[2:6, :, :16] *= scale[0][None, :, None]
+        if found:  # d (w + dw) Q / d inputs at fixed dw (dw's own dependence below); d / d w stays Q
+            weigh_kinks(out, jl, args[8], dw, 16)
         d_eta = (jl[:, :, :6].transpose(1, 0, 2) @ self.TTd).transpose(1, 0, 2)  # 6 x J x m: d out / d eta
         if edge is not None:  # the located touch-down moves with eta: through sigma in a and w of j, j + 1
             if not par[7]:
@@ -309,13 +297,12 @@ class _System:
             jac[-1, :m] = d_eta[5].sum(0) / self.R
             jac[-1, m:m + 2 * J] = d_delta[5].T.reshape(2 * J) / self.R
             jac[-1, -1] = jl[5, :, 12].sum() / self.R
-        for j, dk, points, ds_t, ds_n, _ in kinks:  # the weights dw move with s(F_t, F_n at three points)
+        for j, dk, points, ds_t, ds_n, _ in found:  # the weights dw move with s(F_t, F_n at three points)
             ds = sum(ds_t[i] * self._force_gradient(jl, d_eta, 6, k, n) + ds_n[i] * self._force_gradient(jl, d_eta, 7, k, n)
                      for i, k in enumerate(points))
-            cut = slice(j - 1, j + 3)
-            jac[:m] -= np.outer(np.einsum("cjm,cj->m", self.Tz3[:, cut], Qw[:3, cut] * dk), ds)
+            jac[:m] += np.outer(kink_belt_column(self.Tz3, Qw, j, dk), ds)
             if self.free:
-                jac[-1] += (Qw[3, cut] @ dk / self.R) * ds
+                jac[-1] += (Qw[3, j - 1:j + 3] @ dk / self.R) * ds
         return res, jac
 
     def _force_gradient(self, jl, d_eta, row, k, n):

@@ -30,8 +30,11 @@ complementarity functions smoothed by eps = 1e-9 N, started from the extrapolati
 steps; its Jacobian condensed onto the belt, solvers/rolling_linalg.py), so contact and
 stick/slip transitions are captured inside the step ("event capturing", the time-stepping form of the
 complementarity problem): the element states (free/stick/slip) are recorded per step and the number of
-transitions is counted; [decision] their instants are not located below one step (one slot passage),
-which is also the steady solver's resolution of the stick/slip boundary.
+transitions is counted; [decision] their instants are not located below one step (one slot passage). In
+space, at a step's end, the located touch-down (``edge``) and stick/slip boundaries (``stick_slip="located"``:
+the steady solver's kink weights on the contact integrals, held at their cells in the step's Newton solve,
+their derivatives a low-rank part of the step Jacobian; solvers/rolling_edge.py) cut the contact cells as the
+steady solver does.
 
 With a constant Omega_z the settled transient is the steady problem of solvers/rolling.py (the implicit
 step with delta^{n+1} = delta^n and eta' = 0 is its upwind discretisation), which the tests check.
@@ -40,7 +43,6 @@ step with delta^{n+1} = delta^n and eta' = 0 is its upwind discretisation), whic
 from __future__ import annotations
 
 import math
-import sys
 import time
 import warnings
 from dataclasses import dataclass
@@ -52,12 +54,12 @@ from ..errors import ParameterError, SolverError
 from ..model.rolling import centrifugal_load, centrifugal_matrix, d_theta, damping_matrix, gyroscopic_matrix
 from ..buffers import NumpyCall
 from ..codegen import compile_functions
-from ..model.rolling import rim_force, rim_torque
 from ..model.tyre import TyreModel
 from .blas import single_threaded_blas
 from .rolling import CONTACT_GAP, SLIP_SPEED, RollingOptions, SteadyRollingSolver, StringBelt, _Grid, _smax, _smin, check_scheme
-from .rolling_edge import EDGE_EPS, conveyor_edge
-from .rolling_linalg import CondensedLU
+from .rolling_edge import EDGE_EPS, conveyor_edge, conveyor_kink_pairs, kink_keys, kinks, weigh_kinks
+from .rolling_linalg import CondensedLU, LowRankLU
+from .rolling_steps import HISTORY, bdf_weights, chord_newton, predict, record, remember, schedule, settling, speed_ramp
 
 #: complementarity smoothing of the time steps (N)
 EPS = 1e-9
@@ -89,9 +91,13 @@ class TransientRollingOptions:
     # touch-down: "located" (below one step, the steady solver's, 9.5) or "node" (one slot); None: the steady
     # solver's default for the scheme ("located" with "bdf2", "node" with "euler")
     edge: str | None = None
+    # stick/slip boundary: "node" (one slot) or "located" (between two slots at a step's end, the steady solver's
+    # kink weights on the contact integrals; with edge "located" only, 9.5)
+    stick_slip: str = "node"
 
     def __post_init__(self):
-        steady = RollingOptions(refine=self.refine, window_margin=self.window_margin, scheme=self.scheme, edge=self.edge)
+        steady = RollingOptions(refine=self.refine, window_margin=self.window_margin, scheme=self.scheme, edge=self.edge,
+                                stick_slip=self.stick_slip)
         object.__setattr__(self, "edge", steady.edge)  # same ranges and default
         check_scheme(self.scheme)
         if not (0 <= self.ramp_time <= 10):
@@ -132,8 +138,9 @@ class TransientRollingSolver:
         self.options = options or TransientRollingOptions()
         o = self.options
         self.steady = steady or SteadyRollingSolver(model, RollingOptions(refine=o.refine, window_margin=o.window_margin,
-                                                                         scheme=o.scheme, edge=o.edge))
-        for name in ("scheme", "edge"):
+                                                                         scheme=o.scheme, edge=o.edge,
+                                                                         stick_slip=o.stick_slip))
+        for name in ("scheme", "edge", "stick_slip"):
             if getattr(self.steady.options, name) != getattr(o, name):
                 raise ParameterError(f"the steady solver's {name} {getattr(self.steady.options, name)!r} differs from "
                                      f"the transient's {getattr(o, name)!r}: the settled transient must be the steady "
@@ -151,6 +158,8 @@ class TransientRollingSolver:
         self._locals: dict = {}
         self._lu = None
         self._step_edges = None  # the located edges' slots of the last step's solve
+        self._kinked = o.edge == "located" and o.stick_slip == "located"
+        self._step_kinks = None  # the stick/slip boundaries held in the last step's solve
         # the last few free-gap and located-edge evaluations [(key, value)]: a step evaluates both repeatedly at
         # the same eta (the Jacobian at x after a rejected chord trial, the edges' search at the solution, the
         # recorded fields)
@@ -193,7 +202,8 @@ class TransientRollingSolver:
         gap = (q[1] - level - h) / N
         normal = _smin(F_nu, k_e * gap, eps)
         friction = F_tau - _smax(-mu * F_nu, _smin(mu * F_nu, F_tau - k_t * dt * v_tau, eps), eps)
-        out = ca.vertcat(normal, friction, wgt * Q, wgt * (q[0] * F[1] - q[1] * F[0]))
+        # F_tau, F_nu (unweighted): the located stick/slip boundaries' forces
+        out = ca.vertcat(normal, friction, wgt * Q, wgt * (q[0] * F[1] - q[1] * F[0]), F_tau, F_nu)
         inputs = ca.vertcat(z, dz, d, om, a, wgt)  # columns N_LOCAL: CondensedLU reads the first 9
         args = [theta, z, dz, d, dp, dpp, om, a, wgt, s, pp]
         local = ca.Function("rolling_step_local", args, [out, ca.densify(ca.jacobian(out, inputs))])
@@ -295,7 +305,7 @@ class TransientRollingSolver:
         self._lu = None  # the chord Newton's factorised Jacobian (kept across steps)
         m, J = model.basis.n_modes, g.J
         if start == "static":
-            x0, ramp = self.steady._initial_guess(half, d, V), self._ramp
+            x0, ramp = self.steady._initial_guess(half, d, V), lambda t: speed_ramp(t, o.ramp_time, o.ramp_start)
         else:
             st = {"iterations": 0, "stages": 0}
             x0, _ = self.steady._free_rolling(half, d, V, mu, st)
@@ -320,10 +330,7 @@ class TransientRollingSolver:
                                      f"[-{limit:.6g}, {limit:.6g}] N*m (mu F_z R_t, F_z of free rolling)")
             wheel = (model.params.I_wheel, M)
         t, travel, om_n = 0.0, 0.0, -spin_of(0.0)
-        hist = {k: [] for k in ("t_s", "vertical_load_N", "longitudinal_force_N", "wheel_torque_Nm",
-                                "axle_vertical_N", "axle_longitudinal_N", "rim_torque_Nm", "speed_m_s",
-                                "spin_rad_s", "road_travel_m", "n_contact", "n_slip", "transitions",
-                                "belt_contact_torque_Nm", "rim_torque_damped_Nm")}
+        hist = {k: [] for k in HISTORY}
         state_prev = None
         snaps, pending = [], sorted(float(s) for s in snapshot_times)
         stats = {"steps": 0, "iterations": 0, "factorisations": 0}
@@ -334,7 +341,7 @@ class TransientRollingSolver:
                     None)
         while t < T - 1e-12:
             if wheel is None:
-                dt, om = self._schedule(g.dtheta, t, spin_of)
+                dt, om = schedule(g.dtheta, t, spin_of)
             else:  # the spin is solved in the step; the step from its extrapolation (one slot of rotation)
                 om = om_n if prev is None else 2 * om_n - prev[3]
                 dt = 2 * g.dtheta / -(om_n + om)
@@ -347,7 +354,7 @@ class TransientRollingSolver:
             up2 = (np.hstack([np.zeros((2, 2)), prev[2][:, :-2]]) if a[2] else np.zeros_like(delta))
             hist_eta = (eta, vel, None if not a[2] else prev[0], None if not a[2] else prev[1])
             s = np.array([Vn, level, EPS, mu, travel, *a, dt])
-            guess = self._predict(eta, vel, delta, prev, dt)
+            guess = predict(eta, vel, delta, prev, dt)
             if wheel is None:
                 eta_new, delta_new, vel_new = self._step(g, local, hist_eta, delta, up, up2, om, om_dot, s, stats, t,
                                                          guess=guess, path=path)
@@ -366,7 +373,15 @@ class TransientRollingSolver:
             if path is not None:
                 path = (gap, None if edge is None or edge[0] is None else edge[0][:2])
             fl = self._fields(fields_fn, g, eta, vel, delta, up, up2, om, s, (a_w, w_w))
+            weight = None
+            if self._kinked and path is not None and self._step_edges is not NODE_STEP:  # the step's boundaries
+                out, = local[1](*self._args(g, eta, vel, delta, up, up2, om, s, (a_w, w_w)))
+                dw = kinks(out[6], out[7], mu, s[2], self._step_kinks)[0]
+                if np.any(dw):  # F: point values; the integrals (and the power) with the kink weights
+                    weight = (w_w + dw) / w_w
+                    fl[3] = self._fields(fields_fn, g, eta, vel, delta, up, up2, om, s, (a_w, w_w + dw))[3]
             F, q = fl[0], fl[1]
+            Fw = F if weight is None else F * weight
             contact = fl[7].ravel() < CONTACT_GAP
             if contact[0] or contact[-1]:
                 raise SolverError(f"transient rolling: an end slot of the window is in contact at t = {t:.6g} s "
@@ -375,23 +390,7 @@ class TransientRollingSolver:
             state = np.where(~contact, 0, np.where(np.abs(fl[6].ravel()) > SLIP_SPEED, 2, 1))
             changes = 0 if state_prev is None else int(np.sum(state[1:] != state_prev[:-1]))
             state_prev = state
-            # the sidewall's pull on the rim: the linear foundation's n = 1 closed form, or every string
-            rim = rim_force(model.basis, eta) if model.string is None else model.wheel_force(eta)
-            zb = (g.Tz @ eta).reshape(3, J)
-            e_r = np.array([np.sin(g.theta), -np.cos(g.theta)])
-            e_t = np.array([np.cos(g.theta), np.sin(g.theta)])
-            r_b = (model.params.R + zb[0]) * e_r + zb[1] * e_t
-            # torque of the tread forces on the belt as the linear belt carries it (lever R, plus the moments)
-            belt_torque = float(np.sum(model.params.R * np.sum(F * e_t, 0) + (q[0] - r_b[0]) * F[1]
-                                       - (q[1] - r_b[1]) * F[0]))
-            for k, v in (("t_s", t), ("vertical_load_N", F[1].sum()), ("longitudinal_force_N", F[0].sum()),
-                         ("wheel_torque_Nm", float(np.sum(q[0] * F[1] - q[1] * F[0]))),
-                         ("axle_vertical_N", rim[1]), ("axle_longitudinal_N", rim[0]),
-                         ("rim_torque_Nm", -rim_torque(model.basis, eta)), ("speed_m_s", Vn),
-                         ("spin_rad_s", -om), ("road_travel_m", travel), ("n_contact", int(contact.sum())), ("n_slip", int((state == 2).sum())),
-                         ("transitions", changes), ("belt_contact_torque_Nm", belt_torque),
-                         ("rim_torque_damped_Nm", -rim_torque(model.basis, eta + model.params.beta * vel))):
-                hist[k].append(float(v))
+            record(hist, model, g, t, eta, vel, Fw, q, contact, state, changes, Vn, om, travel)
             if record_modal:
                 hist.setdefault("eta", []).append(eta.copy())
                 hist.setdefault("eta_rate", []).append(vel.copy())
@@ -402,7 +401,7 @@ class TransientRollingSolver:
                 pending.pop(0)
         elapsed = time.perf_counter() - t_start
         hist = {k: np.asarray(v) for k, v in hist.items()}
-        settled, variation = self._settled(hist, g, half, -om)
+        settled, variation = settling(hist, 2 * half * 2 * math.pi / model.params.n_nodes / -om, o.settle_tol)
         status = "settled" if settled else "not settled"
         if profile is not None:
             status = f"road profile ({status} at the end)"
@@ -420,14 +419,15 @@ class TransientRollingSolver:
                   "window_points": J, "window_half_nodes": half, "refine": o.refine, "start": start,
                   "transitions": int(hist["transitions"].sum()), "smoothing_fallbacks": stats.get("fallbacks", 0),
                   "node_steps": stats.get("node_steps", 0),
-                  "chord_iterations": stats.get("chord", 0), "edge_moves": stats.get("edge_moves", 0)}
+                  "chord_iterations": stats.get("chord", 0), "edge_moves": stats.get("edge_moves", 0),
+                  "kink_moves": stats.get("kink_moves", 0), "stick_slip": o.stick_slip}
         if cleat is not None:
             solver.update(cleat_height_m=float(cleat[0]), cleat_length_m=float(cleat[1]), cleat_at_m=at)
         if wheel is not None:
             solver.update(drive_torque_Nm=wheel[1], I_wheel_kg_m2=wheel[0])
         r = RollingResult.build(model, g, eta, fields, d, V, float(-om), R_e, None if wheel else K, mu, self._D,
-                                solver, o.refine,
-                                free_rolling=False, contact_gap=CONTACT_GAP, slip_speed=SLIP_SPEED)
+                                solver, o.refine, free_rolling=False, contact_gap=CONTACT_GAP, slip_speed=SLIP_SPEED,
+                                weight=weight)
         r.history = hist
         r.snapshots = snaps
         return r
@@ -436,42 +436,6 @@ class TransientRollingSolver:
     def _area(self) -> float:
         p = self.model.params
         return p.b * p.ds / self.options.refine
-
-    def _ramp(self, t: float) -> float:
-        o = self.options
-        if o.ramp_time <= 0 or t >= o.ramp_time:
-            return 1.0
-        x = t / o.ramp_time
-        return o.ramp_start + (1 - o.ramp_start) * x * x * (3 - 2 * x)
-
-    def _settled(self, hist, g, half, omega) -> tuple[bool, float]:
-        """Largest variation of F_x and F_z over the last window transit, relative to F_z."""
-        t = hist["t_s"]
-        transit = 2 * half * 2 * math.pi / self.model.params.n_nodes / omega
-        last = t >= t[-1] - transit
-        Fz = abs(hist["vertical_load_N"][-1]) or 1.0
-        var = max(np.ptp(hist["vertical_load_N"][last]), np.ptp(hist["longitudinal_force_N"][last])) / Fz
-        return bool(var <= self.options.settle_tol), float(var)
-
-    @staticmethod
-    def _predict(eta, vel, delta, prev, dt):
-        """Newton start of the next step from the two previous ones: eta from the quadratic through
-        eta^{n-1}, eta^n with slope eta'^n at t_n, the slot fields delta linearly extrapolated in time
-        (in steady rolling they stand still in the fixed frame). None on the first step."""
-        if prev is None:
-            return None
-        h = prev[4]
-        curv = (prev[0] - eta + h * vel) / h**2
-        return eta + dt * vel + dt**2 * curv, delta + (dt / h) * (delta - prev[2])
-
-    def _schedule(self, dtheta, t, spin_of):
-        """Step dt and spin Omega_z at its end such that the rotation over the step is one slot,
-        dt (Omega(t) + Omega(t + dt)) / 2 = dtheta (trapezoidal in the angle; fixed point, exact at constant spin)."""
-        w0 = spin_of(t)
-        dt = dtheta / w0
-        for _ in range(3):
-            dt = 2 * dtheta / (w0 + spin_of(t + dt))
-        return dt, -spin_of(t + dt)
 
     def _args(self, g, eta, vel, delta, up, up2, om, s, coef=None):
         """The element kernels' arguments; ``coef`` = (a (3 x J), w (1 x J)) of :meth:`_edge`, else the step's
@@ -493,7 +457,7 @@ class TransientRollingSolver:
             if k[0] == key[0] and k[1] == key[1] and k[2] is free_gap:
                 return value
         gap, dgap = free_gap(g.theta, (g.Tz @ eta).reshape(3, g.J), s, self.model.p)
-        return _remember(self._gap_memo, key, (np.asarray(gap).ravel(), np.asarray(dgap)))
+        return remember(self._gap_memo, key, (np.asarray(gap).ravel(), np.asarray(dgap)))
 
     def _edge(self, g, free_gap, eta, s, path, frozen=None):
         """Per-slot rate weights a (3 x J) and force weights w (1 x J) of the step, the located edge for the
@@ -515,7 +479,7 @@ class TransientRollingSolver:
             out = a, w, None, gap
         else:
             out = (*conveyor_edge(a, w, gap, dgap.reshape(J, 3), g.Tz.reshape(3, J, -1), s[5:8], path, frozen), gap)
-        return _remember(self._edge_memo, (key, path, free_gap), out)  # compared by identity: held, not reused
+        return remember(self._edge_memo, (key, path, free_gap), out)  # compared by identity: held, not reused
 
 
     def _step(self, g, local, hist_eta, delta0, up, up2, om0, om_dot0, s, stats, t, wheel=None, guess=None,
@@ -566,8 +530,14 @@ class TransientRollingSolver:
             args = self._args(g, eta, vel, delta, up, up2, om, s, (a, w))
             if jacobian:
                 out, jl = local[0](*args)
+                jl = jl.reshape(8, J, N_LOCAL)
             else:
                 out, = local[1](*args)
+            found = []
+            if kinked(s):  # the located stick/slip boundaries: weights w + dw on the contact integrals
+                dw, found = kinks(out[6], out[7], s[3], s[2], held[0])
+                if found:
+                    out, Qw = weigh_kinks(out, jl if jacobian else None, w, dw, 12)
             acc = (a0 * vel + vel_hist) / dt
             belt = Mass * acc + Gc @ vel + A @ eta - load - g.Tz.T @ out[2:5].ravel()
             if self._string is not None:  # the string sidewall's pull (no rate terms: massless, elastic)
@@ -580,7 +550,6 @@ class TransientRollingSolver:
             if not jacobian:
                 return r
             Dz3 = Tdz3 + Tz3 * (a0 / (dt * om))  # d(dz_eff)/d eta
-            jl = jl.reshape(6, J, N_LOCAL)
             belt_static = (Mass * a0**2 / dt**2)[:, None] * np.eye(m) + Gc * (a0 / dt) + A
             if self._string is not None:
                 belt_static = belt_static + H_string
@@ -601,46 +570,14 @@ class TransientRollingSolver:
                 w_eta = np.zeros(m)
                 w_eta[rot] = -k_rim * (1 + p.beta * a0 / dt) / p.R
                 spin = (belt_om, d_out_om, w_eta, I_w * a0 / dt / p.R)
-            return r, CondensedLU(jl, Tz3, Dz3, belt_static, spin)
+            lu = CondensedLU(jl, Tz3, Dz3, belt_static, spin)
+            if not found:
+                return r, lu
+            return r, LowRankLU(lu, conveyor_kink_pairs(found, jl, Tz3, Dz3, Qw, n_x, None if spin is None else spin[1]))
 
         def newton(x, s, tol, max_iter=o.max_iter):
-            """Chord Newton: the last factorised Jacobian (kept across steps) while it reduces the residual
-            by half per iteration, else a fresh Jacobian with a backtracking line search on |r|^2."""
-            r = residual(x, s, False)
-            for it in range(max_iter + 1):
-                norm = float(np.abs(r).max())
-                if o.verbose > 1:
-                    print(f"  t = {t:.6f} s, eps {s[2]:g}, iteration {it}, residual {norm:.3e} N", file=sys.stderr)
-                if norm <= tol:
-                    return x, True
-                if it == max_iter:
-                    break
-                if self._lu is not None and self._lu.shape[0] == n_x:
-                    xt = x + self._lu.solve(-r)
-                    rt = residual(xt, s, False)
-                    if np.all(np.isfinite(rt)) and float(np.abs(rt).max()) <= 0.5 * norm:
-                        x, r = xt, rt
-                        stats["chord"] = stats.get("chord", 0) + 1
-                        continue
-                try:
-                    r, Jac = residual(x, s, True)  # the factorised (condensed) Jacobian
-                except RuntimeError:
-                    self._lu = None
-                    break
-                self._lu = Jac
-                dx = self._lu.solve(-r)
-                stats["iterations"] += 1
-                r2, step = float(r @ r), 1.0
-                while step > 1e-6:  # backtracking on |r|^2
-                    xt = x + step * dx
-                    rt = residual(xt, s, False)
-                    if np.all(np.isfinite(rt)) and float(rt @ rt) <= (1 - 1e-4 * step) * r2:
-                        x, r = xt, rt
-                        break
-                    step *= 0.5
-                else:
-                    break
-            return x, False
+            x, ok, self._lu = chord_newton(residual, x, s, tol, max_iter, self._lu, n_x, stats, o.verbose, t)
+            return x, ok
 
         def done(x):
             eta, delta, om = split(x)
@@ -657,20 +594,38 @@ class TransientRollingSolver:
             e = None if paths[0] is None else self._edge(g, local[2], split(x)[0], s, paths[0])[2]
             return None if e is None else e[2]
 
+        def kinked(s):
+            return self._kinked and paths[0] is not None and s[2] <= EDGE_EPS
+
+        def boundaries(x, s, keep=None):
+            """The stick/slip boundaries at x (:func:`~.rolling_edge.kink_keys`; None: not located)."""
+            if not kinked(s):
+                return None
+            eta, delta, om = split(x)
+            a, w, _, _ = self._edge(g, local[2], eta, s, paths[0], frozen[0])
+            out, = local[1](*self._args(g, eta, (a0 * eta + eta_hist) / dt, delta, up, up2, om, s, (a, w)))
+            return kink_keys(out[6], out[7], s[3], s[2], keep)
+
         paths = [path]  # the located edge's path (None: "node"; the last fallback below)
         # the located edges are held at their slots during each Newton solve (the residual is then smooth in
         # eta; their switching slot is a jump) and moved to where the solution puts them (an active-set loop)
+        # (the stick/slip boundaries likewise, at their cells: held, moved, the steady solver's move_kinks)
         frozen = [edges(start, s)]
+        held = [None]
+        # the last step's (steady in space; the Newton start, an extrapolation, is no state to classify stick on)
+        held[0] = self._step_kinks if kinked(s) and self._step_kinks is not None else boundaries(start, s)
         x, ok = newton(start, s, o.tol)
         for _ in range(EDGE_PASSES):
             now = edges(x, s) if ok else None
-            if not ok or now == frozen[0]:
+            now_kinks = boundaries(x, s, held[0]) if ok else None
+            if not ok or (now == frozen[0] and now_kinks == held[0]):
                 break
-            frozen[0] = now
-            stats["edge_moves"] = stats.get("edge_moves", 0) + 1
+            move = "edge_moves" if now != frozen[0] else "kink_moves"
+            stats[move] = stats.get(move, 0) + 1
+            frozen[0], held[0] = now, now_kinks
             x, ok = newton(x, s, o.tol)
         if ok:
-            self._step_edges = frozen[0]
+            self._step_edges, self._step_kinks = frozen[0], held[0]
             return done(x)
         # fallback: continuation in the complementarity smoothing from the same start (as the steady solver)
         # and, if that fails with the located edge, this one step with the touch-down at one slot ("node")
@@ -679,6 +634,8 @@ class TransientRollingSolver:
             for eps in (10.0, 1.0, 1e-1, 1e-2, 1e-3, 1e-4, 1e-6, EPS):
                 s[2] = eps
                 frozen[0] = edges(x, s)
+                held[0] = None
+                held[0] = boundaries(x, s, self._step_kinks)
                 x, ok = newton(x, s, o.tol if eps == EPS else max(o.tol, 1e-3 * eps), 4 * o.max_iter)
                 if not ok:
                     break
@@ -689,28 +646,11 @@ class TransientRollingSolver:
                               f"eps = {eps:g} N, {4 * o.max_iter} Newton iterations)", status="MaxIterations",
                               iterations=stats["iterations"], case=f"t = {t:.6g} s")
         stats["fallbacks"] = stats.get("fallbacks", 0) + 1
-        self._step_edges = frozen[0]
+        self._step_edges, self._step_kinks = frozen[0], held[0]
         if paths[0] is None and path is not None:
             stats["node_steps"] = stats.get("node_steps", 0) + 1
             self._step_edges = NODE_STEP
         return done(x)
-
-
-def _remember(memo: list, key, value, size: int = 3):
-    """Append (key, value) to the small memo list ``memo``, keeping the last ``size``; returns value."""
-    memo.append((key, value))
-    del memo[:-size]
-    return value
-
-
-def bdf_weights(dt: float, dt_prev: float | None) -> tuple[float, float, float]:
-    """Backward-difference weights (a0, a1, a2) of y'(t_{n+1}) ~ (a0 y_{n+1} + a1 y_n + a2 y_{n-1}) / dt for the
-    step dt after a step dt_prev: variable-step BDF2, exact for quadratics; implicit Euler (1, -1, 0) when
-    dt_prev is None (the first step, or scheme "euler")."""
-    if dt_prev is None:
-        return 1.0, -1.0, 0.0
-    w = dt / dt_prev
-    return (1 + 2 * w) / (1 + w), -(1 + w), w * w / (1 + w)
 
 
 __all__ = ["bdf_weights", "TransientRollingOptions", "TransientRollingSolver", "NotSettledWarning", "cleat_profile"]
