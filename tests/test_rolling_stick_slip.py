@@ -167,9 +167,11 @@ def test_driven_longitudinal_force_converges_at_second_order():
     assert d[0] > 0 and d[1] > 0 and np.log2(d[0] / d[1]) > 2.0
 
 
-def test_stick_slip_option_is_checked_and_opt_in():
-    # opt-in until the transient has the matching device (the settled transient is the default's solution)
-    assert RollingOptions().stick_slip == "node"
+def test_stick_slip_option_is_checked_and_the_default():
+    # the default in both solvers since the transient has the matching device (tests/test_rolling_transient_stick_slip.py)
+    from casadi_tyre.solvers.rolling_transient import TransientRollingOptions
+
+    assert RollingOptions().stick_slip == "located" == TransientRollingOptions().stick_slip
     with pytest.raises(ParameterError, match="stick_slip = 'cut' is not valid"):
         RollingOptions(stick_slip="cut")
 
@@ -177,15 +179,15 @@ def test_stick_slip_option_is_checked_and_opt_in():
 @pytest.mark.slow
 def test_reported_pressure_is_the_point_value_at_the_boundary_cells():
     """The reported pressures are the elements' own forces over their cell (the kink weights only in the
-    integrals): the settled transient (600 Hz, refine 2, K = 0.05, 0.5 s; its stick/slip resolved to one slot,
-    no weights) against the steady located solver. Measured: F_z 1.5e-6, F_x 1.4e-4 (the located quadrature's
+    integrals): the settled transient with its stick/slip resolved to one slot (``stick_slip="node"``: no
+    weights; 600 Hz, refine 2, K = 0.05, 0.5 s) against the steady located solver. Measured: F_z 1.5e-6, F_x 1.4e-4 (the located quadrature's
     change), pressure / shear within 2.5e-4 / 9.6e-5 of their peaks (largest at the leading contact cell), the
     same state at every slot; with the weighted forces reported the pressure differed by 6.1 % of the peak at
     the boundary's cells."""
     tyre = Tyre("tsotras2009", modes=600.0)
     st = tyre.run_rolling(D, V, slip=0.05, refine=2, scheme="bdf2", stick_slip="located")
     assert st.force_weight is not None and np.count_nonzero(st.force_weight != 1) >= 4  # boundaries located
-    r = tyre.run_rolling(D, V, slip=0.05, steady=False, duration=0.5, refine=2)
+    r = tyre.run_rolling(D, V, slip=0.05, steady=False, duration=0.5, refine=2, stick_slip="node")
     assert r.solver["status"] == "settled"
     assert r.vertical_load_N == pytest.approx(st.vertical_load_N, rel=1e-5)
     assert r.longitudinal_force_N == pytest.approx(st.longitudinal_force_N, rel=7e-4)

@@ -89,11 +89,9 @@ class RollingOptions:
     # scheme "bdf2", "node" with "euler" (with first-order transport the located edge only removes the part of
     # the edge error that cancels the interior upwinding error, 9.4)
     edge: str | None = None
-    # stick/slip boundary: "node" (resolved to one point, default) or "located" (between two points, cut cells:
-    # F_x(K) smooth; with edge "located" only, 9.4). Opt-in until the transient has the matching device: the
-    # settled transient is the steady "node" solution (with "located" its pressure differs by 6 % of the peak
-    # at the boundary's cells at K = 0.05, where the reported forces carry the cut weights)
-    stick_slip: str = "node"
+    # stick/slip boundary: "located" (between two points, cut cells in the contact integrals: F_x(K) smooth;
+    # with edge "located" only, 9.4; default, as in the transient) or "node" (resolved to one point)
+    stick_slip: str = "located"
 
     def __post_init__(self):
         check_scheme(self.scheme)

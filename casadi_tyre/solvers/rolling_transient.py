@@ -91,9 +91,9 @@ class TransientRollingOptions:
     # touch-down: "located" (below one step, the steady solver's, 9.5) or "node" (one slot); None: the steady
     # solver's default for the scheme ("located" with "bdf2", "node" with "euler")
     edge: str | None = None
-    # stick/slip boundary: "node" (one slot) or "located" (between two slots at a step's end, the steady solver's
-    # kink weights on the contact integrals; with edge "located" only, 9.5)
-    stick_slip: str = "node"
+    # stick/slip boundary: "located" (between two slots at a step's end, the steady solver's kink weights on the
+    # contact integrals; with edge "located" only; default, 9.5) or "node" (one slot)
+    stick_slip: str = "located"
 
     def __post_init__(self):
         steady = RollingOptions(refine=self.refine, window_margin=self.window_margin, scheme=self.scheme, edge=self.edge,
@@ -377,9 +377,9 @@ class TransientRollingSolver:
             if self._kinked and path is not None and self._step_edges is not NODE_STEP:  # the step's boundaries
                 out, = local[1](*self._args(g, eta, vel, delta, up, up2, om, s, (a_w, w_w)))
                 dw = kinks(out[6], out[7], mu, s[2], self._step_kinks)[0]
-                if np.any(dw):  # F: point values; the integrals (and the power) with the kink weights
+                if np.any(dw):  # F: point values; the integrals (and the power, linear in w) with the kink weights
                     weight = (w_w + dw) / w_w
-                    fl[3] = self._fields(fields_fn, g, eta, vel, delta, up, up2, om, s, (a_w, w_w + dw))[3]
+                    fl[3] = fl[3] * weight
             F, q = fl[0], fl[1]
             Fw = F if weight is None else F * weight
             contact = fl[7].ravel() < CONTACT_GAP
