@@ -66,13 +66,15 @@ def test_settled_located_transient_is_the_steady_located_imposed_spin(tyre, sett
     _agree(settled[slip], _steady(tyre, slip), 1e-3, 4e-4)
 
 
-def test_edge_of_a_given_steady_solver_must_match():
+@pytest.mark.parametrize("name, steady_value, value", [("edge", "located", "node"), ("stick_slip", "node", "located")])
+def test_edge_options_of_a_given_steady_solver_must_match(name, steady_value, value):
+    # the touch-down and the stick/slip boundary (tests/test_rolling_transient_stick_slip.py) alike
     from casadi_tyre.solvers.rolling import RollingOptions, SteadyRollingSolver
     from casadi_tyre.solvers.rolling_transient import TransientRollingOptions, TransientRollingSolver
 
     model = Tyre("tsotras2009", modes=200.0).model
-    steady = SteadyRollingSolver(model, RollingOptions(refine=REFINE, scheme="bdf2", edge="located"))
-    with pytest.raises(ParameterError, match="edge 'located' differs from the transient's 'node'"):
-        TransientRollingSolver(model, TransientRollingOptions(refine=REFINE, edge="node"), steady=steady)
-    with pytest.raises(ParameterError, match="edge = 'sub' is not valid"):
-        TransientRollingOptions(edge="sub")
+    steady = SteadyRollingSolver(model, RollingOptions(refine=REFINE, scheme="bdf2", **{name: steady_value}))
+    with pytest.raises(ParameterError, match=f"{name} '{steady_value}' differs from the transient's '{value}'"):
+        TransientRollingSolver(model, TransientRollingOptions(refine=REFINE, **{name: value}), steady=steady)
+    with pytest.raises(ParameterError, match=f"{name} = 'sub' is not valid"):
+        TransientRollingOptions(**{name: "sub"})

@@ -12,7 +12,7 @@ with the boundaries' low-rank part against a dense solve.
 import numpy as np
 import pytest
 
-from casadi_tyre import ParameterError, Tyre
+from casadi_tyre import Tyre
 from casadi_tyre.solvers.rolling_linalg import CondensedLU, LowRankLU
 
 D, V, REFINE = 0.02, 10.0, 2
@@ -54,18 +54,6 @@ def test_settled_located_transient_is_the_steady_located_solution(tyre, slip, fo
         assert r.history["longitudinal_force_N"][-1] == pytest.approx(r.longitudinal_force_N, rel=1e-12)
     else:
         assert st.force_weight is None and r.force_weight is None
-
-
-def test_stick_slip_of_a_given_steady_solver_must_match():
-    from casadi_tyre.solvers.rolling import RollingOptions, SteadyRollingSolver
-    from casadi_tyre.solvers.rolling_transient import TransientRollingOptions, TransientRollingSolver
-
-    model = Tyre("tsotras2009", modes=200.0).model
-    steady = SteadyRollingSolver(model, RollingOptions(refine=REFINE, scheme="bdf2", stick_slip="node"))
-    with pytest.raises(ParameterError, match="stick_slip 'node' differs from the transient's 'located'"):
-        TransientRollingSolver(model, TransientRollingOptions(refine=REFINE, stick_slip="located"), steady=steady)
-    with pytest.raises(ParameterError, match="stick_slip = 'cut' is not valid"):
-        TransientRollingOptions(stick_slip="cut")
 
 
 @pytest.mark.parametrize("seed", [0, 1])
