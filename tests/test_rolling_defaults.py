@@ -27,6 +27,9 @@ def test_steady_and_transient_defaults_agree():
 #   d = 5 mm: -0.24 % / -0.14 %;  d = 50 mm: -0.11 % / +0.17 %;  string sidewall: -1.41 W of 918 W (-0.15 %) / +0.18 %
 #   torque 300 N*m: -0.15 % / +0.013 %;  load 5000 N (d = 12.757 mm): -0.20 % / -0.26 %
 #   undamped tread: -0.054 W of 228 W (-0.024 %) / +1.39 %
+# With the stick/slip boundary located (the default since, docs/MODEL.md 9.4; re-measured 2026-12-18 13:30 UTC):
+# K = 0.05 -1.98 W (-0.039 %, one point -1.91 W), torque 300 N*m -2.02 W of 1276 W (-0.158 %, one point -1.95 W);
+# the other cases locate no boundary (no stick zone, or its slip zone below three points): unchanged
 UNDAMPED = {"c_tread_r": 0.0, "c_tread_t": 0.0}
 GRID = [
     ("K=1", {}, dict(deflection=0.02, slip=1.0), 3e-4),

@@ -303,6 +303,7 @@ class TransientRollingSolver:
         t_start = time.perf_counter()
         g, local, fields_fn = self._local(half, profile)
         self._lu = None  # the chord Newton's factorised Jacobian (kept across steps)
+        self._step_kinks = None  # the stick/slip boundaries: searched at the first step
         m, J = model.basis.n_modes, g.J
         if start == "static":
             x0, ramp = self.steady._initial_guess(half, d, V), lambda t: speed_ramp(t, o.ramp_time, o.ramp_start)
