@@ -540,6 +540,12 @@ class RollingResult(_Pressures):
     solver: dict = field(default_factory=dict)
     history: dict | None = field(default=None, repr=False)  # transient: arrays per step (t_s, forces, ...)
     snapshots: list = field(default_factory=list, repr=False)  # transient: contact fields at requested times
+    rig: str = "flat"  # "flat" (track) or "drum" (steady rolling on a drum, solvers/rolling_rig.py)
+    drum_radius_m: float | None = None
+    # per window point: the road coordinate s (arc length along the surface, m) and the force along the road's
+    # tangent (N); None: the flat track's x and force_x
+    road_s_m: np.ndarray | None = field(default=None, repr=False)
+    force_tangential_N: np.ndarray | None = field(default=None, repr=False)
 
     @property
     def in_contact(self) -> np.ndarray:
@@ -554,20 +560,31 @@ class RollingResult(_Pressures):
         return float(self.force_x_N.sum())
 
     @property
+    def surface_force_N(self) -> float:
+        """The road's force on the tyre along its surface (N): F_x on the flat track; on a drum the sum of the
+        tangential components, F_x (1 + r_L / R_d) at zero torque (r_L the axle-to-surface distance), whose
+        power -F V is what the drum delivers (ISO 28580's F_r = F_t (1 + r_L / R))."""
+        return self.longitudinal_force_N if self.force_tangential_N is None else float(self.force_tangential_N.sum())
+
+    @property
     def rolling_resistance_N(self) -> float | None:
-        """-F_x at free rolling (None otherwise)."""
-        return -self.longitudinal_force_N if self.free_rolling else None
+        """-F_x at free rolling on the flat track, minus the surface force (:attr:`surface_force_N`) on a drum
+        (so that F_r V is the power the road delivers); None otherwise."""
+        return -self.surface_force_N if self.free_rolling else None
 
     @property
     def contact_length_m(self) -> float:
-        x = self.x_m[self.in_contact]
+        """Distance between the outermost contact points along the road (on a drum: the arc length)."""
+        x = (self.x_m if self.road_s_m is None else self.road_s_m)[self.in_contact]
         return float(x.max() - x.min()) if x.size else 0.0
 
     @classmethod
     def build(cls, model: "TyreModel", grid, eta, fields, deflection, speed, spin, R_e, slip, mu, D_theta,
-              solver, refine, free_rolling: bool, contact_gap: float, slip_speed: float) -> "RollingResult":
+              solver, refine, free_rolling: bool, contact_gap: float, slip_speed: float,
+              rig=None) -> "RollingResult":
         """Result from the solver's window fields [F, q, q_rate, power, E, rate, slip speed, gap]; a point is
-        in contact when its gap is below ``contact_gap`` (m) and slips above ``slip_speed`` (m/s)."""
+        in contact when its gap is below ``contact_gap`` (m) and slips above ``slip_speed`` (m/s). ``rig``:
+        (rig, road level) of a drum (solvers/rolling_rig.py; None or a flat rig: the flat track)."""
         p = model.params
         F, q, _, power, E, _, v, gap = fields
         v, gap, power, E = v.ravel(), gap.ravel(), power.ravel(), E.ravel()
@@ -576,15 +593,17 @@ class RollingResult(_Pressures):
         j = next(j for j, (mode, _) in enumerate(model.basis.columns) if mode.key == (0, "rotation"))
         rim = 2 * math.pi * p.R**2 * p.k_theta * float(eta[j])
         Fx, Fy = F[0], F[1]
+        drum = rig is not None and rig[0].radius is not None
+        Ft = rig[0].components(F, q, rig[1])[0] if drum else Fx  # along the road's surface
         torque = float(np.sum(q[0] * Fy - q[1] * Fx))
         K = (spin * R_e - speed) / speed if slip is None else slip
         Deta = D_theta @ eta
         flow = spin / grid.dtheta  # elements per second through a window point
         power_W = {
-            "input": torque * spin - float(Fx.sum()) * speed,
+            "input": torque * spin - float(Ft.sum()) * speed,
             "tread_damping": float(power.sum()),
             "belt_damping": spin**2 * float(np.sum(p.beta * model.basis.stiffness * Deta**2)),
-            "sliding": float(np.sum(np.abs(Fx * v)[contact])),
+            "sliding": float(np.sum(np.abs(Ft * v)[contact])),
             "relaxation_outflow": float(E[-1]) * flow,
         }
         power_W["dissipation"] = sum(power_W[k] for k in ("tread_damping", "belt_damping", "sliding",
@@ -595,7 +614,9 @@ class RollingResult(_Pressures):
                    free_rolling=free_rolling, mu=mu,
                    eta=eta, x_m=q[0], y_m=q[1], force_x_N=Fx, force_y_N=Fy, gap_m=gap, slip_speed_m_s=v,
                    state=state, element_area_m2=p.b * p.ds / refine, wheel_torque_Nm=torque, rim_torque_Nm=rim,
-                   power_W=power_W, solver=solver)
+                   power_W=power_W, solver=solver,
+                   **({"rig": "drum", "drum_radius_m": rig[0].radius, "road_s_m": rig[0].coordinates(q, rig[1])[0],
+                       "force_tangential_N": Ft} if drum else {}))
 
     def to_dict(self) -> dict[str, Any]:
         m = self.in_contact
@@ -606,6 +627,8 @@ class RollingResult(_Pressures):
             "wheel_torque_Nm": self.wheel_torque_Nm, "rim_torque_Nm": self.rim_torque_Nm,
             "effective_rolling_radius_m": self.effective_rolling_radius_m,
             "rolling_resistance_N": self.rolling_resistance_N, "contact_length_m": self.contact_length_m,
+            "rig": self.rig, "drum_radius_m": self.drum_radius_m,
+            **({} if self.force_tangential_N is None else {"surface_force_N": self.surface_force_N}),
             "contact": {"x_m": self.x_m[m].tolist(), "pressure_vertical_Pa": self.pressure_vertical_Pa[m].tolist(),
                         "pressure_horizontal_Pa": self.pressure_horizontal_Pa[m].tolist(),
                         "state": self.state[m].tolist()},

@@ -139,7 +139,7 @@ class Tyre:
 
     def rolling_solver(self, **options: Any):
         """The (cached) steady rolling solver for :class:`~casadi_tyre.solvers.rolling.RollingOptions`
-        ``options`` (refine, window_margin, tol, max_iter, verbose, scheme, edge, stick_slip)."""
+        ``options`` (refine, window_margin, tol, max_iter, verbose, scheme, edge, stick_slip, drum_radius)."""
         from .solvers.rolling import RollingOptions, SteadyRollingSolver
 
         try:
@@ -174,7 +174,8 @@ class Tyre:
         Give the slip ratio ``slip`` K = (Omega R_e - V)/V in (-1, 1] (K > 0 driving), or the drive torque
         ``torque`` (N*m, positive in the spin direction); neither gives free rolling (zero torque), whose
         spin defines R_e = V / Omega. ``steady=True`` solves the periodic steady state directly (docs/MODEL.md
-        9.4); ``options``: RollingOptions (e.g. ``refine=8``).
+        9.4); ``options``: RollingOptions (e.g. ``refine=8``, or ``drum_radius=0.854`` to roll on the outside of
+        a drum of that radius in m instead of the flat track, docs/MODEL.md 9.6).
 
         ``steady=False`` marches in time (docs/MODEL.md 9.5) for ``duration`` s at the imposed spin
         Omega = V (1 + K) / R_e (K = 0 without ``slip``), or, with ``torque``, under the drive torque M applied
@@ -193,6 +194,10 @@ class Tyre:
         if (deflection is None) == (load is None):
             raise ParameterError("give the deflection (m) or the vertical load (N), exactly one of them")
         if not steady:
+            if options.get("drum_radius") is not None:
+                raise ParameterError(f"drum_radius = {options['drum_radius']!r} m: the drum rig is built for steady "
+                                     "rolling only (steady=True); transient rolling runs on the flat track "
+                                     "(drum_radius=None)")
             if load is not None:
                 raise ParameterError("transient rolling runs at a deflection; give deflection (m), not load")
             return self.transient_rolling_solver(**options).run(deflection, speed, slip=slip, duration=duration,

@@ -117,6 +117,8 @@ def cmd_rolling(args: argparse.Namespace) -> None:
     extra = {} if args.steady else {"duration": args.duration, "cleat": args.cleat}
     if args.steady and (args.duration is not None or args.cleat is not None):
         raise ParameterError("--duration and --cleat belong to transient rolling; drop --steady")
+    if args.drum_radius is not None:  # steady only: run_rolling says so for the transient
+        extra["drum_radius"] = args.drum_radius
     r = tyre.run_rolling(args.deflection, args.speed, slip=args.slip, torque=args.torque, mu=args.mu,
                          load=args.load, steady=args.steady, refine=args.refine, **extra)
     s, pw = r.solver, r.power_W
@@ -134,7 +136,8 @@ def cmd_rolling(args: argparse.Namespace) -> None:
     how = f"slip K = {r.slip_ratio:g}" if args.slip is not None else (
         f"torque {args.torque:g} N*m" if args.torque is not None else "free rolling")
     lines = [
-        f"Steady rolling: {args.sidewall} sidewall, d = {1e3 * r.deflection_m:.2f} mm, V = {r.speed_m_s:g} m/s, {how}, "
+        f"Steady rolling on {'a drum, R_d = %g m' % r.drum_radius_m if r.rig == 'drum' else 'the flat track'}: "
+        f"{args.sidewall} sidewall, d = {1e3 * r.deflection_m:.2f} mm, V = {r.speed_m_s:g} m/s, {how}, "
         f"mu = {r.mu:g}, modes: {r.modes} ({tyre.model.basis.n_modes} basis modes)",
         f"  vertical load F_z         {r.vertical_load_N:10.1f} N",
         f"  longitudinal force F_x    {r.longitudinal_force_N:10.2f} N",
@@ -142,7 +145,8 @@ def cmd_rolling(args: argparse.Namespace) -> None:
         f"  spin Omega                {r.spin_rad_s:10.4f} rad/s (slip ratio K = {r.slip_ratio:.5g})",
         f"  effective rolling radius  {1e3 * r.effective_rolling_radius_m:10.3f} mm",
         *([f"  rolling resistance F_r    {r.rolling_resistance_N:10.2f} N "
-           f"(coefficient {r.rolling_resistance_N / r.vertical_load_N:.4f})"] if r.free_rolling else []),
+           f"(coefficient {r.rolling_resistance_N / r.vertical_load_N:.4f}"
+           f"{', at the drum surface' if r.rig == 'drum' else ''})"] if r.free_rolling else []),
         f"  contact length            {1e3 * r.contact_length_m:10.2f} mm "
         f"({int(r.in_contact.sum())} window points, {int((r.state == 'slip').sum())} sliding)",
         f"  power in {pw['input']:.1f} W, dissipated {pw['dissipation']:.1f} W (balance {pw['balance_error']:+.2f} W)",
@@ -233,5 +237,8 @@ def register(sub, helps: dict[str, str]) -> None:
     p.add_argument("--mu", type=float, default=None, help="friction coefficient, valid range (0, 5] (default: the set's)")
     p.add_argument("--refine", type=int, default=4, metavar="N",
                    help="tread points per node spacing, valid range [1, 64] (default 4)")
+    p.add_argument("--drum-radius", type=float, default=None, metavar="R",
+                   help="steady only: roll on the outside of a drum of radius R in m (>= 2 x the tyre radius; "
+                        "test drums 0.854, 1.707) instead of the flat track")
     add_modes(p, helps)
     p.set_defaults(func=cmd_rolling)

@@ -62,6 +62,7 @@ from ..ring import sample_shapes
 from .load_control import check_load, find_deflection
 from .blas import single_threaded_blas
 from .rolling_edge import EDGE_EPS, move_edge
+from .rolling_rig import rig_of
 from .rolling_system import StringBelt, _smax, _smin, _System
 from .static import StaticSolver
 
@@ -94,6 +95,9 @@ class RollingOptions:
     # settled transient is the steady "node" solution (with "located" its pressure differs by 6 % of the peak
     # at the boundary's cells at K = 0.05, where the reported forces carry the cut weights)
     stick_slip: str = "node"
+    # the rig: None, the flat track; a number, the radius (m) of a drum the tyre rolls on (solvers/rolling_rig.py,
+    # validated there against the tyre radius when the solver is built)
+    drum_radius: float | None = None
 
     def __post_init__(self):
         check_scheme(self.scheme)
@@ -152,6 +156,8 @@ class SteadyRollingSolver:
             raise ParameterError(EXACT_STATIC_ONLY)
         self.model = model
         self.options = options or RollingOptions()
+        p = model.params
+        self.rig = rig_of(self.options.drum_radius, p.R + model.inflated.u_r0 + p.l_tread)  # flat track or drum
         self.kernel = rolling_tread_element(model.params.n_nodes * self.options.refine, model.tread)
         b = model.basis
         self._D = d_theta(b)
@@ -258,7 +264,7 @@ class SteadyRollingSolver:
         eta = x[:model.basis.n_modes]
         return RollingResult.build(model, grid, eta, fields, d, V, float(-omega_z), R_e, slip, mu,
                                    self._D, solver, self.options.refine, free_rolling=slip is None and not torque,
-                                   contact_gap=CONTACT_GAP, slip_speed=SLIP_SPEED)
+                                   contact_gap=CONTACT_GAP, slip_speed=SLIP_SPEED, rig=(self.rig, par[3]))
 
     def solve_load(self, load: float, speed: float, slip: float | None = None, torque: float | None = None,
                    mu: float | None = None, rtol: float = 1e-5):
@@ -359,9 +365,10 @@ class SteadyRollingSolver:
         tread = model.mapped(model.tread, grid.J)(theta[None, :], z, np.zeros((3, grid.J)), np.zeros((2, grid.J)),
                                                   np.zeros((2, grid.J)), model.p)
         tip, n = np.asarray(tread[3]), np.asarray(tread[4])
-        lift = np.maximum(model.road_level(d) - tip[1], 0.0)
+        lift = np.maximum(-self.rig.coordinates(tip, model.road_level(d))[1], 0.0)
         t = np.array([-n[1], n[0]])
-        dn, dt = lift * n[1], lift * t[1]
+        nu = self.rig.normal(tip, model.road_level(d))  # the tip is lifted along the road's normal
+        dn, dt = lift * (nu[0] * n[0] + nu[1] * n[1]), lift * (nu[0] * t[0] + nu[1] * t[1])
         R_t = p.R + model.inflated.u_r0 + p.l_tread
         return np.concatenate([eta, dn, dt, [-V / (R_t - d / 3)]])
 
@@ -438,7 +445,7 @@ class SteadyRollingSolver:
         inside = np.arange(-grid.half, grid.half + 1) % n
         outside = np.setdiff1d(np.arange(n), inside)
         tips = model.free_tips(x[:model.basis.n_modes], outside)
-        if np.any(tips[1] < model.road_level(d)):
+        if np.any(self.rig.coordinates(tips, model.road_level(d))[1] < 0):
             return "a free tread tip outside the window is below the road"
         return ""
 

@@ -72,17 +72,25 @@ class _System:
         self.kinked = self.located and solver.options.stick_slip == "located"  # stick/slip boundaries located
         rate = (a[0] * d + a[1] * dp + a[2] * dpp) * (-om / g.dtheta)  # upwind along the characteristic (Omega_z < 0)
         F, Q, q, q_rate, power, E = solver.kernel(theta, z, dz, d, rate, om, pp)
-        slip = q_rate[0] + V
-        normal = _smin(F[1], k_e * (q[1] - level), eps)
-        friction = F[0] - _smax(-mu * F[1], _smin(mu * F[1], F[0] - (r_f / -om) * slip, eps), eps)
-        out = ca.vertcat(normal, friction, wgt * Q, wgt * (q[0] * F[1] - q[1] * F[0]), F)  # F: the stick/slip edge
+        # the road (rig: flat track or drum, solvers/rolling_rig.py): gap and normal force along its normal,
+        # Coulomb friction along its tangent, slip speed = the tip's ds/dt on the surface + V (the road's -V)
+        rig = solver.rig
+        gap = rig.coordinates(q, level)[1]
+        F_t, F_n = rig.components(F, q, level)
+        slip = rig.surface_rate(q, q_rate, level) + V
+        normal = _smin(F_n, k_e * gap, eps)
+        friction = F_t - _smax(-mu * F_n, _smin(mu * F_n, F_t - (r_f / -om) * slip, eps), eps)
+        # F_t, F_n: the stick/slip edge's forces
+        out = ca.vertcat(normal, friction, wgt * Q, wgt * (q[0] * F[1] - q[1] * F[0]), F_t, F_n)
         inputs = ca.vertcat(z, dz, d, dp, dpp, om, a, wgt)
         args = [theta, z, dz, d, dp, dpp, om, a, wgt, s, pp]
         local = ca.Function("rolling_local", args, [out, ca.densify(ca.jacobian(out, inputs))])
         local_r = ca.Function("rolling_local_residual", args, [out])  # the line search's trials
-        fields = ca.Function("rolling_fields", args, [wgt * F, q, q_rate, wgt * power, E, rate, slip, q[1] - level])
-        tip_y = model.tread(theta, z, ca.SX.zeros(3), ca.SX.zeros(2), ca.SX.zeros(2), pp)[3][1]
-        free_tip = ca.Function("free_tip_y", [theta, z, pp], [tip_y, ca.densify(ca.jacobian(tip_y, z))])
+        fields = ca.Function("rolling_fields", args, [wgt * F, q, q_rate, wgt * power, E, rate, slip, gap])
+        tip = model.tread(theta, z, ca.SX.zeros(3), ca.SX.zeros(2), ca.SX.zeros(2), pp)[3]
+        lev = ca.SX.sym("level")
+        free_gap = rig.coordinates(tip, lev)[1]  # the free tip's (delta = 0) gap: the located touch-down
+        free_tip = ca.Function("free_tip_gap", [theta, z, lev, pp], [free_gap, ca.densify(ca.jacobian(free_gap, z))])
         # the window kernels as generated C (compiled once per window, cached on disk), called through
         # preallocated numpy buffers (no DM conversion: ~2 ms per call before)
         maps = [f.map(g.J) for f in (local, local_r, fields, free_tip)]
@@ -169,8 +177,8 @@ class _System:
         a, w = np.repeat(self.coef[:, None], J, axis=1), np.ones((1, J))
         if not self.located:
             return a, w, None
-        tip, dtip = self.free_tip(self.grid.theta[None, :], z, self.p)
-        gap = np.asarray(tip).ravel() - level
+        gap, dtip = self.free_tip(self.grid.theta[None, :], z, level, self.p)
+        gap = np.asarray(gap).ravel()
         edge = touch_down(gap[:-1], gap[1:], at, clamp=at is None)
         if edge is None or edge[0] + 1 >= J:  # none, or at the window's end: the window grows (_window_problem)
             return a, w, None
