@@ -1,4 +1,4 @@
-"""Steady rolling on a flat track solved directly, without time marching (docs/MODEL.md 9.4, ROLLING.md 5).
+"""Steady rolling on a flat track (or a drum: the rig, solvers/rolling_rig.py) solved directly, without time marching (docs/MODEL.md 9.4, 9.6; ROLLING.md 5).
 
 In the fixed frame the steady state has d/dt = 0 and D/Dt = Omega_z d/dtheta. The unknowns are the modal
 amplitudes eta, the deformation of each tread element in its own axes (delta_n, delta_t) at the points
