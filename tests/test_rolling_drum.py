@@ -174,5 +174,7 @@ def test_cli_drum(drum):
     assert text.returncode == 0 and "on a drum, R_d = 0.854 m" in text.stdout
     bad = _cli("--deflection", "0.02", "--speed", "10", "--steady", "--drum-radius", "0.1")
     assert bad.returncode == 2 and "drum_radius" in bad.stderr.strip().splitlines()[-1]
+    transient = _cli("--deflection", "0.02", "--speed", "10", "--drum-radius", "0.854")
+    assert transient.returncode == 2 and "steady rolling only" in transient.stderr.strip().splitlines()[-1]
     flat = json.loads(_cli("--deflection", "0.02", "--speed", "10", "--steady", "--f-cut", "1000", "--json").stdout)
     assert (flat["rig"], flat["drum_radius_m"]) == ("flat", None)
