@@ -27,11 +27,11 @@ def free(tyre):
     return tyre.run_rolling(D, V)
 
 
-@pytest.mark.parametrize("scheme, edge", [("euler", "node"), ("bdf2", "node"), ("euler", "located"),
-                                          ("bdf2", "located")])
-def test_assembled_jacobian_matches_finite_differences(scheme, edge):
+@pytest.mark.parametrize("scheme, edge, drum", [("euler", "node", None), ("bdf2", "node", None), ("euler", "located", None),
+                                                ("bdf2", "located", None), ("bdf2", "located", 0.854)])
+def test_assembled_jacobian_matches_finite_differences(scheme, edge, drum):
     solver = SteadyRollingSolver(Tyre("tsotras2009", modes=600.0).model,
-                                 RollingOptions(refine=1, scheme=scheme, edge=edge))
+                                 RollingOptions(refine=1, scheme=scheme, edge=edge, drum_radius=drum))
     half = 40
     system = solver._function(half, True)
     x = solver._initial_guess(half, D, V)
@@ -52,6 +52,7 @@ def test_assembled_jacobian_matches_finite_differences(scheme, edge):
         fd[:, k] = (system.residual(x + e, par) - system.residual(x - e, par)) / (2 * h)
     # measured: largest error 0.026 of entries up to 1.1e8 (2.5e-10), round-off of the differences; with
     # h = 1e-7 m it was 41 (4e-7): the truncation error h^2 f''' is large where an element sits near a smoothed kink
+    # (on the 0.854 m drum, bdf2 + located: 0.031 of 1.06e8, 2.9e-10; flat the same case 6.4e-10)
     assert np.abs(A - fd).max() < 2e-9 * np.abs(A).max()
 
 
