@@ -44,10 +44,10 @@ def test_large_drum_tends_to_the_flat_track_at_the_rate_one_over_r(tyre):
     far, farther = (tyre.run_rolling(D, V, drum_radius=R) for R in (1e3, 1e4))
     for name in ("vertical_load_N", "effective_rolling_radius_m"):
         a, b, f = getattr(far, name), getattr(farther, name), getattr(flat, name)
-        assert 1e3 * (a - f) == pytest.approx(1e4 * (b - f), rel=2e-3)  # measured 2.5e-4 (F_z), 2.1e-4 (R_e)
+        assert 1e3 * (a - f) == pytest.approx(1e4 * (b - f), rel=2e-3)  # measured 2.7e-4 (F_z), 2.1e-4 (R_e)
         assert b != f
     assert 1e4 * (farther.longitudinal_force_N - flat.longitudinal_force_N) == pytest.approx(
-        1e3 * (far.longitudinal_force_N - flat.longitudinal_force_N), rel=0.15)  # measured 4.0 %
+        1e3 * (far.longitudinal_force_N - flat.longitudinal_force_N), rel=0.15)  # measured 4.2 %
     assert farther.vertical_load_N == pytest.approx(flat.vertical_load_N, rel=3e-5)  # measured 8.3e-6
     assert farther.effective_rolling_radius_m == pytest.approx(flat.effective_rolling_radius_m, abs=5e-7)  # 1.6e-7 m
     assert np.array_equal(farther.in_contact, flat.in_contact)
