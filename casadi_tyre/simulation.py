@@ -159,7 +159,7 @@ class Tyre:
             raise ParameterError(f"unknown transient rolling option: {exc}; valid options are "
                                  f"{_fields(TransientRollingOptions)}") from None
         steady = self.rolling_solver(refine=opts.refine, window_margin=opts.window_margin, scheme=opts.scheme, edge=opts.edge,
-                                     stick_slip=opts.stick_slip)
+                                     stick_slip=opts.stick_slip, drum_radius=opts.drum_radius)
         return self._rolling.get_or_build(("transient", opts),
                                           lambda: TransientRollingSolver(self.model, opts, steady=steady))
 
@@ -195,10 +195,6 @@ class Tyre:
         if (deflection is None) == (load is None):
             raise ParameterError("give the deflection (m) or the vertical load (N), exactly one of them")
         if not steady:
-            if options.get("drum_radius") is not None:
-                raise ParameterError(f"drum_radius = {options['drum_radius']!r} m: the drum rig is built for steady "
-                                     "rolling only (steady=True); transient rolling runs on the flat track "
-                                     "(drum_radius=None)")
             if load is not None:
                 raise ParameterError("transient rolling runs at a deflection; give deflection (m), not load")
             return self.transient_rolling_solver(**options).run(deflection, speed, slip=slip, duration=duration,

@@ -49,6 +49,10 @@ class FlatTrack:
         """ds/dt of a point at q moving at q_rate."""
         return q_rate[0]
 
+    def profile_slope(self, h, dh):
+        """The slope, in the road's (tangent, normal) axes, of a profile n = h(s) on the surface with dh = dh/ds."""
+        return dh
+
     def normal(self, q, level):
         """The unit normal (2 x n, numpy) of the road at q's foot."""
         q = np.asarray(q, dtype=float)
@@ -84,6 +88,10 @@ class Drum(FlatTrack):
     def surface_rate(self, q, q_rate, level):
         dx, dy, r, _ = self._centred(q, level)
         return self.radius * (q_rate[0] * dy - q_rate[1] * dx) / r**2
+
+    def profile_slope(self, h, dh):
+        # the profile's surface r = R_d + h at arc s = R_d phi: d/ds of its point is ((R_d + h)/R_d) tau + h' nu
+        return dh * self.radius / (self.radius + h)
 
     def normal(self, q, level):
         dx, dy, r, _ = self._centred(np.asarray(q, dtype=float), level)

@@ -94,10 +94,13 @@ class TransientRollingOptions:
     # stick/slip boundary: "located" (between two slots at a step's end, the steady solver's kink weights on the
     # contact integrals; with edge "located" only; default, 9.5) or "node" (one slot)
     stick_slip: str = "located"
+    # the rig: None, the flat track; a number, the radius (m) of a drum the tyre rolls on (solvers/rolling_rig.py,
+    # docs/MODEL.md 9.6; a cleat then sits on the drum surface)
+    drum_radius: float | None = None
 
     def __post_init__(self):
         steady = RollingOptions(refine=self.refine, window_margin=self.window_margin, scheme=self.scheme, edge=self.edge,
-                                stick_slip=self.stick_slip)
+                                stick_slip=self.stick_slip, drum_radius=self.drum_radius)
         object.__setattr__(self, "edge", steady.edge)  # same ranges and default
         check_scheme(self.scheme)
         if not (0 <= self.ramp_time <= 10):
@@ -139,8 +142,9 @@ class TransientRollingSolver:
         o = self.options
         self.steady = steady or SteadyRollingSolver(model, RollingOptions(refine=o.refine, window_margin=o.window_margin,
                                                                          scheme=o.scheme, edge=o.edge,
-                                                                         stick_slip=o.stick_slip))
-        for name in ("scheme", "edge", "stick_slip"):
+                                                                         stick_slip=o.stick_slip,
+                                                                         drum_radius=o.drum_radius))
+        for name in ("scheme", "edge", "stick_slip", "drum_radius"):
             if getattr(self.steady.options, name) != getattr(o, name):
                 raise ParameterError(f"the steady solver's {name} {getattr(self.steady.options, name)!r} differs from "
                                      f"the transient's {getattr(o, name)!r}: the settled transient must be the steady "
@@ -154,6 +158,7 @@ class TransientRollingSolver:
         self._L = centrifugal_matrix(b) if p.alpha < 1 else None
         self._f_omega = centrifugal_load(b, 1.0)
         self._f_euler = p.m * p.R * p.ds * b.phi_t.sum(0)
+        self.rig = self.steady.rig  # the road: flat track or drum (solvers/rolling_rig.py), the steady kernel's
         self._string = StringBelt(model) if model.string is not None else None  # steady in space, as in steady rolling
         self._locals: dict = {}
         self._lu = None
@@ -188,18 +193,25 @@ class TransientRollingSolver:
         a, wgt = ca.SX.sym("a", 3), ca.SX.sym("w")  # per slot: the step's weights s[5:8], w = 1, but at the edge
         rate = (a[0] * d + a[1] * dp + a[2] * dpp) / dt  # along the element's own path (slots j-2, j-1, j)
         F, Q, q, q_rate, power, E = self.steady.kernel(theta, z, dz, d, rate, om, pp)
-        xi = q[0] + travel
+        # the road in the rig's coordinates (s, n) (flat track: (x, y - level); drum: arc and height over its
+        # surface) as the steady kernel sees it, with the profile n = h(xi) on it, xi = s + travel the road-material
+        # coordinate; the force and the tip's velocity relative to the road (the rig's ds/dt + V, its normal rate)
+        # in the rig's (tangent, normal) components
+        rig = self.rig
+        s_road, n_road = rig.coordinates(q, level)
+        xi = s_road + travel
         if profile is None:
             h, dh = 0 * xi, 0 * xi
         else:
             X = ca.SX.sym("X")
             slope = ca.Function("slope", [X], [ca.gradient(profile(X), X)])
-            h, dh = profile(xi), slope(xi)
+            h, dh = profile(xi), rig.profile_slope(profile(xi), slope(xi))
         N = ca.sqrt(1 + dh**2)
         nu, tau = ca.vertcat(-dh, 1) / N, ca.vertcat(1, dh) / N
-        v = q_rate + ca.vertcat(V, 0)
-        F_nu, F_tau, v_tau = ca.dot(F, nu), ca.dot(F, tau), ca.dot(v, tau)
-        gap = (q[1] - level - h) / N
+        v = ca.vertcat(rig.surface_rate(q, q_rate, level) + V, rig.components(q_rate, q, level)[1])
+        F_road = ca.vertcat(*rig.components(F, q, level))
+        F_nu, F_tau, v_tau = ca.dot(F_road, nu), ca.dot(F_road, tau), ca.dot(v, tau)
+        gap = (n_road - h) / N
         normal = _smin(F_nu, k_e * gap, eps)
         friction = F_tau - _smax(-mu * F_nu, _smin(mu * F_nu, F_tau - k_t * dt * v_tau, eps), eps)
         # F_tau, F_nu (unweighted): the located stick/slip boundaries' forces
@@ -428,7 +440,7 @@ class TransientRollingSolver:
             solver.update(drive_torque_Nm=wheel[1], I_wheel_kg_m2=wheel[0])
         r = RollingResult.build(model, g, eta, fields, d, V, float(-om), R_e, None if wheel else K, mu, self._D,
                                 solver, o.refine, free_rolling=False, contact_gap=CONTACT_GAP, slip_speed=SLIP_SPEED,
-                                weight=weight)
+                                weight=weight, rig=(self.rig, level))
         r.history = hist
         r.snapshots = snaps
         return r
