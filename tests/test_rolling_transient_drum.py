@@ -52,3 +52,81 @@ def test_settled_drum_transient_is_the_steady_drum_solution(tyre, settled, slip,
         assert r.wheel_torque_Nm == pytest.approx(st.wheel_torque_Nm, rel=1e-4)
     flat = tyre.run_rolling(D, V, refine=REFINE, scheme="bdf2").effective_rolling_radius_m
     assert free.effective_rolling_radius_m < flat * (1 - 5e-3)  # measured -0.80 %: the spin is the drum's
+
+
+H, L = 0.01, 0.02  # the cleat (m)
+
+
+@pytest.fixture(scope="module")
+def cleat_runs(tyre):
+    """The cleat run-overs from the steady start (the cleat's default position): flat track and drums."""
+    return {R: tyre.run_rolling(D, V, steady=False, cleat=(H, L), refine=REFINE, drum_radius=R)
+            for R in (None, R_D, 1e3, 1e4)}
+
+
+def test_cleat_on_a_large_drum_tends_to_the_flat_cleat_run_at_the_rate_one_over_r(cleat_runs):
+    # R_d -> infinity: the drum run's histories (against the road travel) approach the flat track's as 1/R_d.
+    # Measured max |drum - flat| over the run at R_d = 1e3 / 1e4 m: F_z 21.74 / 2.648 N (x R_d: 2.17e4 / 2.65e4),
+    # F_x 2.570 / 0.2558 N (x R_d: 2570 / 2558); the peak cleat load is +2.5 kN
+    flat = cleat_runs[None].history
+    scaled = {}
+    for R in (1e3, 1e4):
+        h = cleat_runs[R].history
+        assert cleat_runs[R].rig == "drum" and len(h["t_s"]) == len(flat["t_s"])
+        scaled[R] = [R * np.max(np.abs(np.interp(flat["road_travel_m"], h["road_travel_m"], h[k]) - flat[k]))
+                     for k in ("vertical_load_N", "longitudinal_force_N")]
+    print("R_d x max|drum - flat| (F_z, F_x):", scaled)
+    assert scaled[1e4][0] < 1e5 and scaled[1e4][1] < 1e4  # measured 2.65e4 N m, 2558 N m
+    for a, b in zip(scaled[1e3], scaled[1e4]):
+        assert 0.5 < b / a < 2  # measured 1.22 (F_z), 0.995 (F_x): the rate 1/R_d (1/R_d^2 would give 0.1)
+
+
+def _bump(result, threshold=0.03):
+    """First and last instants (s) at which F_z exceeds its settled value (before the cleat) by ``threshold``."""
+    h = result.history
+    fz = h["vertical_load_N"]
+    above = np.flatnonzero(fz - fz[10] > threshold * fz[10])  # fz[10]: after the start's first-step kick
+    return h["t_s"][above[0]], h["t_s"][above[-1]]
+
+
+def test_cleat_run_over_on_a_drum_envelops_earlier_and_shorter(tyre, cleat_runs):
+    # The cleat reaches the contact centre at t_c = cleat_at / V (22.7 ms). Measured, drum 0.854 m: F_z rises
+    # from 12.6 ms (+3 %, 10.2 ms before t_c), peaks at +3.18 kN (x 1.39); F_x is first backward (min -274.7 N at
+    # 22.3 ms, 153 N below the settled -121.8 N) then forward (max +352.7 N at 27.5 ms, +474 N). The cleat's time
+    # in contact (F_z > 3 % over its settled value) is 22.07 ms on the drum, 25.36 ms on the flat track: ratio
+    # 0.8704 against 0.8692 of the rigid tyre's geometry (the cleat top's first touch at +-114.5 mm of arc on the
+    # drum, +-133.2 mm on the flat, plus L; 0.13 %). Flat: F_z from 12.2 ms before t_c, +2.48 kN, F_x -194 / +538 N
+    drum, flat = cleat_runs[R_D], cleat_runs[None]
+    h = drum.history
+    t, fz, fx = h["t_s"], h["vertical_load_N"], h["longitudinal_force_N"]
+    t_c = drum.solver["cleat_at_m"] / V
+    first, last = _bump(drum)
+    assert first < t_c - 5e-3  # measured 10.1 ms before
+    assert fz.max() > 1.3 * fz[10]  # measured 1.39
+    before = t < t_c
+    assert fx[before].min() < fx[10] - 100  # backward: measured -153 N below the settled value
+    assert t[np.argmin(fx)] < t[np.argmax(fx)] and fx[~before].max() > fx[10] + 300  # then forward: +474 N
+    ratio = (last - first) / np.subtract(*_bump(flat)[::-1])
+    p = tyre.model.params
+    R_t = p.R + tyre.model.inflated.u_r0 + p.l_tread
+    a_flat = np.sqrt(R_t**2 - (R_t - D - H)**2)  # the undeformed tyre's circle meets the cleat top
+    centres = R_t + R_D - D
+    phi = np.arccos(((R_D + H)**2 + centres**2 - R_t**2) / (2 * (R_D + H) * centres))
+    rigid = (2 * R_D * phi + L) / (2 * a_flat + L)
+    print("contact time ratio drum / flat:", ratio, "rigid geometry:", rigid)
+    assert ratio == pytest.approx(rigid, rel=0.01)  # measured 0.13 %
+    assert ratio < 0.93
+
+
+@pytest.mark.parametrize("options, match", [
+    (dict(cleat=(0.2, 0.02)), "cleat height = 0.2 m is out of range; valid range is \\(0, "),
+    (dict(cleat=(0.01, 3.0)), "cleat length = 3.0 m is out of range on the drum of radius 0.854 m; valid range is "
+                              "\\(0, 2.68"),
+    (dict(cleat=(0.01, 0.02), duration=1.0), "duration = 1.0 s is out of range on the drum; valid range is"),
+    (dict(drum_radius=0.3), "drum_radius = 0.3 m is out of range; valid range is a finite number >= 0.62"),
+    (dict(drum_radius=float("nan")), "drum_radius = nan m is out of range"),
+])
+def test_bad_drum_transient_input_is_refused(tyre, options, match):
+    kwargs = dict(drum_radius=R_D, refine=REFINE) | options
+    with pytest.raises(ParameterError, match=match):
+        tyre.run_rolling(D, V, steady=False, **kwargs)

@@ -280,6 +280,10 @@ class TransientRollingSolver:
                 raise ParameterError(f"cleat = {cleat!r}: give (height, length) in m")
             cleat_profile(cleat[0], cleat[1], 0.0, edge=abs(float(cleat[1])) / 2 or 1.0,
                           max_height=model.max_deflection - d)
+            if self.rig.radius is not None and float(cleat[1]) > math.pi * self.rig.radius:
+                raise ParameterError(f"cleat length = {cleat[1]!r} m is out of range on the drum of radius "
+                                     f"{self.rig.radius:g} m; valid range is (0, {math.pi * self.rig.radius:.6g}] m "
+                                     "(half the drum's circumference)")
         start_all = time.perf_counter()
         free = self.steady.solve(d, V, mu=mu)  # R_e (and the window size it needed)
         R_e, half = free.effective_rolling_radius_m, int(free.solver["window_half_nodes"])
@@ -312,6 +316,12 @@ class TransientRollingSolver:
             raise ParameterError(f"duration = {duration!r} s is out of range; valid range is [{t_min:.4g}, 100] s "
                                  + ("(the speed ramp plus three passages of the tread through the window: "
                                     "shorter runs cannot settle)" if profile is None else ""))
+        if profile is not None and self.rig.radius is not None:  # the cleat passes once: it is not periodic
+            lap = (at + 2 * math.pi * self.rig.radius - window_length / 2 - float(cleat[1])) / V
+            if T > lap:
+                raise ParameterError(f"duration = {duration!r} s is out of range on the drum; valid range is "
+                                     f"[{t_min:.4g}, {lap:.6g}] s (the cleat on the drum of radius "
+                                     f"{self.rig.radius:g} m would come round to the tyre again)")
         t_start = time.perf_counter()
         g, local, fields_fn = self._local(half, profile)
         self._lu = None  # the chord Newton's factorised Jacobian (kept across steps)
