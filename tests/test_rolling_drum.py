@@ -153,11 +153,6 @@ def test_bad_drum_radius_names_it_and_its_range(tyre, value):
         tyre.run_rolling(D, V, drum_radius=value)
 
 
-def test_the_transient_has_no_drum(tyre):
-    with pytest.raises(ParameterError, match="drum_radius = 0.854 m: the drum rig is built for steady rolling only"):
-        tyre.run_rolling(D, V, steady=False, duration=0.1, drum_radius=R_D)
-
-
 def _cli(*args):
     return subprocess.run([sys.executable, "-m", "casadi_tyre", "rolling", *args], capture_output=True, text=True,
                           timeout=300)
@@ -174,7 +169,5 @@ def test_cli_drum(drum):
     assert text.returncode == 0 and "on a drum, R_d = 0.854 m" in text.stdout
     bad = _cli("--deflection", "0.02", "--speed", "10", "--steady", "--drum-radius", "0.1")
     assert bad.returncode == 2 and "drum_radius" in bad.stderr.strip().splitlines()[-1]
-    transient = _cli("--deflection", "0.02", "--speed", "10", "--drum-radius", "0.854")
-    assert transient.returncode == 2 and "steady rolling only" in transient.stderr.strip().splitlines()[-1]
     flat = json.loads(_cli("--deflection", "0.02", "--speed", "10", "--steady", "--f-cut", "1000", "--json").stdout)
     assert (flat["rig"], flat["drum_radius_m"]) == ("flat", None)

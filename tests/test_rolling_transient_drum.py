@@ -130,3 +130,18 @@ def test_bad_drum_transient_input_is_refused(tyre, options, match):
     kwargs = dict(drum_radius=R_D, refine=REFINE) | options
     with pytest.raises(ParameterError, match=match):
         tyre.run_rolling(D, V, steady=False, **kwargs)
+
+
+def test_cli_transient_drum_cleat(cleat_runs):
+    import json
+    import subprocess
+    import sys
+
+    out = subprocess.run([sys.executable, "-m", "casadi_tyre", "rolling", "--deflection", str(D), "--speed", str(V),
+                          "--f-cut", "600", "--refine", str(REFINE), "--drum-radius", str(R_D), "--cleat", str(H),
+                          str(L), "--json"], capture_output=True, text=True, timeout=600)
+    assert out.returncode == 0, out.stderr
+    d = json.loads(out.stdout)
+    assert (d["rig"], d["drum_radius_m"]) == ("drum", R_D)
+    assert d["vertical_load_N"] == pytest.approx(cleat_runs[R_D].vertical_load_N, rel=1e-12)
+    assert d["solver"]["cleat_height_m"] == H

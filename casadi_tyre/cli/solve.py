@@ -117,7 +117,7 @@ def cmd_rolling(args: argparse.Namespace) -> None:
     extra = {} if args.steady else {"duration": args.duration, "cleat": args.cleat}
     if args.steady and (args.duration is not None or args.cleat is not None):
         raise ParameterError("--duration and --cleat belong to transient rolling; drop --steady")
-    if args.drum_radius is not None:  # steady only: run_rolling says so for the transient
+    if args.drum_radius is not None:  # steady or transient (a cleat then sits on the drum)
         extra["drum_radius"] = args.drum_radius
     r = tyre.run_rolling(args.deflection, args.speed, slip=args.slip, torque=args.torque, mu=args.mu,
                          load=args.load, steady=args.steady, refine=args.refine, **extra)
@@ -125,7 +125,8 @@ def cmd_rolling(args: argparse.Namespace) -> None:
     if not args.steady:
         h = r.history
         lines = [f"Transient rolling: d = {1e3 * r.deflection_m:.2f} mm, V = {r.speed_m_s:g} m/s, slip K = "
-                 f"{r.slip_ratio:g}{', cleat %g x %g m' % tuple(args.cleat) if args.cleat else ''}, "
+                 f"{r.slip_ratio:g}{', cleat %g x %g m' % tuple(args.cleat) if args.cleat else ''}"
+                 f"{', on a drum, R_d = %g m' % r.drum_radius_m if r.rig == 'drum' else ''}, "
                  f"{h['t_s'][-1]:.4g} s, {s['steps']} steps: {s['status']}",
                  f"  at the end: F_z {r.vertical_load_N:.1f} N, F_x {r.longitudinal_force_N:.2f} N, "
                  f"M {r.wheel_torque_Nm:.2f} N*m",
@@ -238,7 +239,7 @@ def register(sub, helps: dict[str, str]) -> None:
     p.add_argument("--refine", type=int, default=4, metavar="N",
                    help="tread points per node spacing, valid range [1, 64] (default 4)")
     p.add_argument("--drum-radius", type=float, default=None, metavar="R",
-                   help="steady only: roll on the outside of a drum of radius R in m (>= 2 x the tyre radius; "
-                        "test drums 0.854, 1.707) instead of the flat track")
+                   help="roll on the outside of a drum of radius R in m (>= 2 x the tyre radius; test drums "
+                        "0.854, 1.707) instead of the flat track (transient: --cleat sits on the drum)")
     add_modes(p, helps)
     p.set_defaults(func=cmd_rolling)
