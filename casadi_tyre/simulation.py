@@ -181,7 +181,8 @@ class Tyre:
         ``steady=False`` marches in time (docs/MODEL.md 9.5) for ``duration`` s at the imposed spin
         Omega = V (1 + K) / R_e (K = 0 without ``slip``), or, with ``torque``, under the drive torque M applied
         as a step at t = 0 with the spin a state (wheel inertia ``I_wheel``; ``slip`` is then the initial slip),
-        at a deflection (not a load), on the flat road or over a rounded ``cleat`` = (height, length) (m)
+        at a deflection (not a load), on the flat road (or a drum, ``drum_radius``; the cleat then on the drum
+        surface) or over a rounded ``cleat`` = (height, length) (m)
         that reaches the contact centre after ``cleat_at`` m of road travel, from the static solution with a
         speed ramp (``start="static"``, flat-road default) or the steady state (``start="steady"``, cleat
         default); ``options``:

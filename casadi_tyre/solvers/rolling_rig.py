@@ -1,4 +1,4 @@
-"""The test rig's road surface for steady rolling (docs/MODEL.md 9.6): a flat track or a drum.
+"""The test rig's road surface for steady and transient rolling (docs/MODEL.md 9.6): a flat track or a drum.
 
 The steady rolling kernel (solvers/rolling_system.py) sees the road only through a rig object: the tread tip q
 (axle frame, x forward, y up) in road coordinates (s, n) = (arc length along the surface, distance from the

@@ -1,4 +1,4 @@
-"""Transient rolling on a flat track or a road profile h(X - V t) (docs/MODEL.md 9.5, ROLLING.md 2, 3, 6).
+"""Transient rolling on a flat track or a road profile h(X - V t), or on a drum (docs/MODEL.md 9.5, 9.6; ROLLING.md 2, 3, 6).
 
 Fixed-frame belt, material tread elements on a conveyor of slots:
 
@@ -19,6 +19,9 @@ Fixed-frame belt, material tread elements on a conveyor of slots:
   N = sqrt(1 + h'^2), and the tip velocity relative to the road v = Dq/Dt + V e_x,
   min(F.nu, k_e g) = 0 (g = (q_y - level - h)/N) and F.tau = clip(F.tau - r v.tau, -mu F.nu, mu F.nu):
   stick is v.tau = 0 (the tip stays at its road point, d xi/dt = 0), slip F.tau = -mu F.nu sign(v.tau).
+  On a drum (``drum_radius``) the same in the rig's road coordinates (s, n) and (tangent, normal) components
+  (solvers/rolling_rig.py, the steady kernel's): xi = s + travel, q_y - level -> n, v = (ds/dt + V, Dq/Dt.nu),
+  the profile's slope h' R_d / (R_d + h) (a cleat fixed on the drum surface; docs/MODEL.md 9.6);
 - time integration (``scheme``): variable-step BDF2 (default; second order, L-stable), eta' =
   (a0 eta^{n+1} + a1 eta^n + a2 eta^{n-1})/dt, eta'' likewise from eta', and the tread's rate along its own
   path (slots j, j-1, j-2) with the same weights (:func:`bdf_weights`); or implicit Euler (a = 1, -1, 0);
