@@ -44,7 +44,6 @@ stiffness (else IPOPT reports the problem).
 from __future__ import annotations
 
 import math
-import time
 
 import casadi as ca
 import numpy as np
@@ -58,9 +57,10 @@ from ..model.sidewall import string_tangent
 from ..model.symbols import N_P
 from ..model.tread import CONTACT_GAP
 from ..model.tyre import TyreModel
-from ..results import SolverStats, StaticResult
 from .gram import TrigMap
-from .window import grown_half
+from .newton_common import (STATUS, ContactWindow, HarmonicBlocks, StructuredNewton, check_kkt, contact_residuals,
+                            converged_stats, factor, newton_iterations, projected_start, radial_push,
+                            road_and_harmonics_unsupported, scatter)
 
 #: Newton iterations before giving up (measured: 6-12 on the benchmark matrix).
 MAX_ITERATIONS = 60
@@ -73,12 +73,6 @@ KKT_RTOL = 1e-9
 #: CG stopping: relative residual min(CG_RTOL_MAX, ||g|| / scale) (inexact Newton, exact at the end).
 CG_RTOL_MAX = 1e-2
 CG_MAX_ITERATIONS = 200
-#: Armijo constant and smallest step of the backtracking line search.
-ARMIJO = 1e-4
-MIN_STEP = 1e-10
-#: Relative size of the potential energy's round-off: smaller predicted decreases are not measurable.
-ENERGY_ROUNDOFF = 1e-11
-STATUS = "Newton_Converged"
 
 _KERNELS = LRUDict(16)
 
@@ -98,26 +92,6 @@ def unsupported(model: TyreModel, mu: float) -> str:
         return "a kept mode has zero stiffness"
     return ""
 
-
-
-def check_kkt(kkt: dict, rtol: float, name: str, case: str, iterations: int) -> None:
-    """Raise SolverError (status KKTCheckFailed) naming every residual of ``kkt`` above ``rtol``."""
-    bad = {k: v for k, v in kkt.items() if not v <= rtol}
-    if bad:
-        raise SolverError(f"{name} solution fails its KKT check at {case}: "
-                          + ", ".join(f"{k} = {v:.2e}" for k, v in bad.items()) + f" (limit {rtol:g})",
-                          status="KKTCheckFailed", iterations=iterations, case=case)
-
-def road_and_harmonics_unsupported(model: TyreModel, harmonics: bool = True) -> str:
-    """Why the structured solvers' closed forms do not apply to this road or basis ("" if they do): the
-    contact point has a closed form on a flat road only; the FFT maps need every kept harmonic order below
-    n_nodes / 2 (if ``harmonics``)."""
-    if not model.road.is_flat:
-        return "the road is not flat (no closed-form contact point on a profile)"
-    orders = [m.n for m, _ in model.basis.columns]
-    if harmonics and orders and 2 * max(orders) >= model.params.n_nodes:
-        return "a kept harmonic order reaches n_nodes / 2"
-    return ""
 
 
 def contact_kernel(model: TyreModel) -> ca.Function:
@@ -188,25 +162,13 @@ def compiled_kernels(model: TyreModel) -> dict[str, ca.Function]:
     return _KERNELS.get_or_build(("compiled", model.params.n_nodes, kinds), build)
 
 
-#: A kernel mapped over ``n`` elements through numpy buffers (:class:`casadi_tyre.buffers.MappedCall`).
-_Call = MappedCall
-
-
-class _Blocks:
+class _Blocks(HarmonicBlocks):
     """P = K + Phi^T H0 Phi for a node-uniform string tangent H0, exactly block diagonal per harmonic
     order (discrete orthogonality, orders < N/2): inverted block by block."""
 
     def __init__(self, model: TyreModel, h0: np.ndarray | None):
-        b = model.basis
-        orders = np.array([m.n for m, _ in b.columns])
-        starts = np.flatnonzero(np.r_[True, np.diff(orders) != 0])
-        sizes = np.diff(np.r_[starts, len(orders)])
-        width = int(sizes.max())
-        m = len(orders)
-        idx = np.full((len(starts), width), m)  # index m is a zero pad
-        for g, (s, k) in enumerate(zip(starts, sizes)):
-            idx[g, :k] = np.arange(s, s + k)
-        self.idx, self.valid, self.m = idx, idx < m, m
+        super().__init__(model)
+        b, idx, width = model.basis, self.idx, self.width
         P = np.zeros(idx.shape + (width,))
         P[:, np.arange(width), np.arange(width)] = np.r_[model.stiffness, 1.0][idx]
         if h0 is not None:
@@ -219,14 +181,6 @@ class _Blocks:
     def low(self, model: TyreModel, max_order: int) -> "_Low":
         """The harmonics of orders <= ``max_order`` (a union of P's blocks) and their block of P."""
         return _Low(model, self, max_order)
-
-    def solve(self, x: np.ndarray) -> np.ndarray:
-        """P^-1 x for x of shape (m,) or (m, k)."""
-        xp = np.concatenate([x, np.zeros((1,) + x.shape[1:])])[self.idx]
-        y = (self.inv @ xp) if x.ndim == 2 else (self.inv @ xp[..., None])[..., 0]
-        out = np.empty_like(x)
-        out[self.idx[self.valid]] = y[self.valid]
-        return out
 
 
 class _Low:
@@ -272,13 +226,13 @@ class _Low:
         return np.linalg.inv(self.P + C) - self.Pinv
 
 
-class _Window:
+class _Window(ContactWindow):
     """Tread window: nodes and the flexibility G = T_w P^-1 T_w^T of its node states (once per window)."""
 
     def __init__(self, model: TyreModel, half: int, blocks: _Blocks, kernels: dict[str, ca.Function]):
+        super().__init__(model, np.arange(-half, half + 1) % model.params.n_nodes, kernels["frictionless_contact"],
+                         kernels["tread_element"])
         self.half = half
-        self.nodes = np.arange(-half, half + 1) % model.params.n_nodes
-        self.n = len(self.nodes)
         self.T = T = model.node_operator(self.nodes)  # rows f * n + a: restricted to the active nodes, the
         # dense products T_A x and T_A^T w beat the full FFT maps (measured 48 / 37 us against 183 / 93 us)
         G = (T @ blocks.solve(T.T)).reshape(3, self.n, 3, self.n)
@@ -290,14 +244,6 @@ class _Window:
             # J^T T_w and P^-1 T_w^T J, rows / columns (a, k) as Gj's
             self.TJ = TJ = np.einsum("afk,fam->akm", J, T.reshape(3, self.n, -1)).reshape(2 * self.n, -1)
             self.BJ = blocks.solve(np.ascontiguousarray(TJ.T))
-        self.theta = model.theta[self.nodes]
-        inside = np.zeros(model.params.n_nodes, bool)
-        inside[self.nodes] = True
-        self.outside = np.flatnonzero(~inside)  # (not setdiff1d: its first call imports numpy.ma, ~70 ms)
-        contact = kernels["frictionless_contact"]
-        self.contact = _Call(contact, self.n, (False, False, True, True))
-        self.contact_outside = _Call(contact, self.outside.size, (False, False, True, True)) if self.outside.size else None
-        self.tread = _Call(kernels["tread_element"], self.n, (False,) * 5 + (True,))
 
 
 def _range_basis(theta: np.ndarray) -> np.ndarray:
@@ -322,31 +268,28 @@ class _Point:
     __slots__ = ("eta", "energy", "grad", "fields", "tread", "h_string", "active")
 
 
-class NewtonSolver:
+class NewtonSolver(StructuredNewton):
     """Semismooth Newton solver of the frictionless flat-road static problem of one model."""
 
+    Window, CONTACT, TREAD_ROWS, NAME = _Window, "frictionless_contact", 3, "Newton"
+
     def __init__(self, model: TyreModel, window_margin: float = 1.0, verbose: int = 0):
-        self.model, self.margin, self.verbose = model, window_margin, verbose
+        super().__init__(model, window_margin, verbose)
         self.map: TrigMap = model.trig_map
+        self.tread_map = self.map
         self.kernels = kernels = compiled_kernels(model)
-        self.ring = _Call(ring_kernel(model.basis.n_modes), 1, (False, False, False))
+        self.ring = MappedCall(ring_kernel(model.basis.n_modes), 1, (False, False, False))
         self.string = None
         h0 = None
         if model.string is not None:
-            self.string = _Call(kernels["string_tangent"], model.params.n_nodes, (False, True))
-            self.string_node = _Call(kernels["string_node"], model.params.n_nodes, (False, True))
+            self.string = MappedCall(kernels["string_tangent"], model.params.n_nodes, (False, True))
+            self.string_node = MappedCall(kernels["string_node"], model.params.n_nodes, (False, True))
             u0 = np.array([[model.inflated.u_r0], [0.0]])
             h0 = np.asarray(kernels["string_tangent"](u0, model.p)[2]).ravel()
         self.blocks = _Blocks(model, h0)
         self.h0 = h0
         # the string's maps of u_r, u_theta alone (its tangent's products: 2 of the 3 rows' FFTs)
         self.map2 = TrigMap(model.basis, (self.map.alpha[:2], self.map.gamma[:2])) if h0 is not None else None
-        self._windows: LRUDict = LRUDict(8)
-        self.string_Q: np.ndarray | None = None  # the string's node forces of the last KKT check
-        self._tips: np.ndarray | None = None  # free-tip heights of the inflated tyre (the start's reference)
-
-    def window(self, half: int) -> _Window:
-        return self._windows.get_or_build(half, lambda: _Window(self.model, half, self.blocks, self.kernels))
 
     # --- evaluation ------------------------------------------------------------------------------
     def _point(self, w: _Window, eta: np.ndarray, level: float, hessian: bool) -> _Point:
@@ -388,7 +331,7 @@ class NewtonSolver:
         A, J, h, S, He = self._active_blocks(w, pt)
         na = len(A)
         if na:
-            solve_S = _factor(S, once=True)
+            solve_S = factor(S, once=True)
             T_A = w.T[(np.arange(3)[:, None] * w.n + A).ravel()]  # (3 na, m): rows f * na + a
 
         def precondition(v: np.ndarray) -> np.ndarray:
@@ -437,7 +380,7 @@ class NewtonSolver:
         A, J, h, S, _ = self._active_blocks(w, pt)
         na = len(A)
         if na:
-            solve_S = _factor(S, once=False)
+            solve_S = factor(S, once=False)
             ie = (2 * A[:, None] + np.arange(2)).ravel()
             BJ = w.BJ[:, ie]
             BJT = np.ascontiguousarray(BJ.T)
@@ -472,33 +415,9 @@ class NewtonSolver:
         return self.model.stiffness * v + self.map2.adjoint(W)
 
     # --- solving ---------------------------------------------------------------------------------
-    def result(self, deflection: float, mu: float, half: int, start: float) -> StaticResult:
-        """:meth:`solve` as a :class:`StaticResult` (elements in contact slip: mu = 0); ``start`` is
-        the perf_counter time at which the caller began (the reported solver time counts from it)."""
-        eta, nodes, contact, force, gap, in_contact, solver = self.solve(deflection, mu, half)
-        solver.time_s = time.perf_counter() - start
-        states = np.where(in_contact, "slip", "free")
-        return StaticResult.build(self.model, eta, nodes, contact, force, gap, in_contact, states,
-                                  np.zeros(len(nodes)), deflection, mu, solver, string_Q=self.string_Q)
-
-    def solve(self, deflection: float, mu: float, half: int) -> tuple:
-        """Equilibrium at ``deflection`` (m) on a window of half width ``half`` (grown when the contact
-        reaches its edges). Returns (eta, window nodes, contact, force, gap, in contact, SolverStats)."""
+    def _checked(self, w: _Window, pt: _Point, level: float, deflection: float, its: int, cg: int, start: float):
+        """KKT check of the converged point with the original kernels; raises SolverError if it fails."""
         model = self.model
-        start = time.perf_counter()
-        level = model.road_level(deflection)
-        while True:
-            w = self.window(half)
-            try:
-                eta, pt, its, cg = self._newton(w, level)
-            except np.linalg.LinAlgError as exc:
-                raise SolverError(f"Newton: singular linear system ({exc})", status="SingularMatrix",
-                                  case=f"d = {deflection:.6g} m") from None
-            grow = self._too_small(w, pt, level)
-            if not grow:
-                break
-            half = grown_half(half, model.params.n_nodes, f"d = {deflection} m", status="WindowTooSmall",
-                              iterations=its)
         contact = np.asarray(pt.tread[4])
         gap = contact[1] - level
         in_contact = gap < CONTACT_GAP
@@ -508,47 +427,21 @@ class NewtonSolver:
         force = np.where(in_contact, tread["F"], 0.0)
         kkt = self._kkt(w, pt, tread, force, in_contact, gap, level)
         check_kkt(kkt, KKT_RTOL, "Newton", f"d = {deflection:.6g} m", its)
-        stats = SolverStats(STATUS, its, time.perf_counter() - start, nlp_solves=1, fixed_point_iterations=0,
-                            increments=1, extra={"cg_iterations": cg, **{f"kkt_{k}": v for k, v in kkt.items()}},
-                            method="newton")
-        return eta, w.nodes, contact, force, gap, in_contact, stats
+        stats = converged_stats(its, start, kkt, "newton", cg_iterations=cg)
+        return pt.eta, w.nodes, contact, force, gap, in_contact, stats
 
     def _newton(self, w: _Window, level: float):
         eta = self._start(level)
         pt, it, cg = newton_iterations(lambda x: self._point(w, x, level, True), lambda q, s: self._direction(w, q, s),
                                        self._point(w, eta, level, True), lambda q: q.eta, lambda q: self._scale(w, q),
                                        "Newton", "newton", MAX_ITERATIONS, GRADIENT_RTOL, self.verbose)
-        return pt.eta, pt, it, cg
+        return pt, it, cg
 
     def _start(self, level: float) -> np.ndarray:
         """Start point: the inflated belt pushed radially so that the inflated tips that would penetrate
         the road sit on it (the geometric intersection), projected onto the kept modes (as IPOPT's)."""
-        model = self.model
-        if self._tips is None:  # inflated free-tip heights of every node (the kernel's gap to level 0)
-            N = model.params.n_nodes
-            every = _Call(self.kernels["frictionless_contact"], N, (False, False, True, True))
-            self._tips = every(model.theta, self.map.fields(model.inflated.eta), 0.0, model.p)[5].ravel()
-        push = np.maximum(level - self._tips, 0.0) / np.maximum(np.cos(model.theta), 0.2)
-        p = model.params
-        return model.inflated.eta + p.m * p.ds * self.map.adjoint(np.array([-push, 0.0 * push])) / model.basis.mass
-
-    def _scale(self, w: _Window, pt: _Point) -> float:
-        """Force scale of the modal residual: largest inflation modal force or tread modal force."""
-        tread = self.map.adjoint(_scatter(pt.tread[1], pt.fields.shape, w.nodes))
-        return max(float(np.abs(self.model.inflation_load).max()), float(np.abs(tread).max()), 1e-30)
-
-    def _too_small(self, w: _Window, pt: _Point, level: float) -> str:
-        """Contact at the window's edges, or a free tip outside it below the road: grow the window."""
-        edge = np.r_[0:2, w.n - 2:w.n]
-        if np.any(pt.active[edge]):
-            return "an edge element of the window is in contact"
-        model = self.model
-        outside = w.outside
-        if outside.size:
-            gap = w.contact_outside(model.theta[outside], pt.fields[:, outside], level, model.p)[5]
-            if np.any(gap < -CONTACT_GAP):
-                return "a tread tip outside the window penetrates the road"
-        return ""
+        push = radial_push(self._tips_below(level), self.model.theta)
+        return projected_start(self.model, np.array([-push, 0.0 * push]))
 
     def stationarity(self, eta: np.ndarray, fields: np.ndarray, W: np.ndarray, where: str) -> float:
         """Largest modal residual K eta - f_inflation - Phi^T (W + string forces) over its force scale, from
@@ -573,84 +466,10 @@ class NewtonSolver:
         and the sign of the normal force (-min F_y / peak F_y)."""
         model = self.model
         Q = np.where(in_contact, tread["Q"], 0.0)
-        W = _scatter(Q, (3, model.params.n_nodes), w.nodes)
+        W = scatter(Q, (3, model.params.n_nodes), w.nodes)
         stationarity = self.stationarity(pt.eta, pt.fields, W, "at the Newton solution")
-        peak = max(float(force[1].max()), 1e-30)
         free_gap = np.where(in_contact, 0.0, tread["tip"][1] - level)
-        return {"stationarity": stationarity,
-                "tangential": float(np.abs(force[0]).max()) / peak,
-                "feasibility": max(0.0, -float(np.min(gap)), -float(np.min(free_gap))),
-                "normal_sign": max(0.0, -float(force[1].min())) / peak}
-
-
-def line_search(point, eta: np.ndarray, step: np.ndarray, pt, slope: float, it: int, name: str):
-    """Backtracking Armijo search on the energy along ``step`` from ``pt`` (``point(x)`` evaluates a
-    point with ``energy`` and ``grad``); returns (step length, point). Near the solution the predicted
-    decrease falls below the round-off of the energy (a sum of terms ~1e2 J): there the residual decides
-    (measured: 9 nodes, string, |g|/scale 1e-9)."""
-    alpha = 1.0
-    while True:
-        trial = point(eta + alpha * step)
-        if trial.energy <= pt.energy + ARMIJO * alpha * slope:
-            return alpha, trial
-        if (-alpha * slope <= ENERGY_ROUNDOFF * abs(pt.energy) and math.isfinite(trial.energy)
-                and np.abs(trial.grad).max() < np.abs(pt.grad).max()):
-            return alpha, trial
-        alpha *= 0.5
-        if alpha < MIN_STEP:
-            raise SolverError(f"{name} line search failed", status="LineSearchFailed", iterations=it)
-
-
-def newton_iterations(point, direction, pt, state, scale_of, name: str, tag: str, max_iterations: int,
-                      rtol: float, verbose: int, running_scale: bool = True):
-    """The semismooth Newton outer loop shared by the structured static solvers: from ``pt``, a
-    descent ``direction(pt, scale) -> (step, cg)`` and an Armijo :func:`line_search` on ``point(x)``
-    (x = ``state(pt)``) until the active set stops changing and the largest modal residual is below
-    ``rtol`` of the force scale (``scale_of(pt)``; its running maximum if ``running_scale``). Returns
-    (point, iterations, CG iterations); a non-descent direction or no convergence is a SolverError."""
-    scale = scale_of(pt)
-    cg_total, residual = 0, math.inf
-    for it in range(1, max_iterations + 1):
-        step, cg = direction(pt, scale)
-        cg_total += cg or 0
-        slope = float(pt.grad @ step)
-        if not slope < 0:
-            raise SolverError(f"{name} direction is not a descent direction (slope {slope:.3e})",
-                              status="NotDescent", iterations=it)
-        alpha, trial = line_search(point, state(pt), step, pt, slope, it, name)
-        same = np.array_equal(trial.active, pt.active)
-        pt = trial
-        scale = max(scale, scale_of(pt)) if running_scale else scale_of(pt)
-        residual = float(np.abs(pt.grad).max()) / scale
-        if verbose:
-            import sys
-
-            print(f"  {tag} {it}: step {alpha:g}, |g|/scale {residual:.3e}, {int(pt.active.sum())} active"
-                  + ("" if cg is None else f", cg {cg}"), file=sys.stderr)
-        if same and residual <= rtol:
-            return pt, it, cg_total
-    raise SolverError(f"{name} did not converge in {max_iterations} iterations (|g|/scale {residual:.3e})",
-                      status="NewtonMaxIterations", iterations=max_iterations)
-
-def _scatter(values, shape, nodes) -> np.ndarray:
-    W = np.zeros(shape)
-    W[:, nodes] = np.asarray(values)
-    return W
-
-
-def _factor(S: np.ndarray, once: bool):
-    """A solver of S y = b: numpy's solve when applied ``once`` (linear sidewall), else LAPACK's LU
-    through scipy (imported only then: it costs ~0.3 s of a fresh process's first solve, measured).
-    BLAS is single-threaded inside solvers/blas.py's context, which covers scipy's own OpenBLAS."""
-    if once:
-        return lambda b: np.linalg.solve(S, b)
-    from scipy.linalg.lapack import dgetrf, dgetrs  # LAPACK directly: the wrappers cost more than the
-    # solves at these sizes (measured, 80 x 80: getrf 65 us + getrs 6 us a solve against inv 245 us)
-
-    lu, piv, info = dgetrf(S)
-    if info > 0:
-        raise np.linalg.LinAlgError("singular capacitance matrix")
-    return lambda b: dgetrs(lu, piv, b)[0]
+        return {"stationarity": stationarity, **contact_residuals(force, gap, free_gap)}
 
 
 def _pcg(matvec, precondition, b: np.ndarray, rtol: float) -> tuple[np.ndarray, int]:
@@ -676,3 +495,6 @@ def _pcg(matvec, precondition, b: np.ndarray, rtol: float) -> tuple[np.ndarray, 
         rz, rz_old = float(r @ z), rz
         d = z + (rz / rz_old) * d
     raise SolverError(f"CG did not converge in {CG_MAX_ITERATIONS} iterations", status="CGNotConverged")
+
+
+__all__ = ["NewtonSolver", "unsupported", "contact_kernel", "string_kernel", "ring_kernel", "compiled_kernels", "STATUS"]

@@ -33,17 +33,18 @@ solver on the NLP's kept and residual coordinates (:class:`StringCorrectedNewton
 from __future__ import annotations
 
 import math
-import time
 
 import numpy as np
 
-from ..errors import SolverError, guarded
+from ..errors import SolverError
 from ..lru import LRUDict
-from ..model.tread import CONTACT_GAP
 from ..model.tyre import TyreModel
-from ..results import SolverStats, StaticResult
+from ..results import StaticResult
 from . import newton_corrected_string as cs
-from .newton import _Call, check_kkt, compiled_kernels, newton_iterations, road_and_harmonics_unsupported
+from .newton import compiled_kernels
+from .newton_common import (STATUS, ContactWindow, check_kkt, contact_residuals, converged_stats, grow_window,
+                            newton_iterations, projected_start, radial_push, road_and_harmonics_unsupported,
+                            window_too_small)
 from .window import PathState, Window
 
 #: Newton iterations before giving up.
@@ -53,7 +54,6 @@ MAX_ITERATIONS = 60
 GRADIENT_RTOL = 1e-11
 #: Accepted KKT residuals of the returned point (relative to the force scale / peak normal force).
 KKT_RTOL = 1e-9
-STATUS = "Newton_Converged"
 METHOD = "newton-corrected"
 
 
@@ -68,24 +68,17 @@ def unsupported(model: TyreModel, mu: float) -> str:
     return road_and_harmonics_unsupported(model, harmonics=model.string is not None)
 
 
-class _Window:
+class _Window(ContactWindow):
     """The condensed window (:class:`Window`, condensed) with its flexibility G = V Lambda V^T and the
     mapped frictionless contact kernel."""
 
     def __init__(self, model: TyreModel, half: int, kernel, tread):
         self.base = base = Window(model, half, condense=True)
-        self.n, self.nodes = base.n, base.nodes
-        self.theta = model.theta[base.nodes]
+        super().__init__(model, base.nodes, kernel, tread)
         self.lam, self.V, self.z0 = base.lam, base.V, base.z0
         self.G = (base.V * base.lam) @ base.V.T  # field-major (f * n + a), as T_w
         scale = np.concatenate([np.ones(2 * base.n), np.full(base.n, model.params.R)])
         self.project = (base.V * (scale**2)[:, None]).T  # a of a window displacement (V's scaled columns are orthonormal)
-        self.contact = _Call(kernel, base.n, (False, False, True, True))
-        self.tread = _Call(tread, base.n, (False,) * 5 + (True,))
-        inside = np.zeros(model.params.n_nodes, bool)
-        inside[base.nodes] = True
-        self.outside = np.flatnonzero(~inside)
-        self.contact_outside = _Call(kernel, self.outside.size, (False, False, True, True)) if self.outside.size else None
 
 
 class _State(PathState):
@@ -162,7 +155,7 @@ class CorrectedNewtonSolver:
 
     def _newton(self, w: _Window, level: float) -> tuple[_Point, int]:
         gap0 = w.contact(w.theta, w.z0.reshape(3, w.n), level, self.model.p)[5].ravel()
-        push = np.maximum(-gap0, 0.0) / np.maximum(np.cos(w.theta), 0.2)  # the geometric intersection
+        push = radial_push(-gap0, w.theta)  # the geometric intersection
         dz = np.concatenate([-push, np.zeros(2 * w.n)])
         pt, it, _ = newton_iterations(lambda x: self._point(w, x, level), lambda q, s: (self._direction(w, q), None),
                                       self._point(w, w.project @ dz, level), lambda q: q.a,
@@ -179,21 +172,18 @@ class CorrectedNewtonSolver:
         model, static = self.model, self.static
         level = model.road_level(deflection)
         case = f"d = {deflection:.6g} m"
-        while True:
-            w = self.window(half)
-            pt, its = guarded(lambda: self._newton(w, level), "corrected Newton", case)
+
+        def iterate(w: _Window):
+            pt, its = self._newton(w, level)
             state = _State(model, w, pt.a, np.asarray(pt.tread[4]), deflection)
-            complete_eta = static._complete_eta(w.base, state.eta, state.Q, state.belt)
-            if not self._too_small(w, state, complete_eta, level):
-                break
-            if half >= (model.params.n_nodes - 1) // 2:
-                raise SolverError("contact reaches round the whole belt; deflection too large for the model",
-                                  status="WindowTooSmall", iterations=its, case=case)
-            half = min(int(math.ceil(1.5 * half / 4)) * 4, (model.params.n_nodes - 1) // 2)
+            return pt, its, state, static._complete_eta(w.base, state.eta, state.Q, state.belt)
+
+        w, (pt, its, state, complete_eta) = grow_window(self.window, iterate,
+                                                        lambda w, out: self._too_small(w, out[2], out[3], level), half,
+                                                        model.params.n_nodes, "corrected Newton", case)
         kkt = self._kkt(w, state)
         check_kkt(kkt, KKT_RTOL, "corrected Newton", case, its)
-        solver = SolverStats(STATUS, its, time.perf_counter() - start, nlp_solves=1, fixed_point_iterations=0,
-                             increments=1, extra={f"kkt_{k}": v for k, v in kkt.items()}, method=METHOD)
+        solver = converged_stats(its, start, kkt, METHOD)
         states = np.where(state.in_contact, "slip", "free")
         force = np.where(state.in_contact, state.force, 0.0)
         return StaticResult.build(model, state.eta, w.nodes, state.contact, force, state.gap, state.in_contact,
@@ -203,16 +193,9 @@ class CorrectedNewtonSolver:
     def _too_small(self, w: _Window, state: PathState, complete_eta: np.ndarray, level: float) -> str:
         """Contact at the window's edges, or a free tip outside it below the road: the corrected belt outside
         the window is the complete basis's state (kept modes and the cut modes' quasi-static response)."""
-        edge = np.r_[0:2, w.n - 2:w.n]
-        if np.any(state.in_contact[edge]):
-            return "an edge element of the window is in contact"
-        if w.outside.size:
-            complete = self.model.correction.complete
-            z = complete.node_states(complete_eta, w.outside)
-            gap = w.contact_outside(self.model.theta[w.outside], z, level, self.model.p)[5]
-            if np.any(gap < -CONTACT_GAP):
-                return "a tread tip outside the window penetrates the road"
-        return ""
+        model = self.model
+        return window_too_small(w, state.in_contact, lambda: w.contact_outside(
+            model.theta[w.outside], model.correction.complete.node_states(complete_eta, w.outside), level, model.p)[5])
 
     @staticmethod
     def _kkt(w: _Window, state: PathState) -> dict[str, float]:
@@ -224,11 +207,8 @@ class CorrectedNewtonSolver:
         VQ = w.V.T @ Q.ravel()
         scale = max(float(np.abs(VQ).max()), 1e-30)
         force = np.where(inside, state.force, 0.0)
-        peak = max(float(force[1].max()), 1e-30)
         return {"stationarity": float(np.abs(state.belt / w.lam - VQ).max()) / scale,
-                "tangential": float(np.abs(force[0]).max()) / peak,
-                "feasibility": max(0.0, -float(np.min(state.gap))),
-                "normal_sign": max(0.0, -float(force[1].min())) / peak}
+                **contact_residuals(force, state.gap)}
 
 
 class _StringPoint:
@@ -295,9 +275,8 @@ class StringCorrectedNewtonSolver(CorrectedNewtonSolver):
         model = self.model
         if self._tips is None:  # the geometric intersection, as the IPOPT start
             self._tips = model.free_tips(model.inflated.eta)[1]
-        push = np.maximum(level - self._tips, 0.0) / np.maximum(np.cos(model.theta), 0.2)
-        p = model.params
-        eta = model.inflated.eta + p.m * p.ds * self.map.adjoint(np.array([-push, 0 * push])) / model.basis.mass
+        push = radial_push(level - self._tips, model.theta)
+        eta = projected_start(model, np.array([-push, 0 * push]))
         x0 = np.concatenate([eta, np.zeros(w.r)])
         pt, it, _ = newton_iterations(lambda x: self._point(w, x, level), lambda q, s: (self._direction(w, q), None),
                                       self._point(w, x0, level), lambda q: q.a, lambda q: self._scale(w, q),
@@ -312,12 +291,9 @@ class StringCorrectedNewtonSolver(CorrectedNewtonSolver):
         |F_x| / peak F_y, feasibility and the sign of F_y."""
         inside = state.in_contact
         force = np.where(inside, state.force, 0.0)
-        peak = max(float(force[1].max()), 1e-30)
         return {"stationarity": cs.stationarity(self.model, w, self.map, state.belt, np.where(inside, state.Q, 0.0),
                                              w.strings),
-                "tangential": float(np.abs(force[0]).max()) / peak,
-                "feasibility": max(0.0, -float(np.min(state.gap))),
-                "normal_sign": max(0.0, -float(force[1].min())) / peak}
+                **contact_residuals(force, state.gap)}
 
 
 __all__ = ["CorrectedNewtonSolver", "StringCorrectedNewtonSolver", "unsupported", "STATUS", "METHOD"]

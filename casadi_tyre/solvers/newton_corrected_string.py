@@ -21,7 +21,7 @@ D_i = H_tread,i + [H(u_i) - H0 on the u block] (3 x 3 per window node),
 H~ = H(u_k) outside the window and H0 at its nodes. The kept bases of the reduced models are small (14
 modes at 200 Hz, 46 at 1 kHz), so H is assembled densely (m + r rows, r <= 3n) and factorised by
 Cholesky: every step is the exact Newton step (semismooth Newton with Armijo on Pi, the outer loop of
-:func:`.newton.newton_iterations`). A Cholesky failure (H not positive definite) is a SolverError.
+:func:`.newton_common.newton_iterations`). A Cholesky failure (H not positive definite) is a SolverError.
 
 Here: the window data (:func:`window_data`, :class:`StringWindow`), the energy gradient (:func:`gradient`),
 the dense Newton matrix (:func:`dense_matrix`) and the KKT stationarity with the original kernels
@@ -35,30 +35,21 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..buffers import MappedCall
 from ..model.tyre import TyreModel
-from .newton import _Call
+from .newton_common import ContactWindow
 
 
-class StringWindow:
+class StringWindow(ContactWindow):
     """The corrected string NLP's window (:class:`~.window.Window` of the static solver, not condensed:
     T, z_offset, V_r, lam_r) with the strings' reference there (:func:`window_data`) and the mapped kernels."""
 
     def __init__(self, model: TyreModel, base, kernels):
+        super().__init__(model, base.nodes, kernels["frictionless_contact"], kernels["tread_element"])
         self.base = base
-        self.n, self.nodes = base.n, base.nodes
-        n = base.n
-        self.theta = model.theta[base.nodes]
         self.T = base.T
         window_data(self, model, base)
-        self.contact = _Call(kernels["frictionless_contact"], n, (False, False, True, True))
-        self.tread = _Call(kernels["tread_element"], n, (False,) * 5 + (True,))
         self.strings = string_kernels(self, kernels, model.params.n_nodes)
-        inside = np.zeros(model.params.n_nodes, bool)
-        inside[base.nodes] = True
-        self.inside = inside
-        self.outside = np.flatnonzero(~inside)
-        self.contact_outside = (_Call(kernels["frictionless_contact"], self.outside.size, (False, False, True, True))
-                                if self.outside.size else None)
 
 
 def sym_product(h: np.ndarray, v: np.ndarray) -> np.ndarray:
@@ -113,7 +104,7 @@ def dense_matrix(model: TyreModel, w, h_kept: np.ndarray, h_window: np.ndarray, 
 
 def string_kernels(w, kernels, n_nodes: int):
     """The string kernels ``name`` mapped over every node and over the window (numpy buffer calls)."""
-    return {name: (_Call(kernels[name], n_nodes, (False, True)), _Call(kernels[name], w.n, (False, True)))
+    return {name: (MappedCall(kernels[name], n_nodes, (False, True)), MappedCall(kernels[name], w.n, (False, True)))
             for name in ("string_tangent", "string_node")}
 
 

@@ -42,23 +42,24 @@ are checked with the original kernels (``exact_belt_node``, ``string_node``, ``e
 from __future__ import annotations
 
 import math
-import time
 
 import casadi as ca
 import numpy as np
 
+from ..buffers import MappedCall
 from ..codegen import compile_functions
-from ..errors import SolverError, guarded
+from ..errors import SolverError
 from ..lru import LRUDict
 from ..model.kinematics import FIELDS, TREAD_FIELDS, tangent_rotation
 from ..model.symbols import N_P
 from ..model.tread import CONTACT_GAP
 from ..model.tyre import TyreModel
-from ..results import SolverStats, StaticResult
 from . import newton
 from .exact import inextensible_u_theta, node_potential
 from .gram import SparseTrigMap
-from .newton import _Call, _factor, check_kkt, newton_iterations, road_and_harmonics_unsupported
+from .newton_common import (STATUS, ContactWindow, HarmonicBlocks, StructuredNewton, check_kkt, contact_residuals,
+                            converged_stats, factor, newton_iterations, projected_start, radial_push,
+                            road_and_harmonics_unsupported, scatter)
 from .symmetric_hessian import SymmetricHessian
 
 NF = len(FIELDS)
@@ -86,7 +87,6 @@ DENSE_SYMMETRIC = True
 #: the Newton step is then the dense solve alone (the neglected sym-antisym coupling of H is of that
 #: relative size). Measured, 400 nodes, 30 mm: 1e-15 (the start and every iterate).
 SYMMETRY_RTOL = 1e-10
-STATUS = "Newton_Converged"
 METHOD = "newton-exact"
 
 _KERNELS = LRUDict(16)
@@ -146,20 +146,13 @@ def _symmetric_hessian(model: TyreModel) -> SymmetricHessian | None:
         return None
 
 
-class _Blocks:
+class _Blocks(HarmonicBlocks):
     """P0 = sum_i F_i^T H0 F_i for the node-uniform inflated Hessian H0 (6 x 6): block diagonal per
     harmonic order (discrete orthogonality, orders < N/2), inverted block by block."""
 
     def __init__(self, model: TyreModel, H0: np.ndarray):
-        orders = np.array([m.n for m, _ in model.basis.columns])
-        starts = np.flatnonzero(np.r_[True, np.diff(orders) != 0])
-        sizes = np.diff(np.r_[starts, len(orders)])
-        width = int(sizes.max())
-        m = len(orders)
-        idx = np.full((len(starts), width), m)
-        for g, (s, k) in enumerate(zip(starts, sizes)):
-            idx[g, :k] = np.arange(s, s + k)
-        self.idx, self.valid = idx, idx < m
+        super().__init__(model)
+        idx = self.idx
         shapes = np.concatenate([model.fields.shapes, np.zeros(model.fields.shapes.shape[:2] + (1,))], axis=2)
         S = shapes[:, :, idx]  # fields x nodes x groups x width
         P = np.einsum("ab,angi,bngj->gij", H0, S, S, optimize=True)
@@ -168,76 +161,54 @@ class _Blocks:
         self.P = P
         self.inv = np.linalg.inv(P)
 
-    def solve(self, x: np.ndarray) -> np.ndarray:
-        return self._apply(self.inv, x)
-
     def product(self, x: np.ndarray) -> np.ndarray:
         """P0 x."""
         return self._apply(self.P, x)
 
-    def _apply(self, blocks: np.ndarray, x: np.ndarray) -> np.ndarray:
-        xp = np.concatenate([x, np.zeros((1,) + x.shape[1:])])[self.idx]
-        y = (blocks @ xp) if x.ndim == 2 else (blocks @ xp[..., None])[..., 0]
-        out = np.empty_like(x)
-        out[self.idx[self.valid]] = y[self.valid]
-        return out
 
-
-class _Window:
+class _Window(ContactWindow):
     """Tread window: nodes, the flexibility F4_w P0^-1 F4_w^T of its tread fields, mapped kernels."""
 
     def __init__(self, model: TyreModel, half: int, blocks: _Blocks, kernels: dict[str, ca.Function]):
-        N = model.params.n_nodes
-        self.half = half
-        self.nodes = np.arange(-half, half + 1) % N
-        self.n = n = len(self.nodes)
+        super().__init__(model, np.arange(-half, half + 1) % model.params.n_nodes, kernels["exact_contact_newton"],
+                         kernels["tread_element"])
+        self.half, n = half, self.n
         self.T = T = model.fields.operator(self.nodes, TREAD_FIELDS)  # (4 n) x m, field by field
         order = np.arange(TREAD_FIELDS * n).reshape(TREAD_FIELDS, n).T.ravel()  # node-major (a, f)
         #: Z = P0^-1 F4_w^T (m x 4n, node-major columns): the Woodbury products without field maps
         self.Z = np.ascontiguousarray(blocks.solve(T[order].T))
         self.G = T[order] @ self.Z  # F4_w P0^-1 F4_w^T, node-major
-        self.theta = model.theta[self.nodes]
-        inside = np.zeros(N, bool)
-        inside[self.nodes] = True
-        self.outside = np.flatnonzero(~inside)
-        contact = kernels["exact_contact_newton"]
-        self.contact = _Call(contact, n, (False, False, True, True))
-        self.contact_outside = _Call(contact, self.outside.size, (False, False, True, True)) if self.outside.size else None
-        self.tread_gradient = _Call(kernels["exact_tread_gradient"], n, (False, False, False, True))
-        self.tread = _Call(kernels["tread_element"], n, (False,) * 5 + (True,))
+        self.tread_gradient = MappedCall(kernels["exact_tread_gradient"], n, (False, False, False, True))
 
 
 class _Point:
     __slots__ = ("eta", "energy", "grad", "fields", "tread", "node_h", "active")
 
 
-class ExactNewtonSolver:
+class ExactNewtonSolver(StructuredNewton):
     """Inexact (CG) Newton solver of the frictionless flat-road static problem, exact kinematics."""
+
+    Window, CONTACT, TREAD_ROWS, NAME = _Window, "exact_contact_newton", TREAD_FIELDS, "exact Newton"
 
     def __init__(self, model: TyreModel, window_margin: float = 1.0, verbose: int = 0):
         why = unsupported(model, 0.0)
         if why:
             raise SolverError(f"exact Newton does not apply: {why}", status="Unsupported")
-        self.model, self.margin, self.verbose = model, window_margin, verbose
+        super().__init__(model, window_margin, verbose)
         fb = model.fields
         self.map = SparseTrigMap(model.basis, (fb.alpha, fb.gamma))  # the six exact fields
-        self.map4 = SparseTrigMap(model.basis, (fb.alpha[:TREAD_FIELDS], fb.gamma[:TREAD_FIELDS]))
+        self.tread_map = SparseTrigMap(model.basis, (fb.alpha[:TREAD_FIELDS], fb.gamma[:TREAD_FIELDS]))
         self.kernels = kernels = _kernels(model)
         N = model.params.n_nodes
-        self.node = _Call(kernels["exact_node_newton"], N, (False, True))
-        self.belt_gradient = _Call(kernels["exact_belt_gradient"], N, (False, True))
+        self.node = MappedCall(kernels["exact_node_newton"], N, (False, True))
+        self.belt_gradient = MappedCall(kernels["exact_belt_gradient"], N, (False, True))
         f0 = self.map.fields(model.inflated.eta)[:, :1]
         H0 = np.asarray(kernels["exact_node_newton"](f0, model.p)[2])
         self.H0 = H0
         self.blocks = _Blocks(model, H0)
         self.symmetric = _symmetric_hessian(model) if DENSE_SYMMETRIC else None
-        self._windows: LRUDict = LRUDict(8)
-        self._tips: np.ndarray | None = None
         self.cg_history: list[int] = []
         self.factorisations = self.fallbacks = self.direct_steps = 0
-
-    def window(self, half: int) -> _Window:
-        return self._windows.get_or_build(half, lambda: _Window(self.model, half, self.blocks, self.kernels))
 
     # --- evaluation ------------------------------------------------------------------------------
     def _point(self, w: _Window, eta: np.ndarray, level: float) -> _Point:
@@ -344,7 +315,7 @@ class ExactNewtonSolver:
             G, Z = (w.G, w.Z) if full else (w.G[np.ix_(ie, ie)], np.ascontiguousarray(w.Z[:, ie]))
             S = (G.reshape(nt * nb, nb, nt).transpose(1, 0, 2) @ D).transpose(1, 0, 2).reshape(nt * nb, nt * nb)
             S[np.diag_indices(nt * nb)] += 1.0  # I + G D: [q, (b, l)] = delta + sum_k G[q, (b, k)] D_b[k, l]
-            self._pre = (key, D, _factor(S, once=False), Z)
+            self._pre = (key, D, factor(S, once=False), Z)
             self.factorisations += 1
         _, D, solve_S, Z = self._pre
 
@@ -366,33 +337,13 @@ class ExactNewtonSolver:
                 and float(np.abs(g[anti]).max()) <= 0.1 * GRADIENT_RTOL * scale)
 
     # --- solving ---------------------------------------------------------------------------------
-    def result(self, deflection: float, mu: float, half: int, start: float) -> StaticResult:
-        eta, nodes, contact, force, gap, in_contact, solver = self.solve(deflection, mu, half)
-        solver.time_s = time.perf_counter() - start
-        states = np.where(in_contact, "slip", "free")
-        return StaticResult.build(self.model, eta, nodes, contact, force, gap, in_contact, states,
-                                  np.zeros(len(nodes)), deflection, mu, solver)
-
     def solve(self, deflection: float, mu: float, half: int, eta0: np.ndarray | None = None) -> tuple:
         """Equilibrium at ``deflection`` (m); ``eta0`` overrides the start (tests). Returns (eta,
         window nodes, contact, force, gap, in contact, SolverStats)."""
-        if mu != 0:
-            raise SolverError(f"exact Newton needs mu = 0 (got {mu:g})", status="Unsupported")
-        model = self.model
-        start = time.perf_counter()
-        level = model.road_level(deflection)
-        case = f"d = {deflection:.6g} m"
-        while True:
-            w = self.window(half)
-            eta, pt, its, cg = guarded(lambda: self._newton(w, level, eta0), "exact Newton", case)
-            if not self._too_small(w, pt, level):
-                break
-            if half >= (model.params.n_nodes - 1) // 2:
-                raise SolverError("contact reaches round the whole belt; deflection too large for the model",
-                                  status="WindowTooSmall", iterations=its, case=case)
-            half = min(int(math.ceil(1.5 * half / 4)) * 4, (model.params.n_nodes - 1) // 2)
-        contact = np.asarray(pt.tread[4])
-        return self.checked(w, eta, contact, level, deflection, its, cg, start)
+        return self._solve(deflection, mu, half, lambda w, level: self._newton(w, level, eta0))
+
+    def _checked(self, w: _Window, pt: _Point, level: float, deflection: float, its: int, cg: int, start: float):
+        return self.checked(w, pt.eta, np.asarray(pt.tread[4]), level, deflection, its, cg, start)
 
     def checked(self, w: _Window, eta: np.ndarray, contact: np.ndarray, level: float, deflection: float,
                 its: int, cg: int, start: float) -> tuple:
@@ -403,10 +354,8 @@ class ExactNewtonSolver:
         F = model.fields.fields(eta)  # dense field operator: independent of the FFT maps
         kkt, force = self._kkt(w, F, eta, contact, in_contact, gap, level)
         check_kkt(kkt, KKT_RTOL, "exact Newton", f"d = {deflection:.6g} m", its)
-        stats = SolverStats(STATUS, its, time.perf_counter() - start, nlp_solves=1, fixed_point_iterations=0,
-                            increments=1, extra={"cg_iterations": cg, "factorisations": self.factorisations,
-                                   "direct_steps": self.direct_steps, **{f"kkt_{k}": v for k, v in kkt.items()}},
-                            method=METHOD)
+        stats = converged_stats(its, start, kkt, METHOD, cg_iterations=cg, factorisations=self.factorisations,
+                                direct_steps=self.direct_steps)
         return eta, w.nodes, contact, force, gap, in_contact, stats
 
     def _newton(self, w: _Window, level: float, eta0: np.ndarray | None):
@@ -431,30 +380,22 @@ class ExactNewtonSolver:
         pt, it, cg = newton_iterations(lambda x: self._point(w, x, level), direction, pt, lambda q: q.eta,
                                        lambda q: self._scale(w, q), "exact Newton", "newton-exact", MAX_ITERATIONS,
                                        GRADIENT_RTOL, self.verbose)
-        return pt.eta, pt, it, cg
+        return pt, it, cg
 
     def _start(self, level: float) -> np.ndarray:
         """The inflated belt pushed so that the penetrating inflated tips sit on the road, the push made
         inextensible to second order (u_theta' = -u_r - R beta^2/2: a purely radial push compresses the
         hoop) with the circumference kept by a uniform growth, projected on the modes."""
         model = self.model
-        if self._tips is None:
-            N = model.params.n_nodes
-            every = _Call(self.kernels["exact_contact_newton"], N, (False, False, True, True))
-            f = self.map.fields(model.inflated.eta)[:TREAD_FIELDS]
-            self._tips = every(model.theta, f, 0.0, model.p)[5].ravel()
-        push = np.maximum(level - self._tips, 0.0) / np.maximum(np.cos(model.theta), 0.2)
         p = model.params
-        u_r = -push
+        u_r = -radial_push(self._tips_below(level), model.theta)
         u_t = inextensible_u_theta(u_r)
         for _ in range(START_ORDER):  # second order: u_theta' = -u_r - R beta^2 / 2 (lambda = 1)
             beta = (u_t - _derivative(u_r)) / p.R
             if START_CIRCUMFERENCE:  # the uniform part cannot be inextensible: grow uniformly instead
                 u_r = u_r - START_CIRCUMFERENCE * np.mean(u_r + 0.5 * p.R * beta**2)
             u_t = inextensible_u_theta(u_r + 0.5 * p.R * beta**2)
-        W = np.array([u_r, u_t])
-        # mass-weighted projection on the modes (ModalBasis.project) by the FFT map of (u_r, u_theta)
-        return model.inflated.eta + p.m * p.ds * model.trig_map.adjoint(W) / model.basis.mass
+        return projected_start(model, np.array([u_r, u_t]))
 
     def _linearised_start(self, w: _Window, level: float) -> np.ndarray:
         """The start: the contact problem of the belt linearised about inflation (belt energy
@@ -508,23 +449,6 @@ class ExactNewtonSolver:
             y = y - r - GA @ (D @ dA[:, :, None])[:, :, 0].ravel()
         return eta_inf - w.Z @ g
 
-    def _scale(self, w: _Window, pt: _Point) -> float:
-        W = np.zeros((TREAD_FIELDS, self.map.n_nodes))
-        W[:, w.nodes] = pt.tread[1]
-        tread = self.map4.adjoint(W)
-        return max(float(np.abs(self.model.inflation_load).max()), float(np.abs(tread).max()), 1e-30)
-
-    def _too_small(self, w: _Window, pt: _Point, level: float) -> str:
-        edge = np.r_[0:2, w.n - 2:w.n]
-        if np.any(pt.active[edge]):
-            return "an edge element of the window is in contact"
-        if w.outside.size:
-            out = w.contact_outside(self.model.theta[w.outside], pt.fields[:TREAD_FIELDS, w.outside], level,
-                                    self.model.p)
-            if np.any(out[5] < -CONTACT_GAP):
-                return "a tread tip outside the window penetrates the road"
-        return ""
-
     def _kkt(self, w, F, eta, contact, in_contact, gap, level) -> tuple[dict[str, float], np.ndarray]:
         """KKT residuals of the NLP at (eta, contact points) from the original kernels: stationarity in
         eta (exact belt + string + exact tread gradients through dense field operators, relative to the
@@ -544,16 +468,10 @@ class ExactNewtonSolver:
         ops = model.fields.shapes  # fields x nodes x modes
         m = ops.shape[2]
         residual = ops.reshape(-1, m).T @ Gb.ravel()  # sum_{f, n} ops[f, n, :] Gb[f, n]
-        Gt = np.zeros((TREAD_FIELDS, ops.shape[1]))
-        Gt[:, w.nodes] = gt
-        tread_modal = ops[:TREAD_FIELDS].reshape(-1, m).T @ Gt.ravel()
+        tread_modal = ops[:TREAD_FIELDS].reshape(-1, m).T @ scatter(gt, (TREAD_FIELDS, ops.shape[1]), w.nodes).ravel()
         scale = max(float(np.abs(model.inflation_load).max()), float(np.abs(tread_modal).max()))
-        peak = max(float(force[1].max()), 1e-30)
         free_gap = np.where(in_contact, 0.0, tip[1] - level)
-        return ({"stationarity": float(np.abs(residual).max()) / scale,
-                 "tangential": float(np.abs(force[0]).max()) / peak,
-                 "feasibility": max(0.0, -float(np.min(gap)), -float(np.min(free_gap))),
-                 "normal_sign": max(0.0, -float(force[1].min())) / peak}, force)
+        return {"stationarity": float(np.abs(residual).max()) / scale, **contact_residuals(force, gap, free_gap)}, force
 
 
 #: Fraction of the start's circumference change undone by a uniform radial growth: the push's uniform
