@@ -497,4 +497,5 @@ def _pcg(matvec, precondition, b: np.ndarray, rtol: float) -> tuple[np.ndarray, 
     raise SolverError(f"CG did not converge in {CG_MAX_ITERATIONS} iterations", status="CGNotConverged")
 
 
-__all__ = ["NewtonSolver", "unsupported", "contact_kernel", "string_kernel", "ring_kernel", "compiled_kernels", "STATUS"]
+__all__ = ["NewtonSolver", "unsupported", "contact_kernel", "string_kernel", "ring_kernel", "compiled_kernels",
+           "STATUS"]

@@ -220,9 +220,10 @@ def newton_iterations(point, direction, pt, state, scale_of, name: str, tag: str
 
 class StructuredNewton:
     """The common part of the complete-basis structured solvers (:class:`.newton.NewtonSolver`,
-    :class:`.newton_exact.ExactNewtonSolver`). A subclass sets ``map`` (modes -> node fields), ``tread_map``
-    (modes -> the tread's node fields), ``kernels`` and ``blocks``, and defines ``_point``, ``_newton(w, level) -> (point, iterations, CG iterations)``
-    and ``_checked`` (the KKT check of the converged point)."""
+    :class:`.newton_exact.ExactNewtonSolver`). A subclass sets ``map`` (modes -> node fields),
+    ``tread_map`` (modes -> the tread's node fields), ``kernels`` and ``blocks``, and defines
+    ``_newton(w, level) -> (point, iterations, CG iterations)`` and ``_checked`` (the KKT check of the
+    converged point, returning :meth:`solve`'s tuple)."""
 
     Window: type  # the window class, Window(model, half, blocks, kernels)
     CONTACT: str  # the name of the frictionless contact kernel in ``kernels``
