@@ -233,6 +233,7 @@ class StructuredNewton:
 
     def __init__(self, model: TyreModel, window_margin: float, verbose: int):
         self.model, self.margin, self.verbose = model, window_margin, verbose
+        self.n_nodes = model.params.n_nodes  # (Parameters' attribute look-up costs ~1 us: not per iteration)
         self._windows: LRUDict = LRUDict(8)
         self._tips: np.ndarray | None = None  # free-tip heights of the inflated tyre (the start's reference)
 
@@ -260,14 +261,14 @@ class StructuredNewton:
         level = self.model.road_level(deflection)
         w, (pt, its, cg) = grow_window(self.window, lambda w: newton(w, level),
                                        lambda w, out: self._too_small(w, out[0], level), half,
-                                       self.model.params.n_nodes, self.NAME, f"d = {deflection:.6g} m")
+                                       self.n_nodes, self.NAME, f"d = {deflection:.6g} m")
         return self._checked(w, pt, level, deflection, its, cg, start)
 
     def _tips_below(self, level: float) -> np.ndarray:
         """How far the inflated free tips of every node reach below the road at ``level`` (m)."""
         if self._tips is None:  # inflated free-tip heights of every node (the kernel's gap to level 0)
             model = self.model
-            every = MappedCall(self.kernels[self.CONTACT], model.params.n_nodes, (False, False, True, True))
+            every = MappedCall(self.kernels[self.CONTACT], self.n_nodes, (False, False, True, True))
             f = self.map.fields(model.inflated.eta)[:self.TREAD_ROWS]
             self._tips = every(model.theta, f, 0.0, model.p)[5].ravel()
         return level - self._tips
@@ -275,7 +276,7 @@ class StructuredNewton:
     def _scale(self, w, pt) -> float:
         """Force scale of the modal residual: largest inflation modal force or tread modal force."""
         q = pt.tread[1]
-        tread = self.tread_map.adjoint(scatter(q, (len(q), self.model.params.n_nodes), w.nodes))
+        tread = self.tread_map.adjoint(scatter(q, (len(q), self.n_nodes), w.nodes))
         return max(float(np.abs(self.model.inflation_load).max()), float(np.abs(tread).max()), 1e-30)
 
     def _too_small(self, w, pt, level: float) -> str:
