@@ -139,7 +139,7 @@ class Tyre:
 
     def rolling_solver(self, **options: Any):
         """The (cached) steady rolling solver for :class:`~casadi_tyre.solvers.rolling.RollingOptions`
-        ``options`` (refine, window_margin, tol, max_iter, verbose, scheme, edge, stick_slip, drum_radius)."""
+        ``options`` (refine, window_margin, tol, max_iter, verbose, scheme, edge, stick_slip, lift_off, drum_radius)."""
         from .solvers.rolling import RollingOptions, SteadyRollingSolver
 
         try:

@@ -93,6 +93,9 @@ class RollingOptions:
     # stick/slip boundary: "located" (between two points, cut cells in the contact integrals: F_x(K) smooth;
     # with edge "located" only, 9.4; default, as in the transient) or "node" (resolved to one point)
     stick_slip: str = "located"
+    # lift-off (trailing contact edge): "located" (where F_n extended linearly from the last two contact points
+    # reaches 0, its cell cut in the contact integrals; with edge "located" only, 9.4) or "node" (default)
+    lift_off: str = "node"
     # the rig: None, the flat track; a number, the radius (m) of a drum the tyre rolls on (solvers/rolling_rig.py,
     # validated there against the tyre radius when the solver is built)
     drum_radius: float | None = None
@@ -107,6 +110,11 @@ class RollingOptions:
         if self.edge not in EDGES:
             raise ParameterError(f"edge = {self.edge!r} is not valid; choose one of {', '.join(map(repr, EDGES))} "
                                  "(the touch-down resolved to one window point, or located between two)")
+        if self.lift_off not in EDGES:
+            raise ParameterError(f"lift_off = {self.lift_off!r} is not valid; choose one of "
+                                 f"{', '.join(map(repr, EDGES))} (the lift-off resolved to one point, or located between two)")
+        if self.lift_off == "located" and self.edge != "located":
+            raise ParameterError(f"lift_off = 'located' needs edge = 'located' (got edge = {self.edge!r})")
         if int(self.refine) != self.refine or not 1 <= self.refine <= 64:
             raise ParameterError(f"refine = {self.refine!r} is out of range; valid range is integers [1, 64]")
         if not 1.0 <= self.window_margin <= 5.0:

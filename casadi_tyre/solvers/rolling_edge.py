@@ -133,32 +133,83 @@ def stick_slip(F_t: np.ndarray, F_n: np.ndarray, mu: float, tol: float, held=Non
     return out
 
 
-def kinks(F_t: np.ndarray, F_n: np.ndarray, mu: float, eps: float, held=None):
-    """The stick/slip boundaries (:func:`stick_slip`) on the unweighted element forces ``F_t``, ``F_n`` (J) of one
-    state (the steady solver's window points, the transient's slots at a step's end) and the changes of the
-    force weights (1 x J) that cut their cells (:func:`kink_weights`): (dw, [(j, d dw / d s (4, points j - 1 ..
-    j + 2), s's points, d s / d F_t, d s / d F_n, s)]). ``eps``: the complementarity smoothing (N), which sets
-    the stick tolerance; ``held``: as :func:`stick_slip`."""
+def lift_offs(F_n: np.ndarray, tol: float, held=None):
+    """The located lift-off (``lift_off="located"``, docs/MODEL.md 9.4) on one state's unweighted normal element
+    forces ``F_n`` (J, front to rear): behind the last point L in contact (L - 1, L: F_n > ``tol``, F_n falling;
+    L + 1, L + 2 free). The tread's tip leaves the road where its force kdelta + c Ddelta/Dt crosses 0 with a
+    nonzero slope (delta > 0 there), so the traction (F_n, and F_t = mu F_n sliding) falls linearly to 0: the
+    lift-off is where F_n extended linearly from L - 1, L crosses 0, theta_L + s dtheta, s = F_L / (F_{L-1} -
+    F_L). Returns [(L, s, d s / d (F_{L-1}, F_L))]; the search's s is clamped to [0, 1] (a clamped s has no
+    derivatives). ``held``: the lift-offs held at their points [L] (a Newton solve with them frozen,
+    :func:`move_kinks`): not searched, s extrapolated (within S_LIMIT)."""
+    if held is None:
+        on = F_n > tol
+        held = [int(L) for L in np.nonzero(on[:-3] & on[1:-2] & ~on[2:-1] & ~on[3:] & (F_n[:-3] > F_n[1:-2]))[0] + 1]
+        limit = (0.0, 1.0)
+    else:
+        limit = S_LIMIT
+    out = []
+    for L in held:
+        before, at = float(F_n[L - 1]), float(F_n[L])
+        span = before - at
+        s = at / span if span > 0 else limit[1]
+        if span <= 0 or not limit[0] <= s <= limit[1]:
+            out.append((L, min(max(s, limit[0]), limit[1]), np.zeros(2)))
+        else:
+            out.append((L, s, np.array([-at, before]) / span**2))
+    return out
+
+
+def lift_off_weights(s: float):
+    """Force weights' changes of points L - 1, L (+k, -k), k = (s - 1/2)^2 / 2, for a traction falling linearly to 0
+    at theta_L + s dtheta (a kink to zero): the midpoint rule integrates point L's cell to theta_L + dtheta / 2,
+    the traction a (s - x) with a = F_{L-1} - F_L, and misses a (s - 1/2)^2 / 2 (s > 1/2: the part beyond; s < 1/2:
+    the negative part it counted). Exact for a linear traction, continuous when the lift-off passes a point (s 1 ->
+    0 at the next one: F_L (1 + 1/8) both ways). Returns (dw (4, L - 1 .. L + 2), d dw / d s)."""
+    k = 0.5 * (s - 0.5) ** 2
+    return np.array([k, -k, 0.0, 0.0]), np.array([1.0, -1.0, 0.0, 0.0]) * (s - 0.5)
+
+
+def _located(F_t, F_n, mu, eps, held, slip, lift):
+    """[(key, j, s, points, d s / d F_t, d s / d F_n, weights' change (4, j - 1 .. j + 2), its d / d s)] of the
+    stick/slip boundaries (``slip``; key (j, first point)) and lift-offs (``lift``; key (L, -1)) inside the window."""
     J = len(F_t)
-    dw, found = np.zeros((1, J)), []
-    tol = max(100 * eps, 1e-7 * max(mu * float(F_n.max()), 1.0))  # N: a slipping element's excess, smoothed
-    for j, sig, points, ds_t, ds_n in stick_slip(F_t, F_n, mu, tol, held):
-        if j - 1 < 0 or j + 2 >= J:
-            continue
-        k, dk = kink_weights(sig)
+    found = []
+    if slip:
+        tol = max(100 * eps, 1e-7 * max(mu * float(F_n.max()), 1.0))  # N: a slipping element's excess, smoothed
+        kept = None if held is None else [h for h in held if h[1] >= 0]
+        for j, sig, points, ds_t, ds_n in stick_slip(F_t, F_n, mu, tol, kept):
+            found.append(((j, points[0]), j, sig, points, ds_t, ds_n) + tuple(kink_weights(sig)))
+    if lift:
+        tol = max(100 * eps, 1e-7 * max(float(F_n.max()), 1.0))  # N: contact (F_n above the smoothed complementarity's)
+        kept = None if held is None else [h[0] for h in held if h[1] < 0]
+        for L, sig, ds in lift_offs(F_n, tol, kept):
+            found.append(((L, -1), L, sig, (L - 1, L, L + 1), np.zeros(3), np.r_[ds, 0.0]) + tuple(lift_off_weights(sig)))
+    return [f for f in found if f[1] - 1 >= 0 and f[1] + 2 < J]
+
+
+def kinks(F_t: np.ndarray, F_n: np.ndarray, mu: float, eps: float, held=None, slip: bool = True, lift: bool = False):
+    """The stick/slip boundaries (:func:`stick_slip`; ``slip``) and the lift-offs (:func:`lift_offs`; ``lift``) on the
+    unweighted element forces ``F_t``, ``F_n`` (J) of one state (the steady solver's window points, the transient's
+    slots at a step's end) and the changes of the force weights (1 x J) that cut their cells (:func:`kink_weights`,
+    :func:`lift_off_weights`): (dw, [(j, d dw / d s (4, points j - 1 .. j + 2), s's points, d s / d F_t, d s / d F_n,
+    s)]). ``eps``: the complementarity smoothing (N), which sets the stick and contact tolerances; ``held``: as
+    :func:`stick_slip` (lift-offs: (L, -1))."""
+    dw, found = np.zeros((1, len(F_t))), []
+    for _, j, sig, points, ds_t, ds_n, k, dk in _located(F_t, F_n, mu, eps, held, slip, lift):
         dw[0, j - 1:j + 3] += k
         found.append((j, dk, points, ds_t, ds_n, sig))
     return dw, found
 
 
-def kink_keys(F_t, F_n, mu, eps, keep=None):
-    """The stick/slip boundaries [(j, first point)] the search (:func:`kinks`) finds on the forces; with
-    ``keep`` (held boundaries), ``keep`` itself when as many are found and each held one lies in its cell
+def kink_keys(F_t, F_n, mu, eps, keep=None, slip: bool = True, lift: bool = False):
+    """The stick/slip boundaries [(j, first point)] and lift-offs [(L, -1)] the search (:func:`kinks`) finds on the
+    forces; with ``keep`` (held ones), ``keep`` itself when as many are found and each held one lies in its cell
     (s in [0, 1]): where a boundary falls on a point both cells' extrapolations hold it (:func:`move_kinks`),
     and on the transient's conveyor the search alternated between them from step to step."""
-    found = [(j, points[0]) for j, _, points, *_ in kinks(F_t, F_n, mu, eps)[1]]
+    found = [f[0] for f in _located(F_t, F_n, mu, eps, None, slip, lift)]
     if keep is not None and len(keep) == len(found):
-        places = [k[5] for k in kinks(F_t, F_n, mu, eps, keep)[1]]
+        places = [f[2] for f in _located(F_t, F_n, mu, eps, keep, slip, lift)]
         if len(places) == len(keep) and all(0.0 <= v <= 1.0 for v in places):
             return keep
     return found
@@ -315,4 +366,4 @@ def move_edge(system, x, par, passes, tried, case, stats):
 
 
 __all__ = ["EDGE_EPS", "EDGE_MIN", "conveyor_edge", "conveyor_kink_pairs", "EDGE_PASSES", "SIGMA_HELD", "edge_weights", "extended_stencil", "extended_weight",
-           "kink_belt_column", "kink_keys", "kink_weights", "kinks", "move_edge", "move_kinks", "S_HELD", "S_LIMIT", "stick_slip", "touch_down", "touch_down_rate", "weigh_kinks"]
+           "kink_belt_column", "kink_keys", "kink_weights", "kinks", "lift_off_weights", "lift_offs", "move_edge", "move_kinks", "S_HELD", "S_LIMIT", "stick_slip", "touch_down", "touch_down_rate", "weigh_kinks"]

@@ -69,7 +69,9 @@ class _System:
         a, wgt = ca.SX.sym("a", 3), ca.SX.sym("w")
         self.coef = np.array(coef, dtype=float)  # the scheme's upwind weights (rolling.SCHEMES)
         self.located = edge == "located"
-        self.kinked = self.located and solver.options.stick_slip == "located"  # stick/slip boundaries located
+        self.slip_located = self.located and solver.options.stick_slip == "located"  # stick/slip boundaries located
+        self.lift_located = self.located and solver.options.lift_off == "located"  # the lift-off located
+        self.kinked = self.slip_located or self.lift_located  # cut cells in the contact integrals
         self.held_kinks = None  # [(j, first point)] of the boundaries held in a Newton solve (None: searched)
         rate = (a[0] * d + a[1] * dp + a[2] * dpp) * (-om / g.dtheta)  # upwind along the characteristic (Omega_z < 0)
         F, Q, q, q_rate, power, E = solver.kernel(theta, z, dz, d, rate, om, pp)
@@ -219,14 +221,14 @@ class _System:
     def kinks(self, out, par):
         """The stick/slip boundaries on the unweighted forces out[6:8] (:func:`~.rolling_edge.kinks`), held at
         ``held_kinks`` or searched."""
-        return kinks(out[6], out[7], par[5], par[4], self.held_kinks)
+        return kinks(out[6], out[7], par[5], par[4], self.held_kinks, self.slip_located, self.lift_located)
 
     def kink_keys(self, x, par) -> list:
         """The stick/slip boundaries [(j, first point)] at x: held (``held_kinks``), else searched."""
         if self.held_kinks is not None:
             return list(self.held_kinks)
         out, = self.local_r(*self._split(x, par)[2])
-        return kink_keys(out[6], out[7], par[5], par[4])
+        return kink_keys(out[6], out[7], par[5], par[4], None, self.slip_located, self.lift_located)
 
     def kink_places(self, x, par) -> list:
         """s of each boundary at x (held: extrapolated beyond [0, 1])."""

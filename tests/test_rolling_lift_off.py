@@ -1,0 +1,111 @@
+"""The lift-off (trailing contact edge) located between two window points in the steady rolling solver
+(``lift_off="located"``, docs/MODEL.md 9.4; ``solvers/rolling_edge.py`` ``lift_offs``, ``lift_off_weights``).
+
+Checks against independent facts: the midpoint rule of a traction falling linearly to zero (closed form), its
+continuity as the lift-off passes a point, the location's derivatives and the assembled Jacobian against
+central differences, the option's validation. Measured: tsotras2009, d = 20 mm, V = 10 m/s, scheme "bdf2".
+"""
+
+import numpy as np
+import pytest
+
+from casadi_tyre import ParameterError, Tyre
+from casadi_tyre.solvers.rolling import RollingOptions, SteadyRollingSolver
+from casadi_tyre.solvers import rolling_edge
+from casadi_tyre.solvers.rolling_edge import kinks, lift_off_weights, lift_offs
+
+D, V = 0.02, 10.0
+
+
+def _linear_to_zero(s, L=6, slope=2.3, n=12):
+    """Point values of a traction a (theta_L + s - theta) falling to 0 at theta_L + s (unit spacing), 0 behind;
+    with a constant part ahead so that L - 1, L are on its linear stretch; and the exact integral over the
+    cells [-1/2, n - 1/2]."""
+    k = np.arange(float(n))
+    edge = L + s
+    f = np.maximum(slope * (edge - k), 0.0)
+    exact = slope * (edge + 0.5) ** 2 / 2
+    return f, exact
+
+
+@pytest.mark.parametrize("s", [0.02, 0.3, 0.5, 0.71, 0.97])
+def test_lift_off_weights_make_the_midpoint_rule_exact_for_a_linear_fall_to_zero(s):
+    f, exact = _linear_to_zero(s)
+    found = lift_offs(f, 1e-9)
+    assert [L for L, *_ in found] == [6]
+    assert found[0][1] == pytest.approx(s, rel=1e-12)  # the located zero of the linear extension
+    w = np.ones(f.size)
+    w[5:9] += lift_off_weights(s)[0]
+    assert abs(w @ f - exact) < 1e-12 * exact
+    # the plain midpoint rule's error, a (s - 1/2)^2 / 2 (a the fall per spacing), zero only at s = 1/2
+    assert exact - f.sum() == pytest.approx(2.3 * (s - 0.5) ** 2 / 2, abs=1e-12)
+
+
+def test_lift_off_weights_are_continuous_as_the_lift_off_passes_a_point():
+    # the weighted sum just before the lift-off reaches point 7 (L = 6, s -> 1) and just after (L = 7, s -> 0)
+    sums = []
+    for s in (1 - 1e-9, 1 + 1e-9):
+        f, _ = _linear_to_zero(s)
+        dw, found = kinks(np.zeros_like(f), f, 0.8, 1e-12, lift=True, slip=False)
+        sums.append(float((1 + dw[0]) @ f))
+        assert len(found) == 1
+    assert abs(sums[1] - sums[0]) < 1e-7  # both 2.3 (6.5 + ...)^2 / 2 = 56.9 to the step's O(1e-9)
+    # the kink weights are continuous in s: the jump of the weighted sum is the traction's change, O(1e-9)
+
+
+def test_lift_off_location_derivatives_match_central_differences():
+    rng = np.random.default_rng(1)
+    f = np.r_[40.0, 35.0, 29.0, 22.0 + rng.uniform(), 8.0 + rng.uniform(), 0.0, 0.0]  # L = 4, s = 0.6
+    (L, s, ds), = lift_offs(f, 1e-6)
+    assert L == 4 and 0 < s < 1
+    for i, p in enumerate((L - 1, L)):
+        e = np.zeros(f.size)
+        e[p] = 1e-6
+        fd = (lift_offs(f + e, 1e-6)[0][1] - lift_offs(f - e, 1e-6)[0][1]) / 2e-6
+        assert ds[i] == pytest.approx(fd, rel=1e-7)
+    # held one point ahead (a Newton solve with it frozen at L = 3, the search's L = 4 at s = 1/11): the line
+    # through points 2, 3 extrapolated beyond the cell, s = 12 / 8 = 1.5, not clamped, with derivatives
+    g = np.array([40.0, 30.0, 20.0, 12.0, 1.0, 0.0, 0.0])
+    assert lift_offs(g, 1e-6)[0][:2] == (4, pytest.approx(1 / 11, rel=1e-12))
+    (L3, s3, ds3), = lift_offs(g, 1e-6, held=[3])
+    assert L3 == 3 and s3 == pytest.approx(1.5, rel=1e-12)
+    assert ds3 == pytest.approx([-12 / 64, 20 / 64], rel=1e-12)
+
+
+def test_lift_off_option_is_checked():
+    with pytest.raises(ParameterError, match="lift_off"):
+        RollingOptions(lift_off="exact")
+    with pytest.raises(ParameterError, match="edge = 'located'"):
+        RollingOptions(lift_off="located", scheme="euler")
+    assert RollingOptions().lift_off == "node"  # opt-in: the transient has no counterpart yet (MODEL.md 9.4)
+
+
+def test_jacobian_with_a_located_lift_off_matches_finite_differences(monkeypatch):
+    """The assembled Jacobian at a converged free-rolling state (600 Hz, refine 1, exact complementarity) with
+    the lift-off held inside its interval, against central differences; without the location's own terms
+    (d s / d x) it does not match."""
+    solver = SteadyRollingSolver(Tyre("tsotras2009", modes=600.0).model, RollingOptions(refine=1, lift_off="located"))
+    r = solver.solve(D, V)
+    half = r.solver["window_half_nodes"]
+    x, _ = solver._free_rolling(half, D, V, 1.0, {"iterations": 0, "stages": 0})
+    system = solver._function(half, True)
+    j = solver._last_edge
+    par = solver._par(V, x[-1], 0.0, D, 1.0)
+    par[4], par[6], par[7] = 1e-9, j, 1
+    x = system.hold(x, par, j)
+    system.held_kinks = solver._last_kinks
+    out, = system.local_r(*system._split(x, par)[2])
+    found = system.kinks(out, par)[1]
+    assert solver._last_kinks == [(56, -1)] and len(found) == 1  # measured: lift-off behind point 56, s = 0.142
+    assert 0.05 < found[0][5] < 0.95 and np.abs(found[0][4]).max() > 0
+    x = x + 1e-7 * np.random.default_rng(0).normal(size=x.size) * np.r_[np.ones(x.size - 1), 1e3]
+    steps = 1e-9 * np.r_[np.ones(x.size - 1), 1e3]  # m (delta, rho, eta) and rad/s (Omega_z)
+    fd = np.column_stack([(system.residual(x + e, par) - system.residual(x - e, par)) / (2 * h)
+                          for h, e in zip(steps, np.diag(steps))])
+    _, A = system.residual(x, par, jacobian=True)
+    # measured: largest error 0.028 of entries up to 1.06e8 (2.6e-10); refine 2 (s = 0.256): 4.5e-10
+    assert np.abs(A - fd).max() < 2e-9 * np.abs(A).max()
+    real = rolling_edge.lift_offs
+    monkeypatch.setattr(rolling_edge, "lift_offs", lambda *a, **k: [(L, s, 0 * ds) for L, s, ds in real(*a, **k)])
+    _, A0 = system.residual(x, par, jacobian=True)
+    assert np.abs(A0 - fd).max() > 100 * np.abs(A - fd).max()  # the location's own terms matter
