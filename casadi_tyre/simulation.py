@@ -159,7 +159,7 @@ class Tyre:
             raise ParameterError(f"unknown transient rolling option: {exc}; valid options are "
                                  f"{_fields(TransientRollingOptions)}") from None
         steady = self.rolling_solver(refine=opts.refine, window_margin=opts.window_margin, scheme=opts.scheme, edge=opts.edge,
-                                     stick_slip=opts.stick_slip)
+                                     stick_slip=opts.stick_slip, lift_off=opts.lift_off)
         return self._rolling.get_or_build(("transient", opts),
                                           lambda: TransientRollingSolver(self.model, opts, steady=steady))
 

@@ -109,3 +109,26 @@ def test_jacobian_with_a_located_lift_off_matches_finite_differences(monkeypatch
     monkeypatch.setattr(rolling_edge, "lift_offs", lambda *a, **k: [(L, s, 0 * ds) for L, s, ds in real(*a, **k)])
     _, A0 = system.residual(x, par, jacobian=True)
     assert np.abs(A0 - fd).max() > 100 * np.abs(A - fd).max()  # the location's own terms matter
+
+
+@pytest.mark.slow
+def test_settled_transient_with_the_located_lift_off_is_the_steady_solver():
+    """The transient's counterpart (the same weights on its slots at a step's end, TransientRollingOptions(
+    lift_off="located")) settles on the steady located lift-off: 600 Hz, refine 2, K = 0, 0.5 s. Measured: F_z
+    8775.6447 vs 8775.6452 N (6.1e-8), F_x -132.4595 vs -132.4394 N (1.5e-4: BDF2's unfinished ring-down, as with
+    "node"), pressure / shear within 1.1e-5 / 8.2e-5 of their peaks, every slot in the same state. The device's
+    own change of F_x, +0.0476 N steady, is reproduced by the transient (+0.0479 N, "node" settling at
+    -132.5074 N): the settling error cancels in the difference."""
+    tyre = Tyre("tsotras2009", modes=600.0)
+    runs = {lift: (tyre.run_rolling(D, V, slip=0.0, steady=False, duration=0.5, refine=2, lift_off=lift),
+                   tyre.run_rolling(D, V, slip=0.0, refine=2, lift_off=lift)) for lift in ("node", "located")}
+    r, st = runs["located"]
+    assert r.solver["status"] == "settled" and (r.state == st.state).all()
+    assert r.vertical_load_N == pytest.approx(st.vertical_load_N, rel=1e-6)  # measured 6.1e-8
+    assert r.longitudinal_force_N == pytest.approx(st.longitudinal_force_N, rel=1e-3)  # measured 1.5e-4
+    for a, b, tol in ((r.pressure_vertical_Pa, st.pressure_vertical_Pa, 1e-4),  # measured 1.1e-5
+                      (r.pressure_horizontal_Pa, st.pressure_horizontal_Pa, 4e-4)):  # measured 8.2e-5
+        assert np.max(np.abs(a - b)) <= tol * np.max(np.abs(b))
+    change = [runs["located"][i].longitudinal_force_N - runs["node"][i].longitudinal_force_N for i in (0, 1)]
+    assert abs(change[1]) > 0.02  # measured 0.0476 N (3.6e-4 of F_x)
+    assert change[0] == pytest.approx(change[1], rel=0.05)  # measured 0.0479 against 0.0476 N (6e-3)

@@ -66,7 +66,8 @@ def test_settled_located_transient_is_the_steady_located_imposed_spin(tyre, sett
     _agree(settled[slip], _steady(tyre, slip), 1e-3, 4e-4)
 
 
-@pytest.mark.parametrize("name, steady_value, value", [("edge", "located", "node"), ("stick_slip", "node", "located")])
+@pytest.mark.parametrize("name, steady_value, value", [("edge", "located", "node"), ("stick_slip", "node", "located"),
+                                                     ("lift_off", "located", "node")])
 def test_edge_options_of_a_given_steady_solver_must_match(name, steady_value, value):
     # the touch-down and the stick/slip boundary (tests/test_rolling_transient_stick_slip.py) alike
     from casadi_tyre.solvers.rolling import RollingOptions, SteadyRollingSolver

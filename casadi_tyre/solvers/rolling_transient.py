@@ -94,10 +94,13 @@ class TransientRollingOptions:
     # stick/slip boundary: "located" (between two slots at a step's end, the steady solver's kink weights on the
     # contact integrals; with edge "located" only; default, 9.5) or "node" (one slot)
     stick_slip: str = "located"
+    # lift-off: "located" (between two slots at a step's end, the steady solver's weights; with edge "located"
+    # only, 9.4) or "node" (one slot; default)
+    lift_off: str = "node"
 
     def __post_init__(self):
         steady = RollingOptions(refine=self.refine, window_margin=self.window_margin, scheme=self.scheme, edge=self.edge,
-                                stick_slip=self.stick_slip)
+                                stick_slip=self.stick_slip, lift_off=self.lift_off)
         object.__setattr__(self, "edge", steady.edge)  # same ranges and default
         check_scheme(self.scheme)
         if not (0 <= self.ramp_time <= 10):
@@ -139,8 +142,8 @@ class TransientRollingSolver:
         o = self.options
         self.steady = steady or SteadyRollingSolver(model, RollingOptions(refine=o.refine, window_margin=o.window_margin,
                                                                          scheme=o.scheme, edge=o.edge,
-                                                                         stick_slip=o.stick_slip))
-        for name in ("scheme", "edge", "stick_slip"):
+                                                                         stick_slip=o.stick_slip, lift_off=o.lift_off))
+        for name in ("scheme", "edge", "stick_slip", "lift_off"):
             if getattr(self.steady.options, name) != getattr(o, name):
                 raise ParameterError(f"the steady solver's {name} {getattr(self.steady.options, name)!r} differs from "
                                      f"the transient's {getattr(o, name)!r}: the settled transient must be the steady "
@@ -158,7 +161,8 @@ class TransientRollingSolver:
         self._locals: dict = {}
         self._lu = None
         self._step_edges = None  # the located edges' slots of the last step's solve
-        self._kinked = o.edge == "located" and o.stick_slip == "located"
+        self._located = (o.stick_slip == "located", o.lift_off == "located")  # kinks(): slip, lift
+        self._kinked = o.edge == "located" and any(self._located)
         self._step_kinks = None  # the stick/slip boundaries held in the last step's solve
         # the last few free-gap and located-edge evaluations [(key, value)]: a step evaluates both repeatedly at
         # the same eta (the Jacobian at x after a rejected chord trial, the edges' search at the solution, the
@@ -377,7 +381,7 @@ class TransientRollingSolver:
             weight = None
             if self._kinked and path is not None and self._step_edges is not NODE_STEP:  # the step's boundaries
                 out, = local[1](*self._args(g, eta, vel, delta, up, up2, om, s, (a_w, w_w)))
-                dw = kinks(out[6], out[7], mu, s[2], self._step_kinks)[0]
+                dw = kinks(out[6], out[7], mu, s[2], self._step_kinks, *self._located)[0]
                 if np.any(dw):  # F: point values; the integrals (and the power, linear in w) with the kink weights
                     weight = (w_w + dw) / w_w
                     fl[3] = fl[3] * weight
@@ -536,7 +540,7 @@ class TransientRollingSolver:
                 out, = local[1](*args)
             found = []
             if kinked(s):  # the located stick/slip boundaries: weights w + dw on the contact integrals
-                dw, found = kinks(out[6], out[7], s[3], s[2], held[0])
+                dw, found = kinks(out[6], out[7], s[3], s[2], held[0], *self._located)
                 if found:
                     out, Qw = weigh_kinks(out, jl if jacobian else None, w, dw, 12)
             acc = (a0 * vel + vel_hist) / dt
@@ -605,7 +609,7 @@ class TransientRollingSolver:
             eta, delta, om = split(x)
             a, w, _, _ = self._edge(g, local[2], eta, s, paths[0], frozen[0])
             out, = local[1](*self._args(g, eta, (a0 * eta + eta_hist) / dt, delta, up, up2, om, s, (a, w)))
-            return kink_keys(out[6], out[7], s[3], s[2], keep)
+            return kink_keys(out[6], out[7], s[3], s[2], keep, *self._located)
 
         paths = [path]  # the located edge's path (None: "node"; the last fallback below)
         # the located edges are held at their slots during each Newton solve (the residual is then smooth in
