@@ -132,3 +132,19 @@ def test_settled_transient_with_the_located_lift_off_is_the_steady_solver():
     change = [runs["located"][i].longitudinal_force_N - runs["node"][i].longitudinal_force_N for i in (0, 1)]
     assert abs(change[1]) > 0.02  # measured 0.0476 N (3.6e-4 of F_x)
     assert change[0] == pytest.approx(change[1], rel=0.05)  # measured 0.0479 against 0.0476 N (6e-3)
+
+
+@pytest.mark.slow
+def test_located_lift_off_measured_orders_and_power_balance():
+    """1000 Hz, flat track (docs/MODEL.md 9.4 table). Free rolling R_e (m), refine 2 / 4 / 8: located 0.304300078 /
+    0.304305671 / 0.304305665 (4 -> 8: 6e-9), "node" 0.304300561 / 0.304305518 / 0.304305616 (9.8e-8). K = 0.05 at
+    refine 4: power balance error -1.41 W located, -1.98 W "node" (of 5.2 kW input); F_z (free rolling) refine 4
+    8732.457 against 8732.447 N (the converged 8732.18: both 0.28 N off)."""
+    tyre = Tyre("tsotras2009", modes=1000.0)
+    R = {lift: [tyre.rolling_solver(refine=k, lift_off=lift).solve(D, V).effective_rolling_radius_m for k in (4, 8)]
+         for lift in ("node", "located")}
+    assert abs(R["located"][1] - R["located"][0]) < 3e-8  # measured 6e-9
+    assert abs(R["node"][1] - R["node"][0]) > 5e-8  # measured 9.8e-8: the lift-off resolved to one point
+    bal = {lift: tyre.rolling_solver(refine=4, lift_off=lift).solve(D, V, slip=0.05).power_W["balance_error"]
+           for lift in ("node", "located")}
+    assert bal["located"] == pytest.approx(-1.414, abs=0.05) and bal["node"] == pytest.approx(-1.980, abs=0.05)
