@@ -42,15 +42,17 @@ def test_lift_off_weights_make_the_midpoint_rule_exact_for_a_linear_fall_to_zero
 
 
 def test_lift_off_weights_are_continuous_as_the_lift_off_passes_a_point():
-    # the weighted sum just before the lift-off reaches point 7 (L = 6, s -> 1) and just after (L = 7, s -> 0)
-    sums = []
-    for s in (1 - 1e-9, 1 + 1e-9):
-        f, _ = _linear_to_zero(s)
-        dw, found = kinks(np.zeros_like(f), f, 0.8, 1e-12, lift=True, slip=False)
-        sums.append(float((1 + dw[0]) @ f))
-        assert len(found) == 1
-    assert abs(sums[1] - sums[0]) < 1e-7  # both 2.3 (6.5 + ...)^2 / 2 = 56.9 to the step's O(1e-9)
-    # the kink weights are continuous in s: the jump of the weighted sum is the traction's change, O(1e-9)
+    # the lift-off exactly at point 7: behind point 6 at s = 1 and behind point 7 at s = 0 (held there) give the
+    # same weighted sum (F_6 (1 + 1/8) + the rest), and just either side of the switch the search takes L = 6 / 7
+    f, exact = _linear_to_zero(1.0)
+    sums = [float((1 + kinks(np.zeros_like(f), f, 0.8, 1e-12, held, slip=False, lift=True)[0][0]) @ f)
+            for held in (None, [(7, -1)])]
+    assert sums[0] == pytest.approx(exact, rel=1e-14) and sums[1] == pytest.approx(exact, rel=1e-14)
+    for s, L in ((1 - 1e-4, 6), (1 + 1e-4, 7)):
+        f, exact = _linear_to_zero(s)
+        dw, found = kinks(np.zeros_like(f), f, 0.8, 1e-12, slip=False, lift=True)
+        assert [k[0] for k in found] == [L]
+        assert float((1 + dw[0]) @ f) == pytest.approx(exact, rel=1e-13)  # 2.3 (7.5 -+ 1e-4)^2 / 2
 
 
 def test_lift_off_location_derivatives_match_central_differences():
