@@ -139,7 +139,7 @@ class Tyre:
 
     def rolling_solver(self, **options: Any):
         """The (cached) steady rolling solver for :class:`~casadi_tyre.solvers.rolling.RollingOptions`
-        ``options`` (refine, window_margin, tol, max_iter, verbose, scheme, edge, stick_slip, drum_radius)."""
+        ``options`` (refine, window_margin, tol, max_iter, verbose, scheme, edge, stick_slip, lift_off, drum_radius)."""
         from .solvers.rolling import RollingOptions, SteadyRollingSolver
 
         try:
@@ -159,7 +159,8 @@ class Tyre:
             raise ParameterError(f"unknown transient rolling option: {exc}; valid options are "
                                  f"{_fields(TransientRollingOptions)}") from None
         steady = self.rolling_solver(refine=opts.refine, window_margin=opts.window_margin, scheme=opts.scheme, edge=opts.edge,
-                                     stick_slip=opts.stick_slip, drum_radius=opts.drum_radius)
+                                     stick_slip=opts.stick_slip, lift_off=opts.lift_off,
+                                     drum_radius=opts.drum_radius)
         return self._rolling.get_or_build(("transient", opts),
                                           lambda: TransientRollingSolver(self.model, opts, steady=steady))
 
