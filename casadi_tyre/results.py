@@ -543,7 +543,7 @@ class RollingResult(_Pressures):
     # docs/MODEL.md 9.4: the kink weights); force_*_N and the pressures are the elements' own (point) values
     force_weight: np.ndarray | None = field(default=None, repr=False)
     snapshots: list = field(default_factory=list, repr=False)  # transient: contact fields at requested times
-    rig: str = "flat"  # "flat" (track) or "drum" (steady rolling on a drum, solvers/rolling_rig.py)
+    rig: str = "flat"  # "flat" (track) or "drum" (steady or transient rolling on a drum, solvers/rolling_rig.py)
     drum_radius_m: float | None = None
     # per window point: the road coordinate s (arc length along the surface, m) and the force along the road's
     # tangent (N); None: the flat track's x and force_x

@@ -170,7 +170,7 @@ class Tyre:
                     cleat: tuple[float, float] | None = None, cleat_at: float | None = None,
                     snapshot_times: Sequence[float] = (), start: str | None = None, record_modal: bool = False,
                     **options: Any) -> RollingResult:
-        """Rolling on a flat track at axle deflection ``deflection`` (m), or at the vertical load ``load`` (N,
+        """Rolling on a flat track (or a drum: ``drum_radius``) at axle deflection ``deflection`` (m), or at the vertical load ``load`` (N,
         the deflection found by root finding), and road speed ``speed`` (m/s, > 0).
 
         Give the slip ratio ``slip`` K = (Omega R_e - V)/V in (-1, 1] (K > 0 driving), or the drive torque

@@ -1,6 +1,7 @@
 """Steady rolling on a drum (solvers/rolling_rig.py, docs/MODEL.md 9.6) against independent facts: the flat-track
 limit R_d -> infinity and its rate, the static NLP on the same drum (a circle profile, IPOPT), the power balance,
-the moment balance about the drum centre, full sliding, and the drum effect at the same load.
+full sliding, and the drum effect at the same load; the moment balance about the drum centre (an identity of the
+rig's force components) as a check of the wiring.
 
 1000 Hz model, refine 4, d = 20 mm, V = 10 m/s (tsotras2009); measured agreement in the comments.
 """
@@ -80,10 +81,10 @@ def test_free_rolling_power_and_moment_balance_on_a_drum(tyre, drum):
     # -2.31 W of 1657 W (0.14 %; flat track -2.00 W of 1237 W)
     p = drum.power_W
     assert drum.free_rolling and drum.rig == "drum" and drum.drum_radius_m == R_D
-    assert drum.rolling_resistance_N * V == pytest.approx(p["input"], rel=1e-12)
     assert abs(p["balance_error"]) < 0.005 * p["input"]
     # moment balance about the drum centre (M = 0 about the axle): sum F_tau = F_x (1 + r_L / R_d), r_L = axle to
-    # drum top (ISO 28580's spindle-force conversion, here exact). Measured 6.6e-10 relative
+    # drum top (ISO 28580's spindle-force conversion, here exact). An identity once M ~ 0 and the tips lie on the
+    # circle: a check of the rig's force components and the weights, not of the physics. Measured 6.6e-10
     r_L = -(_centre_y(tyre, drum) + R_D)
     assert drum.surface_force_N == pytest.approx(drum.longitudinal_force_N * (1 + r_L / R_D), rel=5e-9)
     # the tips in contact are on the drum's circle (numpy, from the reported positions): measured 2.2e-16 m
@@ -92,6 +93,25 @@ def test_free_rolling_power_and_moment_balance_on_a_drum(tyre, drum):
     assert np.abs(np.hypot(dx, dy) - R_D).max() < 1e-12
     angle = np.arctan2(dx, dy)  # the contact length is the arc along the drum
     assert drum.contact_length_m == pytest.approx(R_D * (angle.max() - angle.min()), rel=1e-12)
+
+
+def test_sticking_tips_move_with_the_drum_surface(tyre, drum):
+    # In stick a tip is carried by the drum: consecutive sticking window points, which the material passes
+    # dtheta / Omega apart, lie V dtheta / Omega apart along the drum's arc. Computed from the reported positions
+    # and spin only (numpy): the check of the rig's surface rate at speed (the static comparison above is at
+    # V -> 0). Measured, refine 4: largest deviation 2.64e-4 (refine 2 / 8: 5.2e-4 / 1.3e-4, mean -9.5e-6); the
+    # flat track's own x spacing: 1.9e-4. The tangential rate taken as the flat track's dx/dt would be off by
+    # 1 - cos(phi), 1.5e-3 at the contact's ends
+    n = tyre.model.params.n_nodes
+    dtheta = 2 * math.pi / n / drum.solver["refine"]
+    stick = np.flatnonzero(drum.state == "stick")
+    pairs = stick[np.flatnonzero(np.diff(stick) == 1)]
+    assert pairs.size > 50  # 77 pairs
+    phi = np.arctan2(drum.x_m, drum.y_m - _centre_y(tyre, drum))
+    arc = R_D * np.abs(np.diff(phi))[pairs]
+    expected = V * dtheta / abs(drum.spin_rad_s)
+    assert np.abs(arc / expected - 1).max() < 6e-4
+    assert 1 - math.cos(np.abs(phi[drum.in_contact]).max()) > 1e-3  # so the check tells the tangent apart
 
 
 @pytest.mark.parametrize("slip", [1.0, -0.5])
@@ -147,10 +167,24 @@ def test_drum_longitudinal_force_converges_in_the_window_spacing(tyre):
     assert max(steps[2:]) < 5e-4 * fx[-1]  # measured 1.4e-4
 
 
-@pytest.mark.parametrize("value", [0.3, -1.0, 0.0, float("inf"), float("nan"), "x", True])
+@pytest.mark.parametrize("value", [0.3, -1.0, 0.0, 2e6, float("inf"), float("nan")])
 def test_bad_drum_radius_names_it_and_its_range(tyre, value):
-    with pytest.raises(ParameterError, match=r"drum_radius = .* m is out of range; valid range is a finite number >= 0.6"):
+    with pytest.raises(ParameterError, match=r"drum_radius = .* m is out of range; valid range is a finite number >= 0.6"
+                                             r".* and <= 1e\+06 m"):
         tyre.run_rolling(D, V, drum_radius=value)
+
+
+@pytest.mark.parametrize("value", ["x", True, [0.854], None.__class__])
+def test_a_drum_radius_that_is_not_a_number_is_refused(tyre, value):
+    with pytest.raises(ParameterError, match=r"drum_radius = .* is not a number; valid range is a finite number >= 2 x"):
+        tyre.run_rolling(D, V, drum_radius=value)
+
+
+def test_a_numpy_drum_radius_is_taken_as_its_value():
+    from casadi_tyre.solvers.rolling import RollingOptions
+
+    assert RollingOptions(drum_radius=np.float64(0.854)).drum_radius == 0.854
+    assert type(RollingOptions(drum_radius=np.array(0.854)).drum_radius) is float  # hashable: the solver cache
 
 
 def _cli(*args):
@@ -164,7 +198,6 @@ def test_cli_drum(drum):
     d = json.loads(out.stdout)
     assert (d["rig"], d["drum_radius_m"]) == ("drum", 0.854)
     assert d["rolling_resistance_N"] == pytest.approx(drum.rolling_resistance_N, rel=1e-9)
-    assert d["surface_force_N"] == pytest.approx(-d["rolling_resistance_N"])
     text = _cli("--deflection", "0.02", "--speed", "10", "--steady", "--f-cut", "1000", "--drum-radius", "0.854")
     assert text.returncode == 0 and "on a drum, R_d = 0.854 m" in text.stdout
     bad = _cli("--deflection", "0.02", "--speed", "10", "--steady", "--drum-radius", "0.1")

@@ -19,8 +19,8 @@ D, V = 0.02, 10.0
 
 def _linear_to_zero(s, L=6, slope=2.3, n=12):
     """Point values of a traction a (theta_L + s - theta) falling to 0 at theta_L + s (unit spacing), 0 behind;
-    with a constant part ahead so that L - 1, L are on its linear stretch; and the exact integral over the
-    cells [-1/2, n - 1/2]."""
+    linear over every point ahead of the lift-off, so L - 1, L are on it; and the exact integral over the cells
+    [-1/2, n - 1/2]."""
     k = np.arange(float(n))
     edge = L + s
     f = np.maximum(slope * (edge - k), 0.0)
@@ -79,7 +79,7 @@ def test_lift_off_option_is_checked():
         RollingOptions(lift_off="exact")
     with pytest.raises(ParameterError, match="edge = 'located'"):
         RollingOptions(lift_off="located", scheme="euler")
-    assert RollingOptions().lift_off == "node"  # opt-in: the transient has no counterpart yet (MODEL.md 9.4)
+    assert RollingOptions().lift_off == "node"  # opt-in: the 1 kHz F_z order over refine 1-2-4 falls (MODEL.md 9.4)
 
 
 def test_jacobian_with_a_located_lift_off_matches_finite_differences(monkeypatch):
@@ -126,7 +126,7 @@ def test_settled_transient_with_the_located_lift_off_is_the_steady_solver():
                    tyre.run_rolling(D, V, slip=0.0, refine=2, lift_off=lift)) for lift in ("node", "located")}
     r, st = runs["located"]
     assert r.solver["status"] == "settled" and (r.state == st.state).all()
-    assert r.vertical_load_N == pytest.approx(st.vertical_load_N, rel=1e-6)  # measured 6.1e-8
+    assert r.vertical_load_N == pytest.approx(st.vertical_load_N, rel=3e-7)  # measured 6.1e-8
     assert r.longitudinal_force_N == pytest.approx(st.longitudinal_force_N, rel=1e-3)  # measured 1.5e-4
     for a, b, tol in ((r.pressure_vertical_Pa, st.pressure_vertical_Pa, 1e-4),  # measured 1.1e-5
                       (r.pressure_horizontal_Pa, st.pressure_horizontal_Pa, 4e-4)):  # measured 8.2e-5

@@ -174,6 +174,12 @@ def test_stick_slip_option_is_checked_and_the_default():
     assert RollingOptions().stick_slip == "located" == TransientRollingOptions().stick_slip
     with pytest.raises(ParameterError, match="stick_slip = 'cut' is not valid"):
         RollingOptions(stick_slip="cut")
+    # with the touch-down at one point (euler's default) the boundary is at one point too; asked for, an error
+    assert RollingOptions(scheme="euler").stick_slip == "node" == TransientRollingOptions(scheme="euler").stick_slip
+    with pytest.raises(ParameterError, match="stick_slip = 'located' needs edge = 'located'"):
+        RollingOptions(stick_slip="located", edge="node")
+    with pytest.raises(ParameterError, match="stick_slip = 'located' needs edge = 'located'"):
+        TransientRollingOptions(stick_slip="located", scheme="euler")
 
 
 @pytest.mark.slow

@@ -1,7 +1,8 @@
 """Transient rolling on a drum (``drum_radius``, solvers/rolling_rig.py; docs/MODEL.md 9.5, 9.6).
 
-Settled on the bare drum it must be the steady drum solution (an independent algorithm: one Newton solve of the
-periodic state on the same rig); over a cleat fixed on the drum it must tend to the flat-track cleat run as
+Settled on the bare drum it must be the steady drum solution (a consistency check of two algorithms on the same
+discrete model: time marching against one Newton solve of the periodic state; they share the rig and the kernels,
+so the rig itself is checked by tests/test_rolling_drum.py); over a cleat fixed on the drum it must tend to the flat-track cleat run as
 R_d -> infinity, and show the enveloping features of the cleat run-over. Model: tsotras2009, 600 Hz (32 columns),
 refine 2, d = 20 mm, V = 10 m/s, BDF2; measured agreement in the comments.
 """
@@ -25,8 +26,8 @@ def settled(tyre):
             for k in (0.0, 0.05)}
 
 
-@pytest.mark.parametrize("slip, force_tol", [(0.0, 1.5e-3), (0.05, 1e-4)])
-def test_settled_drum_transient_is_the_steady_drum_solution(tyre, settled, slip, force_tol):
+@pytest.mark.parametrize("slip, force_tol, field_tol", [(0.0, 1.5e-3, 2.5e-4), (0.05, 4e-5, 2e-4)])
+def test_settled_drum_transient_is_the_steady_drum_solution(tyre, settled, slip, force_tol, field_tol):
     """Measured, K = 0: F_z 8080.3468 vs 8080.3482 N (1.7e-7), F_x -121.5567 vs -121.5894 N (2.7e-4, BDF2's
     unfinished ring-down as on the flat track), surface force -162.931 vs -162.963 N, pressure / shear within
     4.5e-5 / 5.0e-5 of their peaks, every slot in the same state, drive torque 0.010 N m (free rolling on the
@@ -41,7 +42,7 @@ def test_settled_drum_transient_is_the_steady_drum_solution(tyre, settled, slip,
     assert r.surface_force_N == pytest.approx(st.surface_force_N, rel=force_tol)
     for a, b in ((r.pressure_vertical_Pa, st.pressure_vertical_Pa),
                  (r.pressure_horizontal_Pa, st.pressure_horizontal_Pa)):
-        assert np.max(np.abs(a - b)) <= 3e-4 * np.max(np.abs(b))
+        assert np.max(np.abs(a - b)) <= field_tol * np.max(np.abs(b))
     assert (r.state == st.state).all()
     # the spin from the drum's own free-rolling R_e (0.80 % below the flat track's here)
     free = tyre.run_rolling(D, V, refine=REFINE, scheme="bdf2", drum_radius=R_D)
@@ -49,7 +50,7 @@ def test_settled_drum_transient_is_the_steady_drum_solution(tyre, settled, slip,
     if slip == 0:
         assert abs(r.wheel_torque_Nm) < 0.05  # measured 0.010 N m (of F_z R ~ 2.4 kN m)
     else:
-        assert r.wheel_torque_Nm == pytest.approx(st.wheel_torque_Nm, rel=1e-4)
+        assert r.wheel_torque_Nm == pytest.approx(st.wheel_torque_Nm, rel=4e-5)  # measured 7.4e-6
     flat = tyre.run_rolling(D, V, refine=REFINE, scheme="bdf2").effective_rolling_radius_m
     assert free.effective_rolling_radius_m < flat * (1 - 5e-3)  # measured -0.80 %: the spin is the drum's
 
@@ -125,6 +126,10 @@ def test_cleat_run_over_on_a_drum_envelops_earlier_and_shorter(tyre, cleat_runs)
     (dict(cleat=(0.01, 0.02), duration=1.0), "duration = 1.0 s is out of range on the drum; valid range is"),
     (dict(drum_radius=0.3), "drum_radius = 0.3 m is out of range; valid range is a finite number >= 0.62"),
     (dict(drum_radius=float("nan")), "drum_radius = nan m is out of range"),
+    (dict(cleat=(0.01, 0.02), cleat_at=5.3), "cleat_at = 5.3 m is out of range on the drum of radius 0.854 m; valid "
+                                             "range is \\[0, 5\\.[0-9]+\\] m \\(one turn"),
+    (dict(cleat=(0.01, 0.02), cleat_at=float("nan")), "cleat_at = nan m is out of range; valid range is \\[0, 100\\] m"),
+    (dict(cleat=(0.01, 0.02), cleat_at=-0.1, drum_radius=None), "cleat_at = -0.1 m is out of range"),
 ])
 def test_bad_drum_transient_input_is_refused(tyre, options, match):
     kwargs = dict(drum_radius=R_D, refine=REFINE) | options

@@ -62,7 +62,7 @@ from ..ring import sample_shapes
 from .load_control import check_load, find_deflection
 from .blas import single_threaded_blas
 from .rolling_edge import EDGE_EPS, move_edge, move_kinks
-from .rolling_rig import rig_of
+from .rolling_rig import drum_radius_value, rig_of
 from .rolling_system import StringBelt, _smax, _smin, _System
 from .static import StaticSolver
 
@@ -91,8 +91,9 @@ class RollingOptions:
     # the edge error that cancels the interior upwinding error, 9.4)
     edge: str | None = None
     # stick/slip boundary: "located" (between two points, cut cells in the contact integrals: F_x(K) smooth;
-    # with edge "located" only, 9.4; default, as in the transient) or "node" (resolved to one point)
-    stick_slip: str = "located"
+    # with edge "located" only, 9.4) or "node" (resolved to one point); None: "located" with the located edge
+    # (the default, as in the transient), else "node"
+    stick_slip: str | None = None
     # lift-off (trailing contact edge): "located" (where F_n extended linearly from the last two contact points
     # reaches 0, its cell cut in the contact integrals; with edge "located" only, 9.4) or "node" (default)
     lift_off: str = "node"
@@ -102,19 +103,24 @@ class RollingOptions:
 
     def __post_init__(self):
         check_scheme(self.scheme)
-        if self.stick_slip not in EDGES:
-            raise ParameterError(f"stick_slip = {self.stick_slip!r} is not valid; choose one of "
-                                 f"{', '.join(map(repr, EDGES))} (the boundary resolved to one point, or located between two)")
         if self.edge is None:
             object.__setattr__(self, "edge", "located" if self.scheme == "bdf2" else "node")
         if self.edge not in EDGES:
             raise ParameterError(f"edge = {self.edge!r} is not valid; choose one of {', '.join(map(repr, EDGES))} "
                                  "(the touch-down resolved to one window point, or located between two)")
+        if self.stick_slip is None:
+            object.__setattr__(self, "stick_slip", self.edge)
+        if self.stick_slip not in EDGES:
+            raise ParameterError(f"stick_slip = {self.stick_slip!r} is not valid; choose one of "
+                                 f"{', '.join(map(repr, EDGES))} (the boundary resolved to one point, or located between two)")
+        if self.stick_slip == "located" and self.edge != "located":
+            raise ParameterError(f"stick_slip = 'located' needs edge = 'located' (got edge = {self.edge!r})")
         if self.lift_off not in EDGES:
             raise ParameterError(f"lift_off = {self.lift_off!r} is not valid; choose one of "
                                  f"{', '.join(map(repr, EDGES))} (the lift-off resolved to one point, or located between two)")
         if self.lift_off == "located" and self.edge != "located":
             raise ParameterError(f"lift_off = 'located' needs edge = 'located' (got edge = {self.edge!r})")
+        object.__setattr__(self, "drum_radius", drum_radius_value(self.drum_radius))
         if int(self.refine) != self.refine or not 1 <= self.refine <= 64:
             raise ParameterError(f"refine = {self.refine!r} is out of range; valid range is integers [1, 64]")
         if not 1.0 <= self.window_margin <= 5.0:
@@ -268,7 +274,8 @@ class SteadyRollingSolver:
                   "iterations": stats["iterations"], "time_s": elapsed, "window_points": grid.J,
                   "smoothing_stages": stats["stages"], "refine": self.options.refine, "window_half_nodes": half,
                   "edge_moves": stats.get("edge_moves", 0),
-                  "kink_moves": stats.get("kink_moves", 0), "scheme": self.options.scheme, "edge": self.options.edge}
+                  "kink_moves": stats.get("kink_moves", 0), "scheme": self.options.scheme, "edge": self.options.edge,
+                  "stick_slip": self.options.stick_slip, "lift_off": self.options.lift_off}
         fields, weight = system.fields(x, par)
         eta = x[:model.basis.n_modes]
         return RollingResult.build(model, grid, eta, fields, d, V, float(-omega_z), R_e, slip, mu,

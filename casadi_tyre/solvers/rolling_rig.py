@@ -101,21 +101,39 @@ class Drum(FlatTrack):
         return {"rig": self.name, "drum_radius_m": self.radius}
 
 
+#: the largest drum (m): beyond it the drum is the flat track to round-off (R_d (drum - flat) is constant from
+#: 1e3 m on, docs/MODEL.md 9.6) and |q - C|^2 would overflow near 1e154 m
+MAX_DRUM_RADIUS = 1e6
+
+RANGE = (f"a finite number >= {MIN_DRUM_RATIO:g} x the tyre radius R_t and <= {MAX_DRUM_RADIUS:g} m, or None for the "
+         "flat track (test drums: 0.854 m, 1.707 m)")
+
+
+def drum_radius_value(drum_radius) -> float | None:
+    """``drum_radius`` as a float (None: the flat track); a value that is not a real number is a ParameterError
+    (the range against the tyre radius is checked by :func:`rig_of`)."""
+    if drum_radius is None:
+        return None
+    try:
+        if isinstance(drum_radius, (bool, np.bool_)):
+            raise TypeError
+        return float(drum_radius)
+    except (TypeError, ValueError):
+        raise ParameterError(f"drum_radius = {drum_radius!r} is not a number; valid range is {RANGE}") from None
+
+
 def rig_of(drum_radius: float | None, tyre_radius: float) -> FlatTrack:
     """The rig for ``drum_radius`` (m; None: the flat track), validated: a finite number of at least
     MIN_DRUM_RATIO x the tyre radius ``tyre_radius`` (m)."""
     if drum_radius is None:
         return FlatTrack()
     lo = MIN_DRUM_RATIO * tyre_radius
-    try:
-        R_d = float(drum_radius)
-    except (TypeError, ValueError):
-        R_d = math.nan
-    if isinstance(drum_radius, bool) or not math.isfinite(R_d) or R_d < lo:
+    R_d = drum_radius_value(drum_radius)
+    if not math.isfinite(R_d) or not lo <= R_d <= MAX_DRUM_RADIUS:
         raise ParameterError(f"drum_radius = {drum_radius!r} m is out of range; valid range is a finite number "
-                             f">= {lo:.6g} m ({MIN_DRUM_RATIO:g} x the tyre radius R_t = {tyre_radius:.6g} m), "
-                             "or None for the flat track (test drums: 0.854 m, 1.707 m)")
+                             f">= {lo:.6g} m ({MIN_DRUM_RATIO:g} x the tyre radius R_t = {tyre_radius:.6g} m) and "
+                             f"<= {MAX_DRUM_RADIUS:g} m, or None for the flat track (test drums: 0.854 m, 1.707 m)")
     return Drum(R_d)
 
 
-__all__ = ["FlatTrack", "Drum", "rig_of", "MIN_DRUM_RATIO"]
+__all__ = ["FlatTrack", "Drum", "rig_of", "drum_radius_value", "MIN_DRUM_RATIO", "MAX_DRUM_RADIUS"]

@@ -57,6 +57,7 @@ from ..errors import ParameterError, SolverError
 from ..model.rolling import centrifugal_load, centrifugal_matrix, d_theta, damping_matrix, gyroscopic_matrix
 from ..buffers import NumpyCall
 from ..codegen import compile_functions
+from ..model.road import cleat_position, cleat_profile
 from ..model.tyre import TyreModel
 from .blas import single_threaded_blas
 from .rolling import CONTACT_GAP, SLIP_SPEED, RollingOptions, SteadyRollingSolver, StringBelt, _Grid, _smax, _smin, check_scheme
@@ -95,8 +96,9 @@ class TransientRollingOptions:
     # solver's default for the scheme ("located" with "bdf2", "node" with "euler")
     edge: str | None = None
     # stick/slip boundary: "located" (between two slots at a step's end, the steady solver's kink weights on the
-    # contact integrals; with edge "located" only; default, 9.5) or "node" (one slot)
-    stick_slip: str = "located"
+    # contact integrals; with edge "located" only, 9.5) or "node" (one slot); None: the steady solver's default
+    # ("located" with the located edge)
+    stick_slip: str | None = None
     # lift-off: "located" (between two slots at a step's end, the steady solver's weights; with edge "located"
     # only, 9.4) or "node" (one slot; default)
     lift_off: str = "node"
@@ -107,7 +109,8 @@ class TransientRollingOptions:
     def __post_init__(self):
         steady = RollingOptions(refine=self.refine, window_margin=self.window_margin, scheme=self.scheme, edge=self.edge,
                                 stick_slip=self.stick_slip, lift_off=self.lift_off, drum_radius=self.drum_radius)
-        object.__setattr__(self, "edge", steady.edge)  # same ranges and default
+        for name in ("edge", "stick_slip", "drum_radius"):  # same ranges and defaults
+            object.__setattr__(self, name, getattr(steady, name))
         check_scheme(self.scheme)
         if not (0 <= self.ramp_time <= 10):
             raise ParameterError(f"ramp_time = {self.ramp_time!r} s is out of range; valid range is [0, 10] s")
@@ -115,27 +118,6 @@ class TransientRollingOptions:
             raise ParameterError(f"ramp_start = {self.ramp_start!r} is out of range; valid range is (0, 1]")
         if not (0 < self.settle_tol < 1):
             raise ParameterError(f"settle_tol = {self.settle_tol!r} is out of range; valid range is (0, 1)")
-
-
-def cleat_profile(height: float, length: float, position: float, edge: float = 5e-3,
-                  max_height: float | None = None) -> ca.Function:
-    """A rounded rectangular cleat h(xi) (m) on the road-material coordinate xi (m): height ``height``,
-    length ``length`` (at half height) centred at ``position``, edges rounded over ~``edge`` (tanh steps,
-    h = H/2 [tanh((xi - a)/w) - tanh((xi - b)/w)], w = edge / 2; the rectangle as edge -> 0).
-    ``max_height``: the tyre's deflection range (a taller cleat: ParameterError)."""
-    H, L, w = float(height), float(length), float(edge)
-    if not math.isfinite(H) or H <= 0 or (max_height is not None and H > max_height):
-        top = "inf" if max_height is None else f"{max_height:.6g}"
-        raise ParameterError(f"cleat height = {height!r} m is out of range; valid range is (0, {top}] m (what is left "
-                             "of the tyre's deflection range above the axle deflection)")
-    if not math.isfinite(L) or L <= 0:
-        raise ParameterError(f"cleat length = {length!r} m is out of range; valid range is L > 0 m")
-    if not math.isfinite(w) or w <= 0 or w > L:
-        raise ParameterError(f"cleat edge = {edge!r} m is out of range; valid range is (0, {L:g}] m (the length)")
-    xi = ca.SX.sym("xi")
-    a, b, half = position - L / 2, position + L / 2, w / 2
-    h = 0.5 * H * (ca.tanh((xi - a) / half) - ca.tanh((xi - b) / half))
-    return ca.Function("cleat", [xi], [h])
 
 
 class TransientRollingSolver:
@@ -307,7 +289,12 @@ class TransientRollingSolver:
         t_min = self.minimum_duration(half, V, R_e, K)
         if cleat is not None:
             lead = window_length / 2 + float(cleat[1])
-            at = (lead if start == "steady" else V * t_min + lead) if cleat_at is None else float(cleat_at)
+            at = (lead if start == "steady" else V * t_min + lead) if cleat_at is None else cleat_position(cleat_at)
+            turn = None if self.rig.radius is None else 2 * math.pi * self.rig.radius - lead
+            if turn is not None and at > turn:
+                raise ParameterError(f"cleat_at = {cleat_at!r} m is out of range on the drum of radius "
+                                     f"{self.rig.radius:g} m; valid range is [0, {turn:.6g}] m (one turn less the "
+                                     "window half and the cleat: further on, the cleat has already met the tyre)")
             profile = cleat_profile(cleat[0], cleat[1], at, edge=float(cleat[1]) / 2,
                                     max_height=model.max_deflection - d)
             if duration is None:
@@ -450,7 +437,7 @@ class TransientRollingSolver:
                   "transitions": int(hist["transitions"].sum()), "smoothing_fallbacks": stats.get("fallbacks", 0),
                   "node_steps": stats.get("node_steps", 0),
                   "chord_iterations": stats.get("chord", 0), "edge_moves": stats.get("edge_moves", 0),
-                  "kink_moves": stats.get("kink_moves", 0), "stick_slip": o.stick_slip}
+                  "kink_moves": stats.get("kink_moves", 0), "stick_slip": o.stick_slip, "lift_off": o.lift_off}
         if cleat is not None:
             solver.update(cleat_height_m=float(cleat[0]), cleat_length_m=float(cleat[1]), cleat_at_m=at)
         if wheel is not None:
@@ -641,9 +628,8 @@ class TransientRollingSolver:
         # eta; their switching slot is a jump) and moved to where the solution puts them (an active-set loop)
         # (the stick/slip boundaries likewise, at their cells: held, moved, the steady solver's move_kinks)
         frozen = [edges(start, s)]
-        held = [None]
         # the last step's (steady in space; the Newton start, an extrapolation, is no state to classify stick on)
-        held[0] = self._step_kinks if kinked(s) and self._step_kinks is not None else boundaries(start, s)
+        held = [self._step_kinks if kinked(s) and self._step_kinks is not None else boundaries(start, s)]
         x, ok = newton(start, s, o.tol)
         for _ in range(EDGE_PASSES):
             now = edges(x, s) if ok else None
@@ -664,7 +650,6 @@ class TransientRollingSolver:
             for eps in (10.0, 1.0, 1e-1, 1e-2, 1e-3, 1e-4, 1e-6, EPS):
                 s[2] = eps
                 frozen[0] = edges(x, s)
-                held[0] = None
                 held[0] = boundaries(x, s, self._step_kinks)
                 x, ok = newton(x, s, o.tol if eps == EPS else max(o.tol, 1e-3 * eps), 4 * o.max_iter)
                 if not ok:
