@@ -79,13 +79,13 @@ def test_located_stick_slip_converges_where_the_boundary_switched_cells(monkeypa
     F_z 6027.779 N, power balance error -4.00 W of 9714 W (4.1e-4; "node" -3.50 W), 31 Newton iterations."""
     tyre = Tyre("tsotras2009", modes=1000.0)
     r = tyre.rolling_solver(refine=4, scheme="bdf2", stick_slip="located").solve(0.015, V, slip=-0.15)
-    node = tyre.rolling_solver(refine=4, scheme="bdf2").solve(0.015, V, slip=-0.15)
+    node = tyre.rolling_solver(refine=4, scheme="bdf2", stick_slip="node").solve(0.015, V, slip=-0.15)
     assert r.force_weight is not None and np.count_nonzero(r.force_weight != 1) == 4  # one boundary located
     assert abs(r.longitudinal_force_N - node.longitudinal_force_N) < 3.0  # measured 0.81 N
     assert abs(r.longitudinal_force_N) < r.mu * r.vertical_load_N and np.any(r.state == "stick")
     assert abs(r.power_W["balance_error"]) < 1e-3 * r.power_W["input"]  # measured 4.1e-4
     # the boundaries searched in every residual (not held): the line search fails as before
-    monkeypatch.setattr(rolling_system._System, "kink_keys", lambda self, x, par: None)
+    monkeypatch.setattr(rolling_system._System, "kink_keys", lambda self, x, par, search=False: None)
     monkeypatch.setattr(rolling, "move_kinks", lambda system, x, par, *args: (x, par, False))
     with pytest.raises(SolverError, match="line search failed"):
         tyre.rolling_solver(refine=4, scheme="bdf2", stick_slip="located").solve(0.015, V, slip=-0.15)

@@ -63,7 +63,7 @@ from .load_control import check_load, find_deflection
 from .blas import single_threaded_blas
 from .rolling_edge import EDGE_EPS, move_edge, move_kinks
 from .rolling_rig import drum_radius_value, rig_of
-from .rolling_system import StringBelt, _smax, _smin, _System
+from .rolling_system import StringBelt, _System
 from .static import StaticSolver
 
 #: largest accepted speed (m/s): 100 m/s = 360 km/h, the belt spins at ~330 rad/s
@@ -413,8 +413,7 @@ class SteadyRollingSolver:
                 j = system.edge_point(x, par)
                 x, par[6], par[7] = system.hold(x, par, j), j, j >= 0
             if system.kinked and passes == 0:  # hold the stick/slip boundaries where x puts them (move_kinks)
-                system.held_kinks = None
-                system.held_kinks = system.kink_keys(x, par)
+                system.held_kinks = system.kink_keys(x, par, search=True)
             for it in range(opts.max_iter + 1):
                 r, A = system.residual(x, par, jacobian=True)
                 norm = float(np.abs(r).max())
@@ -478,7 +477,5 @@ class SteadyRollingSolver:
             return "a free tread tip outside the window is below the road"
         return ""
 
-
-_REEXPORTED = (_smin, _smax)  # solvers/rolling_transient.py imports them from here
 
 __all__ = ["RollingOptions", "SteadyRollingSolver", "StringBelt", "MAX_SPEED", "SCHEMES", "check_scheme"]

@@ -265,9 +265,7 @@ def move_kinks(system, x, par, passes, tried, case, stats):
     held = list(system.held_kinks or [])
     places = system.kink_places(x, par)
     worst = max((max(-s, s - 1.0, 0.0) for s in places), default=0.0)
-    system.held_kinks = None
-    found = system.kink_keys(x, par)
-    system.held_kinks = held
+    found = system.kink_keys(x, par, search=True)
     if found == held and worst == 0.0:
         return x, par, False
     tried[tuple(held)] = (worst, x, par.copy()) if worst <= S_HELD else None

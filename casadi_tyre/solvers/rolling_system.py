@@ -27,6 +27,13 @@ def _smax(a, b, eps):
     return 0.5 * (a + b + ca.sqrt((a - b) ** 2 + eps**2))
 
 
+def road_contact(F_t, F_n, gap, trial, k_e, mu, eps):
+    """The tread tip's contact and Coulomb residuals in the road's (tangent, normal) axes, one copy for the
+    steady and the transient kernel (docs/MODEL.md 9.3): min(F_n, k_e gap) = 0 and F_t = clip(trial, -mu F_n,
+    mu F_n), ``trial`` the stick force (F_t minus the regularised slip term), both smoothed by eps."""
+    return _smin(F_n, k_e * gap, eps), F_t - _smax(-mu * F_n, _smin(mu * F_n, trial, eps), eps)
+
+
 class _System:
     """The steady rolling equations on one window: residual and its Jacobian, assembled from the
     per-element kernel (its 6 x 11 local Jacobian by AD) and the node operators (numpy).
@@ -81,8 +88,7 @@ class _System:
         gap = rig.coordinates(q, level)[1]
         F_t, F_n = rig.components(F, q, level)
         slip = rig.surface_rate(q, q_rate, level) + V
-        normal = _smin(F_n, k_e * gap, eps)
-        friction = F_t - _smax(-mu * F_n, _smin(mu * F_n, F_t - (r_f / -om) * slip, eps), eps)
+        normal, friction = road_contact(F_t, F_n, gap, F_t - (r_f / -om) * slip, k_e, mu, eps)
         # F_t, F_n: the stick/slip edge's forces
         out = ca.vertcat(normal, friction, wgt * Q, wgt * (q[0] * F[1] - q[1] * F[0]), F_t, F_n)
         inputs = ca.vertcat(z, dz, d, dp, dpp, om, a, wgt)
@@ -204,18 +210,15 @@ class _System:
         transient), a point value: the kink weights (w + dw) / w multiply it in the contact integrals only
         (forces, torque, sliding power; RollingResult.build); power carries them already."""
         args = self._split(x, par)[2]
+        fields = [np.asarray(a) for a in self.fields_fn(*args)]
         weight = None
         if self.kinked:  # the stick/slip boundaries' weights on the contact integrals
             out, = self.local_r(*args)
             exact = np.r_[par[:4], 0.0, par[5:]]  # the boundaries of the exact complementarity (not par's eps)
             dw = self.kinks(out, exact)[0]
             if np.any(dw):
-                point = np.asarray(self.fields_fn(*args)[0])
                 weight = (args[8] + dw) / args[8]
-                args = args[:8] + (args[8] + dw,) + args[9:]
-        fields = [np.asarray(a) for a in self.fields_fn(*args)]
-        if weight is not None:
-            fields[0] = point
+                fields[3] = fields[3] * weight  # the damper power's integral, as in the transient
         return fields, weight
 
     def kinks(self, out, par):
@@ -223,9 +226,10 @@ class _System:
         ``held_kinks`` or searched."""
         return kinks(out[6], out[7], par[5], par[4], self.held_kinks, self.slip_located, self.lift_located)
 
-    def kink_keys(self, x, par) -> list:
-        """The stick/slip boundaries [(j, first point)] at x: held (``held_kinks``), else searched."""
-        if self.held_kinks is not None:
+    def kink_keys(self, x, par, search: bool = False) -> list:
+        """The stick/slip boundaries [(j, first point)] at x: held (``held_kinks``), else (or with ``search``)
+        searched."""
+        if self.held_kinks is not None and not search:
             return list(self.held_kinks)
         out, = self.local_r(*self._split(x, par)[2])
         return kink_keys(out[6], out[7], par[5], par[4], None, self.slip_located, self.lift_located)

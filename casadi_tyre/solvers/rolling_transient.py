@@ -60,9 +60,10 @@ from ..codegen import compile_functions
 from ..model.road import cleat_position, cleat_profile
 from ..model.tyre import TyreModel
 from .blas import single_threaded_blas
-from .rolling import CONTACT_GAP, SLIP_SPEED, RollingOptions, SteadyRollingSolver, StringBelt, _Grid, _smax, _smin, check_scheme
+from .rolling import CONTACT_GAP, SLIP_SPEED, RollingOptions, SteadyRollingSolver, StringBelt, _Grid, check_scheme
 from .rolling_edge import EDGE_EPS, conveyor_edge, conveyor_kink_pairs, kink_keys, kinks, weigh_kinks
 from .rolling_linalg import CondensedLU, LowRankLU
+from .rolling_system import road_contact
 from .rolling_steps import HISTORY, bdf_weights, chord_newton, predict, record, remember, schedule, settling, speed_ramp
 
 #: complementarity smoothing of the time steps (N)
@@ -201,8 +202,7 @@ class TransientRollingSolver:
         F_road = ca.vertcat(*rig.components(F, q, level))
         F_nu, F_tau, v_tau = ca.dot(F_road, nu), ca.dot(F_road, tau), ca.dot(v, tau)
         gap = (n_road - h) / N
-        normal = _smin(F_nu, k_e * gap, eps)
-        friction = F_tau - _smax(-mu * F_nu, _smin(mu * F_nu, F_tau - k_t * dt * v_tau, eps), eps)
+        normal, friction = road_contact(F_tau, F_nu, gap, F_tau - k_t * dt * v_tau, k_e, mu, eps)
         # F_tau, F_nu (unweighted): the located stick/slip boundaries' forces
         out = ca.vertcat(normal, friction, wgt * Q, wgt * (q[0] * F[1] - q[1] * F[0]), F_tau, F_nu)
         inputs = ca.vertcat(z, dz, d, om, a, wgt)  # columns N_LOCAL: CondensedLU reads the first 9
